@@ -1,0 +1,132 @@
+#pragma once
+#include <string>
+#include <vector>
+
+#include "fleetmpc/core/ocp.hpp"
+
+namespace fleetmpc {
+
+/// Settings of the condensed multiple-shooting C/GMRES solver (DESIGN.md section 4). Paper values
+/// as defaults (section III-A). Ranges in the comments; validate() throws std::invalid_argument
+/// naming the field and the value.
+struct SolverSettings {
+  double horizon = 1.0;   ///< T [s], > 0
+  int stages = 10;        ///< N, >= 1
+  double fd_step = 1e-3;  ///< h, forward-difference interval [s], > 0
+  int kmax = 10;          ///< GMRES iterations per update, >= 1
+  double zeta = 10.0;     ///< continuation gain [1/s], > 0; zeta * sampling_period <= 1
+  double sampling_period = 0.1;  ///< dt between updates [s] (U += dU/dt * dt), > 0
+  /// Initialisation (Newton on the single-shooting OCP at t0): iterations, tolerance and GMRES size.
+  int init_max_iterations = 50;  ///< >= 1
+  double init_tolerance = 1e-9;  ///< on ||H_u||, > 0
+  int init_kmax = 60;            ///< GMRES iterations per Newton step, >= 1
+  /// A residual ||F|| above this is reported as diverged; > 0.
+  double divergence_residual = 1e6;
+  void validate() const;
+};
+
+enum class SolveStatus {
+  kOk,              ///< update applied
+  kNonFinite,       ///< NaN/Inf in the residual or the update; the solution was not changed
+  kGmresBreakdown,  ///< singular Krylov least-squares system; the solution was not changed
+  kDiverged,        ///< residual above divergence_residual; the update was applied
+  kNotInitialized,  ///< update() before initialize()
+};
+const char* toString(SolveStatus s);
+
+/// What one update reports.
+struct SolveInfo {
+  SolveStatus status = SolveStatus::kNotInitialized;
+  /// ||F|| = ||(Fx, Flambda, Fu)|| after the update, at the time and state it was made for:
+  /// (t + dt, x0 + dt x0dot). This is what the continuation drives to zero.
+  double residual = 0.0;
+  /// ||F|| at the start of the update, at the measured (t, x0): includes the jump from a new target
+  /// or from the state's deviation from its prediction.
+  double residual_before = 0.0;
+  double residual_u = 0.0;    ///< ||Fu|| part of residual
+  double gmres_residual = 0.0;  ///< ||b - A W|| at the end of GMRES
+  int gmres_iterations = 0;
+  double solve_time_us = 0.0;  ///< wall time of the update (steady clock)
+};
+
+/// Matrix-free GMRES scratch, sized once (dimension n, at most k iterations).
+struct GmresWorkspace {
+  void resize(int n, int k);
+  Mat basis;      ///< n x (k + 1)
+  Mat hessenberg; ///< (k + 1) x k
+  Vec givens_c, givens_s, g, y, r, w;
+};
+
+/// Condensed multiple-shooting continuation/GMRES solver (CMSCGMRES), DESIGN.md section 4.
+/// Unknowns: inputs U (N x nu; the dummy inputs and multipliers of the bounds are eliminated per
+/// stage by InputBoundCost), states X and costates Lambda (multiple shooting). GMRES runs on dU/dt
+/// only; dX/dt and dLambda/dt follow from the forward and backward recursions.
+/// update() allocates nothing: all scratch lives in the workspace sized by the constructor/resize.
+class CmscgmresSolver {
+ public:
+  CmscgmresSolver(const OptimalControlProblem* problem, const SolverSettings& settings);
+
+  /// Solves the OCP at (t, x0) by Newton iterations (single shooting, matrix-free GMRES) from the
+  /// current input guess (zeros after construction). Returns the final ||F||.
+  SolveInfo initialize(double t, ConstVecRef x0);
+  /// One continuation update at measured state x0 and time t, x0's rate taken as f(x0, u_0).
+  SolveInfo update(double t, ConstVecRef x0);
+  /// As update(), with the measured state's rate given (zero for a state held fixed).
+  SolveInfo update(double t, ConstVecRef x0, ConstVecRef x0dot);
+
+  /// First input of the horizon: the command to apply (may lie slightly outside the bounds; clamp).
+  Eigen::Map<const Vec> firstInput() const { return {u_.data(), nu_}; }
+  const Vec& inputs() const { return u_; }        ///< N*nu, stage i at i*nu
+  const Vec& states() const { return x_; }        ///< (N+1)*nx, x_0 (measured) at 0
+  const Vec& costates() const { return lambda_; } ///< (N+1)*nx, lambda_i at i*nx, i >= 1
+  Vec& mutableInputs() { return u_; }
+  Vec& mutableStates() { return x_; }
+  Vec& mutableCostates() { return lambda_; }
+  /// Drops the warm start: zero inputs and input rate. The next call must be initialize().
+  void reset();
+  bool initialized() const { return initialized_; }
+
+  const SolverSettings& settings() const { return s_; }
+  const OptimalControlProblem& problem() const { return *problem_; }
+  int nx() const { return nx_; }
+  int nu() const { return nu_; }
+  int stages() const { return n_; }
+  double dtau() const { return dtau_; }
+
+  /// Residual pieces of the current (t, x0, U, X, Lambda); fills the internal F buffers.
+  double residualNorm(double t, ConstVecRef x0);
+  /// Condensed operator A(W) at the current point (after residualNorm/update set it up): for tests.
+  void condensedProduct(double t, ConstVecRef x0, ConstVecRef x0dot, ConstVecRef w, VecRef out);
+  /// Fu of a single-shooting roll-out from x0 with inputs `u` (X, Lambda exact): for tests/Newton.
+  void singleShootingFu(double t, ConstVecRef x0, ConstVecRef u, VecRef fu);
+
+ private:
+  void computeResiduals(double t);
+  /// Copies x0 into the solution's first state with every yaw angle unwrapped to within pi of the
+  /// previous one, so that a measured yaw crossing +-pi does not open a 2 pi defect in X.
+  void setInitialState(ConstVecRef x0);
+  /// Roll out from x_start with inputs uin, subtracting defect_scale * (Fx, Flambda) per stage;
+  /// writes states xo, costates lo and Fu into fuo.
+  void rollout(double t, ConstVecRef x_start, ConstVecRef uin, double defect_scale, VecRef xo,
+               VecRef lo, VecRef fuo);
+  /// Matrix-free GMRES from the initial guess x (warm start), at most kmax iterations.
+  template <class Op>
+  SolveStatus gmres(Op&& op, ConstVecRef b, VecRef x, int kmax, GmresWorkspace& ws, int* iters,
+                    double* final_residual);
+
+  const OptimalControlProblem* problem_;
+  SolverSettings s_;
+  int nx_, nu_, n_;
+  double dtau_;
+  bool initialized_ = false;
+  std::vector<int> angle_indices_;  ///< yaw states of all blocks in the stacked state
+  // Solution: U, X, Lambda and the input rate W (GMRES warm start).
+  Vec u_, x_, lambda_, w_;
+  // Residuals at the current point.
+  Vec fx_, fl_, fu_;
+  // Workspace (sized once).
+  Vec x0dot_, x0p_, u_trial_, x1_, l1_, fu1_, x2_, l2_, fu2_, b_, dx_, hx_, stage_dx_;
+  GmresWorkspace gmres_ws_, init_ws_;
+};
+
+}  // namespace fleetmpc

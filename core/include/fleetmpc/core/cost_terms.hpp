@@ -1,0 +1,127 @@
+#pragma once
+#include <memory>
+#include <string>
+
+#include "fleetmpc/core/types.hpp"
+
+namespace fleetmpc {
+
+/// One additive term of the stage cost L(t, x, u) and, optionally, of the terminal cost phi(x).
+/// x and u are the full stacked vectors of the problem; a term knows the offsets it reads.
+/// Gradients are *added* into gx, gu so that terms compose by summation. Terms are const during a
+/// solve; parameters (targets, obstacle positions) change between updates through setters.
+class CostTerm {
+ public:
+  virtual ~CostTerm() = default;
+  virtual std::string name() const = 0;
+  virtual double value(double t, ConstVecRef x, ConstVecRef u) const = 0;
+  virtual void addGradient(double t, ConstVecRef x, ConstVecRef u, VecRef gx, VecRef gu) const = 0;
+  virtual bool hasTerminal() const { return false; }
+  virtual double terminalValue(double /*t*/, ConstVecRef /*x*/) const { return 0.0; }
+  virtual void addTerminalGradient(double /*t*/, ConstVecRef /*x*/, VecRef /*gx*/) const {}
+  /// Projects one stage's inputs back into the region where the term is well-conditioned (a
+  /// safeguard applied by the solver after each update). Default: nothing.
+  virtual void projectInputs(VecRef /*u*/) const {}
+};
+
+using CostTermPtr = std::shared_ptr<CostTerm>;
+
+/// Quadratic tracking of one block, paper eq. (4): (x - x*)' Q (x - x*) + (u - u*)' R (u - u*), with
+/// terminal cost (x_N - x*)' Qf (x_N - x*). Q, R, Qf diagonal. The yaw error (state index yaw_index,
+/// -1 for none) is wrapped to (-pi, pi] so that a turn always goes the short way.
+class QuadraticTrackingCost final : public CostTerm {
+ public:
+  /// x_offset/u_offset: where the block starts in the stacked state and input.
+  QuadraticTrackingCost(int x_offset, int u_offset, const Vec& q, const Vec& r, const Vec& qf,
+                        int yaw_index);
+  std::string name() const override { return "QuadraticTrackingCost"; }
+  void setTarget(const Vec& x_ref);
+  const Vec& target() const { return x_ref_; }
+  void setInputReference(const Vec& u_ref);
+  double value(double t, ConstVecRef x, ConstVecRef u) const override;
+  void addGradient(double t, ConstVecRef x, ConstVecRef u, VecRef gx, VecRef gu) const override;
+  bool hasTerminal() const override { return true; }
+  double terminalValue(double t, ConstVecRef x) const override;
+  void addTerminalGradient(double t, ConstVecRef x, VecRef gx) const override;
+
+ private:
+  double error(ConstVecRef x, int i) const;
+  int x_offset_, u_offset_, yaw_index_;
+  Vec q_, r_, qf_, x_ref_, u_ref_;
+};
+
+/// Settings of the input bounds (paper eq. 6 with the dummy-input method of DESIGN.md section 2).
+struct InputBoundSettings {
+  double r_slack = 0.001;  ///< weight of -v in the stage cost (paper: 0.001), > 0
+  /// The dummy input v = sqrt(rho^2 - (u - ubar)^2) is kept at or above dummy_floor * rho, where rho
+  /// is the half-width of the box. Below it the eliminated cost continues as its second-order Taylor
+  /// expansion, so value, gradient and curvature stay finite for every u. In (0, 1).
+  double dummy_floor = 0.03;
+  /// After each solver update the inputs are projected into [umin - m, umax + m] with
+  /// m = update_margin * rho: a Newton step from the flat interior of the barrier cannot land deep
+  /// in the stiff continuation, where the next step would overshoot back. >= 0.
+  double update_margin = 0.05;
+  void validate() const;
+};
+
+/// Box bounds umin <= u <= umax on some inputs, by the paper's dummy-input method with the dummy v
+/// and multiplier mu eliminated per stage in closed form: C = (u - ubar)^2 + v^2 - rho^2 = 0 and
+/// dH/dv = -r + 2 mu v = 0 give v(u) and mu(u) = r / (2 v), so the stage cost gains -r v(u) and
+/// H_u gains 2 mu (u - ubar) = r (u - ubar) / v. Exactly the paper's optimality conditions wherever
+/// v >= dummy_floor * rho; beyond, a C2 quadratic continuation replaces the singular square root.
+class InputBoundCost final : public CostTerm {
+ public:
+  InputBoundCost(int u_offset, const Vec& umin, const Vec& umax, const InputBoundSettings& s = {});
+  std::string name() const override { return "InputBoundCost"; }
+  double value(double t, ConstVecRef x, ConstVecRef u) const override;
+  void addGradient(double t, ConstVecRef x, ConstVecRef u, VecRef gx, VecRef gu) const override;
+  void projectInputs(VecRef u) const override;
+  /// The eliminated dummy input v(u_i) and multiplier mu(u_i) for input i (for reports and tests).
+  double dummy(int i, double u) const;
+  double multiplier(int i, double u) const;
+
+ private:
+  void valueAndSlope(int i, double u, double* value, double* slope) const;
+  int u_offset_;
+  Vec center_, half_width_, e_switch_;
+  InputBoundSettings s_;
+};
+
+/// Parameters of the sigmoid keep-out cost, paper eq. (13): b / (1 + exp(-a (d^2 - |o - p|^2))).
+struct SigmoidParams {
+  double a = 6.0;  ///< sharpness [1/m^2], > 0
+  double b = 3.0;  ///< height, > 0
+  double d = 1.0;  ///< keep-out distance d_des [m], > 0
+  void validate() const;
+};
+
+/// Value of the sigmoid of eq. (13) at squared distance r2, and its derivative with respect to r2.
+/// Numerically safe for any r2 (no overflow far away or deep inside).
+void sigmoidOfSquaredDistance(const SigmoidParams& p, double r2, double* value, double* d_dr2);
+
+/// Sigmoid collision avoidance between a point p of the state (a drone's position) and an obstacle
+/// o that is either another part of the state (a drone, or a moving obstacle carried as states,
+/// paper section IV-A) or a fixed point. Paper eq. (13).
+class SigmoidAvoidanceCost final : public CostTerm {
+ public:
+  /// p = x[p_offset .. +3), o = x[o_offset .. +3).
+  static std::shared_ptr<SigmoidAvoidanceCost> betweenStates(int p_offset, int o_offset,
+                                                             const SigmoidParams& params);
+  /// p = x[p_offset .. +3), o fixed.
+  static std::shared_ptr<SigmoidAvoidanceCost> toPoint(int p_offset, const Vec3& o,
+                                                       const SigmoidParams& params);
+  std::string name() const override { return "SigmoidAvoidanceCost"; }
+  double value(double t, ConstVecRef x, ConstVecRef u) const override;
+  void addGradient(double t, ConstVecRef x, ConstVecRef u, VecRef gx, VecRef gu) const override;
+  const SigmoidParams& params() const { return params_; }
+
+  SigmoidAvoidanceCost(int p_offset, int o_offset, const Vec3& o, const SigmoidParams& params);
+
+ private:
+  Vec3 obstacle(ConstVecRef x) const;
+  int p_offset_, o_offset_;
+  Vec3 o_fixed_;
+  SigmoidParams params_;
+};
+
+}  // namespace fleetmpc

@@ -1,0 +1,51 @@
+#pragma once
+#include <vector>
+
+#include "fleetmpc/core/cost_terms.hpp"
+#include "fleetmpc/core/dynamics.hpp"
+
+namespace fleetmpc {
+
+/// The optimal control problem of paper eq. (4)-(8) on a stacked state: dynamics blocks (drones,
+/// obstacles carried as states) placed one after the other in x and u, and a sum of cost terms.
+/// The solver sees only the Hamiltonian H = L + lambda' f and its derivatives; it knows nothing of
+/// what the blocks are.
+class OptimalControlProblem {
+ public:
+  struct Block {
+    DynamicsModelPtr model;
+    int x_offset;
+    int u_offset;
+  };
+
+  /// Appends a block; returns its index. Its offsets are the current nx(), nu().
+  int addBlock(DynamicsModelPtr model);
+  void addCost(CostTermPtr cost);
+
+  int nx() const { return nx_; }
+  int nu() const { return nu_; }
+  const std::vector<Block>& blocks() const { return blocks_; }
+  const std::vector<CostTermPtr>& costs() const { return costs_; }
+
+  /// dx = f(x, u) for the stacked state.
+  void dynamics(ConstVecRef x, ConstVecRef u, VecRef dx) const;
+  /// hx = H_x, hu = H_u at (t, x, u, lambda): cost gradients plus f_x' lambda, f_u' lambda.
+  void hamiltonianGradient(double t, ConstVecRef x, ConstVecRef u, ConstVecRef lambda, VecRef hx,
+                           VecRef hu) const;
+  /// phix = phi_x(x), the terminal cost gradient.
+  void terminalGradient(double t, ConstVecRef x, VecRef phix) const;
+  /// Applies every term's projectInputs() to one stage's inputs.
+  void projectInputs(VecRef u) const;
+  double stageCost(double t, ConstVecRef x, ConstVecRef u) const;
+  double terminalCost(double t, ConstVecRef x) const;
+  /// Dense stacked Jacobians (tests and the reference solve only; allocates nothing if sized).
+  void dynamicsJacobians(ConstVecRef x, ConstVecRef u, MatRef fx, MatRef fu) const;
+
+ private:
+  std::vector<Block> blocks_;
+  std::vector<CostTermPtr> costs_;
+  int nx_ = 0;
+  int nu_ = 0;
+};
+
+}  // namespace fleetmpc

@@ -1,0 +1,58 @@
+#pragma once
+#include "fleetmpc/core/dynamics.hpp"
+
+namespace fleetmpc {
+
+/// Parameters of the semilinear velocity-command quadrotor model (paper eq. 3). Defaults: the
+/// Parrot AR.Drone 2.0 identification of the paper (section II-A). Another drone type is another
+/// parameter set. Ranges: any finite values; b_* != 0 for the input to act.
+struct VelocityDroneParams {
+  double a_z = 0.0, b_z = 1.0;
+  double a_psi = 0.0, b_psi = 1.6;
+  double a_f = -0.5092, b_f = 1.458;
+  double a_s = -0.5092, b_s = 1.458;
+  /// Throws std::invalid_argument naming the field if a parameter is not finite.
+  void validate() const;
+};
+
+/// Velocity-command quadrotor, paper eq. (3), with the sign of eq. (3) for u_s (positive = left).
+/// State  x = [x_W, y_W, z_W, psi, vx_V, vy_V], input u = [u_f, u_s, u_z, u_psi].
+class VelocityDroneModel final : public DynamicsModel {
+ public:
+  static constexpr int kNx = 6;
+  static constexpr int kNu = 4;
+  enum State { kX = 0, kY, kZ, kPsi, kVx, kVy };
+  enum Input { kUf = 0, kUs, kUz, kUpsi };
+
+  explicit VelocityDroneModel(const VelocityDroneParams& params = {});
+  const VelocityDroneParams& params() const { return p_; }
+
+  std::string name() const override { return "VelocityDroneModel"; }
+  int nx() const override { return kNx; }
+  int nu() const override { return kNu; }
+  int positionIndex() const override { return kX; }
+  int yawIndex() const override { return kPsi; }
+  void f(ConstVecRef x, ConstVecRef u, VecRef dx) const override;
+  void addVjp(ConstVecRef x, ConstVecRef u, ConstVecRef lambda, VecRef hx,
+              VecRef hu) const override;
+  void jacobians(ConstVecRef x, ConstVecRef u, MatRef fx, MatRef fu) const override;
+
+ private:
+  VelocityDroneParams p_;
+};
+
+/// A point moving at constant velocity, carried as extra states so that the controller predicts a
+/// moving obstacle over the horizon (paper section IV-A): x = [p (3), v (3)], p' = v, v' = 0, no input.
+class ConstantVelocityPoint final : public DynamicsModel {
+ public:
+  std::string name() const override { return "ConstantVelocityPoint"; }
+  int nx() const override { return 6; }
+  int nu() const override { return 0; }
+  int positionIndex() const override { return 0; }
+  void f(ConstVecRef x, ConstVecRef u, VecRef dx) const override;
+  void addVjp(ConstVecRef x, ConstVecRef u, ConstVecRef lambda, VecRef hx,
+              VecRef hu) const override;
+  void jacobians(ConstVecRef x, ConstVecRef u, MatRef fx, MatRef fu) const override;
+};
+
+}  // namespace fleetmpc

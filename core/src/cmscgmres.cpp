@@ -1,0 +1,368 @@
+#include "fleetmpc/core/cmscgmres.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace fleetmpc {
+namespace {
+
+std::string num(double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.17g", v);
+  return buf;
+}
+
+void requirePositive(const char* field, double v) {
+  if (!(std::isfinite(v) && v > 0.0)) {
+    throw std::invalid_argument(std::string("SolverSettings.") + field +
+                                " must be finite and > 0, got " + num(v));
+  }
+}
+
+void requireAtLeastOne(const char* field, int v) {
+  if (v < 1) {
+    throw std::invalid_argument(std::string("SolverSettings.") + field + " must be >= 1, got " +
+                                std::to_string(v));
+  }
+}
+
+}  // namespace
+
+void SolverSettings::validate() const {
+  requirePositive("horizon", horizon);
+  requireAtLeastOne("stages", stages);
+  requirePositive("fd_step", fd_step);
+  requireAtLeastOne("kmax", kmax);
+  requirePositive("zeta", zeta);
+  requirePositive("sampling_period", sampling_period);
+  requireAtLeastOne("init_max_iterations", init_max_iterations);
+  requirePositive("init_tolerance", init_tolerance);
+  requireAtLeastOne("init_kmax", init_kmax);
+  requirePositive("divergence_residual", divergence_residual);
+  if (fd_step * zeta >= 1.0) {
+    throw std::invalid_argument("SolverSettings: fd_step * zeta must be < 1, got " +
+                                num(fd_step * zeta));
+  }
+}
+
+const char* toString(SolveStatus s) {
+  switch (s) {
+    case SolveStatus::kOk: return "ok";
+    case SolveStatus::kNonFinite: return "non_finite";
+    case SolveStatus::kGmresBreakdown: return "gmres_breakdown";
+    case SolveStatus::kDiverged: return "diverged";
+    case SolveStatus::kNotInitialized: return "not_initialized";
+  }
+  return "unknown";
+}
+
+void GmresWorkspace::resize(int n, int k) {
+  basis = Mat::Zero(n, k + 1);
+  hessenberg = Mat::Zero(k + 1, k);
+  givens_c = Vec::Zero(k);
+  givens_s = Vec::Zero(k);
+  g = Vec::Zero(k + 1);
+  y = Vec::Zero(k);
+  r = Vec::Zero(n);
+  w = Vec::Zero(n);
+}
+
+CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
+                                 const SolverSettings& settings)
+    : problem_(problem), s_(settings) {
+  if (!problem_) throw std::invalid_argument("CmscgmresSolver: null problem");
+  s_.validate();
+  nx_ = problem_->nx();
+  nu_ = problem_->nu();
+  n_ = s_.stages;
+  if (nu_ < 1) throw std::invalid_argument("CmscgmresSolver: the problem has no inputs");
+  dtau_ = s_.horizon / n_;
+  const int nxs = (n_ + 1) * nx_, nus = n_ * nu_;
+  for (Vec* v : {&x_, &lambda_, &fx_, &fl_, &x1_, &l1_, &x2_, &l2_}) *v = Vec::Zero(nxs);
+  for (Vec* v : {&u_, &w_, &fu_, &u_trial_, &fu1_, &fu2_, &b_}) *v = Vec::Zero(nus);
+  for (Vec* v : {&x0dot_, &x0p_, &dx_, &hx_, &stage_dx_}) *v = Vec::Zero(nx_);
+  for (const auto& b : problem_->blocks()) {
+    if (b.model->yawIndex() >= 0) angle_indices_.push_back(b.x_offset + b.model->yawIndex());
+  }
+  gmres_ws_.resize(nus, std::min(s_.kmax, nus));
+  init_ws_.resize(nus, std::min(s_.init_kmax, nus));
+}
+
+void CmscgmresSolver::reset() {
+  u_.setZero();
+  w_.setZero();
+  x_.setZero();
+  lambda_.setZero();
+  initialized_ = false;
+}
+
+void CmscgmresSolver::setInitialState(ConstVecRef x0) {
+  for (int i : angle_indices_) hx_[i] = x_[i] + wrapAngle(x0[i] - x_[i]);
+  x_.head(nx_) = x0;
+  for (int i : angle_indices_) x_[i] = hx_[i];
+}
+
+// Residuals of the discretised optimality conditions (DESIGN.md section 4) at the stored point.
+void CmscgmresSolver::computeResiduals(double t) {
+  for (int i = 0; i < n_; ++i) {
+    problem_->dynamics(x_.segment(i * nx_, nx_), u_.segment(i * nu_, nu_), dx_);
+    fx_.segment((i + 1) * nx_, nx_) =
+        x_.segment(i * nx_, nx_) + dtau_ * dx_ - x_.segment((i + 1) * nx_, nx_);
+  }
+  problem_->terminalGradient(t + s_.horizon, x_.segment(n_ * nx_, nx_), hx_);
+  fl_.segment(n_ * nx_, nx_) = hx_ - lambda_.segment(n_ * nx_, nx_);
+  for (int i = n_ - 1; i >= 0; --i) {
+    problem_->hamiltonianGradient(t + i * dtau_, x_.segment(i * nx_, nx_),
+                                  u_.segment(i * nu_, nu_),
+                                  lambda_.segment((i + 1) * nx_, nx_), hx_,
+                                  fu_.segment(i * nu_, nu_));
+    if (i >= 1) {
+      fl_.segment(i * nx_, nx_) = lambda_.segment((i + 1) * nx_, nx_) + dtau_ * hx_ -
+                                  lambda_.segment(i * nx_, nx_);
+    }
+  }
+}
+
+// Forward state and backward costate recursions with the defects scaled by defect_scale:
+// x_{i+1} = x_i + f dtau - s Fx_{i+1},  lambda_i = lambda_{i+1} + H_x dtau - s Flambda_i.
+// With s = 1 - h zeta the defects of the trial trajectory are those of the current one shrunk at
+// the continuation rate (condensing); with s = 0 it is a single-shooting roll-out.
+void CmscgmresSolver::rollout(double t, ConstVecRef x_start, ConstVecRef uin, double defect_scale,
+                              VecRef xo, VecRef lo, VecRef fuo) {
+  const bool defects = defect_scale != 0.0;
+  xo.head(nx_) = x_start;
+  for (int i = 0; i < n_; ++i) {
+    problem_->dynamics(xo.segment(i * nx_, nx_), uin.segment(i * nu_, nu_), dx_);
+    xo.segment((i + 1) * nx_, nx_) = xo.segment(i * nx_, nx_) + dtau_ * dx_;
+    if (defects) xo.segment((i + 1) * nx_, nx_) -= defect_scale * fx_.segment((i + 1) * nx_, nx_);
+  }
+  problem_->terminalGradient(t + s_.horizon, xo.segment(n_ * nx_, nx_), hx_);
+  lo.segment(n_ * nx_, nx_) = hx_;
+  if (defects) lo.segment(n_ * nx_, nx_) -= defect_scale * fl_.segment(n_ * nx_, nx_);
+  for (int i = n_ - 1; i >= 0; --i) {
+    problem_->hamiltonianGradient(t + i * dtau_, xo.segment(i * nx_, nx_),
+                                  uin.segment(i * nu_, nu_), lo.segment((i + 1) * nx_, nx_), hx_,
+                                  fuo.segment(i * nu_, nu_));
+    if (i >= 1) {
+      lo.segment(i * nx_, nx_) = lo.segment((i + 1) * nx_, nx_) + dtau_ * hx_;
+      if (defects) lo.segment(i * nx_, nx_) -= defect_scale * fl_.segment(i * nx_, nx_);
+    }
+  }
+}
+
+template <class Op>
+SolveStatus CmscgmresSolver::gmres(Op&& op, ConstVecRef b, VecRef x, int kmax, GmresWorkspace& ws,
+                                   int* iters, double* final_residual) {
+  kmax = std::min<int>(kmax, static_cast<int>(ws.hessenberg.cols()));
+  *iters = 0;
+  if (x.isZero(0.0)) {
+    ws.r = b;
+  } else {
+    op(x, ws.w);
+    ws.r = b - ws.w;
+  }
+  const double beta = ws.r.norm();
+  *final_residual = beta;
+  if (!std::isfinite(beta)) return SolveStatus::kNonFinite;
+  // Already solved (e.g. started exactly at the optimum): nothing to do, and no 0/0 below.
+  if (beta <= 1e-300) return SolveStatus::kOk;
+  auto& V = ws.basis;
+  auto& H = ws.hessenberg;
+  V.col(0) = ws.r / beta;
+  ws.g.setZero();
+  ws.g[0] = beta;
+  int k = 0;
+  while (k < kmax) {
+    op(V.col(k), ws.w);
+    for (int j = 0; j <= k; ++j) {  // modified Gram-Schmidt
+      H(j, k) = ws.w.dot(V.col(j));
+      ws.w -= H(j, k) * V.col(j);
+    }
+    const double hnext = ws.w.norm();
+    H(k + 1, k) = hnext;
+    for (int j = 0; j < k; ++j) {  // previous Givens rotations
+      const double a = H(j, k), c = H(j + 1, k);
+      H(j, k) = ws.givens_c[j] * a + ws.givens_s[j] * c;
+      H(j + 1, k) = -ws.givens_s[j] * a + ws.givens_c[j] * c;
+    }
+    const double denom = std::hypot(H(k, k), H(k + 1, k));
+    if (!std::isfinite(denom)) return SolveStatus::kNonFinite;
+    if (denom == 0.0) {  // A v_k lies in the span of the basis with zero component: singular.
+      if (k == 0) return SolveStatus::kGmresBreakdown;
+      break;
+    }
+    ws.givens_c[k] = H(k, k) / denom;
+    ws.givens_s[k] = H(k + 1, k) / denom;
+    H(k, k) = denom;
+    H(k + 1, k) = 0.0;
+    ws.g[k + 1] = -ws.givens_s[k] * ws.g[k];
+    ws.g[k] = ws.givens_c[k] * ws.g[k];
+    ++k;
+    // Happy breakdown: the Krylov space is invariant, the least-squares solution is exact.
+    if (hnext <= 1e-14 * beta) break;
+    if (k < kmax) V.col(k) = ws.w / hnext;
+  }
+  // Back substitution on the rotated (upper-triangular) Hessenberg matrix.
+  for (int i = k - 1; i >= 0; --i) {
+    double sum = ws.g[i];
+    for (int j = i + 1; j < k; ++j) sum -= H(i, j) * ws.y[j];
+    ws.y[i] = sum / H(i, i);
+  }
+  for (int j = 0; j < k; ++j) x += ws.y[j] * V.col(j);
+  *iters = k;
+  *final_residual = std::abs(ws.g[k]);
+  return std::isfinite(*final_residual) ? SolveStatus::kOk : SolveStatus::kNonFinite;
+}
+
+SolveInfo CmscgmresSolver::initialize(double t, ConstVecRef x0) {
+  const auto start = std::chrono::steady_clock::now();
+  SolveInfo info;
+  x0p_ = x0;
+  fx_.setZero();
+  fl_.setZero();
+  rollout(t, x0p_, u_, 0.0, x_, lambda_, fu_);
+  double norm = fu_.norm();
+  int total_iters = 0;
+  for (int it = 0; it < s_.init_max_iterations && norm > s_.init_tolerance; ++it) {
+    if (!std::isfinite(norm)) break;
+    // Newton step J dU = -Fu with J v = (Fu(U + eps v) - Fu(U)) / eps, single shooting.
+    const double eps = 1e-7 * (1.0 + u_.norm());
+    auto jac = [&](ConstVecRef v, VecRef out) {
+      u_trial_ = u_ + eps * v;
+      rollout(t, x0p_, u_trial_, 0.0, x2_, l2_, fu2_);
+      out = (fu2_ - fu_) / eps;
+    };
+    b_ = -fu_;
+    w_.setZero();
+    int iters = 0;
+    double gres = 0.0;
+    const SolveStatus st = gmres(jac, b_, w_, s_.init_kmax, init_ws_, &iters, &gres);
+    total_iters += iters;
+    if (st != SolveStatus::kOk) {
+      info.status = st;
+      break;
+    }
+    // Backtracking on ||Fu|| keeps Newton safe far from the solution.
+    double alpha = 1.0;
+    bool accepted = false;
+    for (int ls = 0; ls < 30; ++ls, alpha *= 0.5) {
+      u_trial_ = u_ + alpha * w_;
+      rollout(t, x0p_, u_trial_, 0.0, x2_, l2_, fu2_);
+      const double trial = fu2_.norm();
+      if (std::isfinite(trial) && trial < (1.0 - 1e-4 * alpha) * norm) {
+        accepted = true;
+        break;
+      }
+    }
+    if (!accepted) break;  // no more progress at this precision
+    u_ = u_trial_;
+    rollout(t, x0p_, u_, 0.0, x_, lambda_, fu_);
+    norm = fu_.norm();
+  }
+  w_.setZero();
+  fx_.setZero();
+  fl_.setZero();
+  info.residual = norm;
+  info.residual_u = norm;
+  info.gmres_iterations = total_iters;
+  if (!std::isfinite(norm)) {
+    info.status = SolveStatus::kNonFinite;
+  } else if (info.status == SolveStatus::kNotInitialized) {
+    info.status = SolveStatus::kOk;
+  }
+  initialized_ = info.status == SolveStatus::kOk;
+  info.solve_time_us =
+      std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count();
+  return info;
+}
+
+SolveInfo CmscgmresSolver::update(double t, ConstVecRef x0) {
+  problem_->dynamics(x0, u_.head(nu_), x0dot_);
+  return update(t, x0, x0dot_);
+}
+
+SolveInfo CmscgmresSolver::update(double t, ConstVecRef x0, ConstVecRef x0dot) {
+  const auto start = std::chrono::steady_clock::now();
+  SolveInfo info;
+  auto finish = [&](SolveStatus st) {
+    info.status = st;
+    info.solve_time_us =
+        std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start)
+            .count();
+    return info;
+  };
+  if (!initialized_) return finish(SolveStatus::kNotInitialized);
+  const double h = s_.fd_step, zeta = s_.zeta, dt = s_.sampling_period;
+  const double shrink = 1.0 - h * zeta;
+
+  setInitialState(x0);
+  computeResiduals(t);
+  info.residual_before = std::sqrt(fx_.squaredNorm() + fl_.squaredNorm() + fu_.squaredNorm());
+  if (!std::isfinite(info.residual_before) || !x0dot.allFinite()) {
+    return finish(SolveStatus::kNonFinite);
+  }
+
+  // Trial trajectory at t + h from x0 + h x0dot with the current U and shrunk defects.
+  x0p_ = x_.head(nx_) + h * x0dot;
+  rollout(t + h, x0p_, u_, shrink, x1_, l1_, fu1_);
+  b_ = -zeta * fu_ - (fu1_ - fu_) / h;
+  auto condensed = [&](ConstVecRef v, VecRef out) {
+    u_trial_ = u_ + h * v;
+    rollout(t + h, x0p_, u_trial_, shrink, x2_, l2_, fu2_);
+    out = (fu2_ - fu1_) / h;
+  };
+  const SolveStatus st =
+      gmres(condensed, b_, w_, s_.kmax, gmres_ws_, &info.gmres_iterations, &info.gmres_residual);
+  if (st != SolveStatus::kOk) {
+    w_.setZero();
+    return finish(st);
+  }
+  // Expansion: dX/dt and dLambda/dt from the same recursions with the solved input rate.
+  u_trial_ = u_ + h * w_;
+  rollout(t + h, x0p_, u_trial_, shrink, x2_, l2_, fu2_);
+  if (!w_.allFinite() || !x2_.allFinite() || !l2_.allFinite()) {
+    w_.setZero();
+    return finish(SolveStatus::kNonFinite);
+  }
+  u_ += dt * w_;
+  for (int i = 0; i < n_; ++i) problem_->projectInputs(u_.segment(i * nu_, nu_));
+  const int tail = n_ * nx_;
+  x_.tail(tail) += (dt / h) * (x2_.tail(tail) - x_.tail(tail));
+  lambda_.tail(tail) += (dt / h) * (l2_.tail(tail) - lambda_.tail(tail));
+  // Residual of the updated solution at the point it was made for.
+  stage_dx_ = x_.head(nx_);
+  x_.head(nx_) += dt * x0dot;
+  computeResiduals(t + dt);
+  x_.head(nx_) = stage_dx_;
+  info.residual_u = fu_.norm();
+  info.residual = std::sqrt(fx_.squaredNorm() + fl_.squaredNorm() + fu_.squaredNorm());
+  if (!std::isfinite(info.residual)) return finish(SolveStatus::kNonFinite);
+  return finish(info.residual > s_.divergence_residual ? SolveStatus::kDiverged : SolveStatus::kOk);
+}
+
+double CmscgmresSolver::residualNorm(double t, ConstVecRef x0) {
+  setInitialState(x0);
+  computeResiduals(t);
+  return std::sqrt(fx_.squaredNorm() + fl_.squaredNorm() + fu_.squaredNorm());
+}
+
+void CmscgmresSolver::condensedProduct(double t, ConstVecRef x0, ConstVecRef x0dot, ConstVecRef w,
+                                       VecRef out) {
+  const double h = s_.fd_step, shrink = 1.0 - h * s_.zeta;
+  residualNorm(t, x0);
+  x0p_ = x_.head(nx_) + h * x0dot;
+  rollout(t + h, x0p_, u_, shrink, x1_, l1_, fu1_);
+  u_trial_ = u_ + h * w;
+  rollout(t + h, x0p_, u_trial_, shrink, x2_, l2_, fu2_);
+  out = (fu2_ - fu1_) / h;
+}
+
+void CmscgmresSolver::singleShootingFu(double t, ConstVecRef x0, ConstVecRef u, VecRef fu) {
+  x0p_ = x0;
+  rollout(t, x0p_, u, 0.0, x2_, l2_, fu);
+}
+
+}  // namespace fleetmpc

@@ -1,0 +1,262 @@
+#include "fleetmpc/core/cost_terms.hpp"
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace fleetmpc {
+namespace {
+
+std::string num(double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.17g", v);
+  return buf;
+}
+
+void requireSize(const char* cls, const char* field, const Vec& v, Eigen::Index n) {
+  if (v.size() != n) {
+    throw std::invalid_argument(std::string(cls) + "." + field + " must have " +
+                                std::to_string(n) + " entries, got " + std::to_string(v.size()));
+  }
+}
+
+void requireFiniteNonNegative(const char* cls, const char* field, const Vec& v) {
+  for (Eigen::Index i = 0; i < v.size(); ++i) {
+    if (!std::isfinite(v[i]) || v[i] < 0.0) {
+      throw std::invalid_argument(std::string(cls) + "." + field + "[" + std::to_string(i) +
+                                  "] must be finite and >= 0, got " + num(v[i]));
+    }
+  }
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------- QuadraticTrackingCost (eq. 4)
+
+QuadraticTrackingCost::QuadraticTrackingCost(int x_offset, int u_offset, const Vec& q, const Vec& r,
+                                             const Vec& qf, int yaw_index)
+    : x_offset_(x_offset), u_offset_(u_offset), yaw_index_(yaw_index), q_(q), r_(r), qf_(qf) {
+  requireSize("QuadraticTrackingCost", "qf", qf, q.size());
+  requireFiniteNonNegative("QuadraticTrackingCost", "q", q);
+  requireFiniteNonNegative("QuadraticTrackingCost", "r", r);
+  requireFiniteNonNegative("QuadraticTrackingCost", "qf", qf);
+  if (yaw_index >= q.size()) {
+    throw std::invalid_argument("QuadraticTrackingCost.yaw_index out of range: " +
+                                std::to_string(yaw_index));
+  }
+  x_ref_ = Vec::Zero(q.size());
+  u_ref_ = Vec::Zero(r.size());
+}
+
+void QuadraticTrackingCost::setTarget(const Vec& x_ref) {
+  requireSize("QuadraticTrackingCost", "target", x_ref, q_.size());
+  if (!x_ref.allFinite()) throw std::invalid_argument("QuadraticTrackingCost.target must be finite");
+  x_ref_ = x_ref;
+}
+
+void QuadraticTrackingCost::setInputReference(const Vec& u_ref) {
+  requireSize("QuadraticTrackingCost", "input_reference", u_ref, r_.size());
+  if (!u_ref.allFinite()) {
+    throw std::invalid_argument("QuadraticTrackingCost.input_reference must be finite");
+  }
+  u_ref_ = u_ref;
+}
+
+double QuadraticTrackingCost::error(ConstVecRef x, int i) const {
+  const double e = x[x_offset_ + i] - x_ref_[i];
+  return i == yaw_index_ ? wrapAngle(e) : e;
+}
+
+double QuadraticTrackingCost::value(double, ConstVecRef x, ConstVecRef u) const {
+  double v = 0.0;
+  for (int i = 0; i < q_.size(); ++i) v += q_[i] * error(x, i) * error(x, i);
+  for (int j = 0; j < r_.size(); ++j) {
+    const double e = u[u_offset_ + j] - u_ref_[j];
+    v += r_[j] * e * e;
+  }
+  return v;
+}
+
+void QuadraticTrackingCost::addGradient(double, ConstVecRef x, ConstVecRef u, VecRef gx,
+                                        VecRef gu) const {
+  for (int i = 0; i < q_.size(); ++i) gx[x_offset_ + i] += 2.0 * q_[i] * error(x, i);
+  for (int j = 0; j < r_.size(); ++j) gu[u_offset_ + j] += 2.0 * r_[j] * (u[u_offset_ + j] - u_ref_[j]);
+}
+
+double QuadraticTrackingCost::terminalValue(double, ConstVecRef x) const {
+  double v = 0.0;
+  for (int i = 0; i < qf_.size(); ++i) v += qf_[i] * error(x, i) * error(x, i);
+  return v;
+}
+
+void QuadraticTrackingCost::addTerminalGradient(double, ConstVecRef x, VecRef gx) const {
+  for (int i = 0; i < qf_.size(); ++i) gx[x_offset_ + i] += 2.0 * qf_[i] * error(x, i);
+}
+
+// ---------------------------------------------------------------- InputBoundCost (eq. 6)
+
+void InputBoundSettings::validate() const {
+  if (!(std::isfinite(r_slack) && r_slack > 0.0)) {
+    throw std::invalid_argument("InputBoundSettings.r_slack must be finite and > 0, got " +
+                                num(r_slack));
+  }
+  if (!(dummy_floor > 0.0 && dummy_floor < 1.0)) {
+    throw std::invalid_argument("InputBoundSettings.dummy_floor must be in (0, 1), got " +
+                                num(dummy_floor));
+  }
+  if (!(std::isfinite(update_margin) && update_margin >= 0.0)) {
+    throw std::invalid_argument("InputBoundSettings.update_margin must be finite and >= 0, got " +
+                                num(update_margin));
+  }
+}
+
+InputBoundCost::InputBoundCost(int u_offset, const Vec& umin, const Vec& umax,
+                               const InputBoundSettings& s)
+    : u_offset_(u_offset), s_(s) {
+  s_.validate();
+  requireSize("InputBoundCost", "umax", umax, umin.size());
+  center_.resize(umin.size());
+  half_width_.resize(umin.size());
+  e_switch_.resize(umin.size());
+  for (Eigen::Index i = 0; i < umin.size(); ++i) {
+    if (!(std::isfinite(umin[i]) && std::isfinite(umax[i]) && umax[i] > umin[i])) {
+      throw std::invalid_argument("InputBoundCost: bounds of input " + std::to_string(i) +
+                                  " must be finite with umin < umax, got [" + num(umin[i]) + ", " +
+                                  num(umax[i]) + "]");
+    }
+    center_[i] = 0.5 * (umax[i] + umin[i]);
+    half_width_[i] = 0.5 * (umax[i] - umin[i]);
+    e_switch_[i] = half_width_[i] * std::sqrt(1.0 - s_.dummy_floor * s_.dummy_floor);
+  }
+}
+
+void InputBoundCost::valueAndSlope(int i, double u, double* value, double* slope) const {
+  const double r = s_.r_slack, rho = half_width_[i];
+  const double e = u - center_[i];
+  const double ae = std::abs(e);
+  if (ae <= e_switch_[i]) {
+    const double v = std::sqrt(rho * rho - e * e);  // the dummy input of C = 0
+    *value = -r * v;
+    *slope = r * e / v;  // = 2 mu (u - ubar) with mu = r / (2 v)
+    return;
+  }
+  // Second-order Taylor continuation at |e| = e_switch (v = dummy_floor * rho): C2, finite.
+  const double vs = s_.dummy_floor * rho;
+  const double es = e_switch_[i];
+  const double g1 = r * es / vs, g2 = r * rho * rho / (vs * vs * vs);
+  const double de = ae - es;
+  *value = -r * vs + g1 * de + 0.5 * g2 * de * de;
+  *slope = std::copysign(g1 + g2 * de, e);
+}
+
+double InputBoundCost::value(double, ConstVecRef, ConstVecRef u) const {
+  double total = 0.0;
+  for (int i = 0; i < center_.size(); ++i) {
+    double v, g;
+    valueAndSlope(i, u[u_offset_ + i], &v, &g);
+    total += v;
+  }
+  return total;
+}
+
+void InputBoundCost::addGradient(double, ConstVecRef, ConstVecRef u, VecRef, VecRef gu) const {
+  for (int i = 0; i < center_.size(); ++i) {
+    double v, g;
+    valueAndSlope(i, u[u_offset_ + i], &v, &g);
+    gu[u_offset_ + i] += g;
+  }
+}
+
+void InputBoundCost::projectInputs(VecRef u) const {
+  for (int i = 0; i < center_.size(); ++i) {
+    const double limit = half_width_[i] * (1.0 + s_.update_margin);
+    double& ui = u[u_offset_ + i];
+    ui = std::min(std::max(ui, center_[i] - limit), center_[i] + limit);
+  }
+}
+
+double InputBoundCost::multiplier(int i, double u) const {
+  const double e = u - center_[i];
+  if (e == 0.0) return s_.r_slack / (2.0 * half_width_[i]);
+  double v, g;
+  valueAndSlope(i, u, &v, &g);
+  return g / (2.0 * e);
+}
+
+double InputBoundCost::dummy(int i, double u) const { return s_.r_slack / (2.0 * multiplier(i, u)); }
+
+// ---------------------------------------------------------------- SigmoidAvoidanceCost (eq. 13)
+
+void SigmoidParams::validate() const {
+  const std::pair<const char*, double> fields[] = {{"a", a}, {"b", b}, {"d", d}};
+  for (const auto& [key, value] : fields) {
+    if (!(std::isfinite(value) && value > 0.0)) {
+      throw std::invalid_argument(std::string("SigmoidParams.") + key +
+                                  " must be finite and > 0, got " + num(value));
+    }
+  }
+}
+
+void sigmoidOfSquaredDistance(const SigmoidParams& p, double r2, double* value, double* d_dr2) {
+  const double s = p.a * (p.d * p.d - r2);
+  // sigma = 1 / (1 + e^-s) evaluated without overflow on either side.
+  double sigma, one_minus;
+  if (s >= 0.0) {
+    const double z = std::exp(-s);
+    sigma = 1.0 / (1.0 + z);
+    one_minus = z / (1.0 + z);
+  } else {
+    const double z = std::exp(s);
+    sigma = z / (1.0 + z);
+    one_minus = 1.0 / (1.0 + z);
+  }
+  *value = p.b * sigma;
+  *d_dr2 = -p.a * p.b * sigma * one_minus;
+}
+
+SigmoidAvoidanceCost::SigmoidAvoidanceCost(int p_offset, int o_offset, const Vec3& o,
+                                           const SigmoidParams& params)
+    : p_offset_(p_offset), o_offset_(o_offset), o_fixed_(o), params_(params) {
+  params_.validate();
+  if (p_offset < 0) throw std::invalid_argument("SigmoidAvoidanceCost.p_offset must be >= 0");
+  if (o_offset == p_offset) {
+    throw std::invalid_argument("SigmoidAvoidanceCost: point and obstacle are the same state");
+  }
+  if (o_offset < 0 && !o.allFinite()) {
+    throw std::invalid_argument("SigmoidAvoidanceCost: fixed obstacle position must be finite");
+  }
+}
+
+std::shared_ptr<SigmoidAvoidanceCost> SigmoidAvoidanceCost::betweenStates(
+    int p_offset, int o_offset, const SigmoidParams& params) {
+  if (o_offset < 0) throw std::invalid_argument("SigmoidAvoidanceCost.o_offset must be >= 0");
+  return std::make_shared<SigmoidAvoidanceCost>(p_offset, o_offset, Vec3::Zero(), params);
+}
+
+std::shared_ptr<SigmoidAvoidanceCost> SigmoidAvoidanceCost::toPoint(int p_offset, const Vec3& o,
+                                                                    const SigmoidParams& params) {
+  return std::make_shared<SigmoidAvoidanceCost>(p_offset, -1, o, params);
+}
+
+Vec3 SigmoidAvoidanceCost::obstacle(ConstVecRef x) const {
+  return o_offset_ >= 0 ? Vec3(x.segment<3>(o_offset_)) : o_fixed_;
+}
+
+double SigmoidAvoidanceCost::value(double, ConstVecRef x, ConstVecRef) const {
+  const Vec3 diff = x.segment<3>(p_offset_) - obstacle(x);
+  double v, dv;
+  sigmoidOfSquaredDistance(params_, diff.squaredNorm(), &v, &dv);
+  return v;
+}
+
+void SigmoidAvoidanceCost::addGradient(double, ConstVecRef x, ConstVecRef, VecRef gx,
+                                       VecRef) const {
+  const Vec3 diff = x.segment<3>(p_offset_) - obstacle(x);
+  double v, dv;
+  sigmoidOfSquaredDistance(params_, diff.squaredNorm(), &v, &dv);
+  const Vec3 gp = 2.0 * dv * diff;  // d|p - o|^2 / dp = 2 (p - o)
+  gx.segment<3>(p_offset_) += gp;
+  if (o_offset_ >= 0) gx.segment<3>(o_offset_) -= gp;
+}
+
+}  // namespace fleetmpc

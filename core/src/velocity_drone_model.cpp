@@ -1,0 +1,92 @@
+#include "fleetmpc/core/velocity_drone_model.hpp"
+
+#include <cmath>
+#include <stdexcept>
+
+namespace fleetmpc {
+
+double wrapAngle(double angle) {
+  // remainder() maps to [-pi, pi]; move -pi to +pi for the half-open interval (-pi, pi].
+  double w = std::remainder(angle, 2.0 * M_PI);
+  return w <= -M_PI ? w + 2.0 * M_PI : w;
+}
+
+void VelocityDroneParams::validate() const {
+  const std::pair<const char*, double> fields[] = {{"a_z", a_z},     {"b_z", b_z}, {"a_psi", a_psi},
+                                                   {"b_psi", b_psi}, {"a_f", a_f}, {"b_f", b_f},
+                                                   {"a_s", a_s},     {"b_s", b_s}};
+  for (const auto& [key, value] : fields) {
+    if (!std::isfinite(value)) {
+      throw std::invalid_argument(std::string("VelocityDroneParams.") + key +
+                                  " must be finite, got " + std::to_string(value));
+    }
+  }
+}
+
+VelocityDroneModel::VelocityDroneModel(const VelocityDroneParams& params) : p_(params) {
+  p_.validate();
+}
+
+void VelocityDroneModel::f(ConstVecRef x, ConstVecRef u, VecRef dx) const {
+  const double c = std::cos(x[kPsi]), s = std::sin(x[kPsi]);
+  dx[kX] = x[kVx] * c - x[kVy] * s;
+  dx[kY] = x[kVx] * s + x[kVy] * c;
+  dx[kZ] = p_.a_z * x[kZ] + p_.b_z * u[kUz];
+  dx[kPsi] = p_.a_psi * x[kPsi] + p_.b_psi * u[kUpsi];
+  dx[kVx] = p_.a_f * x[kVx] + p_.b_f * u[kUf];
+  dx[kVy] = p_.a_s * x[kVy] + p_.b_s * u[kUs];
+}
+
+void VelocityDroneModel::addVjp(ConstVecRef x, ConstVecRef /*u*/, ConstVecRef l, VecRef hx,
+                                VecRef hu) const {
+  const double c = std::cos(x[kPsi]), s = std::sin(x[kPsi]);
+  const double vx = x[kVx], vy = x[kVy];
+  hx[kZ] += l[kZ] * p_.a_z;
+  hx[kPsi] += l[kX] * (-vx * s - vy * c) + l[kY] * (vx * c - vy * s) + l[kPsi] * p_.a_psi;
+  hx[kVx] += l[kX] * c + l[kY] * s + l[kVx] * p_.a_f;
+  hx[kVy] += -l[kX] * s + l[kY] * c + l[kVy] * p_.a_s;
+  hu[kUf] += l[kVx] * p_.b_f;
+  hu[kUs] += l[kVy] * p_.b_s;
+  hu[kUz] += l[kZ] * p_.b_z;
+  hu[kUpsi] += l[kPsi] * p_.b_psi;
+}
+
+void VelocityDroneModel::jacobians(ConstVecRef x, ConstVecRef /*u*/, MatRef fx, MatRef fu) const {
+  const double c = std::cos(x[kPsi]), s = std::sin(x[kPsi]);
+  const double vx = x[kVx], vy = x[kVy];
+  fx.setZero();
+  fu.setZero();
+  fx(kX, kPsi) = -vx * s - vy * c;
+  fx(kX, kVx) = c;
+  fx(kX, kVy) = -s;
+  fx(kY, kPsi) = vx * c - vy * s;
+  fx(kY, kVx) = s;
+  fx(kY, kVy) = c;
+  fx(kZ, kZ) = p_.a_z;
+  fx(kPsi, kPsi) = p_.a_psi;
+  fx(kVx, kVx) = p_.a_f;
+  fx(kVy, kVy) = p_.a_s;
+  fu(kZ, kUz) = p_.b_z;
+  fu(kPsi, kUpsi) = p_.b_psi;
+  fu(kVx, kUf) = p_.b_f;
+  fu(kVy, kUs) = p_.b_s;
+}
+
+void ConstantVelocityPoint::f(ConstVecRef x, ConstVecRef /*u*/, VecRef dx) const {
+  dx.head<3>() = x.segment<3>(3);
+  dx.tail<3>().setZero();
+}
+
+void ConstantVelocityPoint::addVjp(ConstVecRef /*x*/, ConstVecRef /*u*/, ConstVecRef l, VecRef hx,
+                                   VecRef /*hu*/) const {
+  hx.segment<3>(3) += l.head<3>();
+}
+
+void ConstantVelocityPoint::jacobians(ConstVecRef /*x*/, ConstVecRef /*u*/, MatRef fx,
+                                      MatRef fu) const {
+  fx.setZero();
+  fu.setZero();
+  fx.topRightCorner<3, 3>().setIdentity();
+}
+
+}  // namespace fleetmpc

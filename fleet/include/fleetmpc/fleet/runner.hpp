@@ -1,0 +1,78 @@
+#pragma once
+#include <functional>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "fleetmpc/fleet/scenario.hpp"
+
+namespace fleetmpc {
+
+/// One row of trajectory.csv: one control update of one drone.
+struct TrajectoryRow {
+  double t;
+  int drone;
+  Vec6 state;  ///< true state at the update
+  Vec4 u;      ///< command sent
+  Vec4 ref;    ///< x*, y*, z*, psi*
+  double solve_us;
+  double residual;
+};
+
+/// Metrics of one target phase of one drone (summary.json "phases").
+struct PhaseSummary {
+  double t = 0.0;
+  Vec4 target = Vec4::Zero();
+  std::optional<double> settle_s;  ///< error stays < 5 cm from here to the phase end
+  double overshoot_m = 0.0;        ///< largest excursion past the target along the step
+  double final_err_m = 0.0;        ///< position error at the phase end
+};
+
+struct DroneSummary {
+  int id = 0;
+  double max_abs_u = 0.0;            ///< of the commands sent
+  double max_bound_violation = 0.0;  ///< how far the solver's first input left its bounds
+  std::optional<double> min_obstacle_distance_m;  ///< over the 1 ms plant instants
+  std::vector<PhaseSummary> phases;
+};
+
+struct Percentiles {
+  double median = 0.0, p95 = 0.0, p99 = 0.0, max = 0.0;
+};
+Percentiles percentiles(std::vector<double> values);
+
+struct RunResult {
+  std::string scenario;
+  double dt = 0.0;
+  int updates = 0;
+  double init_us = 0.0;         ///< the initial Newton solve at t = 0
+  double init_residual = 0.0;
+  std::vector<double> solve_us;  ///< per update
+  std::vector<double> residual;  ///< per update
+  std::map<std::string, int> status_counts;
+  std::vector<DroneSummary> drones;
+  std::vector<TrajectoryRow> rows;
+  /// Obstacle positions per update: (t, obstacle, position).
+  std::vector<std::tuple<double, int, Vec3>> obstacle_rows;
+};
+
+struct RunOptions {
+  /// Called about every `progress_every` simulated seconds with (t, duration); empty: silent.
+  std::function<void(double, double)> progress;
+  double progress_every = 5.0;
+  /// Run this many updates instead of duration / dt (benchmarks); 0: use the duration.
+  int updates = 0;
+};
+
+/// Runs the scenario in closed loop on the embedded simulator (plant integrated with RK4 at
+/// plant.step between control updates). Deterministic for a given scenario (seeded noise).
+RunResult runScenario(const Scenario& scenario, const RunOptions& options = {});
+
+/// summary.json content.
+std::string summaryJson(const RunResult& r);
+/// Writes trajectory.csv, summary.json (and obstacles.csv with obstacles) into dir. Files are
+/// written to temporaries and renamed, so an interrupted run leaves no half-written file.
+void writeRunOutputs(const RunResult& r, const std::string& dir);
+
+}  // namespace fleetmpc

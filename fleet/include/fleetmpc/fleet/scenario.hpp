@@ -1,0 +1,77 @@
+#pragma once
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "fleetmpc/core/cmscgmres.hpp"
+#include "fleetmpc/core/cost_terms.hpp"
+#include "fleetmpc/core/velocity_drone_model.hpp"
+
+namespace fleetmpc {
+
+/// A reference state x* that becomes active at time t (paper Table I).
+struct TargetChange {
+  double t = 0.0;
+  Vec6 state = Vec6::Zero();
+};
+
+/// One drone: its controller model, weights, bounds and targets.
+struct DroneSpec {
+  int id = 0;
+  VelocityDroneParams model;                         ///< the controller's prediction model
+  Vec6 initial_state = Vec6::Zero();
+  Vec6 q = (Vec6() << 1, 1, 1, 1, 0, 0).finished();  ///< paper eq. (8)
+  Vec4 r = Vec4::Ones();                             ///< paper: garbled in print, kept in config
+  Vec6 qf = (Vec6() << 1, 1, 1, 1, 0, 0).finished();  ///< terminal weight (paper: Q)
+  Vec4 umin = -Vec4::Ones(), umax = Vec4::Ones();    ///< paper eq. (6)
+  InputBoundSettings bounds;
+  std::vector<TargetChange> targets;                 ///< sorted by t, first at t = 0
+  /// Target active at time t.
+  const Vec6& targetAt(double t) const;
+};
+
+/// An obstacle carried as states (paper section IV-A): a point moving at constant velocity.
+struct ObstacleSpec {
+  Vec3 position = Vec3::Zero();
+  Vec3 velocity = Vec3::Zero();
+  SigmoidParams sigmoid;
+};
+
+/// The simulated plant: the model with optional mismatch, lags and measurement noise.
+struct PlantSettings {
+  bool has_model = false;            ///< false: each drone flies its own controller model
+  VelocityDroneParams model;         ///< true parameters when has_model
+  double lag_z = 0.0;                ///< first-order lag [s] on the vertical rate, >= 0
+  double lag_psi = 0.0;              ///< first-order lag [s] on the yaw rate, >= 0
+  Vec6 noise_std = Vec6::Zero();     ///< std of the measured state's noise, >= 0
+  unsigned seed = 1;
+  double step = 1e-3;                ///< RK4 integration step [s], > 0, divides the period
+};
+
+/// A closed-loop scenario: what `fleetmpc run` executes.
+struct Scenario {
+  std::string name;
+  std::string source;  ///< file it was read from (for messages)
+  double duration = 0.0;
+  SolverSettings solver;  ///< solver.sampling_period is the control period dt
+  std::vector<DroneSpec> drones;
+  std::vector<ObstacleSpec> obstacles;
+  SigmoidParams pair_sigmoid;  ///< drone-drone avoidance
+  PlantSettings plant;
+  /// Throws ConfigError naming the field and value on inconsistent content.
+  void validate() const;
+};
+
+/// Bad configuration: the message names the file, the key and the fault.
+class ConfigError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// Reads a scenario YAML file. Unknown keys, missing required keys, wrong types, out-of-range and
+/// non-finite values throw ConfigError("FILE: KEY: fault (value)").
+Scenario loadScenario(const std::string& path);
+/// Same, from YAML text (`source` names it in messages).
+Scenario parseScenario(const std::string& yaml_text, const std::string& source);
+
+}  // namespace fleetmpc

@@ -1,0 +1,257 @@
+#include "fleetmpc/fleet/runner.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+
+#include "fleetmpc/fleet/controller.hpp"
+#include "fleetmpc/fleet/plant.hpp"
+
+namespace fleetmpc {
+namespace {
+
+constexpr double kSettleRadius = 0.05;  // [m], summary.json "settle_s"
+
+// Follows one drone through its target phases on the 1 ms plant samples.
+class PhaseTracker {
+ public:
+  explicit PhaseTracker(const DroneSpec& d) {
+    for (std::size_t k = 0; k < d.targets.size(); ++k) {
+      const TargetChange& tc = d.targets[k];
+      // The initial "keep position" phase of Table I is not a step; every other target is.
+      if (k == 0 && (tc.state.head<3>() - d.initial_state.head<3>()).norm() < 1e-9) continue;
+      Phase p;
+      p.t = tc.t;
+      p.target = tc.state;
+      p.end = k + 1 < d.targets.size() ? d.targets[k + 1].t : std::numeric_limits<double>::infinity();
+      phases_.push_back(p);
+    }
+  }
+
+  void sample(double t, const Vec3& pos) {
+    for (Phase& p : phases_) {
+      if (t + 1e-9 < p.t || t + 1e-9 >= p.end) continue;
+      const Vec3 target = p.target.head<3>();
+      if (!p.started) {
+        p.started = true;
+        p.start_pos = pos;
+      }
+      const double err = (pos - target).norm();
+      if (err >= kSettleRadius) p.last_violation = t;
+      p.last_err = err;
+      const Vec3 step = target - p.start_pos;
+      if (step.norm() > 1e-6) {
+        p.overshoot = std::max(p.overshoot, (pos - target).dot(step.normalized()));
+      }
+      p.last_t = t;
+    }
+  }
+
+  std::vector<PhaseSummary> summaries(double sample_step) const {
+    std::vector<PhaseSummary> out;
+    for (const Phase& p : phases_) {
+      if (!p.started) continue;
+      PhaseSummary s;
+      s.t = p.t;
+      s.target << p.target[0], p.target[1], p.target[2], p.target[3];
+      s.final_err_m = p.last_err;
+      s.overshoot_m = p.overshoot;
+      if (p.last_err < kSettleRadius) {
+        s.settle_s = p.last_violation < 0 ? 0.0 : p.last_violation + sample_step - p.t;
+      }
+      out.push_back(s);
+    }
+    return out;
+  }
+
+ private:
+  struct Phase {
+    double t = 0.0, end = 0.0;
+    Vec6 target;
+    bool started = false;
+    Vec3 start_pos = Vec3::Zero();
+    double last_violation = -1.0, last_err = 0.0, overshoot = 0.0, last_t = 0.0;
+  };
+  std::vector<Phase> phases_;
+};
+
+}  // namespace
+
+Percentiles percentiles(std::vector<double> v) {
+  Percentiles p;
+  if (v.empty()) return p;
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  auto rank = [&](double q) { return v[std::min(n - 1, static_cast<std::size_t>(std::ceil(q * n)) - 1)]; };
+  p.median = n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+  p.p95 = rank(0.95);
+  p.p99 = rank(0.99);
+  p.max = v.back();
+  return p;
+}
+
+RunResult runScenario(const Scenario& sc, const RunOptions& opt) {
+  sc.validate();
+  const int m = static_cast<int>(sc.drones.size());
+  const int n_obs = static_cast<int>(sc.obstacles.size());
+  FleetController controller(sc.drones, sc.obstacles, sc.pair_sigmoid, sc.solver);
+  std::vector<SimulatedDrone> plants;
+  std::vector<PhaseTracker> trackers;
+  for (const DroneSpec& d : sc.drones) {
+    plants.emplace_back(sc.plant.has_model ? sc.plant.model : d.model, sc.plant.lag_z,
+                        sc.plant.lag_psi, d.initial_state);
+    trackers.emplace_back(d);
+  }
+  StateNoise noise(sc.plant.noise_std, sc.plant.seed);
+  std::vector<Vec6> obstacles(n_obs);
+  for (int j = 0; j < n_obs; ++j) {
+    obstacles[j] << sc.obstacles[j].position, sc.obstacles[j].velocity;
+  }
+
+  RunResult r;
+  r.scenario = sc.name;
+  r.dt = sc.solver.sampling_period;
+  const int substeps = static_cast<int>(std::lround(r.dt / sc.plant.step));
+  const double step = r.dt / substeps;
+  const int updates = opt.updates > 0 ? opt.updates : static_cast<int>(std::lround(sc.duration / r.dt));
+  r.drones.resize(m);
+  std::vector<double> min_obs(m, std::numeric_limits<double>::infinity());
+  for (int i = 0; i < m; ++i) r.drones[i].id = sc.drones[i].id;
+
+  auto sample = [&](double t) {
+    for (int i = 0; i < m; ++i) {
+      const Vec3 p = plants[i].position();
+      trackers[i].sample(t, p);
+      for (int j = 0; j < n_obs; ++j) {
+        min_obs[i] = std::min(min_obs[i], (p - obstacles[j].head<3>()).norm());
+      }
+    }
+  };
+  sample(0.0);
+
+  std::vector<Vec6> measured(m);
+  double next_progress = opt.progress_every;
+  for (int k = 0; k < updates; ++k) {
+    const double t = k * r.dt;
+    for (int i = 0; i < m; ++i) {
+      controller.setTarget(i, sc.drones[i].targetAt(t));
+      measured[i] = noise.apply(plants[i].state());
+    }
+    const ControlOutput& out = controller.update(t, measured, obstacles);
+    if (k == 0) {
+      r.init_us = controller.initInfo().solve_time_us;
+      r.init_residual = controller.initInfo().residual;
+    }
+    r.solve_us.push_back(out.info.solve_time_us);
+    r.residual.push_back(out.info.residual);
+    ++r.status_counts[toString(out.info.status)];
+    for (int i = 0; i < m; ++i) {
+      DroneSummary& ds = r.drones[i];
+      ds.max_abs_u = std::max(ds.max_abs_u, out.commands[i].cwiseAbs().maxCoeff());
+      const Vec4 excess = (out.raw_inputs[i] - sc.drones[i].umax)
+                              .cwiseMax(sc.drones[i].umin - out.raw_inputs[i]);
+      ds.max_bound_violation = std::max(ds.max_bound_violation, excess.maxCoeff());
+      const Vec6& ref = sc.drones[i].targetAt(t);
+      r.rows.push_back({t, sc.drones[i].id, plants[i].state(), out.commands[i], ref.head<4>(),
+                        out.info.solve_time_us, out.info.residual});
+    }
+    for (int j = 0; j < n_obs; ++j) r.obstacle_rows.emplace_back(t, j, obstacles[j].head<3>());
+    for (int s = 0; s < substeps; ++s) {
+      for (int i = 0; i < m; ++i) plants[i].step(out.commands[i], step);
+      for (int j = 0; j < n_obs; ++j) obstacles[j].head<3>() += step * obstacles[j].tail<3>();
+      sample(t + (s + 1) * step);
+    }
+    if (opt.progress && (k + 1) * r.dt >= next_progress - 1e-9) {
+      opt.progress((k + 1) * r.dt, updates * r.dt);
+      next_progress += opt.progress_every;
+    }
+  }
+  r.updates = updates;
+  for (int i = 0; i < m; ++i) {
+    r.drones[i].phases = trackers[i].summaries(step);
+    if (n_obs > 0) r.drones[i].min_obstacle_distance_m = min_obs[i];
+  }
+  return r;
+}
+
+std::string summaryJson(const RunResult& r) {
+  using nlohmann::ordered_json;
+  auto opt = [](const std::optional<double>& v) { return v ? ordered_json(*v) : ordered_json(nullptr); };
+  const Percentiles t = percentiles(r.solve_us), res = percentiles(r.residual);
+  ordered_json j;
+  j["scenario"] = r.scenario;
+  j["updates"] = r.updates;
+  j["dt"] = r.dt;
+  j["solve_us"] = {{"median", t.median}, {"p99", t.p99}, {"max", t.max}};
+  j["init"] = {{"solve_us", r.init_us}, {"residual", r.init_residual}};
+  j["residual"] = {{"median", res.median}, {"p95", res.p95}, {"max", res.max}};
+  j["status_counts"] = ordered_json::object();
+  for (const auto& [k, v] : r.status_counts) j["status_counts"][k] = v;
+  j["drones"] = ordered_json::array();
+  for (const DroneSummary& d : r.drones) {
+    ordered_json dj;
+    dj["id"] = d.id;
+    dj["max_abs_u"] = d.max_abs_u;
+    dj["max_bound_violation"] = d.max_bound_violation;
+    dj["min_obstacle_distance_m"] = opt(d.min_obstacle_distance_m);
+    dj["phases"] = ordered_json::array();
+    for (const PhaseSummary& p : d.phases) {
+      dj["phases"].push_back({{"t", p.t},
+                              {"target", {p.target[0], p.target[1], p.target[2], p.target[3]}},
+                              {"settle_s", opt(p.settle_s)},
+                              {"overshoot_m", p.overshoot_m},
+                              {"final_err_m", p.final_err_m}});
+    }
+    j["drones"].push_back(dj);
+  }
+  return j.dump(2) + "\n";
+}
+
+namespace {
+
+void writeAtomically(const std::filesystem::path& path, const std::string& content) {
+  const std::filesystem::path tmp = path.string() + ".partial";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) throw std::runtime_error(tmp.string() + ": cannot open for writing");
+    out << content;
+    out.close();
+    if (!out) throw std::runtime_error(tmp.string() + ": write failed");
+  }
+  std::filesystem::rename(tmp, path);
+}
+
+}  // namespace
+
+void writeRunOutputs(const RunResult& r, const std::string& dir) {
+  std::filesystem::create_directories(dir);
+  std::string csv = "t,drone,x,y,z,psi,vx,vy,u_f,u_s,u_z,u_psi,ref_x,ref_y,ref_z,ref_psi,solve_us,residual\n";
+  char line[512];
+  for (const TrajectoryRow& row : r.rows) {
+    std::snprintf(line, sizeof line,
+                  "%.3f,%d,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,%.9g,"
+                  "%.3f,%.6g\n",
+                  row.t, row.drone, row.state[0], row.state[1], row.state[2], row.state[3],
+                  row.state[4], row.state[5], row.u[0], row.u[1], row.u[2], row.u[3], row.ref[0],
+                  row.ref[1], row.ref[2], row.ref[3], row.solve_us, row.residual);
+    csv += line;
+  }
+  const std::filesystem::path d(dir);
+  writeAtomically(d / "trajectory.csv", csv);
+  if (!r.obstacle_rows.empty()) {
+    std::string obs = "t,obstacle,x,y,z\n";
+    for (const auto& [t, j, p] : r.obstacle_rows) {
+      std::snprintf(line, sizeof line, "%.3f,%d,%.9g,%.9g,%.9g\n", t, j, p[0], p[1], p[2]);
+      obs += line;
+    }
+    writeAtomically(d / "obstacles.csv", obs);
+  }
+  writeAtomically(d / "summary.json", summaryJson(r));
+}
+
+}  // namespace fleetmpc

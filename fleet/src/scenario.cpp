@@ -1,0 +1,350 @@
+#include "fleetmpc/fleet/scenario.hpp"
+
+#include <yaml-cpp/yaml.h>
+
+#include <cmath>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+namespace fleetmpc {
+namespace {
+
+// Reads YAML nodes into the settings structs, one key at a time, so that every fault names the
+// file, the full key path and the offending value.
+class Reader {
+ public:
+  explicit Reader(std::string source) : source_(std::move(source)) {}
+
+  [[noreturn]] void fail(const std::string& key, const std::string& fault) const {
+    throw ConfigError(source_ + ": " + key + ": " + fault);
+  }
+
+  static std::string describe(const YAML::Node& n) {
+    std::string what;
+    if (n.IsScalar()) {
+      what = "'" + n.Scalar() + "'";
+    } else if (n.IsSequence()) {
+      what = "a list";
+    } else if (n.IsMap()) {
+      what = "a map";
+    } else {
+      what = "nothing";
+    }
+    if (n.Mark().line >= 0) what += " (line " + std::to_string(n.Mark().line + 1) + ")";
+    return what;
+  }
+
+  /// Checks that `node` is a map whose keys are all allowed and that the required ones exist.
+  void keys(const YAML::Node& node, const std::string& path, const std::set<std::string>& allowed,
+            const std::set<std::string>& required) const {
+    if (!node.IsMap()) fail(path.empty() ? "(top level)" : path, "must be a map, got " + describe(node));
+    for (const auto& kv : node) {
+      const std::string k = kv.first.as<std::string>();
+      if (!allowed.count(k)) {
+        std::string list;
+        for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
+        fail(join(path, k), "unknown key (allowed: " + list + ")");
+      }
+    }
+    for (const auto& r : required) {
+      if (!node[r]) fail(join(path, r), "missing required key");
+    }
+  }
+
+  static std::string join(const std::string& path, const std::string& key) {
+    return path.empty() ? key : path + "." + key;
+  }
+
+  double number(const YAML::Node& n, const std::string& path) const {
+    if (!n.IsScalar()) fail(path, "must be a number, got " + describe(n));
+    double v;
+    try {
+      v = n.as<double>();
+    } catch (const YAML::Exception&) {
+      fail(path, "must be a number, got " + describe(n));
+    }
+    if (!std::isfinite(v)) fail(path, "must be finite, got " + describe(n));
+    return v;
+  }
+
+  double positive(const YAML::Node& n, const std::string& path) const {
+    const double v = number(n, path);
+    if (!(v > 0.0)) fail(path, "must be > 0, got " + describe(n));
+    return v;
+  }
+
+  double nonNegative(const YAML::Node& n, const std::string& path) const {
+    const double v = number(n, path);
+    if (v < 0.0) fail(path, "must be >= 0, got " + describe(n));
+    return v;
+  }
+
+  long integer(const YAML::Node& n, const std::string& path) const {
+    if (!n.IsScalar()) fail(path, "must be an integer, got " + describe(n));
+    long v;
+    try {
+      v = n.as<long>();
+    } catch (const YAML::Exception&) {
+      fail(path, "must be an integer, got " + describe(n));
+    }
+    return v;
+  }
+
+  int atLeast(const YAML::Node& n, const std::string& path, long lo) const {
+    const long v = integer(n, path);
+    if (v < lo || v > 1000000) {
+      fail(path, "must be an integer in [" + std::to_string(lo) + ", 1000000], got " + describe(n));
+    }
+    return static_cast<int>(v);
+  }
+
+  std::string text(const YAML::Node& n, const std::string& path) const {
+    if (!n.IsScalar()) fail(path, "must be a string, got " + describe(n));
+    return n.Scalar();
+  }
+
+  /// A list of exactly `sizes` numbers (one of the allowed sizes).
+  Vec vector(const YAML::Node& n, const std::string& path, std::initializer_list<int> sizes) const {
+    std::string allowed;
+    for (int s : sizes) allowed += (allowed.empty() ? "" : " or ") + std::to_string(s);
+    if (!n.IsSequence()) fail(path, "must be a list of " + allowed + " numbers, got " + describe(n));
+    bool ok = false;
+    for (int s : sizes) ok = ok || static_cast<int>(n.size()) == s;
+    if (!ok) {
+      fail(path, "must have " + allowed + " entries, got " + std::to_string(n.size()) + " " +
+                     describe(n));
+    }
+    Vec v(n.size());
+    for (std::size_t i = 0; i < n.size(); ++i) {
+      v[i] = number(n[i], path + "[" + std::to_string(i) + "]");
+    }
+    return v;
+  }
+
+  template <int N>
+  Eigen::Matrix<double, N, 1> fixed(const YAML::Node& n, const std::string& path) const {
+    return vector(n, path, {N});
+  }
+
+  template <int N>
+  Eigen::Matrix<double, N, 1> fixedNonNegative(const YAML::Node& n, const std::string& path) const {
+    Eigen::Matrix<double, N, 1> v = fixed<N>(n, path);
+    for (int i = 0; i < N; ++i) {
+      if (v[i] < 0.0) fail(path + "[" + std::to_string(i) + "]", "must be >= 0, got " + describe(n[i]));
+    }
+    return v;
+  }
+
+  const std::string& source() const { return source_; }
+
+ private:
+  std::string source_;
+};
+
+VelocityDroneParams readModel(const Reader& rd, const YAML::Node& n, const std::string& path) {
+  rd.keys(n, path, {"a_z", "b_z", "a_psi", "b_psi", "a_f", "b_f", "a_s", "b_s"}, {});
+  VelocityDroneParams p;
+  const std::pair<const char*, double*> fields[] = {
+      {"a_z", &p.a_z}, {"b_z", &p.b_z}, {"a_psi", &p.a_psi}, {"b_psi", &p.b_psi},
+      {"a_f", &p.a_f}, {"b_f", &p.b_f}, {"a_s", &p.a_s},     {"b_s", &p.b_s}};
+  for (const auto& [key, dst] : fields) {
+    if (n[key]) *dst = rd.number(n[key], Reader::join(path, key));
+  }
+  return p;
+}
+
+SigmoidParams readSigmoid(const Reader& rd, const YAML::Node& n, const std::string& path) {
+  rd.keys(n, path, {"a", "b", "d"}, {});
+  SigmoidParams s;
+  if (n["a"]) s.a = rd.positive(n["a"], path + ".a");
+  if (n["b"]) s.b = rd.positive(n["b"], path + ".b");
+  if (n["d"]) s.d = rd.positive(n["d"], path + ".d");
+  return s;
+}
+
+SolverSettings readSolver(const Reader& rd, const YAML::Node& n) {
+  const std::string p = "solver";
+  rd.keys(n, p,
+          {"horizon", "stages", "fd_step", "kmax", "zeta", "sampling_period", "init_max_iterations",
+           "init_tolerance", "init_kmax", "divergence_residual"},
+          {});
+  SolverSettings s;
+  if (n["horizon"]) s.horizon = rd.positive(n["horizon"], p + ".horizon");
+  if (n["stages"]) s.stages = rd.atLeast(n["stages"], p + ".stages", 1);
+  if (n["fd_step"]) s.fd_step = rd.positive(n["fd_step"], p + ".fd_step");
+  if (n["kmax"]) s.kmax = rd.atLeast(n["kmax"], p + ".kmax", 1);
+  if (n["zeta"]) s.zeta = rd.positive(n["zeta"], p + ".zeta");
+  if (n["sampling_period"]) s.sampling_period = rd.positive(n["sampling_period"], p + ".sampling_period");
+  if (n["init_max_iterations"]) {
+    s.init_max_iterations = rd.atLeast(n["init_max_iterations"], p + ".init_max_iterations", 1);
+  }
+  if (n["init_tolerance"]) s.init_tolerance = rd.positive(n["init_tolerance"], p + ".init_tolerance");
+  if (n["init_kmax"]) s.init_kmax = rd.atLeast(n["init_kmax"], p + ".init_kmax", 1);
+  if (n["divergence_residual"]) {
+    s.divergence_residual = rd.positive(n["divergence_residual"], p + ".divergence_residual");
+  }
+  return s;
+}
+
+Vec6 readState(const Reader& rd, const YAML::Node& n, const std::string& path) {
+  const Vec v = rd.vector(n, path, {4, 6});
+  Vec6 s = Vec6::Zero();
+  s.head(v.size()) = v;
+  return s;
+}
+
+DroneSpec readDrone(const Reader& rd, const YAML::Node& n, const std::string& p) {
+  rd.keys(n, p, {"id", "model", "initial_state", "weights", "bounds", "targets"},
+          {"id", "initial_state", "targets"});
+  DroneSpec d;
+  d.id = rd.atLeast(n["id"], p + ".id", 0);
+  if (n["model"]) d.model = readModel(rd, n["model"], p + ".model");
+  d.initial_state = rd.fixed<6>(n["initial_state"], p + ".initial_state");
+  if (const YAML::Node w = n["weights"]) {
+    rd.keys(w, p + ".weights", {"q", "r", "qf"}, {});
+    if (w["q"]) d.q = rd.fixedNonNegative<6>(w["q"], p + ".weights.q");
+    d.qf = d.q;  // paper: terminal weight = Q unless given
+    if (w["r"]) d.r = rd.fixedNonNegative<4>(w["r"], p + ".weights.r");
+    if (w["qf"]) d.qf = rd.fixedNonNegative<6>(w["qf"], p + ".weights.qf");
+  }
+  if (const YAML::Node b = n["bounds"]) {
+    const std::string bp = p + ".bounds";
+    rd.keys(b, bp, {"umin", "umax", "r_slack", "dummy_floor", "update_margin"}, {});
+    if (b["umin"]) d.umin = rd.fixed<4>(b["umin"], bp + ".umin");
+    if (b["umax"]) d.umax = rd.fixed<4>(b["umax"], bp + ".umax");
+    for (int i = 0; i < 4; ++i) {
+      if (!(d.umin[i] < d.umax[i])) {
+        rd.fail(bp + ".umin[" + std::to_string(i) + "]",
+                "must be below umax (" + std::to_string(d.umax[i]) + "), got " +
+                    std::to_string(d.umin[i]));
+      }
+      if (d.umin[i] > 0.0 || d.umax[i] < 0.0) {
+        rd.fail(bp, "the box must contain 0 (the hover command) for input " + std::to_string(i));
+      }
+    }
+    if (b["r_slack"]) d.bounds.r_slack = rd.positive(b["r_slack"], bp + ".r_slack");
+    if (b["dummy_floor"]) {
+      d.bounds.dummy_floor = rd.positive(b["dummy_floor"], bp + ".dummy_floor");
+      if (d.bounds.dummy_floor >= 1.0) {
+        rd.fail(bp + ".dummy_floor", "must be in (0, 1), got " + Reader::describe(b["dummy_floor"]));
+      }
+    }
+  }
+  if (const YAML::Node b = n["bounds"]; b && b["update_margin"]) {
+    d.bounds.update_margin = rd.nonNegative(b["update_margin"], p + ".bounds.update_margin");
+  }
+  const YAML::Node ts = n["targets"];
+  if (!ts.IsSequence() || ts.size() == 0) {
+    rd.fail(p + ".targets", "must be a non-empty list of {t, state}, got " + Reader::describe(ts));
+  }
+  for (std::size_t k = 0; k < ts.size(); ++k) {
+    const std::string tp = p + ".targets[" + std::to_string(k) + "]";
+    rd.keys(ts[k], tp, {"t", "state"}, {"t", "state"});
+    TargetChange tc;
+    tc.t = rd.nonNegative(ts[k]["t"], tp + ".t");
+    tc.state = readState(rd, ts[k]["state"], tp + ".state");
+    if (k == 0 && tc.t != 0.0) rd.fail(tp + ".t", "the first target must start at 0, got " + Reader::describe(ts[k]["t"]));
+    if (k > 0 && !(tc.t > d.targets.back().t)) {
+      rd.fail(tp + ".t", "targets must be in increasing time, got " + Reader::describe(ts[k]["t"]));
+    }
+    d.targets.push_back(tc);
+  }
+  return d;
+}
+
+}  // namespace
+
+const Vec6& DroneSpec::targetAt(double t) const {
+  std::size_t k = 0;
+  while (k + 1 < targets.size() && targets[k + 1].t <= t + 1e-9) ++k;
+  return targets[k].state;
+}
+
+void Scenario::validate() const {
+  const std::string src = source.empty() ? "scenario" : source;
+  try {
+    solver.validate();
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError(src + ": solver: " + e.what());
+  }
+  if (drones.empty()) throw ConfigError(src + ": drones: at least one drone is required");
+  std::set<int> ids;
+  for (std::size_t i = 0; i < drones.size(); ++i) {
+    if (!ids.insert(drones[i].id).second) {
+      throw ConfigError(src + ": drones[" + std::to_string(i) + "].id: duplicate drone id " +
+                        std::to_string(drones[i].id));
+    }
+  }
+  const double ratio = solver.sampling_period / plant.step;
+  if (std::abs(ratio - std::round(ratio)) > 1e-9 * ratio || ratio < 1.0) {
+    throw ConfigError(src + ": plant.step: must divide solver.sampling_period (" +
+                      std::to_string(solver.sampling_period) + "), got " + std::to_string(plant.step));
+  }
+  if (!(duration >= solver.sampling_period)) {
+    throw ConfigError(src + ": duration: must be at least one sampling period, got " +
+                      std::to_string(duration));
+  }
+}
+
+Scenario parseScenario(const std::string& yaml_text, const std::string& source) {
+  Reader rd(source);
+  YAML::Node root;
+  try {
+    root = YAML::Load(yaml_text);
+  } catch (const YAML::Exception& e) {
+    throw ConfigError(source + ": not valid YAML: " + e.what());
+  }
+  rd.keys(root, "", {"name", "duration", "solver", "drones", "obstacles", "pair_avoidance", "plant"},
+          {"name", "duration", "drones"});
+  Scenario sc;
+  sc.source = source;
+  sc.name = rd.text(root["name"], "name");
+  sc.duration = rd.positive(root["duration"], "duration");
+  if (root["solver"]) sc.solver = readSolver(rd, root["solver"]);
+  const YAML::Node ds = root["drones"];
+  if (!ds.IsSequence() || ds.size() == 0) {
+    rd.fail("drones", "must be a non-empty list of drones, got " + Reader::describe(ds));
+  }
+  for (std::size_t i = 0; i < ds.size(); ++i) {
+    sc.drones.push_back(readDrone(rd, ds[i], "drones[" + std::to_string(i) + "]"));
+  }
+  if (const YAML::Node os = root["obstacles"]) {
+    if (!os.IsSequence()) rd.fail("obstacles", "must be a list, got " + Reader::describe(os));
+    for (std::size_t i = 0; i < os.size(); ++i) {
+      const std::string op = "obstacles[" + std::to_string(i) + "]";
+      rd.keys(os[i], op, {"position", "velocity", "sigmoid"}, {"position"});
+      ObstacleSpec o;
+      o.position = rd.fixed<3>(os[i]["position"], op + ".position");
+      if (os[i]["velocity"]) o.velocity = rd.fixed<3>(os[i]["velocity"], op + ".velocity");
+      if (os[i]["sigmoid"]) o.sigmoid = readSigmoid(rd, os[i]["sigmoid"], op + ".sigmoid");
+      sc.obstacles.push_back(o);
+    }
+  }
+  if (root["pair_avoidance"]) sc.pair_sigmoid = readSigmoid(rd, root["pair_avoidance"], "pair_avoidance");
+  if (const YAML::Node pl = root["plant"]) {
+    rd.keys(pl, "plant", {"model", "lag_z", "lag_psi", "noise_std", "seed", "step"}, {});
+    if (pl["model"]) {
+      sc.plant.has_model = true;
+      sc.plant.model = readModel(rd, pl["model"], "plant.model");
+    }
+    if (pl["lag_z"]) sc.plant.lag_z = rd.nonNegative(pl["lag_z"], "plant.lag_z");
+    if (pl["lag_psi"]) sc.plant.lag_psi = rd.nonNegative(pl["lag_psi"], "plant.lag_psi");
+    if (pl["noise_std"]) sc.plant.noise_std = rd.fixedNonNegative<6>(pl["noise_std"], "plant.noise_std");
+    if (pl["seed"]) sc.plant.seed = static_cast<unsigned>(rd.atLeast(pl["seed"], "plant.seed", 0));
+    if (pl["step"]) sc.plant.step = rd.positive(pl["step"], "plant.step");
+  }
+  sc.validate();
+  return sc;
+}
+
+Scenario loadScenario(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw ConfigError(path + ": cannot open the scenario file");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  if (in.bad()) throw ConfigError(path + ": read error");
+  return parseScenario(ss.str(), path);
+}
+
+}  // namespace fleetmpc

@@ -1,0 +1,135 @@
+// fleetmpc: command-line front end. Subcommands: run (closed loop on the embedded simulator) and
+// bench (the solver update alone, timed).
+#include <CLI/CLI.hpp>
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "fleetmpc/fleet/runner.hpp"
+#include "fleetmpc/fleet/scenario.hpp"
+
+#ifndef FLEETMPC_PLOT_SCRIPT
+#define FLEETMPC_PLOT_SCRIPT ""
+#endif
+
+namespace {
+
+using namespace fleetmpc;
+
+void printTable(const RunResult& r) {
+  const Percentiles t = percentiles(r.solve_us), res = percentiles(r.residual);
+  std::printf("\nscenario %s: %d updates at dt = %.3g s\n", r.scenario.c_str(), r.updates, r.dt);
+  std::printf("  solve time [us]   median %8.1f   p99 %8.1f   max %8.1f   (initial Newton %.0f)\n",
+              t.median, t.p99, t.max, r.init_us);
+  std::printf("  residual ||F||    median %8.2e   p95 %8.2e   max %8.2e\n", res.median, res.p95,
+              res.max);
+  std::printf("  status           ");
+  for (const auto& [k, v] : r.status_counts) std::printf(" %s: %d", k.c_str(), v);
+  std::printf("\n");
+  for (const DroneSummary& d : r.drones) {
+    std::printf("  drone %d: max |u| %.3f, bound violation %.2e", d.id, d.max_abs_u,
+                d.max_bound_violation);
+    if (d.min_obstacle_distance_m) std::printf(", min obstacle distance %.3f m", *d.min_obstacle_distance_m);
+    std::printf("\n    %7s  %-28s %9s %10s %10s\n", "t [s]", "target (x, y, z, psi)", "settle [s]",
+                "overshoot", "final err");
+    for (const PhaseSummary& p : d.phases) {
+      char target[64], settle[16];
+      std::snprintf(target, sizeof target, "(%.2f, %.2f, %.2f, %.2f)", p.target[0], p.target[1],
+                    p.target[2], p.target[3]);
+      if (p.settle_s) {
+        std::snprintf(settle, sizeof settle, "%.2f", *p.settle_s);
+      } else {
+        std::snprintf(settle, sizeof settle, "never");
+      }
+      std::printf("    %7.2f  %-28s %9s %8.3f m %8.3f m\n", p.t, target, settle, p.overshoot_m,
+                  p.final_err_m);
+    }
+  }
+}
+
+int runPlots(const std::string& dir) {
+  const std::string script = FLEETMPC_PLOT_SCRIPT;
+  if (script.empty() || !std::filesystem::exists(script)) {
+    std::fprintf(stderr, "fleetmpc: plot script not found (%s); plots skipped\n", script.c_str());
+    return 1;
+  }
+  // matplotlib comes from Debian's python3-matplotlib: use the system interpreter.
+  const std::string python = std::filesystem::exists("/usr/bin/python3") ? "/usr/bin/python3" : "python3";
+  const std::string cmd = python + " '" + script + "' '" + dir + "'";
+  const int rc = std::system(cmd.c_str());
+  if (rc != 0) std::fprintf(stderr, "fleetmpc: plotting failed (%s); plots skipped\n", cmd.c_str());
+  return rc;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"fleetmpc: centralised nonlinear MPC (CMSCGMRES) for fleets of velocity-command drones"};
+  app.require_subcommand(1);
+
+  std::string scenario_path, out_dir;
+  bool no_plots = false, quiet = false;
+  CLI::App* run = app.add_subcommand("run", "run a scenario in closed loop on the embedded simulator");
+  run->add_option("scenario", scenario_path, "scenario YAML file")->required();
+  run->add_option("--out", out_dir, "output directory (trajectory.csv, summary.json, plots)")->required();
+  run->add_flag("--no-plots", no_plots, "do not write PNG plots");
+  run->add_flag("--quiet", quiet, "no progress output");
+
+  std::string bench_path;
+  int bench_updates = 1000;
+  bool bench_json = false;
+  CLI::App* bench = app.add_subcommand("bench", "time the solver update alone on a scenario's closed loop");
+  bench->add_option("scenario", bench_path, "scenario YAML file")->required();
+  bench->add_option("--updates", bench_updates, "number of updates to time")->check(CLI::Range(1, 10000000));
+  bench->add_flag("--json", bench_json, "print JSON");
+
+  CLI11_PARSE(app, argc, argv);
+
+  try {
+    if (*run) {
+      const Scenario sc = loadScenario(scenario_path);  // before anything is written
+      RunOptions opt;
+      if (!quiet) {
+        opt.progress = [](double t, double total) {
+          std::fprintf(stderr, "\r[fleetmpc] simulated %5.1f / %.1f s", t, total);
+          if (t >= total - 1e-9) std::fprintf(stderr, "\n");
+        };
+        opt.progress_every = 1.0;
+      }
+      const RunResult r = runScenario(sc, opt);
+      writeRunOutputs(r, out_dir);
+      printTable(r);
+      std::printf("\nwrote %s/trajectory.csv and %s/summary.json\n", out_dir.c_str(), out_dir.c_str());
+      if (!no_plots && runPlots(out_dir) == 0) std::printf("wrote plots to %s/*.png\n", out_dir.c_str());
+      return 0;
+    }
+    if (*bench) {
+      const Scenario sc = loadScenario(bench_path);
+      RunOptions opt;
+      opt.updates = bench_updates;
+      const RunResult r = runScenario(sc, opt);
+      const Percentiles t = percentiles(r.solve_us);
+      if (bench_json) {
+        nlohmann::ordered_json j;
+        j["scenario"] = sc.name;
+        j["updates"] = r.updates;
+        j["solve_us"] = {{"median", t.median}, {"p99", t.p99}, {"max", t.max}};
+        std::cout << j.dump() << std::endl;
+      } else {
+        std::printf("%s: %d updates, solve_us median %.2f p99 %.2f max %.2f\n", sc.name.c_str(),
+                    r.updates, t.median, t.p99, t.max);
+      }
+      return 0;
+    }
+  } catch (const ConfigError& e) {
+    std::fprintf(stderr, "fleetmpc: configuration error: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "fleetmpc: error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,93 @@
+// The solver update allocates nothing: the global operator new is counted around it.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cstdlib>
+#include <new>
+
+#include "fleetmpc/core/cmscgmres.hpp"
+#include "fleetmpc/fleet/controller.hpp"
+
+// Eigen allocates with malloc, not operator new: count malloc itself (glibc lets the executable
+// interpose it; __libc_malloc is the real one). operator new goes through malloc as well.
+namespace {
+std::atomic<long> g_allocations{0};
+}  // namespace
+
+extern "C" {
+void* __libc_malloc(std::size_t);
+void* __libc_calloc(std::size_t, std::size_t);
+void* __libc_realloc(void*, std::size_t);
+void* malloc(std::size_t n) {
+  ++g_allocations;
+  return __libc_malloc(n);
+}
+void* calloc(std::size_t n, std::size_t m) {
+  ++g_allocations;
+  return __libc_calloc(n, m);
+}
+void* realloc(void* p, std::size_t n) {
+  ++g_allocations;
+  return __libc_realloc(p, n);
+}
+}
+
+void* operator new(std::size_t n) {
+  if (void* p = std::malloc(n ? n : 1)) return p;
+  throw std::bad_alloc();
+}
+void* operator new[](std::size_t n) { return operator new(n); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+
+namespace fleetmpc {
+namespace {
+
+DroneSpec drone(const Vec6& start, const Vec6& target) {
+  DroneSpec d;
+  d.initial_state = start;
+  d.targets = {{0.0, target}};
+  return d;
+}
+
+TEST(Allocations, SolverUpdateAllocatesNothing) {
+  // Given an initialised controller with one drone and a moving obstacle carried as states
+  Vec6 start, target;
+  start << -1, 1, 1, 0, 0, 0;
+  target << 1, -1, 1, 0.5, 0, 0;
+  ObstacleSpec obstacle;
+  obstacle.position = Vec3(0, 0, 1);
+  obstacle.velocity = Vec3(0.1, 0, 0);
+  FleetController controller({drone(start, target)}, {obstacle}, SigmoidParams{}, SolverSettings{});
+  Vec6 obs;
+  obs << obstacle.position, obstacle.velocity;
+  std::vector<Vec6> states{start}, obstacles{obs};
+  controller.update(0.0, states, obstacles);  // first call initialises (allowed to allocate)
+  Vec x0(12);
+  x0 << start, obs;
+  auto& solver = const_cast<CmscgmresSolver&>(controller.solver());
+  // When 200 updates run, including a saturating target step
+  const long before = g_allocations.load();
+  SolveInfo info;
+  for (int k = 1; k <= 200; ++k) {
+    x0[0] += 0.001;
+    info = solver.update(0.1 * k, x0);
+  }
+  const long during = g_allocations.load() - before;
+  // Then none of them allocated
+  EXPECT_EQ(during, 0);
+  EXPECT_EQ(info.status, SolveStatus::kOk);
+}
+
+TEST(Allocations, CounterSeesAllocations) {  // the counter itself works
+  const long before = g_allocations.load();
+  Vec* volatile v = new Vec(100);
+  v->setZero();
+  delete v;
+  EXPECT_GE(g_allocations.load() - before, 2);
+}
+
+}  // namespace
+}  // namespace fleetmpc

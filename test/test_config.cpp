@@ -1,0 +1,118 @@
+// Bad scenario files: each fault names the file, the key and the value; the CLI exits non-zero and
+// writes nothing.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <sstream>
+
+#include "fleetmpc/fleet/scenario.hpp"
+
+namespace fleetmpc {
+namespace {
+
+const std::string kConfig = FLEETMPC_CONFIG_DIR;
+
+std::string readFile(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+std::string square() { return readFile(kConfig + "/paper_square.yaml"); }
+
+std::string replaceOnce(std::string text, const std::string& from, const std::string& to) {
+  const auto pos = text.find(from);
+  EXPECT_NE(pos, std::string::npos) << from;
+  if (pos != std::string::npos) text.replace(pos, from.size(), to);
+  return text;
+}
+
+struct BadCase {
+  std::string name, from, to;
+  std::vector<std::string> message_parts;  // file, key, value
+};
+
+void PrintTo(const BadCase& c, std::ostream* os) { *os << c.name; }
+
+class BadScenario : public ::testing::TestWithParam<BadCase> {};
+
+TEST_P(BadScenario, FailsWithFileKeyAndValue) {
+  const BadCase& c = GetParam();
+  const std::string text = replaceOnce(square(), c.from, c.to);
+  try {
+    parseScenario(text, "bad_square.yaml");
+    FAIL() << "accepted: " << c.name;
+  } catch (const ConfigError& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("bad_square.yaml"), std::string::npos) << msg;
+    for (const std::string& part : c.message_parts) {
+      EXPECT_NE(msg.find(part), std::string::npos) << "'" << part << "' not in: " << msg;
+    }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Faults, BadScenario,
+    ::testing::Values(
+        BadCase{"missing key", "duration: 35.0\n", "", {"duration", "missing"}},
+        BadCase{"unknown key", "duration: 35.0\n", "duration: 35.0\nduraton: 3\n", {"duraton", "unknown"}},
+        BadCase{"wrong type", "kmax: 10 ", "kmax: ten ", {"solver.kmax", "'ten'"}},
+        BadCase{"negative horizon", "horizon: 1.0", "horizon: -1.0", {"solver.horizon", "'-1.0'"}},
+        BadCase{"N = 0", "stages: 10", "stages: 0", {"solver.stages", "'0'"}},
+        BadCase{"non-finite", "zeta: 10.0", "zeta: .nan", {"solver.zeta", "'.nan'"}},
+        BadCase{"infinite target", "{t: 8.4,  state: [-1, -1,", "{t: 8.4,  state: [-1, .inf,",
+                {"drones[0].targets[1].state[1]", "'.inf'"}},
+        BadCase{"short state", "initial_state: [-1, 1, 1, 0, 0, 0]", "initial_state: [-1, 1, 1]",
+                {"drones[0].initial_state", "3"}},
+        BadCase{"unsorted targets", "{t: 13.4,", "{t: 5.0,", {"drones[0].targets[2].t", "'5.0'"}},
+        BadCase{"not yaml", "drones:", "drones: [", {"YAML"}}),
+    [](const ::testing::TestParamInfo<BadCase>& info) {
+      return std::regex_replace(info.param.name, std::regex("[^A-Za-z0-9]"), "_");
+    });
+
+TEST(GoodScenario, EveryShippedScenarioLoads) {
+  for (const auto& entry : std::filesystem::directory_iterator(kConfig)) {
+    if (entry.path().extension() != ".yaml") continue;
+    SCOPED_TRACE(entry.path().string());
+    EXPECT_NO_THROW(loadScenario(entry.path().string()));
+  }
+}
+
+TEST(GoodScenario, DefaultsAreThePaperValues) {
+  const Scenario sc = loadScenario(kConfig + "/paper_square.yaml");
+  EXPECT_DOUBLE_EQ(sc.solver.horizon, 1.0);
+  EXPECT_EQ(sc.solver.stages, 10);
+  EXPECT_DOUBLE_EQ(sc.solver.fd_step, 1e-3);
+  EXPECT_EQ(sc.solver.kmax, 10);
+  EXPECT_DOUBLE_EQ(sc.solver.zeta, 10.0);
+  EXPECT_DOUBLE_EQ(sc.drones[0].model.a_f, -0.5092);
+  EXPECT_DOUBLE_EQ(sc.drones[0].targetAt(13.4)[0], 1.0);
+  EXPECT_DOUBLE_EQ(sc.drones[0].targetAt(13.39)[0], -1.0);
+}
+
+TEST(Cli, BadScenarioExitsNonZeroAndWritesNothing) {
+  const auto dir = std::filesystem::temp_directory_path() / "fleetmpc_cli_bad";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const auto file = dir / "bad.yaml";
+  std::ofstream(file) << replaceOnce(square(), "stages: 10", "stages: 0");
+  const auto out = dir / "out";
+  const std::string cmd = std::string(FLEETMPC_CLI) + " run " + file.string() + " --out " +
+                          out.string() + " --no-plots 2>" + (dir / "err.txt").string();
+  const int rc = std::system(cmd.c_str());
+  EXPECT_NE(rc, 0);
+  const std::string err = readFile((dir / "err.txt").string());
+  EXPECT_NE(err.find("bad.yaml"), std::string::npos) << err;
+  EXPECT_NE(err.find("solver.stages"), std::string::npos) << err;
+  EXPECT_FALSE(std::filesystem::exists(out)) << "output directory was created";
+  const int rc_missing = std::system((std::string(FLEETMPC_CLI) + " run /nonexistent.yaml --out " +
+                                      out.string() + " 2>/dev/null").c_str());
+  EXPECT_NE(rc_missing, 0);
+}
+
+}  // namespace
+}  // namespace fleetmpc

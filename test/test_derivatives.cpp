@@ -1,0 +1,212 @@
+// Hand-written derivatives against central differences: the model and every cost term type.
+#include <gtest/gtest.h>
+
+#include <functional>
+#include <random>
+
+#include "fleetmpc/core/cost_terms.hpp"
+#include "fleetmpc/core/velocity_drone_model.hpp"
+
+namespace fleetmpc {
+namespace {
+
+constexpr double kStep = 1e-6;
+// Central differences with step 1e-6 are accurate to ~1e-9 absolute for these smooth functions;
+// 1e-6 relative (with a floor of 1e-7 absolute for near-zero entries) is the bound.
+void expectClose(const Vec& analytic, const Vec& numeric, const std::string& what) {
+  for (Eigen::Index i = 0; i < analytic.size(); ++i) {
+    const double scale = std::max(1e-1, std::abs(numeric[i]));
+    EXPECT_NEAR(analytic[i], numeric[i], 1e-6 * scale) << what << " entry " << i;
+  }
+}
+
+Vec centralGradient(const std::function<double(const Vec&)>& f, const Vec& x) {
+  Vec g(x.size());
+  for (Eigen::Index i = 0; i < x.size(); ++i) {
+    Vec xp = x, xm = x;
+    xp[i] += kStep;
+    xm[i] -= kStep;
+    g[i] = (f(xp) - f(xm)) / (2 * kStep);
+  }
+  return g;
+}
+
+TEST(VelocityDroneModel, JacobiansMatchCentralDifferences) {
+  // Given a model with non-default parameters (so that every coefficient is exercised)
+  VelocityDroneParams p;
+  p.a_z = -0.3;
+  p.a_psi = -0.1;
+  const VelocityDroneModel model(p);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> uni(-2.0, 2.0);
+  for (int trial = 0; trial < 20; ++trial) {
+    Vec x(6), u(4), lambda(6);
+    for (auto* v : {&x, &u, &lambda}) {
+      for (Eigen::Index i = 0; i < v->size(); ++i) (*v)[i] = uni(rng);
+    }
+    // When the Jacobians and the vector-Jacobian products are evaluated
+    Mat fx(6, 6), fu(6, 4);
+    model.jacobians(x, u, fx, fu);
+    Mat fx_num(6, 6), fu_num(6, 4);
+    Vec fp(6), fm(6);
+    for (int j = 0; j < 6; ++j) {
+      Vec xp = x, xm = x;
+      xp[j] += kStep;
+      xm[j] -= kStep;
+      model.f(xp, u, fp);
+      model.f(xm, u, fm);
+      fx_num.col(j) = (fp - fm) / (2 * kStep);
+    }
+    for (int j = 0; j < 4; ++j) {
+      Vec up = u, um = u;
+      up[j] += kStep;
+      um[j] -= kStep;
+      model.f(x, up, fp);
+      model.f(x, um, fm);
+      fu_num.col(j) = (fp - fm) / (2 * kStep);
+    }
+    Vec hx = Vec::Zero(6), hu = Vec::Zero(4);
+    model.addVjp(x, u, lambda, hx, hu);
+    // Then they agree with central differences
+    expectClose(Eigen::Map<Vec>(fx.data(), 36), Eigen::Map<Vec>(fx_num.data(), 36), "fx");
+    expectClose(Eigen::Map<Vec>(fu.data(), 24), Eigen::Map<Vec>(fu_num.data(), 24), "fu");
+    expectClose(hx, fx.transpose() * lambda, "f_x' lambda");
+    expectClose(hu, fu.transpose() * lambda, "f_u' lambda");
+  }
+}
+
+TEST(VelocityDroneModel, UsesTheSignOfEquation3ForSidewardInput) {
+  const VelocityDroneModel model;
+  Vec x = Vec::Zero(6), u = Vec::Zero(4), dx(6);
+  u[VelocityDroneModel::kUs] = 1.0;
+  model.f(x, u, dx);
+  EXPECT_DOUBLE_EQ(dx[VelocityDroneModel::kVy], 1.458);  // positive u_s accelerates to the left
+}
+
+TEST(ConstantVelocityPoint, JacobiansMatchCentralDifferences) {
+  const ConstantVelocityPoint model;
+  Vec x(6);
+  x << 0.1, -0.2, 1.0, 0.3, 0.2, -0.1;
+  Vec u(0), lambda(6);
+  lambda << 1, 2, 3, 4, 5, 6;
+  Mat fx(6, 6), fu(6, 0);
+  model.jacobians(x, u, fx, fu);
+  Vec hx = Vec::Zero(6), hu(0);
+  model.addVjp(x, u, lambda, hx, hu);
+  expectClose(hx, fx.transpose() * lambda, "f_x' lambda");
+  Vec fp(6), fm(6);
+  for (int j = 0; j < 6; ++j) {
+    Vec xp = x, xm = x;
+    xp[j] += kStep;
+    xm[j] -= kStep;
+    model.f(xp, u, fp);
+    model.f(xm, u, fm);
+    expectClose(fx.col(j), (fp - fm) / (2 * kStep), "fx column");
+  }
+}
+
+// Every cost term type, at points that exercise its branches. A new term type must be added here.
+struct TermCase {
+  std::string name;
+  CostTermPtr term;
+  Vec x, u;
+};
+
+std::vector<TermCase> allTermCases() {
+  std::vector<TermCase> cases;
+  const int nx = 12, nu = 4;  // a drone (6) and an obstacle carried as states (6)
+  Vec x(nx), u(nu);
+  x << 0.3, -0.4, 1.2, 3.0, 0.5, -0.2, 0.1, 0.2, 1.1, 0.0, 0.0, 0.0;
+  u << 0.2, -0.5, 0.1, 0.7;
+  Vec6 q;
+  q << 1, 2, 3, 4, 0.5, 0.1;
+  Vec4 r(1, 2, 3, 4);
+  auto tracking = std::make_shared<QuadraticTrackingCost>(0, 0, q, r, 2 * q, 3);
+  Vec6 target;
+  target << 1.0, 0.5, 1.0, -3.0, 0.0, 0.0;  // yaw error wraps across pi
+  tracking->setTarget(target);
+  cases.push_back({"QuadraticTrackingCost", tracking, x, u});
+
+  const Vec4 umin(-1, -1, -0.5, -2), umax(1, 1, 1.5, 2);
+  auto bounds = std::make_shared<InputBoundCost>(0, umin, umax);
+  cases.push_back({"InputBoundCost interior", bounds, x, u});
+  Vec u_edge(4);
+  u_edge << 0.9999, -1.2, 1.499, -2.5;  // the barrier's edge and its quadratic continuation
+  cases.push_back({"InputBoundCost saturated", bounds, x, u_edge});
+
+  SigmoidParams sp;
+  cases.push_back({"SigmoidAvoidanceCost states", SigmoidAvoidanceCost::betweenStates(0, 6, sp), x, u});
+  cases.push_back({"SigmoidAvoidanceCost point",
+                   SigmoidAvoidanceCost::toPoint(0, Vec3(0.5, 0.0, 1.0), sp), x, u});
+  return cases;
+}
+
+TEST(CostTerms, GradientsMatchCentralDifferences) {
+  for (const TermCase& c : allTermCases()) {
+    SCOPED_TRACE(c.name);
+    Vec gx = Vec::Zero(c.x.size()), gu = Vec::Zero(c.u.size());
+    c.term->addGradient(0.0, c.x, c.u, gx, gu);
+    const Vec gx_num = centralGradient([&](const Vec& x) { return c.term->value(0.0, x, c.u); }, c.x);
+    const Vec gu_num = centralGradient([&](const Vec& u) { return c.term->value(0.0, c.x, u); }, c.u);
+    expectClose(gx, gx_num, c.name + " d/dx");
+    expectClose(gu, gu_num, c.name + " d/du");
+    if (c.term->hasTerminal()) {
+      Vec gt = Vec::Zero(c.x.size());
+      c.term->addTerminalGradient(0.0, c.x, gt);
+      expectClose(gt, centralGradient([&](const Vec& x) { return c.term->terminalValue(0.0, x); }, c.x),
+                  c.name + " terminal");
+    }
+  }
+}
+
+TEST(InputBoundCost, EliminatedDummyAndMultiplierSatisfyThePaperConditions) {
+  // Given the paper's constraint C = (u - ubar)^2 + v^2 - rho^2 = 0 and dH/dv = -r + 2 mu v = 0
+  InputBoundSettings s;
+  const InputBoundCost bounds(0, Vec4::Constant(-1), Vec4::Constant(1), s);
+  for (double u : {-0.9, -0.3, 0.0, 0.5, 0.95}) {
+    const double v = bounds.dummy(0, u), mu = bounds.multiplier(0, u);
+    EXPECT_NEAR(u * u + v * v - 1.0, 0.0, 1e-12) << u;
+    EXPECT_NEAR(-s.r_slack + 2 * mu * v, 0.0, 1e-15) << u;
+  }
+  // Beyond the floor the dummy stays bounded away from zero and the multiplier finite.
+  EXPECT_GE(bounds.dummy(0, 1.0), s.dummy_floor * 0.5);
+  EXPECT_TRUE(std::isfinite(bounds.multiplier(0, 1.5)));
+}
+
+TEST(Sigmoid, MatchesEquation13AndIsSafeFarAndDeep) {
+  SigmoidParams p;  // a = 6, b = 3, d = 1
+  double v, dv;
+  sigmoidOfSquaredDistance(p, 1.0, &v, &dv);
+  EXPECT_DOUBLE_EQ(v, 1.5);  // at the keep-out distance: b / 2
+  sigmoidOfSquaredDistance(p, 9.0, &v, &dv);
+  EXPECT_NEAR(v, 3.0 * std::exp(-48.0), 1e-25);  // 3 m apart: b e^-48 (DESIGN.md section 3)
+  sigmoidOfSquaredDistance(p, 1e6, &v, &dv);
+  EXPECT_EQ(v, 0.0);
+  EXPECT_EQ(dv, 0.0);
+  sigmoidOfSquaredDistance(p, -1e6, &v, &dv);  // never NaN, even for nonsense input
+  EXPECT_TRUE(std::isfinite(v) && std::isfinite(dv));
+}
+
+TEST(Validation, SettersAndConstructorsNameTheFieldAndAcceptValidInput) {
+  EXPECT_NO_THROW(VelocityDroneModel(VelocityDroneParams{}));
+  VelocityDroneParams bad;
+  bad.b_f = std::nan("");
+  try {
+    VelocityDroneModel m(bad);
+    FAIL() << "expected an exception";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("b_f"), std::string::npos) << e.what();
+  }
+  SigmoidParams sp;
+  EXPECT_NO_THROW(sp.validate());
+  sp.d = -1;
+  EXPECT_THROW(sp.validate(), std::invalid_argument);
+  InputBoundSettings ib;
+  EXPECT_NO_THROW(ib.validate());
+  ib.dummy_floor = 1.5;
+  EXPECT_THROW(ib.validate(), std::invalid_argument);
+  EXPECT_THROW(InputBoundCost(0, Vec4::Constant(1), Vec4::Constant(-1)), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace fleetmpc

@@ -1,0 +1,225 @@
+// The CMSCGMRES solver against an independent reference solve, and its edge cases.
+#include <gtest/gtest.h>
+
+#include <Eigen/LU>
+#include <random>
+
+#include "fleetmpc/core/cmscgmres.hpp"
+#include "fleetmpc/core/velocity_drone_model.hpp"
+#include "reference_newton.hpp"
+
+namespace fleetmpc {
+namespace {
+
+using testing::ReferenceLayout;
+
+struct SingleDrone {
+  OptimalControlProblem problem;
+  std::shared_ptr<QuadraticTrackingCost> tracking;
+  explicit SingleDrone(bool with_obstacle = false) {
+    problem.addBlock(std::make_shared<VelocityDroneModel>());
+    if (with_obstacle) problem.addBlock(std::make_shared<ConstantVelocityPoint>());
+    Vec6 q;
+    q << 1, 1, 1, 1, 0, 0;
+    tracking = std::make_shared<QuadraticTrackingCost>(0, 0, q, Vec4::Ones(), q, 3);
+    Vec6 target;
+    target << 0.5, 0.3, 1.0, 0.4, 0, 0;
+    tracking->setTarget(target);
+    problem.addCost(tracking);
+    problem.addCost(std::make_shared<InputBoundCost>(0, -Vec4::Ones(), Vec4::Ones()));
+    if (with_obstacle) {
+      problem.addCost(SigmoidAvoidanceCost::betweenStates(0, 6, SigmoidParams{}));
+    }
+  }
+};
+
+Vec testState(bool with_obstacle) {
+  Vec x0(with_obstacle ? 12 : 6);
+  x0.head<6>() << 0.1, -0.2, 1.1, 0.2, 0.1, -0.1;
+  if (with_obstacle) x0.tail<6>() << 0.4, 0.0, 1.0, 0.05, 0.0, 0.0;
+  return x0;
+}
+
+// Packs the solver's (U, X, Lambda) into the reference layout.
+Vec packSolver(const CmscgmresSolver& s) {
+  const int nx = s.nx(), nu = s.nu(), n = s.stages();
+  Vec z(n * nu + 2 * n * nx);
+  z << s.inputs(), s.states().tail(n * nx), s.costates().tail(n * nx);
+  return z;
+}
+
+class SolverVsReference : public ::testing::TestWithParam<bool> {};
+
+TEST_P(SolverVsReference, ContinuationConvergesToTheNewtonSolution) {
+  // Given a fixed state and target, and the reference solution (Newton on F = 0 to 1e-10)
+  const bool with_obstacle = GetParam();
+  SingleDrone d(with_obstacle);
+  SolverSettings s;
+  CmscgmresSolver solver(&d.problem, s);
+  const Vec x0 = testState(with_obstacle);
+  const ReferenceLayout layout{d.problem.nx(), d.problem.nu(), s.stages, solver.dtau()};
+  Vec z = Vec::Zero(layout.size());
+  const double ref_residual = testing::referenceNewton(d.problem, layout, 0.0, x0, z, 1e-10);
+  ASSERT_LE(ref_residual, 1e-10);
+
+  // When the solver starts from a perturbed solution and runs continuation updates with x0 fixed
+  ASSERT_EQ(solver.initialize(0.0, x0).status, SolveStatus::kOk);
+  std::mt19937 rng(7);
+  std::normal_distribution<double> noise(0.0, 0.05);
+  for (Eigen::Index i = 0; i < solver.mutableInputs().size(); ++i) solver.mutableInputs()[i] += noise(rng);
+  for (Eigen::Index i = d.problem.nx(); i < solver.mutableStates().size(); ++i) {
+    solver.mutableStates()[i] += noise(rng);
+  }
+  const Vec zero = Vec::Zero(d.problem.nx());
+  SolveInfo info;
+  for (int k = 0; k < 40; ++k) info = solver.update(0.0, x0, zero);
+
+  // Then it agrees with the reference within 1e-6 and its residual is (near) zero
+  EXPECT_EQ(info.status, SolveStatus::kOk);
+  const Vec diff = packSolver(solver) - z;
+  EXPECT_LE(diff.cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_LE(info.residual, 1e-7);
+}
+
+INSTANTIATE_TEST_SUITE_P(SingleDroneWithAndWithoutObstacle, SolverVsReference,
+                         ::testing::Values(false, true));
+
+TEST(Solver, InitializeSolvesTheOcpFromZeros) {
+  SingleDrone d;
+  CmscgmresSolver solver(&d.problem, SolverSettings{});
+  const Vec x0 = testState(false);
+  const SolveInfo info = solver.initialize(0.0, x0);
+  EXPECT_EQ(info.status, SolveStatus::kOk);
+  // Newton converged: the full residual (with exact single-shooting states) is at the tolerance.
+  EXPECT_LE(solver.residualNorm(0.0, x0), 1e-8);
+  const ReferenceLayout layout{6, 4, 10, solver.dtau()};
+  Vec z = packSolver(solver);
+  EXPECT_LE(testing::referenceResidual(d.problem, layout, 0.0, x0, z).norm(), 1e-8);
+}
+
+TEST(Solver, CondensedProductEqualsTheReducedDenseJacobian) {
+  // Given a non-optimal multiple-shooting point (states and costates with defects)
+  SingleDrone d(true);
+  SolverSettings s;
+  s.fd_step = 1e-7;  // forward-difference error O(h) below the comparison tolerance
+  CmscgmresSolver solver(&d.problem, s);
+  const Vec x0 = testState(true);
+  ASSERT_EQ(solver.initialize(0.0, x0).status, SolveStatus::kOk);
+  std::mt19937 rng(11);
+  std::normal_distribution<double> noise(0.0, 0.1);
+  for (Eigen::Index i = 0; i < solver.mutableInputs().size(); ++i) solver.mutableInputs()[i] += noise(rng);
+  for (Eigen::Index i = 12; i < solver.mutableStates().size(); ++i) solver.mutableStates()[i] += noise(rng);
+  for (Eigen::Index i = 12; i < solver.mutableCostates().size(); ++i) solver.mutableCostates()[i] += noise(rng);
+
+  // When the dense Jacobian's Schur complement onto U is formed (states, costates eliminated)
+  const int nx = 12, nu = 4, n = 10;
+  const ReferenceLayout layout{nx, nu, n, solver.dtau()};
+  const Vec z = packSolver(solver);
+  const Mat J = testing::referenceJacobian(d.problem, layout, 0.0, x0, z);
+  const int nU = n * nu, nZ = 2 * n * nx;
+  // Rows: [Fx, Flambda] (nZ) then Fu (nU); columns: U (nU) then (X, Lambda) (nZ).
+  const Mat Jzu = J.block(0, 0, nZ, nU), Jzz = J.block(0, nU, nZ, nZ);
+  const Mat Juu = J.block(nZ, 0, nU, nU), Juz = J.block(nZ, nU, nU, nZ);
+  const Mat S = Juu - Juz * Jzz.partialPivLu().solve(Jzu);
+
+  // Then the condensed operator A(W) of the solver equals S W for random W
+  Vec w(nU), out(nU);
+  std::uniform_real_distribution<double> uni(-1, 1);
+  for (int trial = 0; trial < 3; ++trial) {
+    for (int i = 0; i < nU; ++i) w[i] = uni(rng);
+    solver.condensedProduct(0.0, x0, Vec::Zero(nx), w, out);
+    const Vec expected = S * w;
+    EXPECT_LE((out - expected).norm(), 1e-4 * expected.norm()) << "trial " << trial;
+  }
+}
+
+TEST(Solver, StartingExactlyAtTheOptimumGivesNoNaN) {
+  // Given a drone hovering exactly at its target: F = 0 exactly, U = 0
+  SingleDrone d;
+  Vec6 target;
+  target << 0.5, 0.3, 1.0, 0.4, 0, 0;
+  CmscgmresSolver solver(&d.problem, SolverSettings{});
+  const Vec x0 = target;
+  ASSERT_EQ(solver.initialize(0.0, x0).status, SolveStatus::kOk);
+  // When updates run at the optimum (zero GMRES right-hand side)
+  SolveInfo info;
+  for (int k = 0; k < 5; ++k) info = solver.update(0.1 * k, x0);
+  // Then nothing turns into NaN and the residual stays zero
+  EXPECT_EQ(info.status, SolveStatus::kOk);
+  EXPECT_TRUE(solver.inputs().allFinite());
+  EXPECT_LE(info.residual, 1e-12);
+  EXPECT_LE(solver.firstInput().cwiseAbs().maxCoeff(), 1e-12);
+}
+
+TEST(Solver, ReportsNonFiniteStateAndKeepsTheSolution) {
+  SingleDrone d;
+  CmscgmresSolver solver(&d.problem, SolverSettings{});
+  Vec x0 = testState(false);
+  ASSERT_EQ(solver.initialize(0.0, x0).status, SolveStatus::kOk);
+  const Vec before = solver.inputs();
+  x0[0] = std::nan("");
+  const SolveInfo info = solver.update(0.1, x0);
+  EXPECT_EQ(info.status, SolveStatus::kNonFinite);
+  EXPECT_TRUE(solver.inputs().isApprox(before));
+}
+
+TEST(Solver, UpdateBeforeInitializeIsReported) {
+  SingleDrone d;
+  CmscgmresSolver solver(&d.problem, SolverSettings{});
+  EXPECT_EQ(solver.update(0.0, testState(false)).status, SolveStatus::kNotInitialized);
+}
+
+TEST(SolverSettings, ValidationNamesTheFieldAndAcceptsDefaults) {
+  EXPECT_NO_THROW(SolverSettings{}.validate());
+  SolverSettings s;
+  s.stages = 0;
+  try {
+    s.validate();
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("stages"), std::string::npos);
+    EXPECT_NE(std::string(e.what()).find("0"), std::string::npos);
+  }
+  s = SolverSettings{};
+  s.horizon = -1.0;
+  EXPECT_THROW(s.validate(), std::invalid_argument);
+}
+
+TEST(Yaw, ErrorIsWrappedSoTheTurnGoesTheShortWay) {
+  // Given a drone at yaw -3.0 rad and a target at yaw +3.0 rad (0.28 rad apart through pi)
+  SingleDrone d;
+  Vec6 target;
+  target << 0, 0, 1, 3.0, 0, 0;
+  d.tracking->setTarget(target);
+  CmscgmresSolver solver(&d.problem, SolverSettings{});
+  Vec x(6);
+  x << 0, 0, 1, -3.0, 0, 0;
+  ASSERT_EQ(solver.initialize(0.0, x).status, SolveStatus::kOk);
+  const VelocityDroneModel model;
+  Vec dx(6), u(4);
+  double min_abs_psi = 10.0;
+  // When the loop runs for 3 s (Euler on the model at 1 ms)
+  for (int k = 0; k < 30; ++k) {
+    solver.update(0.1 * k, x);
+    u = solver.firstInput().cwiseMax(-1.0).cwiseMin(1.0);
+    for (int s = 0; s < 100; ++s) {
+      model.f(x, u, dx);
+      x += 1e-3 * dx;
+      x[3] = wrapAngle(x[3]);
+      min_abs_psi = std::min(min_abs_psi, std::abs(x[3]));
+    }
+  }
+  // Then it turned through pi (never near 0) and reached the target yaw
+  EXPECT_GT(min_abs_psi, 2.9);
+  EXPECT_LT(std::abs(wrapAngle(x[3] - 3.0)), 0.02);
+}
+
+TEST(WrapAngle, MapsToHalfOpenInterval) {
+  EXPECT_DOUBLE_EQ(wrapAngle(M_PI), M_PI);
+  EXPECT_DOUBLE_EQ(wrapAngle(-M_PI), M_PI);
+  EXPECT_NEAR(wrapAngle(3 * M_PI + 0.1), -M_PI + 0.1, 1e-12);
+  EXPECT_NEAR(wrapAngle(-0.5), -0.5, 1e-15);
+}
+
+}  // namespace
+}  // namespace fleetmpc

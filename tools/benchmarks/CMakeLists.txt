@@ -1,0 +1,3 @@
+add_executable(fleetmpc_bench_solver bench_solver.cpp)
+target_link_libraries(fleetmpc_bench_solver PRIVATE fleetmpc_fleet benchmark::benchmark)
+target_compile_definitions(fleetmpc_bench_solver PRIVATE FLEETMPC_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")

@@ -3,6 +3,7 @@ add_library(fleetmpc_core
   src/velocity_drone_model.cpp
   src/cost_terms.cpp
   src/ocp.cpp
-  src/cmscgmres.cpp)
+  src/cmscgmres.cpp
+  src/saturated_input_model.cpp)
 target_include_directories(fleetmpc_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(fleetmpc_core PUBLIC Eigen3::Eigen)

@@ -5,6 +5,7 @@
 #include <random>
 
 #include "fleetmpc/core/cost_terms.hpp"
+#include "fleetmpc/core/saturated_input_model.hpp"
 #include "fleetmpc/core/velocity_drone_model.hpp"
 
 namespace fleetmpc {
@@ -81,6 +82,36 @@ TEST(VelocityDroneModel, UsesTheSignOfEquation3ForSidewardInput) {
   u[VelocityDroneModel::kUs] = 1.0;
   model.f(x, u, dx);
   EXPECT_DOUBLE_EQ(dx[VelocityDroneModel::kVy], 1.458);  // positive u_s accelerates to the left
+}
+
+TEST(SaturatedInputModel, JacobiansMatchCentralDifferencesInsideKneeAndTail) {
+  const auto inner = std::make_shared<VelocityDroneModel>();
+  const SaturatedInputModel model(inner, Vec4(-1, -1, -0.5, -2), Vec4(1, 1, 1.5, 2), 0.8);
+  Vec x(6), lambda(6);
+  x << 0.3, -0.2, 1.0, 0.4, 0.5, -0.3;
+  lambda << 1, -2, 0.5, 0.3, -0.7, 1.1;
+  for (const Vec4& w : {Vec4(0.1, -0.3, 0.2, 0.5), Vec4(0.85, -0.95, 1.3, -1.9), Vec4(2.5, -3, 4, -5)}) {
+    Mat fx(6, 6), fw(6, 4);
+    model.jacobians(x, w, fx, fw);
+    Vec fp(6), fm(6);
+    for (int j = 0; j < 4; ++j) {
+      Vec4 wp = w, wm = w;
+      wp[j] += kStep;
+      wm[j] -= kStep;
+      model.f(x, wp, fp);
+      model.f(x, wm, fm);
+      expectClose(fw.col(j), (fp - fm) / (2 * kStep), "fw column");
+    }
+    Vec hx = Vec::Zero(6), hw = Vec::Zero(4);
+    model.addVjp(x, w, lambda, hx, hw);
+    expectClose(hw, fw.transpose() * lambda, "f_w' lambda");
+    expectClose(hx, fx.transpose() * lambda, "f_x' lambda");
+    // The command always lies inside the box.
+    Vec4 u;
+    model.applyToInputs(w, u);
+    EXPECT_TRUE((u.array() <= Eigen::Array4d(1, 1, 1.5, 2)).all() &&
+                (u.array() >= Eigen::Array4d(-1, -1, -0.5, -2)).all());
+  }
 }
 
 TEST(ConstantVelocityPoint, JacobiansMatchCentralDifferences) {

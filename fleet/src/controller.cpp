@@ -10,7 +10,16 @@ FleetController::FleetController(const std::vector<DroneSpec>& drones,
                                  const SolverSettings& settings) {
   if (drones.empty()) throw std::invalid_argument("FleetController: no drones");
   for (const DroneSpec& d : drones) {
-    drone_blocks_.push_back(problem_.addBlock(std::make_shared<VelocityDroneModel>(d.model)));
+    DynamicsModelPtr model = std::make_shared<VelocityDroneModel>(d.model);
+    std::shared_ptr<const SaturatedInputModel> sat;
+    if (d.bound_method == "saturation") {
+      sat = std::make_shared<SaturatedInputModel>(model, d.umin, d.umax, d.saturation_knee);
+      model = sat;
+    } else if (d.bound_method != "dummy") {
+      throw std::invalid_argument("FleetController: unknown bound method '" + d.bound_method + "'");
+    }
+    saturated_.push_back(sat);
+    drone_blocks_.push_back(problem_.addBlock(model));
   }
   auto point = std::make_shared<ConstantVelocityPoint>();
   for (std::size_t j = 0; j < obstacles.size(); ++j) {
@@ -25,7 +34,9 @@ FleetController::FleetController(const std::vector<DroneSpec>& drones,
     tracking->setTarget(d.targets.empty() ? Vec(d.initial_state) : Vec(d.targets.front().state));
     tracking_.push_back(tracking);
     problem_.addCost(tracking);
-    problem_.addCost(std::make_shared<InputBoundCost>(b.u_offset, d.umin, d.umax, d.bounds));
+    if (!saturated_[i]) {
+      problem_.addCost(std::make_shared<InputBoundCost>(b.u_offset, d.umin, d.umax, d.bounds));
+    }
     umin_.push_back(d.umin);
     umax_.push_back(d.umax);
     for (std::size_t j = 0; j < obstacles.size(); ++j) {
@@ -75,6 +86,7 @@ const ControlOutput& FleetController::update(double t, const std::vector<Vec6>& 
   const Vec& u = solver_->inputs();
   for (std::size_t i = 0; i < drone_blocks_.size(); ++i) {
     out_.raw_inputs[i] = u.segment<4>(blocks[drone_blocks_[i]].u_offset);
+    if (saturated_[i]) saturated_[i]->applyToInputs(Vec(out_.raw_inputs[i]), out_.raw_inputs[i]);
     out_.commands[i] = out_.hover_failsafe
                            ? Vec4::Zero()
                            : Vec4(out_.raw_inputs[i].cwiseMax(umin_[i]).cwiseMin(umax_[i]));

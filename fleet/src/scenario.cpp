@@ -210,7 +210,7 @@ DroneSpec readDrone(const Reader& rd, const YAML::Node& n, const std::string& p)
   }
   if (const YAML::Node b = n["bounds"]) {
     const std::string bp = p + ".bounds";
-    rd.keys(b, bp, {"umin", "umax", "r_slack", "dummy_floor", "update_margin"}, {});
+    rd.keys(b, bp, {"umin", "umax", "method", "r_slack", "dummy_floor", "update_margin", "knee"}, {});
     if (b["umin"]) d.umin = rd.fixed<4>(b["umin"], bp + ".umin");
     if (b["umax"]) d.umax = rd.fixed<4>(b["umax"], bp + ".umax");
     for (int i = 0; i < 4; ++i) {
@@ -230,6 +230,16 @@ DroneSpec readDrone(const Reader& rd, const YAML::Node& n, const std::string& p)
         rd.fail(bp + ".dummy_floor", "must be in (0, 1), got " + Reader::describe(b["dummy_floor"]));
       }
     }
+  }
+  if (const YAML::Node b = n["bounds"]; b && b["method"]) {
+    d.bound_method = rd.text(b["method"], p + ".bounds.method");
+    if (d.bound_method != "saturation" && d.bound_method != "dummy") {
+      rd.fail(p + ".bounds.method", "must be 'saturation' or 'dummy', got " + Reader::describe(b["method"]));
+    }
+  }
+  if (const YAML::Node b = n["bounds"]; b && b["knee"]) {
+    d.saturation_knee = rd.positive(b["knee"], p + ".bounds.knee");
+    if (d.saturation_knee >= 1.0) rd.fail(p + ".bounds.knee", "must be in (0, 1), got " + Reader::describe(b["knee"]));
   }
   if (const YAML::Node b = n["bounds"]; b && b["update_margin"]) {
     d.bounds.update_margin = rd.nonNegative(b["update_margin"], p + ".bounds.update_margin");

@@ -3,6 +3,7 @@
 #include <vector>
 
 #include "fleetmpc/core/cmscgmres.hpp"
+#include "fleetmpc/core/saturated_input_model.hpp"
 #include "fleetmpc/fleet/scenario.hpp"
 
 namespace fleetmpc {
@@ -42,6 +43,8 @@ class FleetController {
   std::vector<int> drone_blocks_, obstacle_blocks_;
   std::vector<std::shared_ptr<QuadraticTrackingCost>> tracking_;
   std::vector<Vec4> umin_, umax_;
+  /// Per drone: the saturating model when the bounds are a saturation, else null.
+  std::vector<std::shared_ptr<const SaturatedInputModel>> saturated_;
   std::unique_ptr<CmscgmresSolver> solver_;
   Vec x0_;
   ControlOutput out_;

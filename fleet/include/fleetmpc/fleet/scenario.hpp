@@ -25,6 +25,10 @@ struct DroneSpec {
   Vec6 qf = (Vec6() << 1, 1, 1, 1, 0, 0).finished();  ///< terminal weight (paper: Q)
   Vec4 umin = -Vec4::Ones(), umax = Vec4::Ones();    ///< paper eq. (6)
   InputBoundSettings bounds;
+  /// How the bounds enter the OCP: "saturation" (the model sees a smooth saturation of the input,
+  /// SaturatedInputModel) or "dummy" (the paper's dummy inputs, eliminated: InputBoundCost).
+  std::string bound_method = "dummy";
+  double saturation_knee = 0.8;  ///< for "saturation": linear part of the box, in (0, 1)
   std::vector<TargetChange> targets;                 ///< sorted by t, first at t = 0
   /// Target active at time t.
   const Vec6& targetAt(double t) const;

@@ -1,6 +1,8 @@
 // Closed-loop scenarios of the paper on the embedded simulator.
 #include <gtest/gtest.h>
 
+#include <random>
+
 #include "fleetmpc/fleet/runner.hpp"
 #include "fleetmpc/fleet/scenario.hpp"
 
@@ -53,6 +55,60 @@ TEST(PaperAvoidance, ReportsTheTrueMinimumDistance) {
   EXPECT_LE(reported, at_updates + 1e-12);
   EXPECT_GE(reported, at_updates - 0.05);  // 0.1 s apart at < 1.5 m/s
   for (const PhaseSummary& p : r.drones[0].phases) EXPECT_LE(p.final_err_m, 0.05);
+}
+
+}  // namespace
+}  // namespace fleetmpc
+
+namespace fleetmpc {
+namespace {
+
+int failedUpdates(const RunResult& r) {
+  int failed = 0;
+  for (const auto& [status, count] : r.status_counts) failed += status == "ok" ? 0 : count;
+  return failed;
+}
+
+TEST(PaperSquareRobustness, RandomInitialPerturbationsNeverDiverge) {
+  // Given 100 starts perturbed by up to +-0.5 m in position and +-0.5 rad in yaw
+  const Scenario base = loadScenario(FLEETMPC_CONFIG_DIR "/paper_square.yaml");
+  std::mt19937 rng(2026);
+  std::uniform_real_distribution<double> pos(-0.5, 0.5), yaw(-0.5, 0.5);
+  int divergences = 0;
+  double worst_final = 0.0;
+  for (int run = 0; run < 100; ++run) {
+    Scenario sc = base;
+    Vec6& x0 = sc.drones[0].initial_state;
+    x0[0] += pos(rng);
+    x0[1] += pos(rng);
+    x0[2] += pos(rng);
+    x0[3] += yaw(rng);
+    // When each runs in closed loop
+    const RunResult r = runScenario(sc);
+    divergences += failedUpdates(r) > 0;
+    worst_final = std::max(worst_final, r.drones[0].phases.back().final_err_m);
+  }
+  // Then none diverges and the last phase always ends within 5 cm
+  EXPECT_EQ(divergences, 0);
+  EXPECT_LE(worst_final, 0.05);
+}
+
+TEST(PaperSquareRobustness, ModelMismatchOfTwentyPercent) {
+  const Scenario base = loadScenario(FLEETMPC_CONFIG_DIR "/paper_square.yaml");
+  for (double fa : {0.8, 1.2}) {
+    for (double fb : {0.8, 1.2}) {
+      // Given a plant whose a_f and b_f differ by 20 % from the controller's model
+      Scenario sc = base;
+      sc.plant.has_model = true;
+      sc.plant.model = sc.drones[0].model;
+      sc.plant.model.a_f *= fa;
+      sc.plant.model.b_f *= fb;
+      const RunResult r = runScenario(sc);
+      // Then no update fails and the last phase ends within 5 cm
+      EXPECT_EQ(failedUpdates(r), 0) << fa << " " << fb;
+      EXPECT_LE(r.drones[0].phases.back().final_err_m, 0.05) << fa << " " << fb;
+    }
+  }
 }
 
 }  // namespace

@@ -81,6 +81,26 @@ TEST(Allocations, SolverUpdateAllocatesNothing) {
   EXPECT_EQ(info.status, SolveStatus::kOk);
 }
 
+TEST(Allocations, ControllerUpdateAllocatesNothing) {
+  Vec6 start, target;
+  start << -1, 1, 1, 0, 0, 0;
+  target << 1, -1, 1, 0.5, 0, 0;
+  for (const char* method : {"dummy", "saturation"}) {
+    DroneSpec d = drone(start, target);
+    d.bound_method = method;
+    FleetController controller({d}, {}, SigmoidParams{}, SolverSettings{});
+    std::vector<Vec6> states{start}, none;
+    controller.update(0.0, states, none);
+    const long before = g_allocations.load();
+    for (int k = 1; k <= 50; ++k) {
+      states[0][0] += 0.01;
+      controller.setTarget(0, k % 2 ? target : start);
+      controller.update(0.1 * k, states, none);
+    }
+    EXPECT_EQ(g_allocations.load() - before, 0) << method;
+  }
+}
+
 TEST(Allocations, CounterSeesAllocations) {  // the counter itself works
   const long before = g_allocations.load();
   Vec* volatile v = new Vec(100);

@@ -87,6 +87,7 @@ CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
   for (const auto& b : problem_->blocks()) {
     if (b.model->yawIndex() >= 0) angle_indices_.push_back(b.x_offset + b.model->yawIndex());
   }
+  cache_.assign(static_cast<std::size_t>(n_) * problem_->cacheSize(), 0.0);
   gmres_ws_.resize(nus, std::min(s_.kmax, nus));
   init_ws_.resize(nus, std::min(s_.init_kmax, nus));
 }
@@ -108,7 +109,7 @@ void CmscgmresSolver::setInitialState(ConstVecRef x0) {
 // Residuals of the discretised optimality conditions (DESIGN.md section 4) at the stored point.
 void CmscgmresSolver::computeResiduals(double t) {
   for (int i = 0; i < n_; ++i) {
-    problem_->dynamics(x_.segment(i * nx_, nx_), u_.segment(i * nu_, nu_), dx_);
+    problem_->dynamics(x_.segment(i * nx_, nx_), u_.segment(i * nu_, nu_), dx_, stageCache(i));
     fx_.segment((i + 1) * nx_, nx_) =
         x_.segment(i * nx_, nx_) + dtau_ * dx_ - x_.segment((i + 1) * nx_, nx_);
   }
@@ -118,7 +119,7 @@ void CmscgmresSolver::computeResiduals(double t) {
     problem_->hamiltonianGradient(t + i * dtau_, x_.segment(i * nx_, nx_),
                                   u_.segment(i * nu_, nu_),
                                   lambda_.segment((i + 1) * nx_, nx_), hx_,
-                                  fu_.segment(i * nu_, nu_));
+                                  fu_.segment(i * nu_, nu_), stageCache(i));
     if (i >= 1) {
       fl_.segment(i * nx_, nx_) = lambda_.segment((i + 1) * nx_, nx_) + dtau_ * hx_ -
                                   lambda_.segment(i * nx_, nx_);
@@ -135,7 +136,7 @@ void CmscgmresSolver::rollout(double t, ConstVecRef x_start, ConstVecRef uin, do
   const bool defects = defect_scale != 0.0;
   xo.head(nx_) = x_start;
   for (int i = 0; i < n_; ++i) {
-    problem_->dynamics(xo.segment(i * nx_, nx_), uin.segment(i * nu_, nu_), dx_);
+    problem_->dynamics(xo.segment(i * nx_, nx_), uin.segment(i * nu_, nu_), dx_, stageCache(i));
     xo.segment((i + 1) * nx_, nx_) = xo.segment(i * nx_, nx_) + dtau_ * dx_;
     if (defects) xo.segment((i + 1) * nx_, nx_) -= defect_scale * fx_.segment((i + 1) * nx_, nx_);
   }
@@ -145,7 +146,7 @@ void CmscgmresSolver::rollout(double t, ConstVecRef x_start, ConstVecRef uin, do
   for (int i = n_ - 1; i >= 0; --i) {
     problem_->hamiltonianGradient(t + i * dtau_, xo.segment(i * nx_, nx_),
                                   uin.segment(i * nu_, nu_), lo.segment((i + 1) * nx_, nx_), hx_,
-                                  fuo.segment(i * nu_, nu_));
+                                  fuo.segment(i * nu_, nu_), stageCache(i));
     if (i >= 1) {
       lo.segment(i * nx_, nx_) = lo.segment((i + 1) * nx_, nx_) + dtau_ * hx_;
       if (defects) lo.segment(i * nx_, nx_) -= defect_scale * fl_.segment(i * nx_, nx_);

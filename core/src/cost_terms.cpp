@@ -13,7 +13,7 @@ std::string num(double v) {
   return buf;
 }
 
-void requireSize(const char* cls, const char* field, const Vec& v, Eigen::Index n) {
+void requireSize(const char* cls, const char* field, ConstVecRef v, Eigen::Index n) {
   if (v.size() != n) {
     throw std::invalid_argument(std::string(cls) + "." + field + " must have " +
                                 std::to_string(n) + " entries, got " + std::to_string(v.size()));
@@ -48,13 +48,13 @@ QuadraticTrackingCost::QuadraticTrackingCost(int x_offset, int u_offset, const V
   u_ref_ = Vec::Zero(r.size());
 }
 
-void QuadraticTrackingCost::setTarget(const Vec& x_ref) {
+void QuadraticTrackingCost::setTarget(ConstVecRef x_ref) {
   requireSize("QuadraticTrackingCost", "target", x_ref, q_.size());
   if (!x_ref.allFinite()) throw std::invalid_argument("QuadraticTrackingCost.target must be finite");
   x_ref_ = x_ref;
 }
 
-void QuadraticTrackingCost::setInputReference(const Vec& u_ref) {
+void QuadraticTrackingCost::setInputReference(ConstVecRef u_ref) {
   requireSize("QuadraticTrackingCost", "input_reference", u_ref, r_.size());
   if (!u_ref.allFinite()) {
     throw std::invalid_argument("QuadraticTrackingCost.input_reference must be finite");

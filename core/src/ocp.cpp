@@ -6,9 +6,10 @@ namespace fleetmpc {
 
 int OptimalControlProblem::addBlock(DynamicsModelPtr model) {
   if (!model) throw std::invalid_argument("OptimalControlProblem::addBlock: null model");
-  blocks_.push_back({model, nx_, nu_});
+  blocks_.push_back({model, nx_, nu_, cache_size_});
   nx_ += model->nx();
   nu_ += model->nu();
+  cache_size_ += model->cacheSize();
   return static_cast<int>(blocks_.size()) - 1;
 }
 
@@ -17,23 +18,36 @@ void OptimalControlProblem::addCost(CostTermPtr cost) {
   costs_.push_back(std::move(cost));
 }
 
-void OptimalControlProblem::dynamics(ConstVecRef x, ConstVecRef u, VecRef dx) const {
+void OptimalControlProblem::dynamics(ConstVecRef x, ConstVecRef u, VecRef dx,
+                                     double* cache) const {
   for (const Block& b : blocks_) {
     const int nx = b.model->nx(), nu = b.model->nu();
-    b.model->f(x.segment(b.x_offset, nx), u.segment(b.u_offset, nu), dx.segment(b.x_offset, nx));
+    if (cache) {
+      b.model->fCached(x.segment(b.x_offset, nx), u.segment(b.u_offset, nu),
+                       dx.segment(b.x_offset, nx), cache + b.cache_offset);
+    } else {
+      b.model->f(x.segment(b.x_offset, nx), u.segment(b.u_offset, nu), dx.segment(b.x_offset, nx));
+    }
   }
 }
 
 void OptimalControlProblem::hamiltonianGradient(double t, ConstVecRef x, ConstVecRef u,
-                                                ConstVecRef lambda, VecRef hx, VecRef hu) const {
+                                                ConstVecRef lambda, VecRef hx, VecRef hu,
+                                                const double* cache) const {
   hx.setZero();
   hu.setZero();
   for (const CostTermPtr& c : costs_) c->addGradient(t, x, u, hx, hu);
   for (const Block& b : blocks_) {
     const int nx = b.model->nx(), nu = b.model->nu();
-    b.model->addVjp(x.segment(b.x_offset, nx), u.segment(b.u_offset, nu),
-                    lambda.segment(b.x_offset, nx), hx.segment(b.x_offset, nx),
-                    hu.segment(b.u_offset, nu));
+    if (cache) {
+      b.model->addVjpCached(x.segment(b.x_offset, nx), u.segment(b.u_offset, nu),
+                            lambda.segment(b.x_offset, nx), hx.segment(b.x_offset, nx),
+                            hu.segment(b.u_offset, nu), cache + b.cache_offset);
+    } else {
+      b.model->addVjp(x.segment(b.x_offset, nx), u.segment(b.u_offset, nu),
+                      lambda.segment(b.x_offset, nx), hx.segment(b.x_offset, nx),
+                      hu.segment(b.u_offset, nu));
+    }
   }
 }
 

@@ -60,6 +60,21 @@ void SaturatedInputModel::addVjp(ConstVecRef x, ConstVecRef w, ConstVecRef lambd
   for (int i = 0; i < nu(); ++i) hw[i] += sat_[i].slope(w[i]) * hu[i];
 }
 
+void SaturatedInputModel::fCached(ConstVecRef x, ConstVecRef w, VecRef dx, double* cache) const {
+  Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxInputs, 1> u(nu());
+  applyToInputs(w, u);
+  inner_->fCached(x, u, dx, cache);
+}
+
+void SaturatedInputModel::addVjpCached(ConstVecRef x, ConstVecRef w, ConstVecRef lambda, VecRef hx,
+                                       VecRef hw, const double* cache) const {
+  Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxInputs, 1> u(nu()), hu(nu());
+  applyToInputs(w, u);
+  hu.setZero();
+  inner_->addVjpCached(x, u, lambda, hx, hu, cache);
+  for (int i = 0; i < nu(); ++i) hw[i] += sat_[i].slope(w[i]) * hu[i];
+}
+
 void SaturatedInputModel::jacobians(ConstVecRef x, ConstVecRef w, MatRef fx, MatRef fw) const {
   Vec u(nu());
   applyToInputs(w, u);

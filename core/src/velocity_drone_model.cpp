@@ -6,6 +6,7 @@
 namespace fleetmpc {
 
 double wrapAngle(double angle) {
+  if (angle > -M_PI && angle <= M_PI) return angle;  // the common case, without a libm call
   // remainder() maps to [-pi, pi]; move -pi to +pi for the half-open interval (-pi, pi].
   double w = std::remainder(angle, 2.0 * M_PI);
   return w <= -M_PI ? w + 2.0 * M_PI : w;
@@ -27,8 +28,7 @@ VelocityDroneModel::VelocityDroneModel(const VelocityDroneParams& params) : p_(p
   p_.validate();
 }
 
-void VelocityDroneModel::f(ConstVecRef x, ConstVecRef u, VecRef dx) const {
-  const double c = std::cos(x[kPsi]), s = std::sin(x[kPsi]);
+void VelocityDroneModel::evalF(ConstVecRef x, ConstVecRef u, double c, double s, VecRef dx) const {
   dx[kX] = x[kVx] * c - x[kVy] * s;
   dx[kY] = x[kVx] * s + x[kVy] * c;
   dx[kZ] = p_.a_z * x[kZ] + p_.b_z * u[kUz];
@@ -37,9 +37,8 @@ void VelocityDroneModel::f(ConstVecRef x, ConstVecRef u, VecRef dx) const {
   dx[kVy] = p_.a_s * x[kVy] + p_.b_s * u[kUs];
 }
 
-void VelocityDroneModel::addVjp(ConstVecRef x, ConstVecRef /*u*/, ConstVecRef l, VecRef hx,
-                                VecRef hu) const {
-  const double c = std::cos(x[kPsi]), s = std::sin(x[kPsi]);
+void VelocityDroneModel::evalVjp(ConstVecRef x, ConstVecRef l, double c, double s, VecRef hx,
+                                 VecRef hu) const {
   const double vx = x[kVx], vy = x[kVy];
   hx[kZ] += l[kZ] * p_.a_z;
   hx[kPsi] += l[kX] * (-vx * s - vy * c) + l[kY] * (vx * c - vy * s) + l[kPsi] * p_.a_psi;
@@ -49,6 +48,26 @@ void VelocityDroneModel::addVjp(ConstVecRef x, ConstVecRef /*u*/, ConstVecRef l,
   hu[kUs] += l[kVy] * p_.b_s;
   hu[kUz] += l[kZ] * p_.b_z;
   hu[kUpsi] += l[kPsi] * p_.b_psi;
+}
+
+void VelocityDroneModel::f(ConstVecRef x, ConstVecRef u, VecRef dx) const {
+  evalF(x, u, std::cos(x[kPsi]), std::sin(x[kPsi]), dx);
+}
+
+void VelocityDroneModel::addVjp(ConstVecRef x, ConstVecRef /*u*/, ConstVecRef l, VecRef hx,
+                                VecRef hu) const {
+  evalVjp(x, l, std::cos(x[kPsi]), std::sin(x[kPsi]), hx, hu);
+}
+
+void VelocityDroneModel::fCached(ConstVecRef x, ConstVecRef u, VecRef dx, double* cache) const {
+  cache[0] = std::cos(x[kPsi]);
+  cache[1] = std::sin(x[kPsi]);
+  evalF(x, u, cache[0], cache[1], dx);
+}
+
+void VelocityDroneModel::addVjpCached(ConstVecRef x, ConstVecRef /*u*/, ConstVecRef l, VecRef hx,
+                                      VecRef hu, const double* cache) const {
+  evalVjp(x, l, cache[0], cache[1], hx, hu);
 }
 
 void VelocityDroneModel::jacobians(ConstVecRef x, ConstVecRef /*u*/, MatRef fx, MatRef fu) const {

@@ -86,7 +86,10 @@ const ControlOutput& FleetController::update(double t, const std::vector<Vec6>& 
   const Vec& u = solver_->inputs();
   for (std::size_t i = 0; i < drone_blocks_.size(); ++i) {
     out_.raw_inputs[i] = u.segment<4>(blocks[drone_blocks_[i]].u_offset);
-    if (saturated_[i]) saturated_[i]->applyToInputs(Vec(out_.raw_inputs[i]), out_.raw_inputs[i]);
+    if (saturated_[i]) {
+      const Vec4 w = out_.raw_inputs[i];
+      saturated_[i]->applyToInputs(w, out_.raw_inputs[i]);
+    }
     out_.commands[i] = out_.hover_failsafe
                            ? Vec4::Zero()
                            : Vec4(out_.raw_inputs[i].cwiseMax(umin_[i]).cwiseMin(umax_[i]));

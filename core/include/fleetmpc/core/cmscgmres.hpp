@@ -119,7 +119,9 @@ class CmscgmresSolver {
   int nx_, nu_, n_;
   double dtau_;
   bool initialized_ = false;
-  std::vector<int> angle_indices_;  ///< yaw states of all blocks in the stacked state
+  std::vector<int> angle_indices_;
+  std::vector<double> cache_;  ///< model cache per stage, filled by the forward pass of a roll-out
+  double* stageCache(int i) { return cache_.empty() ? nullptr : cache_.data() + i * problem_->cacheSize(); }  ///< yaw states of all blocks in the stacked state
   // Solution: U, X, Lambda and the input rate W (GMRES warm start).
   Vec u_, x_, lambda_, w_;
   // Residuals at the current point.

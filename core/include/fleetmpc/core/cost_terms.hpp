@@ -35,9 +35,9 @@ class QuadraticTrackingCost final : public CostTerm {
   QuadraticTrackingCost(int x_offset, int u_offset, const Vec& q, const Vec& r, const Vec& qf,
                         int yaw_index);
   std::string name() const override { return "QuadraticTrackingCost"; }
-  void setTarget(const Vec& x_ref);
+  void setTarget(ConstVecRef x_ref);
   const Vec& target() const { return x_ref_; }
-  void setInputReference(const Vec& u_ref);
+  void setInputReference(ConstVecRef u_ref);
   double value(double t, ConstVecRef x, ConstVecRef u) const override;
   void addGradient(double t, ConstVecRef x, ConstVecRef u, VecRef gx, VecRef gu) const override;
   bool hasTerminal() const override { return true; }

@@ -24,6 +24,18 @@ class DynamicsModel {
   /// hx += f_x(x, u)' lambda and hu += f_u(x, u)' lambda (vector-Jacobian products for the costate).
   virtual void addVjp(ConstVecRef x, ConstVecRef u, ConstVecRef lambda, VecRef hx,
                       VecRef hu) const = 0;
+  /// Per-stage scratch (doubles) that f() leaves for addVjp() at the same (x, u), e.g. cos/sin of
+  /// the yaw, so that a roll-out's backward pass does not recompute them. The solver owns it.
+  virtual int cacheSize() const { return 0; }
+  /// f() that also fills `cache` (cacheSize() doubles); default: plain f().
+  virtual void fCached(ConstVecRef x, ConstVecRef u, VecRef dx, double* /*cache*/) const {
+    f(x, u, dx);
+  }
+  /// addVjp() reading what fCached() left at the same (x, u); default: plain addVjp().
+  virtual void addVjpCached(ConstVecRef x, ConstVecRef u, ConstVecRef lambda, VecRef hx, VecRef hu,
+                            const double* /*cache*/) const {
+    addVjp(x, u, lambda, hx, hu);
+  }
   /// Dense Jacobians fx (nx x nx) and fu (nx x nu); for tests, the reference solve and tools.
   virtual void jacobians(ConstVecRef x, ConstVecRef u, MatRef fx, MatRef fu) const = 0;
 };

@@ -16,6 +16,7 @@ class OptimalControlProblem {
     DynamicsModelPtr model;
     int x_offset;
     int u_offset;
+    int cache_offset;  ///< into a stage's model cache (DynamicsModel::cacheSize)
   };
 
   /// Appends a block; returns its index. Its offsets are the current nx(), nu().
@@ -27,11 +28,15 @@ class OptimalControlProblem {
   const std::vector<Block>& blocks() const { return blocks_; }
   const std::vector<CostTermPtr>& costs() const { return costs_; }
 
-  /// dx = f(x, u) for the stacked state.
-  void dynamics(ConstVecRef x, ConstVecRef u, VecRef dx) const;
+  /// Doubles of model cache per stage (sum over blocks).
+  int cacheSize() const { return cache_size_; }
+  /// dx = f(x, u) for the stacked state. With `cache` (cacheSize() doubles) the models leave what
+  /// hamiltonianGradient() at the same (x, u) can reuse.
+  void dynamics(ConstVecRef x, ConstVecRef u, VecRef dx, double* cache = nullptr) const;
   /// hx = H_x, hu = H_u at (t, x, u, lambda): cost gradients plus f_x' lambda, f_u' lambda.
+  /// `cache`: filled by dynamics() at the same (x, u), or null.
   void hamiltonianGradient(double t, ConstVecRef x, ConstVecRef u, ConstVecRef lambda, VecRef hx,
-                           VecRef hu) const;
+                           VecRef hu, const double* cache = nullptr) const;
   /// phix = phi_x(x), the terminal cost gradient.
   void terminalGradient(double t, ConstVecRef x, VecRef phix) const;
   /// Applies every term's projectInputs() to one stage's inputs.
@@ -46,6 +51,7 @@ class OptimalControlProblem {
   std::vector<CostTermPtr> costs_;
   int nx_ = 0;
   int nu_ = 0;
+  int cache_size_ = 0;
 };
 
 }  // namespace fleetmpc

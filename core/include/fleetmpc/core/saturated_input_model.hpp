@@ -31,6 +31,10 @@ class SaturatedInputModel final : public DynamicsModel {
   void addVjp(ConstVecRef x, ConstVecRef w, ConstVecRef lambda, VecRef hx,
               VecRef hw) const override;
   void jacobians(ConstVecRef x, ConstVecRef w, MatRef fx, MatRef fw) const override;
+  int cacheSize() const override { return inner_->cacheSize(); }
+  void fCached(ConstVecRef x, ConstVecRef w, VecRef dx, double* cache) const override;
+  void addVjpCached(ConstVecRef x, ConstVecRef w, ConstVecRef lambda, VecRef hx, VecRef hw,
+                    const double* cache) const override;
   /// u = s(w), the physical command.
   void applyToInputs(ConstVecRef w, VecRef u) const;
   const SmoothSaturation& saturation(int i) const { return sat_[i]; }

@@ -36,8 +36,14 @@ class VelocityDroneModel final : public DynamicsModel {
   void addVjp(ConstVecRef x, ConstVecRef u, ConstVecRef lambda, VecRef hx,
               VecRef hu) const override;
   void jacobians(ConstVecRef x, ConstVecRef u, MatRef fx, MatRef fu) const override;
+  int cacheSize() const override { return 2; }  // cos(psi), sin(psi)
+  void fCached(ConstVecRef x, ConstVecRef u, VecRef dx, double* cache) const override;
+  void addVjpCached(ConstVecRef x, ConstVecRef u, ConstVecRef lambda, VecRef hx, VecRef hu,
+                    const double* cache) const override;
 
  private:
+  void evalF(ConstVecRef x, ConstVecRef u, double c, double s, VecRef dx) const;
+  void evalVjp(ConstVecRef x, ConstVecRef lambda, double c, double s, VecRef hx, VecRef hu) const;
   VelocityDroneParams p_;
 };
 

@@ -79,11 +79,12 @@ int main(int argc, char** argv) {
   run->add_flag("--quiet", quiet, "no progress output");
 
   std::string bench_path;
-  int bench_updates = 1000;
+  int bench_updates = 0;
   bool bench_json = false;
   CLI::App* bench = app.add_subcommand("bench", "time the solver update alone on a scenario's closed loop");
   bench->add_option("scenario", bench_path, "scenario YAML file")->required();
-  bench->add_option("--updates", bench_updates, "number of updates to time")->check(CLI::Range(1, 10000000));
+  bench->add_option("--updates", bench_updates, "number of updates to time (0: the scenario's length)")
+      ->check(CLI::Range(0, 10000000));
   bench->add_flag("--json", bench_json, "print JSON");
 
   CLI11_PARSE(app, argc, argv);

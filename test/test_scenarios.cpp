@@ -113,3 +113,28 @@ TEST(PaperSquareRobustness, ModelMismatchOfTwentyPercent) {
 
 }  // namespace
 }  // namespace fleetmpc
+
+namespace fleetmpc {
+namespace {
+
+class SafeAvoidance : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(SafeAvoidance, KeepsTheKeepOutDistanceAndReachesEveryTarget) {
+  // Given the paper's avoidance task with the safe sigmoid (b = 30, a = 3), static or moving
+  const Scenario sc = loadScenario(std::string(FLEETMPC_CONFIG_DIR "/") + GetParam() + ".yaml");
+  // When it runs in closed loop
+  const RunResult r = runScenario(sc);
+  // Then the drone never comes closer than d_des - 2 cm (1 ms samples) and every target is
+  // reached within 5 cm
+  ASSERT_TRUE(r.drones[0].min_obstacle_distance_m.has_value());
+  EXPECT_GE(*r.drones[0].min_obstacle_distance_m, 0.98);
+  ASSERT_EQ(r.drones[0].phases.size(), 3u);
+  for (const PhaseSummary& p : r.drones[0].phases) EXPECT_LE(p.final_err_m, 0.05) << p.t;
+  EXPECT_EQ(r.status_counts.at("ok"), r.updates);
+}
+
+INSTANTIATE_TEST_SUITE_P(StaticAndMoving, SafeAvoidance,
+                         ::testing::Values("safe_avoidance", "safe_avoidance_moving"));
+
+}  // namespace
+}  // namespace fleetmpc

@@ -116,6 +116,7 @@ RunResult runScenario(const Scenario& sc, const RunOptions& opt) {
   RunResult r;
   r.scenario = sc.name;
   r.dt = sc.solver.sampling_period;
+  for (const ObstacleSpec& o : sc.obstacles) r.obstacle_keep_out_m.push_back(o.sigmoid.d);
   const int substeps = static_cast<int>(std::lround(r.dt / sc.plant.step));
   const double step = r.dt / substeps;
   const int updates = opt.updates > 0 ? opt.updates : static_cast<int>(std::lround(sc.duration / r.dt));
@@ -190,6 +191,7 @@ std::string summaryJson(const RunResult& r) {
   j["solve_us"] = {{"median", t.median}, {"p99", t.p99}, {"max", t.max}};
   j["init"] = {{"solve_us", r.init_us}, {"residual", r.init_residual}};
   j["residual"] = {{"median", res.median}, {"p95", res.p95}, {"max", res.max}};
+  if (!r.obstacle_keep_out_m.empty()) j["obstacle_keep_out_m"] = r.obstacle_keep_out_m;
   j["status_counts"] = ordered_json::object();
   for (const auto& [k, v] : r.status_counts) j["status_counts"][k] = v;
   j["drones"] = ordered_json::array();

@@ -51,6 +51,7 @@ struct RunResult {
   std::vector<double> solve_us;  ///< per update
   std::vector<double> residual;  ///< per update
   std::map<std::string, int> status_counts;
+  std::vector<double> obstacle_keep_out_m;  ///< d of each obstacle's sigmoid
   std::vector<DroneSummary> drones;
   std::vector<TrajectoryRow> rows;
   /// Obstacle positions per update: (t, obstacle, position).

@@ -29,8 +29,11 @@ TEST(PaperSquare, ReproducesTheTableIExperiment) {
   EXPECT_LE(d.phases.back().final_err_m, 0.02);
   EXPECT_LE(d.max_abs_u, 1.0);
   EXPECT_EQ(r.status_counts.count("ok") ? r.status_counts.at("ok") : 0, 350);
+  // The residual after each update (target steps make it jump for a few updates).
   const Percentiles res = percentiles(r.residual);
   EXPECT_LT(res.median, 1e-3);
+  EXPECT_LT(res.p95, 1e-2);
+  EXPECT_LT(res.max, 1.0);
 }
 
 TEST(PaperSquare, IsDeterministic) {

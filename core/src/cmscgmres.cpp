@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -42,6 +43,11 @@ void SolverSettings::validate() const {
   requirePositive("init_tolerance", init_tolerance);
   requireAtLeastOne("init_kmax", init_kmax);
   requirePositive("divergence_residual", divergence_residual);
+  if (max_correctors < 0) {
+    throw std::invalid_argument("SolverSettings.max_correctors must be >= 0, got " +
+                                std::to_string(max_correctors));
+  }
+  requirePositive("corrector_threshold", corrector_threshold);
   if (fd_step * zeta >= 1.0) {
     throw std::invalid_argument("SolverSettings: fd_step * zeta must be < 1, got " +
                                 num(fd_step * zeta));
@@ -83,7 +89,13 @@ CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
   const int nxs = (n_ + 1) * nx_, nus = n_ * nu_;
   for (Vec* v : {&x_, &lambda_, &fx_, &fl_, &x1_, &l1_, &x2_, &l2_}) *v = Vec::Zero(nxs);
   for (Vec* v : {&u_, &w_, &fu_, &u_trial_, &fu1_, &fu2_, &b_}) *v = Vec::Zero(nus);
-  for (Vec* v : {&x0dot_, &x0p_, &dx_, &hx_, &stage_dx_}) *v = Vec::Zero(nx_);
+  for (Vec* v : {&x0dot_, &x0p_, &dx_, &hx_, &stage_dx_, &stage_x0_, &zero_nx_}) {
+    *v = Vec::Zero(nx_);
+  }
+  w_corr_ = Vec::Zero(nus);
+  u_backup_ = Vec::Zero(nus);
+  x_backup_ = Vec::Zero(nxs);
+  l_backup_ = Vec::Zero(nxs);
   for (const auto& b : problem_->blocks()) {
     if (b.model->yawIndex() >= 0) angle_indices_.push_back(b.x_offset + b.model->yawIndex());
   }
@@ -285,6 +297,42 @@ SolveInfo CmscgmresSolver::update(double t, ConstVecRef x0) {
   return update(t, x0, x0dot_);
 }
 
+SolveStatus CmscgmresSolver::continuationStep(double t, ConstVecRef x0dot, double dt, VecRef w,
+                                              int* iterations, double* gmres_residual) {
+  const double h = s_.fd_step, zeta = s_.zeta;
+  const double shrink = 1.0 - h * zeta;
+  // Trial trajectory at t + h from x0 + h x0dot with the current U and shrunk defects.
+  x0p_ = x_.head(nx_) + h * x0dot;
+  rollout(t + h, x0p_, u_, shrink, x1_, l1_, fu1_);
+  b_ = -zeta * fu_ - (fu1_ - fu_) / h;
+  auto condensed = [&](ConstVecRef v, VecRef out) {
+    u_trial_ = u_ + h * v;
+    rollout(t + h, x0p_, u_trial_, shrink, x2_, l2_, fu2_);
+    out = (fu2_ - fu1_) / h;
+  };
+  const SolveStatus st = gmres(condensed, b_, w, s_.kmax, gmres_ws_, iterations, gmres_residual);
+  if (st != SolveStatus::kOk) return st;
+  // Expansion: dX/dt and dLambda/dt from the same recursions with the solved input rate.
+  u_trial_ = u_ + h * w;
+  rollout(t + h, x0p_, u_trial_, shrink, x2_, l2_, fu2_);
+  if (!w.allFinite() || !x2_.allFinite() || !l2_.allFinite()) return SolveStatus::kNonFinite;
+  u_ += dt * w;
+  for (int i = 0; i < n_; ++i) problem_->projectInputs(u_.segment(i * nu_, nu_));
+  const int tail = n_ * nx_;
+  x_.tail(tail) += (dt / h) * (x2_.tail(tail) - x_.tail(tail));
+  lambda_.tail(tail) += (dt / h) * (l2_.tail(tail) - lambda_.tail(tail));
+  return SolveStatus::kOk;
+}
+
+double CmscgmresSolver::residualAtPrediction(double t, ConstVecRef x0dot) {
+  stage_dx_ = x_.head(nx_);
+  x_.head(nx_) += s_.sampling_period * x0dot;
+  computeResiduals(t + s_.sampling_period);
+  const double r = std::sqrt(fx_.squaredNorm() + fl_.squaredNorm() + fu_.squaredNorm());
+  x_.head(nx_) = stage_dx_;
+  return r;
+}
+
 SolveInfo CmscgmresSolver::update(double t, ConstVecRef x0, ConstVecRef x0dot) {
   const auto start = std::chrono::steady_clock::now();
   SolveInfo info;
@@ -296,50 +344,53 @@ SolveInfo CmscgmresSolver::update(double t, ConstVecRef x0, ConstVecRef x0dot) {
     return info;
   };
   if (!initialized_) return finish(SolveStatus::kNotInitialized);
-  const double h = s_.fd_step, zeta = s_.zeta, dt = s_.sampling_period;
-  const double shrink = 1.0 - h * zeta;
-
   setInitialState(x0);
   computeResiduals(t);
   info.residual_before = std::sqrt(fx_.squaredNorm() + fl_.squaredNorm() + fu_.squaredNorm());
   if (!std::isfinite(info.residual_before) || !x0dot.allFinite()) {
     return finish(SolveStatus::kNonFinite);
   }
-
-  // Trial trajectory at t + h from x0 + h x0dot with the current U and shrunk defects.
-  x0p_ = x_.head(nx_) + h * x0dot;
-  rollout(t + h, x0p_, u_, shrink, x1_, l1_, fu1_);
-  b_ = -zeta * fu_ - (fu1_ - fu_) / h;
-  auto condensed = [&](ConstVecRef v, VecRef out) {
-    u_trial_ = u_ + h * v;
-    rollout(t + h, x0p_, u_trial_, shrink, x2_, l2_, fu2_);
-    out = (fu2_ - fu1_) / h;
-  };
-  const SolveStatus st =
-      gmres(condensed, b_, w_, s_.kmax, gmres_ws_, &info.gmres_iterations, &info.gmres_residual);
+  SolveStatus st = continuationStep(t, x0dot, s_.sampling_period, w_, &info.gmres_iterations,
+                                    &info.gmres_residual);
   if (st != SolveStatus::kOk) {
     w_.setZero();
     return finish(st);
   }
-  // Expansion: dX/dt and dLambda/dt from the same recursions with the solved input rate.
-  u_trial_ = u_ + h * w_;
-  rollout(t + h, x0p_, u_trial_, shrink, x2_, l2_, fu2_);
-  if (!w_.allFinite() || !x2_.allFinite() || !l2_.allFinite()) {
-    w_.setZero();
-    return finish(SolveStatus::kNonFinite);
+  // Residual of the updated solution at the time and state it was made for.
+  info.residual = residualAtPrediction(t, x0dot);
+  // Corrector: where the one linearised step left a large residual (an active-set change of a
+  // bound, a new target), Newton steps at the predicted point, i.e. continuation steps with the
+  // state held (x0dot = 0) and dt = 1 / zeta. The rate w_ stays the warm start of the next update.
+  for (int c = 0; c < s_.max_correctors && info.residual > s_.corrector_threshold; ++c) {
+    // A corrector is kept only if it lowers the residual (no globalisation otherwise).
+    u_backup_ = u_;
+    x_backup_ = x_;
+    l_backup_ = lambda_;
+    x_.head(nx_) += s_.sampling_period * x0dot;
+    zero_nx_.setZero();
+    w_corr_.setZero();
+    int iters = 0;
+    double gres = 0.0;
+    st = continuationStep(t + s_.sampling_period, zero_nx_, 1.0 / s_.zeta, w_corr_, &iters, &gres);
+    double corrected = std::numeric_limits<double>::infinity();
+    if (st == SolveStatus::kOk) {
+      computeResiduals(t + s_.sampling_period);
+      corrected = std::sqrt(fx_.squaredNorm() + fl_.squaredNorm() + fu_.squaredNorm());
+    }
+    x_.head(nx_) = x_backup_.head(nx_);
+    if (!(corrected < info.residual)) {
+      u_ = u_backup_;
+      x_ = x_backup_;
+      lambda_ = l_backup_;
+      residualAtPrediction(t, x0dot);  // restores Fx, Flambda, Fu of the kept solution
+      break;
+    }
+    info.gmres_iterations += iters;
+    info.gmres_residual = gres;
+    ++info.correctors;
+    info.residual = corrected;
   }
-  u_ += dt * w_;
-  for (int i = 0; i < n_; ++i) problem_->projectInputs(u_.segment(i * nu_, nu_));
-  const int tail = n_ * nx_;
-  x_.tail(tail) += (dt / h) * (x2_.tail(tail) - x_.tail(tail));
-  lambda_.tail(tail) += (dt / h) * (l2_.tail(tail) - lambda_.tail(tail));
-  // Residual of the updated solution at the point it was made for.
-  stage_dx_ = x_.head(nx_);
-  x_.head(nx_) += dt * x0dot;
-  computeResiduals(t + dt);
-  x_.head(nx_) = stage_dx_;
   info.residual_u = fu_.norm();
-  info.residual = std::sqrt(fx_.squaredNorm() + fl_.squaredNorm() + fu_.squaredNorm());
   if (!std::isfinite(info.residual)) return finish(SolveStatus::kNonFinite);
   return finish(info.residual > s_.divergence_residual ? SolveStatus::kDiverged : SolveStatus::kOk);
 }

@@ -167,7 +167,8 @@ SolverSettings readSolver(const Reader& rd, const YAML::Node& n) {
   const std::string p = "solver";
   rd.keys(n, p,
           {"horizon", "stages", "fd_step", "kmax", "zeta", "sampling_period", "init_max_iterations",
-           "init_tolerance", "init_kmax", "divergence_residual"},
+           "init_tolerance", "init_kmax", "divergence_residual", "max_correctors",
+           "corrector_threshold"},
           {});
   SolverSettings s;
   if (n["horizon"]) s.horizon = rd.positive(n["horizon"], p + ".horizon");
@@ -183,6 +184,10 @@ SolverSettings readSolver(const Reader& rd, const YAML::Node& n) {
   if (n["init_kmax"]) s.init_kmax = rd.atLeast(n["init_kmax"], p + ".init_kmax", 1);
   if (n["divergence_residual"]) {
     s.divergence_residual = rd.positive(n["divergence_residual"], p + ".divergence_residual");
+  }
+  if (n["max_correctors"]) s.max_correctors = rd.atLeast(n["max_correctors"], p + ".max_correctors", 0);
+  if (n["corrector_threshold"]) {
+    s.corrector_threshold = rd.positive(n["corrector_threshold"], p + ".corrector_threshold");
   }
   return s;
 }

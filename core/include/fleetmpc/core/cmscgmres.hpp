@@ -22,6 +22,11 @@ struct SolverSettings {
   int init_kmax = 60;            ///< GMRES iterations per Newton step, >= 1
   /// A residual ||F|| above this is reported as diverged; > 0.
   double divergence_residual = 1e6;
+  /// Newton corrector steps after the continuation step when its residual exceeds the threshold
+  /// (0: pure continuation as in the paper). Each costs about one more update; they run only on
+  /// the few updates after a target step or an active-set change of a bound.
+  int max_correctors = 0;              ///< >= 0
+  double corrector_threshold = 1e-2;   ///< > 0
   void validate() const;
 };
 
@@ -46,6 +51,7 @@ struct SolveInfo {
   double residual_u = 0.0;    ///< ||Fu|| part of residual
   double gmres_residual = 0.0;  ///< ||b - A W|| at the end of GMRES
   int gmres_iterations = 0;
+  int correctors = 0;  ///< Newton corrector steps taken in this update
   double solve_time_us = 0.0;  ///< wall time of the update (steady clock)
 };
 
@@ -102,6 +108,11 @@ class CmscgmresSolver {
 
  private:
   void computeResiduals(double t);
+  /// One continuation step at the stored x0 (x_ head) with state rate x0dot, applying dt.
+  SolveStatus continuationStep(double t, ConstVecRef x0dot, double dt, VecRef w, int* iterations,
+                               double* gmres_residual);
+  /// ||F|| at (t + dt, x0 + dt x0dot) for the current solution.
+  double residualAtPrediction(double t, ConstVecRef x0dot);
   /// Copies x0 into the solution's first state with every yaw angle unwrapped to within pi of the
   /// previous one, so that a measured yaw crossing +-pi does not open a 2 pi defect in X.
   void setInitialState(ConstVecRef x0);
@@ -127,6 +138,7 @@ class CmscgmresSolver {
   // Residuals at the current point.
   Vec fx_, fl_, fu_;
   // Workspace (sized once).
+  Vec stage_x0_, zero_nx_, w_corr_, u_backup_, x_backup_, l_backup_;
   Vec x0dot_, x0p_, u_trial_, x1_, l1_, fu1_, x2_, l2_, fu2_, b_, dx_, hx_, stage_dx_;
   GmresWorkspace gmres_ws_, init_ws_;
 };

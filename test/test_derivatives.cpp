@@ -32,6 +32,22 @@ Vec centralGradient(const std::function<double(const Vec&)>& f, const Vec& x) {
   return g;
 }
 
+/// Central-difference Jacobians of a model's f with respect to x (wrt_x) or u.
+Mat numericJacobian(const DynamicsModel& model, const Vec& x, const Vec& u, bool wrt_x) {
+  const Vec& z = wrt_x ? x : u;
+  Mat J(model.nx(), z.size());
+  Vec fp(model.nx()), fm(model.nx());
+  for (Eigen::Index j = 0; j < z.size(); ++j) {
+    Vec zp = z, zm = z;
+    zp[j] += kStep;
+    zm[j] -= kStep;
+    model.f(wrt_x ? zp : x, wrt_x ? u : zp, fp);
+    model.f(wrt_x ? zm : x, wrt_x ? u : zm, fm);
+    J.col(j) = (fp - fm) / (2 * kStep);
+  }
+  return J;
+}
+
 TEST(VelocityDroneModel, JacobiansMatchCentralDifferences) {
   // Given a model with non-default parameters (so that every coefficient is exercised)
   VelocityDroneParams p;
@@ -48,24 +64,7 @@ TEST(VelocityDroneModel, JacobiansMatchCentralDifferences) {
     // When the Jacobians and the vector-Jacobian products are evaluated
     Mat fx(6, 6), fu(6, 4);
     model.jacobians(x, u, fx, fu);
-    Mat fx_num(6, 6), fu_num(6, 4);
-    Vec fp(6), fm(6);
-    for (int j = 0; j < 6; ++j) {
-      Vec xp = x, xm = x;
-      xp[j] += kStep;
-      xm[j] -= kStep;
-      model.f(xp, u, fp);
-      model.f(xm, u, fm);
-      fx_num.col(j) = (fp - fm) / (2 * kStep);
-    }
-    for (int j = 0; j < 4; ++j) {
-      Vec up = u, um = u;
-      up[j] += kStep;
-      um[j] -= kStep;
-      model.f(x, up, fp);
-      model.f(x, um, fm);
-      fu_num.col(j) = (fp - fm) / (2 * kStep);
-    }
+    Mat fx_num = numericJacobian(model, x, u, true), fu_num = numericJacobian(model, x, u, false);
     Vec hx = Vec::Zero(6), hu = Vec::Zero(4);
     model.addVjp(x, u, lambda, hx, hu);
     // Then they agree with central differences
@@ -93,15 +92,8 @@ TEST(SaturatedInputModel, JacobiansMatchCentralDifferencesInsideKneeAndTail) {
   for (const Vec4& w : {Vec4(0.1, -0.3, 0.2, 0.5), Vec4(0.85, -0.95, 1.3, -1.9), Vec4(2.5, -3, 4, -5)}) {
     Mat fx(6, 6), fw(6, 4);
     model.jacobians(x, w, fx, fw);
-    Vec fp(6), fm(6);
-    for (int j = 0; j < 4; ++j) {
-      Vec4 wp = w, wm = w;
-      wp[j] += kStep;
-      wm[j] -= kStep;
-      model.f(x, wp, fp);
-      model.f(x, wm, fm);
-      expectClose(fw.col(j), (fp - fm) / (2 * kStep), "fw column");
-    }
+    const Mat fw_num = numericJacobian(model, x, Vec(w), false);
+    expectClose(Eigen::Map<Vec>(fw.data(), 24), Eigen::Map<const Vec>(fw_num.data(), 24), "fw");
     Vec hx = Vec::Zero(6), hw = Vec::Zero(4);
     model.addVjp(x, w, lambda, hx, hw);
     expectClose(hw, fw.transpose() * lambda, "f_w' lambda");
@@ -125,15 +117,8 @@ TEST(ConstantVelocityPoint, JacobiansMatchCentralDifferences) {
   Vec hx = Vec::Zero(6), hu(0);
   model.addVjp(x, u, lambda, hx, hu);
   expectClose(hx, fx.transpose() * lambda, "f_x' lambda");
-  Vec fp(6), fm(6);
-  for (int j = 0; j < 6; ++j) {
-    Vec xp = x, xm = x;
-    xp[j] += kStep;
-    xm[j] -= kStep;
-    model.f(xp, u, fp);
-    model.f(xm, u, fm);
-    expectClose(fx.col(j), (fp - fm) / (2 * kStep), "fx column");
-  }
+  const Mat fx_num = numericJacobian(model, x, u, true);
+  expectClose(Eigen::Map<Vec>(fx.data(), 36), Eigen::Map<const Vec>(fx_num.data(), 36), "fx");
 }
 
 // Every cost term type, at points that exercise its branches. A new term type must be added here.

@@ -106,6 +106,30 @@ TEST(SaturatedInputModel, JacobiansMatchCentralDifferencesInsideKneeAndTail) {
   }
 }
 
+TEST(DynamicsModel, CachedPathEqualsPlainPath) {
+  // The solver calls fCached/addVjpCached; the derivative tests check f/addVjp: they must agree.
+  const auto drone = std::make_shared<VelocityDroneModel>();
+  const SaturatedInputModel saturated(drone, -Vec4::Ones(), Vec4::Ones());
+  Vec x(6), u(4), lambda(6);
+  x << 0.3, -0.2, 1.0, 2.4, 0.5, -0.3;
+  u << 0.95, -0.4, 1.7, 0.1;
+  lambda << 1, -2, 0.5, 0.3, -0.7, 1.1;
+  for (const DynamicsModel* m : {static_cast<const DynamicsModel*>(drone.get()),
+                                 static_cast<const DynamicsModel*>(&saturated)}) {
+    SCOPED_TRACE(m->name());
+    std::vector<double> cache(m->cacheSize());
+    Vec dx(6), dx_cached(6), hx = Vec::Zero(6), hu = Vec::Zero(4), hx_c = Vec::Zero(6),
+        hu_c = Vec::Zero(4);
+    m->f(x, u, dx);
+    m->fCached(x, u, dx_cached, cache.data());
+    m->addVjp(x, u, lambda, hx, hu);
+    m->addVjpCached(x, u, lambda, hx_c, hu_c, cache.data());
+    EXPECT_EQ(dx, dx_cached);
+    EXPECT_EQ(hx, hx_c);
+    EXPECT_EQ(hu, hu_c);
+  }
+}
+
 TEST(ConstantVelocityPoint, JacobiansMatchCentralDifferences) {
   const ConstantVelocityPoint model;
   Vec x(6);

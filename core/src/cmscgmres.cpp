@@ -89,7 +89,7 @@ CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
   const int nxs = (n_ + 1) * nx_, nus = n_ * nu_;
   for (Vec* v : {&x_, &lambda_, &fx_, &fl_, &x1_, &l1_, &x2_, &l2_}) *v = Vec::Zero(nxs);
   for (Vec* v : {&u_, &w_, &fu_, &u_trial_, &fu1_, &fu2_, &b_}) *v = Vec::Zero(nus);
-  for (Vec* v : {&x0dot_, &x0p_, &dx_, &hx_, &stage_dx_, &stage_x0_, &zero_nx_}) {
+  for (Vec* v : {&x0dot_, &x0p_, &dx_, &hx_, &stage_x0_, &zero_nx_}) {
     *v = Vec::Zero(nx_);
   }
   w_corr_ = Vec::Zero(nus);
@@ -325,11 +325,11 @@ SolveStatus CmscgmresSolver::continuationStep(double t, ConstVecRef x0dot, doubl
 }
 
 double CmscgmresSolver::residualAtPrediction(double t, ConstVecRef x0dot) {
-  stage_dx_ = x_.head(nx_);
+  stage_x0_ = x_.head(nx_);
   x_.head(nx_) += s_.sampling_period * x0dot;
   computeResiduals(t + s_.sampling_period);
   const double r = std::sqrt(fx_.squaredNorm() + fl_.squaredNorm() + fu_.squaredNorm());
-  x_.head(nx_) = stage_dx_;
+  x_.head(nx_) = stage_x0_;
   return r;
 }
 

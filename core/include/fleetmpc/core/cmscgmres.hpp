@@ -130,16 +130,18 @@ class CmscgmresSolver {
   int nx_, nu_, n_;
   double dtau_;
   bool initialized_ = false;
-  std::vector<int> angle_indices_;
+  std::vector<int> angle_indices_;  ///< yaw states of all blocks in the stacked state
   std::vector<double> cache_;  ///< model cache per stage, filled by the forward pass of a roll-out
-  double* stageCache(int i) { return cache_.empty() ? nullptr : cache_.data() + i * problem_->cacheSize(); }  ///< yaw states of all blocks in the stacked state
+  double* stageCache(int i) {
+    return cache_.empty() ? nullptr : cache_.data() + i * problem_->cacheSize();
+  }
   // Solution: U, X, Lambda and the input rate W (GMRES warm start).
   Vec u_, x_, lambda_, w_;
   // Residuals at the current point.
   Vec fx_, fl_, fu_;
   // Workspace (sized once).
   Vec stage_x0_, zero_nx_, w_corr_, u_backup_, x_backup_, l_backup_;
-  Vec x0dot_, x0p_, u_trial_, x1_, l1_, fu1_, x2_, l2_, fu2_, b_, dx_, hx_, stage_dx_;
+  Vec x0dot_, x0p_, u_trial_, x1_, l1_, fu1_, x2_, l2_, fu2_, b_, dx_, hx_;
   GmresWorkspace gmres_ws_, init_ws_;
 };
 

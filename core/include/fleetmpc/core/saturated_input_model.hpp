@@ -41,6 +41,10 @@ class SaturatedInputModel final : public DynamicsModel {
 
  private:
   static constexpr int kMaxInputs = 16;
+  // f and the VJP through the saturation; `cache` null: the inner model's uncached versions.
+  void evalF(ConstVecRef x, ConstVecRef w, VecRef dx, double* cache) const;
+  void evalVjp(ConstVecRef x, ConstVecRef w, ConstVecRef lambda, VecRef hx, VecRef hw,
+               const double* cache) const;
   DynamicsModelPtr inner_;
   std::vector<SmoothSaturation> sat_;
 };

@@ -69,6 +69,10 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"short state", "initial_state: [-1, 1, 1, 0, 0, 0]", "initial_state: [-1, 1, 1]",
                 {"drones[0].initial_state", "3"}},
         BadCase{"unsorted targets", "{t: 13.4,", "{t: 5.0,", {"drones[0].targets[2].t", "'5.0'"}},
+        BadCase{"unknown bound method", "dummy_floor: 0.03", "method: magic\n      dummy_floor: 0.03",
+                {"drones[0].bounds.method", "'magic'"}},
+        BadCase{"dummy floor out of range", "dummy_floor: 0.03", "dummy_floor: 1.5",
+                {"drones[0].bounds.dummy_floor", "'1.5'"}},
         BadCase{"not yaml", "drones:", "drones: [", {"YAML"}}),
     [](const ::testing::TestParamInfo<BadCase>& info) {
       return std::regex_replace(info.param.name, std::regex("[^A-Za-z0-9]"), "_");

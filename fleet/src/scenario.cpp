@@ -80,6 +80,12 @@ class Reader {
     return v;
   }
 
+  double openUnit(const YAML::Node& n, const std::string& path) const {
+    const double v = number(n, path);
+    if (!(v > 0.0 && v < 1.0)) fail(path, "must be in (0, 1), got " + describe(n));
+    return v;
+  }
+
   long integer(const YAML::Node& n, const std::string& path) const {
     if (!n.IsScalar()) fail(path, "must be an integer, got " + describe(n));
     long v;
@@ -228,26 +234,18 @@ DroneSpec readDrone(const Reader& rd, const YAML::Node& n, const std::string& p)
         rd.fail(bp, "the box must contain 0 (the hover command) for input " + std::to_string(i));
       }
     }
-    if (b["r_slack"]) d.bounds.r_slack = rd.positive(b["r_slack"], bp + ".r_slack");
-    if (b["dummy_floor"]) {
-      d.bounds.dummy_floor = rd.positive(b["dummy_floor"], bp + ".dummy_floor");
-      if (d.bounds.dummy_floor >= 1.0) {
-        rd.fail(bp + ".dummy_floor", "must be in (0, 1), got " + Reader::describe(b["dummy_floor"]));
+    if (b["method"]) {
+      d.bound_method = rd.text(b["method"], bp + ".method");
+      if (d.bound_method != "saturation" && d.bound_method != "dummy") {
+        rd.fail(bp + ".method", "must be 'saturation' or 'dummy', got " + Reader::describe(b["method"]));
       }
     }
-  }
-  if (const YAML::Node b = n["bounds"]; b && b["method"]) {
-    d.bound_method = rd.text(b["method"], p + ".bounds.method");
-    if (d.bound_method != "saturation" && d.bound_method != "dummy") {
-      rd.fail(p + ".bounds.method", "must be 'saturation' or 'dummy', got " + Reader::describe(b["method"]));
+    if (b["r_slack"]) d.bounds.r_slack = rd.positive(b["r_slack"], bp + ".r_slack");
+    if (b["dummy_floor"]) d.bounds.dummy_floor = rd.openUnit(b["dummy_floor"], bp + ".dummy_floor");
+    if (b["update_margin"]) {
+      d.bounds.update_margin = rd.nonNegative(b["update_margin"], bp + ".update_margin");
     }
-  }
-  if (const YAML::Node b = n["bounds"]; b && b["knee"]) {
-    d.saturation_knee = rd.positive(b["knee"], p + ".bounds.knee");
-    if (d.saturation_knee >= 1.0) rd.fail(p + ".bounds.knee", "must be in (0, 1), got " + Reader::describe(b["knee"]));
-  }
-  if (const YAML::Node b = n["bounds"]; b && b["update_margin"]) {
-    d.bounds.update_margin = rd.nonNegative(b["update_margin"], p + ".bounds.update_margin");
+    if (b["knee"]) d.saturation_knee = rd.openUnit(b["knee"], bp + ".knee");
   }
   const YAML::Node ts = n["targets"];
   if (!ts.IsSequence() || ts.size() == 0) {

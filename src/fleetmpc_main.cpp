@@ -1,4 +1,4 @@
-// fleetmpc: command-line front end. Subcommands: run (closed loop on the embedded simulator) and
+// fleetmpc: command-line front end. This file: run (closed loop on the embedded simulator) and
 // bench (the solver update alone, timed).
 #include <CLI/CLI.hpp>
 #include <algorithm>
@@ -6,8 +6,10 @@
 #include <cstdlib>
 #include <filesystem>
 #include <iostream>
+#include <memory>
 #include <nlohmann/json.hpp>
 
+#include "commands.hpp"
 #include "fleetmpc/fleet/runner.hpp"
 #include "fleetmpc/fleet/scenario.hpp"
 
@@ -32,7 +34,8 @@ void printTable(const RunResult& r) {
   for (const DroneSummary& d : r.drones) {
     std::printf("  drone %d: max |u| %.3f, bound violation %.2e", d.id, d.max_abs_u,
                 d.max_bound_violation);
-    if (d.min_obstacle_distance_m) std::printf(", min obstacle distance %.3f m", *d.min_obstacle_distance_m);
+    if (d.min_obstacle_distance_m)
+      std::printf(", min obstacle distance %.3f m", *d.min_obstacle_distance_m);
     std::printf("\n    %7s  %-28s %9s %10s %10s\n", "t [s]", "target (x, y, z, psi)", "settle [s]",
                 "overshoot", "final err");
     for (const PhaseSummary& p : d.phases) {
@@ -57,7 +60,8 @@ int runPlots(const std::string& dir) {
     return 1;
   }
   // matplotlib comes from Debian's python3-matplotlib: use the system interpreter.
-  const std::string python = std::filesystem::exists("/usr/bin/python3") ? "/usr/bin/python3" : "python3";
+  const std::string python =
+      std::filesystem::exists("/usr/bin/python3") ? "/usr/bin/python3" : "python3";
   const std::string cmd = python + " '" + script + "' '" + dir + "'";
   const int rc = std::system(cmd.c_str());
   if (rc != 0) std::fprintf(stderr, "fleetmpc: plotting failed (%s); plots skipped\n", cmd.c_str());
@@ -66,71 +70,100 @@ int runPlots(const std::string& dir) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
-  CLI::App app{"fleetmpc: centralised nonlinear MPC (CMSCGMRES) for fleets of velocity-command drones"};
-  app.require_subcommand(1);
+namespace fleetmpc {
 
-  std::string scenario_path, out_dir;
-  bool no_plots = false, quiet = false;
-  CLI::App* run = app.add_subcommand("run", "run a scenario in closed loop on the embedded simulator");
-  run->add_option("scenario", scenario_path, "scenario YAML file")->required();
-  run->add_option("--out", out_dir, "output directory (trajectory.csv, summary.json, plots)")->required();
-  run->add_flag("--no-plots", no_plots, "do not write PNG plots");
-  run->add_flag("--quiet", quiet, "no progress output");
+void addRunCommands(CLI::App& app, int& exit_code) {
+  struct RunArgs {
+    std::string scenario, out;
+    bool no_plots = false, quiet = false;
+  };
+  auto run_args = std::make_shared<RunArgs>();
+  CLI::App* run =
+      app.add_subcommand("run", "run a scenario in closed loop on the embedded simulator");
+  run->add_option("scenario", run_args->scenario, "scenario YAML file")->required();
+  run->add_option("--out", run_args->out, "output directory (trajectory.csv, summary.json, plots)")
+      ->required();
+  run->add_flag("--no-plots", run_args->no_plots, "do not write PNG plots");
+  run->add_flag("--quiet", run_args->quiet, "no progress output");
+  run->callback([run_args, &exit_code] {
+    const RunArgs& a = *run_args;
+    const Scenario sc = loadScenario(a.scenario);  // before anything is written
+    RunOptions opt;
+    if (!a.quiet) {
+      opt.progress = [](double t, double total) {
+        std::fprintf(stderr, "\r[fleetmpc] simulated %5.1f / %.1f s", t, total);
+        if (t >= total - 1e-9) std::fprintf(stderr, "\n");
+      };
+      opt.progress_every = 1.0;
+    }
+    const RunResult r = runScenario(sc, opt);
+    writeRunOutputs(r, a.out);
+    printTable(r);
+    std::printf("\nwrote %s/trajectory.csv and %s/summary.json\n", a.out.c_str(), a.out.c_str());
+    if (!a.no_plots && runPlots(a.out) == 0)
+      std::printf("wrote plots to %s/*.png\n", a.out.c_str());
+    exit_code = 0;
+  });
 
-  std::string bench_path;
-  int bench_updates = 0;
-  bool bench_json = false;
-  CLI::App* bench = app.add_subcommand("bench", "time the solver update alone on a scenario's closed loop");
-  bench->add_option("scenario", bench_path, "scenario YAML file")->required();
-  bench->add_option("--updates", bench_updates, "number of updates to time (0: the scenario's length)")
+  struct BenchArgs {
+    std::string scenario;
+    int updates = 0;
+    bool json = false;
+  };
+  auto bench_args = std::make_shared<BenchArgs>();
+  CLI::App* bench =
+      app.add_subcommand("bench", "time the solver update alone on a scenario's closed loop");
+  bench->add_option("scenario", bench_args->scenario, "scenario YAML file")->required();
+  bench
+      ->add_option("--updates", bench_args->updates,
+                   "number of updates to time (0: the scenario's length)")
       ->check(CLI::Range(0, 10000000));
-  bench->add_flag("--json", bench_json, "print JSON");
+  bench->add_flag("--json", bench_args->json, "print JSON");
+  bench->callback([bench_args, &exit_code] {
+    const BenchArgs& a = *bench_args;
+    const Scenario sc = loadScenario(a.scenario);
+    RunOptions opt;
+    opt.updates = a.updates;
+    const RunResult r = runScenario(sc, opt);
+    const Percentiles t = percentiles(r.solve_us);
+    if (a.json) {
+      nlohmann::ordered_json j;
+      j["scenario"] = sc.name;
+      j["updates"] = r.updates;
+      j["solve_us"] = {{"median", t.median}, {"p99", t.p99}, {"max", t.max}};
+      std::cout << j.dump() << std::endl;
+    } else {
+      std::printf("%s: %d updates, solve_us median %.2f p99 %.2f max %.2f\n", sc.name.c_str(),
+                  r.updates, t.median, t.p99, t.max);
+    }
+    exit_code = 0;
+  });
+}
 
-  CLI11_PARSE(app, argc, argv);
+}  // namespace fleetmpc
 
+int main(int argc, char** argv) {
+  using namespace fleetmpc;
+  CLI::App app{
+      "fleetmpc: centralised nonlinear MPC (CMSCGMRES) for fleets of velocity-command drones"};
+  app.require_subcommand(1);
+  // Each subcommand runs in its CLI11 callback and leaves its exit code here; errors are thrown
+  // and mapped to exit codes below (2: bad configuration or input, 1: anything else).
+  int exit_code = 0;
+  addRunCommands(app, exit_code);
   try {
-    if (*run) {
-      const Scenario sc = loadScenario(scenario_path);  // before anything is written
-      RunOptions opt;
-      if (!quiet) {
-        opt.progress = [](double t, double total) {
-          std::fprintf(stderr, "\r[fleetmpc] simulated %5.1f / %.1f s", t, total);
-          if (t >= total - 1e-9) std::fprintf(stderr, "\n");
-        };
-        opt.progress_every = 1.0;
-      }
-      const RunResult r = runScenario(sc, opt);
-      writeRunOutputs(r, out_dir);
-      printTable(r);
-      std::printf("\nwrote %s/trajectory.csv and %s/summary.json\n", out_dir.c_str(), out_dir.c_str());
-      if (!no_plots && runPlots(out_dir) == 0) std::printf("wrote plots to %s/*.png\n", out_dir.c_str());
-      return 0;
-    }
-    if (*bench) {
-      const Scenario sc = loadScenario(bench_path);
-      RunOptions opt;
-      opt.updates = bench_updates;
-      const RunResult r = runScenario(sc, opt);
-      const Percentiles t = percentiles(r.solve_us);
-      if (bench_json) {
-        nlohmann::ordered_json j;
-        j["scenario"] = sc.name;
-        j["updates"] = r.updates;
-        j["solve_us"] = {{"median", t.median}, {"p99", t.p99}, {"max", t.max}};
-        std::cout << j.dump() << std::endl;
-      } else {
-        std::printf("%s: %d updates, solve_us median %.2f p99 %.2f max %.2f\n", sc.name.c_str(),
-                    r.updates, t.median, t.p99, t.max);
-      }
-      return 0;
-    }
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
   } catch (const ConfigError& e) {
     std::fprintf(stderr, "fleetmpc: configuration error: %s\n", e.what());
+    return 2;
+  } catch (const InputError& e) {
+    std::fprintf(stderr, "fleetmpc: %s\n", e.what());
     return 2;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "fleetmpc: error: %s\n", e.what());
     return 1;
   }
-  return 0;
+  return exit_code;
 }

@@ -308,7 +308,10 @@ Scenario parseScenario(const std::string& yaml_text, const std::string& source) 
   } catch (const YAML::Exception& e) {
     throw ConfigError(source + ": not valid YAML: " + e.what());
   }
-  rd.keys(root, "", {"name", "duration", "solver", "drones", "obstacles", "pair_avoidance", "plant"},
+  // "service" (DDS settings) and "map" belong to the layers above and are read there.
+  rd.keys(root, "",
+          {"name", "duration", "solver", "drones", "obstacles", "pair_avoidance", "plant", "service",
+           "map"},
           {"name", "duration", "drones"});
   Scenario sc;
   sc.source = source;

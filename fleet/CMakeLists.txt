@@ -2,6 +2,8 @@
 add_library(fleetmpc_fleet
   src/scenario.cpp
   src/plant.cpp
+  src/pair_costs.cpp
+  src/arena.cpp
   src/controller.cpp
   src/runner.cpp)
 target_include_directories(fleetmpc_fleet PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -10,9 +10,13 @@
 #include <nlohmann/json.hpp>
 
 #include "commands.hpp"
+#include "fleetmpc/fleet/arena.hpp"
 #include "fleetmpc/fleet/runner.hpp"
 #include "fleetmpc/fleet/scenario.hpp"
 
+#ifndef FLEETMPC_CONFIG_DIR
+#define FLEETMPC_CONFIG_DIR "config"
+#endif
 #ifndef FLEETMPC_PLOT_SCRIPT
 #define FLEETMPC_PLOT_SCRIPT ""
 #endif
@@ -31,6 +35,22 @@ void printTable(const RunResult& r) {
   std::printf("  status           ");
   for (const auto& [k, v] : r.status_counts) std::printf(" %s: %d", k.c_str(), v);
   std::printf("\n");
+  for (const std::string& w : r.warnings) std::printf("  warning: %s\n", w.c_str());
+  if (r.keep_out_m) {
+    int arrived = 0;
+    double last = 0.0;
+    for (const DroneSummary& d : r.drones) {
+      arrived += d.arrived;
+      if (d.arrival_s) last = std::max(last, *d.arrival_s);
+    }
+    std::printf(
+        "  fleet: %zu drones, %d arrived (last at %.1f s); min separation %.3f m (keep-out "
+        "%.2f m), drones %d and %d at t = %.2f s\n",
+        r.drones.size(), arrived, last, r.closest_pair->distance_m, *r.keep_out_m,
+        r.closest_pair->drone_a, r.closest_pair->drone_b, r.closest_pair->t);
+    // Per-drone phase tables would bury the fleet summary; summary.json has them all.
+    if (r.drones.size() > 4) return;
+  }
   for (const DroneSummary& d : r.drones) {
     std::printf("  drone %d: max |u| %.3f, bound violation %.2e", d.id, d.max_abs_u,
                 d.max_bound_violation);
@@ -96,6 +116,8 @@ void addRunCommands(CLI::App& app, int& exit_code) {
       };
       opt.progress_every = 1.0;
     }
+    for (const std::string& w : sc.warnings)
+      std::fprintf(stderr, "fleetmpc: warning: %s\n", w.c_str());
     const RunResult r = runScenario(sc, opt);
     writeRunOutputs(r, a.out);
     printTable(r);
@@ -108,34 +130,85 @@ void addRunCommands(CLI::App& app, int& exit_code) {
   struct BenchArgs {
     std::string scenario;
     int updates = 0;
+    std::vector<int> drones;
     bool json = false;
   };
   auto bench_args = std::make_shared<BenchArgs>();
-  CLI::App* bench =
-      app.add_subcommand("bench", "time the solver update alone on a scenario's closed loop");
-  bench->add_option("scenario", bench_args->scenario, "scenario YAML file")->required();
+  CLI::App* bench = app.add_subcommand(
+      "bench",
+      "time the solver update alone on a scenario's closed loop, or on circles of M drones");
+  bench->add_option("scenario", bench_args->scenario,
+                    "scenario YAML file (with --drones: the base of the circles; default "
+                    "config/arena_circle8.yaml)");
   bench
       ->add_option("--updates", bench_args->updates,
-                   "number of updates to time (0: the scenario's length)")
+                   "number of updates to time (0: the scenario's length; with --drones: 100)")
       ->check(CLI::Range(0, 10000000));
+  bench
+      ->add_option("--drones", bench_args->drones,
+                   "comma-separated fleet sizes: antipodal circles, each with pruning on and off")
+      ->delimiter(',')
+      ->check(CLI::Range(1, 10000));
   bench->add_flag("--json", bench_args->json, "print JSON");
   bench->callback([bench_args, &exit_code] {
     const BenchArgs& a = *bench_args;
-    const Scenario sc = loadScenario(a.scenario);
-    RunOptions opt;
-    opt.updates = a.updates;
-    const RunResult r = runScenario(sc, opt);
-    const Percentiles t = percentiles(r.solve_us);
-    if (a.json) {
-      nlohmann::ordered_json j;
-      j["scenario"] = sc.name;
-      j["updates"] = r.updates;
-      j["solve_us"] = {{"median", t.median}, {"p99", t.p99}, {"max", t.max}};
-      std::cout << j.dump() << std::endl;
-    } else {
-      std::printf("%s: %d updates, solve_us median %.2f p99 %.2f max %.2f\n", sc.name.c_str(),
-                  r.updates, t.median, t.p99, t.max);
+    if (a.drones.empty()) {
+      if (a.scenario.empty()) throw InputError("bench: give a SCENARIO or --drones");
+      const Scenario sc = loadScenario(a.scenario);
+      RunOptions opt;
+      opt.updates = a.updates;
+      const RunResult r = runScenario(sc, opt);
+      const Percentiles t = percentiles(r.solve_us);
+      if (a.json) {
+        nlohmann::ordered_json j;
+        j["scenario"] = sc.name;
+        j["updates"] = r.updates;
+        j["solve_us"] = {{"median", t.median}, {"p99", t.p99}, {"max", t.max}};
+        std::cout << j.dump() << std::endl;
+      } else {
+        std::printf("%s: %d updates, solve_us median %.2f p99 %.2f max %.2f\n", sc.name.c_str(),
+                    r.updates, t.median, t.p99, t.max);
+      }
+      exit_code = 0;
+      return;
     }
+    const std::string base_path =
+        a.scenario.empty() ? std::string(FLEETMPC_CONFIG_DIR) + "/arena_circle8.yaml" : a.scenario;
+    const Scenario base = loadScenario(base_path);
+    RunOptions opt;
+    opt.updates = a.updates > 0 ? a.updates : 100;
+    nlohmann::ordered_json runs = nlohmann::ordered_json::array();
+    if (!a.json) {
+      std::printf("circles from %s, %d updates each\n%6s %8s %12s %12s %12s %12s %10s\n",
+                  base_path.c_str(), opt.updates, "drones", "pruning", "median [us]", "p99 [us]",
+                  "max [us]", "residual", "pairs");
+    }
+    for (int m : a.drones) {
+      for (bool pruning : {true, false}) {
+        if (m == 1 && !pruning) continue;  // no pairs to prune
+        Scenario sc = circleScenario(m, base);
+        sc.pair_avoidance.pruning = pruning;
+        std::fprintf(stderr, "[fleetmpc] bench: %d drones, pruning %s ...\n", m,
+                     pruning ? "on" : "off");
+        const RunResult r = runScenario(sc, opt);
+        const Percentiles t = percentiles(r.solve_us), res = percentiles(r.residual);
+        const Percentiles pairs =
+            percentiles(std::vector<double>(r.active_pairs.begin(), r.active_pairs.end()));
+        nlohmann::ordered_json run;
+        run["drones"] = m;
+        run["pruning"] = pruning;
+        run["updates"] = r.updates;
+        run["solve_us"] = {{"median", t.median}, {"p99", t.p99}, {"max", t.max}};
+        run["residual_median"] = res.median;
+        run["active_pairs_median"] = pairs.median;
+        runs.push_back(run);
+        if (!a.json) {
+          std::printf("%6d %8s %12.1f %12.1f %12.1f %12.2e %10.0f\n", m, pruning ? "on" : "off",
+                      t.median, t.p99, t.max, res.median, pairs.median);
+        }
+      }
+    }
+    if (a.json) std::cout << nlohmann::ordered_json{{"runs", runs}}.dump() << std::endl;
     exit_code = 0;
   });
 }

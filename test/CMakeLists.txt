@@ -19,3 +19,8 @@ target_compile_definitions(fleetmpc_scenario_tests PRIVATE
   FLEETMPC_CLI="$<TARGET_FILE:fleetmpc>")
 add_dependencies(fleetmpc_scenario_tests fleetmpc)
 gtest_discover_tests(fleetmpc_scenario_tests PROPERTIES TIMEOUT 600)
+
+add_executable(fleetmpc_fleet_tests test_fleet.cpp)
+target_link_libraries(fleetmpc_fleet_tests PRIVATE fleetmpc_fleet GTest::gtest_main)
+target_compile_definitions(fleetmpc_fleet_tests PRIVATE FLEETMPC_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
+gtest_discover_tests(fleetmpc_fleet_tests PROPERTIES TIMEOUT 600)

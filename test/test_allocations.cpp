@@ -1,6 +1,8 @@
 // The solver update allocates nothing: the global operator new is counted around it.
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include <atomic>
 #include <cstdlib>
 #include <new>
@@ -36,11 +38,21 @@ void* operator new(std::size_t n) {
   if (void* p = std::malloc(n ? n : 1)) return p;
   throw std::bad_alloc();
 }
-void* operator new[](std::size_t n) { return operator new(n); }
-void operator delete(void* p) noexcept { std::free(p); }
-void operator delete[](void* p) noexcept { std::free(p); }
-void operator delete(void* p, std::size_t) noexcept { std::free(p); }
-void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+void* operator new[](std::size_t n) {
+  return operator new(n);
+}
+void operator delete(void* p) noexcept {
+  std::free(p);
+}
+void operator delete[](void* p) noexcept {
+  std::free(p);
+}
+void operator delete(void* p, std::size_t) noexcept {
+  std::free(p);
+}
+void operator delete[](void* p, std::size_t) noexcept {
+  std::free(p);
+}
 
 namespace fleetmpc {
 namespace {
@@ -60,7 +72,8 @@ TEST(Allocations, SolverUpdateAllocatesNothing) {
   ObstacleSpec obstacle;
   obstacle.position = Vec3(0, 0, 1);
   obstacle.velocity = Vec3(0.1, 0, 0);
-  FleetController controller({drone(start, target)}, {obstacle}, SigmoidParams{}, SolverSettings{});
+  FleetController controller({drone(start, target)}, {obstacle}, PairAvoidanceSettings{},
+                             SolverSettings{});
   Vec6 obs;
   obs << obstacle.position, obstacle.velocity;
   std::vector<Vec6> states{start}, obstacles{obs};
@@ -88,7 +101,7 @@ TEST(Allocations, ControllerUpdateAllocatesNothing) {
   for (const char* method : {"dummy", "saturation"}) {
     DroneSpec d = drone(start, target);
     d.bound_method = method;
-    FleetController controller({d}, {}, SigmoidParams{}, SolverSettings{});
+    FleetController controller({d}, {}, PairAvoidanceSettings{}, SolverSettings{});
     std::vector<Vec6> states{start}, none;
     controller.update(0.0, states, none);
     const long before = g_allocations.load();
@@ -99,6 +112,52 @@ TEST(Allocations, ControllerUpdateAllocatesNothing) {
     }
     EXPECT_EQ(g_allocations.load() - before, 0) << method;
   }
+}
+
+TEST(Allocations, FleetUpdateAllocatesNothingAtFixedSizeAndOnlyWhenTheSizeChanges) {
+  // Given five drones converging (pair terms, right-hand rule, pruning, step control active)
+  PairAvoidanceSettings pairs;
+  pairs.sigmoid = {8.0, 30.0, 1.0};
+  pairs.lateral_bias = 2.0;
+  pairs.approach_distance = 1.5;
+  SolverSettings settings;
+  settings.max_step_halvings = 4;
+  settings.max_correctors = 1;
+  std::vector<DroneSpec> fleet;
+  std::vector<Vec6> states;
+  for (int i = 0; i < 5; ++i) {
+    const double a = 2.0 * M_PI * i / 5;
+    Vec6 start, goal;
+    start << 3 * std::cos(a), 3 * std::sin(a), 1.5, 0, 0, 0;
+    goal << -start.head<3>(), 0, 0, 0;
+    fleet.push_back(drone(start, goal));
+    fleet.back().id = i;
+    states.push_back(start);
+  }
+  std::vector<DroneSpec> four(fleet.begin(), fleet.begin() + 4);
+  std::vector<Vec6> four_states(states.begin(), states.begin() + 4);
+  FleetController controller(four, {}, pairs, settings);
+  auto fly = [&](std::vector<Vec6>& xs, int from, int to) {
+    for (int k = from; k < to; ++k) {
+      const ControlOutput& out = controller.update(0.1 * k, xs, {});
+      for (std::size_t i = 0; i < xs.size(); ++i)
+        xs[i].segment<2>(0) += 0.1 * out.commands[i].head<2>();
+    }
+  };
+  fly(four_states, 0, 1);  // initialises
+  long before = g_allocations.load();
+  fly(four_states, 1, 40);
+  EXPECT_EQ(g_allocations.load() - before, 0) << "at M = 4";
+  // When a fifth drone joins, resizing allocates; the following updates do not.
+  before = g_allocations.load();
+  controller.addDrone(fleet[4]);
+  four_states.push_back(states[4]);
+  fly(four_states, 40, 41);
+  EXPECT_GT(g_allocations.load() - before, 0);
+  before = g_allocations.load();
+  fly(four_states, 41, 80);
+  EXPECT_EQ(g_allocations.load() - before, 0) << "at M = 5";
+  EXPECT_EQ(controller.output().info.status, SolveStatus::kOk);
 }
 
 TEST(Allocations, CounterSeesAllocations) {  // the counter itself works

@@ -6,7 +6,9 @@ Usage: /usr/bin/python3 tools/plot_run.py DIR
 Reads DIR/trajectory.csv, DIR/summary.json and, if present, DIR/obstacles.csv, and writes
   trajectory.png  states against references, inputs, solve time and residual (paper Fig. 5),
   xy_path.png     xy paths with obstacles and keep-out circles (only with obstacles.csv),
-  xy_paths.png    xy paths of all drones (only with more than one drone).
+  xy_paths.png    xy paths of all drones (only with more than one drone),
+  separation.png  closest pair distance per update against d_des, and solve time per update
+                  (only with DIR/separation.csv, i.e. more than one drone).
 Needs only the standard library and matplotlib (Agg backend).
 """
 import csv
@@ -27,6 +29,7 @@ from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter  # noqa: 
 TRAJ_COLS = ["t", "drone", "x", "y", "z", "psi", "vx", "vy", "u_f", "u_s", "u_z", "u_psi",
              "ref_x", "ref_y", "ref_z", "ref_psi", "solve_us", "residual"]
 OBS_COLS = ["t", "obstacle", "x", "y", "z"]
+SEP_COLS = ["t", "min_separation_m", "active_pairs"]
 DEFAULT_KEEP_OUT_M = 1.0  # when summary.json has no "obstacle_keep_out_m"
 MAX_LEGEND_DRONES = 8
 KEEP_OUT = dict(fc="tab:red", ec="tab:red", alpha=0.15, lw=1.2)
@@ -48,7 +51,7 @@ def read_text(path):
 
 
 def read_csv(path, columns, key):
-    """CSV rows grouped by the integer column `key`: {id: {column: [float, ...]}}."""
+    """CSV rows grouped by the integer column `key` (None: one group 0): {id: {column: [...]}}."""
     reader = csv.DictReader(io.StringIO(read_text(path)))
     groups = {}
     try:
@@ -57,7 +60,8 @@ def read_csv(path, columns, key):
             raise InputError(f"{path}: missing column(s) {', '.join(missing)}")
         for row in reader:
             try:
-                gid, vals = int(row[key]), {c: float(row[c]) for c in columns if c != key}
+                gid = int(row[key]) if key else 0
+                vals = {c: float(row[c]) for c in columns if c != key}
             except (TypeError, ValueError):
                 raise InputError(f"{path}: line {reader.line_num}: missing or non-numeric value")
             g = groups.setdefault(gid, {c: [] for c in vals})
@@ -266,6 +270,33 @@ def plot_xy(path, traj, summary, obstacles=None):
     plt.close(fig)
 
 
+def plot_separation(path, sep, traj, summary_path):
+    with open(summary_path) as f:
+        raw = json.load(f)
+    keep = raw.get("keep_out_m")
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True, constrained_layout=True)
+    ax1.plot(sep["t"], sep["min_separation_m"], color="C0", lw=1.2, label="closest pair (1 ms samples)")
+    if keep is not None:
+        ax1.axhline(keep, color="C3", ls="--", lw=1.2, label=f"d_des = {keep:g} m")
+    title = f"{raw.get('scenario', '')}: separation"
+    if raw.get("min_separation_m") is not None:
+        a, b, t = raw["closest_pair"]
+        title += f" (min {raw['min_separation_m']:.3f} m, drones {a} and {b} at {t:.2f} s)"
+    ax1.set_title(title)
+    ax1.set_ylabel("min pair distance [m]")
+    ax1.set_ylim(bottom=0)
+    ax1.grid(True, lw=0.4, alpha=0.5)
+    ax1.legend(loc="upper right", fontsize=8)
+    t, us = per_update(traj, "solve_us")
+    ax2.plot(t, us, color="C2", lw=1.0)
+    ax2.set_yscale("log")
+    ax2.set_ylabel("solve time [us]")
+    ax2.set_xlabel("t [s]")
+    ax2.grid(True, which="both", lw=0.4, alpha=0.5)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def main(argv):
     if len(argv) != 2:
         print("usage: plot_run.py DIR", file=sys.stderr)
@@ -287,6 +318,15 @@ def main(argv):
         jobs.append(("xy_path.png", lambda p: plot_xy(p, traj, summary, obstacles)))
     if len(traj) > 1:
         jobs.append(("xy_paths.png", lambda p: plot_xy(p, traj, summary)))
+    sep_path = os.path.join(out, "separation.csv")
+    if os.path.exists(sep_path):
+        try:
+            sep = read_csv(sep_path, SEP_COLS, None)[0]
+        except InputError as e:
+            print(f"plot_run.py: {e}", file=sys.stderr)
+            return 1
+        jobs.append(("separation.png",
+                     lambda p: plot_separation(p, sep, traj, os.path.join(out, "summary.json"))))
     for name, plot in jobs:
         plot(os.path.join(out, name))
         print(f"wrote {os.path.join(out, name)}")

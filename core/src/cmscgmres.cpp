@@ -48,6 +48,10 @@ void SolverSettings::validate() const {
                                 std::to_string(max_correctors));
   }
   requirePositive("corrector_threshold", corrector_threshold);
+  if (max_step_halvings < 0 || max_step_halvings > 30) {
+    throw std::invalid_argument("SolverSettings.max_step_halvings must be in [0, 30], got " +
+                                std::to_string(max_step_halvings));
+  }
   if (fd_step * zeta >= 1.0) {
     throw std::invalid_argument("SolverSettings: fd_step * zeta must be < 1, got " +
                                 num(fd_step * zeta));
@@ -56,11 +60,16 @@ void SolverSettings::validate() const {
 
 const char* toString(SolveStatus s) {
   switch (s) {
-    case SolveStatus::kOk: return "ok";
-    case SolveStatus::kNonFinite: return "non_finite";
-    case SolveStatus::kGmresBreakdown: return "gmres_breakdown";
-    case SolveStatus::kDiverged: return "diverged";
-    case SolveStatus::kNotInitialized: return "not_initialized";
+    case SolveStatus::kOk:
+      return "ok";
+    case SolveStatus::kNonFinite:
+      return "non_finite";
+    case SolveStatus::kGmresBreakdown:
+      return "gmres_breakdown";
+    case SolveStatus::kDiverged:
+      return "diverged";
+    case SolveStatus::kNotInitialized:
+      return "not_initialized";
   }
   return "unknown";
 }
@@ -94,6 +103,8 @@ CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
   }
   w_corr_ = Vec::Zero(nus);
   u_backup_ = Vec::Zero(nus);
+  u_prev_ = u_step_ = Vec::Zero(nus);
+  x_prev_ = x_step_ = l_prev_ = l_step_ = Vec::Zero(nxs);
   x_backup_ = Vec::Zero(nxs);
   l_backup_ = Vec::Zero(nxs);
   for (const auto& b : problem_->blocks()) {
@@ -128,13 +139,12 @@ void CmscgmresSolver::computeResiduals(double t) {
   problem_->terminalGradient(t + s_.horizon, x_.segment(n_ * nx_, nx_), hx_);
   fl_.segment(n_ * nx_, nx_) = hx_ - lambda_.segment(n_ * nx_, nx_);
   for (int i = n_ - 1; i >= 0; --i) {
-    problem_->hamiltonianGradient(t + i * dtau_, x_.segment(i * nx_, nx_),
-                                  u_.segment(i * nu_, nu_),
+    problem_->hamiltonianGradient(t + i * dtau_, x_.segment(i * nx_, nx_), u_.segment(i * nu_, nu_),
                                   lambda_.segment((i + 1) * nx_, nx_), hx_,
                                   fu_.segment(i * nu_, nu_), stageCache(i));
     if (i >= 1) {
-      fl_.segment(i * nx_, nx_) = lambda_.segment((i + 1) * nx_, nx_) + dtau_ * hx_ -
-                                  lambda_.segment(i * nx_, nx_);
+      fl_.segment(i * nx_, nx_) =
+          lambda_.segment((i + 1) * nx_, nx_) + dtau_ * hx_ - lambda_.segment(i * nx_, nx_);
     }
   }
 }
@@ -339,8 +349,7 @@ SolveInfo CmscgmresSolver::update(double t, ConstVecRef x0, ConstVecRef x0dot) {
   auto finish = [&](SolveStatus st) {
     info.status = st;
     info.solve_time_us =
-        std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start)
-            .count();
+        std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count();
     return info;
   };
   if (!initialized_) return finish(SolveStatus::kNotInitialized);
@@ -350,6 +359,11 @@ SolveInfo CmscgmresSolver::update(double t, ConstVecRef x0, ConstVecRef x0dot) {
   if (!std::isfinite(info.residual_before) || !x0dot.allFinite()) {
     return finish(SolveStatus::kNonFinite);
   }
+  if (s_.max_step_halvings > 0) {
+    u_prev_ = u_;
+    x_prev_ = x_;
+    l_prev_ = lambda_;
+  }
   SolveStatus st = continuationStep(t, x0dot, s_.sampling_period, w_, &info.gmres_iterations,
                                     &info.gmres_residual);
   if (st != SolveStatus::kOk) {
@@ -358,6 +372,37 @@ SolveInfo CmscgmresSolver::update(double t, ConstVecRef x0, ConstVecRef x0dot) {
   }
   // Residual of the updated solution at the time and state it was made for.
   info.residual = residualAtPrediction(t, x0dot);
+  if (s_.max_step_halvings > 0 &&
+      info.residual > std::max(info.residual_before, s_.corrector_threshold)) {
+    // Step control: fractions 1/2, 1/4, ... of the step (convex combinations of the plan before
+    // and after it, so inputs stay projected); the first that does not raise the residual wins,
+    // else the best one seen.
+    u_step_ = u_;
+    x_step_ = x_;
+    l_step_ = lambda_;
+    double best = info.residual, best_fraction = 1.0, fraction = 1.0;
+    for (int k = 0; k < s_.max_step_halvings; ++k) {
+      fraction *= 0.5;
+      u_ = u_prev_ + fraction * (u_step_ - u_prev_);
+      x_ = x_prev_ + fraction * (x_step_ - x_prev_);
+      lambda_ = l_prev_ + fraction * (l_step_ - l_prev_);
+      const double r = residualAtPrediction(t, x0dot);
+      if (r < best) {
+        best = r;
+        best_fraction = fraction;
+      }
+      if (r <= info.residual_before) break;
+    }
+    if (best_fraction != fraction) {
+      u_ = u_prev_ + best_fraction * (u_step_ - u_prev_);
+      x_ = x_prev_ + best_fraction * (x_step_ - x_prev_);
+      lambda_ = l_prev_ + best_fraction * (l_step_ - l_prev_);
+      residualAtPrediction(t, x0dot);  // Fx, Flambda, Fu of the kept plan
+    }
+    w_ *= best_fraction;
+    info.residual = best;
+    info.step_fraction = best_fraction;
+  }
   // Corrector: where the one linearised step left a large residual (an active-set change of a
   // bound, a new target), Newton steps at the predicted point, i.e. continuation steps with the
   // state held (x0dot = 0) and dt = 1 / zeta. The rate w_ stays the warm start of the next update.

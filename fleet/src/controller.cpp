@@ -1,15 +1,74 @@
 #include "fleetmpc/fleet/controller.hpp"
 
 #include <stdexcept>
+#include <string>
 
 namespace fleetmpc {
 
 FleetController::FleetController(const std::vector<DroneSpec>& drones,
                                  const std::vector<ObstacleSpec>& obstacles,
-                                 const SigmoidParams& pair_sigmoid,
-                                 const SolverSettings& settings) {
-  if (drones.empty()) throw std::invalid_argument("FleetController: no drones");
-  for (const DroneSpec& d : drones) {
+                                 const PairAvoidanceSettings& pairs, const SolverSettings& settings)
+    : specs_(drones), obstacles_(obstacles), pair_settings_(pairs), settings_(settings) {
+  settings_.validate();
+  pair_settings_.sigmoid.validate();
+  for (std::size_t i = 0; i < specs_.size(); ++i) {
+    for (std::size_t j = 0; j < i; ++j) {
+      if (specs_[i].id == specs_[j].id) {
+        throw std::invalid_argument("FleetController: duplicate drone id " +
+                                    std::to_string(specs_[i].id));
+      }
+    }
+  }
+  for (const DroneSpec& d : specs_) {
+    targets_.push_back(d.targets.empty() ? d.initial_state : d.targets.front().state);
+  }
+  build();
+}
+
+int FleetController::indexOf(int id) const {
+  for (std::size_t i = 0; i < specs_.size(); ++i) {
+    if (specs_[i].id == id) return static_cast<int>(i);
+  }
+  return -1;
+}
+
+void FleetController::addDrone(const DroneSpec& spec) {
+  if (indexOf(spec.id) >= 0) {
+    throw std::invalid_argument("FleetController::addDrone: drone id " + std::to_string(spec.id) +
+                                " is already in the fleet");
+  }
+  specs_.push_back(spec);
+  targets_.push_back(spec.targets.empty() ? spec.initial_state : spec.targets.front().state);
+  build();
+}
+
+void FleetController::removeDrone(int id) {
+  const int i = indexOf(id);
+  if (i < 0) {
+    throw std::invalid_argument("FleetController::removeDrone: no drone with id " +
+                                std::to_string(id));
+  }
+  specs_.erase(specs_.begin() + i);
+  targets_.erase(targets_.begin() + i);
+  build();
+}
+
+void FleetController::build() {
+  // The inputs of the previous problem, to seed the drones that stay.
+  std::unique_ptr<CmscgmresSolver> previous = std::move(solver_);
+  std::unique_ptr<OptimalControlProblem> previous_problem = std::move(problem_);
+  const std::vector<int> previous_ids = built_ids_;
+  std::vector<int> previous_u_offsets;
+  for (int b : drone_blocks_) previous_u_offsets.push_back(previous_problem->blocks()[b].u_offset);
+
+  problem_ = std::make_unique<OptimalControlProblem>();
+  drone_blocks_.clear();
+  obstacle_blocks_.clear();
+  tracking_.clear();
+  saturated_.clear();
+  built_ids_.clear();
+  pair_set_ = std::make_shared<PairSet>();
+  for (const DroneSpec& d : specs_) {
     DynamicsModelPtr model = std::make_shared<VelocityDroneModel>(d.model);
     std::shared_ptr<const SaturatedInputModel> sat;
     if (d.bound_method == "saturation") {
@@ -19,58 +78,86 @@ FleetController::FleetController(const std::vector<DroneSpec>& drones,
       throw std::invalid_argument("FleetController: unknown bound method '" + d.bound_method + "'");
     }
     saturated_.push_back(sat);
-    drone_blocks_.push_back(problem_.addBlock(model));
+    drone_blocks_.push_back(problem_->addBlock(model));
+    built_ids_.push_back(d.id);
   }
   auto point = std::make_shared<ConstantVelocityPoint>();
-  for (std::size_t j = 0; j < obstacles.size(); ++j) {
-    obstacle_blocks_.push_back(problem_.addBlock(point));
+  for (std::size_t j = 0; j < obstacles_.size(); ++j) {
+    obstacle_blocks_.push_back(problem_->addBlock(point));
   }
-  const auto& blocks = problem_.blocks();
-  for (std::size_t i = 0; i < drones.size(); ++i) {
-    const DroneSpec& d = drones[i];
+  const auto& blocks = problem_->blocks();
+  for (std::size_t i = 0; i < specs_.size(); ++i) {
+    const DroneSpec& d = specs_[i];
     const auto& b = blocks[drone_blocks_[i]];
+    pair_set_->x_offsets.push_back(b.x_offset);
     auto tracking = std::make_shared<QuadraticTrackingCost>(b.x_offset, b.u_offset, d.q, d.r, d.qf,
                                                             VelocityDroneModel::kPsi);
-    tracking->setTarget(d.targets.empty() ? Vec(d.initial_state) : Vec(d.targets.front().state));
+    tracking->setTarget(targets_[i]);
     tracking_.push_back(tracking);
-    problem_.addCost(tracking);
+    problem_->addCost(tracking);
     if (!saturated_[i]) {
-      problem_.addCost(std::make_shared<InputBoundCost>(b.u_offset, d.umin, d.umax, d.bounds));
+      problem_->addCost(std::make_shared<InputBoundCost>(b.u_offset, d.umin, d.umax, d.bounds));
     }
-    umin_.push_back(d.umin);
-    umax_.push_back(d.umax);
-    for (std::size_t j = 0; j < obstacles.size(); ++j) {
-      problem_.addCost(SigmoidAvoidanceCost::betweenStates(
-          b.x_offset, blocks[obstacle_blocks_[j]].x_offset, obstacles[j].sigmoid));
+    for (std::size_t j = 0; j < obstacles_.size(); ++j) {
+      problem_->addCost(SigmoidAvoidanceCost::betweenStates(
+          b.x_offset, blocks[obstacle_blocks_[j]].x_offset, obstacles_[j].sigmoid));
     }
   }
-  for (std::size_t i = 0; i < drones.size(); ++i) {
-    for (std::size_t k = i + 1; k < drones.size(); ++k) {
-      problem_.addCost(SigmoidAvoidanceCost::betweenStates(
-          blocks[drone_blocks_[i]].x_offset, blocks[drone_blocks_[k]].x_offset, pair_sigmoid));
+  pair_set_->setAllPairs();  // reserves room for every pair: pruning never allocates
+  if (specs_.size() > 1) {
+    problem_->addCost(std::make_shared<PairwiseSigmoidCost>(pair_set_, pair_settings_.sigmoid));
+    if (pair_settings_.lateral_bias > 0.0) {
+      problem_->addCost(std::make_shared<PairRotationBiasCost>(pair_set_, pair_settings_.sigmoid,
+                                                               pair_settings_.lateral_bias));
     }
   }
-  solver_ = std::make_unique<CmscgmresSolver>(&problem_, settings);
-  x0_ = Vec::Zero(problem_.nx());
-  out_.commands.assign(drones.size(), Vec4::Zero());
-  out_.raw_inputs.assign(drones.size(), Vec4::Zero());
+  pruner_ = std::make_unique<PairPruner>(
+      droneCount(), sigmoidCutoffDistance(pair_settings_.sigmoid), pair_settings_.pruning_slack);
+  x0_ = Vec::Zero(problem_->nx());
+  out_.commands.assign(specs_.size(), Vec4::Zero());
+  out_.raw_inputs.assign(specs_.size(), Vec4::Zero());
+  if (specs_.empty()) return;  // nothing to solve until a drone joins
+  solver_ = std::make_unique<CmscgmresSolver>(problem_.get(), settings_);
+  if (previous && previous->initialized()) {
+    // Warm start: the kept drones' planned inputs, hover for the new ones; initialize() at the
+    // next update polishes this guess by Newton iterations instead of starting from zeros.
+    Vec& u = solver_->mutableInputs();
+    const int nu_old = previous->nu(), nu_new = problem_->nu();
+    for (std::size_t i = 0; i < specs_.size(); ++i) {
+      for (std::size_t k = 0; k < previous_ids.size(); ++k) {
+        if (previous_ids[k] != specs_[i].id) continue;
+        const int from = previous_u_offsets[k], to = blocks[drone_blocks_[i]].u_offset;
+        for (int stage = 0; stage < settings_.stages; ++stage) {
+          u.segment<4>(stage * nu_new + to) = previous->inputs().segment<4>(stage * nu_old + from);
+        }
+      }
+    }
+  }
 }
 
 void FleetController::setTarget(int drone, const Vec6& target) {
-  tracking_.at(drone)->setTarget(target);
+  targets_.at(drone) = target;  // the tracked point (target or carrot) is set at the next update
 }
 
 Vec3 FleetController::predictedPosition(int drone, int stage) const {
-  const int off = problem_.blocks()[drone_blocks_.at(drone)].x_offset;
-  return solver_->states().segment<3>(stage * problem_.nx() + off);
+  const int off = problem_->blocks()[drone_blocks_.at(drone)].x_offset;
+  return solver_->states().segment<3>(stage * problem_->nx() + off);
 }
 
 const ControlOutput& FleetController::update(double t, const std::vector<Vec6>& drone_states,
                                              const std::vector<Vec6>& obstacle_states) {
-  const auto& blocks = problem_.blocks();
+  const auto& blocks = problem_->blocks();
   if (drone_states.size() != drone_blocks_.size() ||
       obstacle_states.size() != obstacle_blocks_.size()) {
-    throw std::invalid_argument("FleetController::update: state count does not match the fleet");
+    throw std::invalid_argument("FleetController::update: " + std::to_string(drone_states.size()) +
+                                " drone and " + std::to_string(obstacle_states.size()) +
+                                " obstacle states for a fleet of " +
+                                std::to_string(drone_blocks_.size()) + " drones and " +
+                                std::to_string(obstacle_blocks_.size()) + " obstacles");
+  }
+  if (!solver_) {
+    out_ = ControlOutput{};
+    return out_;
   }
   for (std::size_t i = 0; i < drone_blocks_.size(); ++i) {
     x0_.segment<6>(blocks[drone_blocks_[i]].x_offset) = drone_states[i];
@@ -78,9 +165,27 @@ const ControlOutput& FleetController::update(double t, const std::vector<Vec6>& 
   for (std::size_t j = 0; j < obstacle_blocks_.size(); ++j) {
     x0_.segment<6>(blocks[obstacle_blocks_[j]].x_offset) = obstacle_states[j];
   }
+  const double carrot = pair_settings_.approach_distance;
+  for (std::size_t i = 0; i < drone_blocks_.size(); ++i) {
+    Vec6 tracked = targets_[i];
+    const Vec3 e = targets_[i].head<3>() - drone_states[i].head<3>();
+    const double dist = e.norm();
+    if (carrot > 0.0 && dist > carrot)
+      tracked.head<3>() = drone_states[i].head<3>() + (carrot / dist) * e;
+    tracking_[i]->setTarget(tracked);
+  }
   if (!solver_->initialized()) {
+    // Newton from far away can move the plans anywhere: every pair takes part.
+    pair_set_->setAllPairs();
     init_info_ = solver_->initialize(t, x0_);
   }
+  if (pair_settings_.pruning) {
+    pruner_->findPairs(solver_->states(), problem_->nx(), settings_.stages, pair_set_->x_offsets,
+                       &pair_set_->pairs);
+  } else if (static_cast<int>(pair_set_->pairs.size()) != droneCount() * (droneCount() - 1) / 2) {
+    pair_set_->setAllPairs();
+  }
+  out_.active_pairs = static_cast<int>(pair_set_->pairs.size());
   out_.info = solver_->update(t, x0_);
   out_.hover_failsafe = out_.info.status != SolveStatus::kOk;
   const Vec& u = solver_->inputs();
@@ -90,9 +195,10 @@ const ControlOutput& FleetController::update(double t, const std::vector<Vec6>& 
       const Vec4 w = out_.raw_inputs[i];
       saturated_[i]->applyToInputs(w, out_.raw_inputs[i]);
     }
+    const DroneSpec& d = specs_[i];
     out_.commands[i] = out_.hover_failsafe
                            ? Vec4::Zero()
-                           : Vec4(out_.raw_inputs[i].cwiseMax(umin_[i]).cwiseMin(umax_[i]));
+                           : Vec4(out_.raw_inputs[i].cwiseMax(d.umin).cwiseMin(d.umax));
   }
   // A failed solve drops the warm start; the next update starts again from a Newton solve.
   if (out_.hover_failsafe) solver_->reset();

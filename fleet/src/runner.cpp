@@ -28,7 +28,8 @@ class PhaseTracker {
       Phase p;
       p.t = tc.t;
       p.target = tc.state;
-      p.end = k + 1 < d.targets.size() ? d.targets[k + 1].t : std::numeric_limits<double>::infinity();
+      p.end =
+          k + 1 < d.targets.size() ? d.targets[k + 1].t : std::numeric_limits<double>::infinity();
       phases_.push_back(p);
     }
   }
@@ -87,7 +88,9 @@ Percentiles percentiles(std::vector<double> v) {
   if (v.empty()) return p;
   std::sort(v.begin(), v.end());
   const std::size_t n = v.size();
-  auto rank = [&](double q) { return v[std::min(n - 1, static_cast<std::size_t>(std::ceil(q * n)) - 1)]; };
+  auto rank = [&](double q) {
+    return v[std::min(n - 1, static_cast<std::size_t>(std::ceil(q * n)) - 1)];
+  };
   p.median = n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
   p.p95 = rank(0.95);
   p.p99 = rank(0.99);
@@ -95,11 +98,12 @@ Percentiles percentiles(std::vector<double> v) {
   return p;
 }
 
-RunResult runScenario(const Scenario& sc, const RunOptions& opt) {
+RunResult runScenario(const Scenario& scenario, const RunOptions& opt) {
+  Scenario sc = scenario;
   sc.validate();
   const int m = static_cast<int>(sc.drones.size());
   const int n_obs = static_cast<int>(sc.obstacles.size());
-  FleetController controller(sc.drones, sc.obstacles, sc.pair_sigmoid, sc.solver);
+  FleetController controller(sc.drones, sc.obstacles, sc.pair_avoidance, sc.solver);
   std::vector<SimulatedDrone> plants;
   std::vector<PhaseTracker> trackers;
   for (const DroneSpec& d : sc.drones) {
@@ -117,9 +121,17 @@ RunResult runScenario(const Scenario& sc, const RunOptions& opt) {
   r.scenario = sc.name;
   r.dt = sc.solver.sampling_period;
   for (const ObstacleSpec& o : sc.obstacles) r.obstacle_keep_out_m.push_back(o.sigmoid.d);
+  r.warnings = sc.warnings;
+  ClosestPair closest;
+  closest.distance_m = std::numeric_limits<double>::infinity();
+  double interval_min = std::numeric_limits<double>::infinity();
+  if (m > 1) r.keep_out_m = sc.pair_avoidance.sigmoid.d;
+  // Arrival: the last plant instant each drone was outside kArrivalRadius of its final target.
+  std::vector<double> last_away(m, -1.0);
   const int substeps = static_cast<int>(std::lround(r.dt / sc.plant.step));
   const double step = r.dt / substeps;
-  const int updates = opt.updates > 0 ? opt.updates : static_cast<int>(std::lround(sc.duration / r.dt));
+  const int updates =
+      opt.updates > 0 ? opt.updates : static_cast<int>(std::lround(sc.duration / r.dt));
   r.drones.resize(m);
   std::vector<double> min_obs(m, std::numeric_limits<double>::infinity());
   for (int i = 0; i < m; ++i) r.drones[i].id = sc.drones[i].id;
@@ -130,6 +142,14 @@ RunResult runScenario(const Scenario& sc, const RunOptions& opt) {
       trackers[i].sample(t, p);
       for (int j = 0; j < n_obs; ++j) {
         min_obs[i] = std::min(min_obs[i], (p - obstacles[j].head<3>()).norm());
+      }
+      if ((p - sc.drones[i].targets.back().state.head<3>()).norm() >= kArrivalRadius) {
+        last_away[i] = t;
+      }
+      for (int j = i + 1; j < m; ++j) {
+        const double dist = (p - plants[j].position()).norm();
+        interval_min = std::min(interval_min, dist);
+        if (dist < closest.distance_m) closest = {sc.drones[i].id, sc.drones[j].id, t, dist};
       }
     }
   };
@@ -149,13 +169,14 @@ RunResult runScenario(const Scenario& sc, const RunOptions& opt) {
       r.init_residual = controller.initInfo().residual;
     }
     r.solve_us.push_back(out.info.solve_time_us);
+    r.active_pairs.push_back(out.active_pairs);
     r.residual.push_back(out.info.residual);
     ++r.status_counts[toString(out.info.status)];
     for (int i = 0; i < m; ++i) {
       DroneSummary& ds = r.drones[i];
       ds.max_abs_u = std::max(ds.max_abs_u, out.commands[i].cwiseAbs().maxCoeff());
-      const Vec4 excess = (out.raw_inputs[i] - sc.drones[i].umax)
-                              .cwiseMax(sc.drones[i].umin - out.raw_inputs[i]);
+      const Vec4 excess =
+          (out.raw_inputs[i] - sc.drones[i].umax).cwiseMax(sc.drones[i].umin - out.raw_inputs[i]);
       ds.max_bound_violation = std::max(ds.max_bound_violation, excess.maxCoeff());
       const Vec6& ref = sc.drones[i].targetAt(t);
       r.rows.push_back({t, sc.drones[i].id, plants[i].state(), out.commands[i], ref.head<4>(),
@@ -167,14 +188,22 @@ RunResult runScenario(const Scenario& sc, const RunOptions& opt) {
       for (int j = 0; j < n_obs; ++j) obstacles[j].head<3>() += step * obstacles[j].tail<3>();
       sample(t + (s + 1) * step);
     }
+    if (m > 1) {
+      r.min_separation_per_update.push_back(interval_min);
+      interval_min = std::numeric_limits<double>::infinity();
+    }
     if (opt.progress && (k + 1) * r.dt >= next_progress - 1e-9) {
       opt.progress((k + 1) * r.dt, updates * r.dt);
       next_progress += opt.progress_every;
     }
   }
   r.updates = updates;
+  if (m > 1) r.closest_pair = closest;
   for (int i = 0; i < m; ++i) {
     r.drones[i].phases = trackers[i].summaries(step);
+    const double end = updates * r.dt;
+    r.drones[i].arrived = last_away[i] < end - 0.5 * step;
+    if (r.drones[i].arrived) r.drones[i].arrival_s = last_away[i] < 0.0 ? 0.0 : last_away[i] + step;
     if (n_obs > 0) r.drones[i].min_obstacle_distance_m = min_obs[i];
   }
   return r;
@@ -182,7 +211,9 @@ RunResult runScenario(const Scenario& sc, const RunOptions& opt) {
 
 std::string summaryJson(const RunResult& r) {
   using nlohmann::ordered_json;
-  auto opt = [](const std::optional<double>& v) { return v ? ordered_json(*v) : ordered_json(nullptr); };
+  auto opt = [](const std::optional<double>& v) {
+    return v ? ordered_json(*v) : ordered_json(nullptr);
+  };
   const Percentiles t = percentiles(r.solve_us), res = percentiles(r.residual);
   ordered_json j;
   j["scenario"] = r.scenario;
@@ -192,6 +223,15 @@ std::string summaryJson(const RunResult& r) {
   j["init"] = {{"solve_us", r.init_us}, {"residual", r.init_residual}};
   j["residual"] = {{"median", res.median}, {"p95", res.p95}, {"max", res.max}};
   if (!r.obstacle_keep_out_m.empty()) j["obstacle_keep_out_m"] = r.obstacle_keep_out_m;
+  if (r.keep_out_m) {
+    j["keep_out_m"] = *r.keep_out_m;
+    j["min_separation_m"] = r.closest_pair->distance_m;
+    j["closest_pair"] = {r.closest_pair->drone_a, r.closest_pair->drone_b, r.closest_pair->t};
+    const Percentiles pairs =
+        percentiles(std::vector<double>(r.active_pairs.begin(), r.active_pairs.end()));
+    j["active_pairs"] = {{"median", pairs.median}, {"max", pairs.max}};
+  }
+  j["warnings"] = r.warnings;
   j["status_counts"] = ordered_json::object();
   for (const auto& [k, v] : r.status_counts) j["status_counts"][k] = v;
   j["drones"] = ordered_json::array();
@@ -201,6 +241,8 @@ std::string summaryJson(const RunResult& r) {
     dj["max_abs_u"] = d.max_abs_u;
     dj["max_bound_violation"] = d.max_bound_violation;
     dj["min_obstacle_distance_m"] = opt(d.min_obstacle_distance_m);
+    dj["arrived"] = d.arrived;
+    dj["arrival_s"] = opt(d.arrival_s);
     dj["phases"] = ordered_json::array();
     for (const PhaseSummary& p : d.phases) {
       dj["phases"].push_back({{"t", p.t},
@@ -232,7 +274,8 @@ void writeAtomically(const std::filesystem::path& path, const std::string& conte
 
 void writeRunOutputs(const RunResult& r, const std::string& dir) {
   std::filesystem::create_directories(dir);
-  std::string csv = "t,drone,x,y,z,psi,vx,vy,u_f,u_s,u_z,u_psi,ref_x,ref_y,ref_z,ref_psi,solve_us,residual\n";
+  std::string csv =
+      "t,drone,x,y,z,psi,vx,vy,u_f,u_s,u_z,u_psi,ref_x,ref_y,ref_z,ref_psi,solve_us,residual\n";
   char line[512];
   for (const TrajectoryRow& row : r.rows) {
     std::snprintf(line, sizeof line,
@@ -252,6 +295,15 @@ void writeRunOutputs(const RunResult& r, const std::string& dir) {
       obs += line;
     }
     writeAtomically(d / "obstacles.csv", obs);
+  }
+  if (!r.min_separation_per_update.empty()) {
+    std::string sep = "t,min_separation_m,active_pairs\n";
+    for (std::size_t k = 0; k < r.min_separation_per_update.size(); ++k) {
+      std::snprintf(line, sizeof line, "%.3f,%.9g,%d\n", k * r.dt, r.min_separation_per_update[k],
+                    r.active_pairs[k]);
+      sep += line;
+    }
+    writeAtomically(d / "separation.csv", sep);
   }
   writeAtomically(d / "summary.json", summaryJson(r));
 }

@@ -3,6 +3,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <set>
 #include <sstream>
@@ -38,7 +39,8 @@ class Reader {
   /// Checks that `node` is a map whose keys are all allowed and that the required ones exist.
   void keys(const YAML::Node& node, const std::string& path, const std::set<std::string>& allowed,
             const std::set<std::string>& required) const {
-    if (!node.IsMap()) fail(path.empty() ? "(top level)" : path, "must be a map, got " + describe(node));
+    if (!node.IsMap())
+      fail(path.empty() ? "(top level)" : path, "must be a map, got " + describe(node));
     for (const auto& kv : node) {
       const std::string k = kv.first.as<std::string>();
       if (!allowed.count(k)) {
@@ -105,6 +107,14 @@ class Reader {
     return static_cast<int>(v);
   }
 
+  bool boolean(const YAML::Node& n, const std::string& path) const {
+    bool v = false;
+    if (!n.IsScalar() || !YAML::convert<bool>::decode(n, v)) {
+      fail(path, "must be true or false, got " + describe(n));
+    }
+    return v;
+  }
+
   std::string text(const YAML::Node& n, const std::string& path) const {
     if (!n.IsScalar()) fail(path, "must be a string, got " + describe(n));
     return n.Scalar();
@@ -114,7 +124,8 @@ class Reader {
   Vec vector(const YAML::Node& n, const std::string& path, std::initializer_list<int> sizes) const {
     std::string allowed;
     for (int s : sizes) allowed += (allowed.empty() ? "" : " or ") + std::to_string(s);
-    if (!n.IsSequence()) fail(path, "must be a list of " + allowed + " numbers, got " + describe(n));
+    if (!n.IsSequence())
+      fail(path, "must be a list of " + allowed + " numbers, got " + describe(n));
     bool ok = false;
     for (int s : sizes) ok = ok || static_cast<int>(n.size()) == s;
     if (!ok) {
@@ -137,7 +148,8 @@ class Reader {
   Eigen::Matrix<double, N, 1> fixedNonNegative(const YAML::Node& n, const std::string& path) const {
     Eigen::Matrix<double, N, 1> v = fixed<N>(n, path);
     for (int i = 0; i < N; ++i) {
-      if (v[i] < 0.0) fail(path + "[" + std::to_string(i) + "]", "must be >= 0, got " + describe(n[i]));
+      if (v[i] < 0.0)
+        fail(path + "[" + std::to_string(i) + "]", "must be >= 0, got " + describe(n[i]));
     }
     return v;
   }
@@ -160,8 +172,8 @@ VelocityDroneParams readModel(const Reader& rd, const YAML::Node& n, const std::
   return p;
 }
 
-SigmoidParams readSigmoid(const Reader& rd, const YAML::Node& n, const std::string& path) {
-  rd.keys(n, path, {"a", "b", "d"}, {});
+/// a, b, d of a map whose keys the caller has checked.
+SigmoidParams readSigmoidFields(const Reader& rd, const YAML::Node& n, const std::string& path) {
   SigmoidParams s;
   if (n["a"]) s.a = rd.positive(n["a"], path + ".a");
   if (n["b"]) s.b = rd.positive(n["b"], path + ".b");
@@ -169,12 +181,17 @@ SigmoidParams readSigmoid(const Reader& rd, const YAML::Node& n, const std::stri
   return s;
 }
 
+SigmoidParams readSigmoid(const Reader& rd, const YAML::Node& n, const std::string& path) {
+  rd.keys(n, path, {"a", "b", "d"}, {});
+  return readSigmoidFields(rd, n, path);
+}
+
 SolverSettings readSolver(const Reader& rd, const YAML::Node& n) {
   const std::string p = "solver";
   rd.keys(n, p,
           {"horizon", "stages", "fd_step", "kmax", "zeta", "sampling_period", "init_max_iterations",
            "init_tolerance", "init_kmax", "divergence_residual", "max_correctors",
-           "corrector_threshold"},
+           "max_step_halvings", "corrector_threshold"},
           {});
   SolverSettings s;
   if (n["horizon"]) s.horizon = rd.positive(n["horizon"], p + ".horizon");
@@ -182,16 +199,22 @@ SolverSettings readSolver(const Reader& rd, const YAML::Node& n) {
   if (n["fd_step"]) s.fd_step = rd.positive(n["fd_step"], p + ".fd_step");
   if (n["kmax"]) s.kmax = rd.atLeast(n["kmax"], p + ".kmax", 1);
   if (n["zeta"]) s.zeta = rd.positive(n["zeta"], p + ".zeta");
-  if (n["sampling_period"]) s.sampling_period = rd.positive(n["sampling_period"], p + ".sampling_period");
+  if (n["sampling_period"])
+    s.sampling_period = rd.positive(n["sampling_period"], p + ".sampling_period");
   if (n["init_max_iterations"]) {
     s.init_max_iterations = rd.atLeast(n["init_max_iterations"], p + ".init_max_iterations", 1);
   }
-  if (n["init_tolerance"]) s.init_tolerance = rd.positive(n["init_tolerance"], p + ".init_tolerance");
+  if (n["init_tolerance"])
+    s.init_tolerance = rd.positive(n["init_tolerance"], p + ".init_tolerance");
   if (n["init_kmax"]) s.init_kmax = rd.atLeast(n["init_kmax"], p + ".init_kmax", 1);
   if (n["divergence_residual"]) {
     s.divergence_residual = rd.positive(n["divergence_residual"], p + ".divergence_residual");
   }
-  if (n["max_correctors"]) s.max_correctors = rd.atLeast(n["max_correctors"], p + ".max_correctors", 0);
+  if (n["max_correctors"])
+    s.max_correctors = rd.atLeast(n["max_correctors"], p + ".max_correctors", 0);
+  if (n["max_step_halvings"]) {
+    s.max_step_halvings = rd.atLeast(n["max_step_halvings"], p + ".max_step_halvings", 0);
+  }
   if (n["corrector_threshold"]) {
     s.corrector_threshold = rd.positive(n["corrector_threshold"], p + ".corrector_threshold");
   }
@@ -221,14 +244,15 @@ DroneSpec readDrone(const Reader& rd, const YAML::Node& n, const std::string& p)
   }
   if (const YAML::Node b = n["bounds"]) {
     const std::string bp = p + ".bounds";
-    rd.keys(b, bp, {"umin", "umax", "method", "r_slack", "dummy_floor", "update_margin", "knee"}, {});
+    rd.keys(b, bp, {"umin", "umax", "method", "r_slack", "dummy_floor", "update_margin", "knee"},
+            {});
     if (b["umin"]) d.umin = rd.fixed<4>(b["umin"], bp + ".umin");
     if (b["umax"]) d.umax = rd.fixed<4>(b["umax"], bp + ".umax");
     for (int i = 0; i < 4; ++i) {
       if (!(d.umin[i] < d.umax[i])) {
-        rd.fail(bp + ".umin[" + std::to_string(i) + "]",
-                "must be below umax (" + std::to_string(d.umax[i]) + "), got " +
-                    std::to_string(d.umin[i]));
+        rd.fail(bp + ".umin[" + std::to_string(i) + "]", "must be below umax (" +
+                                                             std::to_string(d.umax[i]) + "), got " +
+                                                             std::to_string(d.umin[i]));
       }
       if (d.umin[i] > 0.0 || d.umax[i] < 0.0) {
         rd.fail(bp, "the box must contain 0 (the hover command) for input " + std::to_string(i));
@@ -237,7 +261,8 @@ DroneSpec readDrone(const Reader& rd, const YAML::Node& n, const std::string& p)
     if (b["method"]) {
       d.bound_method = rd.text(b["method"], bp + ".method");
       if (d.bound_method != "saturation" && d.bound_method != "dummy") {
-        rd.fail(bp + ".method", "must be 'saturation' or 'dummy', got " + Reader::describe(b["method"]));
+        rd.fail(bp + ".method",
+                "must be 'saturation' or 'dummy', got " + Reader::describe(b["method"]));
       }
     }
     if (b["r_slack"]) d.bounds.r_slack = rd.positive(b["r_slack"], bp + ".r_slack");
@@ -257,7 +282,8 @@ DroneSpec readDrone(const Reader& rd, const YAML::Node& n, const std::string& p)
     TargetChange tc;
     tc.t = rd.nonNegative(ts[k]["t"], tp + ".t");
     tc.state = readState(rd, ts[k]["state"], tp + ".state");
-    if (k == 0 && tc.t != 0.0) rd.fail(tp + ".t", "the first target must start at 0, got " + Reader::describe(ts[k]["t"]));
+    if (k == 0 && tc.t != 0.0)
+      rd.fail(tp + ".t", "the first target must start at 0, got " + Reader::describe(ts[k]["t"]));
     if (k > 0 && !(tc.t > d.targets.back().t)) {
       rd.fail(tp + ".t", "targets must be in increasing time, got " + Reader::describe(ts[k]["t"]));
     }
@@ -274,7 +300,7 @@ const Vec6& DroneSpec::targetAt(double t) const {
   return targets[k].state;
 }
 
-void Scenario::validate() const {
+void Scenario::validate() {
   const std::string src = source.empty() ? "scenario" : source;
   try {
     solver.validate();
@@ -289,10 +315,39 @@ void Scenario::validate() const {
                         std::to_string(drones[i].id));
     }
   }
+  try {
+    pair_avoidance.sigmoid.validate();
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError(src + ": pair_avoidance: " + e.what());
+  }
+  if (!(pair_avoidance.lateral_bias >= 0.0) || !(pair_avoidance.pruning_slack >= 0.0) ||
+      !(pair_avoidance.approach_distance >= 0.0)) {
+    throw ConfigError(
+        src + ": pair_avoidance: lateral_bias, pruning_slack and approach_distance must be >= 0");
+  }
+  // Drones starting inside each other's keep-out distance are pushed apart by the first updates:
+  // allowed (drones parked close on the ground), but rarely meant.
+  warnings.clear();
+  const double keep_out = pair_avoidance.sigmoid.d;
+  for (std::size_t i = 0; i < drones.size(); ++i) {
+    for (std::size_t j = i + 1; j < drones.size(); ++j) {
+      const double dist =
+          (drones[i].initial_state.head<3>() - drones[j].initial_state.head<3>()).norm();
+      if (dist < keep_out) {
+        char msg[256];
+        std::snprintf(msg, sizeof msg,
+                      "drones %d and %d start %.3f m apart, inside the keep-out distance "
+                      "pair_avoidance.d = %.3f m",
+                      drones[i].id, drones[j].id, dist, keep_out);
+        warnings.push_back(src + ": " + msg);
+      }
+    }
+  }
   const double ratio = solver.sampling_period / plant.step;
   if (std::abs(ratio - std::round(ratio)) > 1e-9 * ratio || ratio < 1.0) {
     throw ConfigError(src + ": plant.step: must divide solver.sampling_period (" +
-                      std::to_string(solver.sampling_period) + "), got " + std::to_string(plant.step));
+                      std::to_string(solver.sampling_period) + "), got " +
+                      std::to_string(plant.step));
   }
   if (!(duration >= solver.sampling_period)) {
     throw ConfigError(src + ": duration: must be at least one sampling period, got " +
@@ -310,8 +365,8 @@ Scenario parseScenario(const std::string& yaml_text, const std::string& source) 
   }
   // "service" (DDS settings) and "map" belong to the layers above and are read there.
   rd.keys(root, "",
-          {"name", "duration", "solver", "drones", "obstacles", "pair_avoidance", "plant", "service",
-           "map"},
+          {"name", "duration", "solver", "drones", "obstacles", "pair_avoidance", "plant",
+           "service", "map"},
           {"name", "duration", "drones"});
   Scenario sc;
   sc.source = source;
@@ -337,7 +392,25 @@ Scenario parseScenario(const std::string& yaml_text, const std::string& source) 
       sc.obstacles.push_back(o);
     }
   }
-  if (root["pair_avoidance"]) sc.pair_sigmoid = readSigmoid(rd, root["pair_avoidance"], "pair_avoidance");
+  if (const YAML::Node pa = root["pair_avoidance"]) {
+    rd.keys(pa, "pair_avoidance",
+            {"a", "b", "d", "lateral_bias", "pruning", "pruning_slack", "approach_distance"}, {});
+    sc.pair_avoidance.sigmoid = readSigmoidFields(rd, pa, "pair_avoidance");
+    if (pa["lateral_bias"]) {
+      sc.pair_avoidance.lateral_bias =
+          rd.nonNegative(pa["lateral_bias"], "pair_avoidance.lateral_bias");
+    }
+    if (pa["approach_distance"]) {
+      sc.pair_avoidance.approach_distance =
+          rd.nonNegative(pa["approach_distance"], "pair_avoidance.approach_distance");
+    }
+    if (pa["pruning"])
+      sc.pair_avoidance.pruning = rd.boolean(pa["pruning"], "pair_avoidance.pruning");
+    if (pa["pruning_slack"]) {
+      sc.pair_avoidance.pruning_slack =
+          rd.nonNegative(pa["pruning_slack"], "pair_avoidance.pruning_slack");
+    }
+  }
   if (const YAML::Node pl = root["plant"]) {
     rd.keys(pl, "plant", {"model", "lag_z", "lag_psi", "noise_std", "seed", "step"}, {});
     if (pl["model"]) {
@@ -346,7 +419,8 @@ Scenario parseScenario(const std::string& yaml_text, const std::string& source) 
     }
     if (pl["lag_z"]) sc.plant.lag_z = rd.nonNegative(pl["lag_z"], "plant.lag_z");
     if (pl["lag_psi"]) sc.plant.lag_psi = rd.nonNegative(pl["lag_psi"], "plant.lag_psi");
-    if (pl["noise_std"]) sc.plant.noise_std = rd.fixedNonNegative<6>(pl["noise_std"], "plant.noise_std");
+    if (pl["noise_std"])
+      sc.plant.noise_std = rd.fixedNonNegative<6>(pl["noise_std"], "plant.noise_std");
     if (pl["seed"]) sc.plant.seed = static_cast<unsigned>(rd.atLeast(pl["seed"], "plant.seed", 0));
     if (pl["step"]) sc.plant.step = rd.positive(pl["step"], "plant.step");
   }

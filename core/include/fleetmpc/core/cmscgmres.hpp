@@ -10,13 +10,14 @@ namespace fleetmpc {
 /// as defaults (section III-A). Ranges in the comments; validate() throws std::invalid_argument
 /// naming the field and the value.
 struct SolverSettings {
-  double horizon = 1.0;   ///< T [s], > 0
-  int stages = 10;        ///< N, >= 1
-  double fd_step = 1e-3;  ///< h, forward-difference interval [s], > 0
-  int kmax = 10;          ///< GMRES iterations per update, >= 1
-  double zeta = 10.0;     ///< continuation gain [1/s], > 0; zeta * sampling_period <= 1
+  double horizon = 1.0;          ///< T [s], > 0
+  int stages = 10;               ///< N, >= 1
+  double fd_step = 1e-3;         ///< h, forward-difference interval [s], > 0
+  int kmax = 10;                 ///< GMRES iterations per update, >= 1
+  double zeta = 10.0;            ///< continuation gain [1/s], > 0; zeta * sampling_period <= 1
   double sampling_period = 0.1;  ///< dt between updates [s] (U += dU/dt * dt), > 0
-  /// Initialisation (Newton on the single-shooting OCP at t0): iterations, tolerance and GMRES size.
+  /// Initialisation (Newton on the single-shooting OCP at t0): iterations, tolerance and GMRES
+  /// size.
   int init_max_iterations = 50;  ///< >= 1
   double init_tolerance = 1e-9;  ///< on ||H_u||, > 0
   int init_kmax = 60;            ///< GMRES iterations per Newton step, >= 1
@@ -25,8 +26,14 @@ struct SolverSettings {
   /// Newton corrector steps after the continuation step when its residual exceeds the threshold
   /// (0: pure continuation as in the paper). Each costs about one more update; they run only on
   /// the few updates after a target step or an active-set change of a bound.
-  int max_correctors = 0;              ///< >= 0
-  double corrector_threshold = 1e-2;   ///< > 0
+  int max_correctors = 0;             ///< >= 0
+  double corrector_threshold = 1e-2;  ///< > 0
+  /// Step control (not in the paper): when the continuation step leaves a larger residual than it
+  /// started from (and above corrector_threshold), the step is halved up to this many times and
+  /// the fraction with the smallest residual is kept. A truncated GMRES solve of a badly
+  /// conditioned crowd can return a direction that throws the plan off the solution; the full
+  /// step then sends the continuation away for seconds. 0: always the full step, as the paper.
+  int max_step_halvings = 0;  ///< >= 0
   void validate() const;
 };
 
@@ -48,18 +55,19 @@ struct SolveInfo {
   /// ||F|| at the start of the update, at the measured (t, x0): includes the jump from a new target
   /// or from the state's deviation from its prediction.
   double residual_before = 0.0;
-  double residual_u = 0.0;    ///< ||Fu|| part of residual
+  double residual_u = 0.0;      ///< ||Fu|| part of residual
   double gmres_residual = 0.0;  ///< ||b - A W|| at the end of GMRES
   int gmres_iterations = 0;
-  int correctors = 0;  ///< Newton corrector steps taken in this update
+  int correctors = 0;          ///< Newton corrector steps taken in this update
+  double step_fraction = 1.0;  ///< fraction of the continuation step kept (step control)
   double solve_time_us = 0.0;  ///< wall time of the update (steady clock)
 };
 
 /// Matrix-free GMRES scratch, sized once (dimension n, at most k iterations).
 struct GmresWorkspace {
   void resize(int n, int k);
-  Mat basis;      ///< n x (k + 1)
-  Mat hessenberg; ///< (k + 1) x k
+  Mat basis;       ///< n x (k + 1)
+  Mat hessenberg;  ///< (k + 1) x k
   Vec givens_c, givens_s, g, y, r, w;
 };
 
@@ -82,9 +90,9 @@ class CmscgmresSolver {
 
   /// First input of the horizon: the command to apply (may lie slightly outside the bounds; clamp).
   Eigen::Map<const Vec> firstInput() const { return {u_.data(), nu_}; }
-  const Vec& inputs() const { return u_; }        ///< N*nu, stage i at i*nu
-  const Vec& states() const { return x_; }        ///< (N+1)*nx, x_0 (measured) at 0
-  const Vec& costates() const { return lambda_; } ///< (N+1)*nx, lambda_i at i*nx, i >= 1
+  const Vec& inputs() const { return u_; }         ///< N*nu, stage i at i*nu
+  const Vec& states() const { return x_; }         ///< (N+1)*nx, x_0 (measured) at 0
+  const Vec& costates() const { return lambda_; }  ///< (N+1)*nx, lambda_i at i*nx, i >= 1
   Vec& mutableInputs() { return u_; }
   Vec& mutableStates() { return x_; }
   Vec& mutableCostates() { return lambda_; }
@@ -141,6 +149,7 @@ class CmscgmresSolver {
   Vec fx_, fl_, fu_;
   // Workspace (sized once).
   Vec stage_x0_, zero_nx_, w_corr_, u_backup_, x_backup_, l_backup_;
+  Vec u_prev_, x_prev_, l_prev_, u_step_, x_step_, l_step_;  // step control
   Vec x0dot_, x0p_, u_trial_, x1_, l1_, fu1_, x2_, l2_, fu2_, b_, dx_, hx_;
   GmresWorkspace gmres_ws_, init_ws_;
 };

@@ -4,6 +4,7 @@
 
 #include "fleetmpc/core/cmscgmres.hpp"
 #include "fleetmpc/core/saturated_input_model.hpp"
+#include "fleetmpc/fleet/pair_costs.hpp"
 #include "fleetmpc/fleet/scenario.hpp"
 
 namespace fleetmpc {
@@ -11,40 +12,70 @@ namespace fleetmpc {
 /// What the controller did in one update.
 struct ControlOutput {
   SolveInfo info;
-  std::vector<Vec4> commands;  ///< per drone, always within its bounds (hover on failure)
+  std::vector<Vec4> commands;    ///< per drone, always within its bounds (hover on failure)
   std::vector<Vec4> raw_inputs;  ///< the solver's first inputs before clamping
   bool hover_failsafe = false;   ///< the solve failed: hover commanded, warm start reset
+  int active_pairs = 0;          ///< drone pairs evaluated in this update (after pruning)
 };
 
 /// The centralised NMPC controller: one OCP over all drones (blocks of the stacked state) and the
-/// obstacles carried as states, solved by one CmscgmresSolver. With one drone and no obstacles it
-/// is the paper's position controller.
+/// obstacles carried as states, solved by one CmscgmresSolver (one GMRES over all drones). With
+/// one drone and no obstacles it is the paper's position controller.
+///
+/// Drones are addressed by index 0..droneCount()-1 in the order they were added; addDrone and
+/// removeDrone change the sizes between updates (allocating then, and only then) and keep the
+/// other drones' warm start.
 class FleetController {
  public:
   FleetController(const std::vector<DroneSpec>& drones, const std::vector<ObstacleSpec>& obstacles,
-                  const SigmoidParams& pair_sigmoid, const SolverSettings& settings);
+                  const PairAvoidanceSettings& pairs, const SolverSettings& settings);
 
-  int droneCount() const { return static_cast<int>(drone_blocks_.size()); }
+  int droneCount() const { return static_cast<int>(specs_.size()); }
+  const DroneSpec& drone(int index) const { return specs_.at(index); }
+  /// Index of the drone with this id, or -1.
+  int indexOf(int id) const;
+  /// Appends a drone (its targets' first entry is its initial target). Throws std::invalid_argument
+  /// on a duplicate id.
+  void addDrone(const DroneSpec& spec);
+  /// Removes the drone with this id (throws std::invalid_argument if there is none). The fleet may
+  /// become empty: update() then commands nothing.
+  void removeDrone(int id);
+
   void setTarget(int drone, const Vec6& target);
-  /// One control update at time t. drone_states: measured state per drone; obstacle_states:
-  /// [position, velocity] per obstacle. The first call (and any call after a failure)
-  /// initialises the solver by Newton iterations at the current state.
+  /// One control update at time t. drone_states: measured state per drone index;
+  /// obstacle_states: [position, velocity] per obstacle. The first call (and any call after a
+  /// failure or a resize) initialises the solver by Newton iterations at the current state, from
+  /// the inputs it has (the kept drones' plans after a resize).
   const ControlOutput& update(double t, const std::vector<Vec6>& drone_states,
                               const std::vector<Vec6>& obstacle_states);
   const ControlOutput& output() const { return out_; }
   const SolveInfo& initInfo() const { return init_info_; }
   const CmscgmresSolver& solver() const { return *solver_; }
-  const OptimalControlProblem& problem() const { return problem_; }
+  const OptimalControlProblem& problem() const { return *problem_; }
+  const PairSet& pairSet() const { return *pair_set_; }
+  const PairAvoidanceSettings& pairSettings() const { return pair_settings_; }
   /// Predicted position of drone i at stage k of the horizon.
   Vec3 predictedPosition(int drone, int stage) const;
 
  private:
-  OptimalControlProblem problem_;
+  /// Builds problem, cost terms and solver for specs_. With a previous build, the inputs of the
+  /// drones that stay (matched by id) become the new solver's initial guess.
+  void build();
+
+  std::vector<DroneSpec> specs_;
+  std::vector<ObstacleSpec> obstacles_;
+  PairAvoidanceSettings pair_settings_;
+  SolverSettings settings_;
+
+  std::unique_ptr<OptimalControlProblem> problem_;
   std::vector<int> drone_blocks_, obstacle_blocks_;
+  std::vector<int> built_ids_;  ///< drone ids in the current problem, by index
   std::vector<std::shared_ptr<QuadraticTrackingCost>> tracking_;
-  std::vector<Vec4> umin_, umax_;
+  std::vector<Vec6> targets_;
   /// Per drone: the saturating model when the bounds are a saturation, else null.
   std::vector<std::shared_ptr<const SaturatedInputModel>> saturated_;
+  std::shared_ptr<PairSet> pair_set_;
+  std::unique_ptr<PairPruner> pruner_;
   std::unique_ptr<CmscgmresSolver> solver_;
   Vec x0_;
   ControlOutput out_;

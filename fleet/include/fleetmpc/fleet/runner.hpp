@@ -34,7 +34,20 @@ struct DroneSummary {
   double max_abs_u = 0.0;            ///< of the commands sent
   double max_bound_violation = 0.0;  ///< how far the solver's first input left its bounds
   std::optional<double> min_obstacle_distance_m;  ///< over the 1 ms plant instants
+  bool arrived = false;  ///< within kArrivalRadius of its final target at the end
+  /// Start of the final stretch within kArrivalRadius of the final target (null: not arrived).
+  std::optional<double> arrival_s;
   std::vector<PhaseSummary> phases;
+};
+
+/// A drone has arrived when it ends within this distance of its final target [m].
+constexpr double kArrivalRadius = 0.10;
+
+/// The closest approach of two drones (ids) over the run.
+struct ClosestPair {
+  int drone_a = -1, drone_b = -1;
+  double t = 0.0;
+  double distance_m = 0.0;
 };
 
 struct Percentiles {
@@ -46,12 +59,20 @@ struct RunResult {
   std::string scenario;
   double dt = 0.0;
   int updates = 0;
-  double init_us = 0.0;         ///< the initial Newton solve at t = 0
+  double init_us = 0.0;  ///< the initial Newton solve at t = 0
   double init_residual = 0.0;
   std::vector<double> solve_us;  ///< per update
   std::vector<double> residual;  ///< per update
   std::map<std::string, int> status_counts;
   std::vector<double> obstacle_keep_out_m;  ///< d of each obstacle's sigmoid
+  std::vector<std::string> warnings;        ///< the scenario's (Scenario::warnings)
+  /// Fleets (two drones or more): pairwise keep-out d_des and the closest approach over every
+  /// 1 ms plant instant.
+  std::optional<double> keep_out_m;
+  std::optional<ClosestPair> closest_pair;
+  /// Per update: the smallest pair distance over the update's plant instants (fleets only).
+  std::vector<double> min_separation_per_update;
+  std::vector<int> active_pairs;  ///< per update, after pruning
   std::vector<DroneSummary> drones;
   std::vector<TrajectoryRow> rows;
   /// Obstacle positions per update: (t, obstacle, position).

@@ -18,18 +18,18 @@ struct TargetChange {
 /// One drone: its controller model, weights, bounds and targets.
 struct DroneSpec {
   int id = 0;
-  VelocityDroneParams model;                         ///< the controller's prediction model
+  VelocityDroneParams model;  ///< the controller's prediction model
   Vec6 initial_state = Vec6::Zero();
-  Vec6 q = (Vec6() << 1, 1, 1, 1, 0, 0).finished();  ///< paper eq. (8)
-  Vec4 r = Vec4::Ones();                             ///< paper: garbled in print, kept in config
+  Vec6 q = (Vec6() << 1, 1, 1, 1, 0, 0).finished();   ///< paper eq. (8)
+  Vec4 r = Vec4::Ones();                              ///< paper: garbled in print, kept in config
   Vec6 qf = (Vec6() << 1, 1, 1, 1, 0, 0).finished();  ///< terminal weight (paper: Q)
-  Vec4 umin = -Vec4::Ones(), umax = Vec4::Ones();    ///< paper eq. (6)
+  Vec4 umin = -Vec4::Ones(), umax = Vec4::Ones();     ///< paper eq. (6)
   InputBoundSettings bounds;
   /// How the bounds enter the OCP: "saturation" (the model sees a smooth saturation of the input,
   /// SaturatedInputModel) or "dummy" (the paper's dummy inputs, eliminated: InputBoundCost).
   std::string bound_method = "dummy";
-  double saturation_knee = 0.8;  ///< for "saturation": linear part of the box, in (0, 1)
-  std::vector<TargetChange> targets;                 ///< sorted by t, first at t = 0
+  double saturation_knee = 0.8;       ///< for "saturation": linear part of the box, in (0, 1)
+  std::vector<TargetChange> targets;  ///< sorted by t, first at t = 0
   /// Target active at time t.
   const Vec6& targetAt(double t) const;
 };
@@ -41,15 +41,30 @@ struct ObstacleSpec {
   SigmoidParams sigmoid;
 };
 
+/// Drone-drone avoidance of the fleet (DESIGN.md section 3, section 5).
+struct PairAvoidanceSettings {
+  SigmoidParams sigmoid;  ///< eq. (13); sigmoid.d is the pairwise keep-out distance d_des
+  /// beta of PairRotationBiasCost (right-hand rule that resolves symmetric deadlocks), >= 0;
+  /// 0 disables it.
+  double lateral_bias = 0.0;
+  bool pruning = true;         ///< grid pruning of pairs that cannot interact (PairPruner)
+  double pruning_slack = 0.5;  ///< [m] how far an update may move a plan, >= 0
+  /// [m] Each update tracks a carrot at most this far from the drone, on the way to its target
+  /// (0: the target itself, as the paper does). A far target pulls with 2 q |e|, which outgrows any
+  /// bounded repulsion; the carrot bounds the pull so that the keep-out terms always win, and the
+  /// drone cruises instead of charging into a crowd at full speed. >= 0.
+  double approach_distance = 0.0;
+};
+
 /// The simulated plant: the model with optional mismatch, lags and measurement noise.
 struct PlantSettings {
-  bool has_model = false;            ///< false: each drone flies its own controller model
-  VelocityDroneParams model;         ///< true parameters when has_model
-  double lag_z = 0.0;                ///< first-order lag [s] on the vertical rate, >= 0
-  double lag_psi = 0.0;              ///< first-order lag [s] on the yaw rate, >= 0
-  Vec6 noise_std = Vec6::Zero();     ///< std of the measured state's noise, >= 0
+  bool has_model = false;         ///< false: each drone flies its own controller model
+  VelocityDroneParams model;      ///< true parameters when has_model
+  double lag_z = 0.0;             ///< first-order lag [s] on the vertical rate, >= 0
+  double lag_psi = 0.0;           ///< first-order lag [s] on the yaw rate, >= 0
+  Vec6 noise_std = Vec6::Zero();  ///< std of the measured state's noise, >= 0
   unsigned seed = 1;
-  double step = 1e-3;                ///< RK4 integration step [s], > 0, divides the period
+  double step = 1e-3;  ///< RK4 integration step [s], > 0, divides the period
 };
 
 /// A closed-loop scenario: what `fleetmpc run` executes.
@@ -60,10 +75,13 @@ struct Scenario {
   SolverSettings solver;  ///< solver.sampling_period is the control period dt
   std::vector<DroneSpec> drones;
   std::vector<ObstacleSpec> obstacles;
-  SigmoidParams pair_sigmoid;  ///< drone-drone avoidance
+  PairAvoidanceSettings pair_avoidance;
   PlantSettings plant;
-  /// Throws ConfigError naming the field and value on inconsistent content.
-  void validate() const;
+  /// Things that are allowed but probably not meant (drones starting inside each other's
+  /// keep-out distance): printed by the runner and written to summary.json.
+  std::vector<std::string> warnings;
+  /// Throws ConfigError naming the field and value on inconsistent content; refreshes warnings.
+  void validate();
 };
 
 /// Bad configuration: the message names the file, the key and the fault.

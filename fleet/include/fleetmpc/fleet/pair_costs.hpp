@@ -1,0 +1,96 @@
+#pragma once
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "fleetmpc/core/cost_terms.hpp"
+
+namespace fleetmpc {
+
+/// An unordered drone pair, by index into the fleet (i < j).
+struct DronePair {
+  int i = 0, j = 0;
+  bool operator==(const DronePair& o) const { return i == o.i && j == o.j; }
+};
+
+/// The pairs whose avoidance terms are evaluated in the current update, and the drones' offsets in
+/// the stacked state. Shared by the pair terms; the controller refreshes `pairs` between updates
+/// (PairPruner), never during a solve. Sorted, so the summation order does not depend on how the
+/// pairs were found.
+struct PairSet {
+  std::vector<int> x_offsets;    ///< drone i's state starts at x_offsets[i]
+  std::vector<DronePair> pairs;  ///< capacity reserved for all pairs: refreshing never allocates
+  void setAllPairs();
+};
+
+/// Distance beyond which the sigmoid of eq. (13) and its gradient with respect to the position are
+/// both below rel * b: the pair contributes nothing a double can tell apart (DESIGN.md section 3).
+double sigmoidCutoffDistance(const SigmoidParams& p, double rel = 1e-12);
+
+/// Drone-drone avoidance, one sigmoid of eq. (13) per pair in the set, p = p_i, o = p_j, on the
+/// predicted positions of both: the gradient goes to both drones (equal and opposite).
+class PairwiseSigmoidCost final : public CostTerm {
+ public:
+  PairwiseSigmoidCost(std::shared_ptr<const PairSet> pairs, const SigmoidParams& params);
+  std::string name() const override { return "PairwiseSigmoidCost"; }
+  double value(double t, ConstVecRef x, ConstVecRef u) const override;
+  void addGradient(double t, ConstVecRef x, ConstVecRef u, VecRef gx, VecRef gu) const override;
+  const SigmoidParams& params() const { return params_; }
+
+ private:
+  std::shared_ptr<const PairSet> pairs_;
+  SigmoidParams params_;
+};
+
+/// A right-hand rule as a cost: near another drone, relative rotation counter-clockwise (seen from
+/// above) is rewarded,
+///   L = -beta * sigma(|p_i - p_j|^2) * ((p_i - p_j) x (w_i - w_j))_z,
+/// with sigma the sigmoid of eq. (13) at height 1 and w = R(psi) (v_x, v_y) the world-frame
+/// velocity. Every drone passing another thus keeps it on its left, the same for all. Pure
+/// repulsion is a potential and cannot turn a head-on approach sideways: on an exactly symmetric
+/// start (antipodal swap) every drone stops in front of the others. This term depends on the
+/// velocities and breaks that symmetry deterministically; it vanishes when drones are far apart.
+class PairRotationBiasCost final : public CostTerm {
+ public:
+  /// x_offsets in `pairs` are of VelocityDroneModel blocks (x, y, z, psi, vx, vy).
+  PairRotationBiasCost(std::shared_ptr<const PairSet> pairs, const SigmoidParams& shape,
+                       double beta);
+  std::string name() const override { return "PairRotationBiasCost"; }
+  double value(double t, ConstVecRef x, ConstVecRef u) const override;
+  void addGradient(double t, ConstVecRef x, ConstVecRef u, VecRef gx, VecRef gu) const override;
+
+ private:
+  std::shared_ptr<const PairSet> pairs_;
+  SigmoidParams shape_;  ///< b = 1
+  double beta_;
+};
+
+/// Finds the pairs that can interact in this update with a uniform grid over the predicted
+/// positions: each drone's horizon is bounded by a box, inflated by half the cut-off distance plus
+/// a slack for how far the update may move the plan; boxes that overlap are candidates, kept if
+/// the two drones come within cut-off + 2 slack at some stage. Pairs farther apart than the
+/// cut-off at every stage contribute below 1e-12 b and are skipped. Cost O(M) at constant
+/// density; no allocation after construction.
+class PairPruner {
+ public:
+  PairPruner(int drones, double cutoff, double slack);
+  /// states: (N+1) stacked states of nx each (the solver's X); writes the candidates into `out`
+  /// (sorted, i < j).
+  void findPairs(const Vec& states, int nx, int stages, const std::vector<int>& x_offsets,
+                 std::vector<DronePair>* out);
+  double cutoff() const { return cutoff_; }
+
+ private:
+  struct Entry {
+    long long cell;
+    int drone;
+    bool operator<(const Entry& o) const {
+      return cell < o.cell || (cell == o.cell && drone < o.drone);
+    }
+  };
+  double cutoff_, slack_;
+  std::vector<Vec3> lo_, hi_;
+  std::vector<Entry> entries_;
+};
+
+}  // namespace fleetmpc

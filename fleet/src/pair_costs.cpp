@@ -1,0 +1,223 @@
+#include "fleetmpc/fleet/pair_costs.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+namespace fleetmpc {
+
+void PairSet::setAllPairs() {
+  const int m = static_cast<int>(x_offsets.size());
+  pairs.clear();
+  pairs.reserve(static_cast<std::size_t>(m) * (m - 1) / 2);
+  for (int i = 0; i < m; ++i) {
+    for (int j = i + 1; j < m; ++j) pairs.push_back({i, j});
+  }
+}
+
+double sigmoidCutoffDistance(const SigmoidParams& p, double rel) {
+  p.validate();
+  if (!(rel > 0.0 && rel < 1.0))
+    throw std::invalid_argument("sigmoidCutoffDistance: rel in (0, 1)");
+  // Both value/b = sigma and |gradient|/b = 2 r a sigma (1 - sigma) fall monotonically beyond
+  // d + 1/sqrt(a); bisect on the larger of the two from there.
+  auto worst = [&](double r) {
+    double v, dv;
+    sigmoidOfSquaredDistance(p, r * r, &v, &dv);
+    return std::max(v, 2.0 * r * std::abs(dv)) / p.b;
+  };
+  double lo = p.d + 1.0 / std::sqrt(p.a), hi = lo;
+  while (worst(hi) >= rel) hi *= 2.0;
+  for (int k = 0; k < 200 && hi - lo > 1e-9 * hi; ++k) {
+    const double mid = 0.5 * (lo + hi);
+    (worst(mid) >= rel ? lo : hi) = mid;
+  }
+  return hi;
+}
+
+PairwiseSigmoidCost::PairwiseSigmoidCost(std::shared_ptr<const PairSet> pairs,
+                                         const SigmoidParams& params)
+    : pairs_(std::move(pairs)), params_(params) {
+  params_.validate();
+  if (!pairs_) throw std::invalid_argument("PairwiseSigmoidCost: no pair set");
+}
+
+double PairwiseSigmoidCost::value(double, ConstVecRef x, ConstVecRef) const {
+  double sum = 0.0;
+  for (const DronePair& q : pairs_->pairs) {
+    const Vec3 e = x.segment<3>(pairs_->x_offsets[q.i]) - x.segment<3>(pairs_->x_offsets[q.j]);
+    double v, dv;
+    sigmoidOfSquaredDistance(params_, e.squaredNorm(), &v, &dv);
+    sum += v;
+  }
+  return sum;
+}
+
+void PairwiseSigmoidCost::addGradient(double, ConstVecRef x, ConstVecRef, VecRef gx, VecRef) const {
+  for (const DronePair& q : pairs_->pairs) {
+    const int oi = pairs_->x_offsets[q.i], oj = pairs_->x_offsets[q.j];
+    const Vec3 e = x.segment<3>(oi) - x.segment<3>(oj);
+    double v, dv;
+    sigmoidOfSquaredDistance(params_, e.squaredNorm(), &v, &dv);
+    const Vec3 g = 2.0 * dv * e;
+    gx.segment<3>(oi) += g;
+    gx.segment<3>(oj) -= g;
+  }
+}
+
+namespace {
+
+// Indices inside a VelocityDroneModel block.
+constexpr int kPsi = 3, kVx = 4, kVy = 5;
+
+struct PairKinematics {
+  Vec3 e;             // p_i - p_j
+  double ed_x, ed_y;  // w_i - w_j
+  double wi_x, wi_y, wj_x, wj_y, ci, si, cj, sj;
+};
+
+PairKinematics kinematics(ConstVecRef x, int oi, int oj) {
+  PairKinematics k;
+  k.e = x.segment<3>(oi) - x.segment<3>(oj);
+  k.ci = std::cos(x[oi + kPsi]);
+  k.si = std::sin(x[oi + kPsi]);
+  k.cj = std::cos(x[oj + kPsi]);
+  k.sj = std::sin(x[oj + kPsi]);
+  k.wi_x = x[oi + kVx] * k.ci - x[oi + kVy] * k.si;
+  k.wi_y = x[oi + kVx] * k.si + x[oi + kVy] * k.ci;
+  k.wj_x = x[oj + kVx] * k.cj - x[oj + kVy] * k.sj;
+  k.wj_y = x[oj + kVx] * k.sj + x[oj + kVy] * k.cj;
+  k.ed_x = k.wi_x - k.wj_x;
+  k.ed_y = k.wi_y - k.wj_y;
+  return k;
+}
+
+// Adds g_w = dL/dw (world velocity) into the block's psi, vx, vy gradient through w = R(psi) v.
+void addVelocityGradient(double gwx, double gwy, double c, double s, double wx, double wy, int o,
+                         VecRef gx) {
+  gx[o + kVx] += gwx * c + gwy * s;
+  gx[o + kVy] += -gwx * s + gwy * c;
+  gx[o + kPsi] += -gwx * wy + gwy * wx;
+}
+
+}  // namespace
+
+PairRotationBiasCost::PairRotationBiasCost(std::shared_ptr<const PairSet> pairs,
+                                           const SigmoidParams& shape, double beta)
+    : pairs_(std::move(pairs)), shape_(shape), beta_(beta) {
+  shape_.b = 1.0;
+  shape_.validate();
+  if (!pairs_) throw std::invalid_argument("PairRotationBiasCost: no pair set");
+  if (!(beta >= 0.0) || !std::isfinite(beta)) {
+    throw std::invalid_argument("PairRotationBiasCost: beta must be finite and >= 0");
+  }
+}
+
+double PairRotationBiasCost::value(double, ConstVecRef x, ConstVecRef) const {
+  double sum = 0.0;
+  for (const DronePair& q : pairs_->pairs) {
+    const PairKinematics k = kinematics(x, pairs_->x_offsets[q.i], pairs_->x_offsets[q.j]);
+    double s, ds;
+    sigmoidOfSquaredDistance(shape_, k.e.squaredNorm(), &s, &ds);
+    sum -= beta_ * s * (k.e[0] * k.ed_y - k.e[1] * k.ed_x);
+  }
+  return sum;
+}
+
+void PairRotationBiasCost::addGradient(double, ConstVecRef x, ConstVecRef, VecRef gx,
+                                       VecRef) const {
+  for (const DronePair& q : pairs_->pairs) {
+    const int oi = pairs_->x_offsets[q.i], oj = pairs_->x_offsets[q.j];
+    const PairKinematics k = kinematics(x, oi, oj);
+    double s, ds;
+    sigmoidOfSquaredDistance(shape_, k.e.squaredNorm(), &s, &ds);
+    const double cross = k.e[0] * k.ed_y - k.e[1] * k.ed_x;
+    // d/de: through sigma (3-D) and through the cross product (x, y).
+    Vec3 ge = (-beta_ * cross * 2.0 * ds) * k.e;
+    ge[0] += -beta_ * s * k.ed_y;
+    ge[1] += beta_ * s * k.ed_x;
+    gx.segment<3>(oi) += ge;
+    gx.segment<3>(oj) -= ge;
+    // d/d(w_i - w_j) = -beta s (-e_y, e_x).
+    const double gwx = beta_ * s * k.e[1], gwy = -beta_ * s * k.e[0];
+    addVelocityGradient(gwx, gwy, k.ci, k.si, k.wi_x, k.wi_y, oi, gx);
+    addVelocityGradient(-gwx, -gwy, k.cj, k.sj, k.wj_x, k.wj_y, oj, gx);
+  }
+}
+
+PairPruner::PairPruner(int drones, double cutoff, double slack)
+    : cutoff_(cutoff), slack_(slack), lo_(drones), hi_(drones) {
+  if (drones < 0 || !(cutoff > 0.0) || !(slack >= 0.0)) {
+    throw std::invalid_argument("PairPruner: drones >= 0, cutoff > 0, slack >= 0");
+  }
+  entries_.reserve(8 * static_cast<std::size_t>(drones));
+}
+
+void PairPruner::findPairs(const Vec& states, int nx, int stages, const std::vector<int>& x_offsets,
+                           std::vector<DronePair>* out) {
+  const int m = static_cast<int>(x_offsets.size());
+  if (m != static_cast<int>(lo_.size())) throw std::logic_error("PairPruner: fleet size changed");
+  out->clear();
+  // Boxes around each drone's predicted positions, inflated so that two boxes overlap whenever the
+  // drones come closer than cutoff + 2 slack along every axis at some pair of stages.
+  const double inflate = 0.5 * cutoff_ + slack_, reach = cutoff_ + 2.0 * slack_;
+  double cell = cutoff_ + 2.0 * slack_;
+  for (int i = 0; i < m; ++i) {
+    Vec3 lo = states.segment<3>(x_offsets[i]), hi = lo;
+    for (int k = 1; k <= stages; ++k) {
+      const Vec3 p = states.segment<3>(k * nx + x_offsets[i]);
+      lo = lo.cwiseMin(p);
+      hi = hi.cwiseMax(p);
+    }
+    lo_[i] = lo.array() - inflate;
+    hi_[i] = hi.array() + inflate;
+    cell = std::max(cell, (hi_[i] - lo_[i]).maxCoeff());
+  }
+  // With cells at least as large as every box, a box touches at most 2 cells per axis.
+  auto coord = [&](double v) {
+    const double c = std::floor(v / cell);
+    return static_cast<long long>(std::clamp(c, -1048575.0, 1048575.0)) + 1048576;
+  };
+  auto key = [](long long cx, long long cy, long long cz) { return (cx << 42) | (cy << 21) | cz; };
+  entries_.clear();
+  for (int i = 0; i < m; ++i) {
+    const long long x0 = coord(lo_[i][0]), x1 = coord(hi_[i][0]);
+    const long long y0 = coord(lo_[i][1]), y1 = coord(hi_[i][1]);
+    const long long z0 = coord(lo_[i][2]), z1 = coord(hi_[i][2]);
+    for (long long cx = x0; cx <= x1; ++cx)
+      for (long long cy = y0; cy <= y1; ++cy)
+        for (long long cz = z0; cz <= z1; ++cz) entries_.push_back({key(cx, cy, cz), i});
+  }
+  std::sort(entries_.begin(), entries_.end());
+  for (std::size_t a = 0; a < entries_.size();) {
+    std::size_t b = a;
+    while (b < entries_.size() && entries_[b].cell == entries_[a].cell) ++b;
+    for (std::size_t p = a; p < b; ++p) {
+      for (std::size_t q = p + 1; q < b; ++q) {
+        const int i = entries_[p].drone, j = entries_[q].drone;
+        const Vec3 ilo = lo_[i].cwiseMax(lo_[j]), ihi = hi_[i].cwiseMin(hi_[j]);
+        if ((ilo.array() > ihi.array()).any()) continue;
+        // Report each overlapping pair once: in the cell holding its intersection's lower corner.
+        if (key(coord(ilo[0]), coord(ilo[1]), coord(ilo[2])) != entries_[a].cell) continue;
+        // The term at stage k sees both drones at stage k: keep the pair if they come within
+        // cutoff + 2 slack of each other at some stage.
+        const int oi = x_offsets[i], oj = x_offsets[j];
+        double closest2 = std::numeric_limits<double>::infinity();
+        for (int k = 0; k <= stages; ++k) {
+          closest2 = std::min(
+              closest2,
+              (states.segment<3>(k * nx + oi) - states.segment<3>(k * nx + oj)).squaredNorm());
+        }
+        if (closest2 > reach * reach) continue;
+        out->push_back({std::min(i, j), std::max(i, j)});
+      }
+    }
+    a = b;
+  }
+  std::sort(out->begin(), out->end(), [](const DronePair& x, const DronePair& y) {
+    return x.i < y.i || (x.i == y.i && x.j < y.j);
+  });
+}
+
+}  // namespace fleetmpc

@@ -1,0 +1,358 @@
+// The fleet: pair terms, pruning, resizing, symmetric deadlock, arena scenarios, bad fleet input.
+#include <gtest/gtest.h>
+
+#include <functional>
+#include <random>
+
+#include "fleetmpc/core/cmscgmres.hpp"
+#include "fleetmpc/fleet/arena.hpp"
+#include "fleetmpc/fleet/controller.hpp"
+#include "fleetmpc/fleet/pair_costs.hpp"
+#include "fleetmpc/fleet/plant.hpp"
+#include "fleetmpc/fleet/runner.hpp"
+#include "fleetmpc/fleet/scenario.hpp"
+
+namespace fleetmpc {
+namespace {
+
+const std::string kConfig = FLEETMPC_CONFIG_DIR;
+
+Vec centralGradient(const std::function<double(const Vec&)>& f, const Vec& x) {
+  constexpr double h = 1e-6;
+  Vec g(x.size());
+  for (Eigen::Index i = 0; i < x.size(); ++i) {
+    Vec xp = x, xm = x;
+    xp[i] += h;
+    xm[i] -= h;
+    g[i] = (f(xp) - f(xm)) / (2 * h);
+  }
+  return g;
+}
+
+// Three drones close enough that every pair term is well away from zero.
+Vec threeDroneState() {
+  Vec x(18);
+  x << 0.3, -0.4, 1.2, 0.7, 0.5, -0.2,  //
+      0.9, 0.1, 1.0, -2.5, -0.3, 0.4,   //
+      -0.2, 0.5, 1.4, 3.0, 0.2, 0.6;
+  return x;
+}
+
+std::shared_ptr<PairSet> allPairsOfThree() {
+  auto set = std::make_shared<PairSet>();
+  set->x_offsets = {0, 6, 12};
+  set->setAllPairs();
+  return set;
+}
+
+TEST(PairTerms, GradientsWithRespectToBothDronesMatchCentralDifferences) {
+  const Vec x = threeDroneState(), u = Vec::Zero(12);
+  SigmoidParams sp{3.0, 30.0, 1.0};
+  const auto set = allPairsOfThree();
+  const std::vector<CostTermPtr> terms = {std::make_shared<PairwiseSigmoidCost>(set, sp),
+                                          std::make_shared<PairRotationBiasCost>(set, sp, 2.0)};
+  for (const CostTermPtr& term : terms) {
+    SCOPED_TRACE(term->name());
+    Vec gx = Vec::Zero(18), gu = Vec::Zero(12);
+    term->addGradient(0.0, x, u, gx, gu);
+    const Vec num = centralGradient([&](const Vec& xx) { return term->value(0.0, xx, u); }, x);
+    for (int i = 0; i < 18; ++i) {
+      EXPECT_NEAR(gx[i], num[i], 1e-6 * std::max(0.1, std::abs(num[i]))) << "entry " << i;
+    }
+    EXPECT_GT(gx.segment<3>(0).norm(), 1e-3);  // both drones of a pair get a gradient
+    EXPECT_GT(gx.segment<3>(6).norm(), 1e-3);
+    EXPECT_EQ(gu.norm(), 0.0);
+  }
+}
+
+TEST(PairTerms, RotationBiasRewardsCounterClockwisePassing) {
+  // Two drones 1 m apart on the x axis; drone 0 moving +y (world frame, yaw 0), drone 1 still.
+  auto set = std::make_shared<PairSet>();
+  set->x_offsets = {0, 6};
+  set->setAllPairs();
+  PairRotationBiasCost bias(set, SigmoidParams{3.0, 30.0, 1.0}, 1.0);
+  Vec x = Vec::Zero(12);
+  x[0] = 1.0;
+  x[4] = 0.0;
+  x[5] = 0.5;  // drone 0: p - p1 = (1, 0), velocity (0, 0.5): counter-clockwise
+  const double ccw = bias.value(0, x, Vec::Zero(8));
+  x[5] = -0.5;
+  const double cw = bias.value(0, x, Vec::Zero(8));
+  EXPECT_LT(ccw, 0.0);
+  EXPECT_GT(cw, 0.0);
+  EXPECT_NEAR(ccw, -cw, 1e-15);
+}
+
+TEST(PairPruning, CutoffIsWhereValueAndGradientFallBelow1e12OfB) {
+  for (const SigmoidParams& p : {SigmoidParams{6.0, 3.0, 1.0}, SigmoidParams{8.0, 30.0, 1.0},
+                                 SigmoidParams{3.0, 30.0, 2.0}}) {
+    const double rc = sigmoidCutoffDistance(p);
+    double v, dv;
+    sigmoidOfSquaredDistance(p, rc * rc, &v, &dv);
+    EXPECT_LE(std::max(v, 2 * rc * std::abs(dv)), 1e-12 * p.b * (1 + 1e-6));
+    const double r = 0.99 * rc;  // and not much farther out than needed
+    sigmoidOfSquaredDistance(p, r * r, &v, &dv);
+    EXPECT_GT(std::max(v, 2 * r * std::abs(dv)), 1e-12 * p.b);
+  }
+}
+
+TEST(PairPruning, FindsEveryPairThatComesWithinTheCutoffAndEachOnce) {
+  // Given 60 drones with random 10-stage plans in a 30 m x 30 m x 4 m arena
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> pos(-15, 15), z(0, 4), step(-0.4, 0.4);
+  const int m = 60, nx = 6 * m, stages = 10;
+  std::vector<int> offsets(m);
+  Vec states(nx * (stages + 1));
+  for (int i = 0; i < m; ++i) {
+    offsets[i] = 6 * i;
+    Vec3 p(pos(rng), pos(rng), z(rng));
+    for (int k = 0; k <= stages; ++k) {
+      states.segment<3>(k * nx + offsets[i]) = p;
+      p += Vec3(step(rng), step(rng), step(rng));
+    }
+  }
+  const double cutoff = 2.5, slack = 0.3;
+  PairPruner pruner(m, cutoff, slack);
+  std::vector<DronePair> found;
+  found.reserve(m * (m - 1) / 2);
+  pruner.findPairs(states, nx, stages, offsets, &found);
+  // Then exactly the pairs closer than cutoff + 2 slack at some stage are candidates ...
+  int needed = 0;
+  for (int i = 0; i < m; ++i) {
+    for (int j = i + 1; j < m; ++j) {
+      double closest = 1e9;  // the pair term at stage k sees both drones at stage k
+      for (int k = 0; k <= stages; ++k) {
+        closest = std::min(closest, (states.segment<3>(k * nx + offsets[i]) -
+                                     states.segment<3>(k * nx + offsets[j]))
+                                        .norm());
+      }
+      const bool listed = std::find(found.begin(), found.end(), DronePair{i, j}) != found.end();
+      if (closest <= cutoff + 2 * slack) ++needed;
+      EXPECT_EQ(listed, closest <= cutoff + 2 * slack) << i << "," << j << " at " << closest;
+    }
+  }
+  // ... each once, sorted, and far fewer than all pairs.
+  for (std::size_t k = 1; k < found.size(); ++k) {
+    const DronePair &p = found[k - 1], &q = found[k];
+    EXPECT_TRUE(p.i < q.i || (p.i == q.i && p.j < q.j));
+  }
+  EXPECT_GT(needed, 10);
+  EXPECT_EQ(found.size(), std::size_t(needed));
+  EXPECT_LT(found.size(), std::size_t(m * (m - 1) / 8));
+}
+
+TEST(PairPruning, ClosedLoopEqualsAllPairsWithin1e9) {
+  // Given circle20 with pruning on and off
+  Scenario on = loadScenario(kConfig + "/arena_circle20.yaml");
+  Scenario off = on;
+  off.pair_avoidance.pruning = false;
+  RunOptions opt;
+  opt.updates = 120;  // into the crowded centre
+  const RunResult a = runScenario(on, opt), b = runScenario(off, opt);
+  ASSERT_EQ(a.rows.size(), b.rows.size());
+  double worst = 0.0;
+  for (std::size_t k = 0; k < a.rows.size(); ++k) {
+    worst = std::max(worst, (a.rows[k].u - b.rows[k].u).cwiseAbs().maxCoeff());
+    worst = std::max(worst, (a.rows[k].state - b.rows[k].state).cwiseAbs().maxCoeff());
+  }
+  EXPECT_LE(worst, 1e-9);
+  // and pruning did drop pairs: most of them while the drones are spread on the circle
+  EXPECT_LT(a.active_pairs[1], 190 / 2);
+  EXPECT_TRUE(
+      std::all_of(b.active_pairs.begin(), b.active_pairs.end(), [](int n) { return n == 190; }));
+}
+
+TEST(Fleet, OneDroneThroughTheFleetIsTheSingleDroneController) {
+  // paper_square through runScenario (FleetController, M = 1) ...
+  const Scenario sc = loadScenario(kConfig + "/paper_square.yaml");
+  RunOptions opt;
+  opt.updates = 200;
+  const RunResult fleet = runScenario(sc, opt);
+  // ... against the core alone: model, tracking and bound costs, solver, plant.
+  const DroneSpec& d = sc.drones[0];
+  OptimalControlProblem ocp;
+  ocp.addBlock(std::make_shared<VelocityDroneModel>(d.model));
+  auto tracking = std::make_shared<QuadraticTrackingCost>(0, 0, d.q, d.r, d.qf, 3);
+  ocp.addCost(tracking);
+  ocp.addCost(std::make_shared<InputBoundCost>(0, d.umin, d.umax, d.bounds));
+  CmscgmresSolver solver(&ocp, sc.solver);
+  SimulatedDrone plant(d.model, 0.0, 0.0, d.initial_state);
+  const double dt = sc.solver.sampling_period;
+  ASSERT_EQ(fleet.rows.size(), 200u);
+  for (int k = 0; k < 200; ++k) {
+    const double t = k * dt;
+    tracking->setTarget(d.targetAt(t));
+    if (k == 0) solver.initialize(t, plant.state());
+    solver.update(t, plant.state());
+    const Vec4 u = solver.firstInput().cwiseMax(d.umin).cwiseMin(d.umax);
+    ASSERT_EQ(u, fleet.rows[k].u) << "update " << k;
+    ASSERT_EQ(plant.state(), fleet.rows[k].state) << "update " << k;
+    for (int s = 0; s < 100; ++s) plant.step(u, dt / 100);
+  }
+}
+
+DroneSpec droneAt(int id, const Vec3& start, const Vec3& goal) {
+  DroneSpec d;
+  d.id = id;
+  d.initial_state << start, 0, 0, 0;
+  TargetChange tc;
+  tc.state << goal, 0, 0, 0;
+  d.targets = {tc};
+  return d;
+}
+
+Scenario antipodalPair(double lateral_bias) {
+  // Exactly mirror-symmetric head-on swap: x -> -x maps the problem onto itself.
+  Scenario sc;
+  sc.name = "antipodal_pair";
+  sc.duration = 20.0;
+  sc.drones = {droneAt(0, {-3, 0, 1.5}, {3, 0, 1.5}), droneAt(1, {3, 0, 1.5}, {-3, 0, 1.5})};
+  sc.pair_avoidance.sigmoid = {8.0, 30.0, 1.0};
+  sc.pair_avoidance.approach_distance = 1.5;
+  sc.pair_avoidance.lateral_bias = lateral_bias;
+  return sc;
+}
+
+TEST(Fleet, ExactlySymmetricSwapDeadlocksUnderPureRepulsion) {
+  const RunResult r = runScenario(antipodalPair(0.0));
+  // Neither drone gets past the other: the symmetric stall the right-hand rule exists for.
+  EXPECT_FALSE(r.drones[0].arrived);
+  EXPECT_FALSE(r.drones[1].arrived);
+  EXPECT_NEAR(r.rows.back().state[1], 0.0, 1e-9);  // stays on the axis
+}
+
+TEST(Fleet, ExactlySymmetricSwapResolvesWithTheRightHandRule) {
+  const RunResult r = runScenario(antipodalPair(2.0));
+  EXPECT_TRUE(r.drones[0].arrived);
+  EXPECT_TRUE(r.drones[1].arrived);
+  EXPECT_GE(r.closest_pair->distance_m, 0.98);
+  EXPECT_EQ(r.status_counts.count("ok") ? r.status_counts.at("ok") : 0, r.updates);
+}
+
+void expectArenaHolds(const std::string& name) {
+  const Scenario sc = loadScenario(kConfig + "/" + name + ".yaml");
+  const RunResult r = runScenario(sc);
+  ASSERT_TRUE(r.keep_out_m && r.closest_pair);
+  EXPECT_GE(r.closest_pair->distance_m, *r.keep_out_m - 0.02)
+      << "drones " << r.closest_pair->drone_a << ", " << r.closest_pair->drone_b
+      << " at t = " << r.closest_pair->t;
+  for (const DroneSummary& d : r.drones) EXPECT_TRUE(d.arrived) << "drone " << d.id;
+  EXPECT_EQ(r.status_counts.count("non-finite"), 0u);
+}
+
+TEST(Arena, Swap4EveryDroneArrivesAndKeepsDdes) {
+  expectArenaHolds("arena_swap4");
+}
+TEST(Arena, Circle8EveryDroneArrivesAndKeepsDdes) {
+  expectArenaHolds("arena_circle8");
+}
+
+TEST(Fleet, ResizingKeepsTheOtherDronesWarmStart) {
+  Scenario sc = loadScenario(kConfig + "/arena_swap4.yaml");
+  std::vector<DroneSpec> three(sc.drones.begin(), sc.drones.begin() + 3);
+  FleetController c(three, {}, sc.pair_avoidance, sc.solver);
+  std::vector<Vec6> x;
+  for (const DroneSpec& d : three) x.push_back(d.initial_state);
+  for (int k = 0; k < 5; ++k) c.update(0.1 * k, x, {});
+  const Vec before = c.solver().inputs();
+  // A fourth drone joins: the three keep their planned inputs, the new one starts at hover.
+  c.addDrone(sc.drones[3]);
+  ASSERT_EQ(c.droneCount(), 4);
+  const Vec& after = c.solver().inputs();
+  ASSERT_EQ(after.size(), 4 * 4 * sc.solver.stages);
+  for (int k = 0; k < sc.solver.stages; ++k) {
+    EXPECT_EQ(after.segment(16 * k, 12), before.segment(12 * k, 12)) << "stage " << k;
+    EXPECT_EQ(after.segment(16 * k + 12, 4).norm(), 0.0);
+  }
+  x.push_back(sc.drones[3].initial_state);
+  const ControlOutput& out = c.update(0.5, x, {});
+  EXPECT_EQ(out.info.status, SolveStatus::kOk);
+  EXPECT_EQ(out.commands.size(), 4u);
+  // Drone 1 leaves: indices shift, drone 2's plan moves with it.
+  const Vec plan2 = c.solver().inputs().segment(8, 4);
+  c.removeDrone(1);
+  EXPECT_EQ(c.indexOf(2), 1);
+  EXPECT_EQ(c.solver().inputs().segment(4, 4), plan2);
+  x.erase(x.begin() + 1);
+  EXPECT_EQ(c.update(0.6, x, {}).info.status, SolveStatus::kOk);
+  EXPECT_THROW(c.addDrone(sc.drones[0]), std::invalid_argument);  // id 0 is in the fleet
+  EXPECT_THROW(c.removeDrone(17), std::invalid_argument);
+  // Down to no drone: nothing to command, no crash.
+  for (int id : {0, 2, 3}) c.removeDrone(id);
+  EXPECT_EQ(c.update(0.7, {}, {}).commands.size(), 0u);
+}
+
+std::string fleetYaml(const std::string& drones) {
+  return "name: t\nduration: 1.0\npair_avoidance: {d: 1.0}\ndrones:\n" + drones;
+}
+
+void expectConfigError(const std::string& yaml, const std::vector<std::string>& needles) {
+  try {
+    parseScenario(yaml, "fleet.yaml");
+    FAIL() << "expected ConfigError";
+  } catch (const ConfigError& e) {
+    for (const std::string& n : needles) {
+      EXPECT_NE(std::string(e.what()).find(n), std::string::npos) << e.what() << " lacks " << n;
+    }
+  }
+}
+
+const std::string kDrone0 =
+    "  - {id: 0, initial_state: [0, 0, 1, 0, 0, 0], targets: [{t: 0, state: [1, 0, 1, 0]}]}\n";
+
+TEST(FleetInput, DuplicateIdsNoDronesAndMissingTargetsAreErrors) {
+  expectConfigError(fleetYaml(kDrone0 + kDrone0), {"fleet.yaml", "drones[1].id", "duplicate", "0"});
+  expectConfigError("name: t\nduration: 1.0\ndrones: []\n", {"fleet.yaml", "drones", "non-empty"});
+  expectConfigError(fleetYaml("  - {id: 3, initial_state: [0, 0, 1, 0, 0, 0]}\n"),
+                    {"drones[0].targets", "missing"});
+  expectConfigError(
+      fleetYaml(kDrone0 + "  - {id: 4, initial_state: [5, 0, 1, 0, 0, 0], targets: []}\n"),
+      {"drones[1].targets", "non-empty"});
+  expectConfigError(
+      "name: t\nduration: 1.0\npair_avoidance: {lateral_bias: -1}\ndrones:\n" + kDrone0,
+      {"pair_avoidance.lateral_bias", "'-1'"});
+  expectConfigError("name: t\nduration: 1.0\npair_avoidance: {pruning: maybe}\ndrones:\n" + kDrone0,
+                    {"pair_avoidance.pruning", "true or false"});
+}
+
+TEST(FleetInput, DronesStartingInsideTheKeepOutDistanceAreAWarning) {
+  const Scenario sc =
+      parseScenario(fleetYaml(kDrone0 + "  - {id: 7, initial_state: [0.6, 0, 1, 0, 0, 0], targets: "
+                                        "[{t: 0, state: [3, 0, 1, 0]}]}\n"),
+                    "fleet.yaml");
+  ASSERT_EQ(sc.warnings.size(), 1u);
+  EXPECT_NE(sc.warnings[0].find("drones 0 and 7 start 0.600 m apart"), std::string::npos)
+      << sc.warnings[0];
+  const RunResult r = runScenario(sc);
+  EXPECT_EQ(r.warnings, sc.warnings);
+  EXPECT_NE(summaryJson(r).find("start 0.600 m apart"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace fleetmpc
+
+namespace fleetmpc {
+namespace {
+
+TEST(Arena, CircleScenariosInConfigFollowTheBenchmarkRule) {
+  // config/arena_circle*.yaml (written by tools/make_arena_scenarios.py) and circleScenario()
+  // (used by `fleetmpc bench --drones`) place the drones identically.
+  for (int m : {8, 20, 50}) {
+    const Scenario file = loadScenario(kConfig + "/arena_circle" + std::to_string(m) + ".yaml");
+    const Scenario generated = circleScenario(m, file);
+    ASSERT_EQ(file.drones.size(), generated.drones.size());
+    for (int i = 0; i < m; ++i) {
+      EXPECT_LT((file.drones[i].initial_state - generated.drones[i].initial_state).norm(), 1e-5);
+      EXPECT_LT(
+          (file.drones[i].targets.back().state - generated.drones[i].targets.back().state).norm(),
+          1e-5);
+    }
+    // neighbours start at least 1.5 d_des apart
+    const double d = file.pair_avoidance.sigmoid.d;
+    EXPECT_GE((file.drones[0].initial_state - file.drones[1].initial_state).head<3>().norm(),
+              1.5 * d - 1e-5);
+  }
+}
+
+}  // namespace
+}  // namespace fleetmpc

@@ -246,6 +246,16 @@ TEST(Arena, Swap4EveryDroneArrivesAndKeepsDdes) {
 TEST(Arena, Circle8EveryDroneArrivesAndKeepsDdes) {
   expectArenaHolds("arena_circle8");
 }
+// The larger arenas take seconds, not minutes: they run by default too.
+TEST(Arena, Circle20EveryDroneArrivesAndKeepsDdes) {
+  expectArenaHolds("arena_circle20");
+}
+TEST(Arena, Factory16EveryDroneArrivesAndKeepsDdes) {
+  expectArenaHolds("arena_factory16");
+}
+TEST(Arena, Circle50EveryDroneArrivesAndKeepsDdes) {
+  expectArenaHolds("arena_circle50");
+}
 
 TEST(Fleet, ResizingKeepsTheOtherDronesWarmStart) {
   Scenario sc = loadScenario(kConfig + "/arena_swap4.yaml");

@@ -197,23 +197,6 @@ void SigmoidParams::validate() const {
   }
 }
 
-void sigmoidOfSquaredDistance(const SigmoidParams& p, double r2, double* value, double* d_dr2) {
-  const double s = p.a * (p.d * p.d - r2);
-  // sigma = 1 / (1 + e^-s) evaluated without overflow on either side.
-  double sigma, one_minus;
-  if (s >= 0.0) {
-    const double z = std::exp(-s);
-    sigma = 1.0 / (1.0 + z);
-    one_minus = z / (1.0 + z);
-  } else {
-    const double z = std::exp(s);
-    sigma = z / (1.0 + z);
-    one_minus = 1.0 / (1.0 + z);
-  }
-  *value = p.b * sigma;
-  *d_dr2 = -p.a * p.b * sigma * one_minus;
-}
-
 SigmoidAvoidanceCost::SigmoidAvoidanceCost(int p_offset, int o_offset, const Vec3& o,
                                            const SigmoidParams& params)
     : p_offset_(p_offset), o_offset_(o_offset), o_fixed_(o), params_(params) {

@@ -41,14 +41,18 @@ PairwiseSigmoidCost::PairwiseSigmoidCost(std::shared_ptr<const PairSet> pairs,
     : pairs_(std::move(pairs)), params_(params) {
   params_.validate();
   if (!pairs_) throw std::invalid_argument("PairwiseSigmoidCost: no pair set");
+  const double rc = sigmoidCutoffDistance(params_);
+  cutoff2_ = rc * rc;
 }
 
 double PairwiseSigmoidCost::value(double, ConstVecRef x, ConstVecRef) const {
   double sum = 0.0;
   for (const DronePair& q : pairs_->pairs) {
     const Vec3 e = x.segment<3>(pairs_->x_offsets[q.i]) - x.segment<3>(pairs_->x_offsets[q.j]);
+    const double r2 = e.squaredNorm();
+    if (r2 > cutoff2_) continue;
     double v, dv;
-    sigmoidOfSquaredDistance(params_, e.squaredNorm(), &v, &dv);
+    sigmoidOfSquaredDistance(params_, r2, &v, &dv);
     sum += v;
   }
   return sum;
@@ -58,8 +62,10 @@ void PairwiseSigmoidCost::addGradient(double, ConstVecRef x, ConstVecRef, VecRef
   for (const DronePair& q : pairs_->pairs) {
     const int oi = pairs_->x_offsets[q.i], oj = pairs_->x_offsets[q.j];
     const Vec3 e = x.segment<3>(oi) - x.segment<3>(oj);
+    const double r2 = e.squaredNorm();
+    if (r2 > cutoff2_) continue;
     double v, dv;
-    sigmoidOfSquaredDistance(params_, e.squaredNorm(), &v, &dv);
+    sigmoidOfSquaredDistance(params_, r2, &v, &dv);
     const Vec3 g = 2.0 * dv * e;
     gx.segment<3>(oi) += g;
     gx.segment<3>(oj) -= g;
@@ -77,13 +83,14 @@ struct PairKinematics {
   double wi_x, wi_y, wj_x, wj_y, ci, si, cj, sj;
 };
 
-PairKinematics kinematics(ConstVecRef x, int oi, int oj) {
+PairKinematics kinematics(ConstVecRef x, int oi, int oj, double ci, double si, double cj,
+                          double sj) {
   PairKinematics k;
   k.e = x.segment<3>(oi) - x.segment<3>(oj);
-  k.ci = std::cos(x[oi + kPsi]);
-  k.si = std::sin(x[oi + kPsi]);
-  k.cj = std::cos(x[oj + kPsi]);
-  k.sj = std::sin(x[oj + kPsi]);
+  k.ci = ci;
+  k.si = si;
+  k.cj = cj;
+  k.sj = sj;
   k.wi_x = x[oi + kVx] * k.ci - x[oi + kVy] * k.si;
   k.wi_y = x[oi + kVx] * k.si + x[oi + kVy] * k.ci;
   k.wj_x = x[oj + kVx] * k.cj - x[oj + kVy] * k.sj;
@@ -112,14 +119,45 @@ PairRotationBiasCost::PairRotationBiasCost(std::shared_ptr<const PairSet> pairs,
   if (!(beta >= 0.0) || !std::isfinite(beta)) {
     throw std::invalid_argument("PairRotationBiasCost: beta must be finite and >= 0");
   }
+  // |L| <= beta sigma r |w_i - w_j|: below 1e-12 beta per (m^2/s) of r |w_i - w_j| beyond rc.
+  const double rc = sigmoidCutoffDistance(shape_);
+  cutoff2_ = rc * rc;
+}
+
+void PairRotationBiasCost::nextCall() const {
+  const std::size_t m = pairs_->x_offsets.size();
+  if (stamp_.size() != m) {
+    cos_.assign(m, 1.0);
+    sin_.assign(m, 0.0);
+    stamp_.assign(m, 0u);
+    call_ = 0;
+  }
+  if (++call_ == 0) {  // wrapped: forget every stamp
+    std::fill(stamp_.begin(), stamp_.end(), 0u);
+    call_ = 1;
+  }
+}
+
+void PairRotationBiasCost::cacheYaw(ConstVecRef x, int i) const {
+  if (stamp_[i] == call_) return;
+  stamp_[i] = call_;
+  const double psi = x[pairs_->x_offsets[i] + kPsi];
+  cos_[i] = std::cos(psi);
+  sin_[i] = std::sin(psi);
 }
 
 double PairRotationBiasCost::value(double, ConstVecRef x, ConstVecRef) const {
   double sum = 0.0;
+  nextCall();
   for (const DronePair& q : pairs_->pairs) {
-    const PairKinematics k = kinematics(x, pairs_->x_offsets[q.i], pairs_->x_offsets[q.j]);
+    const int oi = pairs_->x_offsets[q.i], oj = pairs_->x_offsets[q.j];
+    const double r2 = (x.segment<3>(oi) - x.segment<3>(oj)).squaredNorm();
+    if (r2 > cutoff2_) continue;
+    cacheYaw(x, q.i);
+    cacheYaw(x, q.j);
+    const PairKinematics k = kinematics(x, oi, oj, cos_[q.i], sin_[q.i], cos_[q.j], sin_[q.j]);
     double s, ds;
-    sigmoidOfSquaredDistance(shape_, k.e.squaredNorm(), &s, &ds);
+    sigmoidOfSquaredDistance(shape_, r2, &s, &ds);
     sum -= beta_ * s * (k.e[0] * k.ed_y - k.e[1] * k.ed_x);
   }
   return sum;
@@ -127,11 +165,16 @@ double PairRotationBiasCost::value(double, ConstVecRef x, ConstVecRef) const {
 
 void PairRotationBiasCost::addGradient(double, ConstVecRef x, ConstVecRef, VecRef gx,
                                        VecRef) const {
+  nextCall();
   for (const DronePair& q : pairs_->pairs) {
     const int oi = pairs_->x_offsets[q.i], oj = pairs_->x_offsets[q.j];
-    const PairKinematics k = kinematics(x, oi, oj);
+    const double r2 = (x.segment<3>(oi) - x.segment<3>(oj)).squaredNorm();
+    if (r2 > cutoff2_) continue;
+    cacheYaw(x, q.i);
+    cacheYaw(x, q.j);
+    const PairKinematics k = kinematics(x, oi, oj, cos_[q.i], sin_[q.i], cos_[q.j], sin_[q.j]);
     double s, ds;
-    sigmoidOfSquaredDistance(shape_, k.e.squaredNorm(), &s, &ds);
+    sigmoidOfSquaredDistance(shape_, r2, &s, &ds);
     const double cross = k.e[0] * k.ed_y - k.e[1] * k.ed_x;
     // d/de: through sigma (3-D) and through the cross product (x, y).
     Vec3 ge = (-beta_ * cross * 2.0 * ds) * k.e;

@@ -1,4 +1,5 @@
 #pragma once
+#include <cmath>
 #include <memory>
 #include <string>
 
@@ -26,9 +27,9 @@ class CostTerm {
 
 using CostTermPtr = std::shared_ptr<CostTerm>;
 
-/// Quadratic tracking of one block, paper eq. (4): (x - x*)' Q (x - x*) + (u - u*)' R (u - u*), with
-/// terminal cost (x_N - x*)' Qf (x_N - x*). Q, R, Qf diagonal. The yaw error (state index yaw_index,
-/// -1 for none) is wrapped to (-pi, pi] so that a turn always goes the short way.
+/// Quadratic tracking of one block, paper eq. (4): (x - x*)' Q (x - x*) + (u - u*)' R (u - u*),
+/// with terminal cost (x_N - x*)' Qf (x_N - x*). Q, R, Qf diagonal. The yaw error (state index
+/// yaw_index, -1 for none) is wrapped to (-pi, pi] so that a turn always goes the short way.
 class QuadraticTrackingCost final : public CostTerm {
  public:
   /// x_offset/u_offset: where the block starts in the stacked state and input.
@@ -53,9 +54,9 @@ class QuadraticTrackingCost final : public CostTerm {
 /// Settings of the input bounds (paper eq. 6 with the dummy-input method of DESIGN.md section 2).
 struct InputBoundSettings {
   double r_slack = 0.001;  ///< weight of -v in the stage cost (paper: 0.001), > 0
-  /// The dummy input v = sqrt(rho^2 - (u - ubar)^2) is kept at or above dummy_floor * rho, where rho
-  /// is the half-width of the box. Below it the eliminated cost continues as its second-order Taylor
-  /// expansion, so value, gradient and curvature stay finite for every u. In (0, 1).
+  /// The dummy input v = sqrt(rho^2 - (u - ubar)^2) is kept at or above dummy_floor * rho, where
+  /// rho is the half-width of the box. Below it the eliminated cost continues as its second-order
+  /// Taylor expansion, so value, gradient and curvature stay finite for every u. In (0, 1).
   double dummy_floor = 0.03;
   /// After each solver update the inputs are projected into [umin - m, umax + m] with
   /// m = update_margin * rho: a Newton step from the flat interior of the barrier cannot land deep
@@ -97,7 +98,18 @@ struct SigmoidParams {
 
 /// Value of the sigmoid of eq. (13) at squared distance r2, and its derivative with respect to r2.
 /// Numerically safe for any r2 (no overflow far away or deep inside).
-void sigmoidOfSquaredDistance(const SigmoidParams& p, double r2, double* value, double* d_dr2);
+/// Inline: it sits in the innermost loop of every avoidance term.
+inline void sigmoidOfSquaredDistance(const SigmoidParams& p, double r2, double* value,
+                                     double* d_dr2) {
+  const double s = p.a * (p.d * p.d - r2);
+  // sigma = 1 / (1 + e^-s) evaluated without overflow on either side.
+  const double z = std::exp(-std::abs(s));
+  const double inv = 1.0 / (1.0 + z);
+  const double sigma = s >= 0.0 ? inv : z * inv;
+  const double one_minus = s >= 0.0 ? z * inv : inv;
+  *value = p.b * sigma;
+  *d_dr2 = -p.a * p.b * sigma * one_minus;
+}
 
 /// Sigmoid collision avoidance between a point p of the state (a drone's position) and an obstacle
 /// o that is either another part of the state (a drone, or a moving obstacle carried as states,

@@ -40,6 +40,7 @@ class PairwiseSigmoidCost final : public CostTerm {
  private:
   std::shared_ptr<const PairSet> pairs_;
   SigmoidParams params_;
+  double cutoff2_;  ///< beyond: value and gradient below 1e-12 b, skipped
 };
 
 /// A right-hand rule as a cost: near another drone, relative rotation counter-clockwise (seen from
@@ -60,9 +61,19 @@ class PairRotationBiasCost final : public CostTerm {
   void addGradient(double t, ConstVecRef x, ConstVecRef u, VecRef gx, VecRef gu) const override;
 
  private:
+  /// cos and sin of drone i's yaw at the current call's state, computed once per drone and call
+  /// rather than once per pair (scratch: the solver is single-threaded; sized with the pair set).
+  void cacheYaw(ConstVecRef x, int i) const;
+  /// Starts a new call: invalidates the yaw cache (resizing it if the fleet changed, the only
+  /// time this allocates).
+  void nextCall() const;
   std::shared_ptr<const PairSet> pairs_;
   SigmoidParams shape_;  ///< b = 1
   double beta_;
+  double cutoff2_;
+  mutable std::vector<double> cos_, sin_;
+  mutable std::vector<unsigned> stamp_;
+  mutable unsigned call_ = 0;
 };
 
 /// Finds the pairs that can interact in this update with a uniform grid over the predicted

@@ -366,3 +366,40 @@ TEST(Arena, CircleScenariosInConfigFollowTheBenchmarkRule) {
 
 }  // namespace
 }  // namespace fleetmpc
+
+namespace fleetmpc {
+namespace {
+
+TEST(Fleet, ExtraDroneCostsAndProbesPlugIntoTheRun) {
+  // Given paper_avoidance, once with its obstacle carried as states and once with the same
+  // sigmoid as a per-drone cost factory (how map costs enter) and the obstacle distance as a probe
+  const Scenario with_obstacle = loadScenario(kConfig + "/paper_avoidance.yaml");
+  Scenario with_factory = with_obstacle;
+  const ObstacleSpec o = with_factory.obstacles.at(0);
+  with_factory.obstacles.clear();
+  RunOptions opt;
+  opt.updates = 150;
+  const RunResult a = runScenario(with_obstacle, opt);
+  opt.drone_costs.push_back(
+      [o](int x_offset) { return SigmoidAvoidanceCost::toPoint(x_offset, o.position, o.sigmoid); });
+  opt.probes.push_back({"min_point_distance_m",
+                        [o](const Vec3& p) { return (p - o.position).norm(); },
+                        PositionProbe::Reduce::kMin});
+  opt.probes.push_back({"samples_below_0_9_m", [](const Vec3& p) { return p[2] < 0.9 ? 1.0 : 0.0; },
+                        PositionProbe::Reduce::kSum});
+  const RunResult b = runScenario(with_factory, opt);
+  // Then the drone flies the same path, and the probes report what the runner measured
+  ASSERT_EQ(a.rows.size(), b.rows.size());
+  for (std::size_t k = 0; k < a.rows.size(); ++k) {
+    ASSERT_LT((a.rows[k].state - b.rows[k].state).norm(), 1e-6) << "update " << k;
+  }
+  ASSERT_EQ(b.drones[0].probes.size(), 2u);
+  EXPECT_NEAR(b.drones[0].probes[0].value, *a.drones[0].min_obstacle_distance_m, 1e-6);
+  EXPECT_EQ(b.drones[0].probes[1].value, 0.0);  // it flies at z = 1
+  const std::string json = summaryJson(b);
+  EXPECT_NE(json.find("\"min_point_distance_m\""), std::string::npos);
+  EXPECT_NE(json.find("\"samples_below_0_9_m\": 0"), std::string::npos) << json;
+}
+
+}  // namespace
+}  // namespace fleetmpc

@@ -7,8 +7,13 @@ namespace fleetmpc {
 
 FleetController::FleetController(const std::vector<DroneSpec>& drones,
                                  const std::vector<ObstacleSpec>& obstacles,
-                                 const PairAvoidanceSettings& pairs, const SolverSettings& settings)
-    : specs_(drones), obstacles_(obstacles), pair_settings_(pairs), settings_(settings) {
+                                 const PairAvoidanceSettings& pairs, const SolverSettings& settings,
+                                 std::vector<DroneCostFactory> drone_costs)
+    : specs_(drones),
+      obstacles_(obstacles),
+      pair_settings_(pairs),
+      settings_(settings),
+      drone_costs_(std::move(drone_costs)) {
   settings_.validate();
   pair_settings_.sigmoid.validate();
   for (std::size_t i = 0; i < specs_.size(); ++i) {
@@ -101,6 +106,11 @@ void FleetController::build() {
     for (std::size_t j = 0; j < obstacles_.size(); ++j) {
       problem_->addCost(SigmoidAvoidanceCost::betweenStates(
           b.x_offset, blocks[obstacle_blocks_[j]].x_offset, obstacles_[j].sigmoid));
+    }
+    for (const DroneCostFactory& make : drone_costs_) {
+      CostTermPtr term = make(b.x_offset);
+      if (!term) throw std::invalid_argument("FleetController: a drone cost factory returned null");
+      problem_->addCost(std::move(term));
     }
   }
   pair_set_->setAllPairs();  // reserves room for every pair: pruning never allocates

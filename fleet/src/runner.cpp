@@ -103,7 +103,17 @@ RunResult runScenario(const Scenario& scenario, const RunOptions& opt) {
   sc.validate();
   const int m = static_cast<int>(sc.drones.size());
   const int n_obs = static_cast<int>(sc.obstacles.size());
-  FleetController controller(sc.drones, sc.obstacles, sc.pair_avoidance, sc.solver);
+  FleetController controller(sc.drones, sc.obstacles, sc.pair_avoidance, sc.solver,
+                             opt.drone_costs);
+  const std::size_t n_probes = opt.probes.size();
+  std::vector<double> probe_values(m * n_probes);
+  for (int i = 0; i < m; ++i) {
+    for (std::size_t p = 0; p < n_probes; ++p) {
+      probe_values[i * n_probes + p] = opt.probes[p].reduce == PositionProbe::Reduce::kMin
+                                           ? std::numeric_limits<double>::infinity()
+                                           : 0.0;
+    }
+  }
   std::vector<SimulatedDrone> plants;
   std::vector<PhaseTracker> trackers;
   for (const DroneSpec& d : sc.drones) {
@@ -142,6 +152,11 @@ RunResult runScenario(const Scenario& scenario, const RunOptions& opt) {
       trackers[i].sample(t, p);
       for (int j = 0; j < n_obs; ++j) {
         min_obs[i] = std::min(min_obs[i], (p - obstacles[j].head<3>()).norm());
+      }
+      for (std::size_t q = 0; q < n_probes; ++q) {
+        double& acc = probe_values[i * n_probes + q];
+        const double v = opt.probes[q].sample(p);
+        acc = opt.probes[q].reduce == PositionProbe::Reduce::kMin ? std::min(acc, v) : acc + v;
       }
       if ((p - sc.drones[i].targets.back().state.head<3>()).norm() >= kArrivalRadius) {
         last_away[i] = t;
@@ -203,6 +218,10 @@ RunResult runScenario(const Scenario& scenario, const RunOptions& opt) {
     r.drones[i].phases = trackers[i].summaries(step);
     const double end = updates * r.dt;
     r.drones[i].arrived = last_away[i] < end - 0.5 * step;
+    for (std::size_t q = 0; q < n_probes; ++q) {
+      r.drones[i].probes.push_back({opt.probes[q].key, probe_values[i * n_probes + q],
+                                    opt.probes[q].reduce == PositionProbe::Reduce::kSum});
+    }
     if (r.drones[i].arrived) r.drones[i].arrival_s = last_away[i] < 0.0 ? 0.0 : last_away[i] + step;
     if (n_obs > 0) r.drones[i].min_obstacle_distance_m = min_obs[i];
   }
@@ -243,6 +262,13 @@ std::string summaryJson(const RunResult& r) {
     dj["min_obstacle_distance_m"] = opt(d.min_obstacle_distance_m);
     dj["arrived"] = d.arrived;
     dj["arrival_s"] = opt(d.arrival_s);
+    for (const DroneSummary::ProbeResult& p : d.probes) {
+      if (p.count) {
+        dj[p.key] = static_cast<long long>(std::llround(p.value));
+      } else {
+        dj[p.key] = p.value;
+      }
+    }
     dj["phases"] = ordered_json::array();
     for (const PhaseSummary& p : d.phases) {
       dj["phases"].push_back({{"t", p.t},

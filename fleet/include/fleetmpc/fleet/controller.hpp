@@ -1,4 +1,5 @@
 #pragma once
+#include <functional>
 #include <memory>
 #include <vector>
 
@@ -8,6 +9,11 @@
 #include "fleetmpc/fleet/scenario.hpp"
 
 namespace fleetmpc {
+
+/// Builds an extra stage-cost term for one drone from the offset of its block in the stacked
+/// state. The fleet knows nothing of maps: the layer that does (src/, with mapping/) passes a
+/// factory per extra term, applied to every drone, also to drones that join later.
+using DroneCostFactory = std::function<CostTermPtr(int x_offset)>;
 
 /// What the controller did in one update.
 struct ControlOutput {
@@ -28,7 +34,8 @@ struct ControlOutput {
 class FleetController {
  public:
   FleetController(const std::vector<DroneSpec>& drones, const std::vector<ObstacleSpec>& obstacles,
-                  const PairAvoidanceSettings& pairs, const SolverSettings& settings);
+                  const PairAvoidanceSettings& pairs, const SolverSettings& settings,
+                  std::vector<DroneCostFactory> drone_costs = {});
 
   int droneCount() const { return static_cast<int>(specs_.size()); }
   const DroneSpec& drone(int index) const { return specs_.at(index); }
@@ -66,6 +73,7 @@ class FleetController {
   std::vector<ObstacleSpec> obstacles_;
   PairAvoidanceSettings pair_settings_;
   SolverSettings settings_;
+  std::vector<DroneCostFactory> drone_costs_;
 
   std::unique_ptr<OptimalControlProblem> problem_;
   std::vector<int> drone_blocks_, obstacle_blocks_;

@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "fleetmpc/fleet/controller.hpp"
 #include "fleetmpc/fleet/scenario.hpp"
 
 namespace fleetmpc {
@@ -29,6 +30,16 @@ struct PhaseSummary {
   double final_err_m = 0.0;        ///< position error at the phase end
 };
 
+/// A per-drone quantity sampled at every plant instant (1 ms) and reduced over the run: the map
+/// distance (minimum) or a count of positions inside occupied voxels (sum). Written to
+/// summary.json per drone under `key`. Provided by the layer that knows what it measures.
+struct PositionProbe {
+  enum class Reduce { kMin, kSum };
+  std::string key;
+  std::function<double(const Vec3&)> sample;
+  Reduce reduce = Reduce::kMin;
+};
+
 struct DroneSummary {
   int id = 0;
   double max_abs_u = 0.0;            ///< of the commands sent
@@ -37,6 +48,13 @@ struct DroneSummary {
   bool arrived = false;  ///< within kArrivalRadius of its final target at the end
   /// Start of the final stretch within kArrivalRadius of the final target (null: not arrived).
   std::optional<double> arrival_s;
+  /// One reduced value per PositionProbe of the run, in order.
+  struct ProbeResult {
+    std::string key;
+    double value = 0.0;
+    bool count = false;  ///< a sum of indicator samples: written as an integer
+  };
+  std::vector<ProbeResult> probes;
   std::vector<PhaseSummary> phases;
 };
 
@@ -85,6 +103,9 @@ struct RunOptions {
   double progress_every = 5.0;
   /// Run this many updates instead of duration / dt (benchmarks); 0: use the duration.
   int updates = 0;
+  /// Extra stage-cost terms per drone (map costs), see FleetController.
+  std::vector<DroneCostFactory> drone_costs;
+  std::vector<PositionProbe> probes;
 };
 
 /// Runs the scenario in closed loop on the embedded simulator (plant integrated with RK4 at

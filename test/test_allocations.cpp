@@ -115,13 +115,12 @@ TEST(Allocations, ControllerUpdateAllocatesNothing) {
 }
 
 TEST(Allocations, FleetUpdateAllocatesNothingAtFixedSizeAndOnlyWhenTheSizeChanges) {
-  // Given five drones converging (pair terms, right-hand rule, pruning, step control active)
+  // Given five drones converging (pair terms, right-hand rule, pruning, a corrector)
   PairAvoidanceSettings pairs;
   pairs.sigmoid = {8.0, 30.0, 1.0};
   pairs.lateral_bias = 2.0;
   pairs.approach_distance = 1.5;
   SolverSettings settings;
-  settings.max_step_halvings = 4;
   settings.max_correctors = 1;
   std::vector<DroneSpec> fleet;
   std::vector<Vec6> states;

@@ -15,12 +15,11 @@ CONFIG = os.path.join(HERE, "..", "config")
 KEEP_OUT = 1.0   # d_des [m]
 ALTITUDE = 1.5   # [m]
 
-# Shared by every arena: the paper's solver (kmax = 10) and weights, with step control; the
+# Shared by every arena: the paper's solver (kmax = 10) and weights; the
 # safe pair sigmoid of safe_avoidance.yaml (b = 30 so that it holds d_des, a = 3: a sharper one,
 # a = 8, is stiffer than GMRES can follow in a crowd); the right-hand-rule bias that
 # resolves symmetric deadlocks; a carrot 1.5 m ahead so that far targets do not outpull it.
-HEADER = """solver: {{horizon: 1.0, stages: 10, fd_step: 0.001, kmax: {kmax}, zeta: 10.0, sampling_period: 0.1,
-         max_step_halvings: 4}}
+HEADER = """solver: {{horizon: 1.0, stages: 10, fd_step: 0.001, kmax: {kmax}, zeta: 10.0, sampling_period: 0.1}}
 pair_avoidance: {{a: {a}, b: {b}, d: {d}, lateral_bias: {bias}, approach_distance: {approach},
                  pruning: true, pruning_slack: 0.5}}
 """

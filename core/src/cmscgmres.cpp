@@ -48,10 +48,6 @@ void SolverSettings::validate() const {
                                 std::to_string(max_correctors));
   }
   requirePositive("corrector_threshold", corrector_threshold);
-  if (max_step_halvings < 0 || max_step_halvings > 30) {
-    throw std::invalid_argument("SolverSettings.max_step_halvings must be in [0, 30], got " +
-                                std::to_string(max_step_halvings));
-  }
   if (fd_step * zeta >= 1.0) {
     throw std::invalid_argument("SolverSettings: fd_step * zeta must be < 1, got " +
                                 num(fd_step * zeta));
@@ -103,8 +99,6 @@ CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
   }
   w_corr_ = Vec::Zero(nus);
   u_backup_ = Vec::Zero(nus);
-  u_prev_ = u_step_ = Vec::Zero(nus);
-  x_prev_ = x_step_ = l_prev_ = l_step_ = Vec::Zero(nxs);
   x_backup_ = Vec::Zero(nxs);
   l_backup_ = Vec::Zero(nxs);
   for (const auto& b : problem_->blocks()) {
@@ -359,11 +353,6 @@ SolveInfo CmscgmresSolver::update(double t, ConstVecRef x0, ConstVecRef x0dot) {
   if (!std::isfinite(info.residual_before) || !x0dot.allFinite()) {
     return finish(SolveStatus::kNonFinite);
   }
-  if (s_.max_step_halvings > 0) {
-    u_prev_ = u_;
-    x_prev_ = x_;
-    l_prev_ = lambda_;
-  }
   SolveStatus st = continuationStep(t, x0dot, s_.sampling_period, w_, &info.gmres_iterations,
                                     &info.gmres_residual);
   if (st != SolveStatus::kOk) {
@@ -372,37 +361,6 @@ SolveInfo CmscgmresSolver::update(double t, ConstVecRef x0, ConstVecRef x0dot) {
   }
   // Residual of the updated solution at the time and state it was made for.
   info.residual = residualAtPrediction(t, x0dot);
-  if (s_.max_step_halvings > 0 &&
-      info.residual > std::max(info.residual_before, s_.corrector_threshold)) {
-    // Step control: fractions 1/2, 1/4, ... of the step (convex combinations of the plan before
-    // and after it, so inputs stay projected); the first that does not raise the residual wins,
-    // else the best one seen.
-    u_step_ = u_;
-    x_step_ = x_;
-    l_step_ = lambda_;
-    double best = info.residual, best_fraction = 1.0, fraction = 1.0;
-    for (int k = 0; k < s_.max_step_halvings; ++k) {
-      fraction *= 0.5;
-      u_ = u_prev_ + fraction * (u_step_ - u_prev_);
-      x_ = x_prev_ + fraction * (x_step_ - x_prev_);
-      lambda_ = l_prev_ + fraction * (l_step_ - l_prev_);
-      const double r = residualAtPrediction(t, x0dot);
-      if (r < best) {
-        best = r;
-        best_fraction = fraction;
-      }
-      if (r <= info.residual_before) break;
-    }
-    if (best_fraction != fraction) {
-      u_ = u_prev_ + best_fraction * (u_step_ - u_prev_);
-      x_ = x_prev_ + best_fraction * (x_step_ - x_prev_);
-      lambda_ = l_prev_ + best_fraction * (l_step_ - l_prev_);
-      residualAtPrediction(t, x0dot);  // Fx, Flambda, Fu of the kept plan
-    }
-    w_ *= best_fraction;
-    info.residual = best;
-    info.step_fraction = best_fraction;
-  }
   // Corrector: where the one linearised step left a large residual (an active-set change of a
   // bound, a new target), Newton steps at the predicted point, i.e. continuation steps with the
   // state held (x0dot = 0) and dt = 1 / zeta. The rate w_ stays the warm start of the next update.

@@ -191,7 +191,7 @@ SolverSettings readSolver(const Reader& rd, const YAML::Node& n) {
   rd.keys(n, p,
           {"horizon", "stages", "fd_step", "kmax", "zeta", "sampling_period", "init_max_iterations",
            "init_tolerance", "init_kmax", "divergence_residual", "max_correctors",
-           "max_step_halvings", "corrector_threshold"},
+           "corrector_threshold"},
           {});
   SolverSettings s;
   if (n["horizon"]) s.horizon = rd.positive(n["horizon"], p + ".horizon");
@@ -212,9 +212,6 @@ SolverSettings readSolver(const Reader& rd, const YAML::Node& n) {
   }
   if (n["max_correctors"])
     s.max_correctors = rd.atLeast(n["max_correctors"], p + ".max_correctors", 0);
-  if (n["max_step_halvings"]) {
-    s.max_step_halvings = rd.atLeast(n["max_step_halvings"], p + ".max_step_halvings", 0);
-  }
   if (n["corrector_threshold"]) {
     s.corrector_threshold = rd.positive(n["corrector_threshold"], p + ".corrector_threshold");
   }

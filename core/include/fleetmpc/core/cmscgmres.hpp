@@ -28,12 +28,6 @@ struct SolverSettings {
   /// the few updates after a target step or an active-set change of a bound.
   int max_correctors = 0;             ///< >= 0
   double corrector_threshold = 1e-2;  ///< > 0
-  /// Step control (not in the paper): when the continuation step leaves a larger residual than it
-  /// started from (and above corrector_threshold), the step is halved up to this many times and
-  /// the fraction with the smallest residual is kept. A truncated GMRES solve of a badly
-  /// conditioned crowd can return a direction that throws the plan off the solution; the full
-  /// step then sends the continuation away for seconds. 0: always the full step, as the paper.
-  int max_step_halvings = 0;  ///< >= 0
   void validate() const;
 };
 
@@ -59,7 +53,6 @@ struct SolveInfo {
   double gmres_residual = 0.0;  ///< ||b - A W|| at the end of GMRES
   int gmres_iterations = 0;
   int correctors = 0;          ///< Newton corrector steps taken in this update
-  double step_fraction = 1.0;  ///< fraction of the continuation step kept (step control)
   double solve_time_us = 0.0;  ///< wall time of the update (steady clock)
 };
 
@@ -149,7 +142,6 @@ class CmscgmresSolver {
   Vec fx_, fl_, fu_;
   // Workspace (sized once).
   Vec stage_x0_, zero_nx_, w_corr_, u_backup_, x_backup_, l_backup_;
-  Vec u_prev_, x_prev_, l_prev_, u_step_, x_step_, l_step_;  // step control
   Vec x0dot_, x0p_, u_trial_, x1_, l1_, fu1_, x2_, l2_, fu2_, b_, dx_, hx_;
   GmresWorkspace gmres_ws_, init_ws_;
 };

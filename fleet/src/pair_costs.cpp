@@ -45,11 +45,17 @@ PairwiseSigmoidCost::PairwiseSigmoidCost(std::shared_ptr<const PairSet> pairs,
   cutoff2_ = rc * rc;
 }
 
+// The pair kernels run for every pair, stage and GMRES product: plain loops on the raw state
+// (x.data() is contiguous: InnerStride<1>) rather than Eigen segments of a dynamic Ref.
+
 double PairwiseSigmoidCost::value(double, ConstVecRef x, ConstVecRef) const {
+  const double* xs = x.data();
   double sum = 0.0;
   for (const DronePair& q : pairs_->pairs) {
-    const Vec3 e = x.segment<3>(pairs_->x_offsets[q.i]) - x.segment<3>(pairs_->x_offsets[q.j]);
-    const double r2 = e.squaredNorm();
+    const double* pi = xs + pairs_->x_offsets[q.i];
+    const double* pj = xs + pairs_->x_offsets[q.j];
+    const double ex = pi[0] - pj[0], ey = pi[1] - pj[1], ez = pi[2] - pj[2];
+    const double r2 = ex * ex + ey * ey + ez * ez;
     if (r2 > cutoff2_) continue;
     double v, dv;
     sigmoidOfSquaredDistance(params_, r2, &v, &dv);
@@ -59,16 +65,22 @@ double PairwiseSigmoidCost::value(double, ConstVecRef x, ConstVecRef) const {
 }
 
 void PairwiseSigmoidCost::addGradient(double, ConstVecRef x, ConstVecRef, VecRef gx, VecRef) const {
+  const double* xs = x.data();
+  double* g = gx.data();
   for (const DronePair& q : pairs_->pairs) {
     const int oi = pairs_->x_offsets[q.i], oj = pairs_->x_offsets[q.j];
-    const Vec3 e = x.segment<3>(oi) - x.segment<3>(oj);
-    const double r2 = e.squaredNorm();
+    const double ex = xs[oi] - xs[oj], ey = xs[oi + 1] - xs[oj + 1], ez = xs[oi + 2] - xs[oj + 2];
+    const double r2 = ex * ex + ey * ey + ez * ez;
     if (r2 > cutoff2_) continue;
     double v, dv;
     sigmoidOfSquaredDistance(params_, r2, &v, &dv);
-    const Vec3 g = 2.0 * dv * e;
-    gx.segment<3>(oi) += g;
-    gx.segment<3>(oj) -= g;
+    const double k = 2.0 * dv;  // d|e|^2/dp_i = 2 e
+    g[oi] += k * ex;
+    g[oi + 1] += k * ey;
+    g[oi + 2] += k * ez;
+    g[oj] -= k * ex;
+    g[oj + 1] -= k * ey;
+    g[oj + 2] -= k * ez;
   }
 }
 
@@ -76,37 +88,6 @@ namespace {
 
 // Indices inside a VelocityDroneModel block.
 constexpr int kPsi = 3, kVx = 4, kVy = 5;
-
-struct PairKinematics {
-  Vec3 e;             // p_i - p_j
-  double ed_x, ed_y;  // w_i - w_j
-  double wi_x, wi_y, wj_x, wj_y, ci, si, cj, sj;
-};
-
-PairKinematics kinematics(ConstVecRef x, int oi, int oj, double ci, double si, double cj,
-                          double sj) {
-  PairKinematics k;
-  k.e = x.segment<3>(oi) - x.segment<3>(oj);
-  k.ci = ci;
-  k.si = si;
-  k.cj = cj;
-  k.sj = sj;
-  k.wi_x = x[oi + kVx] * k.ci - x[oi + kVy] * k.si;
-  k.wi_y = x[oi + kVx] * k.si + x[oi + kVy] * k.ci;
-  k.wj_x = x[oj + kVx] * k.cj - x[oj + kVy] * k.sj;
-  k.wj_y = x[oj + kVx] * k.sj + x[oj + kVy] * k.cj;
-  k.ed_x = k.wi_x - k.wj_x;
-  k.ed_y = k.wi_y - k.wj_y;
-  return k;
-}
-
-// Adds g_w = dL/dw (world velocity) into the block's psi, vx, vy gradient through w = R(psi) v.
-void addVelocityGradient(double gwx, double gwy, double c, double s, double wx, double wy, int o,
-                         VecRef gx) {
-  gx[o + kVx] += gwx * c + gwy * s;
-  gx[o + kVy] += -gwx * s + gwy * c;
-  gx[o + kPsi] += -gwx * wy + gwy * wx;
-}
 
 }  // namespace
 
@@ -147,45 +128,67 @@ void PairRotationBiasCost::cacheYaw(ConstVecRef x, int i) const {
 }
 
 double PairRotationBiasCost::value(double, ConstVecRef x, ConstVecRef) const {
+  const double* xs = x.data();
   double sum = 0.0;
   nextCall();
   for (const DronePair& q : pairs_->pairs) {
     const int oi = pairs_->x_offsets[q.i], oj = pairs_->x_offsets[q.j];
-    const double r2 = (x.segment<3>(oi) - x.segment<3>(oj)).squaredNorm();
+    const double ex = xs[oi] - xs[oj], ey = xs[oi + 1] - xs[oj + 1], ez = xs[oi + 2] - xs[oj + 2];
+    const double r2 = ex * ex + ey * ey + ez * ez;
     if (r2 > cutoff2_) continue;
     cacheYaw(x, q.i);
     cacheYaw(x, q.j);
-    const PairKinematics k = kinematics(x, oi, oj, cos_[q.i], sin_[q.i], cos_[q.j], sin_[q.j]);
+    // World-frame velocities w = R(psi) (vx, vy).
+    const double ci = cos_[q.i], si = sin_[q.i], cj = cos_[q.j], sj = sin_[q.j];
+    const double wix = xs[oi + kVx] * ci - xs[oi + kVy] * si;
+    const double wiy = xs[oi + kVx] * si + xs[oi + kVy] * ci;
+    const double wjx = xs[oj + kVx] * cj - xs[oj + kVy] * sj;
+    const double wjy = xs[oj + kVx] * sj + xs[oj + kVy] * cj;
     double s, ds;
     sigmoidOfSquaredDistance(shape_, r2, &s, &ds);
-    sum -= beta_ * s * (k.e[0] * k.ed_y - k.e[1] * k.ed_x);
+    sum -= beta_ * s * (ex * (wiy - wjy) - ey * (wix - wjx));
   }
   return sum;
 }
 
 void PairRotationBiasCost::addGradient(double, ConstVecRef x, ConstVecRef, VecRef gx,
                                        VecRef) const {
+  const double* xs = x.data();
+  double* g = gx.data();
   nextCall();
   for (const DronePair& q : pairs_->pairs) {
     const int oi = pairs_->x_offsets[q.i], oj = pairs_->x_offsets[q.j];
-    const double r2 = (x.segment<3>(oi) - x.segment<3>(oj)).squaredNorm();
+    const double ex = xs[oi] - xs[oj], ey = xs[oi + 1] - xs[oj + 1], ez = xs[oi + 2] - xs[oj + 2];
+    const double r2 = ex * ex + ey * ey + ez * ez;
     if (r2 > cutoff2_) continue;
     cacheYaw(x, q.i);
     cacheYaw(x, q.j);
-    const PairKinematics k = kinematics(x, oi, oj, cos_[q.i], sin_[q.i], cos_[q.j], sin_[q.j]);
+    const double ci = cos_[q.i], si = sin_[q.i], cj = cos_[q.j], sj = sin_[q.j];
+    const double wix = xs[oi + kVx] * ci - xs[oi + kVy] * si;
+    const double wiy = xs[oi + kVx] * si + xs[oi + kVy] * ci;
+    const double wjx = xs[oj + kVx] * cj - xs[oj + kVy] * sj;
+    const double wjy = xs[oj + kVx] * sj + xs[oj + kVy] * cj;
+    const double edx = wix - wjx, edy = wiy - wjy;
     double s, ds;
     sigmoidOfSquaredDistance(shape_, r2, &s, &ds);
-    const double cross = k.e[0] * k.ed_y - k.e[1] * k.ed_x;
+    const double cross = ex * edy - ey * edx;
     // d/de: through sigma (3-D) and through the cross product (x, y).
-    Vec3 ge = (-beta_ * cross * 2.0 * ds) * k.e;
-    ge[0] += -beta_ * s * k.ed_y;
-    ge[1] += beta_ * s * k.ed_x;
-    gx.segment<3>(oi) += ge;
-    gx.segment<3>(oj) -= ge;
-    // d/d(w_i - w_j) = -beta s (-e_y, e_x).
-    const double gwx = beta_ * s * k.e[1], gwy = -beta_ * s * k.e[0];
-    addVelocityGradient(gwx, gwy, k.ci, k.si, k.wi_x, k.wi_y, oi, gx);
-    addVelocityGradient(-gwx, -gwy, k.cj, k.sj, k.wj_x, k.wj_y, oj, gx);
+    const double k = -beta_ * cross * 2.0 * ds, bs = beta_ * s;
+    const double gex = k * ex - bs * edy, gey = k * ey + bs * edx, gez = k * ez;
+    g[oi] += gex;
+    g[oi + 1] += gey;
+    g[oi + 2] += gez;
+    g[oj] -= gex;
+    g[oj + 1] -= gey;
+    g[oj + 2] -= gez;
+    // d/d(w_i - w_j) = -beta s (-e_y, e_x), into psi, vx, vy through w = R(psi) v.
+    const double gwx = bs * ey, gwy = -bs * ex;
+    g[oi + kVx] += gwx * ci + gwy * si;
+    g[oi + kVy] += -gwx * si + gwy * ci;
+    g[oi + kPsi] += -gwx * wiy + gwy * wix;
+    g[oj + kVx] -= gwx * cj + gwy * sj;
+    g[oj + kVy] -= -gwx * sj + gwy * cj;
+    g[oj + kPsi] -= -gwx * wjy + gwy * wjx;
   }
 }
 

@@ -26,9 +26,14 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
+find_package(octomap REQUIRED)
+find_package(dynamicEDT3D REQUIRED)
+# DDS service layer (src/service); also brings idlc_generate.
+find_package(CycloneDDS REQUIRED)
 
 add_subdirectory(core)
 add_subdirectory(fleet)
+add_subdirectory(mapping)
 add_subdirectory(src)
 
 if(FLEETMPC_BUILD_TESTS)

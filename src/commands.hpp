@@ -15,5 +15,9 @@ class InputError : public std::runtime_error {
 
 /// run, bench (fleetmpc_main.cpp).
 void addRunCommands(CLI::App& app, int& exit_code);
+/// map info, map make (map_commands.cpp).
+void addMapCommands(CLI::App& app, int& exit_code);
+/// sim, serve, target, mission, status, record (service/service_commands.cpp).
+void addServiceCommands(CLI::App& app, int& exit_code);
 
 }  // namespace fleetmpc

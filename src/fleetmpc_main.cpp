@@ -224,6 +224,8 @@ int main(int argc, char** argv) {
   // and mapped to exit codes below (2: bad configuration or input, 1: anything else).
   int exit_code = 0;
   addRunCommands(app, exit_code);
+  addMapCommands(app, exit_code);
+  addServiceCommands(app, exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -24,3 +24,30 @@ add_executable(fleetmpc_fleet_tests test_fleet.cpp)
 target_link_libraries(fleetmpc_fleet_tests PRIVATE fleetmpc_fleet GTest::gtest_main)
 target_compile_definitions(fleetmpc_fleet_tests PRIVATE FLEETMPC_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
 gtest_discover_tests(fleetmpc_fleet_tests PROPERTIES TIMEOUT 600)
+
+add_executable(fleetmpc_mapping_tests test_mapping.cpp)
+target_link_libraries(fleetmpc_mapping_tests PRIVATE fleetmpc_mapping GTest::gtest_main)
+target_compile_definitions(fleetmpc_mapping_tests PRIVATE
+  FLEETMPC_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
+  FLEETMPC_MAP_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config/maps"
+  FLEETMPC_CLI="$<TARGET_FILE:fleetmpc>")
+add_dependencies(fleetmpc_mapping_tests fleetmpc)
+gtest_discover_tests(fleetmpc_mapping_tests)
+
+# DDS service layer: unit tests, and end-to-end tests with real processes on loopback (label e2e;
+# each test has its own DDS domain, so they run in parallel).
+add_executable(fleetmpc_service_tests test_service.cpp)
+target_link_libraries(fleetmpc_service_tests PRIVATE fleetmpc_service GTest::gtest_main)
+target_include_directories(fleetmpc_service_tests PRIVATE ${PROJECT_SOURCE_DIR}/src)
+target_compile_definitions(fleetmpc_service_tests PRIVATE FLEETMPC_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
+gtest_discover_tests(fleetmpc_service_tests)
+
+add_executable(fleetmpc_service_e2e_tests test_service_e2e.cpp)
+target_link_libraries(fleetmpc_service_e2e_tests PRIVATE fleetmpc_service GTest::gtest_main)
+target_include_directories(fleetmpc_service_e2e_tests PRIVATE ${PROJECT_SOURCE_DIR}/src)
+target_compile_definitions(fleetmpc_service_e2e_tests PRIVATE
+  FLEETMPC_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config"
+  FLEETMPC_CLI="$<TARGET_FILE:fleetmpc>")
+add_dependencies(fleetmpc_service_e2e_tests fleetmpc)
+gtest_discover_tests(fleetmpc_service_e2e_tests PROPERTIES LABELS e2e TIMEOUT 180
+  ENVIRONMENT "CYCLONEDDS_URI=file://${PROJECT_SOURCE_DIR}/config/cyclonedds-loopback.xml")

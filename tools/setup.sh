@@ -6,6 +6,8 @@ packages=(
   build-essential cmake pkg-config
   libeigen3-dev libyaml-cpp-dev nlohmann-json3-dev libcli11-dev
   libgtest-dev libbenchmark-dev
+  liboctomap-dev libdynamicedt3d-dev
+  cyclonedds-dev cyclonedds-tools
   python3 python3-matplotlib
 )
 missing=()

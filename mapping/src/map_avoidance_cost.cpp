@@ -1,0 +1,62 @@
+#include "fleetmpc/mapping/map_avoidance_cost.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace fleetmpc {
+
+double requiredFieldDistance(const SigmoidParams& p, double tolerance) {
+  p.validate();
+  if (!(tolerance > 0.0 && tolerance < p.b)) {
+    throw std::invalid_argument("requiredFieldDistance: tolerance must be in (0, b) (got " +
+                                std::to_string(tolerance) + ")");
+  }
+  // sigma <= e^{-a (r^2 - d^2)} for r > d, so value <= b e^{-a s} and |grad| <= 2 r a b e^{-a s}
+  // with s = r^2 - d^2. Solve max(b, 2 a b r) e^{-a s} = tolerance for r by fixed point (the
+  // logarithm makes it contract in a few steps).
+  double r = p.d;
+  for (int i = 0; i < 50; ++i) {
+    const double scale = std::max(p.b, 2.0 * p.a * p.b * r);
+    const double next = std::sqrt(p.d * p.d + std::log(scale / tolerance) / p.a);
+    if (std::abs(next - r) < 1e-12) break;
+    r = next;
+  }
+  return r;
+}
+
+MapAvoidanceCost::MapAvoidanceCost(int p_offset, std::shared_ptr<const DistanceField> field,
+                                   const SigmoidParams& params)
+    : p_offset_(p_offset), field_(std::move(field)), params_(params) {
+  params_.validate();
+  if (p_offset < 0) {
+    throw std::invalid_argument("MapAvoidanceCost.p_offset must be >= 0 (got " +
+                                std::to_string(p_offset) + ")");
+  }
+  if (!field_) throw std::invalid_argument("MapAvoidanceCost.field must not be null");
+  const double needed = requiredFieldDistance(params_) + std::sqrt(3.0) * field_->resolution();
+  if (field_->maxDistance() < needed) {
+    throw std::invalid_argument("MapAvoidanceCost: the distance field saturates at " +
+                                std::to_string(field_->maxDistance()) + " m but the sigmoid (a = " +
+                                std::to_string(params_.a) + ", d = " + std::to_string(params_.d) +
+                                ") still acts up to " + std::to_string(needed) +
+                                " m; build the field with max_distance >= that");
+  }
+}
+
+double MapAvoidanceCost::value(double, ConstVecRef x, ConstVecRef) const {
+  const double dist = field_->distance(x.segment<3>(p_offset_));
+  double v, dv;
+  sigmoidOfSquaredDistance(params_, dist * dist, &v, &dv);
+  return v;
+}
+
+void MapAvoidanceCost::addGradient(double, ConstVecRef x, ConstVecRef, VecRef gx, VecRef) const {
+  Vec3 grad;
+  const double dist = field_->distanceAndGradient(x.segment<3>(p_offset_), &grad);
+  double v, dv;
+  sigmoidOfSquaredDistance(params_, dist * dist, &v, &dv);
+  gx.segment<3>(p_offset_) += (2.0 * dv * dist) * grad;  // d(dist^2)/dp = 2 dist grad(dist)
+}
+
+}  // namespace fleetmpc

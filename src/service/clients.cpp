@@ -1,0 +1,283 @@
+#include "clients.hpp"
+
+#include <unistd.h>
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <limits>
+#include <map>
+#include <sstream>
+
+#include "commands.hpp"
+#include "dds_support.hpp"
+#include "fleetmpc/fleet/runner.hpp"
+
+namespace fleetmpc::service {
+namespace {
+
+TopicNames names(const Endpoint& ep) {
+  TopicNames n;
+  n.prefix = ep.topic_prefix;
+  return n;
+}
+
+const char* modeName(uint8_t mode) {
+  switch (mode) {
+    case fleetmpc_msg_MODE_TRACKING:
+      return "tracking";
+    case fleetmpc_msg_MODE_HOVER_STALE:
+      return "hover-stale";
+    case fleetmpc_msg_MODE_HOVER_FAILSAFE:
+      return "hover-failsafe";
+    default:
+      return "unknown";
+  }
+}
+
+// Target phases of one drone from the recorded updates (the reference changes), with the same
+// metrics as `fleetmpc run`, sampled at the updates instead of the 1 ms plant steps.
+std::vector<PhaseSummary> phasesFromRows(const std::vector<const TrajectoryRow*>& rows, double dt) {
+  constexpr double kSettle = 0.05;
+  std::vector<PhaseSummary> out;
+  if (rows.empty()) return out;
+  std::size_t begin = 0;
+  while (begin < rows.size()) {
+    std::size_t end = begin + 1;
+    while (end < rows.size() && rows[end]->ref == rows[begin]->ref) ++end;
+    const Vec3 target = rows[begin]->ref.head<3>();
+    const Vec3 start = rows[begin]->state.head<3>();
+    // The initial "keep position" phase is not a step (as in `run`).
+    if (!(begin == 0 && (target - start).norm() < 1e-6)) {
+      PhaseSummary p;
+      p.t = rows[begin]->t;
+      p.target = rows[begin]->ref;
+      double last_violation = -1.0;
+      const Vec3 step = target - start;
+      for (std::size_t k = begin; k < end; ++k) {
+        const Vec3 pos = rows[k]->state.head<3>();
+        const double err = (pos - target).norm();
+        if (err >= kSettle) last_violation = rows[k]->t;
+        if (step.norm() > 1e-6)
+          p.overshoot_m = std::max(p.overshoot_m, (pos - target).dot(step.normalized()));
+        p.final_err_m = err;
+      }
+      if (p.final_err_m < kSettle)
+        p.settle_s = last_violation < 0 ? 0.0 : last_violation + dt - p.t;
+      out.push_back(p);
+    }
+    begin = end;
+  }
+  return out;
+}
+
+}  // namespace
+
+Vec6 parsePosition(const std::string& text) {
+  std::vector<double> v;
+  std::stringstream ss(text);
+  std::string item;
+  bool ok = true;
+  while (std::getline(ss, item, ',')) {
+    char* end = nullptr;
+    const double x = std::strtod(item.c_str(), &end);
+    if (item.empty() || end == item.c_str() || *end != '\0' || !std::isfinite(x)) ok = false;
+    v.push_back(x);
+  }
+  if (!text.empty() && text.back() == ',') ok = false;
+  if (!ok || (v.size() != 3 && v.size() != 4)) {
+    throw InputError(
+        "--pos: expected x,y,z or x,y,z,yaw (finite numbers, metres and radians), got '" + text +
+        "'");
+  }
+  Vec6 s = Vec6::Zero();
+  for (std::size_t i = 0; i < v.size(); ++i) s[static_cast<int>(i)] = v[i];
+  return s;
+}
+
+bool publishTarget(const Endpoint& ep, int drone_id, const Vec6& target, double wait_s) {
+  FleetTopics dds(ep.domain_id, names(ep));
+  Entity writer = makeTargetEndpoint(dds.participant, dds.target, Role::kWriter);
+  if (!waitForMatch(writer, 1, wait_s)) return false;
+  fleetmpc_msg_DroneTarget t{};
+  t.drone_id = static_cast<uint32_t>(drone_id);
+  t.seq = 1;
+  t.stamp_ns = wallNs();
+  t.start_ns = 0;  // at once
+  t.x = target[0];
+  t.y = target[1];
+  t.z = target[2];
+  t.psi = target[3];
+  t.vx = target[4];
+  t.vy = target[5];
+  ddsCheck(dds_write(writer, &t), "write target");
+  ddsCheck(dds_wait_for_acks(writer, DDS_SECS(5)), "wait for the manager's acknowledgement");
+  return true;
+}
+
+void runMission(const Endpoint& ep, const Mission& m, int64_t t0_ns, double duration_s,
+                bool quiet) {
+  FleetTopics dds(ep.domain_id, names(ep));
+  Entity writer = makeTargetEndpoint(dds.participant, dds.target, Role::kWriter);
+  double last_t = 0.0;
+  std::map<int, uint64_t> seq;
+  // Interleave by time so that every drone's schedule is in order on the wire.
+  std::vector<std::pair<double, std::pair<int, Vec6>>> all;
+  for (const MissionDrone& d : m.drones) {
+    for (const MissionStep& s : d.steps) all.push_back({s.t, {d.id, s.state}});
+  }
+  std::stable_sort(all.begin(), all.end(),
+                   [](const auto& a, const auto& b) { return a.first < b.first; });
+  for (const auto& [t, item] : all) {
+    const auto& [id, x] = item;
+    fleetmpc_msg_DroneTarget msg{};
+    msg.drone_id = static_cast<uint32_t>(id);
+    msg.seq = ++seq[id];
+    msg.stamp_ns = wallNs();
+    msg.start_ns = t0_ns + std::llround(t * 1e9);
+    msg.x = x[0];
+    msg.y = x[1];
+    msg.z = x[2];
+    msg.psi = x[3];
+    msg.vx = x[4];
+    msg.vy = x[5];
+    ddsCheck(dds_write(writer, &msg), "write target");
+    last_t = std::max(last_t, t);
+  }
+  if (!quiet) {
+    std::fprintf(stderr, "[mission] %s: %zu targets for %zu drones published, t0 = %.3f s\n",
+                 m.name.c_str(), all.size(), m.drones.size(), t0_ns * 1e-9);
+  }
+  // Keep the durable writer alive while the schedule runs (on the wall clock).
+  const int64_t now_wall = wallNs();
+  const double remaining = (t0_ns - now_wall) * 1e-9 + last_t + 1.0;
+  const double stay = duration_s > 0 ? duration_s : std::max(1.0, remaining);
+  sleepUntilMonotonic(monotonicNs() + static_cast<int64_t>(stay * 1e9));
+}
+
+bool runStatus(const Endpoint& ep, double refresh_s, double duration_s, bool once, double wait_s) {
+  FleetTopics dds(ep.domain_id, names(ep));
+  Entity reader = makeStatusEndpoint(dds.participant, dds.status, Role::kReader);
+  const int64_t start = monotonicNs();
+  const int64_t end = duration_s > 0 ? start + static_cast<int64_t>(duration_s * 1e9) : INT64_MAX;
+  const int64_t first_deadline = start + static_cast<int64_t>(wait_s * 1e9);
+  bool any = false;
+  const bool tty = !once && isatty(fileno(stdout));
+  while (!stopRequested() && monotonicNs() < end) {
+    void* samples[1] = {nullptr};
+    dds_sample_info_t info;
+    const int n = dds_take(reader, samples, &info, 1, 1);
+    if (n > 0 && info.valid_data) {
+      const auto& st = *static_cast<const fleetmpc_msg_FleetStatus*>(samples[0]);
+      if (tty) std::printf("\033[H\033[2J");
+      std::printf(
+          "fleet manager %u: update %llu, t %.2f s, solve %.0f us (%s), residual %.2e, "
+          "deadline misses %llu, %u drones\n",
+          st.manager_id, static_cast<unsigned long long>(st.updates), st.t, st.solve_us,
+          st.solve_status, st.residual, static_cast<unsigned long long>(st.deadline_misses),
+          st.drones._length);
+      for (uint32_t i = 0; i < st.drones._length; ++i) {
+        const auto& d = st.drones._buffer[i];
+        std::printf(
+            "  drone %3u %-14s pos (%6.2f, %6.2f, %6.2f) psi %5.2f  ref (%6.2f, %6.2f, %6.2f) "
+            "u (%5.2f, %5.2f, %5.2f, %5.2f)  age %.3f s  rejected %u  old %u  gaps %u\n",
+            d.drone_id, modeName(d.mode), d.state[0], d.state[1], d.state[2], d.state[3], d.ref[0],
+            d.ref[1], d.ref[2], d.command[0], d.command[1], d.command[2], d.command[3],
+            d.state_age_s, d.rejected_samples, d.discarded_old_seq, d.seq_gaps);
+      }
+      for (uint32_t i = 0; i < st.events._length; ++i) {
+        const auto& e = st.events._buffer[i];
+        std::printf("  event %s (drone %lld): %s\n", e.code, static_cast<long long>(e.drone_id),
+                    e.text);
+      }
+      std::fflush(stdout);
+      any = true;
+    }
+    if (n > 0) dds_return_loan(reader, samples, n);
+    if (once && any) return true;
+    if (once && monotonicNs() > first_deadline) return false;
+    sleepUntilMonotonic(monotonicNs() +
+                        static_cast<int64_t>((any && !once ? refresh_s : 0.02) * 1e9));
+  }
+  return any;
+}
+
+long runRecord(const Endpoint& ep, const RecordOptions& opt) {
+  FleetTopics dds(ep.domain_id, names(ep));
+  Entity reader = makeStatusEndpoint(dds.participant, dds.status, Role::kReader, true);
+  Entity waitset(ddsCheck(dds_create_waitset(dds.participant), "create waitset"));
+  const dds_entity_t rc =
+      ddsCheck(dds_create_readcondition(reader, DDS_ANY_STATE), "read condition");
+  ddsCheck(dds_waitset_attach(waitset, rc, reader), "waitset attach");
+  RunResult r;
+  r.scenario = opt.name;
+  std::map<int, std::size_t> drone_index;
+  const int64_t start = monotonicNs();
+  const int64_t end =
+      opt.duration_s > 0 ? start + static_cast<int64_t>(opt.duration_s * 1e9) : INT64_MAX;
+  int64_t last_status = 0;
+  long updates = 0;
+  double first_t = 0.0;
+  std::vector<double> times;
+  while (!stopRequested() && monotonicNs() < end && (opt.updates <= 0 || updates < opt.updates)) {
+    if (opt.idle_s > 0 && updates > 0 && monotonicNs() - last_status > opt.idle_s * 1e9) break;
+    dds_attach_t triggered[1];
+    dds_waitset_wait(waitset, triggered, 1, DDS_MSECS(50));
+    void* samples[64] = {nullptr};
+    dds_sample_info_t infos[64];
+    const int n = dds_take(reader, samples, infos, 64, 64);
+    for (int i = 0; i < n && (opt.updates <= 0 || updates < opt.updates); ++i) {
+      if (!infos[i].valid_data) continue;
+      const auto& st = *static_cast<const fleetmpc_msg_FleetStatus*>(samples[i]);
+      if (st.drones._length == 0) continue;  // no drone yet: nothing was controlled
+      if (updates == 0) first_t = st.t;
+      ++updates;
+      last_status = monotonicNs();
+      const double t = st.t - first_t;
+      times.push_back(t);
+      r.solve_us.push_back(st.solve_us);
+      r.residual.push_back(st.residual);
+      ++r.status_counts[st.solve_status];
+      for (uint32_t k = 0; k < st.drones._length; ++k) {
+        const auto& d = st.drones._buffer[k];
+        TrajectoryRow row;
+        row.t = t;
+        row.drone = static_cast<int>(d.drone_id);
+        for (int j = 0; j < 6; ++j) row.state[j] = d.state[j];
+        for (int j = 0; j < 4; ++j) {
+          row.u[j] = d.command[j];
+          row.ref[j] = d.ref[j];
+        }
+        row.solve_us = st.solve_us;
+        row.residual = st.residual;
+        r.rows.push_back(row);
+        if (!drone_index.count(row.drone)) {
+          drone_index[row.drone] = r.drones.size();
+          DroneSummary ds;
+          ds.id = row.drone;
+          r.drones.push_back(ds);
+        }
+        DroneSummary& ds = r.drones[drone_index[row.drone]];
+        ds.max_abs_u = std::max(ds.max_abs_u, row.u.cwiseAbs().maxCoeff());
+      }
+    }
+    if (n > 0) dds_return_loan(reader, samples, n);
+  }
+  r.updates = static_cast<int>(updates);
+  if (times.size() >= 2) {
+    std::vector<double> steps;
+    for (std::size_t k = 1; k < times.size(); ++k) steps.push_back(times[k] - times[k - 1]);
+    r.dt = percentiles(steps).median;
+  }
+  for (DroneSummary& ds : r.drones) {
+    std::vector<const TrajectoryRow*> mine;
+    for (const TrajectoryRow& row : r.rows) {
+      if (row.drone == ds.id) mine.push_back(&row);
+    }
+    ds.phases = phasesFromRows(mine, r.dt);
+  }
+  writeRunOutputs(r, opt.out_dir);
+  return updates;
+}
+
+}  // namespace fleetmpc::service

@@ -1,0 +1,227 @@
+#include "dds_support.hpp"
+
+#include <csignal>
+#include <ctime>
+#include <stdexcept>
+
+namespace fleetmpc::service {
+
+dds_return_t ddsCheck(dds_return_t rc, const char* what) {
+  if (rc < 0) throw std::runtime_error(std::string(what) + ": " + dds_strretcode(rc));
+  return rc;
+}
+
+Entity& Entity::operator=(Entity&& o) noexcept {
+  if (this != &o) {
+    if (e_ > 0) dds_delete(e_);
+    e_ = o.e_;
+    o.e_ = 0;
+  }
+  return *this;
+}
+
+Entity::~Entity() {
+  if (e_ > 0) dds_delete(e_);
+}
+
+std::string ros2CmdVelTopic(const std::string& ros_prefix, int drone_id) {
+  return "rt/" + ros_prefix + std::to_string(drone_id) + "/cmd_vel";
+}
+std::string ros2PoseTopic(const std::string& ros_prefix, int drone_id) {
+  return "rt/" + ros_prefix + std::to_string(drone_id) + "/pose";
+}
+
+namespace {
+
+class Qos {
+ public:
+  Qos() : q_(dds_create_qos()) {}
+  ~Qos() { dds_delete_qos(q_); }
+  Qos(const Qos&) = delete;
+  Qos& operator=(const Qos&) = delete;
+  dds_qos_t* get() const { return q_; }
+
+ private:
+  dds_qos_t* q_;
+};
+
+dds_duration_t seconds(double s) {
+  return static_cast<dds_duration_t>(s * 1e9);
+}
+
+Entity create(dds_entity_t participant, dds_entity_t topic, Role role, const Qos& qos,
+              const char* what) {
+  const dds_entity_t e = role == Role::kReader
+                             ? dds_create_reader(participant, topic, qos.get(), nullptr)
+                             : dds_create_writer(participant, topic, qos.get(), nullptr);
+  ddsCheck(e, what);
+  return Entity(e);
+}
+
+}  // namespace
+
+Entity makeStateEndpoint(dds_entity_t participant, dds_entity_t topic, Role role,
+                         const QosOptions& opt) {
+  // Best effort, keep last 1: a late state is worth less than the next one; retransmitting it
+  // would only delay the fresher sample behind it.
+  Qos q;
+  dds_qset_reliability(q.get(), DDS_RELIABILITY_BEST_EFFORT, 0);
+  dds_qset_history(q.get(), DDS_HISTORY_KEEP_LAST, 1);
+  dds_qset_durability(q.get(), DDS_DURABILITY_VOLATILE);
+  if (role == Role::kWriter) {
+    if (opt.deadline_s > 0) dds_qset_deadline(q.get(), seconds(opt.deadline_s));
+    // Liveliness asserted by each write: a hung drone bridge loses it after the lease even
+    // though its process (and participant) is still there.
+    if (opt.liveliness_lease_s > 0) {
+      dds_qset_liveliness(q.get(), DDS_LIVELINESS_MANUAL_BY_TOPIC, seconds(opt.liveliness_lease_s));
+    }
+    // A simulator that stops disposes its drones: the manager sees them leave at once.
+    dds_qset_writer_data_lifecycle(q.get(), true);
+  }
+  return create(participant, topic, role, q, "create state endpoint");
+}
+
+Entity makeTargetEndpoint(dds_entity_t participant, dds_entity_t topic, Role role) {
+  // Reliable + transient-local: a manager that (re)starts gets every drone's scheduled targets
+  // from the live writers. Depth 32: a mission's schedule is published ahead.
+  Qos q;
+  dds_qset_reliability(q.get(), DDS_RELIABILITY_RELIABLE, seconds(1.0));
+  dds_qset_history(q.get(), DDS_HISTORY_KEEP_LAST, 32);
+  dds_qset_durability(q.get(), DDS_DURABILITY_TRANSIENT_LOCAL);
+  if (role == Role::kWriter) {
+    // Cyclone keeps for late joiners what durability_service.history says (default: last 1).
+    dds_qset_durability_service(q.get(), 0, DDS_HISTORY_KEEP_LAST, 32, DDS_LENGTH_UNLIMITED,
+                                DDS_LENGTH_UNLIMITED, DDS_LENGTH_UNLIMITED);
+    // A `fleetmpc target` that exits must not dispose the target it set.
+    dds_qset_writer_data_lifecycle(q.get(), false);
+  }
+  return create(participant, topic, role, q, "create target endpoint");
+}
+
+Entity makeCommandEndpoint(dds_entity_t participant, dds_entity_t topic, Role role,
+                           const QosOptions& opt) {
+  // Reliable, keep last 1, volatile: every command is delivered unless a newer one replaces it
+  // (no queue of stale commands); a restarted drone must not act on an old command.
+  Qos q;
+  dds_qset_reliability(q.get(), DDS_RELIABILITY_RELIABLE, seconds(0.1));
+  dds_qset_history(q.get(), DDS_HISTORY_KEEP_LAST, 1);
+  dds_qset_durability(q.get(), DDS_DURABILITY_VOLATILE);
+  if (role == Role::kWriter && opt.deadline_s > 0)
+    dds_qset_deadline(q.get(), seconds(opt.deadline_s));
+  return create(participant, topic, role, q, "create command endpoint");
+}
+
+Entity makeStatusEndpoint(dds_entity_t participant, dds_entity_t topic, Role role, bool keep_all) {
+  // Reliable with a short history: a recorder sees every update; a status display keeps 1.
+  Qos q;
+  dds_qset_reliability(q.get(), DDS_RELIABILITY_RELIABLE, seconds(1.0));
+  if (keep_all) {
+    dds_qset_history(q.get(), DDS_HISTORY_KEEP_ALL, 0);
+  } else {
+    dds_qset_history(q.get(), DDS_HISTORY_KEEP_LAST, role == Role::kWriter ? 64 : 1);
+  }
+  dds_qset_durability(q.get(), DDS_DURABILITY_VOLATILE);
+  return create(participant, topic, role, q, "create status endpoint");
+}
+
+Entity makePlanEndpoint(dds_entity_t participant, dds_entity_t topic, Role role) {
+  // Best effort, keep last 1: viewers want the newest plan only.
+  Qos q;
+  dds_qset_reliability(q.get(), DDS_RELIABILITY_BEST_EFFORT, 0);
+  dds_qset_history(q.get(), DDS_HISTORY_KEEP_LAST, 1);
+  return create(participant, topic, role, q, "create plan endpoint");
+}
+
+Entity makeRosCmdVelEndpoint(dds_entity_t participant, dds_entity_t topic, Role role) {
+  Qos q;
+  dds_qset_reliability(q.get(), DDS_RELIABILITY_RELIABLE, seconds(0.1));
+  dds_qset_history(q.get(), DDS_HISTORY_KEEP_LAST, 1);
+  return create(participant, topic, role, q, "create ROS 2 cmd_vel endpoint");
+}
+
+Entity makeRosPoseEndpoint(dds_entity_t participant, dds_entity_t topic, Role role) {
+  Qos q;
+  dds_qset_reliability(
+      q.get(), role == Role::kReader ? DDS_RELIABILITY_BEST_EFFORT : DDS_RELIABILITY_RELIABLE,
+      seconds(0.1));
+  dds_qset_history(q.get(), DDS_HISTORY_KEEP_LAST, 1);
+  return create(participant, topic, role, q, "create ROS 2 pose endpoint");
+}
+
+FleetTopics::FleetTopics(int domain_id, const TopicNames& names) {
+  const dds_entity_t p =
+      dds_create_participant(static_cast<dds_domainid_t>(domain_id), nullptr, nullptr);
+  ddsCheck(p,
+           ("create participant on domain " + std::to_string(domain_id) + " (check CYCLONEDDS_URI)")
+               .c_str());
+  participant = Entity(p);
+  auto topic = [&](const dds_topic_descriptor_t* desc, const std::string& name) {
+    const dds_entity_t t = dds_create_topic(p, desc, name.c_str(), nullptr, nullptr);
+    ddsCheck(t, ("create topic " + name).c_str());
+    return Entity(t);
+  };
+  state = topic(&fleetmpc_msg_DroneState_desc, names.state());
+  target = topic(&fleetmpc_msg_DroneTarget_desc, names.target());
+  command = topic(&fleetmpc_msg_VelocityCommand_desc, names.command());
+  status = topic(&fleetmpc_msg_FleetStatus_desc, names.status());
+  plan = topic(&fleetmpc_msg_PredictedPlan_desc, names.plan());
+}
+
+bool waitForMatch(dds_entity_t endpoint, int count, double timeout_s) {
+  const int64_t end = monotonicNs() + static_cast<int64_t>(timeout_s * 1e9);
+  while (!stopRequested()) {
+    int matched = 0;
+    dds_publication_matched_status_t pub;
+    dds_subscription_matched_status_t sub;
+    if (dds_get_publication_matched_status(endpoint, &pub) == DDS_RETCODE_OK) {
+      matched = static_cast<int>(pub.current_count);
+    } else if (dds_get_subscription_matched_status(endpoint, &sub) == DDS_RETCODE_OK) {
+      matched = static_cast<int>(sub.current_count);
+    }
+    if (matched >= count) return true;
+    if (monotonicNs() >= end) return false;
+    dds_sleepfor(DDS_MSECS(10));
+  }
+  return false;
+}
+
+namespace {
+std::atomic<bool> g_stop{false};
+extern "C" void onStopSignal(int) {
+  g_stop.store(true);
+}
+}  // namespace
+
+void installStopHandlers() {
+  struct sigaction sa {};
+  sa.sa_handler = onStopSignal;
+  sigemptyset(&sa.sa_mask);
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+}
+bool stopRequested() {
+  return g_stop.load();
+}
+void requestStop() {
+  g_stop.store(true);
+}
+
+int64_t monotonicNs() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
+}
+
+void sleepUntilMonotonic(int64_t deadline_ns) {
+  constexpr int64_t kSlice = 50'000'000;  // stop requests are seen within 50 ms
+  while (!stopRequested()) {
+    const int64_t now = monotonicNs();
+    if (now >= deadline_ns) return;
+    const int64_t target = deadline_ns - now > kSlice ? now + kSlice : deadline_ns;
+    timespec ts{static_cast<time_t>(target / 1000000000LL),
+                static_cast<long>(target % 1000000000LL)};
+    clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr);
+  }
+}
+
+}  // namespace fleetmpc::service

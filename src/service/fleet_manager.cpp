@@ -1,0 +1,584 @@
+#include "fleet_manager.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "dds_support.hpp"
+#include "dynamic_fleet.hpp"
+#include "fleetmpc/fleet/runner.hpp"
+#include "sample_validation.hpp"
+
+namespace fleetmpc::service {
+namespace {
+
+constexpr int kMaxDrones = 64;       // FleetStatus.drones bound
+constexpr int kMaxEvents = 16;       // FleetStatus.events bound
+constexpr int kMaxPlanPoints = 201;  // PredictedPlan.points bound
+constexpr int kTakeBatch = 64;
+constexpr int64_t kTargetStartSlackNs = 1000;  // start times equal to an update time count as due
+
+struct PendingTarget {
+  int64_t start_ns = 0;
+  Vec6 state = Vec6::Zero();
+};
+
+// Everything the manager knows about one configured drone.
+struct DroneSlot {
+  int spec = -1;
+  int id = 0;
+  bool joined = false;
+  bool alive = false;  // its DDS instance has a live writer
+  bool fresh = false;  // a state arrived since the last update
+  bool stale = false;
+  Vec6 state = Vec6::Zero();
+  uint64_t state_seq = 0;
+  int64_t state_stamp_ns = 0;
+  int64_t received_ns = 0;  // monotonic
+  SequenceFilter state_filter, target_filter;
+  uint32_t rejected = 0;
+  Vec6 target = Vec6::Zero();
+  bool has_target = false;
+  std::array<PendingTarget, kMaxMissionSteps> pending{};
+  int n_pending = 0;
+  uint64_t cmd_seq = 0;
+  // ROS 2 pose input: the previous pose, for the velocity estimate.
+  bool has_pose = false;
+  int64_t pose_stamp_ns = 0;
+  Vec3 pose_pos = Vec3::Zero();
+  uint64_t pose_seq = 0;
+  Entity pose_reader, cmd_vel_writer;
+};
+
+class FleetManager {
+ public:
+  FleetManager(const FleetConfig& c, const ManagerOptions& o)
+      : cfg_(c), opt_(o), fleet_(c.scenario), dds_(c.service.domain_id, names(c)) {
+    period_ns_ = static_cast<int64_t>(std::llround(cfg_.controlPeriod() * 1e9));
+    slots_.resize(cfg_.scenario.drones.size());
+    for (std::size_t i = 0; i < slots_.size(); ++i) {
+      slots_[i].spec = static_cast<int>(i);
+      slots_[i].id = cfg_.scenario.drones[i].id;
+    }
+    member_specs_.reserve(kMaxDrones);
+    member_slots_.reserve(kMaxDrones);
+    stale_slots_.reserve(kMaxDrones);
+    states_.reserve(kMaxDrones);
+    obstacles_.reserve(kMaxDrones + cfg_.scenario.obstacles.size());
+    solve_us_.reserve(1 << 16);
+    createEndpoints();
+  }
+
+  ManagerReport run();
+
+ private:
+  static TopicNames names(const FleetConfig& c) {
+    TopicNames n;
+    n.prefix = c.service.topic_prefix;
+    return n;
+  }
+  void createEndpoints();
+  DroneSlot* slotById(int64_t id) {
+    for (DroneSlot& s : slots_) {
+      if (s.id == id) return &s;
+    }
+    return nullptr;
+  }
+  void event(int64_t drone, const char* code, const char* text);
+  void takeStates();
+  void takePoses(DroneSlot& slot);
+  void acceptState(DroneSlot& slot, const fleetmpc_msg_DroneState& s, uint64_t writer);
+  void takeTargets();
+  void checkLeaves(int64_t now_ns);
+  void update(double t, int64_t fleet_now_ns, int64_t now_ns);
+  void publishCommand(DroneSlot& slot, const Vec4& u, uint8_t mode, int64_t stamp);
+  void publishStatus(double t, const ControlOutput* out, int64_t stamp, int64_t now_ns);
+
+  FleetConfig cfg_;
+  ManagerOptions opt_;
+  DynamicFleet fleet_;
+  FleetTopics dds_;
+  Entity state_reader_, target_reader_, command_writer_, status_writer_, plan_writer_;
+  Entity waitset_;
+  int64_t period_ns_ = 0;
+  std::vector<DroneSlot> slots_;
+  // Reused every update (capacity reserved up front: no allocation in the loop).
+  std::vector<int> member_specs_, member_slots_, stale_slots_;
+  std::vector<Vec6> states_, obstacles_;
+  std::vector<double> solve_us_;
+  std::array<fleetmpc_msg_DroneStatusEntry, kMaxDrones> status_entries_{};
+  std::array<fleetmpc_msg_StatusEvent, kMaxEvents> events_{};
+  uint32_t n_events_ = 0, dropped_events_ = 0;
+  std::array<fleetmpc_msg_PlanPoint, kMaxPlanPoints> plan_points_{};
+  std::vector<int64_t> reported_unknown_;
+  uint64_t updates_ = 0, deadline_misses_ = 0, status_seq_ = 0, plan_seq_ = 0;
+};
+
+void FleetManager::createEndpoints() {
+  const dds_entity_t p = dds_.participant;
+  state_reader_ = makeStateEndpoint(p, dds_.state, Role::kReader);
+  target_reader_ = makeTargetEndpoint(p, dds_.target, Role::kReader);
+  QosOptions cmd_qos;
+  cmd_qos.deadline_s = 2.0 * cfg_.controlPeriod();
+  command_writer_ = makeCommandEndpoint(p, dds_.command, Role::kWriter, cmd_qos);
+  status_writer_ = makeStatusEndpoint(p, dds_.status, Role::kWriter);
+  plan_writer_ = makePlanEndpoint(p, dds_.plan, Role::kWriter);
+  waitset_ = Entity(ddsCheck(dds_create_waitset(p), "create waitset"));
+  auto attach = [&](dds_entity_t reader) {
+    const dds_entity_t rc =
+        ddsCheck(dds_create_readcondition(reader, DDS_ANY_STATE), "read condition");
+    ddsCheck(dds_waitset_attach(waitset_, rc, reader), "waitset attach");
+  };
+  attach(state_reader_);
+  attach(target_reader_);
+  const Ros2Settings& ros = cfg_.service.ros2;
+  for (DroneSlot& s : slots_) {
+    if (ros.pose_input) {
+      const std::string name = ros2PoseTopic(ros.prefix, s.id);
+      const dds_entity_t t = ddsCheck(dds_create_topic(p, &geometry_msgs_msg_dds__PoseStamped__desc,
+                                                       name.c_str(), nullptr, nullptr),
+                                      ("create topic " + name).c_str());
+      s.pose_reader = makeRosPoseEndpoint(p, t, Role::kReader);
+      attach(s.pose_reader);
+    }
+    if (ros.cmd_vel) {
+      const std::string name = ros2CmdVelTopic(ros.prefix, s.id);
+      const dds_entity_t t = ddsCheck(
+          dds_create_topic(p, &geometry_msgs_msg_dds__Twist__desc, name.c_str(), nullptr, nullptr),
+          ("create topic " + name).c_str());
+      s.cmd_vel_writer = makeRosCmdVelEndpoint(p, t, Role::kWriter);
+    }
+  }
+}
+
+void FleetManager::event(int64_t drone, const char* code, const char* text) {
+  if (!opt_.quiet) {
+    if (drone >= 0) {
+      std::fprintf(stderr, "[serve] drone %lld: %s: %s\n", static_cast<long long>(drone), code,
+                   text);
+    } else {
+      std::fprintf(stderr, "[serve] %s: %s\n", code, text);
+    }
+  }
+  if (n_events_ == kMaxEvents) {
+    ++dropped_events_;
+    return;
+  }
+  fleetmpc_msg_StatusEvent& e = events_[n_events_++];
+  e.drone_id = drone;
+  copyText(e.code, code);
+  copyText(e.text, text);
+}
+
+void FleetManager::acceptState(DroneSlot& slot, const fleetmpc_msg_DroneState& s, uint64_t writer) {
+  char why[96];
+  if (!validState(s, cfg_.service.limits, why, sizeof why)) {
+    ++slot.rejected;
+    event(slot.id, "state_rejected", why);
+    return;
+  }
+  if (slot.state_filter.check(s.seq, writer) == SequenceFilter::Verdict::kOld) return;
+  slot.state << s.x, s.y, s.z, wrapAngle(s.psi), s.vx, s.vy;
+  slot.state_seq = s.seq;
+  slot.state_stamp_ns = s.stamp_ns;
+  slot.received_ns = monotonicNs();
+  slot.fresh = true;
+  slot.alive = true;
+  if (!slot.joined) {
+    slot.joined = true;
+    slot.stale = false;
+    // Until a target arrives the drone holds where it joined.
+    if (!slot.has_target) {
+      slot.target << slot.state.head<4>(), 0.0, 0.0;
+      slot.has_target = true;
+    }
+    std::snprintf(why, sizeof why, "joined at (%.2f, %.2f, %.2f)", s.x, s.y, s.z);
+    event(slot.id, "join", why);
+  }
+}
+
+void FleetManager::takeStates() {
+  void* samples[kTakeBatch] = {nullptr};
+  dds_sample_info_t infos[kTakeBatch];
+  for (;;) {
+    const int n = dds_take(state_reader_, samples, infos, kTakeBatch, kTakeBatch);
+    if (n <= 0) break;
+    for (int i = 0; i < n; ++i) {
+      const auto* s = static_cast<const fleetmpc_msg_DroneState*>(samples[i]);
+      fleetmpc_msg_DroneState key{};
+      if (!infos[i].valid_data) {
+        // Disposed or no live writer (liveliness lost): the drone leaves at the next check.
+        if (dds_instance_get_key(state_reader_, infos[i].instance_handle, &key) != DDS_RETCODE_OK)
+          continue;
+        s = &key;
+      }
+      DroneSlot* slot = slotById(s->drone_id);
+      if (!slot) {
+        if (std::find(reported_unknown_.begin(), reported_unknown_.end(), s->drone_id) ==
+            reported_unknown_.end()) {
+          reported_unknown_.push_back(s->drone_id);  // once per id: not the hot path
+          event(s->drone_id, "unknown_drone", "state for a drone not in the fleet configuration");
+        }
+        continue;
+      }
+      if (!infos[i].valid_data) {
+        if (infos[i].instance_state != DDS_IST_ALIVE) slot->alive = false;
+        continue;
+      }
+      acceptState(*slot, *s, infos[i].publication_handle);
+    }
+    dds_return_loan(state_reader_, samples, n);
+    if (n < kTakeBatch) break;
+  }
+}
+
+void FleetManager::takePoses(DroneSlot& slot) {
+  void* samples[8] = {nullptr};
+  dds_sample_info_t infos[8];
+  const int n = dds_take(slot.pose_reader, samples, infos, 8, 8);
+  for (int i = 0; i < n; ++i) {
+    if (!infos[i].valid_data) continue;
+    const auto& ps = *static_cast<const geometry_msgs_msg_dds__PoseStamped_*>(samples[i]);
+    const auto& q = ps.pose.orientation;
+    fleetmpc_msg_DroneState s{};
+    s.drone_id = static_cast<uint32_t>(slot.id);
+    s.seq = ++slot.pose_seq;
+    s.stamp_ns = static_cast<int64_t>(ps.header.stamp.sec) * 1000000000LL + ps.header.stamp.nanosec;
+    s.x = ps.pose.position.x;
+    s.y = ps.pose.position.y;
+    s.z = ps.pose.position.z;
+    s.psi = std::atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z));
+    // A pose has no velocity: difference successive poses, rotate into the vehicle frame.
+    const Vec3 pos(s.x, s.y, s.z);
+    const double dt = (s.stamp_ns - slot.pose_stamp_ns) * 1e-9;
+    if (slot.has_pose && dt > 1e-4 && dt < 0.5) {
+      const Vec3 vw = (pos - slot.pose_pos) / dt;
+      const double c = std::cos(s.psi), sn = std::sin(s.psi);
+      s.vx = c * vw[0] + sn * vw[1];
+      s.vy = -sn * vw[0] + c * vw[1];
+    }
+    slot.has_pose = true;
+    slot.pose_stamp_ns = s.stamp_ns;
+    slot.pose_pos = pos;
+    acceptState(slot, s, 0);
+  }
+  if (n > 0) dds_return_loan(slot.pose_reader, samples, n);
+}
+
+void FleetManager::takeTargets() {
+  void* samples[kTakeBatch] = {nullptr};
+  dds_sample_info_t infos[kTakeBatch];
+  for (;;) {
+    const int n = dds_take(target_reader_, samples, infos, kTakeBatch, kTakeBatch);
+    if (n <= 0) break;
+    for (int i = 0; i < n; ++i) {
+      if (!infos[i].valid_data) continue;  // a client that exits leaves its target in force
+      const auto& s = *static_cast<const fleetmpc_msg_DroneTarget*>(samples[i]);
+      char why[96];
+      DroneSlot* slot = slotById(s.drone_id);
+      if (!slot) {
+        std::snprintf(why, sizeof why, "target (%.2f, %.2f, %.2f) for a drone not in the fleet",
+                      s.x, s.y, s.z);
+        event(s.drone_id, "unknown_drone", why);
+        continue;
+      }
+      if (!validTarget(s, cfg_.service.limits, why, sizeof why)) {
+        ++slot->rejected;
+        event(slot->id, "target_rejected", why);
+        continue;
+      }
+      if (slot->target_filter.check(s.seq, infos[i].publication_handle) ==
+          SequenceFilter::Verdict::kOld) {
+        continue;
+      }
+      // A target cancels whatever was scheduled from its start on (start 0: now).
+      const int64_t start = s.start_ns;
+      int keep = 0;
+      while (keep < slot->n_pending && slot->pending[keep].start_ns < start) ++keep;
+      slot->n_pending = keep;
+      if (slot->n_pending == kMaxMissionSteps) {
+        event(slot->id, "target_rejected", "too many scheduled targets");
+        continue;
+      }
+      PendingTarget& p = slot->pending[slot->n_pending++];
+      p.start_ns = start;
+      p.state << s.x, s.y, s.z, s.psi, s.vx, s.vy;
+    }
+    dds_return_loan(target_reader_, samples, n);
+    if (n < kTakeBatch) break;
+  }
+}
+
+void FleetManager::checkLeaves(int64_t now_ns) {
+  const auto timeout = static_cast<int64_t>(cfg_.service.state_timeout * 1e9);
+  const auto stale_after = static_cast<int64_t>(cfg_.service.stale_after * 1e9);
+  for (DroneSlot& s : slots_) {
+    if (!s.joined) continue;
+    const int64_t age = now_ns - s.received_ns;
+    // In lock-step the simulator waits for the manager: wall-clock age means nothing there.
+    const bool timed_out = !opt_.lockstep && age > timeout;
+    if (!s.alive || timed_out) {
+      s.joined = false;
+      s.fresh = false;
+      s.stale = false;
+      // The sequence filter stays: the same writer continues its numbers when the drone rejoins.
+      event(s.id, "leave",
+            !s.alive ? "state writer gone (disposed or liveliness lost)" : "state timeout");
+      continue;
+    }
+    const bool stale = !opt_.lockstep && age > stale_after;
+    if (stale != s.stale) {
+      s.stale = stale;
+      event(s.id, stale ? "stale" : "fresh",
+            stale ? "state too old: hover, static obstacle" : "state fresh again");
+    }
+  }
+}
+
+void FleetManager::publishCommand(DroneSlot& slot, const Vec4& u, uint8_t mode, int64_t stamp) {
+  fleetmpc_msg_VelocityCommand c{};
+  c.drone_id = static_cast<uint32_t>(slot.id);
+  c.seq = ++slot.cmd_seq;
+  c.stamp_ns = stamp;
+  c.state_seq = slot.state_seq;
+  c.u_f = u[0];
+  c.u_s = u[1];
+  c.u_z = u[2];
+  c.u_psi = u[3];
+  c.mode = mode;
+  dds_write(command_writer_, &c);
+  if (slot.cmd_vel_writer.get() > 0) {
+    geometry_msgs_msg_dds__Twist_ tw{};
+    tw.linear.x = u[0];
+    tw.linear.y = u[1];
+    tw.linear.z = u[2];
+    tw.angular.z = u[3];
+    dds_write(slot.cmd_vel_writer, &tw);
+  }
+}
+
+void FleetManager::update(double t, int64_t fleet_now_ns, int64_t now_ns) {
+  member_specs_.clear();
+  stale_slots_.clear();
+  for (std::size_t i = 0; i < slots_.size(); ++i) {
+    DroneSlot& s = slots_[i];
+    if (!s.joined) continue;
+    // Scheduled targets that are due replace the current one.
+    int due = 0;
+    while (due < s.n_pending && s.pending[due].start_ns <= fleet_now_ns + kTargetStartSlackNs)
+      ++due;
+    if (due > 0) {
+      s.target = s.pending[due - 1].state;
+      s.has_target = true;
+      std::move(s.pending.begin() + due, s.pending.begin() + s.n_pending, s.pending.begin());
+      s.n_pending -= due;
+    }
+    if (s.stale) {
+      stale_slots_.push_back(static_cast<int>(i));
+    } else {
+      member_specs_.push_back(s.spec);
+    }
+  }
+  const int rebuilds = fleet_.rebuilds();
+  if (fleet_.setMembers(member_specs_, static_cast<int>(stale_slots_.size()))) {
+    char text[96];
+    std::snprintf(text, sizeof text, "%zu drones in the OCP, %zu stale (%s)", member_specs_.size(),
+                  stale_slots_.size(), fleet_.rebuilds() != rebuilds ? "rebuilt" : "in place");
+    event(-1, "resize", text);
+  }
+  // The controller's order (kept drones first, then those that joined); slot i has spec i.
+  member_slots_.assign(fleet_.members().begin(), fleet_.members().end());
+  const ControlOutput* out = nullptr;
+  if (!fleet_.empty()) {
+    states_.resize(member_slots_.size());
+    for (std::size_t m = 0; m < member_slots_.size(); ++m) {
+      const DroneSlot& s = slots_[member_slots_[m]];
+      states_[m] = s.state;
+      fleet_.setTarget(static_cast<int>(m), s.target);
+    }
+    obstacles_.clear();
+    for (const ObstacleSpec& o : cfg_.scenario.obstacles) {
+      Vec6 ob;
+      ob << o.position + t * o.velocity, o.velocity;  // constant velocity from t = 0, as `run`
+      obstacles_.push_back(ob);
+    }
+    for (int i : stale_slots_) {
+      Vec6 ob;
+      ob << slots_[i].state.head<3>(), Vec3::Zero();
+      obstacles_.push_back(ob);
+    }
+    out = &fleet_.update(t, states_, obstacles_);
+    if (solve_us_.size() < solve_us_.capacity()) solve_us_.push_back(out->info.solve_time_us);
+    if (out->hover_failsafe) event(-1, "hover_failsafe", toString(out->info.status));
+  }
+  const int64_t stamp = opt_.lockstep ? fleet_now_ns : wallNs();
+  for (std::size_t m = 0; m < member_slots_.size(); ++m) {
+    publishCommand(
+        slots_[member_slots_[m]], out->commands[m],
+        out->hover_failsafe ? fleetmpc_msg_MODE_HOVER_FAILSAFE : fleetmpc_msg_MODE_TRACKING, stamp);
+  }
+  for (int i : stale_slots_)
+    publishCommand(slots_[i], Vec4::Zero(), fleetmpc_msg_MODE_HOVER_STALE, stamp);
+  ++updates_;
+  publishStatus(t, out, stamp, now_ns);
+  for (DroneSlot& s : slots_) s.fresh = false;
+}
+
+void FleetManager::publishStatus(double t, const ControlOutput* out, int64_t stamp,
+                                 int64_t now_ns) {
+  fleetmpc_msg_FleetStatus st{};
+  st.manager_id = static_cast<uint32_t>(cfg_.service.manager_id);
+  st.seq = ++status_seq_;
+  st.stamp_ns = stamp;
+  st.t = t;
+  st.solve_us = out ? out->info.solve_time_us : 0.0;
+  st.residual = out ? out->info.residual : 0.0;
+  copyText(st.solve_status, out ? toString(out->info.status) : "no_drones");
+  st.deadline_misses = deadline_misses_;
+  st.updates = updates_;
+  uint32_t n = 0;
+  auto entry = [&](const DroneSlot& s, uint8_t mode, const Vec4& u) {
+    fleetmpc_msg_DroneStatusEntry& e = status_entries_[n++];
+    e.drone_id = static_cast<uint32_t>(s.id);
+    e.mode = mode;
+    e.state_seq = s.state_seq;
+    for (int k = 0; k < 6; ++k) e.state[k] = s.state[k];
+    for (int k = 0; k < 4; ++k) {
+      e.command[k] = u[k];
+      e.ref[k] = s.target[k];
+    }
+    e.state_age_s = (now_ns - s.received_ns) * 1e-9;
+    e.rejected_samples = s.rejected;
+    e.discarded_old_seq = s.state_filter.discardedOld() + s.target_filter.discardedOld();
+    e.seq_gaps = s.state_filter.gaps();
+  };
+  for (std::size_t m = 0; m < member_slots_.size(); ++m) {
+    entry(slots_[member_slots_[m]],
+          out->hover_failsafe ? fleetmpc_msg_MODE_HOVER_FAILSAFE : fleetmpc_msg_MODE_TRACKING,
+          out->commands[m]);
+  }
+  for (int i : stale_slots_) entry(slots_[i], fleetmpc_msg_MODE_HOVER_STALE, Vec4::Zero());
+  st.drones._buffer = status_entries_.data();
+  st.drones._length = n;
+  st.drones._maximum = kMaxDrones;
+  st.drones._release = false;
+  if (dropped_events_ > 0 && n_events_ == kMaxEvents) {
+    char text[64];
+    std::snprintf(text, sizeof text, "%u more events dropped", dropped_events_);
+    copyText(events_[kMaxEvents - 1].code, "events_dropped");
+    copyText(events_[kMaxEvents - 1].text, text);
+    events_[kMaxEvents - 1].drone_id = -1;
+  }
+  st.events._buffer = events_.data();
+  st.events._length = n_events_;
+  st.events._maximum = kMaxEvents;
+  st.events._release = false;
+  dds_write(status_writer_, &st);
+  n_events_ = 0;
+  dropped_events_ = 0;
+
+  if (!out) return;
+  const FleetController& fc = fleet_.controller();
+  const int stages = std::min(fc.solver().stages(), kMaxPlanPoints - 1);
+  for (std::size_t m = 0; m < member_slots_.size(); ++m) {
+    fleetmpc_msg_PredictedPlan plan{};
+    plan.drone_id = static_cast<uint32_t>(slots_[member_slots_[m]].id);
+    plan.seq = ++plan_seq_;
+    plan.stamp_ns = stamp;
+    plan.stage_dt = fc.solver().dtau();
+    for (int k = 0; k <= stages; ++k) {
+      const Vec3 p = fc.predictedPosition(static_cast<int>(m), k);
+      plan_points_[k] = {p[0], p[1], p[2]};
+    }
+    plan.points._buffer = plan_points_.data();
+    plan.points._length = static_cast<uint32_t>(stages + 1);
+    plan.points._maximum = kMaxPlanPoints;
+    plan.points._release = false;
+    dds_write(plan_writer_, &plan);
+  }
+}
+
+ManagerReport FleetManager::run() {
+  const int64_t start = monotonicNs();
+  const int64_t end =
+      opt_.duration_s > 0 ? start + static_cast<int64_t>(opt_.duration_s * 1e9) : INT64_MAX;
+  int64_t next_due = start;
+  int64_t last_lockstep_stamp = INT64_MIN;
+  bool started_lockstep = false;
+  std::array<dds_attach_t, 4> triggered{};
+  if (!opt_.quiet) {
+    std::fprintf(stderr, "[serve] domain %d, %zu configured drones, period %.3f s%s\n",
+                 cfg_.service.domain_id, slots_.size(), cfg_.controlPeriod(),
+                 opt_.lockstep ? ", lock-step" : "");
+  }
+  while (!stopRequested()) {
+    int64_t now = monotonicNs();
+    if (now >= end) break;
+    // Bounded waits: a stop request and the next deadline are never missed by more than 50 ms.
+    int64_t wait = 50'000'000;
+    if (!opt_.lockstep) wait = std::min(wait, std::max<int64_t>(0, next_due - now));
+    dds_waitset_wait(waitset_, triggered.data(), triggered.size(), wait);
+    takeStates();
+    takeTargets();
+    for (DroneSlot& s : slots_) {
+      if (s.pose_reader.get() > 0) takePoses(s);
+    }
+    now = monotonicNs();
+    checkLeaves(now);
+    if (opt_.lockstep) {
+      // Start once every configured drone joined (as `run` starts with all of them), then run
+      // one update per simulated step, when every joined drone has its new state.
+      bool all_joined = true, all_fresh = true, any = false;
+      int64_t stamp = INT64_MIN;
+      for (const DroneSlot& s : slots_) {
+        all_joined = all_joined && s.joined;
+        if (!s.joined) continue;
+        any = true;
+        all_fresh = all_fresh && s.fresh && s.state_stamp_ns > last_lockstep_stamp;
+        stamp = std::max(stamp, s.state_stamp_ns);
+      }
+      started_lockstep = started_lockstep || all_joined;
+      if (started_lockstep && any && all_fresh) {
+        update(stamp * 1e-9, stamp, now);
+        last_lockstep_stamp = stamp;
+        if (opt_.after_update) opt_.after_update(updates_);
+      }
+      continue;
+    }
+    if (now < next_due) continue;
+    // Also without drones: the status (and its events, e.g. a target for an unknown drone) goes
+    // out.
+    update((next_due - start) * 1e-9, wallNs(), now);
+    if (opt_.after_update) opt_.after_update(updates_);
+    // Absolute deadlines: the schedule never drifts; an update that ends after the next deadline
+    // is a miss, and the deadlines it overran are skipped (not run late in a burst).
+    next_due += period_ns_;
+    const int64_t finished = monotonicNs();
+    while (next_due <= finished) {
+      ++deadline_misses_;
+      next_due += period_ns_;
+    }
+  }
+  ManagerReport r;
+  r.updates = updates_;
+  r.deadline_misses = deadline_misses_;
+  r.rebuilds = static_cast<uint64_t>(fleet_.rebuilds());
+  r.in_place_resizes = static_cast<uint64_t>(fleet_.inPlaceResizes());
+  const Percentiles p = percentiles(solve_us_);
+  r.solve_us_p50 = p.median;
+  r.solve_us_p99 = p.p99;
+  r.solve_us_max = p.max;
+  return r;
+}
+
+}  // namespace
+
+ManagerReport runFleetManager(const FleetConfig& config, const ManagerOptions& options) {
+  FleetManager m(config, options);
+  return m.run();
+}
+
+}  // namespace fleetmpc::service

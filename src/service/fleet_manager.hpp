@@ -1,0 +1,29 @@
+#pragma once
+// `fleetmpc serve`: the fleet manager over DDS.
+#include <cstdint>
+#include <functional>
+
+#include "service_config.hpp"
+
+namespace fleetmpc::service {
+
+struct ManagerOptions {
+  double duration_s = 0.0;  ///< stop after this long (wall time); 0: until SIGINT/SIGTERM
+  /// Lock-step with `fleetmpc sim --lockstep`: an update runs when every joined drone has a new
+  /// state, at the time stamped in it (simulated time), instead of on the monotonic clock.
+  bool lockstep = false;
+  bool quiet = false;
+  /// Called on the manager's thread after every update with the number of updates so far (tests:
+  /// e.g. the allocation check of the steady-state loop). Empty: nothing is called.
+  std::function<void(uint64_t)> after_update;
+};
+
+struct ManagerReport {
+  uint64_t updates = 0, deadline_misses = 0, rebuilds = 0, in_place_resizes = 0;
+  double solve_us_p50 = 0, solve_us_p99 = 0, solve_us_max = 0;
+};
+
+/// Runs the manager until the duration ends or a stop is requested.
+ManagerReport runFleetManager(const FleetConfig& config, const ManagerOptions& options);
+
+}  // namespace fleetmpc::service

@@ -1,0 +1,254 @@
+// The DDS service's command-line group: sim, serve, target, mission, status, record.
+#include <cstdio>
+#include <memory>
+
+#include "clients.hpp"
+#include "commands.hpp"
+#include "dds_support.hpp"
+#include "drone_simulator.hpp"
+#include "fleet_manager.hpp"
+#include "fleetmpc/fleet/runner.hpp"
+#include "service_config.hpp"
+
+namespace fleetmpc {
+namespace {
+
+using namespace fleetmpc::service;
+
+// Options every service command shares: where to talk.
+struct Where {
+  std::string config;
+  int domain = -1;  // -1: from the config (or 0)
+  std::string prefix;
+};
+
+void addWhere(CLI::App* cmd, Where& w, bool config_required) {
+  auto* c = cmd->add_option("--config", w.config, "fleet configuration (FLEET.yaml)");
+  if (config_required) c->required();
+  cmd->add_option("--domain", w.domain, "DDS domain id (overrides service.domain_id)")
+      ->check(CLI::Range(0, 230));
+  cmd->add_option("--topic-prefix", w.prefix, "topic name prefix (overrides service.topic_prefix)");
+}
+
+FleetConfig loadWith(const Where& w) {
+  FleetConfig c = loadFleetConfig(w.config);
+  if (w.domain >= 0) c.service.domain_id = w.domain;
+  if (!w.prefix.empty()) c.service.topic_prefix = w.prefix;
+  return c;
+}
+
+Endpoint endpointOf(const Where& w) {
+  Endpoint ep;
+  if (!w.config.empty()) {
+    const FleetConfig c = loadWith(w);
+    ep.domain_id = c.service.domain_id;
+    ep.topic_prefix = c.service.topic_prefix;
+  } else {
+    if (w.domain >= 0) ep.domain_id = w.domain;
+    if (!w.prefix.empty()) ep.topic_prefix = w.prefix;
+  }
+  return ep;
+}
+
+}  // namespace
+
+void addServiceCommands(CLI::App& app, int& exit_code) {
+  // --- serve ---
+  struct ServeArgs {
+    Where where;
+    double duration = 0.0, period = 0.0;
+    bool lockstep = false, quiet = false;
+  };
+  auto sa = std::make_shared<ServeArgs>();
+  CLI::App* serve =
+      app.add_subcommand("serve", "fleet manager: states and targets in, commands out (DDS)");
+  addWhere(serve, sa->where, true);
+  serve
+      ->add_option("--duration", sa->duration,
+                   "stop after this many seconds (0: on SIGINT/SIGTERM)")
+      ->check(CLI::NonNegativeNumber);
+  serve->add_option("--period", sa->period, "control period [s] (overrides the configuration)")
+      ->check(CLI::PositiveNumber);
+  serve->add_flag("--lockstep", sa->lockstep,
+                  "update on each new set of states (with sim --lockstep)");
+  serve->add_flag("--quiet", sa->quiet, "no event lines on stderr");
+  serve->callback([sa, &exit_code] {
+    FleetConfig c = loadWith(sa->where);
+    if (sa->period > 0) {
+      c.scenario.solver.sampling_period = sa->period;
+      c.scenario.validate();
+    }
+    installStopHandlers();
+    ManagerOptions o;
+    o.duration_s = sa->duration;
+    o.lockstep = sa->lockstep;
+    o.quiet = sa->quiet;
+    const ManagerReport r = runFleetManager(c, o);
+    std::printf(
+        "serve: %llu updates, %llu deadline misses, %llu controller rebuilds, %llu in-place "
+        "resizes, solve us p50 %.0f p99 %.0f max %.0f\n",
+        static_cast<unsigned long long>(r.updates),
+        static_cast<unsigned long long>(r.deadline_misses),
+        static_cast<unsigned long long>(r.rebuilds),
+        static_cast<unsigned long long>(r.in_place_resizes), r.solve_us_p50, r.solve_us_p99,
+        r.solve_us_max);
+    exit_code = 0;
+  });
+
+  // --- sim ---
+  struct SimArgs {
+    Where where;
+    double duration = 0.0, period = 0.0;
+    bool lockstep = false, paced = false, quiet = false;
+  };
+  auto si = std::make_shared<SimArgs>();
+  CLI::App* sim = app.add_subcommand("sim", "simulated drones: states out, commands in (DDS)");
+  addWhere(sim, si->where, true);
+  sim->add_option("--duration", si->duration,
+                  "stop after this many seconds (simulated with --lockstep; 0: on a signal)")
+      ->check(CLI::NonNegativeNumber);
+  sim->add_option("--period", si->period,
+                  "control period [s] for --lockstep (overrides the configuration)")
+      ->check(CLI::PositiveNumber);
+  sim->add_flag("--lockstep", si->lockstep, "step with the manager (deterministic, as `run`)");
+  sim->add_flag("--paced", si->paced, "with --lockstep: one step per control period of wall time");
+  sim->add_flag("--quiet", si->quiet, "no summary line");
+  sim->callback([si, &exit_code] {
+    FleetConfig c = loadWith(si->where);
+    if (si->period > 0) {
+      c.scenario.solver.sampling_period = si->period;
+      c.scenario.validate();
+    }
+    if (si->paced && !si->lockstep) throw InputError("--paced: needs --lockstep");
+    installStopHandlers();
+    SimulatorOptions o;
+    o.duration_s = si->duration;
+    o.lockstep = si->lockstep;
+    o.paced = si->paced;
+    o.quiet = si->quiet;
+    const SimulatorReport r = runDroneSimulator(c, o);
+    const Percentiles p = percentiles(r.latency_us);
+    if (!si->quiet) {
+      std::printf(
+          "sim: %ld steps, %ld watchdog hovers, latency state->command us p50 %.0f p99 %.0f "
+          "max %.0f (%zu samples)\n",
+          r.steps, r.watchdog_hovers, p.median, p.p99, p.max, r.latency_us.size());
+    }
+    exit_code = 0;
+  });
+
+  // --- target ---
+  struct TargetArgs {
+    Where where;
+    int drone = -1;
+    std::string pos;
+    double wait = 5.0;
+  };
+  auto ta = std::make_shared<TargetArgs>();
+  CLI::App* target = app.add_subcommand("target", "set one drone's target (DDS)");
+  addWhere(target, ta->where, false);
+  target->add_option("--drone", ta->drone, "drone id")->required()->check(CLI::NonNegativeNumber);
+  target->add_option("--pos", ta->pos, "x,y,z[,yaw] in metres and radians")->required();
+  target->add_option("--wait", ta->wait, "seconds to wait for a fleet manager")
+      ->check(CLI::PositiveNumber);
+  target->callback([ta, &exit_code] {
+    const Vec6 x = parsePosition(ta->pos);
+    const Endpoint ep = endpointOf(ta->where);
+    if (!publishTarget(ep, ta->drone, x, ta->wait)) {
+      std::fprintf(stderr, "fleetmpc target: no fleet manager on domain %d within %.1f s\n",
+                   ep.domain_id, ta->wait);
+      exit_code = 1;
+      return;
+    }
+    std::printf("target for drone %d: (%.3f, %.3f, %.3f, yaw %.3f)\n", ta->drone, x[0], x[1], x[2],
+                x[3]);
+    exit_code = 0;
+  });
+
+  // --- mission ---
+  struct MissionArgs {
+    Where where;
+    std::string file;
+    double t0 = -1.0, lead = 0.5, duration = 0.0;
+    bool quiet = false;
+  };
+  auto ma = std::make_shared<MissionArgs>();
+  CLI::App* mission = app.add_subcommand("mission", "publish a timed target schedule (DDS)");
+  mission->add_option("mission", ma->file, "mission YAML file")->required();
+  addWhere(mission, ma->where, false);
+  mission
+      ->add_option(
+          "--t0", ma->t0,
+          "fleet-clock time [s] of mission time 0 (0 with --lockstep runs; default: now + lead)")
+      ->check(CLI::NonNegativeNumber);
+  mission->add_option("--lead", ma->lead, "default t0 = now + lead [s]")
+      ->check(CLI::NonNegativeNumber);
+  mission->add_option("--duration", ma->duration, "keep the schedule published this long [s]")
+      ->check(CLI::NonNegativeNumber);
+  mission->add_flag("--quiet", ma->quiet, "no summary line");
+  mission->callback([ma, &exit_code] {
+    const Mission m = loadMission(ma->file);
+    const Endpoint ep = endpointOf(ma->where);
+    installStopHandlers();
+    const int64_t t0 =
+        ma->t0 >= 0 ? std::llround(ma->t0 * 1e9) : wallNs() + std::llround(ma->lead * 1e9);
+    runMission(ep, m, t0, ma->duration, ma->quiet);
+    exit_code = 0;
+  });
+
+  // --- status ---
+  struct StatusArgs {
+    Where where;
+    double refresh = 0.5, duration = 0.0, wait = 5.0;
+    bool once = false;
+  };
+  auto st = std::make_shared<StatusArgs>();
+  CLI::App* status = app.add_subcommand("status", "show the fleet status (DDS), a line per drone");
+  addWhere(status, st->where, false);
+  status->add_option("--refresh", st->refresh, "seconds between refreshes")
+      ->check(CLI::PositiveNumber);
+  status->add_option("--duration", st->duration, "stop after this many seconds")
+      ->check(CLI::NonNegativeNumber);
+  status->add_flag("--once", st->once, "print the next status and exit");
+  status->add_option("--wait", st->wait, "with --once: seconds to wait for a status")
+      ->check(CLI::PositiveNumber);
+  status->callback([st, &exit_code] {
+    const Endpoint ep = endpointOf(st->where);
+    installStopHandlers();
+    const bool got = runStatus(ep, st->refresh, st->duration, st->once, st->wait);
+    if (st->once && !got) {
+      std::fprintf(stderr, "fleetmpc status: no fleet status on domain %d within %.1f s\n",
+                   ep.domain_id, st->wait);
+      exit_code = 1;
+      return;
+    }
+    exit_code = 0;
+  });
+
+  // --- record ---
+  struct RecordArgs {
+    Where where;
+    RecordOptions opt;
+  };
+  auto ra = std::make_shared<RecordArgs>();
+  CLI::App* record =
+      app.add_subcommand("record", "record the fleet's updates as trajectory.csv and summary.json");
+  addWhere(record, ra->where, false);
+  record->add_option("--out", ra->opt.out_dir, "output directory")->required();
+  record->add_option("--name", ra->opt.name, "scenario name in summary.json");
+  record->add_option("--duration", ra->opt.duration_s, "stop after this many seconds")
+      ->check(CLI::NonNegativeNumber);
+  record->add_option("--updates", ra->opt.updates, "stop after this many updates")
+      ->check(CLI::NonNegativeNumber);
+  record->add_option("--idle", ra->opt.idle_s, "stop when no status came for this many seconds")
+      ->check(CLI::NonNegativeNumber);
+  record->callback([ra, &exit_code] {
+    const Endpoint ep = endpointOf(ra->where);
+    installStopHandlers();
+    const long n = runRecord(ep, ra->opt);
+    std::printf("record: %ld updates written to %s\n", n, ra->opt.out_dir.c_str());
+    exit_code = n > 0 ? 0 : 1;
+  });
+}
+
+}  // namespace fleetmpc

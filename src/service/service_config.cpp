@@ -1,0 +1,237 @@
+#include "service_config.hpp"
+
+#include <yaml-cpp/yaml.h>
+
+#include <cctype>
+#include <cmath>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+namespace fleetmpc::service {
+namespace {
+
+std::string readFile(const std::string& path, const char* what) {
+  std::ifstream in(path);
+  if (!in) throw ConfigError(path + ": cannot open the " + what);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// Same message style as the scenario reader: FILE: KEY: fault (value, line).
+class Keys {
+ public:
+  explicit Keys(std::string source) : source_(std::move(source)) {}
+  [[noreturn]] void fail(const std::string& key, const std::string& fault) const {
+    throw ConfigError(source_ + ": " + key + ": " + fault);
+  }
+  static std::string describe(const YAML::Node& n) {
+    std::string what = n.IsScalar()     ? "'" + n.Scalar() + "'"
+                       : n.IsSequence() ? "a list"
+                       : n.IsMap()      ? "a map"
+                                        : "nothing";
+    if (n.Mark().line >= 0) what += " (line " + std::to_string(n.Mark().line + 1) + ")";
+    return what;
+  }
+  void allowed(const YAML::Node& n, const std::string& path, const std::set<std::string>& keys,
+               const std::set<std::string>& required = {}) const {
+    if (!n.IsMap()) fail(path, "must be a map, got " + describe(n));
+    for (const auto& kv : n) {
+      const std::string k = kv.first.as<std::string>();
+      if (!keys.count(k)) {
+        std::string list;
+        for (const auto& a : keys) list += (list.empty() ? "" : ", ") + a;
+        fail(path + "." + k, "unknown key (allowed: " + list + ")");
+      }
+    }
+    for (const auto& r : required) {
+      if (!n[r]) fail(path + "." + r, "missing required key");
+    }
+  }
+  double number(const YAML::Node& n, const std::string& path, double lo, double hi,
+                bool lo_open = false) const {
+    double v = 0.0;
+    bool ok = n.IsScalar();
+    if (ok) {
+      try {
+        v = n.as<double>();
+      } catch (const YAML::Exception&) {
+        ok = false;
+      }
+    }
+    if (!ok) fail(path, "must be a number, got " + describe(n));
+    if (!std::isfinite(v)) fail(path, "must be finite, got " + describe(n));
+    if (v < lo || v > hi || (lo_open && v == lo)) {
+      std::ostringstream range;
+      range << (lo_open ? "(" : "[") << lo << ", " << hi << "]";
+      fail(path, "must be in " + range.str() + ", got " + describe(n));
+    }
+    return v;
+  }
+  int integer(const YAML::Node& n, const std::string& path, long lo, long hi) const {
+    long v = 0;
+    bool ok = n.IsScalar();
+    if (ok) {
+      try {
+        v = n.as<long>();
+      } catch (const YAML::Exception&) {
+        ok = false;
+      }
+    }
+    if (!ok) fail(path, "must be an integer, got " + describe(n));
+    if (v < lo || v > hi) {
+      fail(path, "must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) +
+                     "], got " + describe(n));
+    }
+    return static_cast<int>(v);
+  }
+  bool boolean(const YAML::Node& n, const std::string& path) const {
+    try {
+      if (n.IsScalar()) return n.as<bool>();
+    } catch (const YAML::Exception&) {
+    }
+    fail(path, "must be true or false, got " + describe(n));
+  }
+  std::string text(const YAML::Node& n, const std::string& path) const {
+    if (!n.IsScalar()) fail(path, "must be a string, got " + describe(n));
+    return n.Scalar();
+  }
+
+ private:
+  std::string source_;
+};
+
+constexpr double kBig = 1e6;
+
+void readService(const Keys& k, const YAML::Node& n, FleetConfig& c) {
+  const std::string p = "service";
+  k.allowed(
+      n, p,
+      {"domain_id", "topic_prefix", "manager_id", "control_period", "state_rate", "stale_after",
+       "state_timeout", "watchdog", "liveliness_lease", "sim_latency", "limits", "ros2"});
+  ServiceSettings& s = c.service;
+  if (n["domain_id"]) s.domain_id = k.integer(n["domain_id"], p + ".domain_id", 0, 230);
+  if (n["topic_prefix"]) s.topic_prefix = k.text(n["topic_prefix"], p + ".topic_prefix");
+  if (n["manager_id"]) s.manager_id = k.integer(n["manager_id"], p + ".manager_id", 0, 1 << 30);
+  if (n["control_period"]) {
+    c.scenario.solver.sampling_period =
+        k.number(n["control_period"], p + ".control_period", 0.0, 10.0, true);
+  }
+  if (n["state_rate"])
+    s.state_rate = k.number(n["state_rate"], p + ".state_rate", 0.0, 10000.0, true);
+  if (n["stale_after"])
+    s.stale_after = k.number(n["stale_after"], p + ".stale_after", 0.0, kBig, true);
+  if (n["state_timeout"]) {
+    s.state_timeout = k.number(n["state_timeout"], p + ".state_timeout", 0.0, kBig, true);
+  }
+  if (s.state_timeout < s.stale_after) {
+    k.fail(p + ".state_timeout", "must be >= stale_after (" + std::to_string(s.stale_after) +
+                                     "), got " + std::to_string(s.state_timeout));
+  }
+  if (n["watchdog"]) s.watchdog = k.number(n["watchdog"], p + ".watchdog", 0.0, kBig, true);
+  if (n["liveliness_lease"]) {
+    s.liveliness_lease = k.number(n["liveliness_lease"], p + ".liveliness_lease", 0.0, kBig, true);
+  }
+  if (n["sim_latency"]) s.sim_latency = k.number(n["sim_latency"], p + ".sim_latency", 0.0, 10.0);
+  if (const YAML::Node l = n["limits"]) {
+    k.allowed(l, p + ".limits", {"max_abs_position", "max_speed"});
+    if (l["max_abs_position"]) {
+      s.limits.max_abs_position =
+          k.number(l["max_abs_position"], p + ".limits.max_abs_position", 0.0, kBig, true);
+    }
+    if (l["max_speed"]) {
+      s.limits.max_speed = k.number(l["max_speed"], p + ".limits.max_speed", 0.0, kBig, true);
+    }
+  }
+  if (const YAML::Node r = n["ros2"]) {
+    k.allowed(r, p + ".ros2", {"cmd_vel", "pose_input", "prefix"});
+    if (r["cmd_vel"]) s.ros2.cmd_vel = k.boolean(r["cmd_vel"], p + ".ros2.cmd_vel");
+    if (r["pose_input"]) s.ros2.pose_input = k.boolean(r["pose_input"], p + ".ros2.pose_input");
+    if (r["prefix"]) s.ros2.prefix = k.text(r["prefix"], p + ".ros2.prefix");
+  }
+  for (const char ch : s.topic_prefix + s.ros2.prefix) {
+    if (!(std::isalnum(static_cast<unsigned char>(ch)) || ch == '_' || ch == '/')) {
+      k.fail(p, "topic prefixes may hold letters, digits, '_' and '/' only, got '" +
+                    s.topic_prefix + "' / '" + s.ros2.prefix + "'");
+    }
+  }
+}
+
+}  // namespace
+
+FleetConfig parseFleetConfig(const std::string& yaml_text, const std::string& source) {
+  FleetConfig c;
+  c.scenario = parseScenario(yaml_text, source);  // ignores `service:`
+  const YAML::Node root = YAML::Load(yaml_text);  // valid: parseScenario read it
+  const Keys k(source);
+  if (root["service"]) readService(k, root["service"], c);
+  if (c.scenario.drones.size() > 64) {
+    k.fail("drones", "the service handles at most 64 drones, got " +
+                         std::to_string(c.scenario.drones.size()));
+  }
+  c.scenario.validate();  // control_period may have changed the sampling period
+  return c;
+}
+
+FleetConfig loadFleetConfig(const std::string& path) {
+  return parseFleetConfig(readFile(path, "fleet configuration"), path);
+}
+
+Mission parseMission(const std::string& yaml_text, const std::string& source) {
+  const Keys k(source);
+  YAML::Node root;
+  try {
+    root = YAML::Load(yaml_text);
+  } catch (const YAML::Exception& e) {
+    throw ConfigError(source + ": not valid YAML: " + e.what());
+  }
+  if (!root.IsMap()) k.fail("(top level)", "must be a map, got " + Keys::describe(root));
+  k.allowed(root, "mission", {"name", "drones"}, {"name", "drones"});
+  Mission m;
+  m.name = k.text(root["name"], "name");
+  const YAML::Node ds = root["drones"];
+  if (!ds.IsSequence() || ds.size() == 0) {
+    k.fail("drones", "must be a non-empty list, got " + Keys::describe(ds));
+  }
+  std::set<int> ids;
+  for (std::size_t i = 0; i < ds.size(); ++i) {
+    const std::string p = "drones[" + std::to_string(i) + "]";
+    k.allowed(ds[i], p, {"id", "targets"}, {"id", "targets"});
+    MissionDrone d;
+    d.id = k.integer(ds[i]["id"], p + ".id", 0, 1 << 30);
+    if (!ids.insert(d.id).second) k.fail(p + ".id", "duplicate drone id " + std::to_string(d.id));
+    const YAML::Node ts = ds[i]["targets"];
+    if (!ts.IsSequence() || ts.size() == 0 || ts.size() > kMaxMissionSteps) {
+      k.fail(p + ".targets", "must be a list of 1 to " + std::to_string(kMaxMissionSteps) +
+                                 " {t, state}, got " + Keys::describe(ts));
+    }
+    for (std::size_t j = 0; j < ts.size(); ++j) {
+      const std::string tp = p + ".targets[" + std::to_string(j) + "]";
+      k.allowed(ts[j], tp, {"t", "state"}, {"t", "state"});
+      MissionStep s;
+      s.t = k.number(ts[j]["t"], tp + ".t", 0.0, kBig);
+      if (!d.steps.empty() && !(s.t > d.steps.back().t)) {
+        k.fail(tp + ".t", "must increase, got " + Keys::describe(ts[j]["t"]));
+      }
+      const YAML::Node st = ts[j]["state"];
+      if (!st.IsSequence() || (st.size() != 4 && st.size() != 6)) {
+        k.fail(tp + ".state",
+               "must be [x, y, z, psi] or [x, y, z, psi, vx, vy], got " + Keys::describe(st));
+      }
+      for (std::size_t e = 0; e < st.size(); ++e) {
+        s.state[static_cast<int>(e)] =
+            k.number(st[e], tp + ".state[" + std::to_string(e) + "]", -kBig, kBig);
+      }
+      d.steps.push_back(s);
+    }
+    m.drones.push_back(d);
+  }
+  return m;
+}
+
+Mission loadMission(const std::string& path) {
+  return parseMission(readFile(path, "mission file"), path);
+}
+
+}  // namespace fleetmpc::service

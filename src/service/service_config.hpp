@@ -1,0 +1,68 @@
+#pragma once
+// The `service:` section of a FLEET.yaml (the rest is an ordinary scenario) and the mission format.
+#include <string>
+#include <vector>
+
+#include "fleetmpc/fleet/scenario.hpp"
+
+namespace fleetmpc::service {
+
+/// Limits a state sample must respect to be accepted (a mocap glitch or a unit error is rejected
+/// instead of flown on).
+struct StateLimits {
+  double max_abs_position = 100.0;  ///< [m] per axis, > 0
+  double max_speed = 20.0;          ///< [m/s] |vx|, |vy|, > 0
+};
+
+struct Ros2Settings {
+  bool cmd_vel = false;     ///< also publish rt/<prefix><id>/cmd_vel (geometry_msgs Twist)
+  bool pose_input = false;  ///< read states from rt/<prefix><id>/pose (geometry_msgs PoseStamped)
+  std::string prefix = "drone";
+};
+
+/// Settings of the DDS layer. Ranges in comments; FLEET.yaml keys have the same names.
+struct ServiceSettings {
+  int domain_id = 0;  ///< [0, 230]: ports are 7400 + 250 * domain + ...
+  std::string topic_prefix = "fleetmpc/";
+  int manager_id = 0;             ///< FleetStatus key, >= 0
+  double state_rate = 100.0;      ///< [Hz] simulator state publication, > 0
+  double stale_after = 0.3;       ///< [s] older state: hover, static obstacle for the others
+  double state_timeout = 1.0;     ///< [s] older state: the drone leaves, >= stale_after
+  double watchdog = 0.25;         ///< [s] simulator: hover without a command this long
+  double liveliness_lease = 0.5;  ///< [s] state writers' MANUAL_BY_TOPIC lease, > 0
+  double sim_latency = 0.0;       ///< [s] simulator: state measurement delay, >= 0
+  StateLimits limits;
+  Ros2Settings ros2;
+};
+
+/// A FLEET.yaml: the scenario (drones, models, weights, solver, plant) plus the service section.
+struct FleetConfig {
+  Scenario scenario;
+  ServiceSettings service;
+  double controlPeriod() const { return scenario.solver.sampling_period; }
+};
+
+/// Reads FLEET.yaml. Errors throw ConfigError("FILE: KEY: fault (value)"); unknown keys too.
+/// service.control_period, when given, sets the solver's sampling period.
+FleetConfig loadFleetConfig(const std::string& path);
+FleetConfig parseFleetConfig(const std::string& yaml_text, const std::string& source);
+
+/// A timed target for one drone (mission time t from the mission start).
+struct MissionStep {
+  double t = 0.0;
+  Vec6 state = Vec6::Zero();
+};
+struct MissionDrone {
+  int id = 0;
+  std::vector<MissionStep> steps;  ///< increasing t, at most kMaxMissionSteps
+};
+struct Mission {
+  std::string name;
+  std::vector<MissionDrone> drones;
+};
+constexpr int kMaxMissionSteps = 32;  ///< the target topic's history depth
+
+Mission loadMission(const std::string& path);
+Mission parseMission(const std::string& yaml_text, const std::string& source);
+
+}  // namespace fleetmpc::service

@@ -1,0 +1,329 @@
+// Service layer without processes: configuration, missions, sample checks, membership.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <limits>
+
+#include "clients.hpp"
+#include "commands.hpp"
+#include "dynamic_fleet.hpp"
+#include "sample_validation.hpp"
+#include "service_config.hpp"
+
+using namespace fleetmpc;
+using namespace fleetmpc::service;
+
+namespace {
+
+std::string scenarioWith(const std::string& service_yaml) {
+  std::ifstream in(FLEETMPC_CONFIG_DIR "/paper_square.yaml");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str() + service_yaml;
+}
+
+std::string configError(const std::string& yaml) {
+  try {
+    parseFleetConfig(yaml, "fleet.yaml");
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+fleetmpc_msg_DroneState goodState() {
+  fleetmpc_msg_DroneState s{};
+  s.drone_id = 0;
+  s.seq = 1;
+  s.x = 1.0;
+  s.z = 1.0;
+  return s;
+}
+
+}  // namespace
+
+TEST(ServiceConfig, ReadsEveryKey) {
+  const FleetConfig c = parseFleetConfig(scenarioWith(R"(service:
+  domain_id: 17
+  topic_prefix: lab/
+  manager_id: 3
+  control_period: 0.05
+  state_rate: 50
+  stale_after: 0.2
+  state_timeout: 2.0
+  watchdog: 0.4
+  liveliness_lease: 0.3
+  sim_latency: 0.02
+  limits: {max_abs_position: 10, max_speed: 3}
+  ros2: {cmd_vel: true, pose_input: true, prefix: cf}
+)"),
+                                         "fleet.yaml");
+  EXPECT_EQ(c.service.domain_id, 17);
+  EXPECT_EQ(c.service.topic_prefix, "lab/");
+  EXPECT_EQ(c.service.manager_id, 3);
+  EXPECT_DOUBLE_EQ(c.controlPeriod(), 0.05);
+  EXPECT_DOUBLE_EQ(c.service.state_rate, 50.0);
+  EXPECT_DOUBLE_EQ(c.service.stale_after, 0.2);
+  EXPECT_DOUBLE_EQ(c.service.state_timeout, 2.0);
+  EXPECT_DOUBLE_EQ(c.service.watchdog, 0.4);
+  EXPECT_DOUBLE_EQ(c.service.liveliness_lease, 0.3);
+  EXPECT_DOUBLE_EQ(c.service.sim_latency, 0.02);
+  EXPECT_DOUBLE_EQ(c.service.limits.max_abs_position, 10.0);
+  EXPECT_DOUBLE_EQ(c.service.limits.max_speed, 3.0);
+  EXPECT_TRUE(c.service.ros2.cmd_vel);
+  EXPECT_TRUE(c.service.ros2.pose_input);
+  EXPECT_EQ(c.service.ros2.prefix, "cf");
+}
+
+TEST(ServiceConfig, DefaultsWithoutServiceSection) {
+  const FleetConfig c = parseFleetConfig(scenarioWith(""), "fleet.yaml");
+  EXPECT_EQ(c.service.domain_id, 0);
+  EXPECT_DOUBLE_EQ(c.service.state_rate, 100.0);
+  EXPECT_DOUBLE_EQ(c.controlPeriod(), 0.1);
+}
+
+TEST(ServiceConfig, CommittedFleetConfigsLoad) {
+  EXPECT_NO_THROW(loadFleetConfig(FLEETMPC_CONFIG_DIR "/fleet_paper_square.yaml"));
+  EXPECT_NO_THROW(loadFleetConfig(FLEETMPC_CONFIG_DIR "/fleet_swap4.yaml"));
+  EXPECT_NO_THROW(loadFleetConfig(FLEETMPC_CONFIG_DIR "/fleet_circle10.yaml"));
+  EXPECT_NO_THROW(loadFleetConfig(FLEETMPC_CONFIG_DIR "/fleet_circle20.yaml"));
+  EXPECT_EQ(loadMission(FLEETMPC_CONFIG_DIR "/missions/circle20.yaml").drones.size(), 20u);
+}
+
+TEST(ServiceConfig, RejectsUnknownKeyNamingIt) {
+  const std::string e = configError(scenarioWith("service:\n  domian_id: 3\n"));
+  EXPECT_NE(e.find("fleet.yaml: service.domian_id: unknown key"), std::string::npos) << e;
+}
+
+TEST(ServiceConfig, RejectsOutOfRangeDomain) {
+  const std::string e = configError(scenarioWith("service:\n  domain_id: 400\n"));
+  EXPECT_NE(e.find("service.domain_id: must be an integer in [0, 230], got '400'"),
+            std::string::npos)
+      << e;
+}
+
+TEST(ServiceConfig, RejectsNonNumberAndNonFinite) {
+  EXPECT_NE(configError(scenarioWith("service:\n  watchdog: soon\n"))
+                .find("service.watchdog: must be a number"),
+            std::string::npos);
+  EXPECT_NE(configError(scenarioWith("service:\n  state_rate: .inf\n")).find("must be finite"),
+            std::string::npos);
+}
+
+TEST(ServiceConfig, RejectsTimeoutBelowStaleLimit) {
+  const std::string e =
+      configError(scenarioWith("service:\n  stale_after: 2\n  state_timeout: 1\n"));
+  EXPECT_NE(e.find("service.state_timeout: must be >= stale_after"), std::string::npos) << e;
+}
+
+TEST(ServiceConfig, RejectsBadRosFlag) {
+  const std::string e = configError(scenarioWith("service:\n  ros2: {cmd_vel: maybe}\n"));
+  EXPECT_NE(e.find("service.ros2.cmd_vel: must be true or false"), std::string::npos) << e;
+}
+
+TEST(ServiceConfig, ScenarioErrorsStillReported) {
+  const std::string e = configError("name: x\nduration: 1\n");
+  EXPECT_NE(e.find("drones: missing required key"), std::string::npos) << e;
+}
+
+TEST(Mission, CommittedPaperSquareEqualsTableI) {
+  const Mission m = loadMission(FLEETMPC_CONFIG_DIR "/missions/paper_square.yaml");
+  const Scenario sc = loadScenario(FLEETMPC_CONFIG_DIR "/paper_square.yaml");
+  ASSERT_EQ(m.drones.size(), 1u);
+  ASSERT_EQ(m.drones[0].steps.size(), sc.drones[0].targets.size());
+  for (std::size_t k = 0; k < m.drones[0].steps.size(); ++k) {
+    EXPECT_DOUBLE_EQ(m.drones[0].steps[k].t, sc.drones[0].targets[k].t);
+    EXPECT_TRUE(m.drones[0].steps[k].state.isApprox(sc.drones[0].targets[k].state));
+  }
+  EXPECT_EQ(loadMission(FLEETMPC_CONFIG_DIR "/missions/swap4.yaml").drones.size(), 4u);
+}
+
+TEST(Mission, RejectsTimesThatDoNotIncrease) {
+  try {
+    parseMission(
+        "name: m\ndrones:\n  - id: 0\n    targets: [{t: 1, state: [0,0,1,0]}, {t: 1, state: "
+        "[1,0,1,0]}]\n",
+        "m.yaml");
+    FAIL() << "accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("m.yaml: drones[0].targets[1].t: must increase"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(Mission, RejectsWrongStateSize) {
+  EXPECT_THROW(
+      parseMission("name: m\ndrones:\n  - id: 0\n    targets: [{t: 0, state: [0,0]}]\n", "m.yaml"),
+      ConfigError);
+}
+
+TEST(TargetPosition, ParsesThreeOrFourNumbers) {
+  EXPECT_TRUE(parsePosition("1,2,3").isApprox((Vec6() << 1, 2, 3, 0, 0, 0).finished()));
+  EXPECT_TRUE(parsePosition("1,-2.5,3,0.5").isApprox((Vec6() << 1, -2.5, 3, 0.5, 0, 0).finished()));
+}
+
+TEST(TargetPosition, RejectsMalformedText) {
+  for (const char* bad : {"", "1,2", "1,2,3,4,5", "1,,3", "a,b,c", "1,2,nan", "1,2,3,", "1 2 3"}) {
+    EXPECT_THROW(parsePosition(bad), InputError) << bad;
+  }
+}
+
+TEST(SampleValidation, AcceptsFiniteStateInRange) {
+  char why[96] = "";
+  EXPECT_TRUE(validState(goodState(), StateLimits{}, why, sizeof why));
+}
+
+TEST(SampleValidation, RejectsNaNInfAndOutOfRange) {
+  char why[96];
+  fleetmpc_msg_DroneState s = goodState();
+  s.z = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_FALSE(validState(s, StateLimits{}, why, sizeof why));
+  EXPECT_STREQ(why, "z is NaN");
+  s = goodState();
+  s.vx = std::numeric_limits<double>::infinity();
+  EXPECT_FALSE(validState(s, StateLimits{}, why, sizeof why));
+  EXPECT_STREQ(why, "vx is infinite");
+  s = goodState();
+  s.x = 1e9;
+  EXPECT_FALSE(validState(s, StateLimits{}, why, sizeof why));
+  EXPECT_STREQ(why, "x = 1e+09 outside +-100");
+}
+
+TEST(SequenceFilter, DiscardsOldAndCountsGaps) {
+  SequenceFilter f;
+  EXPECT_EQ(f.check(5, 1), SequenceFilter::Verdict::kAccept);
+  EXPECT_EQ(f.check(3, 1), SequenceFilter::Verdict::kOld);
+  EXPECT_EQ(f.check(5, 1), SequenceFilter::Verdict::kOld);
+  EXPECT_EQ(f.check(8, 1), SequenceFilter::Verdict::kAccept);
+  EXPECT_EQ(f.discardedOld(), 2u);
+  EXPECT_EQ(f.gaps(), 2u);  // 6 and 7 missing
+}
+
+TEST(SequenceFilter, NewWriterRestartsTheStream) {
+  SequenceFilter f;
+  EXPECT_EQ(f.check(100, 1), SequenceFilter::Verdict::kAccept);
+  EXPECT_EQ(f.check(1, 2), SequenceFilter::Verdict::kAccept);  // a restarted simulator
+  EXPECT_EQ(f.discardedOld(), 0u);
+}
+
+namespace {
+
+// paper_square's drone 0 plus a copy with id 7, 3 m away in y.
+Scenario twoDrones() {
+  const Scenario sc = loadScenario(FLEETMPC_CONFIG_DIR "/paper_square.yaml");
+  Scenario two = sc;
+  two.drones.push_back(sc.drones[0]);
+  two.drones[1].id = 7;
+  two.drones[1].initial_state << 0, 3, 1, 0, 0, 0;
+  return two;
+}
+
+// Drone `member`'s planned inputs, stage after stage.
+Vec plannedInputs(const FleetController& c, int member) {
+  const int nu = c.problem().nu(), off = c.problem().blocks()[member].u_offset;
+  const int stages = c.solver().stages();
+  Vec u(4 * stages);
+  for (int k = 0; k < stages; ++k)
+    u.segment<4>(4 * k) = c.solver().inputs().segment<4>(k * nu + off);
+  return u;
+}
+
+}  // namespace
+
+TEST(DynamicFleet, ResizesInPlaceAndRebuildsOnlyForANewObstacleSlot) {
+  DynamicFleet f(twoDrones());
+  EXPECT_EQ(f.specIndex(7), 1);
+  EXPECT_EQ(f.specIndex(99), -1);
+  EXPECT_TRUE(f.setMembers({0}, 0));
+  EXPECT_FALSE(f.setMembers({0}, 0));
+  EXPECT_EQ(f.controller().droneCount(), 1);
+  EXPECT_EQ(f.rebuilds(), 1);
+  EXPECT_TRUE(f.setMembers({1, 0}, 0));  // drone 7 joins: appended, in place
+  EXPECT_EQ(f.controller().droneCount(), 2);
+  EXPECT_EQ(f.members(), (std::vector<int>{0, 1}));
+  EXPECT_FALSE(f.setMembers({0, 1}, 0));  // a set: the order does not matter
+  EXPECT_EQ(f.rebuilds(), 1);
+  EXPECT_EQ(f.inPlaceResizes(), 1);
+  // Drone 0 turns stale: a static obstacle for drone 7, and the first obstacle slot (rebuild).
+  EXPECT_TRUE(f.setMembers({1}, 1));
+  EXPECT_EQ(f.controller().droneCount(), 1);
+  EXPECT_EQ(f.rebuilds(), 2);
+  EXPECT_EQ(f.obstacleSlots(), 1);
+  const Vec6 x = (Vec6() << 0, 0, 1, 0, 0, 0).finished();
+  const Vec6 obstacle = (Vec6() << 3, 0, 1, 0, 0, 0).finished();
+  f.setTarget(0, x);
+  EXPECT_EQ(f.update(0.0, {x}, {obstacle}).info.status, SolveStatus::kOk);
+  EXPECT_THROW(f.update(0.1, {x}, {}), std::invalid_argument);  // one stale drone, no obstacle
+  // Fresh again, stale again: the slot stays (parked while free), no rebuild.
+  EXPECT_TRUE(f.setMembers({0, 1}, 0));
+  EXPECT_EQ(f.members(), (std::vector<int>{1, 0}));
+  EXPECT_EQ(f.controller().droneCount(), 2);
+  EXPECT_EQ(f.update(0.1, {x, (Vec6() << 0, 3, 1, 0, 0, 0).finished()}, {}).info.status,
+            SolveStatus::kOk);
+  EXPECT_TRUE(f.setMembers({1}, 1));
+  EXPECT_EQ(f.rebuilds(), 2);
+  EXPECT_EQ(f.inPlaceResizes(), 3);
+  EXPECT_TRUE(f.setMembers({}, 0));
+  EXPECT_TRUE(f.empty());
+  EXPECT_EQ(f.controller().droneCount(), 0);
+  EXPECT_TRUE(f.setMembers({1}, 0));  // nothing to keep: a fresh controller
+  EXPECT_EQ(f.rebuilds(), 3);
+}
+
+// Given drone 0 flying towards a target, when drone 7 joins, then the controller is resized in
+// place: drone 0's planned inputs are kept exactly (the warm start of the next update) and drone 7
+// starts at hover.
+TEST(DynamicFleet, JoinKeepsTheOtherDronesPlannedInputs) {
+  const Scenario sc = twoDrones();
+  DynamicFleet f(sc);
+  ASSERT_TRUE(f.setMembers({0}, 0));
+  Vec6 x0 = sc.drones[0].initial_state;
+  const Vec6 target = (Vec6() << 2, 0, 1, 0, 0, 0).finished();
+  f.setTarget(0, target);
+  for (int k = 0; k < 5; ++k) {
+    ASSERT_EQ(f.update(0.1 * k, {x0}, {}).info.status, SolveStatus::kOk);
+    x0[0] += 0.02;
+  }
+  const Vec before = plannedInputs(f.controller(), 0);
+  ASSERT_GT(before.norm(), 0.1);  // a real plan, not hover
+  const FleetController* controller = &f.controller();
+  ASSERT_TRUE(f.setMembers({0, 1}, 0));
+  EXPECT_EQ(&f.controller(), controller) << "the controller was replaced";
+  EXPECT_EQ(f.rebuilds(), 1);
+  EXPECT_EQ(plannedInputs(f.controller(), 0), before);
+  EXPECT_EQ(plannedInputs(f.controller(), 1).norm(), 0.0);
+  f.setTarget(1, sc.drones[1].initial_state);
+  const ControlOutput& out = f.update(0.5, {x0, sc.drones[1].initial_state}, {});
+  EXPECT_EQ(out.info.status, SolveStatus::kOk);
+  EXPECT_GT(out.commands[0][0], 0.1) << "drone 0 still heads for x = 2";
+  // And drone 7 leaves again: drone 0 keeps its plan once more.
+  const Vec plan = plannedInputs(f.controller(), 0);
+  ASSERT_TRUE(f.setMembers({0}, 0));
+  EXPECT_EQ(plannedInputs(f.controller(), 0), plan);
+  EXPECT_EQ(f.rebuilds(), 1);
+}
+
+// A free obstacle slot is parked where the sigmoid is exactly zero: the solve is bit-identical to
+// one without the slot.
+TEST(DynamicFleet, ParkedObstacleSlotChangesNothing) {
+  const Scenario sc = twoDrones();
+  DynamicFleet with_slot(sc), without(sc);
+  ASSERT_TRUE(with_slot.setMembers({1}, 1));  // drone 0 stale: one slot
+  ASSERT_TRUE(with_slot.setMembers({1}, 0));  // drone 0 gone: the slot stays, parked
+  ASSERT_EQ(with_slot.obstacleSlots(), 1);
+  ASSERT_TRUE(without.setMembers({1}, 0));
+  ASSERT_EQ(without.obstacleSlots(), 0);
+  Vec6 x = sc.drones[1].initial_state;
+  const Vec6 target = (Vec6() << 2, 2, 1.5, 0, 0, 0).finished();
+  with_slot.setTarget(0, target);
+  without.setTarget(0, target);
+  for (int k = 0; k < 10; ++k) {
+    const ControlOutput& a = with_slot.update(0.1 * k, {x}, {});
+    const ControlOutput& b = without.update(0.1 * k, {x}, {});
+    ASSERT_EQ(a.info.status, SolveStatus::kOk);
+    ASSERT_EQ(a.commands[0], b.commands[0]) << "update " << k;
+    x.head<2>() += 0.1 * a.commands[0].head<2>();
+  }
+}

@@ -1,0 +1,562 @@
+// End-to-end tests of the DDS service: real `fleetmpc` processes on loopback (ctest label e2e).
+// Each test has its own DDS domain, so the tests can run in parallel; every process is started
+// with a --duration and is killed by the test's teardown if it outlives it.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <fcntl.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <map>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "dds_support.hpp"
+#include "service_config.hpp"
+
+namespace fs = std::filesystem;
+using namespace fleetmpc;
+using namespace fleetmpc::service;
+
+namespace {
+
+const std::string kCli = FLEETMPC_CLI;
+const std::string kConfig = FLEETMPC_CONFIG_DIR;
+
+// Every process of this test binary (and its children) talks loopback only.
+const bool kLoopback = [] {
+  setenv("CYCLONEDDS_URI", ("file://" + kConfig + "/cyclonedds-loopback.xml").c_str(), 1);
+  return true;
+}();
+
+class Process {
+ public:
+  Process(const std::vector<std::string>& args, const std::string& log) : log_(log) {
+    pid_ = fork();
+    if (pid_ == 0) {
+      const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      dup2(fd, 1);
+      dup2(fd, 2);
+      std::vector<char*> argv;
+      for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+      argv.push_back(nullptr);
+      execv(argv[0], argv.data());
+      _exit(127);
+    }
+  }
+  Process(const Process&) = delete;
+  Process& operator=(const Process&) = delete;
+  ~Process() { stop(); }
+  /// Waits up to timeout_s for the exit; returns the exit code, or -1 on timeout.
+  int wait(double timeout_s) {
+    if (done_) return code_;
+    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+    while (std::chrono::steady_clock::now() < end) {
+      int st = 0;
+      if (waitpid(pid_, &st, WNOHANG) == pid_) {
+        done_ = true;
+        code_ = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+        return code_;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return -1;
+  }
+  /// SIGTERM, then SIGKILL if it does not stop within 5 s.
+  int stop() {
+    if (done_ || pid_ <= 0) return code_;
+    kill(pid_, SIGTERM);
+    if (wait(5.0) == -1) {
+      kill(pid_, SIGKILL);
+      wait(5.0);
+    }
+    return code_;
+  }
+  void signal(int sig) { kill(pid_, sig); }
+  std::string log() const {
+    std::ifstream in(log_);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+  }
+
+ private:
+  std::string log_;
+  pid_t pid_ = -1;
+  bool done_ = false;
+  int code_ = -1;
+};
+
+class ServiceE2E : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = fs::temp_directory_path() /
+           ("fleetmpc_e2e_" + std::string(info->name()) + "_" + std::to_string(getpid()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override {
+    procs_.clear();  // stops whatever still runs
+    if (!HasFailure()) fs::remove_all(dir_);
+  }
+  Process& start(const std::string& name, std::vector<std::string> args) {
+    args.insert(args.begin(), kCli);
+    procs_.push_back(std::make_unique<Process>(args, (dir_ / (name + ".log")).string()));
+    return *procs_.back();
+  }
+  std::string writeFile(const std::string& name, const std::string& text) {
+    const fs::path p = dir_ / name;
+    std::ofstream(p) << text;
+    return p.string();
+  }
+  fs::path dir_;
+  std::vector<std::unique_ptr<Process>> procs_;
+};
+
+struct Row {
+  double x, y, z;
+  double ref_x, ref_y, ref_z;
+};
+// trajectory.csv rows keyed by (update time in ms, drone).
+std::map<std::pair<long, int>, Row> readTrajectory(const fs::path& csv) {
+  std::map<std::pair<long, int>, Row> rows;
+  std::ifstream in(csv);
+  std::string line;
+  std::getline(in, line);
+  while (std::getline(in, line)) {
+    std::vector<double> v;
+    std::stringstream ss(line);
+    std::string cell;
+    while (std::getline(ss, cell, ',')) v.push_back(std::stod(cell));
+    if (v.size() < 16) continue;
+    rows[{std::lround(v[0] * 1000), static_cast<int>(v[1])}] = {v[2],  v[3],  v[4],
+                                                                v[12], v[13], v[14]};
+  }
+  return rows;
+}
+
+// A participant of the test itself on the test's domain.
+struct Peer {
+  // The status reader exists from the start: status is volatile, so a reader created later would
+  // miss the events of the updates before it matched.
+  explicit Peer(int domain)
+      : topics(domain, TopicNames{}),
+        status_reader(makeStatusEndpoint(topics.participant, topics.status, Role::kReader, true)) {}
+  FleetTopics topics;
+  Entity status_reader;
+  // Waits for a FleetStatus satisfying pred, up to timeout_s.
+  template <class Pred>
+  bool waitForStatus(Pred pred, double timeout_s) {
+    const int64_t end = monotonicNs() + static_cast<int64_t>(timeout_s * 1e9);
+    while (monotonicNs() < end) {
+      void* samples[16] = {nullptr};
+      dds_sample_info_t infos[16];
+      const int n = dds_take(status_reader, samples, infos, 16, 16);
+      bool found = false;
+      for (int i = 0; i < n && !found; ++i) {
+        if (infos[i].valid_data)
+          found = pred(*static_cast<const fleetmpc_msg_FleetStatus*>(samples[i]));
+      }
+      if (n > 0) dds_return_loan(status_reader, samples, n);
+      if (found) return true;
+      dds_sleepfor(DDS_MSECS(20));
+    }
+    return false;
+  }
+};
+
+bool hasEvent(const fleetmpc_msg_FleetStatus& st, const char* code, int64_t drone) {
+  for (uint32_t i = 0; i < st.events._length; ++i) {
+    if (std::string(st.events._buffer[i].code) == code && st.events._buffer[i].drone_id == drone)
+      return true;
+  }
+  return false;
+}
+
+const fleetmpc_msg_DroneStatusEntry* entryFor(const fleetmpc_msg_FleetStatus& st, uint32_t id) {
+  for (uint32_t i = 0; i < st.drones._length; ++i) {
+    if (st.drones._buffer[i].drone_id == id) return &st.drones._buffer[i];
+  }
+  return nullptr;
+}
+
+}  // namespace
+
+// Given the paper's square over DDS in lock-step (sim --lockstep publishes the state of update k
+// stamped k * dt and waits for the command computed from it; serve --lockstep updates on it;
+// the mission is scheduled on that simulated clock), when it is recorded, then every update
+// matches `fleetmpc run config/paper_square.yaml` within 5 cm. Lock-step removes the wall-clock
+// jitter (state age, command delay, target switch times) that real-time runs cannot repeat.
+TEST_F(ServiceE2E, LockstepPaperSquareMatchesRun) {
+  const std::string domain = "60";
+  const std::string fleet = kConfig + "/fleet_paper_square.yaml";
+  Process& run = start("run", {"run", kConfig + "/paper_square.yaml", "--out",
+                               (dir_ / "run").string(), "--no-plots", "--quiet"});
+  Process& serve = start(
+      "serve", {"serve", "--config", fleet, "--domain", domain, "--lockstep", "--duration", "120"});
+  Process& mission = start("mission", {"mission", kConfig + "/missions/paper_square.yaml",
+                                       "--domain", domain, "--t0", "0", "--duration", "120"});
+  Process& record = start("record", {"record", "--domain", domain, "--out", (dir_ / "rec").string(),
+                                     "--updates", "350", "--duration", "120"});
+  std::this_thread::sleep_for(std::chrono::seconds(2));  // the schedule reaches the manager first
+  Process& sim = start(
+      "sim", {"sim", "--config", fleet, "--domain", domain, "--lockstep", "--duration", "35"});
+  ASSERT_EQ(sim.wait(90), 0) << sim.log();
+  ASSERT_EQ(record.wait(30), 0) << record.log();
+  ASSERT_EQ(run.wait(60), 0) << run.log();
+  mission.stop();
+  EXPECT_EQ(serve.stop(), 0) << serve.log();
+
+  const auto expected = readTrajectory(dir_ / "run" / "trajectory.csv");
+  const auto got = readTrajectory(dir_ / "rec" / "trajectory.csv");
+  ASSERT_EQ(expected.size(), 350u);
+  ASSERT_EQ(got.size(), expected.size());
+  double worst = 0.0;
+  for (const auto& [key, e] : expected) {
+    const auto it = got.find(key);
+    ASSERT_NE(it, got.end()) << "update at " << key.first << " ms missing";
+    const Row& g = it->second;
+    const double d = std::hypot(g.x - e.x, g.y - e.y, g.z - e.z);
+    worst = std::max(worst, d);
+    EXPECT_LT(d, 0.05) << "t = " << key.first << " ms";
+    EXPECT_DOUBLE_EQ(g.ref_x, e.ref_x) << "t = " << key.first << " ms";
+    EXPECT_DOUBLE_EQ(g.ref_y, e.ref_y) << "t = " << key.first << " ms";
+  }
+  std::printf("lock-step DDS vs run: worst position difference %.3g m\n", worst);
+  EXPECT_TRUE(fs::exists(dir_ / "rec" / "summary.json"));
+}
+
+// Given four simulated drones in real time (100 Hz states, 10 Hz control), when they swap
+// diagonal corners, then every drone arrives (5 cm) and no pair comes closer than d - 0.02 m.
+TEST_F(ServiceE2E, RealtimeSwap4ArrivesApart) {
+  const std::string domain = "61";
+  const std::string fleet = kConfig + "/fleet_swap4.yaml";
+  Process& serve =
+      start("serve", {"serve", "--config", fleet, "--domain", domain, "--duration", "40"});
+  Process& sim = start("sim", {"sim", "--config", fleet, "--domain", domain, "--duration", "40"});
+  Process& record = start("record", {"record", "--domain", domain, "--out", (dir_ / "rec").string(),
+                                     "--updates", "150", "--duration", "40"});
+  std::this_thread::sleep_for(std::chrono::seconds(1));
+  Process& mission = start("mission", {"mission", kConfig + "/missions/swap4.yaml", "--domain",
+                                       domain, "--duration", "3"});
+  ASSERT_EQ(record.wait(60), 0) << record.log();
+  mission.stop();
+  sim.stop();
+  serve.stop();
+
+  const double d_des = 1.0;  // fleet_swap4.yaml pair_avoidance.d
+  const auto rows = readTrajectory(dir_ / "rec" / "trajectory.csv");
+  std::map<long, std::vector<Row>> by_time;
+  std::map<int, Row> last;
+  for (const auto& [key, r] : rows) {
+    by_time[key.first].push_back(r);
+    last[key.second] = r;
+  }
+  double min_sep = 1e9;
+  for (const auto& [t, rs] : by_time) {
+    for (std::size_t i = 0; i < rs.size(); ++i) {
+      for (std::size_t j = i + 1; j < rs.size(); ++j) {
+        min_sep =
+            std::min(min_sep, std::hypot(rs[i].x - rs[j].x, rs[i].y - rs[j].y, rs[i].z - rs[j].z));
+      }
+    }
+  }
+  ASSERT_EQ(last.size(), 4u);
+  for (const auto& [id, r] : last) {
+    EXPECT_NEAR(r.ref_x, -r.x, 4.1) << "sanity";
+    const double err = std::hypot(r.x - r.ref_x, r.y - r.ref_y, r.z - r.ref_z);
+    EXPECT_LT(err, 0.05) << "drone " << id << " did not arrive";
+    EXPECT_GT(std::abs(r.ref_x) + std::abs(r.ref_y), 3.9)
+        << "drone " << id << " has no swap target";
+  }
+  std::printf("swap4 over DDS: min separation %.3f m (d_des %.2f)\n", min_sep, d_des);
+  EXPECT_GE(min_sep, d_des - 0.02);
+}
+
+// Given a malformed fleet configuration, serve and sim stop with exit code 2 and name the key.
+TEST_F(ServiceE2E, MalformedFleetConfigExitsTwo) {
+  std::ifstream in(kConfig + "/fleet_paper_square.yaml");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const std::string bad = writeFile("bad.yaml", ss.str() + "  watchdgo: 1\n");
+  for (const char* cmd : {"serve", "sim"}) {
+    Process& p = start(cmd, {cmd, "--config", bad, "--domain", "62", "--duration", "5"});
+    EXPECT_EQ(p.wait(20), 2) << p.log();
+    EXPECT_NE(p.log().find("bad.yaml: service.watchdgo: unknown key"), std::string::npos)
+        << p.log();
+  }
+  Process& missing = start("missing", {"serve", "--config", (dir_ / "nope.yaml").string()});
+  EXPECT_EQ(missing.wait(20), 2) << missing.log();
+  EXPECT_NE(missing.log().find("cannot open"), std::string::npos) << missing.log();
+}
+
+// Given a bad --pos, `fleetmpc target` exits 2 naming --pos and the text.
+TEST_F(ServiceE2E, BadTargetPositionExitsTwo) {
+  Process& p = start("target", {"target", "--drone", "0", "--pos", "1,two,3", "--domain", "62"});
+  EXPECT_EQ(p.wait(20), 2) << p.log();
+  EXPECT_NE(p.log().find("--pos: expected x,y,z or x,y,z,yaw"), std::string::npos) << p.log();
+  EXPECT_NE(p.log().find("'1,two,3'"), std::string::npos) << p.log();
+}
+
+// Given a running manager, when a target for a drone it does not know arrives, then the status
+// carries an unknown_drone event and the manager keeps running.
+TEST_F(ServiceE2E, TargetForUnknownDroneIsAStatusEntry) {
+  const std::string domain = "63";
+  const std::string fleet = kConfig + "/fleet_paper_square.yaml";
+  Process& serve =
+      start("serve", {"serve", "--config", fleet, "--domain", domain, "--duration", "40"});
+  Process& sim = start("sim", {"sim", "--config", fleet, "--domain", domain, "--duration", "40"});
+  Peer peer(63);
+  ASSERT_TRUE(peer.waitForStatus([](const auto& st) { return st.drones._length == 1; }, 15));
+  Process& target =
+      start("target", {"target", "--drone", "42", "--pos", "1,2,3", "--domain", domain});
+  bool seen = false;
+  EXPECT_TRUE(peer.waitForStatus(
+      [&](const auto& st) { return seen = seen || hasEvent(st, "unknown_drone", 42); }, 10));
+  EXPECT_EQ(target.wait(20), 0) << target.log();
+  // Still controlling drone 0.
+  EXPECT_TRUE(peer.waitForStatus([](const auto& st) { return entryFor(st, 0) != nullptr; }, 5));
+  EXPECT_EQ(sim.wait(0.1), -1) << "sim died";
+  EXPECT_EQ(serve.stop(), 0) << serve.log();
+}
+
+// Given states written by hand, when one has a sequence number older than the last, then it is
+// discarded and counted; a NaN state is rejected with a status event.
+TEST_F(ServiceE2E, OldSequenceDiscardedAndNaNRejected) {
+  const std::string domain = "64";
+  Process& serve = start("serve", {"serve", "--config", kConfig + "/fleet_paper_square.yaml",
+                                   "--domain", domain, "--duration", "40"});
+  Peer peer(64);
+  Entity writer = makeStateEndpoint(peer.topics.participant, peer.topics.state, Role::kWriter);
+  ASSERT_TRUE(waitForMatch(writer, 1, 15));
+  ASSERT_TRUE(waitForMatch(peer.status_reader, 1, 15));
+  // Best effort: the manager's reader must have matched this writer too, or sample 10 is lost
+  // (discovery completes on each side separately). Exact counts below need every sample.
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  auto write = [&](uint64_t seq, double x) {
+    fleetmpc_msg_DroneState s{};
+    s.drone_id = 0;
+    s.seq = seq;
+    s.stamp_ns = wallNs();
+    s.x = x;
+    s.y = 1;
+    s.z = 1;
+    ASSERT_GE(dds_write(writer, &s), 0);
+  };
+  write(10, -1.0);
+  ASSERT_TRUE(peer.waitForStatus([](const auto& st) { return entryFor(st, 0) != nullptr; }, 10));
+  // Spaced: the manager's reader keeps the last sample per drone (keep last 1), so a burst
+  // would show it only the newest.
+  const auto gap = std::chrono::milliseconds(100);
+  write(5, 3.0);  // older: must not move the drone to x = 3
+  std::this_thread::sleep_for(gap);
+  write(11, NAN);
+  std::this_thread::sleep_for(gap);
+  write(12, -1.0);  // fresh again, so the drone stays in the status on a loaded machine
+  bool ok = false;
+  EXPECT_TRUE(peer.waitForStatus(
+      [&](const auto& st) {
+        const auto* e = entryFor(st, 0);
+        ok = e && e->discarded_old_seq == 1 && e->rejected_samples == 1 && e->state[0] == -1.0;
+        return ok;
+      },
+      10));
+  bool rejected_event = false;
+  write(13, std::numeric_limits<double>::infinity());
+  EXPECT_TRUE(peer.waitForStatus(
+      [&](const auto& st) { return rejected_event = hasEvent(st, "state_rejected", 0); }, 10));
+  EXPECT_EQ(serve.stop(), 0) << serve.log();
+}
+
+// Given the ROS 2 option, when a plain DDS writer publishes geometry_msgs PoseStamped on
+// rt/drone0/pose, then the manager flies drone 0 from those poses and a plain reader receives
+// geometry_msgs Twist on rt/drone0/cmd_vel pointing towards the target.
+TEST_F(ServiceE2E, Ros2PoseInAndTwistOut) {
+  const std::string domain = "65";
+  std::ifstream in(kConfig + "/fleet_paper_square.yaml");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  std::string text = ss.str();
+  const std::size_t ros = text.find("  ros2:");
+  ASSERT_NE(ros, std::string::npos);
+  text = text.substr(0, ros) + "  ros2: {cmd_vel: true, pose_input: true, prefix: drone}\n";
+  const std::string fleet = writeFile("ros.yaml", text);
+  Process& serve =
+      start("serve", {"serve", "--config", fleet, "--domain", domain, "--duration", "40"});
+  Peer peer(65);
+  const dds_entity_t p = peer.topics.participant;
+  Entity pose_topic(dds_create_topic(p, &geometry_msgs_msg_dds__PoseStamped__desc, "rt/drone0/pose",
+                                     nullptr, nullptr));
+  Entity twist_topic(dds_create_topic(p, &geometry_msgs_msg_dds__Twist__desc, "rt/drone0/cmd_vel",
+                                      nullptr, nullptr));
+  Entity pose_writer(dds_create_writer(p, pose_topic, nullptr, nullptr));  // default QoS: reliable
+  Entity twist_reader(dds_create_reader(p, twist_topic, nullptr, nullptr));  // default: best effort
+  ASSERT_GT(pose_writer.get(), 0);
+  ASSERT_GT(twist_reader.get(), 0);
+  ASSERT_TRUE(waitForMatch(pose_writer, 1, 15));
+  ASSERT_TRUE(waitForMatch(twist_reader, 1, 15));
+  // Target 2 m ahead in x (yaw 0): u_f must go positive.
+  Process& target =
+      start("target", {"target", "--drone", "0", "--pos", "1,1,1,0", "--domain", domain});
+  ASSERT_EQ(target.wait(20), 0) << target.log();
+  char frame[] = "world";
+  double got_u_f = 0.0;
+  int twists = 0;
+  for (int k = 0; k < 100 && twists < 5; ++k) {
+    geometry_msgs_msg_dds__PoseStamped_ ps{};
+    const int64_t now = wallNs();
+    ps.header.stamp.sec = static_cast<int32_t>(now / 1000000000);
+    ps.header.stamp.nanosec = static_cast<uint32_t>(now % 1000000000);
+    ps.header.frame_id = frame;
+    ps.pose.position.x = -1.0;
+    ps.pose.position.y = 1.0;
+    ps.pose.position.z = 1.0;
+    ps.pose.orientation.w = 1.0;
+    ASSERT_GE(dds_write(pose_writer, &ps), 0);
+    dds_sleepfor(DDS_MSECS(20));
+    void* samples[4] = {nullptr};
+    dds_sample_info_t infos[4];
+    const int n = dds_take(twist_reader, samples, infos, 4, 4);
+    for (int i = 0; i < n; ++i) {
+      if (!infos[i].valid_data) continue;
+      got_u_f = static_cast<const geometry_msgs_msg_dds__Twist_*>(samples[i])->linear.x;
+      ++twists;
+    }
+    if (n > 0) dds_return_loan(twist_reader, samples, n);
+  }
+  EXPECT_GE(twists, 5);
+  EXPECT_GT(got_u_f, 0.1) << "cmd_vel linear.x (u_f) should push towards x = 1";
+  EXPECT_TRUE(peer.waitForStatus(
+      [](const auto& st) {
+        const auto* e = entryFor(st, 0);
+        return e && e->state[0] == -1.0 && e->state[1] == 1.0;
+      },
+      5));
+  EXPECT_EQ(serve.stop(), 0) << serve.log();
+}
+
+// Given a flying drone, when its simulator freezes (SIGSTOP), then the drone is first commanded
+// to hover (stale state), then leaves (liveliness lost / timeout); when it resumes, it joins again.
+TEST_F(ServiceE2E, FrozenDroneHoversLeavesAndRejoins) {
+  const std::string domain = "66";
+  const std::string fleet = kConfig + "/fleet_paper_square.yaml";
+  Process& serve =
+      start("serve", {"serve", "--config", fleet, "--domain", domain, "--duration", "40"});
+  Process& sim = start("sim", {"sim", "--config", fleet, "--domain", domain, "--duration", "40"});
+  Peer peer(66);
+  ASSERT_TRUE(peer.waitForStatus([](const auto& st) { return entryFor(st, 0) != nullptr; }, 15));
+  sim.signal(SIGSTOP);
+  EXPECT_TRUE(peer.waitForStatus(
+      [](const auto& st) {
+        const auto* e = entryFor(st, 0);
+        return e && e->mode == fleetmpc_msg_MODE_HOVER_STALE && e->command[0] == 0.0;
+      },
+      5));
+  EXPECT_TRUE(peer.waitForStatus([](const auto& st) { return hasEvent(st, "leave", 0); }, 5));
+  sim.signal(SIGCONT);
+  EXPECT_TRUE(peer.waitForStatus(
+      [](const auto& st) {
+        const auto* e = entryFor(st, 0);
+        return e && e->mode == fleetmpc_msg_MODE_TRACKING;
+      },
+      10));
+  EXPECT_EQ(serve.stop(), 0) << serve.log();
+}
+
+// Given twenty simulated drones on a circle in real time (100 Hz states, 10 Hz control), when
+// every drone flies to its antipodal point (config/missions/circle20.yaml, all paths through the
+// centre), then over 60 s of flight the manager misses no deadline, every drone arrives (0.1 m)
+// and no pair comes closer than d - 0.02 m (from every FleetStatus the test receives).
+TEST_F(ServiceE2E, RealtimeCircle20NoDeadlineMiss) {
+  const std::string domain = "67";
+  const std::string fleet = kConfig + "/fleet_circle20.yaml";
+  const double flight_s = 60.0;
+  const double d_des = 1.0;  // fleet_circle20.yaml pair_avoidance.d
+  Peer peer(67);
+  Process& serve =
+      start("serve", {"serve", "--config", fleet, "--domain", domain, "--duration", "110"});
+  Process& sim = start("sim", {"sim", "--config", fleet, "--domain", domain, "--duration", "110"});
+  uint64_t joined_misses = 0, joined_updates = 0;
+  ASSERT_TRUE(peer.waitForStatus(
+      [&](const auto& st) {
+        joined_misses = st.deadline_misses;
+        joined_updates = st.updates;
+        return st.drones._length == 20;
+      },
+      20))
+      << serve.log();
+  Process& mission = start("mission", {"mission", kConfig + "/missions/circle20.yaml", "--domain",
+                                       domain, "--duration", "3"});
+  // From here on: 60 s of flight, i.e. 600 updates, every one checked.
+  const uint64_t last_update = joined_updates + static_cast<uint64_t>(flight_s * 10.0);
+  double min_sep = 1e9, max_solve_us = 0.0;
+  uint64_t seen = 0, final_misses = 0, final_updates = 0;
+  std::map<uint32_t, std::pair<Vec6, Vec6>> last;  // drone: (state, ref)
+  std::vector<double> pos;
+  const bool done = peer.waitForStatus(
+      [&](const auto& st) {
+        if (st.updates <= joined_updates) return false;
+        ++seen;
+        final_misses = st.deadline_misses;
+        final_updates = st.updates;
+        max_solve_us = std::max(max_solve_us, st.solve_us);
+        for (uint32_t i = 0; i < st.drones._length; ++i) {
+          const auto& a = st.drones._buffer[i];
+          Vec6 x, r;
+          for (int k = 0; k < 6; ++k) x[k] = a.state[k];
+          r << a.ref[0], a.ref[1], a.ref[2], a.ref[3], 0.0, 0.0;
+          last[a.drone_id] = {x, r};
+          for (uint32_t j = i + 1; j < st.drones._length; ++j) {
+            const auto& b = st.drones._buffer[j];
+            min_sep = std::min(min_sep, std::hypot(a.state[0] - b.state[0], a.state[1] - b.state[1],
+                                                   a.state[2] - b.state[2]));
+          }
+        }
+        return st.updates >= last_update;
+      },
+      flight_s + 20.0);
+  mission.stop();
+  sim.stop();
+  EXPECT_EQ(serve.stop(), 0);
+  const std::string serve_log = serve.log();
+  const std::size_t summary = serve_log.find("serve: ");
+  std::printf(
+      "circle20 over DDS: %llu status samples of %llu updates; deadline misses %llu "
+      "(%llu before the mission); max solve %.0f us; min separation %.3f m (d_des %.2f)\n"
+      "  %s",
+      static_cast<unsigned long long>(seen),
+      static_cast<unsigned long long>(final_updates - joined_updates),
+      static_cast<unsigned long long>(final_misses), static_cast<unsigned long long>(joined_misses),
+      max_solve_us, min_sep, d_des,
+      summary == std::string::npos ? "(no serve summary)\n" : serve_log.substr(summary).c_str());
+  ASSERT_TRUE(done) << "no FleetStatus of update " << last_update << "\n" << serve_log;
+  // Reliable, keep-all status reader: the test saw every update of the flight.
+  EXPECT_EQ(seen, final_updates - joined_updates);
+  EXPECT_EQ(final_misses, 0u) << serve_log;
+  ASSERT_EQ(last.size(), 20u);
+  const Scenario sc = loadFleetConfig(fleet).scenario;
+  double worst_arrival = 0.0;
+  for (const DroneSpec& d : sc.drones) {
+    const auto it = last.find(static_cast<uint32_t>(d.id));
+    ASSERT_NE(it, last.end()) << "drone " << d.id << " missing at the end";
+    const Vec6& x = it->second.first;
+    const Vec6& ref = it->second.second;
+    const Vec3 goal = d.targets.back().state.head<3>();
+    EXPECT_LT((ref.head<3>() - goal).norm(), 1e-9) << "drone " << d.id << " has no mission target";
+    EXPECT_LT((x.head<3>() - goal).norm(), 0.1) << "drone " << d.id << " did not arrive";
+    worst_arrival = std::max(worst_arrival, (x.head<3>() - goal).norm());
+  }
+  std::printf("circle20 over DDS: worst distance to the target after %.0f s: %.3g m\n", flight_s,
+              worst_arrival);
+  EXPECT_GE(min_sep, d_des - 0.02);
+}

@@ -1,8 +1,15 @@
 #!/usr/bin/env bash
-# Set-up, Release build and every test through ctest. This is the command CI runs.
+# Set-up, Release build and every test through ctest (unit, scenario, map and the DDS end-to-end
+# tests, label e2e), then the map tests again under AddressSanitizer + UBSan: they parse untrusted
+# files. This is the command CI runs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 tools/setup.sh
 tools/build.sh
-cd build
-ctest --output-on-failure -j"$(nproc)"
+(cd build && ctest --output-on-failure -j"$(nproc)")
+echo "[test] map tests under AddressSanitizer + UBSan (build-asan)"
+cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=Release -DFLEETMPC_SANITIZE=ON \
+  -DFLEETMPC_BUILD_BENCHMARKS=OFF > /dev/null
+cmake --build build-asan -j"$(nproc)" --target fleetmpc_mapping_tests fleetmpc > /dev/null
+ASAN_OPTIONS=detect_leaks=1:abort_on_error=0 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
+  build-asan/test/fleetmpc_mapping_tests

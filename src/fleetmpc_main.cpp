@@ -7,12 +7,14 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <nlohmann/json.hpp>
 
 #include "commands.hpp"
 #include "fleetmpc/fleet/arena.hpp"
 #include "fleetmpc/fleet/runner.hpp"
 #include "fleetmpc/fleet/scenario.hpp"
+#include "map_scenario.hpp"
 
 #ifndef FLEETMPC_CONFIG_DIR
 #define FLEETMPC_CONFIG_DIR "config"
@@ -109,6 +111,17 @@ void addRunCommands(CLI::App& app, int& exit_code) {
     const RunArgs& a = *run_args;
     const Scenario sc = loadScenario(a.scenario);  // before anything is written
     RunOptions opt;
+    const std::optional<ScenarioMap> map = loadScenarioMap(a.scenario);
+    if (map) {
+      addMapToRun(*map, &opt);
+      if (!a.quiet) {
+        std::fprintf(stderr,
+                     "[fleetmpc] map %s: %.3g m voxels, distance field %zu nodes (%.1f MB) in "
+                     "%.2f s, keep-out %.2f m\n",
+                     map->source.c_str(), map->map->resolution(), map->field->nodeCount(),
+                     map->field->memoryBytes() / 1e6, map->field->buildSeconds(), map->sigmoid.d);
+      }
+    }
     if (!a.quiet) {
       opt.progress = [](double t, double total) {
         std::fprintf(stderr, "\r[fleetmpc] simulated %5.1f / %.1f s", t, total);
@@ -120,6 +133,7 @@ void addRunCommands(CLI::App& app, int& exit_code) {
       std::fprintf(stderr, "fleetmpc: warning: %s\n", w.c_str());
     const RunResult r = runScenario(sc, opt);
     writeRunOutputs(r, a.out);
+    if (map) writeMapSlice(*map, r, a.out);
     printTable(r);
     std::printf("\nwrote %s/trajectory.csv and %s/summary.json\n", a.out.c_str(), a.out.c_str());
     if (!a.no_plots && runPlots(a.out) == 0)
@@ -131,7 +145,7 @@ void addRunCommands(CLI::App& app, int& exit_code) {
     std::string scenario;
     int updates = 0;
     std::vector<int> drones;
-    bool json = false;
+    bool json = false, no_map = false;
   };
   auto bench_args = std::make_shared<BenchArgs>();
   CLI::App* bench = app.add_subcommand(
@@ -150,6 +164,8 @@ void addRunCommands(CLI::App& app, int& exit_code) {
       ->delimiter(',')
       ->check(CLI::Range(1, 10000));
   bench->add_flag("--json", bench_args->json, "print JSON");
+  bench->add_flag("--no-map", bench_args->no_map,
+                  "leave out the scenario's map term (to measure what the map costs)");
   bench->callback([bench_args, &exit_code] {
     const BenchArgs& a = *bench_args;
     if (a.drones.empty()) {
@@ -157,11 +173,15 @@ void addRunCommands(CLI::App& app, int& exit_code) {
       const Scenario sc = loadScenario(a.scenario);
       RunOptions opt;
       opt.updates = a.updates;
+      if (!a.no_map) {
+        if (const auto map = loadScenarioMap(a.scenario)) addMapToRun(*map, &opt);
+      }
       const RunResult r = runScenario(sc, opt);
       const Percentiles t = percentiles(r.solve_us);
       if (a.json) {
         nlohmann::ordered_json j;
         j["scenario"] = sc.name;
+        j["map"] = !opt.drone_costs.empty();
         j["updates"] = r.updates;
         j["solve_us"] = {{"median", t.median}, {"p99", t.p99}, {"max", t.max}};
         std::cout << j.dump() << std::endl;
@@ -232,6 +252,9 @@ int main(int argc, char** argv) {
     return app.exit(e);
   } catch (const ConfigError& e) {
     std::fprintf(stderr, "fleetmpc: configuration error: %s\n", e.what());
+    return 2;
+  } catch (const MapError& e) {
+    std::fprintf(stderr, "fleetmpc: map error: %s\n", e.what());
     return 2;
   } catch (const InputError& e) {
     std::fprintf(stderr, "fleetmpc: %s\n", e.what());

@@ -51,3 +51,11 @@ target_compile_definitions(fleetmpc_service_e2e_tests PRIVATE
 add_dependencies(fleetmpc_service_e2e_tests fleetmpc)
 gtest_discover_tests(fleetmpc_service_e2e_tests PROPERTIES LABELS e2e TIMEOUT 180
   ENVIRONMENT "CYCLONEDDS_URI=file://${PROJECT_SOURCE_DIR}/config/cyclonedds-loopback.xml")
+
+add_executable(fleetmpc_map_scenario_tests test_map_scenarios.cpp)
+target_link_libraries(fleetmpc_map_scenario_tests PRIVATE fleetmpc_map_scenarios GTest::gtest_main)
+target_compile_definitions(fleetmpc_map_scenario_tests PRIVATE
+  FLEETMPC_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config"
+  FLEETMPC_CLI="$<TARGET_FILE:fleetmpc>")
+add_dependencies(fleetmpc_map_scenario_tests fleetmpc)
+gtest_discover_tests(fleetmpc_map_scenario_tests PROPERTIES TIMEOUT 600)

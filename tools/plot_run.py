@@ -5,7 +5,8 @@ Usage: /usr/bin/python3 tools/plot_run.py DIR
 
 Reads DIR/trajectory.csv, DIR/summary.json and, if present, DIR/obstacles.csv, and writes
   trajectory.png  states against references, inputs, solve time and residual (paper Fig. 5),
-  xy_path.png     xy paths with obstacles and keep-out circles (only with obstacles.csv),
+  xy_path.png     xy paths with obstacles and keep-out circles (only with obstacles.csv) and the
+                  map's occupied voxels at the altitudes flown (only with map_slice.csv),
   xy_paths.png    xy paths of all drones (only with more than one drone),
   separation.png  closest pair distance per update against d_des, and solve time per update
                   (only with DIR/separation.csv, i.e. more than one drone).
@@ -90,6 +91,7 @@ def load_summary(path):
             "median": float(s["solve_us"]["median"]),
             "p99": float(s["solve_us"]["p99"]),
             "min_dist": {int(d["id"]): opt(d.get("min_obstacle_distance_m")) for d in drones},
+            "min_map": {int(d["id"]): opt(d.get("min_map_distance_m")) for d in drones},
             "targets": {int(d["id"]): [(float(p["target"][0]), float(p["target"][1]))
                                        for p in d.get("phases") or []] for d in drones},
             "keep_out": [float(r) for r in s.get("obstacle_keep_out_m") or []],
@@ -227,10 +229,15 @@ def draw_obstacles(ax, traj, obstacles, keep):
     return handles, labels
 
 
-def plot_xy(path, traj, summary, obstacles=None):
+def plot_xy(path, traj, summary, obstacles=None, occupied=None):
     ids = sorted(traj)
     fig, ax = plt.subplots(figsize=(9, 7), constrained_layout=True)
     handles, labels = [], []
+    if occupied:
+        # Occupied voxels of the map at the altitudes flown (map_slice.csv), drawn first.
+        ax.scatter(occupied["x"], occupied["y"], s=2, marker="s", color="0.35", lw=0, zorder=1)
+        handles.append(Line2D([], [], marker="s", color="0.35", ls="none", ms=5))
+        labels.append("occupied (flight altitudes)")
     for i, c in zip(ids, drone_colors(len(ids))):
         d = traj[i]
         ax.plot(d["x"], d["y"], color=c, lw=1.2, zorder=3)
@@ -258,6 +265,10 @@ def plot_xy(path, traj, summary, obstacles=None):
         elif dists:
             title += "\nmin obstacle distance " + ", ".join(
                 f"drone {i}: {v:.3f} m" for i, v in sorted(dists.items()))
+    maps = {i: v for i, v in summary.get("min_map", {}).items() if v is not None}
+    if occupied and maps:
+        i = min(maps, key=maps.get)
+        title += f"\nmin map distance {maps[i]:.3f} m (drone {i}, 1 ms samples)"
     ax.set_title(title)
     ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.02, 1), fontsize=8,
               borderaxespad=0)
@@ -314,8 +325,16 @@ def main(argv):
         return 1
 
     jobs = [("trajectory.png", lambda p: plot_trajectory(p, traj, summary))]
-    if obstacles:
-        jobs.append(("xy_path.png", lambda p: plot_xy(p, traj, summary, obstacles)))
+    slice_path = os.path.join(out, "map_slice.csv")
+    occupied = None
+    if os.path.exists(slice_path):
+        try:
+            occupied = read_csv(slice_path, ["x", "y"], None)[0]
+        except InputError as e:
+            print(f"plot_run.py: {e}", file=sys.stderr)
+            return 1
+    if obstacles or occupied:
+        jobs.append(("xy_path.png", lambda p: plot_xy(p, traj, summary, obstacles, occupied)))
     if len(traj) > 1:
         jobs.append(("xy_paths.png", lambda p: plot_xy(p, traj, summary)))
     sep_path = os.path.join(out, "separation.csv")

@@ -1,0 +1,22 @@
+# A real map: an indoor room of building 078, University of Freiburg (fr_078_tidyup.bt, 0.05 m
+# voxels). Its licence is not stated, so it is not copied into the project: this scenario reads
+# it from ../shared/maps and runs only where that exists (no test depends on it). One drone weaves
+# between the furniture at 1 m, keeping 0.3 m from everything.
+name: map_fr078
+duration: 50.0
+solver: {horizon: 1.0, stages: 10, fd_step: 0.001, kmax: 10, zeta: 10.0, sampling_period: 0.1}
+pair_avoidance: {approach_distance: 1.0}
+map:
+  file: ../../shared/maps/fr_078_tidyup.bt
+  unknown: free
+  volume: [-8, -5, 0, 1.5, 4.5, 2.5]
+  max_distance: 2.0
+  sigmoid: {a: 20.0, b: 30.0, d: 0.3}
+drones:
+  - id: 0
+    initial_state: [-5.5, -3.2, 1, 0, 0, 0]
+    targets:
+      - {t: 0.0,  state: [-1.0, -3.0, 1, 0, 0, 0]}
+      - {t: 10.0, state: [-0.9, 3.0, 1, 0, 0, 0]}
+      - {t: 25.0, state: [-1.0, -3.0, 1, 0, 0, 0]}
+      - {t: 38.0, state: [-5.5, -3.2, 1, 0, 0, 0]}

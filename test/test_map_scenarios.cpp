@@ -1,0 +1,147 @@
+// Map scenarios: OctoMap obstacles (mapping/) in fleet runs (fleet/), wired by src/map_scenario.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+#include "fleetmpc/fleet/runner.hpp"
+#include "fleetmpc/fleet/scenario.hpp"
+#include "map_scenario.hpp"
+
+namespace fleetmpc {
+namespace {
+
+const std::string kConfig = FLEETMPC_CONFIG_DIR;
+
+struct MapRun {
+  Scenario scenario;
+  ScenarioMap map;
+  RunResult result;
+};
+
+MapRun runWithMap(const std::string& name) {
+  const std::string path = kConfig + "/" + name + ".yaml";
+  MapRun r{loadScenario(path), *loadScenarioMap(path), {}};
+  RunOptions opt;
+  addMapToRun(r.map, &opt);
+  r.result = runScenario(r.scenario, opt);
+  return r;
+}
+
+double probe(const DroneSummary& d, const std::string& key) {
+  for (const auto& p : d.probes) {
+    if (p.key == key) return p.value;
+  }
+  ADD_FAILURE() << "no probe " << key;
+  return 0.0;
+}
+
+// Every map scenario: all drones reach their targets, keep the map keep-out distance at every
+// 1 ms instant (distance field), and never enter an occupied voxel (raw octree).
+void expectMapScenarioHolds(const MapRun& r) {
+  const double keep_out = r.map.sigmoid.d;
+  for (const DroneSummary& d : r.result.drones) {
+    EXPECT_TRUE(d.arrived) << "drone " << d.id;
+    EXPECT_GE(probe(d, "min_map_distance_m"), keep_out - 0.02) << "drone " << d.id;
+    EXPECT_EQ(probe(d, "inside_occupied"), 0.0) << "drone " << d.id;
+  }
+  EXPECT_EQ(r.result.status_counts.count("non-finite"), 0u);
+  if (r.result.keep_out_m) {
+    EXPECT_GE(r.result.closest_pair->distance_m, *r.result.keep_out_m - 0.02);
+  }
+}
+
+TEST(MapScenario, PaperPillarBehavesLikeThePointObstacle) {
+  const MapRun r = runWithMap("paper_avoidance_map");
+  expectMapScenarioHolds(r);
+  // The same task with the obstacle as a point carried as states (safe_avoidance.yaml, the same
+  // sigmoid, 1 m from the axis = 0.9 m from the pillar's surface): the drone passes on the same
+  // side at the same distance each time (the timing differs: the pillar is seen through the
+  // field from the start, the point through the predicted obstacle states).
+  const RunResult point = runScenario(loadScenario(kConfig + "/safe_avoidance.yaml"));
+  auto passes = [](const RunResult& run) {  // x where the path crosses y = 0
+    std::vector<double> xs;
+    for (std::size_t k = 1; k < run.rows.size(); ++k) {
+      const double y0 = run.rows[k - 1].state[1], y1 = run.rows[k].state[1];
+      if (y0 * y1 < 0.0) xs.push_back(run.rows[k].state[0]);
+    }
+    return xs;
+  };
+  const std::vector<double> a = passes(point), b = passes(r.result);
+  ASSERT_EQ(a.size(), 3u);
+  ASSERT_EQ(b.size(), a.size());
+  for (std::size_t k = 0; k < a.size(); ++k) EXPECT_NEAR(a[k], b[k], 0.15) << "pass " << k;
+  EXPECT_NEAR(probe(r.result.drones[0], "min_map_distance_m") + 0.1,
+              *point.drones[0].min_obstacle_distance_m, 0.10);
+}
+
+TEST(MapScenario, FactoryAmongShelvesEveryDroneArrivesClearOfShelvesAndEachOther) {
+  expectMapScenarioHolds(runWithMap("factory_map"));
+}
+
+TEST(MapScenario, Geb079CorridorRealMap) {
+  expectMapScenarioHolds(runWithMap("map_geb079"));
+}
+
+TEST(MapScenario, PowerPlantRealMap) {
+  expectMapScenarioHolds(runWithMap("map_power_plant"));
+}
+
+TEST(MapScenario, NoMapSectionIsNoMap) {
+  EXPECT_FALSE(loadScenarioMap(kConfig + "/paper_square.yaml").has_value());
+}
+
+std::string writeTemp(const std::string& name, const std::string& text) {
+  const auto dir = std::filesystem::temp_directory_path() / "fleetmpc_map_scenario_test";
+  std::filesystem::create_directories(dir);
+  const auto path = dir / name;
+  std::ofstream(path) << text;
+  return path.string();
+}
+
+void expectMapSectionError(const std::string& map_yaml, const std::vector<std::string>& needles) {
+  const std::string path = writeTemp("bad.yaml", "name: t\nduration: 1\ndrones: []\n" + map_yaml);
+  try {
+    loadScenarioMap(path);
+    FAIL() << "expected an error for " << map_yaml;
+  } catch (const std::exception& e) {
+    for (const std::string& n : needles) {
+      EXPECT_NE(std::string(e.what()).find(n), std::string::npos) << e.what() << " lacks " << n;
+    }
+  }
+}
+
+TEST(MapScenario, BadMapSectionsNameTheKeyOrTheMapFile) {
+  const std::string spec = kConfig + "/maps/paper_pillar.yaml";
+  expectMapSectionError("map: {spec: " + spec + ", colour: red}\n",
+                        {"bad.yaml", "map.colour", "unknown key"});
+  expectMapSectionError("map: {unknown: free}\n", {"map.file", "exactly one"});
+  expectMapSectionError("map: {spec: " + spec + ", file: x.bt}\n", {"map.file", "exactly one"});
+  expectMapSectionError("map: {spec: " + spec + ", unknown: maybe}\n", {"map.unknown", "'maybe'"});
+  expectMapSectionError("map: {spec: " + spec + ", volume: [0, 0, 0, 1, 1]}\n", {"map.volume"});
+  expectMapSectionError("map: {spec: " + spec + ", sigmoid: {a: -1}}\n", {"map.sigmoid.a", "'-1'"});
+  // A field shorter than the sigmoid's reach would switch the push off: refused, with the fix.
+  expectMapSectionError(
+      "map: {spec: " + spec + ", max_distance: 1.0, sigmoid: {a: 3, b: 30, d: 1}}\n",
+      {"map.max_distance", "max_distance >="});
+  // A missing map file: the map layer's error, naming the file.
+  expectMapSectionError("map: {file: no_such_map.bt}\n", {"no_such_map.bt"});
+}
+
+TEST(MapScenario, CliRunWritesTheMapMetricsToSummaryJson) {
+  const auto out = std::filesystem::temp_directory_path() / "fleetmpc_map_cli_run";
+  std::filesystem::remove_all(out);
+  const std::string cmd = std::string(FLEETMPC_CLI) + " run " + kConfig +
+                          "/paper_avoidance_map.yaml --out " + out.string() +
+                          " --no-plots --quiet > /dev/null 2>&1";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  std::ifstream in(out / "summary.json");
+  const std::string json((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(json.find("\"min_map_distance_m\""), std::string::npos);
+  EXPECT_NE(json.find("\"inside_occupied\": 0"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace fleetmpc

@@ -42,10 +42,12 @@ MapAvoidanceCost::MapAvoidanceCost(int p_offset, std::shared_ptr<const DistanceF
                                 ") still acts up to " + std::to_string(needed) +
                                 " m; build the field with max_distance >= that");
   }
+  cutoff_ = requiredFieldDistance(params_, 1e-12 * params_.b);
 }
 
 double MapAvoidanceCost::value(double, ConstVecRef x, ConstVecRef) const {
   const double dist = field_->distance(x.segment<3>(p_offset_));
+  if (dist > cutoff_) return 0.0;
   double v, dv;
   sigmoidOfSquaredDistance(params_, dist * dist, &v, &dv);
   return v;
@@ -54,6 +56,7 @@ double MapAvoidanceCost::value(double, ConstVecRef x, ConstVecRef) const {
 void MapAvoidanceCost::addGradient(double, ConstVecRef x, ConstVecRef, VecRef gx, VecRef) const {
   Vec3 grad;
   const double dist = field_->distanceAndGradient(x.segment<3>(p_offset_), &grad);
+  if (dist > cutoff_) return;
   double v, dv;
   sigmoidOfSquaredDistance(params_, dist * dist, &v, &dv);
   gx.segment<3>(p_offset_) += (2.0 * dv * dist) * grad;  // d(dist^2)/dp = 2 dist grad(dist)

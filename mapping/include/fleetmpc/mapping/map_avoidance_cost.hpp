@@ -35,6 +35,9 @@ class MapAvoidanceCost final : public CostTerm {
   int p_offset_;
   std::shared_ptr<const DistanceField> field_;
   SigmoidParams params_;
+  /// Beyond this distance value and gradient are below 1e-12 b (as the pair cut-off): the term
+  /// skips the sigmoid, and the map costs only a field lookup where nothing is near.
+  double cutoff_ = 0.0;
 };
 
 }  // namespace fleetmpc

@@ -59,3 +59,15 @@ target_compile_definitions(fleetmpc_map_scenario_tests PRIVATE
   FLEETMPC_CLI="$<TARGET_FILE:fleetmpc>")
 add_dependencies(fleetmpc_map_scenario_tests fleetmpc)
 gtest_discover_tests(fleetmpc_map_scenario_tests PROPERTIES TIMEOUT 600)
+
+# The manager's steady-state loop allocates nothing (malloc interposed: its own executable; it
+# starts `fleetmpc sim` and `fleetmpc mission` processes on its own domain, so label e2e).
+add_executable(fleetmpc_service_alloc_tests test_service_alloc.cpp)
+target_link_libraries(fleetmpc_service_alloc_tests PRIVATE fleetmpc_service GTest::gtest_main)
+target_include_directories(fleetmpc_service_alloc_tests PRIVATE ${PROJECT_SOURCE_DIR}/src)
+target_compile_definitions(fleetmpc_service_alloc_tests PRIVATE
+  FLEETMPC_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config"
+  FLEETMPC_CLI="$<TARGET_FILE:fleetmpc>")
+add_dependencies(fleetmpc_service_alloc_tests fleetmpc)
+gtest_discover_tests(fleetmpc_service_alloc_tests PROPERTIES LABELS e2e TIMEOUT 120
+  ENVIRONMENT "CYCLONEDDS_URI=file://${PROJECT_SOURCE_DIR}/config/cyclonedds-loopback.xml")

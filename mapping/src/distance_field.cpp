@@ -256,8 +256,9 @@ void DistanceField::buildDynamicEdt3d(const OccupancyMap& map, const KeyBox& gri
   tree.enableChangeDetection(false);
 }
 
-double DistanceField::interpolate(double x, double y, double z, double* gx, double* gy,
-                                  double* gz) const {
+// Inline: the map term calls it for every drone, stage and GMRES product.
+inline double DistanceField::interpolate(double x, double y, double z, double* gx, double* gy,
+                                         double* gz) const {
   // Cell (i, j, k) and the position t in it; the upper face of the last cell belongs to it.
   const double u[3] = {(x - volume_.min.x()) * inv_h_, (y - volume_.min.y()) * inv_h_,
                        (z - volume_.min.z()) * inv_h_};
@@ -276,11 +277,12 @@ double DistanceField::interpolate(double x, double y, double z, double* gx, doub
   const double c01 = c001 + tx * (c101 - c001), c11 = c011 + tx * (c111 - c011);
   const double c0 = c00 + ty * (c10 - c00), c1 = c01 + ty * (c11 - c01);
   if (gx) {
+    // The gradient of the trilinear interpolant: x differences interpolated in y and z, and so on.
+    const double dx0 = (c100 - c000) + ty * ((c110 - c010) - (c100 - c000));
+    const double dx1 = (c101 - c001) + ty * ((c111 - c011) - (c101 - c001));
+    *gx = (dx0 + tz * (dx1 - dx0)) * inv_h_;
+    *gy = ((c10 - c00) + tz * ((c11 - c01) - (c10 - c00))) * inv_h_;
     *gz = (c1 - c0) * inv_h_;
-    *gy = ((1.0 - tz) * (c10 - c00) + tz * (c11 - c01)) * inv_h_;
-    *gx = ((1.0 - ty) * (1.0 - tz) * (c100 - c000) + ty * (1.0 - tz) * (c110 - c010) +
-           (1.0 - ty) * tz * (c101 - c001) + ty * tz * (c111 - c011)) *
-          inv_h_;
   }
   return c0 + tz * (c1 - c0);
 }

@@ -3,56 +3,12 @@
 
 #include <cmath>
 
-#include <atomic>
-#include <cstdlib>
-#include <new>
-
 #include "fleetmpc/core/cmscgmres.hpp"
 #include "fleetmpc/fleet/controller.hpp"
 
-// Eigen allocates with malloc, not operator new: count malloc itself (glibc lets the executable
-// interpose it; __libc_malloc is the real one). operator new goes through malloc as well.
-namespace {
-std::atomic<long> g_allocations{0};
-}  // namespace
+#include "allocation_counter.hpp"
 
-extern "C" {
-void* __libc_malloc(std::size_t);
-void* __libc_calloc(std::size_t, std::size_t);
-void* __libc_realloc(void*, std::size_t);
-void* malloc(std::size_t n) {
-  ++g_allocations;
-  return __libc_malloc(n);
-}
-void* calloc(std::size_t n, std::size_t m) {
-  ++g_allocations;
-  return __libc_calloc(n, m);
-}
-void* realloc(void* p, std::size_t n) {
-  ++g_allocations;
-  return __libc_realloc(p, n);
-}
-}
-
-void* operator new(std::size_t n) {
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) {
-  return operator new(n);
-}
-void operator delete(void* p) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p, std::size_t) noexcept {
-  std::free(p);
-}
+using fleetmpc::test_support::g_allocations;
 
 namespace fleetmpc {
 namespace {

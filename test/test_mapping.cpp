@@ -24,34 +24,9 @@
 #include "fleetmpc/mapping/map_spec.hpp"
 #include "fleetmpc/mapping/occupancy_map.hpp"
 
-// Counts heap allocations for the no-allocation test of the map cost. Eigen allocates with malloc,
-// and operator new goes through it: interpose malloc itself (glibc lets the executable do so;
-// __libc_malloc is the real one). AddressSanitizer owns malloc, so the count is off under it.
-#if defined(__SANITIZE_ADDRESS__)
-#define FLEETMPC_COUNT_ALLOCATIONS 0
-#else
-#define FLEETMPC_COUNT_ALLOCATIONS 1
-#endif
-static std::atomic<long> g_allocations{0};
-#if FLEETMPC_COUNT_ALLOCATIONS
-extern "C" {
-void* __libc_malloc(std::size_t);
-void* __libc_calloc(std::size_t, std::size_t);
-void* __libc_realloc(void*, std::size_t);
-void* malloc(std::size_t n) {
-  ++g_allocations;
-  return __libc_malloc(n);
-}
-void* calloc(std::size_t n, std::size_t m) {
-  ++g_allocations;
-  return __libc_calloc(n, m);
-}
-void* realloc(void* p, std::size_t n) {
-  ++g_allocations;
-  return __libc_realloc(p, n);
-}
-}
-#endif
+#include "allocation_counter.hpp"
+
+using fleetmpc::test_support::g_allocations;
 
 namespace fleetmpc {
 namespace {
@@ -689,7 +664,8 @@ TEST(MapAvoidanceCost, ValueAndGradientMatchCentralDifferences) {
 }
 
 TEST(MapAvoidanceCost, DoesNotAllocate) {
-  if (!FLEETMPC_COUNT_ALLOCATIONS) GTEST_SKIP() << "allocations are not counted under ASan";
+  if (!fleetmpc::test_support::kAllocationsCounted)
+    GTEST_SKIP() << "allocations are not counted under ASan";
   const OccupancyMap m = makeMap(pillarSpec(0.1), "pillar");
   const auto field = std::make_shared<const DistanceField>(m);
   const MapAvoidanceCost cost(0, field, SigmoidParams{});

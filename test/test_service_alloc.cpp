@@ -24,38 +24,25 @@
 #include "fleet_manager.hpp"
 #include "service_config.hpp"
 
+#include "allocation_counter.hpp"
+
+using fleetmpc::test_support::g_allocations;
+using fleetmpc::test_support::t_count_this_thread;
+
 namespace {
-std::atomic<long> g_allocations{0};
-thread_local bool t_counting = false;
 // Allocations made inside Cyclone's dds_write / dds_take on the manager's thread (interposed
 // below), to tell the library's share from the manager's own.
 long g_in_write = 0, g_in_take = 0;
 }  // namespace
 
 extern "C" {
-void* __libc_malloc(std::size_t);
-void* __libc_calloc(std::size_t, std::size_t);
-void* __libc_realloc(void*, std::size_t);
-void* malloc(std::size_t n) {
-  if (t_counting) ++g_allocations;
-  return __libc_malloc(n);
-}
-void* calloc(std::size_t n, std::size_t m) {
-  if (t_counting) ++g_allocations;
-  return __libc_calloc(n, m);
-}
-void* realloc(void* p, std::size_t n) {
-  if (t_counting) ++g_allocations;
-  return __libc_realloc(p, n);
-}
-
 // The executable's definitions take precedence over libddsc's: count around the real calls.
 dds_return_t dds_write(dds_entity_t writer, const void* data) {
   using Fn = dds_return_t (*)(dds_entity_t, const void*);
   static const Fn real = reinterpret_cast<Fn>(dlsym(RTLD_NEXT, "dds_write"));
   const long before = g_allocations;
   const dds_return_t r = real(writer, data);
-  if (t_counting) g_in_write += g_allocations - before;
+  if (t_count_this_thread) g_in_write += g_allocations - before;
   return r;
 }
 dds_return_t dds_take(dds_entity_t reader, void** buf, dds_sample_info_t* si, size_t bufsz,
@@ -64,29 +51,9 @@ dds_return_t dds_take(dds_entity_t reader, void** buf, dds_sample_info_t* si, si
   static const Fn real = reinterpret_cast<Fn>(dlsym(RTLD_NEXT, "dds_take"));
   const long before = g_allocations;
   const dds_return_t r = real(reader, buf, si, bufsz, maxs);
-  if (t_counting) g_in_take += g_allocations - before;
+  if (t_count_this_thread) g_in_take += g_allocations - before;
   return r;
 }
-}
-
-void* operator new(std::size_t n) {
-  if (void* p = std::malloc(n ? n : 1)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t n) {
-  return operator new(n);
-}
-void operator delete(void* p) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p, std::size_t) noexcept {
-  std::free(p);
 }
 
 namespace {
@@ -119,6 +86,9 @@ void stop(pid_t pid) {
 // process), when the manager runs in this process, then updates 40 to 140 allocate nothing on
 // the manager's thread outside Cyclone's dds_write.
 TEST(ServiceAllocations, ManagerSteadyStateLoopAllocatesNothing) {
+  if (!fleetmpc::test_support::kAllocationsCounted)
+    GTEST_SKIP() << "allocations are not counted under ASan";
+  fleetmpc::test_support::g_count_all_threads = false;  // the manager's thread only
   setenv("CYCLONEDDS_URI", ("file://" + kConfig + "/cyclonedds-loopback.xml").c_str(), 1);
   const std::string domain = "68";
   fleetmpc::service::FleetConfig c =
@@ -137,15 +107,15 @@ TEST(ServiceAllocations, ManagerSteadyStateLoopAllocatesNothing) {
     if (n == kFrom) {
       g_allocations = 0;
       g_in_write = g_in_take = 0;
-      t_counting = true;
+      t_count_this_thread = true;
     } else if (n == kTo) {
-      t_counting = false;
+      t_count_this_thread = false;
       counted = g_allocations;
       fleetmpc::service::requestStop();
     }
   };
   const fleetmpc::service::ManagerReport r = fleetmpc::service::runFleetManager(c, o);
-  t_counting = false;
+  t_count_this_thread = false;
   stop(mission);
   stop(sim);
   ASSERT_GE(r.updates, kTo) << "the manager did not get to update " << kTo;

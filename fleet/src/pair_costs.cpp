@@ -127,47 +127,54 @@ void PairRotationBiasCost::cacheYaw(ConstVecRef x, int i) const {
   sin_[i] = std::sin(psi);
 }
 
-double PairRotationBiasCost::value(double, ConstVecRef x, ConstVecRef) const {
+bool PairRotationBiasCost::geometry(ConstVecRef x, const DronePair& q, PairGeometry* g) const {
   const double* xs = x.data();
+  g->oi = pairs_->x_offsets[q.i];
+  g->oj = pairs_->x_offsets[q.j];
+  const int oi = g->oi, oj = g->oj;
+  g->ex = xs[oi] - xs[oj];
+  g->ey = xs[oi + 1] - xs[oj + 1];
+  g->ez = xs[oi + 2] - xs[oj + 2];
+  g->r2 = g->ex * g->ex + g->ey * g->ey + g->ez * g->ez;
+  if (g->r2 > cutoff2_) return false;
+  cacheYaw(x, q.i);
+  cacheYaw(x, q.j);
+  // World-frame velocities w = R(psi) (vx, vy).
+  g->ci = cos_[q.i];
+  g->si = sin_[q.i];
+  g->cj = cos_[q.j];
+  g->sj = sin_[q.j];
+  g->wix = xs[oi + kVx] * g->ci - xs[oi + kVy] * g->si;
+  g->wiy = xs[oi + kVx] * g->si + xs[oi + kVy] * g->ci;
+  g->wjx = xs[oj + kVx] * g->cj - xs[oj + kVy] * g->sj;
+  g->wjy = xs[oj + kVx] * g->sj + xs[oj + kVy] * g->cj;
+  return true;
+}
+
+double PairRotationBiasCost::value(double, ConstVecRef x, ConstVecRef) const {
   double sum = 0.0;
   nextCall();
+  PairGeometry p;
   for (const DronePair& q : pairs_->pairs) {
-    const int oi = pairs_->x_offsets[q.i], oj = pairs_->x_offsets[q.j];
-    const double ex = xs[oi] - xs[oj], ey = xs[oi + 1] - xs[oj + 1], ez = xs[oi + 2] - xs[oj + 2];
-    const double r2 = ex * ex + ey * ey + ez * ez;
-    if (r2 > cutoff2_) continue;
-    cacheYaw(x, q.i);
-    cacheYaw(x, q.j);
-    // World-frame velocities w = R(psi) (vx, vy).
-    const double ci = cos_[q.i], si = sin_[q.i], cj = cos_[q.j], sj = sin_[q.j];
-    const double wix = xs[oi + kVx] * ci - xs[oi + kVy] * si;
-    const double wiy = xs[oi + kVx] * si + xs[oi + kVy] * ci;
-    const double wjx = xs[oj + kVx] * cj - xs[oj + kVy] * sj;
-    const double wjy = xs[oj + kVx] * sj + xs[oj + kVy] * cj;
+    if (!geometry(x, q, &p)) continue;
     double s, ds;
-    sigmoidOfSquaredDistance(shape_, r2, &s, &ds);
-    sum -= beta_ * s * (ex * (wiy - wjy) - ey * (wix - wjx));
+    sigmoidOfSquaredDistance(shape_, p.r2, &s, &ds);
+    sum -= beta_ * s * (p.ex * (p.wiy - p.wjy) - p.ey * (p.wix - p.wjx));
   }
   return sum;
 }
 
 void PairRotationBiasCost::addGradient(double, ConstVecRef x, ConstVecRef, VecRef gx,
                                        VecRef) const {
-  const double* xs = x.data();
   double* g = gx.data();
   nextCall();
+  PairGeometry p;
   for (const DronePair& q : pairs_->pairs) {
-    const int oi = pairs_->x_offsets[q.i], oj = pairs_->x_offsets[q.j];
-    const double ex = xs[oi] - xs[oj], ey = xs[oi + 1] - xs[oj + 1], ez = xs[oi + 2] - xs[oj + 2];
-    const double r2 = ex * ex + ey * ey + ez * ez;
-    if (r2 > cutoff2_) continue;
-    cacheYaw(x, q.i);
-    cacheYaw(x, q.j);
-    const double ci = cos_[q.i], si = sin_[q.i], cj = cos_[q.j], sj = sin_[q.j];
-    const double wix = xs[oi + kVx] * ci - xs[oi + kVy] * si;
-    const double wiy = xs[oi + kVx] * si + xs[oi + kVy] * ci;
-    const double wjx = xs[oj + kVx] * cj - xs[oj + kVy] * sj;
-    const double wjy = xs[oj + kVx] * sj + xs[oj + kVy] * cj;
+    if (!geometry(x, q, &p)) continue;
+    const int oi = p.oi, oj = p.oj;
+    const double ex = p.ex, ey = p.ey, ez = p.ez, r2 = p.r2;
+    const double ci = p.ci, si = p.si, cj = p.cj, sj = p.sj;
+    const double wix = p.wix, wiy = p.wiy, wjx = p.wjx, wjy = p.wjy;
     const double edx = wix - wjx, edy = wiy - wjy;
     double s, ds;
     sigmoidOfSquaredDistance(shape_, r2, &s, &ds);

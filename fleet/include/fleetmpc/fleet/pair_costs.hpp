@@ -64,6 +64,13 @@ class PairRotationBiasCost final : public CostTerm {
   /// cos and sin of drone i's yaw at the current call's state, computed once per drone and call
   /// rather than once per pair (scratch: the solver is single-threaded; sized with the pair set).
   void cacheYaw(ConstVecRef x, int i) const;
+  /// Offsets, p_i - p_j, |p_i - p_j|^2, yaw trig and world velocities of one pair; false (and
+  /// only offsets, e and r2 filled) beyond the cut-off.
+  struct PairGeometry {
+    int oi, oj;
+    double ex, ey, ez, r2, ci, si, cj, sj, wix, wiy, wjx, wjy;
+  };
+  bool geometry(ConstVecRef x, const DronePair& q, PairGeometry* g) const;
   /// Starts a new call: invalidates the yaw cache (resizing it if the fleet changed, the only
   /// time this allocates).
   void nextCall() const;

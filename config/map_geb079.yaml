@@ -1,6 +1,8 @@
 # A real map: the corridor of building 079, University of Freiburg (OctoMap's geb079.bt, BSD;
 # test/data/maps/README.md). One drone flies down the 2 m wide corridor at 1 m and back, keeping
-# 0.5 m from walls, doors and furniture. The scan leaves unobserved holes inside the corridor, so
+# 0.3 m from walls, doors and furniture: at x = 6-6.7 m something stands in the corridor and
+# leaves 0.4-0.6 m of clearance on the centre line (a 0.5 m keep-out there made the continuation
+# lose the solution on the way back). The scan leaves unobserved holes inside the corridor, so
 # unknown space is free here (with unknown: occupied no point of the corridor is 0.5 m clear);
 # the corridor is closed at x = 11 m (a door in the scan), so the far waypoint is x = 9 m.
 name: map_geb079
@@ -12,7 +14,7 @@ map:
   unknown: free
   volume: [-7, -2, -0.3, 12, 2, 2.8]   # the corridor's first 19 m
   max_distance: 3.0
-  sigmoid: {a: 20.0, b: 30.0, d: 0.5}
+  sigmoid: {a: 20.0, b: 30.0, d: 0.3}
 drones:
   - id: 0
     initial_state: [-5, 0, 1, 0, 0, 0]

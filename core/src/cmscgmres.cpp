@@ -133,9 +133,10 @@ void CmscgmresSolver::computeResiduals(double t) {
   problem_->terminalGradient(t + s_.horizon, x_.segment(n_ * nx_, nx_), hx_);
   fl_.segment(n_ * nx_, nx_) = hx_ - lambda_.segment(n_ * nx_, nx_);
   for (int i = n_ - 1; i >= 0; --i) {
+    // H_x of stage 0 is never used (its state is the measurement): state-only terms skip it.
     problem_->hamiltonianGradient(t + i * dtau_, x_.segment(i * nx_, nx_), u_.segment(i * nu_, nu_),
                                   lambda_.segment((i + 1) * nx_, nx_), hx_,
-                                  fu_.segment(i * nu_, nu_), stageCache(i));
+                                  fu_.segment(i * nu_, nu_), stageCache(i), i >= 1);
     if (i >= 1) {
       fl_.segment(i * nx_, nx_) =
           lambda_.segment((i + 1) * nx_, nx_) + dtau_ * hx_ - lambda_.segment(i * nx_, nx_);
@@ -162,7 +163,7 @@ void CmscgmresSolver::rollout(double t, ConstVecRef x_start, ConstVecRef uin, do
   for (int i = n_ - 1; i >= 0; --i) {
     problem_->hamiltonianGradient(t + i * dtau_, xo.segment(i * nx_, nx_),
                                   uin.segment(i * nu_, nu_), lo.segment((i + 1) * nx_, nx_), hx_,
-                                  fuo.segment(i * nu_, nu_), stageCache(i));
+                                  fuo.segment(i * nu_, nu_), stageCache(i), i >= 1);
     if (i >= 1) {
       lo.segment(i * nx_, nx_) = lo.segment((i + 1) * nx_, nx_) + dtau_ * hx_;
       if (defects) lo.segment(i * nx_, nx_) -= defect_scale * fl_.segment(i * nx_, nx_);

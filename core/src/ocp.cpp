@@ -18,8 +18,7 @@ void OptimalControlProblem::addCost(CostTermPtr cost) {
   costs_.push_back(std::move(cost));
 }
 
-void OptimalControlProblem::dynamics(ConstVecRef x, ConstVecRef u, VecRef dx,
-                                     double* cache) const {
+void OptimalControlProblem::dynamics(ConstVecRef x, ConstVecRef u, VecRef dx, double* cache) const {
   for (const Block& b : blocks_) {
     const int nx = b.model->nx(), nu = b.model->nu();
     if (cache) {
@@ -33,10 +32,13 @@ void OptimalControlProblem::dynamics(ConstVecRef x, ConstVecRef u, VecRef dx,
 
 void OptimalControlProblem::hamiltonianGradient(double t, ConstVecRef x, ConstVecRef u,
                                                 ConstVecRef lambda, VecRef hx, VecRef hu,
-                                                const double* cache) const {
+                                                const double* cache, bool state_gradient) const {
   hx.setZero();
   hu.setZero();
-  for (const CostTermPtr& c : costs_) c->addGradient(t, x, u, hx, hu);
+  for (const CostTermPtr& c : costs_) {
+    if (!state_gradient && c->stateOnly()) continue;
+    c->addGradient(t, x, u, hx, hu);
+  }
   for (const Block& b : blocks_) {
     const int nx = b.model->nx(), nu = b.model->nu();
     if (cache) {

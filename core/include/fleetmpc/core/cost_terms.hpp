@@ -20,6 +20,9 @@ class CostTerm {
   virtual bool hasTerminal() const { return false; }
   virtual double terminalValue(double /*t*/, ConstVecRef /*x*/) const { return 0.0; }
   virtual void addTerminalGradient(double /*t*/, ConstVecRef /*x*/, VecRef /*gx*/) const {}
+  /// True when the term depends on the state only (gu untouched): the solver then skips it where
+  /// only H_u is needed (stage 0, whose state is the measurement and whose H_x is never used).
+  virtual bool stateOnly() const { return false; }
   /// Projects one stage's inputs back into the region where the term is well-conditioned (a
   /// safeguard applied by the solver after each update). Default: nothing.
   virtual void projectInputs(VecRef /*u*/) const {}
@@ -123,6 +126,7 @@ class SigmoidAvoidanceCost final : public CostTerm {
   static std::shared_ptr<SigmoidAvoidanceCost> toPoint(int p_offset, const Vec3& o,
                                                        const SigmoidParams& params);
   std::string name() const override { return "SigmoidAvoidanceCost"; }
+  bool stateOnly() const override { return true; }
   double value(double t, ConstVecRef x, ConstVecRef u) const override;
   void addGradient(double t, ConstVecRef x, ConstVecRef u, VecRef gx, VecRef gu) const override;
   const SigmoidParams& params() const { return params_; }

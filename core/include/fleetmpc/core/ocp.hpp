@@ -34,9 +34,11 @@ class OptimalControlProblem {
   /// hamiltonianGradient() at the same (x, u) can reuse.
   void dynamics(ConstVecRef x, ConstVecRef u, VecRef dx, double* cache = nullptr) const;
   /// hx = H_x, hu = H_u at (t, x, u, lambda): cost gradients plus f_x' lambda, f_u' lambda.
-  /// `cache`: filled by dynamics() at the same (x, u), or null.
+  /// `cache`: filled by dynamics() at the same (x, u), or null. With state_gradient false only hu
+  /// is exact: state-only terms are skipped and hx is partial (stage 0, see CostTerm::stateOnly).
   void hamiltonianGradient(double t, ConstVecRef x, ConstVecRef u, ConstVecRef lambda, VecRef hx,
-                           VecRef hu, const double* cache = nullptr) const;
+                           VecRef hu, const double* cache = nullptr,
+                           bool state_gradient = true) const;
   /// phix = phi_x(x), the terminal cost gradient.
   void terminalGradient(double t, ConstVecRef x, VecRef phix) const;
   /// Applies every term's projectInputs() to one stage's inputs.

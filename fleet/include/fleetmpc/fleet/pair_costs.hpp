@@ -33,6 +33,7 @@ class PairwiseSigmoidCost final : public CostTerm {
  public:
   PairwiseSigmoidCost(std::shared_ptr<const PairSet> pairs, const SigmoidParams& params);
   std::string name() const override { return "PairwiseSigmoidCost"; }
+  bool stateOnly() const override { return true; }
   double value(double t, ConstVecRef x, ConstVecRef u) const override;
   void addGradient(double t, ConstVecRef x, ConstVecRef u, VecRef gx, VecRef gu) const override;
   const SigmoidParams& params() const { return params_; }
@@ -57,6 +58,7 @@ class PairRotationBiasCost final : public CostTerm {
   PairRotationBiasCost(std::shared_ptr<const PairSet> pairs, const SigmoidParams& shape,
                        double beta);
   std::string name() const override { return "PairRotationBiasCost"; }
+  bool stateOnly() const override { return true; }
   double value(double t, ConstVecRef x, ConstVecRef u) const override;
   void addGradient(double t, ConstVecRef x, ConstVecRef u, VecRef gx, VecRef gu) const override;
 

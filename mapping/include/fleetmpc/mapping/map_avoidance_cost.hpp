@@ -25,6 +25,7 @@ class MapAvoidanceCost final : public CostTerm {
   MapAvoidanceCost(int p_offset, std::shared_ptr<const DistanceField> field,
                    const SigmoidParams& params);
   std::string name() const override { return "MapAvoidanceCost"; }
+  bool stateOnly() const override { return true; }
   double value(double t, ConstVecRef x, ConstVecRef u) const override;
   void addGradient(double t, ConstVecRef x, ConstVecRef u, VecRef gx, VecRef gu) const override;
   const SigmoidParams& params() const { return params_; }

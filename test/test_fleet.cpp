@@ -292,6 +292,26 @@ TEST(Fleet, ResizingKeepsTheOtherDronesWarmStart) {
   EXPECT_EQ(c.update(0.7, {}, {}).commands.size(), 0u);
 }
 
+TEST(Fleet, TwoResizesBetweenUpdatesKeepTheWarmStart) {
+  // Two drones join at once (a bridge hosting several drones starts): drone 0 keeps its plan
+  // through both rebuilds, though the solver in between never ran.
+  Scenario sc = loadScenario(kConfig + "/arena_swap4.yaml");
+  FleetController c({sc.drones[0]}, {}, sc.pair_avoidance, sc.solver);
+  std::vector<Vec6> x{sc.drones[0].initial_state};
+  for (int k = 0; k < 5; ++k) c.update(0.1 * k, x, {});
+  const Vec before = c.solver().inputs();
+  ASSERT_GT(before.norm(), 0.1);
+  c.addDrone(sc.drones[1]);
+  c.addDrone(sc.drones[2]);
+  const Vec& after = c.solver().inputs();
+  for (int k = 0; k < sc.solver.stages; ++k) {
+    EXPECT_EQ(after.segment(12 * k, 4), before.segment(4 * k, 4)) << "stage " << k;
+  }
+  c.removeDrone(1);
+  c.removeDrone(2);
+  EXPECT_EQ(c.solver().inputs(), before);
+}
+
 std::string fleetYaml(const std::string& drones) {
   return "name: t\nduration: 1.0\npair_avoidance: {d: 1.0}\ndrones:\n" + drones;
 }

@@ -790,6 +790,34 @@ TEST(MapSpec, SpecWithoutObstaclesIsRefused) {
   EXPECT_THROW(makeMap(spec, "empty spec"), MapError);
 }
 
+TEST(MapSpec, SpecTooFineForMemoryIsRefusedAtOnce) {
+  // 1 cm voxels over a 30 m hall: 2.7e10 voxels. Refused before building, naming the fix.
+  MapSpec spec = pillarSpec(0.01);
+  spec.bounds = {Vec3(-15, -15, 0), Vec3(15, 15, 30)};
+  try {
+    makeMap(spec, "fine.yaml");
+    FAIL() << "expected a MapError";
+  } catch (const MapError& e) {
+    EXPECT_NE(std::string(e.what()).find("fine.yaml:resolution:"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("coarsen"), std::string::npos) << e.what();
+  }
+}
+
+TEST(DistanceField, HugeMaxDistanceNeitherOverflowsNorGrowsTheGrid) {
+  // The padding is clamped to the key range in doubles before any integer arithmetic (UBSan in CI
+  // checks the overflow this used to be), and beyond the map one layer of unknown cells stands
+  // for all of it: the grid stays the map's size and the distances stay true.
+  const OccupancyMap made = makeMap(pillarSpec(0.1), "pillar");
+  DistanceFieldSettings s, huge;
+  s.unknown = huge.unknown = UnknownSpace::kFree;
+  huge.max_distance = 1e12;
+  const DistanceField f(made, s), g(made, huge);
+  EXPECT_LE(g.buildCellCount(), 4 * f.buildCellCount());
+  const Vec3 p(1.2, 0.3, 1.5);
+  EXPECT_NEAR(g.distance(p), f.distance(p), 1e-6);
+  EXPECT_TRUE(std::isfinite(g.distance(Vec3(2.9, 2.9, 0.1))));
+}
+
 // ---------------------------------------------------------------------------------------------
 // Command line
 

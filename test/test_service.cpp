@@ -122,6 +122,13 @@ TEST(ServiceConfig, RejectsBadRosFlag) {
   EXPECT_NE(e.find("service.ros2.cmd_vel: must be true or false"), std::string::npos) << e;
 }
 
+TEST(ServiceConfig, RefusesAMapItWouldNotAvoid) {
+  const std::string e = configError(scenarioWith("map: {spec: maps/paper_pillar.yaml}\n"));
+  EXPECT_NE(e.find("fleet.yaml: map: static maps are not supported by the DDS service"),
+            std::string::npos)
+      << e;
+}
+
 TEST(ServiceConfig, ScenarioErrorsStillReported) {
   const std::string e = configError("name: x\nduration: 1\n");
   EXPECT_NE(e.find("drones: missing required key"), std::string::npos) << e;

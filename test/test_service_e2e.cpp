@@ -154,22 +154,23 @@ struct Peer {
         status_reader(makeStatusEndpoint(topics.participant, topics.status, Role::kReader, true)) {}
   FleetTopics topics;
   Entity status_reader;
-  // Waits for a FleetStatus satisfying pred, up to timeout_s.
+  // Waits for a FleetStatus satisfying pred, up to timeout_s. Takes one sample at a time, so that
+  // the statuses after the match stay in the reader for whoever reads next.
   template <class Pred>
   bool waitForStatus(Pred pred, double timeout_s) {
     const int64_t end = monotonicNs() + static_cast<int64_t>(timeout_s * 1e9);
     while (monotonicNs() < end) {
-      void* samples[16] = {nullptr};
-      dds_sample_info_t infos[16];
-      const int n = dds_take(status_reader, samples, infos, 16, 16);
-      bool found = false;
-      for (int i = 0; i < n && !found; ++i) {
-        if (infos[i].valid_data)
-          found = pred(*static_cast<const fleetmpc_msg_FleetStatus*>(samples[i]));
+      void* samples[1] = {nullptr};
+      dds_sample_info_t infos[1];
+      const int n = dds_take(status_reader, samples, infos, 1, 1);
+      if (n <= 0) {
+        dds_sleepfor(DDS_MSECS(20));
+        continue;
       }
-      if (n > 0) dds_return_loan(status_reader, samples, n);
+      const bool found =
+          infos[0].valid_data && pred(*static_cast<const fleetmpc_msg_FleetStatus*>(samples[0]));
+      dds_return_loan(status_reader, samples, n);
       if (found) return true;
-      dds_sleepfor(DDS_MSECS(20));
     }
     return false;
   }
@@ -542,7 +543,7 @@ TEST_F(ServiceE2E, RealtimeCircle20NoDeadlineMiss) {
   ASSERT_TRUE(done) << "no FleetStatus of update " << last_update << "\n" << serve_log;
   // Reliable, keep-all status reader: the test saw every update of the flight.
   EXPECT_EQ(seen, final_updates - joined_updates);
-  EXPECT_EQ(final_misses, 0u) << serve_log;
+  EXPECT_EQ(final_misses - joined_misses, 0u) << "deadline misses during the flight\n" << serve_log;
   ASSERT_EQ(last.size(), 20u);
   const Scenario sc = loadFleetConfig(fleet).scenario;
   double worst_arrival = 0.0;

@@ -128,9 +128,10 @@ void FleetController::build() {
   out_.raw_inputs.assign(specs_.size(), Vec4::Zero());
   if (specs_.empty()) return;  // nothing to solve until a drone joins
   solver_ = std::make_unique<CmscgmresSolver>(problem_.get(), settings_);
-  if (previous && previous->initialized()) {
+  if (previous) {
     // Warm start: the kept drones' planned inputs, hover for the new ones; initialize() at the
-    // next update polishes this guess by Newton iterations instead of starting from zeros.
+    // next update polishes this guess by Newton iterations instead of starting from zeros. The
+    // previous solver need not have run: two resizes between updates keep the plans too.
     Vec& u = solver_->mutableInputs();
     const int nu_old = previous->nu(), nu_new = problem_->nu();
     for (std::size_t i = 0; i < specs_.size(); ++i) {

@@ -107,11 +107,16 @@ DistanceField::DistanceField(const OccupancyMap& map, const DistanceFieldSetting
   // Nodes: centres of the voxels that intersect the volume, plus one on each side (so the volume's
   // outer half voxels are interpolated too). Key k has its centre at (k - 2^15 + 1/2) h.
   const int offset = 1 << (map.tree().getTreeDepth() - 1);
-  const int pad = static_cast<int>(std::ceil(max_distance_ * inv_h_)) + 1;
+  // In doubles, clamped to the key range before any cast: a huge max_distance or a tiny voxel
+  // must give a clear "too many cells" error, not an integer overflow.
+  auto toKey = [](double v) {
+    return static_cast<int>(std::clamp(v, -1.0, static_cast<double>(kMaxKey) + 1.0));
+  };
+  const int pad = toKey(std::ceil(max_distance_ * inv_h_)) + 1;
   KeyBox lattice, grid;
   for (int a = 0; a < 3; ++a) {
-    const int lo = static_cast<int>(std::floor(requested_.min[a] * inv_h_ + 1e-9)) + offset - 1;
-    const int hi = static_cast<int>(std::ceil(requested_.max[a] * inv_h_ - 1e-9)) + offset;
+    const int lo = toKey(std::floor(requested_.min[a] * inv_h_ + 1e-9) + offset - 1);
+    const int hi = toKey(std::ceil(requested_.max[a] * inv_h_ - 1e-9) + offset);
     lattice.min[a] = std::max(0, lo);
     lattice.max[a] = std::min(kMaxKey, hi);
     // The transform runs on a grid padded by max_distance, so that obstacles just outside the
@@ -149,7 +154,7 @@ void DistanceField::buildExact(const OccupancyMap& map, const KeyBox& grid) {
   // Squared distances in cells, capped at `cap` (above max_distance): capping the input of each
   // separable pass at c leaves every output below c exact, and keeps the values small integers
   // that a float holds exactly.
-  const double cap_cells = std::ceil(max_distance_ * inv_h_) + 2.0;
+  const double cap_cells = std::min(std::ceil(max_distance_ * inv_h_), kMaxKey + 1.0) + 2.0;
   const float cap = static_cast<float>(cap_cells * cap_cells);
   const float unknown_value = unknown_ == UnknownSpace::kOccupied ? 0.0f : cap;
   std::vector<float> sq(build_cells_, unknown_value);

@@ -243,6 +243,10 @@ MapSpec loadMapSpec(const std::string& path) {
   return SpecReader(path).read();
 }
 
+namespace {
+constexpr double kMaxMadeVoxels = 50e6;  // ~2 GB of octree nodes
+}  // namespace
+
 OccupancyMap makeMap(const MapSpec& spec, const std::string& source) {
   auto tree = std::make_unique<octomap::OcTree>(spec.resolution);
   const double h = spec.resolution;
@@ -255,6 +259,14 @@ OccupancyMap makeMap(const MapSpec& spec, const std::string& source) {
     if (hi[a] < lo[a]) {
       throw MapError(source + ":bounds: thinner than one voxel of " + std::to_string(h) + " m");
     }
+  }
+  // Every voxel of the bounds becomes a tree node: refuse what would not fit in memory (an octree
+  // node is ~40 bytes) instead of running for minutes into an out-of-memory kill.
+  const double voxels = double(hi[0] - lo[0] + 1) * (hi[1] - lo[1] + 1) * (hi[2] - lo[2] + 1);
+  if (voxels > kMaxMadeVoxels) {
+    throw MapError(source + ":resolution: " + std::to_string(h) + " m over these bounds gives " +
+                   std::to_string(voxels) + " voxels, more than " + std::to_string(kMaxMadeVoxels) +
+                   "; coarsen the resolution or shrink the bounds");
   }
   // Values at the clamping limits, as a .bt stores them: the map reads back identical.
   const float occupied = tree->getClampingThresMaxLog(), free = tree->getClampingThresMinLog();

@@ -23,7 +23,9 @@ struct SimDrone {
   int64_t sim_ns = 0;              // monotonic time the plant has been integrated to
   bool hovering = true;
   uint64_t seq = 0;
-  uint64_t awaited_seq = 0;  // lock-step: the state whose command we wait for
+  uint64_t awaited_seq = 0;      // lock-step: the first state of this step; its command or a later
+                                 // one (for a resend) ends the step
+  Vec6 measured = Vec6::Zero();  // lock-step: this step's measurement, resent unchanged
   bool got_command = false;
   std::vector<Vec6> delay_line;  // measurement latency: states of past ticks
   int delay_head = 0;
@@ -48,6 +50,7 @@ class DroneSimulator {
     }
     QosOptions state_qos;
     state_qos.liveliness_lease_s = cfg_.service.liveliness_lease;
+    state_qos.deadline_s = 2.0 / cfg_.service.state_rate;  // offered: a state every other period
     state_writer_ = makeStateEndpoint(dds_.participant, dds_.state, Role::kWriter, state_qos);
     command_reader_ = makeCommandEndpoint(dds_.participant, dds_.command, Role::kReader);
     waitset_ = Entity(ddsCheck(dds_create_waitset(dds_.participant), "create waitset"));
@@ -121,7 +124,7 @@ void DroneSimulator::takeCommands(int64_t now) {
         }
         d.command = u;
         d.command_ns = now;
-        if (opt_.lockstep && c.state_seq == d.awaited_seq) d.got_command = true;
+        if (opt_.lockstep && c.state_seq >= d.awaited_seq) d.got_command = true;
         break;
       }
     }
@@ -197,7 +200,8 @@ SimulatorReport DroneSimulator::runLockstep() {
     // Same order of noise draws as `run`: drone by drone at each update.
     for (SimDrone& d : drones_) {
       d.got_command = false;
-      publish(d, noise_.apply(d.plant.state()), stamp, monotonicNs());
+      d.measured = noise_.apply(d.plant.state());
+      publish(d, d.measured, stamp, monotonicNs());
       d.awaited_seq = d.seq;
     }
     const int64_t give_up = monotonicNs() + 10'000'000'000LL;
@@ -212,11 +216,10 @@ SimulatorReport DroneSimulator::runLockstep() {
                                  " within 10 s (is `fleetmpc serve --lockstep` running?)");
       }
       if (now > resend) {  // the state sample is best effort: it may have been lost
+        // The same measurement again (so a lost sample does not change the run), with a new
+        // sequence number; the command for the first sample (a slow manager) still counts.
         for (SimDrone& d : drones_) {
-          if (d.got_command) continue;
-          const Vec6 x = d.plant.state();
-          publish(d, x, stamp, now);
-          d.awaited_seq = d.seq;
+          if (!d.got_command) publish(d, d.measured, stamp, now);
         }
         resend = now + 1'000'000'000LL;
       }

@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -99,6 +100,7 @@ class FleetManager {
 
   FleetConfig cfg_;
   ManagerOptions opt_;
+  int64_t last_fleet_now_ns_ = 0;  ///< fleet clock of the last update (lock-step: simulated time)
   DynamicFleet fleet_;
   FleetTopics dds_;
   Entity state_reader_, target_reader_, command_writer_, status_writer_, plan_writer_;
@@ -229,6 +231,9 @@ void FleetManager::takeStates() {
         continue;
       }
       acceptState(*slot, *s, infos[i].publication_handle);
+      // A writer that disposed (or lost liveliness) right after its last sample hands that
+      // sample over valid but with the instance no longer alive: the drone leaves all the same.
+      if (infos[i].instance_state != DDS_IST_ALIVE) slot->alive = false;
     }
     dds_return_loan(state_reader_, samples, n);
     if (n < kTakeBatch) break;
@@ -250,7 +255,13 @@ void FleetManager::takePoses(DroneSlot& slot) {
     s.x = ps.pose.position.x;
     s.y = ps.pose.position.y;
     s.z = ps.pose.position.z;
-    s.psi = std::atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z));
+    // Yaw of the quaternion, also when it is not normalised; a zero or non-finite one carries no
+    // orientation: psi NaN, so the sample is rejected (and reported) like any non-finite state.
+    const double qn2 = q.w * q.w + q.x * q.x + q.y * q.y + q.z * q.z;
+    s.psi = std::isfinite(qn2) && qn2 > 0.25
+                ? std::atan2(2.0 * (q.w * q.z + q.x * q.y),
+                             q.w * q.w + q.x * q.x - q.y * q.y - q.z * q.z)
+                : std::numeric_limits<double>::quiet_NaN();
     // A pose has no velocity: difference successive poses, rotate into the vehicle frame.
     const Vec3 pos(s.x, s.y, s.z);
     const double dt = (s.stamp_ns - slot.pose_stamp_ns) * 1e-9;
@@ -292,6 +303,19 @@ void FleetManager::takeTargets() {
       }
       if (slot->target_filter.check(s.seq, infos[i].publication_handle) ==
           SequenceFilter::Verdict::kOld) {
+        continue;
+      }
+      // A start a day or more away from the fleet clock was scheduled on another clock (a
+      // real-time mission for a lock-step manager, or --t0 0 for a real-time one): it would
+      // never fall due, or every step would at once. Refused and reported, never silently lost.
+      const int64_t clock_ns = opt_.lockstep ? last_fleet_now_ns_ : wallNs();
+      constexpr int64_t kDayNs = 86400LL * 1000000000LL;
+      if (s.start_ns != 0 && (s.start_ns > clock_ns + kDayNs || s.start_ns < clock_ns - kDayNs)) {
+        ++slot->rejected;
+        std::snprintf(why, sizeof why, "start %.0f s from the fleet clock (%s)",
+                      (s.start_ns - clock_ns) * 1e-9,
+                      opt_.lockstep ? "lock-step: mission --t0 0" : "real time: no --t0");
+        event(slot->id, "target_rejected", why);
         continue;
       }
       // A target cancels whatever was scheduled from its start on (start 0: now).
@@ -361,6 +385,7 @@ void FleetManager::publishCommand(DroneSlot& slot, const Vec4& u, uint8_t mode, 
 }
 
 void FleetManager::update(double t, int64_t fleet_now_ns, int64_t now_ns) {
+  last_fleet_now_ns_ = fleet_now_ns;
   member_specs_.clear();
   stale_slots_.clear();
   for (std::size_t i = 0; i < slots_.size(); ++i) {

@@ -13,6 +13,11 @@
 namespace fleetmpc {
 namespace {
 
+// Times become int64 nanoseconds on a monotonic clock: bounded so that start + duration cannot
+// overflow (1e7 s is 115 days; a fleet-clock time up to 1e9 s, 31 years).
+constexpr double kMaxDurationS = 1e7;
+constexpr double kMaxClockS = 1e9;
+
 using namespace fleetmpc::service;
 
 // Options every service command shares: where to talk.
@@ -66,7 +71,7 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
   serve
       ->add_option("--duration", sa->duration,
                    "stop after this many seconds (0: on SIGINT/SIGTERM)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(CLI::Range(0.0, kMaxDurationS));
   serve->add_option("--period", sa->period, "control period [s] (overrides the configuration)")
       ->check(CLI::PositiveNumber);
   serve->add_flag("--lockstep", sa->lockstep,
@@ -106,7 +111,7 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
   addWhere(sim, si->where, true);
   sim->add_option("--duration", si->duration,
                   "stop after this many seconds (simulated with --lockstep; 0: on a signal)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(CLI::Range(0.0, kMaxDurationS));
   sim->add_option("--period", si->period,
                   "control period [s] for --lockstep (overrides the configuration)")
       ->check(CLI::PositiveNumber);
@@ -180,11 +185,11 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
       ->add_option(
           "--t0", ma->t0,
           "fleet-clock time [s] of mission time 0 (0 with --lockstep runs; default: now + lead)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(CLI::Range(0.0, kMaxClockS));
   mission->add_option("--lead", ma->lead, "default t0 = now + lead [s]")
-      ->check(CLI::NonNegativeNumber);
+      ->check(CLI::Range(0.0, kMaxDurationS));
   mission->add_option("--duration", ma->duration, "keep the schedule published this long [s]")
-      ->check(CLI::NonNegativeNumber);
+      ->check(CLI::Range(0.0, kMaxDurationS));
   mission->add_flag("--quiet", ma->quiet, "no summary line");
   mission->callback([ma, &exit_code] {
     const Mission m = loadMission(ma->file);
@@ -208,7 +213,7 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
   status->add_option("--refresh", st->refresh, "seconds between refreshes")
       ->check(CLI::PositiveNumber);
   status->add_option("--duration", st->duration, "stop after this many seconds")
-      ->check(CLI::NonNegativeNumber);
+      ->check(CLI::Range(0.0, kMaxDurationS));
   status->add_flag("--once", st->once, "print the next status and exit");
   status->add_option("--wait", st->wait, "with --once: seconds to wait for a status")
       ->check(CLI::PositiveNumber);
@@ -237,7 +242,7 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
   record->add_option("--out", ra->opt.out_dir, "output directory")->required();
   record->add_option("--name", ra->opt.name, "scenario name in summary.json");
   record->add_option("--duration", ra->opt.duration_s, "stop after this many seconds")
-      ->check(CLI::NonNegativeNumber);
+      ->check(CLI::Range(0.0, kMaxDurationS));
   record->add_option("--updates", ra->opt.updates, "stop after this many updates")
       ->check(CLI::NonNegativeNumber);
   record->add_option("--idle", ra->opt.idle_s, "stop when no status came for this many seconds")

@@ -166,6 +166,12 @@ FleetConfig parseFleetConfig(const std::string& yaml_text, const std::string& so
   const YAML::Node root = YAML::Load(yaml_text);  // valid: parseScenario read it
   const Keys k(source);
   if (root["service"]) readService(k, root["service"], c);
+  // A map the manager would not avoid is worse than an error: refuse it until serve wires maps.
+  if (root["map"]) {
+    k.fail("map",
+           "static maps are not supported by the DDS service yet (fleetmpc run flies "
+           "them); remove the section to serve this fleet without the map");
+  }
   if (c.scenario.drones.size() > 64) {
     k.fail("drones", "the service handles at most 64 drones, got " +
                          std::to_string(c.scenario.drones.size()));

@@ -73,12 +73,26 @@ pid_t spawn(const std::vector<std::string>& args) {
   return pid;
 }
 
+// Stops a child: SIGTERM, then SIGKILL if it has not exited within 5 s.
 void stop(pid_t pid) {
   if (pid <= 0) return;
   kill(pid, SIGTERM);
   int st = 0;
+  for (int i = 0; i < 250; ++i) {
+    if (waitpid(pid, &st, WNOHANG) == pid) return;
+    usleep(20000);
+  }
+  kill(pid, SIGKILL);
   waitpid(pid, &st, 0);
 }
+
+// The children of a test, stopped however the test ends (an assertion or an exception included).
+struct Children {
+  std::vector<pid_t> pids;
+  ~Children() {
+    for (pid_t p : pids) stop(p);
+  }
+};
 
 }  // namespace
 
@@ -94,10 +108,16 @@ TEST(ServiceAllocations, ManagerSteadyStateLoopAllocatesNothing) {
   fleetmpc::service::FleetConfig c =
       fleetmpc::service::loadFleetConfig(kConfig + "/fleet_swap4.yaml");
   c.service.domain_id = 68;
+  // A loaded machine may delay a state by more than the default 0.3 s: that would be a stale
+  // transition (a rebuild, allocating), not the steady-state loop this test is about.
+  c.service.stale_after = 5.0;
+  c.service.state_timeout = 10.0;
+  Children children;
   const pid_t sim = spawn({kCli, "sim", "--config", kConfig + "/fleet_swap4.yaml", "--domain",
                            domain, "--duration", "30", "--quiet"});
   const pid_t mission = spawn({kCli, "mission", kConfig + "/missions/swap4.yaml", "--domain",
                                domain, "--duration", "30", "--quiet"});
+  children.pids = {mission, sim};
   constexpr uint64_t kFrom = 40, kTo = 140;
   long counted = -1;
   fleetmpc::service::ManagerOptions o;
@@ -116,8 +136,6 @@ TEST(ServiceAllocations, ManagerSteadyStateLoopAllocatesNothing) {
   };
   const fleetmpc::service::ManagerReport r = fleetmpc::service::runFleetManager(c, o);
   t_count_this_thread = false;
-  stop(mission);
-  stop(sim);
   ASSERT_GE(r.updates, kTo) << "the manager did not get to update " << kTo;
   EXPECT_EQ(r.rebuilds, 1u) << "membership changed during the check";
   std::printf(

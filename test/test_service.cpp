@@ -122,11 +122,31 @@ TEST(ServiceConfig, RejectsBadRosFlag) {
   EXPECT_NE(e.find("service.ros2.cmd_vel: must be true or false"), std::string::npos) << e;
 }
 
-TEST(ServiceConfig, RefusesAMapItWouldNotAvoid) {
-  const std::string e = configError(scenarioWith("map: {spec: maps/paper_pillar.yaml}\n"));
-  EXPECT_NE(e.find("fleet.yaml: map: static maps are not supported by the DDS service"),
+TEST(ServiceConfig, RejectsALeaseShorterThanTwoStatePeriods) {
+  const std::string e =
+      configError(scenarioWith("service:\n  state_rate: 1\n  liveliness_lease: 0.5\n"));
+  EXPECT_NE(e.find("service.liveliness_lease: must be at least two state periods"),
             std::string::npos)
       << e;
+}
+
+TEST(ServiceConfig, AMapIsReadFromItsFileNeverIgnored) {
+  // From text there is nothing to resolve the map's path against: refused, not dropped.
+  const std::string e = configError(scenarioWith("map: {spec: maps/paper_pillar.yaml}\n"));
+  EXPECT_NE(e.find("fleet.yaml: map: a fleet configuration with a map must be read from its file"),
+            std::string::npos)
+      << e;
+  // From the file, the manager's controller gets the map term for every drone.
+  const FleetConfig c = loadFleetConfig(FLEETMPC_CONFIG_DIR "/factory_map.yaml");
+  ASSERT_EQ(c.drone_costs.size(), 1u);
+  EXPECT_NE(c.map_source.find("factory_shelves.yaml"), std::string::npos) << c.map_source;
+  DynamicFleet f(c.scenario, c.drone_costs);
+  ASSERT_TRUE(f.setMembers({0, 1}, 0));
+  int map_terms = 0;
+  for (const CostTermPtr& t : f.controller().problem().costs()) {
+    map_terms += t->name() == "MapAvoidanceCost";
+  }
+  EXPECT_EQ(map_terms, 2);
 }
 
 TEST(ServiceConfig, ScenarioErrorsStillReported) {

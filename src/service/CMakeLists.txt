@@ -20,5 +20,5 @@ add_library(fleetmpc_service STATIC
   service_commands.cpp)
 target_include_directories(fleetmpc_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/..)
-target_link_libraries(fleetmpc_service PUBLIC fleetmpc_fleet fleetmpc_service_types CycloneDDS::ddsc
+target_link_libraries(fleetmpc_service PUBLIC fleetmpc_fleet fleetmpc_map_scenarios fleetmpc_service_types CycloneDDS::ddsc
   yaml-cpp CLI11::CLI11 PRIVATE nlohmann_json::nlohmann_json)

@@ -13,7 +13,8 @@ bool contains(const std::vector<int>& v, int x) {
 
 }  // namespace
 
-DynamicFleet::DynamicFleet(const Scenario& scenario) : scenario_(scenario) {}
+DynamicFleet::DynamicFleet(const Scenario& scenario, std::vector<DroneCostFactory> drone_costs)
+    : scenario_(scenario), drone_costs_(std::move(drone_costs)) {}
 
 Vec6 DynamicFleet::parkedObstacle() {
   // 100 km up, accepted states are within +-max_abs_position (default 100 m): the sigmoid
@@ -39,7 +40,7 @@ void DynamicFleet::rebuild(const std::vector<int>& spec_indices, int obstacle_sl
   }
   controller_.reset();  // the old one's memory first
   controller_ = std::make_unique<FleetController>(drones, obstacles, scenario_.pair_avoidance,
-                                                  scenario_.solver);
+                                                  scenario_.solver, drone_costs_);
   members_ = spec_indices;
   members_.reserve(scenario_.drones.size());
   obstacle_slots_ = obstacle_slots;

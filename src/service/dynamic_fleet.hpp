@@ -22,7 +22,8 @@ namespace fleetmpc::service {
 class DynamicFleet {
  public:
   /// `scenario` gives each drone's spec (model, weights, bounds) by id and the fixed obstacles.
-  explicit DynamicFleet(const Scenario& scenario);
+  /// drone_costs: extra per-drone terms (the map's), in every controller built.
+  explicit DynamicFleet(const Scenario& scenario, std::vector<DroneCostFactory> drone_costs = {});
 
   /// Index of the spec with this id, or -1 for a drone the configuration does not know.
   int specIndex(int drone_id) const;
@@ -66,6 +67,7 @@ class DynamicFleet {
   int in_place_resizes_ = 0;
   std::vector<Vec6> obstacles_;  ///< fixed + slots, capacity reserved at a rebuild
   std::unique_ptr<FleetController> controller_;
+  std::vector<DroneCostFactory> drone_costs_;
 };
 
 }  // namespace fleetmpc::service

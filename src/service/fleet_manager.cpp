@@ -57,7 +57,7 @@ struct DroneSlot {
 class FleetManager {
  public:
   FleetManager(const FleetConfig& c, const ManagerOptions& o)
-      : cfg_(c), opt_(o), fleet_(c.scenario), dds_(c.service.domain_id, names(c)) {
+      : cfg_(c), opt_(o), fleet_(c.scenario, c.drone_costs), dds_(c.service.domain_id, names(c)) {
     period_ns_ = static_cast<int64_t>(std::llround(cfg_.controlPeriod() * 1e9));
     slots_.resize(cfg_.scenario.drones.size());
     for (std::size_t i = 0; i < slots_.size(); ++i) {
@@ -252,6 +252,9 @@ void FleetManager::takePoses(DroneSlot& slot) {
     s.drone_id = static_cast<uint32_t>(slot.id);
     s.seq = ++slot.pose_seq;
     s.stamp_ns = static_cast<int64_t>(ps.header.stamp.sec) * 1000000000LL + ps.header.stamp.nanosec;
+    // An unstamped pose (stamp 0, as some drivers send) takes the writer's source timestamp, so
+    // that successive poses still give a velocity.
+    if (s.stamp_ns == 0) s.stamp_ns = infos[i].source_timestamp;
     s.x = ps.pose.position.x;
     s.y = ps.pose.position.y;
     s.z = ps.pose.position.z;
@@ -535,9 +538,10 @@ ManagerReport FleetManager::run() {
   bool started_lockstep = false;
   std::array<dds_attach_t, 4> triggered{};
   if (!opt_.quiet) {
-    std::fprintf(stderr, "[serve] domain %d, %zu configured drones, period %.3f s%s\n",
+    std::fprintf(stderr, "[serve] domain %d, %zu configured drones, period %.3f s%s%s%s\n",
                  cfg_.service.domain_id, slots_.size(), cfg_.controlPeriod(),
-                 opt_.lockstep ? ", lock-step" : "");
+                 opt_.lockstep ? ", lock-step" : "", cfg_.map_source.empty() ? "" : ", map ",
+                 cfg_.map_source.c_str());
   }
   while (!stopRequested()) {
     int64_t now = monotonicNs();

@@ -1,5 +1,7 @@
 #include "service_config.hpp"
 
+#include "map_scenario.hpp"
+
 #include <yaml-cpp/yaml.h>
 
 #include <cctype>
@@ -150,6 +152,13 @@ void readService(const Keys& k, const YAML::Node& n, FleetConfig& c) {
     if (r["pose_input"]) s.ros2.pose_input = k.boolean(r["pose_input"], p + ".ros2.pose_input");
     if (r["prefix"]) s.ros2.prefix = k.text(r["prefix"], p + ".ros2.prefix");
   }
+  // The state writer asserts liveliness with every sample: a lease shorter than two state
+  // periods would expire between samples and make the drone leave and rejoin all the time.
+  if (s.liveliness_lease < 2.0 / s.state_rate) {
+    k.fail(p + ".liveliness_lease", "must be at least two state periods (2 / state_rate = " +
+                                        std::to_string(2.0 / s.state_rate) + " s), got " +
+                                        std::to_string(s.liveliness_lease));
+  }
   for (const char ch : s.topic_prefix + s.ros2.prefix) {
     if (!(std::isalnum(static_cast<unsigned char>(ch)) || ch == '_' || ch == '/')) {
       k.fail(p, "topic prefixes may hold letters, digits, '_' and '/' only, got '" +
@@ -166,11 +175,10 @@ FleetConfig parseFleetConfig(const std::string& yaml_text, const std::string& so
   const YAML::Node root = YAML::Load(yaml_text);  // valid: parseScenario read it
   const Keys k(source);
   if (root["service"]) readService(k, root["service"], c);
-  // A map the manager would not avoid is worse than an error: refuse it until serve wires maps.
+  // A map the manager would not avoid is worse than an error: from text there is no file to
+  // resolve it against (loadFleetConfig loads it).
   if (root["map"]) {
-    k.fail("map",
-           "static maps are not supported by the DDS service yet (fleetmpc run flies "
-           "them); remove the section to serve this fleet without the map");
+    k.fail("map", "a fleet configuration with a map must be read from its file (loadFleetConfig)");
   }
   if (c.scenario.drones.size() > 64) {
     k.fail("drones", "the service handles at most 64 drones, got " +
@@ -181,7 +189,27 @@ FleetConfig parseFleetConfig(const std::string& yaml_text, const std::string& so
 }
 
 FleetConfig loadFleetConfig(const std::string& path) {
-  return parseFleetConfig(readFile(path, "fleet configuration"), path);
+  const std::string text = readFile(path, "fleet configuration");
+  YAML::Node root;
+  try {
+    root = YAML::Load(text);
+  } catch (const YAML::Exception&) {
+    return parseFleetConfig(text, path);  // reports the YAML error with the file name
+  }
+  if (!root.IsMap() || !root["map"]) return parseFleetConfig(text, path);
+  // The same config without its map, then the map through the run's own wiring.
+  YAML::Node without = YAML::Clone(root);
+  without.remove("map");
+  YAML::Emitter out;
+  out << without;
+  FleetConfig c = parseFleetConfig(out.c_str(), path);
+  if (const auto map = loadScenarioMap(path)) {
+    RunOptions opt;
+    addMapToRun(*map, &opt);
+    c.drone_costs = opt.drone_costs;
+    c.map_source = map->source;
+  }
+  return c;
 }
 
 Mission parseMission(const std::string& yaml_text, const std::string& source) {

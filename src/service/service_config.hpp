@@ -3,6 +3,7 @@
 #include <string>
 #include <vector>
 
+#include "fleetmpc/fleet/controller.hpp"
 #include "fleetmpc/fleet/scenario.hpp"
 
 namespace fleetmpc::service {
@@ -39,11 +40,17 @@ struct ServiceSettings {
 struct FleetConfig {
   Scenario scenario;
   ServiceSettings service;
+  /// The scenario's map: (loadFleetConfig loads it): one term per drone the manager adds to its
+  /// controller, as `fleetmpc run` does. Empty without a map.
+  std::vector<DroneCostFactory> drone_costs;
+  std::string map_source;  ///< the map file or spec, for messages; empty without a map
   double controlPeriod() const { return scenario.solver.sampling_period; }
 };
 
 /// Reads FLEET.yaml. Errors throw ConfigError("FILE: KEY: fault (value)"); unknown keys too.
-/// service.control_period, when given, sets the solver's sampling period.
+/// service.control_period, when given, sets the solver's sampling period. A map: section is
+/// loaded (paths relative to the file; a bad map throws MapError naming it). parseFleetConfig
+/// has no file to resolve a map against and refuses one.
 FleetConfig loadFleetConfig(const std::string& path);
 FleetConfig parseFleetConfig(const std::string& yaml_text, const std::string& source);
 

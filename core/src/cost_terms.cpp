@@ -1,5 +1,6 @@
 #include "fleetmpc/core/cost_terms.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -15,8 +16,8 @@ std::string num(double v) {
 
 void requireSize(const char* cls, const char* field, ConstVecRef v, Eigen::Index n) {
   if (v.size() != n) {
-    throw std::invalid_argument(std::string(cls) + "." + field + " must have " +
-                                std::to_string(n) + " entries, got " + std::to_string(v.size()));
+    throw std::invalid_argument(std::string(cls) + "." + field + " must have " + std::to_string(n) +
+                                " entries, got " + std::to_string(v.size()));
   }
 }
 
@@ -50,7 +51,8 @@ QuadraticTrackingCost::QuadraticTrackingCost(int x_offset, int u_offset, const V
 
 void QuadraticTrackingCost::setTarget(ConstVecRef x_ref) {
   requireSize("QuadraticTrackingCost", "target", x_ref, q_.size());
-  if (!x_ref.allFinite()) throw std::invalid_argument("QuadraticTrackingCost.target must be finite");
+  if (!x_ref.allFinite())
+    throw std::invalid_argument("QuadraticTrackingCost.target must be finite");
   x_ref_ = x_ref;
 }
 
@@ -80,7 +82,8 @@ double QuadraticTrackingCost::value(double, ConstVecRef x, ConstVecRef u) const 
 void QuadraticTrackingCost::addGradient(double, ConstVecRef x, ConstVecRef u, VecRef gx,
                                         VecRef gu) const {
   for (int i = 0; i < q_.size(); ++i) gx[x_offset_ + i] += 2.0 * q_[i] * error(x, i);
-  for (int j = 0; j < r_.size(); ++j) gu[u_offset_ + j] += 2.0 * r_[j] * (u[u_offset_ + j] - u_ref_[j]);
+  for (int j = 0; j < r_.size(); ++j)
+    gu[u_offset_ + j] += 2.0 * r_[j] * (u[u_offset_ + j] - u_ref_[j]);
 }
 
 double QuadraticTrackingCost::terminalValue(double, ConstVecRef x) const {
@@ -183,7 +186,9 @@ double InputBoundCost::multiplier(int i, double u) const {
   return g / (2.0 * e);
 }
 
-double InputBoundCost::dummy(int i, double u) const { return s_.r_slack / (2.0 * multiplier(i, u)); }
+double InputBoundCost::dummy(int i, double u) const {
+  return s_.r_slack / (2.0 * multiplier(i, u));
+}
 
 // ---------------------------------------------------------------- SigmoidAvoidanceCost (eq. 13)
 
@@ -195,6 +200,26 @@ void SigmoidParams::validate() const {
                                   " must be finite and > 0, got " + num(value));
     }
   }
+}
+
+double sigmoidCutoffDistance(const SigmoidParams& p, double rel) {
+  p.validate();
+  if (!(rel > 0.0 && rel < 1.0))
+    throw std::invalid_argument("sigmoidCutoffDistance: rel in (0, 1)");
+  // Both value/b = sigma and |gradient|/b = 2 r a sigma (1 - sigma) fall monotonically beyond
+  // d + 1/sqrt(a); bisect on the larger of the two from there.
+  auto worst = [&](double r) {
+    double v, dv;
+    sigmoidOfSquaredDistance(p, r * r, &v, &dv);
+    return std::max(v, 2.0 * r * std::abs(dv)) / p.b;
+  };
+  double lo = p.d + 1.0 / std::sqrt(p.a), hi = lo;
+  while (worst(hi) >= rel) hi *= 2.0;
+  for (int k = 0; k < 200 && hi - lo > 1e-9 * hi; ++k) {
+    const double mid = 0.5 * (lo + hi);
+    (worst(mid) >= rel ? lo : hi) = mid;
+  }
+  return hi;
 }
 
 SigmoidAvoidanceCost::SigmoidAvoidanceCost(int p_offset, int o_offset, const Vec3& o,

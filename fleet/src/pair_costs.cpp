@@ -16,26 +16,6 @@ void PairSet::setAllPairs() {
   }
 }
 
-double sigmoidCutoffDistance(const SigmoidParams& p, double rel) {
-  p.validate();
-  if (!(rel > 0.0 && rel < 1.0))
-    throw std::invalid_argument("sigmoidCutoffDistance: rel in (0, 1)");
-  // Both value/b = sigma and |gradient|/b = 2 r a sigma (1 - sigma) fall monotonically beyond
-  // d + 1/sqrt(a); bisect on the larger of the two from there.
-  auto worst = [&](double r) {
-    double v, dv;
-    sigmoidOfSquaredDistance(p, r * r, &v, &dv);
-    return std::max(v, 2.0 * r * std::abs(dv)) / p.b;
-  };
-  double lo = p.d + 1.0 / std::sqrt(p.a), hi = lo;
-  while (worst(hi) >= rel) hi *= 2.0;
-  for (int k = 0; k < 200 && hi - lo > 1e-9 * hi; ++k) {
-    const double mid = 0.5 * (lo + hi);
-    (worst(mid) >= rel ? lo : hi) = mid;
-  }
-  return hi;
-}
-
 PairwiseSigmoidCost::PairwiseSigmoidCost(std::shared_ptr<const PairSet> pairs,
                                          const SigmoidParams& params)
     : pairs_(std::move(pairs)), params_(params) {

@@ -12,17 +12,7 @@ double requiredFieldDistance(const SigmoidParams& p, double tolerance) {
     throw std::invalid_argument("requiredFieldDistance: tolerance must be in (0, b) (got " +
                                 std::to_string(tolerance) + ")");
   }
-  // sigma <= e^{-a (r^2 - d^2)} for r > d, so value <= b e^{-a s} and |grad| <= 2 r a b e^{-a s}
-  // with s = r^2 - d^2. Solve max(b, 2 a b r) e^{-a s} = tolerance for r by fixed point (the
-  // logarithm makes it contract in a few steps).
-  double r = p.d;
-  for (int i = 0; i < 50; ++i) {
-    const double scale = std::max(p.b, 2.0 * p.a * p.b * r);
-    const double next = std::sqrt(p.d * p.d + std::log(scale / tolerance) / p.a);
-    if (std::abs(next - r) < 1e-12) break;
-    r = next;
-  }
-  return r;
+  return sigmoidCutoffDistance(p, tolerance / p.b);  // the pair cut-off's rule, in core
 }
 
 MapAvoidanceCost::MapAvoidanceCost(int p_offset, std::shared_ptr<const DistanceField> field,

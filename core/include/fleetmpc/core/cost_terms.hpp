@@ -114,6 +114,11 @@ inline void sigmoidOfSquaredDistance(const SigmoidParams& p, double r2, double* 
   *d_dr2 = -p.a * p.b * sigma * one_minus;
 }
 
+/// Distance beyond which the sigmoid of eq. (13) and its gradient with respect to the position are
+/// both below rel * b (rel in (0, 1)): pair pruning skips pairs farther apart (DESIGN.md section 3)
+/// and a map's distance field must be exact at least this far.
+double sigmoidCutoffDistance(const SigmoidParams& p, double rel = 1e-12);
+
 /// Sigmoid collision avoidance between a point p of the state (a drone's position) and an obstacle
 /// o that is either another part of the state (a drone, or a moving obstacle carried as states,
 /// paper section IV-A) or a fixed point. Paper eq. (13).

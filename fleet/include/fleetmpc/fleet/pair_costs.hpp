@@ -23,10 +23,6 @@ struct PairSet {
   void setAllPairs();
 };
 
-/// Distance beyond which the sigmoid of eq. (13) and its gradient with respect to the position are
-/// both below rel * b: the pair contributes nothing a double can tell apart (DESIGN.md section 3).
-double sigmoidCutoffDistance(const SigmoidParams& p, double rel = 1e-12);
-
 /// Drone-drone avoidance, one sigmoid of eq. (13) per pair in the set, p = p_i, o = p_j, on the
 /// predicted positions of both: the gradient goes to both drones (equal and opposite).
 class PairwiseSigmoidCost final : public CostTerm {

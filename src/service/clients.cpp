@@ -104,12 +104,7 @@ bool publishTarget(const Endpoint& ep, int drone_id, const Vec6& target, double 
   t.seq = 1;
   t.stamp_ns = wallNs();
   t.start_ns = 0;  // at once
-  t.x = target[0];
-  t.y = target[1];
-  t.z = target[2];
-  t.psi = target[3];
-  t.vx = target[4];
-  t.vy = target[5];
+  setStateFields(t, target);
   ddsCheck(dds_write(writer, &t), "write target");
   ddsCheck(dds_wait_for_acks(writer, DDS_SECS(5)), "wait for the manager's acknowledgement");
   return true;
@@ -135,12 +130,7 @@ void runMission(const Endpoint& ep, const Mission& m, int64_t t0_ns, double dura
     msg.seq = ++seq[id];
     msg.stamp_ns = wallNs();
     msg.start_ns = t0_ns + std::llround(t * 1e9);
-    msg.x = x[0];
-    msg.y = x[1];
-    msg.z = x[2];
-    msg.psi = x[3];
-    msg.vx = x[4];
-    msg.vy = x[5];
+    setStateFields(msg, x);
     ddsCheck(dds_write(writer, &msg), "write target");
     last_t = std::max(last_t, t);
   }

@@ -9,6 +9,7 @@
 
 #include "FleetTypes.h"
 #include "Ros2Geometry.h"
+#include "fleetmpc/core/types.hpp"
 
 namespace fleetmpc::service {
 
@@ -79,6 +80,18 @@ bool waitForMatch(dds_entity_t endpoint, int count, double timeout_s);
 void installStopHandlers();
 bool stopRequested();
 void requestStop();
+
+/// Copies a state [x, y, z, psi, vx, vy] into a message with those six fields (DroneState,
+/// DroneTarget).
+template <class Msg>
+void setStateFields(Msg& m, const Vec6& x) {
+  m.x = x[0];
+  m.y = x[1];
+  m.z = x[2];
+  m.psi = x[3];
+  m.vx = x[4];
+  m.vy = x[5];
+}
 
 /// CLOCK_MONOTONIC in ns: loop deadlines and ages (never jumps).
 int64_t monotonicNs();

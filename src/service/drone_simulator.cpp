@@ -138,12 +138,7 @@ void DroneSimulator::publish(SimDrone& d, const Vec6& x, int64_t stamp, int64_t 
   s.drone_id = static_cast<uint32_t>(d.id);
   s.seq = ++d.seq;
   s.stamp_ns = stamp;
-  s.x = x[0];
-  s.y = x[1];
-  s.z = x[2];
-  s.psi = x[3];
-  s.vx = x[4];
-  s.vy = x[5];
+  setStateFields(s, x);
   d.published_ns[s.seq % kSeqRing] = now;
   ddsCheck(dds_write(state_writer_, &s), "write state");
 }

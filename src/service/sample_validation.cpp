@@ -35,20 +35,25 @@ constexpr double kAny = INFINITY;
 
 }  // namespace
 
-bool validState(const fleetmpc_msg_DroneState& s, const StateLimits& l, char* why,
-                std::size_t why_size) {
+namespace {
+// States and targets carry the same six fields with the same limits.
+template <class Msg>
+bool validFields(const Msg& s, const StateLimits& l, char* why, std::size_t why_size) {
   const Field fields[] = {{"x", s.x, l.max_abs_position}, {"y", s.y, l.max_abs_position},
                           {"z", s.z, l.max_abs_position}, {"psi", s.psi, kAny},
                           {"vx", s.vx, l.max_speed},      {"vy", s.vy, l.max_speed}};
   return checkFields(fields, why, why_size);
 }
+}  // namespace
+
+bool validState(const fleetmpc_msg_DroneState& s, const StateLimits& l, char* why,
+                std::size_t why_size) {
+  return validFields(s, l, why, why_size);
+}
 
 bool validTarget(const fleetmpc_msg_DroneTarget& s, const StateLimits& l, char* why,
                  std::size_t why_size) {
-  const Field fields[] = {{"x", s.x, l.max_abs_position}, {"y", s.y, l.max_abs_position},
-                          {"z", s.z, l.max_abs_position}, {"psi", s.psi, kAny},
-                          {"vx", s.vx, l.max_speed},      {"vy", s.vy, l.max_speed}};
-  return checkFields(fields, why, why_size);
+  return validFields(s, l, why, why_size);
 }
 
 SequenceFilter::Verdict SequenceFilter::check(uint64_t seq, uint64_t writer) {

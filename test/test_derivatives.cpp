@@ -89,7 +89,8 @@ TEST(SaturatedInputModel, JacobiansMatchCentralDifferencesInsideKneeAndTail) {
   Vec x(6), lambda(6);
   x << 0.3, -0.2, 1.0, 0.4, 0.5, -0.3;
   lambda << 1, -2, 0.5, 0.3, -0.7, 1.1;
-  for (const Vec4& w : {Vec4(0.1, -0.3, 0.2, 0.5), Vec4(0.85, -0.95, 1.3, -1.9), Vec4(2.5, -3, 4, -5)}) {
+  for (const Vec4& w :
+       {Vec4(0.1, -0.3, 0.2, 0.5), Vec4(0.85, -0.95, 1.3, -1.9), Vec4(2.5, -3, 4, -5)}) {
     Mat fx(6, 6), fw(6, 4);
     model.jacobians(x, w, fx, fw);
     const Mat fw_num = numericJacobian(model, x, Vec(w), false);
@@ -107,7 +108,8 @@ TEST(SaturatedInputModel, JacobiansMatchCentralDifferencesInsideKneeAndTail) {
 }
 
 TEST(DynamicsModel, CachedPathEqualsPlainPath) {
-  // The solver calls fCached/addVjpCached; the derivative tests check f/addVjp: they must agree.
+  // The solver's roll-outs pass the cos/sin cache from fKernel to addVjpKernel; the derivative
+  // tests check f/addVjp (no cache): they must agree.
   const auto drone = std::make_shared<VelocityDroneModel>();
   const SaturatedInputModel saturated(drone, -Vec4::Ones(), Vec4::Ones());
   Vec x(6), u(4), lambda(6);
@@ -119,11 +121,11 @@ TEST(DynamicsModel, CachedPathEqualsPlainPath) {
     SCOPED_TRACE(m->name());
     std::vector<double> cache(m->cacheSize());
     Vec dx(6), dx_cached(6), hx = Vec::Zero(6), hu = Vec::Zero(4), hx_c = Vec::Zero(6),
-        hu_c = Vec::Zero(4);
+                             hu_c = Vec::Zero(4);
     m->f(x, u, dx);
-    m->fCached(x, u, dx_cached, cache.data());
+    m->fKernel(x.data(), u.data(), dx_cached.data(), cache.data());
     m->addVjp(x, u, lambda, hx, hu);
-    m->addVjpCached(x, u, lambda, hx_c, hu_c, cache.data());
+    m->addVjpKernel(x.data(), u.data(), lambda.data(), hx_c.data(), hu_c.data(), cache.data());
     EXPECT_EQ(dx, dx_cached);
     EXPECT_EQ(hx, hx_c);
     EXPECT_EQ(hu, hu_c);
@@ -175,7 +177,8 @@ std::vector<TermCase> allTermCases() {
   cases.push_back({"InputBoundCost saturated", bounds, x, u_edge});
 
   SigmoidParams sp;
-  cases.push_back({"SigmoidAvoidanceCost states", SigmoidAvoidanceCost::betweenStates(0, 6, sp), x, u});
+  cases.push_back(
+      {"SigmoidAvoidanceCost states", SigmoidAvoidanceCost::betweenStates(0, 6, sp), x, u});
   cases.push_back({"SigmoidAvoidanceCost point",
                    SigmoidAvoidanceCost::toPoint(0, Vec3(0.5, 0.0, 1.0), sp), x, u});
   return cases;
@@ -186,14 +189,17 @@ TEST(CostTerms, GradientsMatchCentralDifferences) {
     SCOPED_TRACE(c.name);
     Vec gx = Vec::Zero(c.x.size()), gu = Vec::Zero(c.u.size());
     c.term->addGradient(0.0, c.x, c.u, gx, gu);
-    const Vec gx_num = centralGradient([&](const Vec& x) { return c.term->value(0.0, x, c.u); }, c.x);
-    const Vec gu_num = centralGradient([&](const Vec& u) { return c.term->value(0.0, c.x, u); }, c.u);
+    const Vec gx_num =
+        centralGradient([&](const Vec& x) { return c.term->value(0.0, x, c.u); }, c.x);
+    const Vec gu_num =
+        centralGradient([&](const Vec& u) { return c.term->value(0.0, c.x, u); }, c.u);
     expectClose(gx, gx_num, c.name + " d/dx");
     expectClose(gu, gu_num, c.name + " d/du");
     if (c.term->hasTerminal()) {
       Vec gt = Vec::Zero(c.x.size());
       c.term->addTerminalGradient(0.0, c.x, gt);
-      expectClose(gt, centralGradient([&](const Vec& x) { return c.term->terminalValue(0.0, x); }, c.x),
+      expectClose(gt,
+                  centralGradient([&](const Vec& x) { return c.term->terminalValue(0.0, x); }, c.x),
                   c.name + " terminal");
     }
   }

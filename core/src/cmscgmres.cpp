@@ -124,22 +124,33 @@ void CmscgmresSolver::setInitialState(ConstVecRef x0) {
 }
 
 // Residuals of the discretised optimality conditions (DESIGN.md section 4) at the stored point.
+// Raw loops over the stage vectors: at nx = 6 an Eigen segment expression costs more in set-up than
+// its arithmetic.
 void CmscgmresSolver::computeResiduals(double t) {
+  const int nx = nx_, nu = nu_;
+  const double* x = x_.data();
+  const double* u = u_.data();
+  const double* l = lambda_.data();
+  double* fx = fx_.data();
+  double* fl = fl_.data();
+  double* dx = dx_.data();
+  double* hx = hx_.data();
   for (int i = 0; i < n_; ++i) {
-    problem_->dynamics(x_.segment(i * nx_, nx_), u_.segment(i * nu_, nu_), dx_, stageCache(i));
-    fx_.segment((i + 1) * nx_, nx_) =
-        x_.segment(i * nx_, nx_) + dtau_ * dx_ - x_.segment((i + 1) * nx_, nx_);
+    const double* xi = x + i * nx;
+    problem_->dynamicsKernel(xi, u + i * nu, dx, stageCache(i));
+    double* f = fx + (i + 1) * nx;
+    for (int k = 0; k < nx; ++k) f[k] = xi[k] + dtau_ * dx[k] - xi[nx + k];
   }
-  problem_->terminalGradient(t + s_.horizon, x_.segment(n_ * nx_, nx_), hx_);
-  fl_.segment(n_ * nx_, nx_) = hx_ - lambda_.segment(n_ * nx_, nx_);
+  problem_->terminalGradient(t + s_.horizon, x_.segment(n_ * nx, nx), hx_);
+  for (int k = 0; k < nx; ++k) fl[n_ * nx + k] = hx[k] - l[n_ * nx + k];
   for (int i = n_ - 1; i >= 0; --i) {
     // H_x of stage 0 is never used (its state is the measurement): state-only terms skip it.
-    problem_->hamiltonianGradient(t + i * dtau_, x_.segment(i * nx_, nx_), u_.segment(i * nu_, nu_),
-                                  lambda_.segment((i + 1) * nx_, nx_), hx_,
-                                  fu_.segment(i * nu_, nu_), stageCache(i), i >= 1);
+    problem_->hamiltonianGradientKernel(t + i * dtau_, x + i * nx, u + i * nu, l + (i + 1) * nx, hx,
+                                        fu_.data() + i * nu, stageCache(i), i >= 1);
     if (i >= 1) {
-      fl_.segment(i * nx_, nx_) =
-          lambda_.segment((i + 1) * nx_, nx_) + dtau_ * hx_ - lambda_.segment(i * nx_, nx_);
+      for (int k = 0; k < nx; ++k) {
+        fl[i * nx + k] = l[(i + 1) * nx + k] + dtau_ * hx[k] - l[i * nx + k];
+      }
     }
   }
 }
@@ -150,23 +161,33 @@ void CmscgmresSolver::computeResiduals(double t) {
 // the continuation rate (condensing); with s = 0 it is a single-shooting roll-out.
 void CmscgmresSolver::rollout(double t, ConstVecRef x_start, ConstVecRef uin, double defect_scale,
                               VecRef xo, VecRef lo, VecRef fuo) {
-  const bool defects = defect_scale != 0.0;
-  xo.head(nx_) = x_start;
+  const int nx = nx_, nu = nu_;
+  const double s = defect_scale;
+  const double* u = uin.data();
+  const double* fx = fx_.data();
+  const double* fl = fl_.data();
+  double* x = xo.data();
+  double* l = lo.data();
+  double* fu = fuo.data();
+  double* dx = dx_.data();
+  double* hx = hx_.data();
+  std::copy(x_start.data(), x_start.data() + nx, x);
   for (int i = 0; i < n_; ++i) {
-    problem_->dynamics(xo.segment(i * nx_, nx_), uin.segment(i * nu_, nu_), dx_, stageCache(i));
-    xo.segment((i + 1) * nx_, nx_) = xo.segment(i * nx_, nx_) + dtau_ * dx_;
-    if (defects) xo.segment((i + 1) * nx_, nx_) -= defect_scale * fx_.segment((i + 1) * nx_, nx_);
+    const double* xi = x + i * nx;
+    double* xn = x + (i + 1) * nx;
+    problem_->dynamicsKernel(xi, u + i * nu, dx, stageCache(i));
+    const double* d = fx + (i + 1) * nx;
+    for (int k = 0; k < nx; ++k) xn[k] = xi[k] + dtau_ * dx[k] - s * d[k];
   }
-  problem_->terminalGradient(t + s_.horizon, xo.segment(n_ * nx_, nx_), hx_);
-  lo.segment(n_ * nx_, nx_) = hx_;
-  if (defects) lo.segment(n_ * nx_, nx_) -= defect_scale * fl_.segment(n_ * nx_, nx_);
+  problem_->terminalGradient(t + s_.horizon, xo.segment(n_ * nx, nx), hx_);
+  for (int k = 0; k < nx; ++k) l[n_ * nx + k] = hx[k] - s * fl[n_ * nx + k];
   for (int i = n_ - 1; i >= 0; --i) {
-    problem_->hamiltonianGradient(t + i * dtau_, xo.segment(i * nx_, nx_),
-                                  uin.segment(i * nu_, nu_), lo.segment((i + 1) * nx_, nx_), hx_,
-                                  fuo.segment(i * nu_, nu_), stageCache(i), i >= 1);
+    problem_->hamiltonianGradientKernel(t + i * dtau_, x + i * nx, u + i * nu, l + (i + 1) * nx, hx,
+                                        fu + i * nu, stageCache(i), i >= 1);
     if (i >= 1) {
-      lo.segment(i * nx_, nx_) = lo.segment((i + 1) * nx_, nx_) + dtau_ * hx_;
-      if (defects) lo.segment(i * nx_, nx_) -= defect_scale * fl_.segment(i * nx_, nx_);
+      for (int k = 0; k < nx; ++k) {
+        l[i * nx + k] = l[(i + 1) * nx + k] + dtau_ * hx[k] - s * fl[i * nx + k];
+      }
     }
   }
 }

@@ -64,14 +64,13 @@ void QuadraticTrackingCost::setInputReference(ConstVecRef u_ref) {
   u_ref_ = u_ref;
 }
 
-double QuadraticTrackingCost::error(ConstVecRef x, int i) const {
-  const double e = x[x_offset_ + i] - x_ref_[i];
-  return i == yaw_index_ ? wrapAngle(e) : e;
-}
-
 double QuadraticTrackingCost::value(double, ConstVecRef x, ConstVecRef u) const {
   double v = 0.0;
-  for (int i = 0; i < q_.size(); ++i) v += q_[i] * error(x, i) * error(x, i);
+  for (int i = 0; i < q_.size(); ++i) {
+    double e = x[x_offset_ + i] - x_ref_[i];
+    if (i == yaw_index_) e = wrapAngle(e);
+    v += q_[i] * e * e;
+  }
   for (int j = 0; j < r_.size(); ++j) {
     const double e = u[u_offset_ + j] - u_ref_[j];
     v += r_[j] * e * e;
@@ -79,21 +78,38 @@ double QuadraticTrackingCost::value(double, ConstVecRef x, ConstVecRef u) const 
   return v;
 }
 
-void QuadraticTrackingCost::addGradient(double, ConstVecRef x, ConstVecRef u, VecRef gx,
-                                        VecRef gu) const {
-  for (int i = 0; i < q_.size(); ++i) gx[x_offset_ + i] += 2.0 * q_[i] * error(x, i);
-  for (int j = 0; j < r_.size(); ++j)
-    gu[u_offset_ + j] += 2.0 * r_[j] * (u[u_offset_ + j] - u_ref_[j]);
+void QuadraticTrackingCost::addGradientKernel(double, const double* x, const double* u, double* gx,
+                                              double* gu) const {
+  const int nq = static_cast<int>(q_.size()), nr = static_cast<int>(r_.size());
+  const double *q = q_.data(), *r = r_.data(), *xr = x_ref_.data(), *ur = u_ref_.data();
+  x += x_offset_;
+  gx += x_offset_;
+  for (int i = 0; i < nq; ++i) {
+    double e = x[i] - xr[i];
+    if (i == yaw_index_) e = wrapAngle(e);
+    gx[i] += 2.0 * q[i] * e;
+  }
+  u += u_offset_;
+  gu += u_offset_;
+  for (int j = 0; j < nr; ++j) gu[j] += 2.0 * r[j] * (u[j] - ur[j]);
 }
 
 double QuadraticTrackingCost::terminalValue(double, ConstVecRef x) const {
   double v = 0.0;
-  for (int i = 0; i < qf_.size(); ++i) v += qf_[i] * error(x, i) * error(x, i);
+  for (int i = 0; i < qf_.size(); ++i) {
+    double e = x[x_offset_ + i] - x_ref_[i];
+    if (i == yaw_index_) e = wrapAngle(e);
+    v += qf_[i] * e * e;
+  }
   return v;
 }
 
 void QuadraticTrackingCost::addTerminalGradient(double, ConstVecRef x, VecRef gx) const {
-  for (int i = 0; i < qf_.size(); ++i) gx[x_offset_ + i] += 2.0 * qf_[i] * error(x, i);
+  for (int i = 0; i < qf_.size(); ++i) {
+    double e = x[x_offset_ + i] - x_ref_[i];
+    if (i == yaw_index_) e = wrapAngle(e);
+    gx[x_offset_ + i] += 2.0 * qf_[i] * e;
+  }
 }
 
 // ---------------------------------------------------------------- InputBoundCost (eq. 6)
@@ -162,8 +178,10 @@ double InputBoundCost::value(double, ConstVecRef, ConstVecRef u) const {
   return total;
 }
 
-void InputBoundCost::addGradient(double, ConstVecRef, ConstVecRef u, VecRef, VecRef gu) const {
-  for (int i = 0; i < center_.size(); ++i) {
+void InputBoundCost::addGradientKernel(double, const double*, const double* u, double*,
+                                       double* gu) const {
+  const int n = static_cast<int>(center_.size());
+  for (int i = 0; i < n; ++i) {
     double v, g;
     valueAndSlope(i, u[u_offset_ + i], &v, &g);
     gu[u_offset_ + i] += g;
@@ -246,25 +264,25 @@ std::shared_ptr<SigmoidAvoidanceCost> SigmoidAvoidanceCost::toPoint(int p_offset
   return std::make_shared<SigmoidAvoidanceCost>(p_offset, -1, o, params);
 }
 
-Vec3 SigmoidAvoidanceCost::obstacle(ConstVecRef x) const {
-  return o_offset_ >= 0 ? Vec3(x.segment<3>(o_offset_)) : o_fixed_;
+Vec3 SigmoidAvoidanceCost::difference(const double* x) const {
+  const Eigen::Map<const Vec3> p(x + p_offset_);
+  return o_offset_ >= 0 ? Vec3(p - Eigen::Map<const Vec3>(x + o_offset_)) : Vec3(p - o_fixed_);
 }
 
 double SigmoidAvoidanceCost::value(double, ConstVecRef x, ConstVecRef) const {
-  const Vec3 diff = x.segment<3>(p_offset_) - obstacle(x);
   double v, dv;
-  sigmoidOfSquaredDistance(params_, diff.squaredNorm(), &v, &dv);
+  sigmoidOfSquaredDistance(params_, difference(x.data()).squaredNorm(), &v, &dv);
   return v;
 }
 
-void SigmoidAvoidanceCost::addGradient(double, ConstVecRef x, ConstVecRef, VecRef gx,
-                                       VecRef) const {
-  const Vec3 diff = x.segment<3>(p_offset_) - obstacle(x);
+void SigmoidAvoidanceCost::addGradientKernel(double, const double* x, const double*, double* gx,
+                                             double*) const {
+  const Vec3 diff = difference(x);
   double v, dv;
   sigmoidOfSquaredDistance(params_, diff.squaredNorm(), &v, &dv);
   const Vec3 gp = 2.0 * dv * diff;  // d|p - o|^2 / dp = 2 (p - o)
-  gx.segment<3>(p_offset_) += gp;
-  if (o_offset_ >= 0) gx.segment<3>(o_offset_) -= gp;
+  Eigen::Map<Vec3>(gx + p_offset_) += gp;
+  if (o_offset_ >= 0) Eigen::Map<Vec3>(gx + o_offset_) -= gp;
 }
 
 }  // namespace fleetmpc

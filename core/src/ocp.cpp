@@ -1,12 +1,14 @@
 #include "fleetmpc/core/ocp.hpp"
 
+#include <algorithm>
 #include <stdexcept>
+#include <string>
 
 namespace fleetmpc {
 
 int OptimalControlProblem::addBlock(DynamicsModelPtr model) {
   if (!model) throw std::invalid_argument("OptimalControlProblem::addBlock: null model");
-  blocks_.push_back({model, nx_, nu_, cache_size_});
+  blocks_.push_back({model, nx_, nu_, cache_size_, model->nx(), model->nu()});
   nx_ += model->nx();
   nu_ += model->nu();
   cache_size_ += model->cacheSize();
@@ -18,39 +20,56 @@ void OptimalControlProblem::addCost(CostTermPtr cost) {
   costs_.push_back(std::move(cost));
 }
 
-void OptimalControlProblem::dynamics(ConstVecRef x, ConstVecRef u, VecRef dx, double* cache) const {
+void OptimalControlProblem::dynamicsKernel(const double* x, const double* u, double* dx,
+                                           double* cache) const {
   for (const Block& b : blocks_) {
-    const int nx = b.model->nx(), nu = b.model->nu();
-    if (cache) {
-      b.model->fCached(x.segment(b.x_offset, nx), u.segment(b.u_offset, nu),
-                       dx.segment(b.x_offset, nx), cache + b.cache_offset);
-    } else {
-      b.model->f(x.segment(b.x_offset, nx), u.segment(b.u_offset, nu), dx.segment(b.x_offset, nx));
-    }
+    b.model->fKernel(x + b.x_offset, u + b.u_offset, dx + b.x_offset,
+                     cache ? cache + b.cache_offset : nullptr);
   }
+}
+
+void OptimalControlProblem::hamiltonianGradientKernel(double t, const double* x, const double* u,
+                                                      const double* lambda, double* hx, double* hu,
+                                                      const double* cache,
+                                                      bool state_gradient) const {
+  std::fill(hx, hx + nx_, 0.0);
+  std::fill(hu, hu + nu_, 0.0);
+  for (const CostTermPtr& c : costs_) {
+    if (!state_gradient && c->stateOnly()) continue;
+    c->addGradientKernel(t, x, u, hx, hu);
+  }
+  for (const Block& b : blocks_) {
+    b.model->addVjpKernel(x + b.x_offset, u + b.u_offset, lambda + b.x_offset, hx + b.x_offset,
+                          hu + b.u_offset, cache ? cache + b.cache_offset : nullptr);
+  }
+}
+
+namespace {
+void requireStackedSize(const char* what, Eigen::Index got, int want) {
+  if (got != want) {
+    throw std::invalid_argument(std::string("OptimalControlProblem: ") + what + " must have " +
+                                std::to_string(want) + " entries, got " + std::to_string(got));
+  }
+}
+}  // namespace
+
+void OptimalControlProblem::dynamics(ConstVecRef x, ConstVecRef u, VecRef dx, double* cache) const {
+  requireStackedSize("x", x.size(), nx_);
+  requireStackedSize("u", u.size(), nu_);
+  requireStackedSize("dx", dx.size(), nx_);
+  dynamicsKernel(x.data(), u.data(), dx.data(), cache);
 }
 
 void OptimalControlProblem::hamiltonianGradient(double t, ConstVecRef x, ConstVecRef u,
                                                 ConstVecRef lambda, VecRef hx, VecRef hu,
                                                 const double* cache, bool state_gradient) const {
-  hx.setZero();
-  hu.setZero();
-  for (const CostTermPtr& c : costs_) {
-    if (!state_gradient && c->stateOnly()) continue;
-    c->addGradient(t, x, u, hx, hu);
-  }
-  for (const Block& b : blocks_) {
-    const int nx = b.model->nx(), nu = b.model->nu();
-    if (cache) {
-      b.model->addVjpCached(x.segment(b.x_offset, nx), u.segment(b.u_offset, nu),
-                            lambda.segment(b.x_offset, nx), hx.segment(b.x_offset, nx),
-                            hu.segment(b.u_offset, nu), cache + b.cache_offset);
-    } else {
-      b.model->addVjp(x.segment(b.x_offset, nx), u.segment(b.u_offset, nu),
-                      lambda.segment(b.x_offset, nx), hx.segment(b.x_offset, nx),
-                      hu.segment(b.u_offset, nu));
-    }
-  }
+  requireStackedSize("x", x.size(), nx_);
+  requireStackedSize("u", u.size(), nu_);
+  requireStackedSize("lambda", lambda.size(), nx_);
+  requireStackedSize("hx", hx.size(), nx_);
+  requireStackedSize("hu", hu.size(), nu_);
+  hamiltonianGradientKernel(t, x.data(), u.data(), lambda.data(), hx.data(), hu.data(), cache,
+                            state_gradient);
 }
 
 void OptimalControlProblem::terminalGradient(double t, ConstVecRef x, VecRef phix) const {

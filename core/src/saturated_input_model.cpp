@@ -45,45 +45,22 @@ void SaturatedInputModel::applyToInputs(ConstVecRef w, VecRef u) const {
   for (int i = 0; i < nu(); ++i) u[i] = sat_[i].value(w[i]);
 }
 
-void SaturatedInputModel::evalF(ConstVecRef x, ConstVecRef w, VecRef dx, double* cache) const {
-  Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxInputs, 1> u(nu());  // fixed storage, no heap
-  applyToInputs(w, u);
-  if (cache) {
-    inner_->fCached(x, u, dx, cache);
-  } else {
-    inner_->f(x, u, dx);
-  }
+void SaturatedInputModel::fKernel(const double* x, const double* w, double* dx,
+                                  double* cache) const {
+  double u[kMaxInputs];  // fixed storage, no heap
+  for (int i = 0; i < nu(); ++i) u[i] = sat_[i].value(w[i]);
+  inner_->fKernel(x, u, dx, cache);
 }
 
-void SaturatedInputModel::evalVjp(ConstVecRef x, ConstVecRef w, ConstVecRef lambda, VecRef hx,
-                                  VecRef hw, const double* cache) const {
-  Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxInputs, 1> u(nu()), hu(nu());
-  applyToInputs(w, u);
-  hu.setZero();
-  if (cache) {
-    inner_->addVjpCached(x, u, lambda, hx, hu, cache);
-  } else {
-    inner_->addVjp(x, u, lambda, hx, hu);
+void SaturatedInputModel::addVjpKernel(const double* x, const double* w, const double* lambda,
+                                       double* hx, double* hw, const double* cache) const {
+  double u[kMaxInputs], hu[kMaxInputs];
+  for (int i = 0; i < nu(); ++i) {
+    u[i] = sat_[i].value(w[i]);
+    hu[i] = 0.0;
   }
+  inner_->addVjpKernel(x, u, lambda, hx, hu, cache);
   for (int i = 0; i < nu(); ++i) hw[i] += sat_[i].slope(w[i]) * hu[i];  // chain rule through s
-}
-
-void SaturatedInputModel::f(ConstVecRef x, ConstVecRef w, VecRef dx) const {
-  evalF(x, w, dx, nullptr);
-}
-
-void SaturatedInputModel::fCached(ConstVecRef x, ConstVecRef w, VecRef dx, double* cache) const {
-  evalF(x, w, dx, cache);
-}
-
-void SaturatedInputModel::addVjp(ConstVecRef x, ConstVecRef w, ConstVecRef lambda, VecRef hx,
-                                 VecRef hw) const {
-  evalVjp(x, w, lambda, hx, hw, nullptr);
-}
-
-void SaturatedInputModel::addVjpCached(ConstVecRef x, ConstVecRef w, ConstVecRef lambda, VecRef hx,
-                                       VecRef hw, const double* cache) const {
-  evalVjp(x, w, lambda, hx, hw, cache);
 }
 
 void SaturatedInputModel::jacobians(ConstVecRef x, ConstVecRef w, MatRef fx, MatRef fw) const {

@@ -5,13 +5,6 @@
 
 namespace fleetmpc {
 
-double wrapAngle(double angle) {
-  if (angle > -M_PI && angle <= M_PI) return angle;  // the common case, without a libm call
-  // remainder() maps to [-pi, pi]; move -pi to +pi for the half-open interval (-pi, pi].
-  double w = std::remainder(angle, 2.0 * M_PI);
-  return w <= -M_PI ? w + 2.0 * M_PI : w;
-}
-
 void VelocityDroneParams::validate() const {
   const std::pair<const char*, double> fields[] = {{"a_z", a_z},     {"b_z", b_z}, {"a_psi", a_psi},
                                                    {"b_psi", b_psi}, {"a_f", a_f}, {"b_f", b_f},
@@ -28,7 +21,13 @@ VelocityDroneModel::VelocityDroneModel(const VelocityDroneParams& params) : p_(p
   p_.validate();
 }
 
-void VelocityDroneModel::evalF(ConstVecRef x, ConstVecRef u, double c, double s, VecRef dx) const {
+void VelocityDroneModel::fKernel(const double* x, const double* u, double* dx,
+                                 double* cache) const {
+  const double c = std::cos(x[kPsi]), s = std::sin(x[kPsi]);
+  if (cache) {
+    cache[0] = c;
+    cache[1] = s;
+  }
   dx[kX] = x[kVx] * c - x[kVy] * s;
   dx[kY] = x[kVx] * s + x[kVy] * c;
   dx[kZ] = p_.a_z * x[kZ] + p_.b_z * u[kUz];
@@ -37,8 +36,10 @@ void VelocityDroneModel::evalF(ConstVecRef x, ConstVecRef u, double c, double s,
   dx[kVy] = p_.a_s * x[kVy] + p_.b_s * u[kUs];
 }
 
-void VelocityDroneModel::evalVjp(ConstVecRef x, ConstVecRef l, double c, double s, VecRef hx,
-                                 VecRef hu) const {
+void VelocityDroneModel::addVjpKernel(const double* x, const double* /*u*/, const double* l,
+                                      double* hx, double* hu, const double* cache) const {
+  const double c = cache ? cache[0] : std::cos(x[kPsi]);
+  const double s = cache ? cache[1] : std::sin(x[kPsi]);
   const double vx = x[kVx], vy = x[kVy];
   hx[kZ] += l[kZ] * p_.a_z;
   hx[kPsi] += l[kX] * (-vx * s - vy * c) + l[kY] * (vx * c - vy * s) + l[kPsi] * p_.a_psi;
@@ -48,26 +49,6 @@ void VelocityDroneModel::evalVjp(ConstVecRef x, ConstVecRef l, double c, double 
   hu[kUs] += l[kVy] * p_.b_s;
   hu[kUz] += l[kZ] * p_.b_z;
   hu[kUpsi] += l[kPsi] * p_.b_psi;
-}
-
-void VelocityDroneModel::f(ConstVecRef x, ConstVecRef u, VecRef dx) const {
-  evalF(x, u, std::cos(x[kPsi]), std::sin(x[kPsi]), dx);
-}
-
-void VelocityDroneModel::addVjp(ConstVecRef x, ConstVecRef /*u*/, ConstVecRef l, VecRef hx,
-                                VecRef hu) const {
-  evalVjp(x, l, std::cos(x[kPsi]), std::sin(x[kPsi]), hx, hu);
-}
-
-void VelocityDroneModel::fCached(ConstVecRef x, ConstVecRef u, VecRef dx, double* cache) const {
-  cache[0] = std::cos(x[kPsi]);
-  cache[1] = std::sin(x[kPsi]);
-  evalF(x, u, cache[0], cache[1], dx);
-}
-
-void VelocityDroneModel::addVjpCached(ConstVecRef x, ConstVecRef /*u*/, ConstVecRef l, VecRef hx,
-                                      VecRef hu, const double* cache) const {
-  evalVjp(x, l, cache[0], cache[1], hx, hu);
 }
 
 void VelocityDroneModel::jacobians(ConstVecRef x, ConstVecRef /*u*/, MatRef fx, MatRef fu) const {
@@ -91,14 +72,18 @@ void VelocityDroneModel::jacobians(ConstVecRef x, ConstVecRef /*u*/, MatRef fx, 
   fu(kVy, kUs) = p_.b_s;
 }
 
-void ConstantVelocityPoint::f(ConstVecRef x, ConstVecRef /*u*/, VecRef dx) const {
-  dx.head<3>() = x.segment<3>(3);
-  dx.tail<3>().setZero();
+void ConstantVelocityPoint::fKernel(const double* x, const double* /*u*/, double* dx,
+                                    double* /*cache*/) const {
+  for (int k = 0; k < 3; ++k) {
+    dx[k] = x[3 + k];
+    dx[3 + k] = 0.0;
+  }
 }
 
-void ConstantVelocityPoint::addVjp(ConstVecRef /*x*/, ConstVecRef /*u*/, ConstVecRef l, VecRef hx,
-                                   VecRef /*hu*/) const {
-  hx.segment<3>(3) += l.head<3>();
+void ConstantVelocityPoint::addVjpKernel(const double* /*x*/, const double* /*u*/, const double* l,
+                                         double* hx, double* /*hu*/,
+                                         const double* /*cache*/) const {
+  for (int k = 0; k < 3; ++k) hx[3 + k] += l[k];
 }
 
 void ConstantVelocityPoint::jacobians(ConstVecRef /*x*/, ConstVecRef /*u*/, MatRef fx,

@@ -44,9 +44,8 @@ double PairwiseSigmoidCost::value(double, ConstVecRef x, ConstVecRef) const {
   return sum;
 }
 
-void PairwiseSigmoidCost::addGradient(double, ConstVecRef x, ConstVecRef, VecRef gx, VecRef) const {
-  const double* xs = x.data();
-  double* g = gx.data();
+void PairwiseSigmoidCost::addGradientKernel(double, const double* xs, const double*, double* g,
+                                            double*) const {
   for (const DronePair& q : pairs_->pairs) {
     const int oi = pairs_->x_offsets[q.i], oj = pairs_->x_offsets[q.j];
     const double ex = xs[oi] - xs[oj], ey = xs[oi + 1] - xs[oj + 1], ez = xs[oi + 2] - xs[oj + 2];
@@ -99,7 +98,7 @@ void PairRotationBiasCost::nextCall() const {
   }
 }
 
-void PairRotationBiasCost::cacheYaw(ConstVecRef x, int i) const {
+void PairRotationBiasCost::cacheYaw(const double* x, int i) const {
   if (stamp_[i] == call_) return;
   stamp_[i] = call_;
   const double psi = x[pairs_->x_offsets[i] + kPsi];
@@ -107,8 +106,7 @@ void PairRotationBiasCost::cacheYaw(ConstVecRef x, int i) const {
   sin_[i] = std::sin(psi);
 }
 
-bool PairRotationBiasCost::geometry(ConstVecRef x, const DronePair& q, PairGeometry* g) const {
-  const double* xs = x.data();
+bool PairRotationBiasCost::geometry(const double* xs, const DronePair& q, PairGeometry* g) const {
   g->oi = pairs_->x_offsets[q.i];
   g->oj = pairs_->x_offsets[q.j];
   const int oi = g->oi, oj = g->oj;
@@ -117,8 +115,8 @@ bool PairRotationBiasCost::geometry(ConstVecRef x, const DronePair& q, PairGeome
   g->ez = xs[oi + 2] - xs[oj + 2];
   g->r2 = g->ex * g->ex + g->ey * g->ey + g->ez * g->ez;
   if (g->r2 > cutoff2_) return false;
-  cacheYaw(x, q.i);
-  cacheYaw(x, q.j);
+  cacheYaw(xs, q.i);
+  cacheYaw(xs, q.j);
   // World-frame velocities w = R(psi) (vx, vy).
   g->ci = cos_[q.i];
   g->si = sin_[q.i];
@@ -136,7 +134,7 @@ double PairRotationBiasCost::value(double, ConstVecRef x, ConstVecRef) const {
   nextCall();
   PairGeometry p;
   for (const DronePair& q : pairs_->pairs) {
-    if (!geometry(x, q, &p)) continue;
+    if (!geometry(x.data(), q, &p)) continue;
     double s, ds;
     sigmoidOfSquaredDistance(shape_, p.r2, &s, &ds);
     sum -= beta_ * s * (p.ex * (p.wiy - p.wjy) - p.ey * (p.wix - p.wjx));
@@ -144,9 +142,8 @@ double PairRotationBiasCost::value(double, ConstVecRef x, ConstVecRef) const {
   return sum;
 }
 
-void PairRotationBiasCost::addGradient(double, ConstVecRef x, ConstVecRef, VecRef gx,
-                                       VecRef) const {
-  double* g = gx.data();
+void PairRotationBiasCost::addGradientKernel(double, const double* x, const double*, double* g,
+                                             double*) const {
   nextCall();
   PairGeometry p;
   for (const DronePair& q : pairs_->pairs) {

@@ -43,16 +43,17 @@ double MapAvoidanceCost::value(double, ConstVecRef x, ConstVecRef) const {
   return v;
 }
 
-void MapAvoidanceCost::addGradient(double, ConstVecRef x, ConstVecRef, VecRef gx, VecRef) const {
+void MapAvoidanceCost::addGradientKernel(double, const double* x, const double*, double* gx,
+                                         double*) const {
   // Called for every drone, stage and GMRES product: plain doubles, no Eigen segment of a Ref.
-  const double* p = x.data() + p_offset_;
+  const double* p = x + p_offset_;
   Vec3 grad;
   const double dist = field_->distanceAndGradient(Vec3(p[0], p[1], p[2]), &grad);
   if (dist > cutoff_) return;
   double v, dv;
   sigmoidOfSquaredDistance(params_, dist * dist, &v, &dv);
   const double k = 2.0 * dv * dist;  // d(dist^2)/dp = 2 dist grad(dist)
-  double* g = gx.data() + p_offset_;
+  double* g = gx + p_offset_;
   g[0] += k * grad[0];
   g[1] += k * grad[1];
   g[2] += k * grad[2];

@@ -16,7 +16,14 @@ class CostTerm {
   virtual ~CostTerm() = default;
   virtual std::string name() const = 0;
   virtual double value(double t, ConstVecRef x, ConstVecRef u) const = 0;
-  virtual void addGradient(double t, ConstVecRef x, ConstVecRef u, VecRef gx, VecRef gu) const = 0;
+  /// Solver kernel: gx += L_x, gu += L_u, on raw pointers to one stage's stacked x, u and the
+  /// gradient buffers (the solver calls it per stage and GMRES product; no Eigen::Ref per call).
+  virtual void addGradientKernel(double t, const double* x, const double* u, double* gx,
+                                 double* gu) const = 0;
+  /// addGradientKernel() on stacked vectors (tests, tools).
+  void addGradient(double t, ConstVecRef x, ConstVecRef u, VecRef gx, VecRef gu) const {
+    addGradientKernel(t, x.data(), u.data(), gx.data(), gu.data());
+  }
   virtual bool hasTerminal() const { return false; }
   virtual double terminalValue(double /*t*/, ConstVecRef /*x*/) const { return 0.0; }
   virtual void addTerminalGradient(double /*t*/, ConstVecRef /*x*/, VecRef /*gx*/) const {}
@@ -43,13 +50,13 @@ class QuadraticTrackingCost final : public CostTerm {
   const Vec& target() const { return x_ref_; }
   void setInputReference(ConstVecRef u_ref);
   double value(double t, ConstVecRef x, ConstVecRef u) const override;
-  void addGradient(double t, ConstVecRef x, ConstVecRef u, VecRef gx, VecRef gu) const override;
+  void addGradientKernel(double t, const double* x, const double* u, double* gx,
+                         double* gu) const override;
   bool hasTerminal() const override { return true; }
   double terminalValue(double t, ConstVecRef x) const override;
   void addTerminalGradient(double t, ConstVecRef x, VecRef gx) const override;
 
  private:
-  double error(ConstVecRef x, int i) const;
   int x_offset_, u_offset_, yaw_index_;
   Vec q_, r_, qf_, x_ref_, u_ref_;
 };
@@ -78,7 +85,8 @@ class InputBoundCost final : public CostTerm {
   InputBoundCost(int u_offset, const Vec& umin, const Vec& umax, const InputBoundSettings& s = {});
   std::string name() const override { return "InputBoundCost"; }
   double value(double t, ConstVecRef x, ConstVecRef u) const override;
-  void addGradient(double t, ConstVecRef x, ConstVecRef u, VecRef gx, VecRef gu) const override;
+  void addGradientKernel(double t, const double* x, const double* u, double* gx,
+                         double* gu) const override;
   void projectInputs(VecRef u) const override;
   /// The eliminated dummy input v(u_i) and multiplier mu(u_i) for input i (for reports and tests).
   double dummy(int i, double u) const;
@@ -133,13 +141,15 @@ class SigmoidAvoidanceCost final : public CostTerm {
   std::string name() const override { return "SigmoidAvoidanceCost"; }
   bool stateOnly() const override { return true; }
   double value(double t, ConstVecRef x, ConstVecRef u) const override;
-  void addGradient(double t, ConstVecRef x, ConstVecRef u, VecRef gx, VecRef gu) const override;
+  void addGradientKernel(double t, const double* x, const double* u, double* gx,
+                         double* gu) const override;
   const SigmoidParams& params() const { return params_; }
 
   SigmoidAvoidanceCost(int p_offset, int o_offset, const Vec3& o, const SigmoidParams& params);
 
  private:
-  Vec3 obstacle(ConstVecRef x) const;
+  /// p - o at the stacked state x.
+  Vec3 difference(const double* x) const;
   int p_offset_, o_offset_;
   Vec3 o_fixed_;
   SigmoidParams params_;

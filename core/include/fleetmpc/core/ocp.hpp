@@ -17,6 +17,7 @@ class OptimalControlProblem {
     int x_offset;
     int u_offset;
     int cache_offset;  ///< into a stage's model cache (DynamicsModel::cacheSize)
+    int nx, nu;        ///< the model's sizes (read once: no virtual call per stage)
   };
 
   /// Appends a block; returns its index. Its offsets are the current nx(), nu().
@@ -39,6 +40,12 @@ class OptimalControlProblem {
   void hamiltonianGradient(double t, ConstVecRef x, ConstVecRef u, ConstVecRef lambda, VecRef hx,
                            VecRef hu, const double* cache = nullptr,
                            bool state_gradient = true) const;
+  /// The two above on raw pointers to one stage's stacked vectors (x, lambda, dx, hx: nx();
+  /// u, hu: nu()): the solver's roll-outs call these per stage and GMRES product.
+  void dynamicsKernel(const double* x, const double* u, double* dx, double* cache) const;
+  void hamiltonianGradientKernel(double t, const double* x, const double* u, const double* lambda,
+                                 double* hx, double* hu, const double* cache,
+                                 bool state_gradient) const;
   /// phix = phi_x(x), the terminal cost gradient.
   void terminalGradient(double t, ConstVecRef x, VecRef phix) const;
   /// Applies every term's projectInputs() to one stage's inputs.

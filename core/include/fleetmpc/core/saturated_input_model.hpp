@@ -27,24 +27,17 @@ class SaturatedInputModel final : public DynamicsModel {
   int nu() const override { return inner_->nu(); }
   int positionIndex() const override { return inner_->positionIndex(); }
   int yawIndex() const override { return inner_->yawIndex(); }
-  void f(ConstVecRef x, ConstVecRef w, VecRef dx) const override;
-  void addVjp(ConstVecRef x, ConstVecRef w, ConstVecRef lambda, VecRef hx,
-              VecRef hw) const override;
-  void jacobians(ConstVecRef x, ConstVecRef w, MatRef fx, MatRef fw) const override;
   int cacheSize() const override { return inner_->cacheSize(); }
-  void fCached(ConstVecRef x, ConstVecRef w, VecRef dx, double* cache) const override;
-  void addVjpCached(ConstVecRef x, ConstVecRef w, ConstVecRef lambda, VecRef hx, VecRef hw,
+  void fKernel(const double* x, const double* w, double* dx, double* cache) const override;
+  void addVjpKernel(const double* x, const double* w, const double* lambda, double* hx, double* hw,
                     const double* cache) const override;
+  void jacobians(ConstVecRef x, ConstVecRef w, MatRef fx, MatRef fw) const override;
   /// u = s(w), the physical command.
   void applyToInputs(ConstVecRef w, VecRef u) const;
   const SmoothSaturation& saturation(int i) const { return sat_[i]; }
 
  private:
   static constexpr int kMaxInputs = 16;
-  // f and the VJP through the saturation; `cache` null: the inner model's uncached versions.
-  void evalF(ConstVecRef x, ConstVecRef w, VecRef dx, double* cache) const;
-  void evalVjp(ConstVecRef x, ConstVecRef w, ConstVecRef lambda, VecRef hx, VecRef hw,
-               const double* cache) const;
   DynamicsModelPtr inner_;
   std::vector<SmoothSaturation> sat_;
 };

@@ -32,32 +32,28 @@ class VelocityDroneModel final : public DynamicsModel {
   int nu() const override { return kNu; }
   int positionIndex() const override { return kX; }
   int yawIndex() const override { return kPsi; }
-  void f(ConstVecRef x, ConstVecRef u, VecRef dx) const override;
-  void addVjp(ConstVecRef x, ConstVecRef u, ConstVecRef lambda, VecRef hx,
-              VecRef hu) const override;
-  void jacobians(ConstVecRef x, ConstVecRef u, MatRef fx, MatRef fu) const override;
   int cacheSize() const override { return 2; }  // cos(psi), sin(psi)
-  void fCached(ConstVecRef x, ConstVecRef u, VecRef dx, double* cache) const override;
-  void addVjpCached(ConstVecRef x, ConstVecRef u, ConstVecRef lambda, VecRef hx, VecRef hu,
+  void fKernel(const double* x, const double* u, double* dx, double* cache) const override;
+  void addVjpKernel(const double* x, const double* u, const double* lambda, double* hx, double* hu,
                     const double* cache) const override;
+  void jacobians(ConstVecRef x, ConstVecRef u, MatRef fx, MatRef fu) const override;
 
  private:
-  void evalF(ConstVecRef x, ConstVecRef u, double c, double s, VecRef dx) const;
-  void evalVjp(ConstVecRef x, ConstVecRef lambda, double c, double s, VecRef hx, VecRef hu) const;
   VelocityDroneParams p_;
 };
 
 /// A point moving at constant velocity, carried as extra states so that the controller predicts a
-/// moving obstacle over the horizon (paper section IV-A): x = [p (3), v (3)], p' = v, v' = 0, no input.
+/// moving obstacle over the horizon (paper section IV-A): x = [p (3), v (3)], p' = v, v' = 0, no
+/// input.
 class ConstantVelocityPoint final : public DynamicsModel {
  public:
   std::string name() const override { return "ConstantVelocityPoint"; }
   int nx() const override { return 6; }
   int nu() const override { return 0; }
   int positionIndex() const override { return 0; }
-  void f(ConstVecRef x, ConstVecRef u, VecRef dx) const override;
-  void addVjp(ConstVecRef x, ConstVecRef u, ConstVecRef lambda, VecRef hx,
-              VecRef hu) const override;
+  void fKernel(const double* x, const double* u, double* dx, double* cache) const override;
+  void addVjpKernel(const double* x, const double* u, const double* lambda, double* hx, double* hu,
+                    const double* cache) const override;
   void jacobians(ConstVecRef x, ConstVecRef u, MatRef fx, MatRef fu) const override;
 };
 

@@ -31,7 +31,8 @@ class PairwiseSigmoidCost final : public CostTerm {
   std::string name() const override { return "PairwiseSigmoidCost"; }
   bool stateOnly() const override { return true; }
   double value(double t, ConstVecRef x, ConstVecRef u) const override;
-  void addGradient(double t, ConstVecRef x, ConstVecRef u, VecRef gx, VecRef gu) const override;
+  void addGradientKernel(double t, const double* x, const double* u, double* gx,
+                         double* gu) const override;
   const SigmoidParams& params() const { return params_; }
 
  private:
@@ -56,19 +57,20 @@ class PairRotationBiasCost final : public CostTerm {
   std::string name() const override { return "PairRotationBiasCost"; }
   bool stateOnly() const override { return true; }
   double value(double t, ConstVecRef x, ConstVecRef u) const override;
-  void addGradient(double t, ConstVecRef x, ConstVecRef u, VecRef gx, VecRef gu) const override;
+  void addGradientKernel(double t, const double* x, const double* u, double* gx,
+                         double* gu) const override;
 
  private:
   /// cos and sin of drone i's yaw at the current call's state, computed once per drone and call
   /// rather than once per pair (scratch: the solver is single-threaded; sized with the pair set).
-  void cacheYaw(ConstVecRef x, int i) const;
+  void cacheYaw(const double* x, int i) const;
   /// Offsets, p_i - p_j, |p_i - p_j|^2, yaw trig and world velocities of one pair; false (and
   /// only offsets, e and r2 filled) beyond the cut-off.
   struct PairGeometry {
     int oi, oj;
     double ex, ey, ez, r2, ci, si, cj, sj, wix, wiy, wjx, wjy;
   };
-  bool geometry(ConstVecRef x, const DronePair& q, PairGeometry* g) const;
+  bool geometry(const double* x, const DronePair& q, PairGeometry* g) const;
   /// Starts a new call: invalidates the yaw cache (resizing it if the fleet changed, the only
   /// time this allocates).
   void nextCall() const;

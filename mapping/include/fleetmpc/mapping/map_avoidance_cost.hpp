@@ -27,7 +27,8 @@ class MapAvoidanceCost final : public CostTerm {
   std::string name() const override { return "MapAvoidanceCost"; }
   bool stateOnly() const override { return true; }
   double value(double t, ConstVecRef x, ConstVecRef u) const override;
-  void addGradient(double t, ConstVecRef x, ConstVecRef u, VecRef gx, VecRef gu) const override;
+  void addGradientKernel(double t, const double* x, const double* u, double* gx,
+                         double* gu) const override;
   const SigmoidParams& params() const { return params_; }
   const DistanceField& field() const { return *field_; }
   int positionOffset() const { return p_offset_; }

@@ -123,6 +123,17 @@ void CmscgmresSolver::setInitialState(ConstVecRef x0) {
   for (int i : angle_indices_) x_[i] = hx_[i];
 }
 
+namespace {
+
+// out = a + alpha b - s c over one stage (n doubles). The ranges never overlap (restrict: no
+// run-time alias checks, which at n = 6 cost more than the arithmetic).
+inline void stageCombine(double* __restrict out, const double* __restrict a, double alpha,
+                         const double* __restrict b, double s, const double* __restrict c, int n) {
+  for (int k = 0; k < n; ++k) out[k] = a[k] + alpha * b[k] - s * c[k];
+}
+
+}  // namespace
+
 // Residuals of the discretised optimality conditions (DESIGN.md section 4) at the stored point.
 // Raw loops over the stage vectors: at nx = 6 an Eigen segment expression costs more in set-up than
 // its arithmetic.
@@ -139,7 +150,7 @@ void CmscgmresSolver::computeResiduals(double t) {
     const double* xi = x + i * nx;
     problem_->dynamicsKernel(xi, u + i * nu, dx, stageCache(i));
     double* f = fx + (i + 1) * nx;
-    for (int k = 0; k < nx; ++k) f[k] = xi[k] + dtau_ * dx[k] - xi[nx + k];
+    stageCombine(f, xi, dtau_, dx, 1.0, xi + nx, nx);
   }
   problem_->terminalGradient(t + s_.horizon, x_.segment(n_ * nx, nx), hx_);
   for (int k = 0; k < nx; ++k) fl[n_ * nx + k] = hx[k] - l[n_ * nx + k];
@@ -148,9 +159,7 @@ void CmscgmresSolver::computeResiduals(double t) {
     problem_->hamiltonianGradientKernel(t + i * dtau_, x + i * nx, u + i * nu, l + (i + 1) * nx, hx,
                                         fu_.data() + i * nu, stageCache(i), i >= 1);
     if (i >= 1) {
-      for (int k = 0; k < nx; ++k) {
-        fl[i * nx + k] = l[(i + 1) * nx + k] + dtau_ * hx[k] - l[i * nx + k];
-      }
+      stageCombine(fl + i * nx, l + (i + 1) * nx, dtau_, hx, 1.0, l + i * nx, nx);
     }
   }
 }
@@ -177,7 +186,7 @@ void CmscgmresSolver::rollout(double t, ConstVecRef x_start, ConstVecRef uin, do
     double* xn = x + (i + 1) * nx;
     problem_->dynamicsKernel(xi, u + i * nu, dx, stageCache(i));
     const double* d = fx + (i + 1) * nx;
-    for (int k = 0; k < nx; ++k) xn[k] = xi[k] + dtau_ * dx[k] - s * d[k];
+    stageCombine(xn, xi, dtau_, dx, s, d, nx);
   }
   problem_->terminalGradient(t + s_.horizon, xo.segment(n_ * nx, nx), hx_);
   for (int k = 0; k < nx; ++k) l[n_ * nx + k] = hx[k] - s * fl[n_ * nx + k];
@@ -185,9 +194,7 @@ void CmscgmresSolver::rollout(double t, ConstVecRef x_start, ConstVecRef uin, do
     problem_->hamiltonianGradientKernel(t + i * dtau_, x + i * nx, u + i * nu, l + (i + 1) * nx, hx,
                                         fu + i * nu, stageCache(i), i >= 1);
     if (i >= 1) {
-      for (int k = 0; k < nx; ++k) {
-        l[i * nx + k] = l[(i + 1) * nx + k] + dtau_ * hx[k] - s * fl[i * nx + k];
-      }
+      stageCombine(l + i * nx, l + (i + 1) * nx, dtau_, hx, s, fl + i * nx, nx);
     }
   }
 }

@@ -1,5 +1,7 @@
 #include "fleetmpc/core/cost_terms.hpp"
 
+#include "fleetmpc/core/velocity_drone_model.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -47,6 +49,8 @@ QuadraticTrackingCost::QuadraticTrackingCost(int x_offset, int u_offset, const V
   }
   x_ref_ = Vec::Zero(q.size());
   u_ref_ = Vec::Zero(r.size());
+  two_q_ = 2.0 * q_;
+  two_r_ = 2.0 * r_;
 }
 
 void QuadraticTrackingCost::setTarget(ConstVecRef x_ref) {
@@ -78,20 +82,39 @@ double QuadraticTrackingCost::value(double, ConstVecRef x, ConstVecRef u) const 
   return v;
 }
 
+namespace {
+
+// gx += 2 Q e(x), gu += 2 R (u - u*) with the yaw error wrapped. NQ, NR > 0: compile-time sizes
+// (the drone's 6 and 4: unrolled, no loop set-up); 0: the run-time sizes nq, nr.
+template <int NQ, int NR>
+inline __attribute__((always_inline)) void addTrackingGradient(const double* x, const double* xr,
+                                                               const double* q2, int yaw, int nq,
+                                                               const double* u, const double* ur,
+                                                               const double* r2, int nr, double* gx,
+                                                               double* gu) {
+  const int n_q = NQ > 0 ? NQ : nq, n_r = NR > 0 ? NR : nr;
+  for (int i = 0; i < n_q; ++i) gx[i] += q2[i] * (x[i] - xr[i]);
+  if (yaw >= 0) {
+    const double e = x[yaw] - xr[yaw], wrapped = wrapAngle(e);
+    if (wrapped != e) gx[yaw] += q2[yaw] * (wrapped - e);
+  }
+  for (int j = 0; j < n_r; ++j) gu[j] += r2[j] * (u[j] - ur[j]);
+}
+
+}  // namespace
+
 void QuadraticTrackingCost::addGradientKernel(double, const double* x, const double* u, double* gx,
                                               double* gu) const {
   const int nq = static_cast<int>(q_.size()), nr = static_cast<int>(r_.size());
-  const double *q = q_.data(), *r = r_.data(), *xr = x_ref_.data(), *ur = u_ref_.data();
-  x += x_offset_;
-  gx += x_offset_;
-  for (int i = 0; i < nq; ++i) {
-    double e = x[i] - xr[i];
-    if (i == yaw_index_) e = wrapAngle(e);
-    gx[i] += 2.0 * q[i] * e;
+  if (nq == VelocityDroneModel::kNx && nr == VelocityDroneModel::kNu) {
+    addTrackingGradient<VelocityDroneModel::kNx, VelocityDroneModel::kNu>(
+        x + x_offset_, x_ref_.data(), two_q_.data(), yaw_index_, nq, u + u_offset_, u_ref_.data(),
+        two_r_.data(), nr, gx + x_offset_, gu + u_offset_);
+  } else {
+    addTrackingGradient<0, 0>(x + x_offset_, x_ref_.data(), two_q_.data(), yaw_index_, nq,
+                              u + u_offset_, u_ref_.data(), two_r_.data(), nr, gx + x_offset_,
+                              gu + u_offset_);
   }
-  u += u_offset_;
-  gu += u_offset_;
-  for (int j = 0; j < nr; ++j) gu[j] += 2.0 * r[j] * (u[j] - ur[j]);
 }
 
 double QuadraticTrackingCost::terminalValue(double, ConstVecRef x) const {
@@ -134,43 +157,65 @@ InputBoundCost::InputBoundCost(int u_offset, const Vec& umin, const Vec& umax,
     : u_offset_(u_offset), s_(s) {
   s_.validate();
   requireSize("InputBoundCost", "umax", umax, umin.size());
-  center_.resize(umin.size());
-  half_width_.resize(umin.size());
-  e_switch_.resize(umin.size());
   for (Eigen::Index i = 0; i < umin.size(); ++i) {
     if (!(std::isfinite(umin[i]) && std::isfinite(umax[i]) && umax[i] > umin[i])) {
       throw std::invalid_argument("InputBoundCost: bounds of input " + std::to_string(i) +
                                   " must be finite with umin < umax, got [" + num(umin[i]) + ", " +
                                   num(umax[i]) + "]");
     }
-    center_[i] = 0.5 * (umax[i] + umin[i]);
-    half_width_[i] = 0.5 * (umax[i] - umin[i]);
-    e_switch_[i] = half_width_[i] * std::sqrt(1.0 - s_.dummy_floor * s_.dummy_floor);
+    Bound b;
+    b.center = 0.5 * (umax[i] + umin[i]);
+    b.rho = 0.5 * (umax[i] - umin[i]);
+    b.rho2 = b.rho * b.rho;
+    b.e_switch = b.rho * std::sqrt(1.0 - s_.dummy_floor * s_.dummy_floor);
+    b.v_switch = s_.dummy_floor * b.rho;
+    b.g1 = s_.r_slack * b.e_switch / b.v_switch;
+    b.g2 = s_.r_slack * b.rho * b.rho / (b.v_switch * b.v_switch * b.v_switch);
+    bounds_.push_back(b);
   }
 }
 
-void InputBoundCost::valueAndSlope(int i, double u, double* value, double* slope) const {
-  const double r = s_.r_slack, rho = half_width_[i];
-  const double e = u - center_[i];
+namespace {
+
+// The eliminated dummy's cost -r v(u) and its slope (DESIGN.md section 2, paper eq. 6).
+template <class Bound>
+inline __attribute__((always_inline)) void boundValueAndSlope(const Bound& b, double r, double u,
+                                                              double* value, double* slope) {
+  const double e = u - b.center;
   const double ae = std::abs(e);
-  if (ae <= e_switch_[i]) {
-    const double v = std::sqrt(rho * rho - e * e);  // the dummy input of C = 0
+  if (ae <= b.e_switch) {
+    const double v = std::sqrt(b.rho2 - e * e);  // the dummy input of C = 0
     *value = -r * v;
     *slope = r * e / v;  // = 2 mu (u - ubar) with mu = r / (2 v)
     return;
   }
   // Second-order Taylor continuation at |e| = e_switch (v = dummy_floor * rho): C2, finite.
-  const double vs = s_.dummy_floor * rho;
-  const double es = e_switch_[i];
-  const double g1 = r * es / vs, g2 = r * rho * rho / (vs * vs * vs);
-  const double de = ae - es;
-  *value = -r * vs + g1 * de + 0.5 * g2 * de * de;
-  *slope = std::copysign(g1 + g2 * de, e);
+  const double de = ae - b.e_switch;
+  *value = -r * b.v_switch + b.g1 * de + 0.5 * b.g2 * de * de;
+  *slope = std::copysign(b.g1 + b.g2 * de, e);
+}
+
+// gu += the slopes; N > 0: compile-time size (the drone's 4 inputs), 0: run-time n.
+template <int N, class Bound>
+inline __attribute__((always_inline)) void addBoundGradient(const Bound* bounds, int n, double r,
+                                                            const double* u, double* gu) {
+  const int m = N > 0 ? N : n;
+  for (int i = 0; i < m; ++i) {
+    double v, g;
+    boundValueAndSlope(bounds[i], r, u[i], &v, &g);
+    gu[i] += g;
+  }
+}
+
+}  // namespace
+
+void InputBoundCost::valueAndSlope(int i, double u, double* value, double* slope) const {
+  boundValueAndSlope(bounds_[i], s_.r_slack, u, value, slope);
 }
 
 double InputBoundCost::value(double, ConstVecRef, ConstVecRef u) const {
   double total = 0.0;
-  for (int i = 0; i < center_.size(); ++i) {
+  for (int i = 0; i < static_cast<int>(bounds_.size()); ++i) {
     double v, g;
     valueAndSlope(i, u[u_offset_ + i], &v, &g);
     total += v;
@@ -180,25 +225,26 @@ double InputBoundCost::value(double, ConstVecRef, ConstVecRef u) const {
 
 void InputBoundCost::addGradientKernel(double, const double*, const double* u, double*,
                                        double* gu) const {
-  const int n = static_cast<int>(center_.size());
-  for (int i = 0; i < n; ++i) {
-    double v, g;
-    valueAndSlope(i, u[u_offset_ + i], &v, &g);
-    gu[u_offset_ + i] += g;
+  const int n = static_cast<int>(bounds_.size());
+  if (n == VelocityDroneModel::kNu) {
+    addBoundGradient<VelocityDroneModel::kNu>(bounds_.data(), n, s_.r_slack, u + u_offset_,
+                                              gu + u_offset_);
+  } else {
+    addBoundGradient<0>(bounds_.data(), n, s_.r_slack, u + u_offset_, gu + u_offset_);
   }
 }
 
 void InputBoundCost::projectInputs(VecRef u) const {
-  for (int i = 0; i < center_.size(); ++i) {
-    const double limit = half_width_[i] * (1.0 + s_.update_margin);
+  for (int i = 0; i < static_cast<int>(bounds_.size()); ++i) {
+    const double limit = bounds_[i].rho * (1.0 + s_.update_margin);
     double& ui = u[u_offset_ + i];
-    ui = std::min(std::max(ui, center_[i] - limit), center_[i] + limit);
+    ui = std::min(std::max(ui, bounds_[i].center - limit), bounds_[i].center + limit);
   }
 }
 
 double InputBoundCost::multiplier(int i, double u) const {
-  const double e = u - center_[i];
-  if (e == 0.0) return s_.r_slack / (2.0 * half_width_[i]);
+  const double e = u - bounds_[i].center;
+  if (e == 0.0) return s_.r_slack / (2.0 * bounds_[i].rho);
   double v, g;
   valueAndSlope(i, u, &v, &g);
   return g / (2.0 * e);

@@ -2,6 +2,7 @@
 #include <cmath>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "fleetmpc/core/types.hpp"
 
@@ -59,6 +60,7 @@ class QuadraticTrackingCost final : public CostTerm {
  private:
   int x_offset_, u_offset_, yaw_index_;
   Vec q_, r_, qf_, x_ref_, u_ref_;
+  Vec two_q_, two_r_;  ///< 2 Q, 2 R: the gradient's factors (exact: a factor 2 does not round)
 };
 
 /// Settings of the input bounds (paper eq. 6 with the dummy-input method of DESIGN.md section 2).
@@ -93,9 +95,15 @@ class InputBoundCost final : public CostTerm {
   double multiplier(int i, double u) const;
 
  private:
+  /// One bounded input's constants, computed once: centre ubar, half-width rho, and the switch
+  /// to the quadratic continuation at |u - ubar| = e_switch (dummy v_switch, slope g1, curvature
+  /// g2).
+  struct Bound {
+    double center, rho, rho2, e_switch, v_switch, g1, g2;
+  };
   void valueAndSlope(int i, double u, double* value, double* slope) const;
   int u_offset_;
-  Vec center_, half_width_, e_switch_;
+  std::vector<Bound> bounds_;
   InputBoundSettings s_;
 };
 

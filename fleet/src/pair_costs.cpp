@@ -86,73 +86,59 @@ PairRotationBiasCost::PairRotationBiasCost(std::shared_ptr<const PairSet> pairs,
 
 void PairRotationBiasCost::nextCall() const {
   const std::size_t m = pairs_->x_offsets.size();
-  if (stamp_.size() != m) {
-    cos_.assign(m, 1.0);
-    sin_.assign(m, 0.0);
-    stamp_.assign(m, 0u);
+  if (frames_.size() != m) {
+    frames_.assign(m, DroneFrame{1.0, 0.0, 0.0, 0.0, 0u});
     call_ = 0;
   }
   if (++call_ == 0) {  // wrapped: forget every stamp
-    std::fill(stamp_.begin(), stamp_.end(), 0u);
+    for (DroneFrame& f : frames_) f.stamp = 0u;
     call_ = 1;
   }
 }
 
-void PairRotationBiasCost::cacheYaw(const double* x, int i) const {
-  if (stamp_[i] == call_) return;
-  stamp_[i] = call_;
-  const double psi = x[pairs_->x_offsets[i] + kPsi];
-  cos_[i] = std::cos(psi);
-  sin_[i] = std::sin(psi);
+inline const PairRotationBiasCost::DroneFrame& PairRotationBiasCost::frame(const double* x,
+                                                                           int i) const {
+  DroneFrame& f = frames_[i];
+  if (f.stamp != call_) {
+    f.stamp = call_;
+    const double* xi = x + pairs_->x_offsets[i];
+    f.c = std::cos(xi[kPsi]);
+    f.s = std::sin(xi[kPsi]);
+    f.wx = xi[kVx] * f.c - xi[kVy] * f.s;
+    f.wy = xi[kVx] * f.s + xi[kVy] * f.c;
+  }
+  return f;
 }
 
-bool PairRotationBiasCost::geometry(const double* xs, const DronePair& q, PairGeometry* g) const {
-  g->oi = pairs_->x_offsets[q.i];
-  g->oj = pairs_->x_offsets[q.j];
-  const int oi = g->oi, oj = g->oj;
-  g->ex = xs[oi] - xs[oj];
-  g->ey = xs[oi + 1] - xs[oj + 1];
-  g->ez = xs[oi + 2] - xs[oj + 2];
-  g->r2 = g->ex * g->ex + g->ey * g->ey + g->ez * g->ez;
-  if (g->r2 > cutoff2_) return false;
-  cacheYaw(xs, q.i);
-  cacheYaw(xs, q.j);
-  // World-frame velocities w = R(psi) (vx, vy).
-  g->ci = cos_[q.i];
-  g->si = sin_[q.i];
-  g->cj = cos_[q.j];
-  g->sj = sin_[q.j];
-  g->wix = xs[oi + kVx] * g->ci - xs[oi + kVy] * g->si;
-  g->wiy = xs[oi + kVx] * g->si + xs[oi + kVy] * g->ci;
-  g->wjx = xs[oj + kVx] * g->cj - xs[oj + kVy] * g->sj;
-  g->wjy = xs[oj + kVx] * g->sj + xs[oj + kVy] * g->cj;
-  return true;
-}
-
-double PairRotationBiasCost::value(double, ConstVecRef x, ConstVecRef) const {
-  double sum = 0.0;
+double PairRotationBiasCost::value(double, ConstVecRef xv, ConstVecRef) const {
+  const double* x = xv.data();
+  const int* offs = pairs_->x_offsets.data();
   nextCall();
-  PairGeometry p;
+  double sum = 0.0;
   for (const DronePair& q : pairs_->pairs) {
-    if (!geometry(x.data(), q, &p)) continue;
+    const int oi = offs[q.i], oj = offs[q.j];
+    const double ex = x[oi] - x[oj], ey = x[oi + 1] - x[oj + 1], ez = x[oi + 2] - x[oj + 2];
+    const double r2 = ex * ex + ey * ey + ez * ez;
+    if (r2 > cutoff2_) continue;
+    const DroneFrame &fi = frame(x, q.i), &fj = frame(x, q.j);
     double s, ds;
-    sigmoidOfSquaredDistance(shape_, p.r2, &s, &ds);
-    sum -= beta_ * s * (p.ex * (p.wiy - p.wjy) - p.ey * (p.wix - p.wjx));
+    sigmoidOfSquaredDistance(shape_, r2, &s, &ds);
+    sum -= beta_ * s * (ex * (fi.wy - fj.wy) - ey * (fi.wx - fj.wx));
   }
   return sum;
 }
 
 void PairRotationBiasCost::addGradientKernel(double, const double* x, const double*, double* g,
                                              double*) const {
+  const int* offs = pairs_->x_offsets.data();
   nextCall();
-  PairGeometry p;
   for (const DronePair& q : pairs_->pairs) {
-    if (!geometry(x, q, &p)) continue;
-    const int oi = p.oi, oj = p.oj;
-    const double ex = p.ex, ey = p.ey, ez = p.ez, r2 = p.r2;
-    const double ci = p.ci, si = p.si, cj = p.cj, sj = p.sj;
-    const double wix = p.wix, wiy = p.wiy, wjx = p.wjx, wjy = p.wjy;
-    const double edx = wix - wjx, edy = wiy - wjy;
+    const int oi = offs[q.i], oj = offs[q.j];
+    const double ex = x[oi] - x[oj], ey = x[oi + 1] - x[oj + 1], ez = x[oi + 2] - x[oj + 2];
+    const double r2 = ex * ex + ey * ey + ez * ez;
+    if (r2 > cutoff2_) continue;
+    const DroneFrame &fi = frame(x, q.i), &fj = frame(x, q.j);
+    const double edx = fi.wx - fj.wx, edy = fi.wy - fj.wy;
     double s, ds;
     sigmoidOfSquaredDistance(shape_, r2, &s, &ds);
     const double cross = ex * edy - ey * edx;
@@ -167,12 +153,12 @@ void PairRotationBiasCost::addGradientKernel(double, const double* x, const doub
     g[oj + 2] -= gez;
     // d/d(w_i - w_j) = -beta s (-e_y, e_x), into psi, vx, vy through w = R(psi) v.
     const double gwx = bs * ey, gwy = -bs * ex;
-    g[oi + kVx] += gwx * ci + gwy * si;
-    g[oi + kVy] += -gwx * si + gwy * ci;
-    g[oi + kPsi] += -gwx * wiy + gwy * wix;
-    g[oj + kVx] -= gwx * cj + gwy * sj;
-    g[oj + kVy] -= -gwx * sj + gwy * cj;
-    g[oj + kPsi] -= -gwx * wjy + gwy * wjx;
+    g[oi + kVx] += gwx * fi.c + gwy * fi.s;
+    g[oi + kVy] += -gwx * fi.s + gwy * fi.c;
+    g[oi + kPsi] += -gwx * fi.wy + gwy * fi.wx;
+    g[oj + kVx] -= gwx * fj.c + gwy * fj.s;
+    g[oj + kVy] -= -gwx * fj.s + gwy * fj.c;
+    g[oj + kPsi] -= -gwx * fj.wy + gwy * fj.wx;
   }
 }
 

@@ -61,25 +61,22 @@ class PairRotationBiasCost final : public CostTerm {
                          double* gu) const override;
 
  private:
-  /// cos and sin of drone i's yaw at the current call's state, computed once per drone and call
-  /// rather than once per pair (scratch: the solver is single-threaded; sized with the pair set).
-  void cacheYaw(const double* x, int i) const;
-  /// Offsets, p_i - p_j, |p_i - p_j|^2, yaw trig and world velocities of one pair; false (and
-  /// only offsets, e and r2 filled) beyond the cut-off.
-  struct PairGeometry {
-    int oi, oj;
-    double ex, ey, ez, r2, ci, si, cj, sj, wix, wiy, wjx, wjy;
+  /// Drone i's yaw trig and world-frame velocity w = R(psi) (vx, vy) at the current call's
+  /// state, computed once per drone and call rather than once per pair (scratch: the solver is
+  /// single-threaded; sized with the pair set).
+  struct DroneFrame {
+    double c, s, wx, wy;
+    unsigned stamp;
   };
-  bool geometry(const double* x, const DronePair& q, PairGeometry* g) const;
-  /// Starts a new call: invalidates the yaw cache (resizing it if the fleet changed, the only
+  const DroneFrame& frame(const double* x, int i) const;
+  /// Starts a new call: invalidates the frames (resizing them if the fleet changed, the only
   /// time this allocates).
   void nextCall() const;
   std::shared_ptr<const PairSet> pairs_;
   SigmoidParams shape_;  ///< b = 1
   double beta_;
   double cutoff2_;
-  mutable std::vector<double> cos_, sin_;
-  mutable std::vector<unsigned> stamp_;
+  mutable std::vector<DroneFrame> frames_;
   mutable unsigned call_ = 0;
 };
 

@@ -262,78 +262,16 @@ void DistanceField::buildDynamicEdt3d(const OccupancyMap& map, const KeyBox& gri
 }
 
 // Inline: the map term calls it for every drone, stage and GMRES product.
-inline double DistanceField::interpolate(double x, double y, double z, double* gx, double* gy,
-                                         double* gz) const {
-  // Cell (i, j, k) and the position t in it; the upper face of the last cell belongs to it.
-  const double u[3] = {(x - volume_.min.x()) * inv_h_, (y - volume_.min.y()) * inv_h_,
-                       (z - volume_.min.z()) * inv_h_};
-  int c[3];
-  double t[3];
-  for (int a = 0; a < 3; ++a) {
-    c[a] = std::min(static_cast<int>(u[a]), n_[a] - 2);
-    t[a] = u[a] - c[a];
-  }
-  const std::size_t sx = 1, sy = std::size_t(n_[0]), sz = std::size_t(n_[0]) * n_[1];
-  const float* p = &dist_[c[0] + sy * c[1] + sz * c[2]];
-  const double c000 = p[0], c100 = p[sx], c010 = p[sy], c110 = p[sx + sy];
-  const double c001 = p[sz], c101 = p[sx + sz], c011 = p[sy + sz], c111 = p[sx + sy + sz];
-  const double tx = t[0], ty = t[1], tz = t[2];
-  const double c00 = c000 + tx * (c100 - c000), c10 = c010 + tx * (c110 - c010);
-  const double c01 = c001 + tx * (c101 - c001), c11 = c011 + tx * (c111 - c011);
-  const double c0 = c00 + ty * (c10 - c00), c1 = c01 + ty * (c11 - c01);
-  if (gx) {
-    // The gradient of the trilinear interpolant: x differences interpolated in y and z, and so on.
-    const double dx0 = (c100 - c000) + ty * ((c110 - c010) - (c100 - c000));
-    const double dx1 = (c101 - c001) + ty * ((c111 - c011) - (c101 - c001));
-    *gx = (dx0 + tz * (dx1 - dx0)) * inv_h_;
-    *gy = ((c10 - c00) + tz * ((c11 - c01) - (c10 - c00))) * inv_h_;
-    *gz = (c1 - c0) * inv_h_;
-  }
-  return c0 + tz * (c1 - c0);
-}
-
-namespace {
-// Clamp written so that NaN maps to lo (a NaN query then gives NaN from the offset, never an
-// out-of-range index).
-inline double clampTo(double v, double lo, double hi) {
-  return v > lo ? (v < hi ? v : hi) : lo;
-}
-}  // namespace
-
 double DistanceField::distance(const Vec3& p) const {
-  const double cx = clampTo(p.x(), volume_.min.x(), volume_.max.x());
-  const double cy = clampTo(p.y(), volume_.min.y(), volume_.max.y());
-  const double cz = clampTo(p.z(), volume_.min.z(), volume_.max.z());
+  const double cx = detail::clampTo(p.x(), volume_.min.x(), volume_.max.x());
+  const double cy = detail::clampTo(p.y(), volume_.min.y(), volume_.max.y());
+  const double cz = detail::clampTo(p.z(), volume_.min.z(), volume_.max.z());
   const double d = interpolate(cx, cy, cz, nullptr, nullptr, nullptr);
   const double ox = p.x() - cx, oy = p.y() - cy, oz = p.z() - cz;
   const double s2 = ox * ox + oy * oy + oz * oz;
   if (s2 == 0.0) return d;
   const double lower_bound = d - std::sqrt(s2);  // 1-Lipschitz: true distance >= D(c) - |p - c|
   return lower_bound <= 0.0 ? 0.0 : lower_bound;
-}
-
-double DistanceField::distanceAndGradient(const Vec3& p, Vec3* gradient) const {
-  const double cx = clampTo(p.x(), volume_.min.x(), volume_.max.x());
-  const double cy = clampTo(p.y(), volume_.min.y(), volume_.max.y());
-  const double cz = clampTo(p.z(), volume_.min.z(), volume_.max.z());
-  double gx, gy, gz;
-  const double d = interpolate(cx, cy, cz, &gx, &gy, &gz);
-  const double ox = p.x() - cx, oy = p.y() - cy, oz = p.z() - cz;
-  const double s2 = ox * ox + oy * oy + oz * oz;
-  if (s2 == 0.0) {
-    *gradient = Vec3(gx, gy, gz);
-    return d;
-  }
-  const double s = std::sqrt(s2);
-  const double lower_bound = d - s;
-  if (lower_bound <= 0.0) {
-    gradient->setZero();
-    return 0.0;
-  }
-  // d/dp of D(clamp(p)) has no component along clamped axes; d/dp |p - c| = (p - c) / s.
-  *gradient = Vec3((ox == 0.0 ? gx : 0.0) - ox / s, (oy == 0.0 ? gy : 0.0) - oy / s,
-                   (oz == 0.0 ? gz : 0.0) - oz / s);
-  return lower_bound;
 }
 
 }  // namespace fleetmpc

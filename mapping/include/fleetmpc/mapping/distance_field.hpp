@@ -2,7 +2,9 @@
 /// Euclidean distance to the nearest occupied voxel over a flight volume, precomputed once on a
 /// dense grid of voxel centres and answered by trilinear interpolation: O(1), continuous, no
 /// allocation and no tree search per query.
+#include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstddef>
 #include <memory>
 #include <optional>
@@ -71,7 +73,8 @@ class DistanceField {
 
   /// Distance [m] at p, see the class comment for points outside volume().
   double distance(const Vec3& p) const;
-  /// Distance and its gradient (the gradient of the interpolant, piecewise trilinear).
+  /// Distance and its gradient (the gradient of the interpolant, piecewise trilinear). Inline
+  /// (below): the map term calls it per drone, stage and GMRES product.
   double distanceAndGradient(const Vec3& p, Vec3* gradient) const;
 
   /// Box spanned by the grid nodes; it contains the requested flight volume.
@@ -108,5 +111,74 @@ class DistanceField {
   std::size_t build_cells_ = 0, build_scratch_bytes_ = 0;
   double build_seconds_ = 0.0;
 };
+
+namespace detail {
+// Clamp written so that NaN maps to lo (a NaN query then gives NaN from the offset, never an
+// out-of-range index).
+inline double clampTo(double v, double lo, double hi) {
+  return v > lo ? (v < hi ? v : hi) : lo;
+}
+}  // namespace detail
+
+inline double DistanceField::interpolate(double x, double y, double z, double* gx, double* gy,
+                                         double* gz) const {
+  // Cell (i, j, k) and the position t in it; the upper face of the last cell belongs to it.
+  const double u[3] = {(x - volume_.min.x()) * inv_h_, (y - volume_.min.y()) * inv_h_,
+                       (z - volume_.min.z()) * inv_h_};
+  int c[3];
+  double t[3];
+  for (int a = 0; a < 3; ++a) {
+    c[a] = std::min(static_cast<int>(u[a]), n_[a] - 2);
+    t[a] = u[a] - c[a];
+  }
+  const std::size_t sx = 1, sy = std::size_t(n_[0]), sz = std::size_t(n_[0]) * n_[1];
+  const float* p = &dist_[c[0] + sy * c[1] + sz * c[2]];
+  const double c000 = p[0], c100 = p[sx], c010 = p[sy], c110 = p[sx + sy];
+  const double c001 = p[sz], c101 = p[sx + sz], c011 = p[sy + sz], c111 = p[sx + sy + sz];
+  const double tx = t[0], ty = t[1], tz = t[2];
+  const double c00 = c000 + tx * (c100 - c000), c10 = c010 + tx * (c110 - c010);
+  const double c01 = c001 + tx * (c101 - c001), c11 = c011 + tx * (c111 - c011);
+  const double c0 = c00 + ty * (c10 - c00), c1 = c01 + ty * (c11 - c01);
+  if (gx) {
+    // The gradient of the trilinear interpolant: x differences interpolated in y and z, and so on.
+    const double dx0 = (c100 - c000) + ty * ((c110 - c010) - (c100 - c000));
+    const double dx1 = (c101 - c001) + ty * ((c111 - c011) - (c101 - c001));
+    *gx = (dx0 + tz * (dx1 - dx0)) * inv_h_;
+    *gy = ((c10 - c00) + tz * ((c11 - c01) - (c10 - c00))) * inv_h_;
+    *gz = (c1 - c0) * inv_h_;
+  }
+  return c0 + tz * (c1 - c0);
+}
+
+inline double DistanceField::distanceAndGradient(const Vec3& p, Vec3* gradient) const {
+  double gx, gy, gz;
+  const Vec3 &lo = volume_.min, &hi = volume_.max;
+  if (p.x() >= lo.x() && p.x() <= hi.x() && p.y() >= lo.y() && p.y() <= hi.y() && p.z() >= lo.z() &&
+      p.z() <= hi.z()) {  // inside (NaN fails every compare): the interpolant
+    const double d = interpolate(p.x(), p.y(), p.z(), &gx, &gy, &gz);
+    *gradient = Vec3(gx, gy, gz);
+    return d;
+  }
+  const double cx = detail::clampTo(p.x(), lo.x(), hi.x());
+  const double cy = detail::clampTo(p.y(), lo.y(), hi.y());
+  const double cz = detail::clampTo(p.z(), lo.z(), hi.z());
+  const double d = interpolate(cx, cy, cz, &gx, &gy, &gz);
+  const double ox = p.x() - cx, oy = p.y() - cy, oz = p.z() - cz;
+  const double s2 = ox * ox + oy * oy + oz * oz;
+  if (s2 == 0.0) {  // outside by less than the square root of the smallest double
+    *gradient = Vec3(gx, gy, gz);
+    return d;
+  }
+  const double s = std::sqrt(s2);
+  const double lower_bound = d - s;
+  if (lower_bound <= 0.0) {
+    gradient->setZero();
+    return 0.0;
+  }
+  // d/dp of D(clamp(p)) has no component along clamped axes; d/dp |p - c| = (p - c) / s.
+  *gradient = Vec3((ox == 0.0 ? gx : 0.0) - ox / s, (oy == 0.0 ? gy : 0.0) - oy / s,
+                   (oz == 0.0 ? gz : 0.0) - oz / s);
+  return lower_bound;
+}
 
 }  // namespace fleetmpc

@@ -102,8 +102,8 @@ inline const PairRotationBiasCost::DroneFrame& PairRotationBiasCost::frame(const
   if (f.stamp != call_) {
     f.stamp = call_;
     const double* xi = x + pairs_->x_offsets[i];
-    f.c = std::cos(xi[kPsi]);
-    f.s = std::sin(xi[kPsi]);
+    // One sincos call (glibc), not separate cos and sin: the yaw's trig is most of a frame.
+    ::sincos(xi[kPsi], &f.s, &f.c);
     f.wx = xi[kVx] * f.c - xi[kVy] * f.s;
     f.wy = xi[kVx] * f.s + xi[kVy] * f.c;
   }

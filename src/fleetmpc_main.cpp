@@ -7,8 +7,8 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
-#include <optional>
 #include <nlohmann/json.hpp>
+#include <optional>
 
 #include "commands.hpp"
 #include "fleetmpc/fleet/arena.hpp"
@@ -145,7 +145,7 @@ void addRunCommands(CLI::App& app, int& exit_code) {
     std::string scenario;
     int updates = 0;
     std::vector<int> drones;
-    bool json = false, no_map = false;
+    bool json = false, no_map = false, no_bias = false;
   };
   auto bench_args = std::make_shared<BenchArgs>();
   CLI::App* bench = app.add_subcommand(
@@ -166,11 +166,15 @@ void addRunCommands(CLI::App& app, int& exit_code) {
   bench->add_flag("--json", bench_args->json, "print JSON");
   bench->add_flag("--no-map", bench_args->no_map,
                   "leave out the scenario's map term (to measure what the map costs)");
+  bench->add_flag("--no-bias", bench_args->no_bias,
+                  "leave out the pairs' lateral bias (pair_avoidance.lateral_bias = 0): M drones "
+                  "and one sigmoid per pair, the stacked problem of other C/GMRES codes");
   bench->callback([bench_args, &exit_code] {
     const BenchArgs& a = *bench_args;
     if (a.drones.empty()) {
       if (a.scenario.empty()) throw InputError("bench: give a SCENARIO or --drones");
-      const Scenario sc = loadScenario(a.scenario);
+      Scenario sc = loadScenario(a.scenario);
+      if (a.no_bias) sc.pair_avoidance.lateral_bias = 0.0;
       RunOptions opt;
       opt.updates = a.updates;
       if (!a.no_map) {
@@ -208,6 +212,7 @@ void addRunCommands(CLI::App& app, int& exit_code) {
         if (m == 1 && !pruning) continue;  // no pairs to prune
         Scenario sc = circleScenario(m, base);
         sc.pair_avoidance.pruning = pruning;
+        if (a.no_bias) sc.pair_avoidance.lateral_bias = 0.0;
         std::fprintf(stderr, "[fleetmpc] bench: %d drones, pruning %s ...\n", m,
                      pruning ? "on" : "off");
         const RunResult r = runScenario(sc, opt);
@@ -217,6 +222,7 @@ void addRunCommands(CLI::App& app, int& exit_code) {
         nlohmann::ordered_json run;
         run["drones"] = m;
         run["pruning"] = pruning;
+        run["lateral_bias"] = sc.pair_avoidance.lateral_bias;
         run["updates"] = r.updates;
         run["solve_us"] = {{"median", t.median}, {"p99", t.p99}, {"max", t.max}};
         run["residual_median"] = res.median;

@@ -22,7 +22,9 @@ std::string readFile(const std::string& path) {
   return ss.str();
 }
 
-std::string square() { return readFile(kConfig + "/paper_square.yaml"); }
+std::string square() {
+  return readFile(kConfig + "/paper_square.yaml");
+}
 
 std::string replaceOnce(std::string text, const std::string& from, const std::string& to) {
   const auto pos = text.find(from);
@@ -36,7 +38,9 @@ struct BadCase {
   std::vector<std::string> message_parts;  // file, key, value
 };
 
-void PrintTo(const BadCase& c, std::ostream* os) { *os << c.name; }
+void PrintTo(const BadCase& c, std::ostream* os) {
+  *os << c.name;
+}
 
 class BadScenario : public ::testing::TestWithParam<BadCase> {};
 
@@ -59,19 +63,34 @@ INSTANTIATE_TEST_SUITE_P(
     Faults, BadScenario,
     ::testing::Values(
         BadCase{"missing key", "duration: 35.0\n", "", {"duration", "missing"}},
-        BadCase{"unknown key", "duration: 35.0\n", "duration: 35.0\nduraton: 3\n", {"duraton", "unknown"}},
+        BadCase{"unknown key",
+                "duration: 35.0\n",
+                "duration: 35.0\nduraton: 3\n",
+                {"duraton", "unknown"}},
         BadCase{"wrong type", "kmax: 10 ", "kmax: ten ", {"solver.kmax", "'ten'"}},
         BadCase{"negative horizon", "horizon: 1.0", "horizon: -1.0", {"solver.horizon", "'-1.0'"}},
         BadCase{"N = 0", "stages: 10", "stages: 0", {"solver.stages", "'0'"}},
         BadCase{"non-finite", "zeta: 10.0", "zeta: .nan", {"solver.zeta", "'.nan'"}},
-        BadCase{"infinite target", "{t: 8.4,  state: [-1, -1,", "{t: 8.4,  state: [-1, .inf,",
+        BadCase{"corrector kmax 0",
+                "max_correctors: 2",
+                "corrector_kmax: 0\n  max_correctors: 2",
+                {"solver.corrector_kmax", "'0'"}},
+        BadCase{"infinite target",
+                "{t: 8.4,  state: [-1, -1,",
+                "{t: 8.4,  state: [-1, .inf,",
                 {"drones[0].targets[1].state[1]", "'.inf'"}},
-        BadCase{"short state", "initial_state: [-1, 1, 1, 0, 0, 0]", "initial_state: [-1, 1, 1]",
+        BadCase{"short state",
+                "initial_state: [-1, 1, 1, 0, 0, 0]",
+                "initial_state: [-1, 1, 1]",
                 {"drones[0].initial_state", "3"}},
         BadCase{"unsorted targets", "{t: 13.4,", "{t: 5.0,", {"drones[0].targets[2].t", "'5.0'"}},
-        BadCase{"unknown bound method", "dummy_floor: 0.03", "method: magic\n      dummy_floor: 0.03",
+        BadCase{"unknown bound method",
+                "dummy_floor: 0.03",
+                "method: magic\n      dummy_floor: 0.03",
                 {"drones[0].bounds.method", "'magic'"}},
-        BadCase{"dummy floor out of range", "dummy_floor: 0.03", "dummy_floor: 1.5",
+        BadCase{"dummy floor out of range",
+                "dummy_floor: 0.03",
+                "dummy_floor: 1.5",
                 {"drones[0].bounds.dummy_floor", "'1.5'"}},
         BadCase{"not yaml", "drones:", "drones: [", {"YAML"}}),
     [](const ::testing::TestParamInfo<BadCase>& info) {
@@ -113,8 +132,9 @@ TEST(Cli, BadScenarioExitsNonZeroAndWritesNothing) {
   EXPECT_NE(err.find("bad.yaml"), std::string::npos) << err;
   EXPECT_NE(err.find("solver.stages"), std::string::npos) << err;
   EXPECT_FALSE(std::filesystem::exists(out)) << "output directory was created";
-  const int rc_missing = std::system((std::string(FLEETMPC_CLI) + " run /nonexistent.yaml --out " +
-                                      out.string() + " 2>/dev/null").c_str());
+  const int rc_missing = std::system(
+      (std::string(FLEETMPC_CLI) + " run /nonexistent.yaml --out " + out.string() + " 2>/dev/null")
+          .c_str());
   EXPECT_NE(rc_missing, 0);
 }
 

@@ -48,6 +48,7 @@ void SolverSettings::validate() const {
                                 std::to_string(max_correctors));
   }
   requirePositive("corrector_threshold", corrector_threshold);
+  requireAtLeastOne("corrector_kmax", corrector_kmax);
   if (fd_step * zeta >= 1.0) {
     throw std::invalid_argument("SolverSettings: fd_step * zeta must be < 1, got " +
                                 num(fd_step * zeta));
@@ -330,8 +331,8 @@ SolveInfo CmscgmresSolver::update(double t, ConstVecRef x0) {
   return update(t, x0, x0dot_);
 }
 
-SolveStatus CmscgmresSolver::continuationStep(double t, ConstVecRef x0dot, double dt, VecRef w,
-                                              int* iterations, double* gmres_residual) {
+SolveStatus CmscgmresSolver::continuationStep(double t, ConstVecRef x0dot, double dt, int kmax,
+                                              VecRef w, int* iterations, double* gmres_residual) {
   const double h = s_.fd_step, zeta = s_.zeta;
   const double shrink = 1.0 - h * zeta;
   // Trial trajectory at t + h from x0 + h x0dot with the current U and shrunk defects.
@@ -343,7 +344,7 @@ SolveStatus CmscgmresSolver::continuationStep(double t, ConstVecRef x0dot, doubl
     rollout(t + h, x0p_, u_trial_, shrink, x2_, l2_, fu2_);
     out = (fu2_ - fu1_) / h;
   };
-  const SolveStatus st = gmres(condensed, b_, w, s_.kmax, gmres_ws_, iterations, gmres_residual);
+  const SolveStatus st = gmres(condensed, b_, w, kmax, gmres_ws_, iterations, gmres_residual);
   if (st != SolveStatus::kOk) return st;
   // Expansion: dX/dt and dLambda/dt from the same recursions with the solved input rate.
   u_trial_ = u_ + h * w;
@@ -382,8 +383,8 @@ SolveInfo CmscgmresSolver::update(double t, ConstVecRef x0, ConstVecRef x0dot) {
   if (!std::isfinite(info.residual_before) || !x0dot.allFinite()) {
     return finish(SolveStatus::kNonFinite);
   }
-  SolveStatus st = continuationStep(t, x0dot, s_.sampling_period, w_, &info.gmres_iterations,
-                                    &info.gmres_residual);
+  SolveStatus st = continuationStep(t, x0dot, s_.sampling_period, s_.kmax, w_,
+                                    &info.gmres_iterations, &info.gmres_residual);
   if (st != SolveStatus::kOk) {
     w_.setZero();
     return finish(st);
@@ -403,7 +404,8 @@ SolveInfo CmscgmresSolver::update(double t, ConstVecRef x0, ConstVecRef x0dot) {
     w_corr_.setZero();
     int iters = 0;
     double gres = 0.0;
-    st = continuationStep(t + s_.sampling_period, zero_nx_, 1.0 / s_.zeta, w_corr_, &iters, &gres);
+    st = continuationStep(t + s_.sampling_period, zero_nx_, 1.0 / s_.zeta, s_.corrector_kmax,
+                          w_corr_, &iters, &gres);
     double corrected = std::numeric_limits<double>::infinity();
     if (st == SolveStatus::kOk) {
       computeResiduals(t + s_.sampling_period);

@@ -191,7 +191,7 @@ SolverSettings readSolver(const Reader& rd, const YAML::Node& n) {
   rd.keys(n, p,
           {"horizon", "stages", "fd_step", "kmax", "zeta", "sampling_period", "init_max_iterations",
            "init_tolerance", "init_kmax", "divergence_residual", "max_correctors",
-           "corrector_threshold"},
+           "corrector_threshold", "corrector_kmax"},
           {});
   SolverSettings s;
   if (n["horizon"]) s.horizon = rd.positive(n["horizon"], p + ".horizon");
@@ -215,6 +215,8 @@ SolverSettings readSolver(const Reader& rd, const YAML::Node& n) {
   if (n["corrector_threshold"]) {
     s.corrector_threshold = rd.positive(n["corrector_threshold"], p + ".corrector_threshold");
   }
+  if (n["corrector_kmax"])
+    s.corrector_kmax = rd.atLeast(n["corrector_kmax"], p + ".corrector_kmax", 1);
   return s;
 }
 

@@ -28,6 +28,9 @@ struct SolverSettings {
   /// the few updates after a target step or an active-set change of a bound.
   int max_correctors = 0;             ///< >= 0
   double corrector_threshold = 1e-2;  ///< > 0
+  /// GMRES iterations of a corrector step (an inexact Newton step, kept only if it lowers the
+  /// residual): 4 gives paper_square the residual of 10 at 60 % of the cost. >= 1.
+  int corrector_kmax = 4;
   void validate() const;
 };
 
@@ -109,9 +112,10 @@ class CmscgmresSolver {
 
  private:
   void computeResiduals(double t);
-  /// One continuation step at the stored x0 (x_ head) with state rate x0dot, applying dt.
-  SolveStatus continuationStep(double t, ConstVecRef x0dot, double dt, VecRef w, int* iterations,
-                               double* gmres_residual);
+  /// One continuation step at the stored x0 (x_ head) with state rate x0dot, applying dt, with at
+  /// most kmax GMRES iterations.
+  SolveStatus continuationStep(double t, ConstVecRef x0dot, double dt, int kmax, VecRef w,
+                               int* iterations, double* gmres_residual);
   /// ||F|| at (t + dt, x0 + dt x0dot) for the current solution.
   double residualAtPrediction(double t, ConstVecRef x0dot);
   /// Copies x0 into the solution's first state with every yaw angle unwrapped to within pi of the

@@ -50,10 +50,14 @@ dds_duration_t seconds(double s) {
 }
 
 Entity create(dds_entity_t participant, dds_entity_t topic, Role role, const Qos& qos,
-              const char* what) {
+              const char* what, bool batch = false) {
+  // Cyclone 0.10 has no per-writer batching QoS: a writer copies the domain's write-batch flag
+  // when it is created, and dds_write_set_batch sets that flag. Set around this one creation.
+  if (batch) dds_write_set_batch(true);
   const dds_entity_t e = role == Role::kReader
                              ? dds_create_reader(participant, topic, qos.get(), nullptr)
                              : dds_create_writer(participant, topic, qos.get(), nullptr);
+  if (batch) dds_write_set_batch(false);
   ddsCheck(e, what);
   return Entity(e);
 }
@@ -78,7 +82,7 @@ Entity makeStateEndpoint(dds_entity_t participant, dds_entity_t topic, Role role
     // A simulator that stops disposes its drones: the manager sees them leave at once.
     dds_qset_writer_data_lifecycle(q.get(), true);
   }
-  return create(participant, topic, role, q, "create state endpoint");
+  return create(participant, topic, role, q, "create state endpoint", opt.batch);
 }
 
 Entity makeTargetEndpoint(dds_entity_t participant, dds_entity_t topic, Role role) {
@@ -108,7 +112,7 @@ Entity makeCommandEndpoint(dds_entity_t participant, dds_entity_t topic, Role ro
   dds_qset_durability(q.get(), DDS_DURABILITY_VOLATILE);
   if (role == Role::kWriter && opt.deadline_s > 0)
     dds_qset_deadline(q.get(), seconds(opt.deadline_s));
-  return create(participant, topic, role, q, "create command endpoint");
+  return create(participant, topic, role, q, "create command endpoint", opt.batch);
 }
 
 Entity makeStatusEndpoint(dds_entity_t participant, dds_entity_t topic, Role role, bool keep_all) {

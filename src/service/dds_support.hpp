@@ -50,6 +50,9 @@ enum class Role { kReader, kWriter };
 struct QosOptions {
   double deadline_s = 0.0;        ///< writer: offered deadline (a promise to readers)
   double liveliness_lease_s = 0;  ///< writer: MANUAL_BY_TOPIC lease; loss makes the drone leave
+  /// writer: dds_write queues the sample in the writer's packet and sends nothing; the caller
+  /// sends the packet with dds_write_flush (one datagram for a set of drones' samples).
+  bool batch = false;
 };
 Entity makeStateEndpoint(dds_entity_t participant, dds_entity_t topic, Role role,
                          const QosOptions& opt = {});

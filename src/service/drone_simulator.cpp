@@ -51,6 +51,9 @@ class DroneSimulator {
     QosOptions state_qos;
     state_qos.liveliness_lease_s = cfg_.service.liveliness_lease;
     state_qos.deadline_s = 2.0 / cfg_.service.state_rate;  // offered: a state every other period
+    // One datagram per tick for all simulated drones (dds_write_flush after the set): one wake-up
+    // of the manager's receive thread instead of one per drone.
+    state_qos.batch = true;
     state_writer_ = makeStateEndpoint(dds_.participant, dds_.state, Role::kWriter, state_qos);
     command_reader_ = makeCommandEndpoint(dds_.participant, dds_.command, Role::kReader);
     waitset_ = Entity(ddsCheck(dds_create_waitset(dds_.participant), "create waitset"));
@@ -169,6 +172,7 @@ SimulatorReport DroneSimulator::runRealtime() {
       d.delay_head = (d.delay_head + 1) % n;
       publish(d, d.delay_line[d.delay_head], wallNs(), monotonicNs());
     }
+    dds_write_flush(state_writer_);
     ++report_.steps;
     next_pub += period;
     if (next_pub < now) next_pub = now + period;  // overloaded: skip, do not burst
@@ -199,6 +203,7 @@ SimulatorReport DroneSimulator::runLockstep() {
       publish(d, d.measured, stamp, monotonicNs());
       d.awaited_seq = d.seq;
     }
+    dds_write_flush(state_writer_);
     const int64_t give_up = monotonicNs() + 10'000'000'000LL;
     int64_t resend = monotonicNs() + 1'000'000'000LL;
     for (;;) {
@@ -216,6 +221,7 @@ SimulatorReport DroneSimulator::runLockstep() {
         for (SimDrone& d : drones_) {
           if (!d.got_command) publish(d, d.measured, stamp, now);
         }
+        dds_write_flush(state_writer_);
         resend = now + 1'000'000'000LL;
       }
       dds_waitset_wait(waitset_, triggered.data(), triggered.size(), DDS_MSECS(50));

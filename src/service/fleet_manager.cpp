@@ -125,6 +125,9 @@ void FleetManager::createEndpoints() {
   target_reader_ = makeTargetEndpoint(p, dds_.target, Role::kReader);
   QosOptions cmd_qos;
   cmd_qos.deadline_s = 2.0 * cfg_.controlPeriod();
+  // The commands of one update go out as one datagram (dds_write_flush after the last): ~40 us
+  // less for the last drone at 10 drones, and one wake-up of the receiver (README, latency).
+  cmd_qos.batch = true;
   command_writer_ = makeCommandEndpoint(p, dds_.command, Role::kWriter, cmd_qos);
   status_writer_ = makeStatusEndpoint(p, dds_.status, Role::kWriter);
   plan_writer_ = makePlanEndpoint(p, dds_.plan, Role::kWriter);
@@ -450,6 +453,7 @@ void FleetManager::update(double t, int64_t fleet_now_ns, int64_t now_ns) {
   }
   for (int i : stale_slots_)
     publishCommand(slots_[i], Vec4::Zero(), fleetmpc_msg_MODE_HOVER_STALE, stamp);
+  dds_write_flush(command_writer_);  // the writer batches: this sends the update's commands
   ++updates_;
   publishStatus(t, out, stamp, now_ns);
   for (DroneSlot& s : slots_) s.fresh = false;

@@ -176,6 +176,18 @@ std::vector<TermCase> allTermCases() {
   u_edge << 0.9999, -1.2, 1.499, -2.5;  // the barrier's edge and its quadratic continuation
   cases.push_back({"InputBoundCost saturated", bounds, x, u_edge});
 
+  // Sizes other than the drone's (6 states, 4 inputs) take the run-time-size kernels.
+  Vec q3(3), r2(2), target3(3);
+  q3 << 1, 2, 3;
+  r2 << 0.5, 2;
+  target3 << 0.0, -3.0, 1.0;  // the yaw (index 1) error 3.2 wraps
+  auto tracking3 = std::make_shared<QuadraticTrackingCost>(6, 1, q3, r2, 3 * q3, 1);
+  tracking3->setTarget(target3);
+  cases.push_back({"QuadraticTrackingCost run-time sizes", tracking3, x, u});
+  auto bounds3 = std::make_shared<InputBoundCost>(1, -Vec3::Ones(), Vec3::Ones());
+  cases.push_back({"InputBoundCost run-time size", bounds3, x, u});
+  cases.push_back({"InputBoundCost run-time size saturated", bounds3, x, u_edge});
+
   SigmoidParams sp;
   cases.push_back(
       {"SigmoidAvoidanceCost states", SigmoidAvoidanceCost::betweenStates(0, 6, sp), x, u});

@@ -126,10 +126,15 @@ void CmscgmresSolver::setInitialState(ConstVecRef x0) {
 
 namespace {
 
-// out = a + alpha b - s c over one stage (n doubles). The ranges never overlap (restrict: no
+// out = a + alpha b - s c over one stage (n doubles); with s = 0, c is not read (a single-shooting
+// roll-out must not pick up NaN from stale defects). The ranges never overlap (restrict: no
 // run-time alias checks, which at n = 6 cost more than the arithmetic).
 inline void stageCombine(double* __restrict out, const double* __restrict a, double alpha,
                          const double* __restrict b, double s, const double* __restrict c, int n) {
+  if (s == 0.0) {
+    for (int k = 0; k < n; ++k) out[k] = a[k] + alpha * b[k];
+    return;
+  }
   for (int k = 0; k < n; ++k) out[k] = a[k] + alpha * b[k] - s * c[k];
 }
 
@@ -190,7 +195,7 @@ void CmscgmresSolver::rollout(double t, ConstVecRef x_start, ConstVecRef uin, do
     stageCombine(xn, xi, dtau_, dx, s, d, nx);
   }
   problem_->terminalGradient(t + s_.horizon, xo.segment(n_ * nx, nx), hx_);
-  for (int k = 0; k < nx; ++k) l[n_ * nx + k] = hx[k] - s * fl[n_ * nx + k];
+  for (int k = 0; k < nx; ++k) l[n_ * nx + k] = s == 0.0 ? hx[k] : hx[k] - s * fl[n_ * nx + k];
   for (int i = n_ - 1; i >= 0; --i) {
     problem_->hamiltonianGradientKernel(t + i * dtau_, x + i * nx, u + i * nu, l + (i + 1) * nx, hx,
                                         fu + i * nu, stageCache(i), i >= 1);

@@ -93,10 +93,9 @@ inline __attribute__((always_inline)) void addTrackingGradient(const double* x, 
                                                                const double* r2, int nr, double* gx,
                                                                double* gu) {
   const int n_q = NQ > 0 ? NQ : nq, n_r = NR > 0 ? NR : nr;
-  for (int i = 0; i < n_q; ++i) gx[i] += q2[i] * (x[i] - xr[i]);
-  if (yaw >= 0) {
-    const double e = x[yaw] - xr[yaw], wrapped = wrapAngle(e);
-    if (wrapped != e) gx[yaw] += q2[yaw] * (wrapped - e);
+  for (int i = 0; i < n_q; ++i) {
+    const double e = x[i] - xr[i];
+    gx[i] += q2[i] * (i == yaw ? wrapAngle(e) : e);
   }
   for (int j = 0; j < n_r; ++j) gu[j] += r2[j] * (u[j] - ur[j]);
 }

@@ -8,7 +8,7 @@ namespace fleetmpc {
 
 int OptimalControlProblem::addBlock(DynamicsModelPtr model) {
   if (!model) throw std::invalid_argument("OptimalControlProblem::addBlock: null model");
-  blocks_.push_back({model, nx_, nu_, cache_size_, model->nx(), model->nu()});
+  blocks_.push_back({model, nx_, nu_, cache_size_});
   nx_ += model->nx();
   nu_ += model->nu();
   cache_size_ += model->cacheSize();

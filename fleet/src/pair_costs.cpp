@@ -102,7 +102,8 @@ inline const PairRotationBiasCost::DroneFrame& PairRotationBiasCost::frame(const
   if (f.stamp != call_) {
     f.stamp = call_;
     const double* xi = x + pairs_->x_offsets[i];
-    // One sincos call (glibc), not separate cos and sin: the yaw's trig is most of a frame.
+    // One sincos call (glibc): with the two stores between them GCC kept cos and sin apart here
+    // (callgrind showed both), and the yaw's trig is most of a frame.
     ::sincos(xi[kPsi], &f.s, &f.c);
     f.wx = xi[kVx] * f.c - xi[kVy] * f.s;
     f.wy = xi[kVx] * f.s + xi[kVy] * f.c;

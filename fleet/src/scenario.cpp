@@ -215,8 +215,9 @@ SolverSettings readSolver(const Reader& rd, const YAML::Node& n) {
   if (n["corrector_threshold"]) {
     s.corrector_threshold = rd.positive(n["corrector_threshold"], p + ".corrector_threshold");
   }
-  if (n["corrector_kmax"])
+  if (n["corrector_kmax"]) {
     s.corrector_kmax = rd.atLeast(n["corrector_kmax"], p + ".corrector_kmax", 1);
+  }
   return s;
 }
 

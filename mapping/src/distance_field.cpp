@@ -261,7 +261,6 @@ void DistanceField::buildDynamicEdt3d(const OccupancyMap& map, const KeyBox& gri
   tree.enableChangeDetection(false);
 }
 
-// Inline: the map term calls it for every drone, stage and GMRES product.
 double DistanceField::distance(const Vec3& p) const {
   const double cx = detail::clampTo(p.x(), volume_.min.x(), volume_.max.x());
   const double cy = detail::clampTo(p.y(), volume_.min.y(), volume_.max.y());

@@ -29,7 +29,8 @@ struct SolverSettings {
   int max_correctors = 0;             ///< >= 0
   double corrector_threshold = 1e-2;  ///< > 0
   /// GMRES iterations of a corrector step (an inexact Newton step, kept only if it lowers the
-  /// residual): 4 gives paper_square the residual of 10 at 60 % of the cost. >= 1.
+  /// residual), >= 1, at most kmax (the workspace's size). With 4 a corrector costs 8 roll-outs
+  /// instead of 14, and paper_square's residual p95 is 4.8e-4 against 3.7e-4 with 10.
   int corrector_kmax = 4;
   void validate() const;
 };

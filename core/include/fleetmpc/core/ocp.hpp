@@ -17,7 +17,6 @@ class OptimalControlProblem {
     int x_offset;
     int u_offset;
     int cache_offset;  ///< into a stage's model cache (DynamicsModel::cacheSize)
-    int nx, nu;        ///< the model's sizes (read once: no virtual call per stage)
   };
 
   /// Appends a block; returns its index. Its offsets are the current nx(), nu().

@@ -5,6 +5,7 @@
 #include <random>
 
 #include "fleetmpc/core/cost_terms.hpp"
+#include "fleetmpc/core/ocp.hpp"
 #include "fleetmpc/core/saturated_input_model.hpp"
 #include "fleetmpc/core/velocity_drone_model.hpp"
 
@@ -130,6 +131,34 @@ TEST(DynamicsModel, CachedPathEqualsPlainPath) {
     EXPECT_EQ(hx, hx_c);
     EXPECT_EQ(hu, hu_c);
   }
+}
+
+TEST(DynamicsModel, RefWrappersRejectWrongSizesNamingTheArgument) {
+  // The kernels take raw pointers; the Ref wrappers for tests and tools check the sizes instead.
+  const auto drone = std::make_shared<VelocityDroneModel>();
+  Vec x5(5), x6 = Vec::Zero(6), u3(3), u4 = Vec::Zero(4), dx6(6), hx6 = Vec::Zero(6),
+             hu4 = Vec::Zero(4);
+  auto message = [](auto&& call) {
+    try {
+      call();
+    } catch (const std::invalid_argument& e) {
+      return std::string(e.what());
+    }
+    return std::string("no exception");
+  };
+  EXPECT_EQ(message([&] { drone->f(x5, u4, dx6); }),
+            "VelocityDroneModel: x must have 6 entries, got 5");
+  EXPECT_EQ(message([&] { drone->addVjp(x6, u3, x6, hx6, hu4); }),
+            "VelocityDroneModel: u must have 4 entries, got 3");
+  OptimalControlProblem problem;
+  problem.addBlock(drone);
+  problem.addBlock(std::make_shared<ConstantVelocityPoint>());
+  Vec x12 = Vec::Zero(12), dx12(12), hx12(12);
+  EXPECT_EQ(message([&] { problem.dynamics(x6, u4, dx12); }),
+            "OptimalControlProblem: x must have 12 entries, got 6");
+  EXPECT_EQ(message([&] { problem.hamiltonianGradient(0.0, x12, u4, x12, hx12, u3); }),
+            "OptimalControlProblem: hu must have 4 entries, got 3");
+  EXPECT_EQ(message([&] { problem.dynamics(x12, u4, dx12); }), "no exception");
 }
 
 TEST(ConstantVelocityPoint, JacobiansMatchCentralDifferences) {

@@ -228,6 +228,8 @@ std::vector<TermCase> allTermCases() {
 TEST(CostTerms, GradientsMatchCentralDifferences) {
   for (const TermCase& c : allTermCases()) {
     SCOPED_TRACE(c.name);
+    EXPECT_NO_THROW(c.term->checkSizes(int(c.x.size()), int(c.u.size())));
+    EXPECT_THROW(c.term->checkSizes(2, 1), std::invalid_argument);  // reaches past the stage
     Vec gx = Vec::Zero(c.x.size()), gu = Vec::Zero(c.u.size());
     c.term->addGradient(0.0, c.x, c.u, gx, gu);
     const Vec gx_num =

@@ -53,6 +53,8 @@ TEST(PairTerms, GradientsWithRespectToBothDronesMatchCentralDifferences) {
                                           std::make_shared<PairRotationBiasCost>(set, sp, 2.0)};
   for (const CostTermPtr& term : terms) {
     SCOPED_TRACE(term->name());
+    EXPECT_NO_THROW(term->checkSizes(18, 12));
+    EXPECT_THROW(term->checkSizes(14, 12), std::invalid_argument);  // the third drone: 12..17
     Vec gx = Vec::Zero(18), gu = Vec::Zero(12);
     term->addGradient(0.0, x, u, gx, gu);
     const Vec num = centralGradient([&](const Vec& xx) { return term->value(0.0, xx, u); }, x);

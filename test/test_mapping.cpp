@@ -627,6 +627,9 @@ TEST(MapAvoidanceCost, RejectsAFieldThatSaturatesTooEarly) {
   EXPECT_NO_THROW(MapAvoidanceCost(0, field, tight));
   EXPECT_THROW(MapAvoidanceCost(-1, field, tight), std::invalid_argument);
   EXPECT_THROW(MapAvoidanceCost(0, nullptr, tight), std::invalid_argument);
+  const MapAvoidanceCost second_drone(6, field, tight);  // reads x[6, 9)
+  EXPECT_NO_THROW(second_drone.checkSizes(12, 8));
+  EXPECT_THROW(second_drone.checkSizes(8, 8), std::invalid_argument);
 }
 
 TEST(MapAvoidanceCost, ValueAndGradientMatchCentralDifferences) {

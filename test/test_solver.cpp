@@ -66,7 +66,8 @@ TEST_P(SolverVsReference, ContinuationConvergesToTheNewtonSolution) {
   ASSERT_EQ(solver.initialize(0.0, x0).status, SolveStatus::kOk);
   std::mt19937 rng(7);
   std::normal_distribution<double> noise(0.0, 0.05);
-  for (Eigen::Index i = 0; i < solver.mutableInputs().size(); ++i) solver.mutableInputs()[i] += noise(rng);
+  for (Eigen::Index i = 0; i < solver.mutableInputs().size(); ++i)
+    solver.mutableInputs()[i] += noise(rng);
   for (Eigen::Index i = d.problem.nx(); i < solver.mutableStates().size(); ++i) {
     solver.mutableStates()[i] += noise(rng);
   }
@@ -107,9 +108,12 @@ TEST(Solver, CondensedProductEqualsTheReducedDenseJacobian) {
   ASSERT_EQ(solver.initialize(0.0, x0).status, SolveStatus::kOk);
   std::mt19937 rng(11);
   std::normal_distribution<double> noise(0.0, 0.1);
-  for (Eigen::Index i = 0; i < solver.mutableInputs().size(); ++i) solver.mutableInputs()[i] += noise(rng);
-  for (Eigen::Index i = 12; i < solver.mutableStates().size(); ++i) solver.mutableStates()[i] += noise(rng);
-  for (Eigen::Index i = 12; i < solver.mutableCostates().size(); ++i) solver.mutableCostates()[i] += noise(rng);
+  for (Eigen::Index i = 0; i < solver.mutableInputs().size(); ++i)
+    solver.mutableInputs()[i] += noise(rng);
+  for (Eigen::Index i = 12; i < solver.mutableStates().size(); ++i)
+    solver.mutableStates()[i] += noise(rng);
+  for (Eigen::Index i = 12; i < solver.mutableCostates().size(); ++i)
+    solver.mutableCostates()[i] += noise(rng);
 
   // When the dense Jacobian's Schur complement onto U is formed (states, costates eliminated)
   const int nx = 12, nu = 4, n = 10;
@@ -161,6 +165,21 @@ TEST(Solver, ReportsNonFiniteStateAndKeepsTheSolution) {
   const SolveInfo info = solver.update(0.1, x0);
   EXPECT_EQ(info.status, SolveStatus::kNonFinite);
   EXPECT_TRUE(solver.inputs().isApprox(before));
+}
+
+TEST(Solver, RefusesACostTermThatReachesOutsideTheStage) {
+  // The kernels take raw pointers: a term whose offsets do not fit the problem must be refused
+  // when the solver is built, naming the term and the range, not read out of bounds later.
+  SingleDrone d;  // nx = 6, nu = 4
+  d.problem.addCost(SigmoidAvoidanceCost::betweenStates(0, 6, SigmoidParams{}));
+  try {
+    CmscgmresSolver solver(&d.problem, SolverSettings{});
+    FAIL() << "no exception";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_STREQ(e.what(), "SigmoidAvoidanceCost uses x[6, 9) but the problem's x has 6 entries");
+  }
+  SingleDrone ok(true);  // the same term with the obstacle's states present
+  EXPECT_NO_THROW(CmscgmresSolver(&ok.problem, SolverSettings{}));
 }
 
 TEST(Solver, UpdateBeforeInitializeIsReported) {

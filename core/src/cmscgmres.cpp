@@ -91,6 +91,7 @@ CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
   nu_ = problem_->nu();
   n_ = s_.stages;
   if (nu_ < 1) throw std::invalid_argument("CmscgmresSolver: the problem has no inputs");
+  for (const CostTermPtr& c : problem_->costs()) c->checkSizes(nx_, nu_);
   dtau_ = s_.horizon / n_;
   const int nxs = (n_ + 1) * nx_, nus = n_ * nu_;
   for (Vec* v : {&x_, &lambda_, &fx_, &fl_, &x1_, &l1_, &x2_, &l2_}) *v = Vec::Zero(nxs);

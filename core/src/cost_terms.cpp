@@ -34,6 +34,14 @@ void requireFiniteNonNegative(const char* cls, const char* field, const Vec& v) 
 
 }  // namespace
 
+void requireWithinStage(const CostTerm& term, const char* vector, int offset, int count, int size) {
+  if (offset < 0 || count < 0 || offset + count > size) {
+    throw std::invalid_argument(term.name() + " uses " + vector + "[" + std::to_string(offset) +
+                                ", " + std::to_string(offset + count) + ") but the problem's " +
+                                vector + " has " + std::to_string(size) + " entries");
+  }
+}
+
 // ---------------------------------------------------------------- QuadraticTrackingCost (eq. 4)
 
 QuadraticTrackingCost::QuadraticTrackingCost(int x_offset, int u_offset, const Vec& q, const Vec& r,
@@ -51,6 +59,11 @@ QuadraticTrackingCost::QuadraticTrackingCost(int x_offset, int u_offset, const V
   u_ref_ = Vec::Zero(r.size());
   two_q_ = 2.0 * q_;
   two_r_ = 2.0 * r_;
+}
+
+void QuadraticTrackingCost::checkSizes(int nx, int nu) const {
+  requireWithinStage(*this, "x", x_offset_, static_cast<int>(q_.size()), nx);
+  requireWithinStage(*this, "u", u_offset_, static_cast<int>(r_.size()), nu);
 }
 
 void QuadraticTrackingCost::setTarget(ConstVecRef x_ref) {
@@ -233,6 +246,10 @@ void InputBoundCost::addGradientKernel(double, const double*, const double* u, d
   }
 }
 
+void InputBoundCost::checkSizes(int, int nu) const {
+  requireWithinStage(*this, "u", u_offset_, static_cast<int>(bounds_.size()), nu);
+}
+
 void InputBoundCost::projectInputs(VecRef u) const {
   for (int i = 0; i < static_cast<int>(bounds_.size()); ++i) {
     const double limit = bounds_[i].rho * (1.0 + s_.update_margin);
@@ -307,6 +324,11 @@ std::shared_ptr<SigmoidAvoidanceCost> SigmoidAvoidanceCost::betweenStates(
 std::shared_ptr<SigmoidAvoidanceCost> SigmoidAvoidanceCost::toPoint(int p_offset, const Vec3& o,
                                                                     const SigmoidParams& params) {
   return std::make_shared<SigmoidAvoidanceCost>(p_offset, -1, o, params);
+}
+
+void SigmoidAvoidanceCost::checkSizes(int nx, int) const {
+  requireWithinStage(*this, "x", p_offset_, 3, nx);
+  if (o_offset_ >= 0) requireWithinStage(*this, "x", o_offset_, 3, nx);
 }
 
 Vec3 SigmoidAvoidanceCost::difference(const double* x) const {

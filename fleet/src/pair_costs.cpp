@@ -25,6 +25,10 @@ PairwiseSigmoidCost::PairwiseSigmoidCost(std::shared_ptr<const PairSet> pairs,
   cutoff2_ = rc * rc;
 }
 
+void PairwiseSigmoidCost::checkSizes(int nx, int) const {
+  for (int off : pairs_->x_offsets) requireWithinStage(*this, "x", off, 3, nx);
+}
+
 // The pair kernels run for every pair, stage and GMRES product: plain loops on the raw state
 // (x.data() is contiguous: InnerStride<1>) rather than Eigen segments of a dynamic Ref.
 
@@ -82,6 +86,10 @@ PairRotationBiasCost::PairRotationBiasCost(std::shared_ptr<const PairSet> pairs,
   // |L| <= beta sigma r |w_i - w_j|: below 1e-12 beta per (m^2/s) of r |w_i - w_j| beyond rc.
   const double rc = sigmoidCutoffDistance(shape_);
   cutoff2_ = rc * rc;
+}
+
+void PairRotationBiasCost::checkSizes(int nx, int) const {
+  for (int off : pairs_->x_offsets) requireWithinStage(*this, "x", off, kVy + 1, nx);
 }
 
 void PairRotationBiasCost::nextCall() const {

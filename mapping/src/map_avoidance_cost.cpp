@@ -35,6 +35,10 @@ MapAvoidanceCost::MapAvoidanceCost(int p_offset, std::shared_ptr<const DistanceF
   cutoff_ = requiredFieldDistance(params_, 1e-12 * params_.b);
 }
 
+void MapAvoidanceCost::checkSizes(int nx, int) const {
+  requireWithinStage(*this, "x", p_offset_, 3, nx);
+}
+
 double MapAvoidanceCost::value(double, ConstVecRef x, ConstVecRef) const {
   const double dist = field_->distance(x.segment<3>(p_offset_));
   if (dist > cutoff_) return 0.0;

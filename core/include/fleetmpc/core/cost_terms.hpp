@@ -21,6 +21,10 @@ class CostTerm {
   /// gradient buffers (the solver calls it per stage and GMRES product; no Eigen::Ref per call).
   virtual void addGradientKernel(double t, const double* x, const double* u, double* gx,
                                  double* gu) const = 0;
+  /// Throws std::invalid_argument naming the term if it would read or write outside a stage of
+  /// nx states and nu inputs. The kernels take raw pointers, so the solver checks every term once,
+  /// when it is built for a problem.
+  virtual void checkSizes(int nx, int nu) const = 0;
   /// addGradientKernel() on stacked vectors (tests, tools).
   void addGradient(double t, ConstVecRef x, ConstVecRef u, VecRef gx, VecRef gu) const {
     addGradientKernel(t, x.data(), u.data(), gx.data(), gu.data());
@@ -38,6 +42,10 @@ class CostTerm {
 
 using CostTermPtr = std::shared_ptr<CostTerm>;
 
+/// For checkSizes(): throws unless [offset, offset + count) lies inside a vector of `size` entries
+/// (`vector` is "x" or "u"), naming the term and the range.
+void requireWithinStage(const CostTerm& term, const char* vector, int offset, int count, int size);
+
 /// Quadratic tracking of one block, paper eq. (4): (x - x*)' Q (x - x*) + (u - u*)' R (u - u*),
 /// with terminal cost (x_N - x*)' Qf (x_N - x*). Q, R, Qf diagonal. The yaw error (state index
 /// yaw_index, -1 for none) is wrapped to (-pi, pi] so that a turn always goes the short way.
@@ -47,6 +55,7 @@ class QuadraticTrackingCost final : public CostTerm {
   QuadraticTrackingCost(int x_offset, int u_offset, const Vec& q, const Vec& r, const Vec& qf,
                         int yaw_index);
   std::string name() const override { return "QuadraticTrackingCost"; }
+  void checkSizes(int nx, int nu) const override;
   void setTarget(ConstVecRef x_ref);
   const Vec& target() const { return x_ref_; }
   void setInputReference(ConstVecRef u_ref);
@@ -86,6 +95,7 @@ class InputBoundCost final : public CostTerm {
  public:
   InputBoundCost(int u_offset, const Vec& umin, const Vec& umax, const InputBoundSettings& s = {});
   std::string name() const override { return "InputBoundCost"; }
+  void checkSizes(int nx, int nu) const override;
   double value(double t, ConstVecRef x, ConstVecRef u) const override;
   void addGradientKernel(double t, const double* x, const double* u, double* gx,
                          double* gu) const override;
@@ -147,6 +157,7 @@ class SigmoidAvoidanceCost final : public CostTerm {
   static std::shared_ptr<SigmoidAvoidanceCost> toPoint(int p_offset, const Vec3& o,
                                                        const SigmoidParams& params);
   std::string name() const override { return "SigmoidAvoidanceCost"; }
+  void checkSizes(int nx, int nu) const override;
   bool stateOnly() const override { return true; }
   double value(double t, ConstVecRef x, ConstVecRef u) const override;
   void addGradientKernel(double t, const double* x, const double* u, double* gx,

@@ -29,6 +29,7 @@ class PairwiseSigmoidCost final : public CostTerm {
  public:
   PairwiseSigmoidCost(std::shared_ptr<const PairSet> pairs, const SigmoidParams& params);
   std::string name() const override { return "PairwiseSigmoidCost"; }
+  void checkSizes(int nx, int nu) const override;
   bool stateOnly() const override { return true; }
   double value(double t, ConstVecRef x, ConstVecRef u) const override;
   void addGradientKernel(double t, const double* x, const double* u, double* gx,
@@ -55,6 +56,7 @@ class PairRotationBiasCost final : public CostTerm {
   PairRotationBiasCost(std::shared_ptr<const PairSet> pairs, const SigmoidParams& shape,
                        double beta);
   std::string name() const override { return "PairRotationBiasCost"; }
+  void checkSizes(int nx, int nu) const override;
   bool stateOnly() const override { return true; }
   double value(double t, ConstVecRef x, ConstVecRef u) const override;
   void addGradientKernel(double t, const double* x, const double* u, double* gx,

@@ -26,6 +26,7 @@ class MapAvoidanceCost final : public CostTerm {
                    const SigmoidParams& params);
   std::string name() const override { return "MapAvoidanceCost"; }
   bool stateOnly() const override { return true; }
+  void checkSizes(int nx, int nu) const override;
   double value(double t, ConstVecRef x, ConstVecRef u) const override;
   void addGradientKernel(double t, const double* x, const double* u, double* gx,
                          double* gu) const override;

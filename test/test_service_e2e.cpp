@@ -309,6 +309,14 @@ TEST_F(ServiceE2E, BadTargetPositionExitsTwo) {
   EXPECT_NE(p.log().find("'1,two,3'"), std::string::npos) << p.log();
 }
 
+TEST_F(ServiceE2E, RealtimePlacementOnAMissingCpuExitsTwo) {
+  Process& p = start("serve", {"serve", "--config", kConfig + "/fleet_paper_square.yaml",
+                               "--domain", "69", "--cpu", "4096", "--duration", "5"});
+  EXPECT_EQ(p.wait(20), 2) << p.log();
+  EXPECT_NE(p.log().find("--cpu 4096: not a CPU this process may use"), std::string::npos)
+      << p.log();
+}
+
 // Given a running manager, when a target for a drone it does not know arrives, then the status
 // carries an unknown_drone event and the manager keeps running.
 TEST_F(ServiceE2E, TargetForUnknownDroneIsAStatusEntry) {

@@ -9,15 +9,16 @@
 # 10 Hz and 12 s at 50 Hz. Samples within a round are correlated (one stall delays all its
 # drones), so the p99 is about the 1% worst rounds: with 100 rounds it would be the 1-2 worst.
 # --rt: sim and serve (all their threads, Cyclone's included) run SCHED_FIFO priority 20, both on
-# the last CPU (chrt + taskset; needs root or CAP_SYS_NICE). Without it: default scheduling.
+# the last CPU (their --rt-priority 20 --cpu N; needs root or CAP_SYS_NICE). Without it: default
+# scheduling.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 cli="${FLEETMPC:-$root/build/src/fleetmpc}"
 rt=()
 if [[ "${1:-}" == "--rt" ]]; then
   cpu=$(($(nproc) - 1))
-  rt=(chrt -f 20 taskset -c "$cpu")
-  if ! "${rt[@]}" true; then
+  rt=(--rt-priority 20 --cpu "$cpu")
+  if ! chrt -f 20 true 2>/dev/null; then
     echo "bench_dds.sh --rt: cannot set SCHED_FIFO (needs root or CAP_SYS_NICE)" >&2
     exit 1
   fi
@@ -43,15 +44,15 @@ for case in "1 fleet_paper_square paper_square" "10 fleet_circle10 circle10"; do
     wall=$(python3 -c "print(int($rounds/$hz) + 30)")
     domain=$((domain + 1))
     log=$(mktemp)
-    "${rt[@]}" "$cli" serve --config "$root/config/$fleet.yaml" --domain $domain --lockstep \
-      --period "$period" --quiet --duration "$wall" >"$log" 2>&1 &
+    "$cli" serve --config "$root/config/$fleet.yaml" --domain $domain --lockstep \
+      --period "$period" --quiet --duration "$wall" "${rt[@]}" >"$log" 2>&1 &
     pids+=($!)
     "$cli" mission "$root/config/missions/$mission.yaml" --domain $domain --t0 0 --quiet \
       --duration "$wall" >/dev/null 2>&1 &
     pids+=($!)
     sleep 1
-    line=$("${rt[@]}" "$cli" sim --config "$root/config/$fleet.yaml" --domain $domain --lockstep \
-      --paced --period "$period" --duration "$secs")
+    line=$("$cli" sim --config "$root/config/$fleet.yaml" --domain $domain --lockstep \
+      --paced --period "$period" --duration "$secs" "${rt[@]}")
     kill "${pids[-2]}" "${pids[-1]}" 2>/dev/null || true
     wait "${pids[-2]}" 2>/dev/null || true
     solve=$(sed -n 's/.*solve us p50 \([0-9.]*\).*/\1/p' "$log")

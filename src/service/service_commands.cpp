@@ -1,6 +1,11 @@
 // The DDS service's command-line group: sim, serve, target, mission, status, record.
+#include <sched.h>
+
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <memory>
+#include <string>
 
 #include "clients.hpp"
 #include "commands.hpp"
@@ -55,12 +60,56 @@ Endpoint endpointOf(const Where& w) {
   return ep;
 }
 
+// Real-time placement of a process that runs a control loop (serve, sim): SCHED_FIFO at a
+// priority and/or pinned to one CPU. Set on the main thread before DDS starts, so Cyclone's
+// threads inherit both. README "Service (DDS)": on a shared VM the 2 ms latency target needs it.
+struct Realtime {
+  int priority = 0;  // 0: default scheduling
+  int cpu = -1;      // -1: any CPU
+};
+
+void addRealtime(CLI::App* cmd, Realtime& rt) {
+  cmd->add_option("--rt-priority", rt.priority,
+                  "run SCHED_FIFO at this priority, 1-99 (needs root or CAP_SYS_NICE)")
+      ->check(CLI::Range(1, 99));
+  cmd->add_option("--cpu", rt.cpu, "pin the process (every thread) to this CPU")
+      ->check(CLI::NonNegativeNumber);
+}
+
+void applyRealtime(const Realtime& rt) {
+  if (rt.cpu >= 0) {
+    cpu_set_t allowed;
+    CPU_ZERO(&allowed);
+    if (sched_getaffinity(0, sizeof allowed, &allowed) != 0 || rt.cpu >= CPU_SETSIZE ||
+        !CPU_ISSET(rt.cpu, &allowed)) {
+      throw InputError("--cpu " + std::to_string(rt.cpu) + ": not a CPU this process may use (" +
+                       std::to_string(CPU_COUNT(&allowed)) + " available)");
+    }
+    cpu_set_t one;
+    CPU_ZERO(&one);
+    CPU_SET(rt.cpu, &one);
+    if (sched_setaffinity(0, sizeof one, &one) != 0) {
+      throw InputError("--cpu " + std::to_string(rt.cpu) + ": " + std::strerror(errno));
+    }
+  }
+  if (rt.priority > 0) {
+    sched_param param{};
+    param.sched_priority = rt.priority;
+    if (sched_setscheduler(0, SCHED_FIFO, &param) != 0) {
+      const int e = errno;
+      throw InputError("--rt-priority " + std::to_string(rt.priority) + ": SCHED_FIFO refused (" +
+                       std::strerror(e) + (e == EPERM ? "; needs root or CAP_SYS_NICE)" : ")"));
+    }
+  }
+}
+
 }  // namespace
 
 void addServiceCommands(CLI::App& app, int& exit_code) {
   // --- serve ---
   struct ServeArgs {
     Where where;
+    Realtime rt;
     double duration = 0.0, period = 0.0;
     bool lockstep = false, quiet = false;
   };
@@ -77,12 +126,14 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
   serve->add_flag("--lockstep", sa->lockstep,
                   "update on each new set of states (with sim --lockstep)");
   serve->add_flag("--quiet", sa->quiet, "no event lines on stderr");
+  addRealtime(serve, sa->rt);
   serve->callback([sa, &exit_code] {
     FleetConfig c = loadWith(sa->where);
     if (sa->period > 0) {
       c.scenario.solver.sampling_period = sa->period;
       c.scenario.validate();
     }
+    applyRealtime(sa->rt);
     installStopHandlers();
     ManagerOptions o;
     o.duration_s = sa->duration;
@@ -103,6 +154,7 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
   // --- sim ---
   struct SimArgs {
     Where where;
+    Realtime rt;
     double duration = 0.0, period = 0.0;
     bool lockstep = false, paced = false, quiet = false;
   };
@@ -118,6 +170,7 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
   sim->add_flag("--lockstep", si->lockstep, "step with the manager (deterministic, as `run`)");
   sim->add_flag("--paced", si->paced, "with --lockstep: one step per control period of wall time");
   sim->add_flag("--quiet", si->quiet, "no summary line");
+  addRealtime(sim, si->rt);
   sim->callback([si, &exit_code] {
     FleetConfig c = loadWith(si->where);
     if (si->period > 0) {
@@ -125,6 +178,7 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
       c.scenario.validate();
     }
     if (si->paced && !si->lockstep) throw InputError("--paced: needs --lockstep");
+    applyRealtime(si->rt);
     installStopHandlers();
     SimulatorOptions o;
     o.duration_s = si->duration;

@@ -100,11 +100,9 @@ namespace {
 // gx += 2 Q e(x), gu += 2 R (u - u*) with the yaw error wrapped. NQ, NR > 0: compile-time sizes
 // (the drone's 6 and 4: unrolled, no loop set-up); 0: the run-time sizes nq, nr.
 template <int NQ, int NR>
-inline __attribute__((always_inline)) void addTrackingGradient(const double* x, const double* xr,
-                                                               const double* q2, int yaw, int nq,
-                                                               const double* u, const double* ur,
-                                                               const double* r2, int nr, double* gx,
-                                                               double* gu) {
+inline void addTrackingGradient(const double* x, const double* xr, const double* q2, int yaw,
+                                int nq, const double* u, const double* ur, const double* r2, int nr,
+                                double* gx, double* gu) {
   const int n_q = NQ > 0 ? NQ : nq, n_r = NR > 0 ? NR : nr;
   for (int i = 0; i < n_q; ++i) {
     const double e = x[i] - xr[i];
@@ -191,8 +189,7 @@ namespace {
 
 // The eliminated dummy's cost -r v(u) and its slope (DESIGN.md section 2, paper eq. 6).
 template <class Bound>
-inline __attribute__((always_inline)) void boundValueAndSlope(const Bound& b, double r, double u,
-                                                              double* value, double* slope) {
+inline void boundValueAndSlope(const Bound& b, double r, double u, double* value, double* slope) {
   const double e = u - b.center;
   const double ae = std::abs(e);
   if (ae <= b.e_switch) {
@@ -209,8 +206,7 @@ inline __attribute__((always_inline)) void boundValueAndSlope(const Bound& b, do
 
 // gu += the slopes; N > 0: compile-time size (the drone's 4 inputs), 0: run-time n.
 template <int N, class Bound>
-inline __attribute__((always_inline)) void addBoundGradient(const Bound* bounds, int n, double r,
-                                                            const double* u, double* gu) {
+inline void addBoundGradient(const Bound* bounds, int n, double r, const double* u, double* gu) {
   const int m = N > 0 ? N : n;
   for (int i = 0; i < m; ++i) {
     double v, g;

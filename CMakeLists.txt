@@ -9,8 +9,34 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
-# Release: -O3 without -march=native so binaries and callgrind counts are portable between machines.
 set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
+
+# Instruction set. The controller is built on the machine that runs it (tools/setup.sh, CI), so
+# "auto" targets x86-64-v3 (AVX2, FMA: the per-stage kernels contract to FMA, the GMRES vectors
+# are 4 wide) when the build host runs it, and the compiler's default otherwise. Not
+# -march=native: AVX-512 code would not run under valgrind, whose instruction counts the README
+# quotes. Set FLEETMPC_ARCH to a -march value to choose, or to "default" for the compiler's.
+set(FLEETMPC_ARCH "auto" CACHE STRING "-march for all targets: auto, default, or a -march value")
+set(fleetmpc_march "")
+if(FLEETMPC_ARCH STREQUAL "auto")
+  include(CheckCXXCompilerFlag)
+  check_cxx_compiler_flag("-march=x86-64-v3" FLEETMPC_COMPILER_HAS_X86_64_V3)
+  if(FLEETMPC_COMPILER_HAS_X86_64_V3)
+    try_run(fleetmpc_v3_run fleetmpc_v3_compiled ${CMAKE_BINARY_DIR}/host_arch
+            ${CMAKE_SOURCE_DIR}/cmake/host_arch.cpp)
+    if(fleetmpc_v3_compiled AND fleetmpc_v3_run EQUAL 0)
+      set(fleetmpc_march "x86-64-v3")
+    endif()
+  endif()
+elseif(NOT FLEETMPC_ARCH STREQUAL "default")
+  set(fleetmpc_march "${FLEETMPC_ARCH}")
+endif()
+if(fleetmpc_march)
+  add_compile_options(-march=${fleetmpc_march})
+  message(STATUS "fleetmpc: -march=${fleetmpc_march} (FLEETMPC_ARCH=${FLEETMPC_ARCH})")
+else()
+  message(STATUS "fleetmpc: the compiler's default instruction set (FLEETMPC_ARCH=${FLEETMPC_ARCH})")
+endif()
 
 option(FLEETMPC_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(FLEETMPC_BUILD_BENCHMARKS "Build the Google Benchmark executables" ON)

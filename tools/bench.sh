@@ -4,14 +4,17 @@
 # p99, and the largest max. Release build.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-tools/build.sh >/dev/null
+# BUILD: another configured build directory to measure (e.g. one with -DFLEETMPC_ARCH=default, for
+# a side-by-side baseline); it is built, not configured.
+build=${BUILD:-build}
+if [[ "$build" == build ]]; then tools/build.sh >/dev/null; else cmake --build "$build" -j"$(nproc)" --target fleetmpc >/dev/null; fi
 updates=${UPDATES:-0}
 repeat=${REPEAT:-5}
 echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), $(uname -r)"
 for s in paper_square paper_avoidance paper_avoidance_moving safe_avoidance; do
   runs=()
   for _ in $(seq "$repeat"); do
-    runs+=("$(./build/src/fleetmpc bench "config/$s.yaml" --updates "$updates" --json)")
+    runs+=("$("$build/src/fleetmpc" bench "config/$s.yaml" --updates "$updates" --json)")
   done
   printf '%s\n' "${runs[@]}" | /usr/bin/python3 -c '
 import json, statistics, sys

@@ -50,13 +50,19 @@ double PairwiseSigmoidCost::value(double, ConstVecRef x, ConstVecRef) const {
 
 void PairwiseSigmoidCost::addGradientKernel(double, const double* xs, const double*, double* g,
                                             double*) const {
-  for (const DronePair& q : pairs_->pairs) {
-    const int oi = pairs_->x_offsets[q.i], oj = pairs_->x_offsets[q.j];
+  // The pair list, the offsets and the parameters in locals: a store into g may alias any double
+  // reachable through this, and GCC would reload all of them for every pair.
+  const int* offs = pairs_->x_offsets.data();
+  const DronePair* const end = pairs_->pairs.data() + pairs_->pairs.size();
+  const SigmoidParams params = params_;
+  const double cutoff2 = cutoff2_;
+  for (const DronePair* q = pairs_->pairs.data(); q != end; ++q) {
+    const int oi = offs[q->i], oj = offs[q->j];
     const double ex = xs[oi] - xs[oj], ey = xs[oi + 1] - xs[oj + 1], ez = xs[oi + 2] - xs[oj + 2];
     const double r2 = ex * ex + ey * ey + ez * ez;
-    if (r2 > cutoff2_) continue;
+    if (r2 > cutoff2) continue;
     double v, dv;
-    sigmoidOfSquaredDistance(params_, r2, &v, &dv);
+    sigmoidOfSquaredDistance(params, r2, &v, &dv);
     const double k = 2.0 * dv;  // d|e|^2/dp_i = 2 e
     g[oi] += k * ex;
     g[oi + 1] += k * ey;
@@ -139,20 +145,24 @@ double PairRotationBiasCost::value(double, ConstVecRef xv, ConstVecRef) const {
 
 void PairRotationBiasCost::addGradientKernel(double, const double* x, const double*, double* g,
                                              double*) const {
-  const int* offs = pairs_->x_offsets.data();
   nextCall();
-  for (const DronePair& q : pairs_->pairs) {
-    const int oi = offs[q.i], oj = offs[q.j];
+  // Locals for what every pair reads (see PairwiseSigmoidCost::addGradientKernel).
+  const int* offs = pairs_->x_offsets.data();
+  const DronePair* const end = pairs_->pairs.data() + pairs_->pairs.size();
+  const SigmoidParams shape = shape_;
+  const double cutoff2 = cutoff2_, beta = beta_;
+  for (const DronePair* q = pairs_->pairs.data(); q != end; ++q) {
+    const int oi = offs[q->i], oj = offs[q->j];
     const double ex = x[oi] - x[oj], ey = x[oi + 1] - x[oj + 1], ez = x[oi + 2] - x[oj + 2];
     const double r2 = ex * ex + ey * ey + ez * ez;
-    if (r2 > cutoff2_) continue;
-    const DroneFrame &fi = frame(x, q.i), &fj = frame(x, q.j);
+    if (r2 > cutoff2) continue;
+    const DroneFrame &fi = frame(x, q->i), &fj = frame(x, q->j);
     const double edx = fi.wx - fj.wx, edy = fi.wy - fj.wy;
     double s, ds;
-    sigmoidOfSquaredDistance(shape_, r2, &s, &ds);
+    sigmoidOfSquaredDistance(shape, r2, &s, &ds);
     const double cross = ex * edy - ey * edx;
     // d/de: through sigma (3-D) and through the cross product (x, y).
-    const double k = -beta_ * cross * 2.0 * ds, bs = beta_ * s;
+    const double k = -beta * cross * 2.0 * ds, bs = beta * s;
     const double gex = k * ex - bs * edy, gey = k * ey + bs * edx, gez = k * ez;
     g[oi] += gex;
     g[oi + 1] += gey;

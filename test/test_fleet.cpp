@@ -50,7 +50,8 @@ TEST(PairTerms, GradientsWithRespectToBothDronesMatchCentralDifferences) {
   SigmoidParams sp{3.0, 30.0, 1.0};
   const auto set = allPairsOfThree();
   const std::vector<CostTermPtr> terms = {std::make_shared<PairwiseSigmoidCost>(set, sp),
-                                          std::make_shared<PairRotationBiasCost>(set, sp, 2.0)};
+                                          std::make_shared<PairRotationBiasCost>(set, sp, 2.0),
+                                          std::make_shared<PairAvoidanceCost>(set, sp, 2.0)};
   for (const CostTermPtr& term : terms) {
     SCOPED_TRACE(term->name());
     EXPECT_NO_THROW(term->checkSizes(18, 12));
@@ -65,6 +66,29 @@ TEST(PairTerms, GradientsWithRespectToBothDronesMatchCentralDifferences) {
     EXPECT_GT(gx.segment<3>(6).norm(), 1e-3);
     EXPECT_EQ(gu.norm(), 0.0);
   }
+}
+
+TEST(PairTerms, FusedPairAvoidanceEqualsTheSumOfItsTwoTerms) {
+  // One pass with one exponential per pair must give what the two terms give apart, also for a
+  // pair beyond the cut-off (drone 2 is moved 5 m away from the others in the second state).
+  SigmoidParams sp{3.0, 30.0, 1.0};
+  const auto set = allPairsOfThree();
+  const PairwiseSigmoidCost sigmoid(set, sp);
+  const PairRotationBiasCost bias(set, sp, 2.0);
+  const PairAvoidanceCost fused(set, sp, 2.0);
+  Vec far = threeDroneState();
+  far.segment<3>(12) += Vec3(5.0, 0.0, 0.0);
+  for (const Vec& x : {threeDroneState(), far}) {
+    const Vec u = Vec::Zero(12);
+    Vec g_apart = Vec::Zero(18), g_fused = Vec::Zero(18), gu = Vec::Zero(12);
+    sigmoid.addGradient(0.0, x, u, g_apart, gu);
+    bias.addGradient(0.0, x, u, g_apart, gu);
+    fused.addGradient(0.0, x, u, g_fused, gu);
+    EXPECT_NEAR(fused.value(0.0, x, u), sigmoid.value(0.0, x, u) + bias.value(0.0, x, u), 1e-12);
+    EXPECT_LE((g_fused - g_apart).norm(), 1e-12 * g_apart.norm());
+    EXPECT_GT(g_apart.norm(), 1e-3);
+  }
+  EXPECT_THROW(PairAvoidanceCost(set, sp, 0.0), std::invalid_argument);
 }
 
 TEST(PairTerms, RotationBiasRewardsCounterClockwisePassing) {

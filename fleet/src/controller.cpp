@@ -115,10 +115,12 @@ void FleetController::build() {
   }
   pair_set_->setAllPairs();  // reserves room for every pair: pruning never allocates
   if (specs_.size() > 1) {
-    problem_->addCost(std::make_shared<PairwiseSigmoidCost>(pair_set_, pair_settings_.sigmoid));
+    // With the right-hand rule: both pair terms in one pass (one exponential per pair).
     if (pair_settings_.lateral_bias > 0.0) {
-      problem_->addCost(std::make_shared<PairRotationBiasCost>(pair_set_, pair_settings_.sigmoid,
-                                                               pair_settings_.lateral_bias));
+      problem_->addCost(std::make_shared<PairAvoidanceCost>(pair_set_, pair_settings_.sigmoid,
+                                                            pair_settings_.lateral_bias));
+    } else {
+      problem_->addCost(std::make_shared<PairwiseSigmoidCost>(pair_set_, pair_settings_.sigmoid));
     }
   }
   pruner_ = std::make_unique<PairPruner>(

@@ -32,6 +32,17 @@ void PairwiseSigmoidCost::checkSizes(int nx, int) const {
 // The pair kernels run for every pair, stage and GMRES product: plain loops on the raw state
 // (x.data() is contiguous: InnerStride<1>) rather than Eigen segments of a dynamic Ref.
 
+inline void PairwiseSigmoidCost::addPairGradient(double dv, double ex, double ey, double ez,
+                                                 int oi, int oj, double* g) {
+  const double k = 2.0 * dv;  // d|e|^2/dp_i = 2 e
+  g[oi] += k * ex;
+  g[oi + 1] += k * ey;
+  g[oi + 2] += k * ez;
+  g[oj] -= k * ex;
+  g[oj + 1] -= k * ey;
+  g[oj + 2] -= k * ez;
+}
+
 double PairwiseSigmoidCost::value(double, ConstVecRef x, ConstVecRef) const {
   const double* xs = x.data();
   double sum = 0.0;
@@ -63,13 +74,7 @@ void PairwiseSigmoidCost::addGradientKernel(double, const double* xs, const doub
     if (r2 > cutoff2) continue;
     double v, dv;
     sigmoidOfSquaredDistance(params, r2, &v, &dv);
-    const double k = 2.0 * dv;  // d|e|^2/dp_i = 2 e
-    g[oi] += k * ex;
-    g[oi + 1] += k * ey;
-    g[oi + 2] += k * ez;
-    g[oj] -= k * ex;
-    g[oj + 1] -= k * ey;
-    g[oj + 2] -= k * ez;
+    addPairGradient(dv, ex, ey, ez, oi, oj, g);
   }
 }
 
@@ -125,6 +130,31 @@ inline const PairRotationBiasCost::DroneFrame& PairRotationBiasCost::frame(const
   return f;
 }
 
+inline void PairRotationBiasCost::addPairGradient(double beta, double s, double ds,
+                                                  const DroneFrame& fi, const DroneFrame& fj,
+                                                  double ex, double ey, double ez, int oi, int oj,
+                                                  double* g) {
+  const double edx = fi.wx - fj.wx, edy = fi.wy - fj.wy;
+  const double cross = ex * edy - ey * edx;
+  // d/de: through sigma (3-D) and through the cross product (x, y).
+  const double k = -beta * cross * 2.0 * ds, bs = beta * s;
+  const double gex = k * ex - bs * edy, gey = k * ey + bs * edx, gez = k * ez;
+  g[oi] += gex;
+  g[oi + 1] += gey;
+  g[oi + 2] += gez;
+  g[oj] -= gex;
+  g[oj + 1] -= gey;
+  g[oj + 2] -= gez;
+  // d/d(w_i - w_j) = -beta s (-e_y, e_x), into psi, vx, vy through w = R(psi) v.
+  const double gwx = bs * ey, gwy = -bs * ex;
+  g[oi + kVx] += gwx * fi.c + gwy * fi.s;
+  g[oi + kVy] += -gwx * fi.s + gwy * fi.c;
+  g[oi + kPsi] += -gwx * fi.wy + gwy * fi.wx;
+  g[oj + kVx] -= gwx * fj.c + gwy * fj.s;
+  g[oj + kVy] -= -gwx * fj.s + gwy * fj.c;
+  g[oj + kPsi] -= -gwx * fj.wy + gwy * fj.wx;
+}
+
 double PairRotationBiasCost::value(double, ConstVecRef xv, ConstVecRef) const {
   const double* x = xv.data();
   const int* offs = pairs_->x_offsets.data();
@@ -156,28 +186,58 @@ void PairRotationBiasCost::addGradientKernel(double, const double* x, const doub
     const double ex = x[oi] - x[oj], ey = x[oi + 1] - x[oj + 1], ez = x[oi + 2] - x[oj + 2];
     const double r2 = ex * ex + ey * ey + ez * ez;
     if (r2 > cutoff2) continue;
-    const DroneFrame &fi = frame(x, q->i), &fj = frame(x, q->j);
-    const double edx = fi.wx - fj.wx, edy = fi.wy - fj.wy;
     double s, ds;
     sigmoidOfSquaredDistance(shape, r2, &s, &ds);
-    const double cross = ex * edy - ey * edx;
-    // d/de: through sigma (3-D) and through the cross product (x, y).
-    const double k = -beta * cross * 2.0 * ds, bs = beta * s;
-    const double gex = k * ex - bs * edy, gey = k * ey + bs * edx, gez = k * ez;
-    g[oi] += gex;
-    g[oi + 1] += gey;
-    g[oi + 2] += gez;
-    g[oj] -= gex;
-    g[oj + 1] -= gey;
-    g[oj + 2] -= gez;
-    // d/d(w_i - w_j) = -beta s (-e_y, e_x), into psi, vx, vy through w = R(psi) v.
-    const double gwx = bs * ey, gwy = -bs * ex;
-    g[oi + kVx] += gwx * fi.c + gwy * fi.s;
-    g[oi + kVy] += -gwx * fi.s + gwy * fi.c;
-    g[oi + kPsi] += -gwx * fi.wy + gwy * fi.wx;
-    g[oj + kVx] -= gwx * fj.c + gwy * fj.s;
-    g[oj + kVy] -= -gwx * fj.s + gwy * fj.c;
-    g[oj + kPsi] -= -gwx * fj.wy + gwy * fj.wx;
+    addPairGradient(beta, s, ds, frame(x, q->i), frame(x, q->j), ex, ey, ez, oi, oj, g);
+  }
+}
+
+// ---------------------------------------------------------------- PairAvoidanceCost
+
+PairAvoidanceCost::PairAvoidanceCost(std::shared_ptr<const PairSet> pairs,
+                                     const SigmoidParams& params, double beta)
+    : sigmoid_(pairs, params), bias_(pairs, params, beta) {
+  if (!(beta > 0.0)) {
+    throw std::invalid_argument("PairAvoidanceCost: beta must be > 0 (without the bias use "
+                                "PairwiseSigmoidCost)");
+  }
+}
+
+void PairAvoidanceCost::checkSizes(int nx, int nu) const {
+  sigmoid_.checkSizes(nx, nu);
+  bias_.checkSizes(nx, nu);
+}
+
+double PairAvoidanceCost::value(double t, ConstVecRef x, ConstVecRef u) const {
+  return sigmoid_.value(t, x, u) + bias_.value(t, x, u);
+}
+
+void PairAvoidanceCost::addGradientKernel(double, const double* x, const double*, double* g,
+                                          double*) const {
+  bias_.nextCall();
+  const int* offs = sigmoid_.pairs_->x_offsets.data();
+  const DronePair* const end = sigmoid_.pairs_->pairs.data() + sigmoid_.pairs_->pairs.size();
+  const SigmoidParams params = sigmoid_.params_;
+  const double sigmoid_cutoff2 = sigmoid_.cutoff2_, bias_cutoff2 = bias_.cutoff2_;
+  const double reach2 = std::max(sigmoid_cutoff2, bias_cutoff2), beta = bias_.beta_;
+  for (const DronePair* q = sigmoid_.pairs_->pairs.data(); q != end; ++q) {
+    const int oi = offs[q->i], oj = offs[q->j];
+    const double ex = x[oi] - x[oj], ey = x[oi + 1] - x[oj + 1], ez = x[oi + 2] - x[oj + 2];
+    const double r2 = ex * ex + ey * ey + ez * ez;
+    if (r2 > reach2) continue;
+    // One exponential for both parts; each part's slope exactly as its own term computes it
+    // (sigmoidOfSquaredDistance at height b, and at height 1: sigma and -a sigma (1 - sigma)).
+    double sigma, one_minus;
+    logisticOfSquaredDistance(params.a, params.d, r2, &sigma, &one_minus);
+    if (r2 <= sigmoid_cutoff2) {
+      PairwiseSigmoidCost::addPairGradient(-params.a * params.b * sigma * one_minus, ex, ey, ez,
+                                           oi, oj, g);
+    }
+    if (r2 <= bias_cutoff2) {
+      PairRotationBiasCost::addPairGradient(beta, sigma, -params.a * sigma * one_minus,
+                                            bias_.frame(x, q->i), bias_.frame(x, q->j), ex, ey,
+                                            ez, oi, oj, g);
+    }
   }
 }
 

@@ -125,17 +125,24 @@ struct SigmoidParams {
   void validate() const;
 };
 
+/// The logistic factor of eq. (13) at squared distance r2, sigma = 1 / (1 + exp(-a (d^2 - r2))),
+/// and 1 - sigma, both without overflow on either side (far away or deep inside). One exponential:
+/// terms that need the same sigma at several heights share it.
+inline void logisticOfSquaredDistance(double a, double d, double r2, double* sigma,
+                                      double* one_minus) {
+  const double s = a * (d * d - r2);
+  const double z = std::exp(-std::abs(s));
+  const double inv = 1.0 / (1.0 + z);
+  *sigma = s >= 0.0 ? inv : z * inv;
+  *one_minus = s >= 0.0 ? z * inv : inv;
+}
+
 /// Value of the sigmoid of eq. (13) at squared distance r2, and its derivative with respect to r2.
-/// Numerically safe for any r2 (no overflow far away or deep inside).
 /// Inline: it sits in the innermost loop of every avoidance term.
 inline void sigmoidOfSquaredDistance(const SigmoidParams& p, double r2, double* value,
                                      double* d_dr2) {
-  const double s = p.a * (p.d * p.d - r2);
-  // sigma = 1 / (1 + e^-s) evaluated without overflow on either side.
-  const double z = std::exp(-std::abs(s));
-  const double inv = 1.0 / (1.0 + z);
-  const double sigma = s >= 0.0 ? inv : z * inv;
-  const double one_minus = s >= 0.0 ? z * inv : inv;
+  double sigma, one_minus;
+  logisticOfSquaredDistance(p.a, p.d, r2, &sigma, &one_minus);
   *value = p.b * sigma;
   *d_dr2 = -p.a * p.b * sigma * one_minus;
 }

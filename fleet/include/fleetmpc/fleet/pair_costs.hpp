@@ -37,6 +37,11 @@ class PairwiseSigmoidCost final : public CostTerm {
   const SigmoidParams& params() const { return params_; }
 
  private:
+  friend class PairAvoidanceCost;
+  /// g += the gradient of one pair's b sigma with respect to both drones (e = p_i - p_j, dv its
+  /// derivative with respect to |e|^2).
+  static void addPairGradient(double dv, double ex, double ey, double ez, int oi, int oj,
+                              double* g);
   std::shared_ptr<const PairSet> pairs_;
   SigmoidParams params_;
   double cutoff2_;  ///< beyond: value and gradient below 1e-12 b, skipped
@@ -63,6 +68,7 @@ class PairRotationBiasCost final : public CostTerm {
                          double* gu) const override;
 
  private:
+  friend class PairAvoidanceCost;
   /// Drone i's yaw trig and world-frame velocity w = R(psi) (vx, vy) at the current call's
   /// state, computed once per drone and call rather than once per pair (scratch: the solver is
   /// single-threaded; sized with the pair set).
@@ -74,12 +80,38 @@ class PairRotationBiasCost final : public CostTerm {
   /// Starts a new call: invalidates the frames (resizing them if the fleet changed, the only
   /// time this allocates).
   void nextCall() const;
+  /// g += the gradient of one pair's L (e = p_i - p_j; s, ds: sigma at height 1 and its
+  /// derivative with respect to |e|^2), into both drones' positions, yaws and velocities.
+  static void addPairGradient(double beta, double s, double ds, const DroneFrame& fi,
+                              const DroneFrame& fj, double ex, double ey, double ez, int oi,
+                              int oj, double* g);
   std::shared_ptr<const PairSet> pairs_;
   SigmoidParams shape_;  ///< b = 1
   double beta_;
   double cutoff2_;
   mutable std::vector<DroneFrame> frames_;
   mutable unsigned call_ = 0;
+};
+
+/// The fleet's pair avoidance with the right-hand rule: PairwiseSigmoidCost and
+/// PairRotationBiasCost of the same pairs and sigmoid (a, d) in one pass. Both need sigma(r^2) of
+/// every pair in reach, so each costs one exponential and one distance instead of two; value and
+/// gradient are the two terms' sum (test), computed by the two terms' own per-pair code.
+class PairAvoidanceCost final : public CostTerm {
+ public:
+  /// beta > 0: the right-hand rule's weight (with beta = 0 use PairwiseSigmoidCost alone).
+  PairAvoidanceCost(std::shared_ptr<const PairSet> pairs, const SigmoidParams& params,
+                    double beta);
+  std::string name() const override { return "PairAvoidanceCost"; }
+  void checkSizes(int nx, int nu) const override;
+  bool stateOnly() const override { return true; }
+  double value(double t, ConstVecRef x, ConstVecRef u) const override;
+  void addGradientKernel(double t, const double* x, const double* u, double* gx,
+                         double* gu) const override;
+
+ private:
+  PairwiseSigmoidCost sigmoid_;
+  PairRotationBiasCost bias_;
 };
 
 /// Finds the pairs that can interact in this update with a uniform grid over the predicted

@@ -32,8 +32,8 @@ void PairwiseSigmoidCost::checkSizes(int nx, int) const {
 // The pair kernels run for every pair, stage and GMRES product: plain loops on the raw state
 // (x.data() is contiguous: InnerStride<1>) rather than Eigen segments of a dynamic Ref.
 
-inline void PairwiseSigmoidCost::addPairGradient(double dv, double ex, double ey, double ez,
-                                                 int oi, int oj, double* g) {
+inline void PairwiseSigmoidCost::addPairGradient(double dv, double ex, double ey, double ez, int oi,
+                                                 int oj, double* g) {
   const double k = 2.0 * dv;  // d|e|^2/dp_i = 2 e
   g[oi] += k * ex;
   g[oi + 1] += k * ey;
@@ -198,8 +198,9 @@ PairAvoidanceCost::PairAvoidanceCost(std::shared_ptr<const PairSet> pairs,
                                      const SigmoidParams& params, double beta)
     : sigmoid_(pairs, params), bias_(pairs, params, beta) {
   if (!(beta > 0.0)) {
-    throw std::invalid_argument("PairAvoidanceCost: beta must be > 0 (without the bias use "
-                                "PairwiseSigmoidCost)");
+    throw std::invalid_argument(
+        "PairAvoidanceCost: beta must be > 0 (without the bias use "
+        "PairwiseSigmoidCost)");
   }
 }
 
@@ -230,13 +231,13 @@ void PairAvoidanceCost::addGradientKernel(double, const double* x, const double*
     double sigma, one_minus;
     logisticOfSquaredDistance(params.a, params.d, r2, &sigma, &one_minus);
     if (r2 <= sigmoid_cutoff2) {
-      PairwiseSigmoidCost::addPairGradient(-params.a * params.b * sigma * one_minus, ex, ey, ez,
-                                           oi, oj, g);
+      PairwiseSigmoidCost::addPairGradient(-params.a * params.b * sigma * one_minus, ex, ey, ez, oi,
+                                           oj, g);
     }
     if (r2 <= bias_cutoff2) {
       PairRotationBiasCost::addPairGradient(beta, sigma, -params.a * sigma * one_minus,
-                                            bias_.frame(x, q->i), bias_.frame(x, q->j), ex, ey,
-                                            ez, oi, oj, g);
+                                            bias_.frame(x, q->i), bias_.frame(x, q->j), ex, ey, ez,
+                                            oi, oj, g);
     }
   }
 }

@@ -83,8 +83,8 @@ class PairRotationBiasCost final : public CostTerm {
   /// g += the gradient of one pair's L (e = p_i - p_j; s, ds: sigma at height 1 and its
   /// derivative with respect to |e|^2), into both drones' positions, yaws and velocities.
   static void addPairGradient(double beta, double s, double ds, const DroneFrame& fi,
-                              const DroneFrame& fj, double ex, double ey, double ez, int oi,
-                              int oj, double* g);
+                              const DroneFrame& fj, double ex, double ey, double ez, int oi, int oj,
+                              double* g);
   std::shared_ptr<const PairSet> pairs_;
   SigmoidParams shape_;  ///< b = 1
   double beta_;
@@ -100,8 +100,7 @@ class PairRotationBiasCost final : public CostTerm {
 class PairAvoidanceCost final : public CostTerm {
  public:
   /// beta > 0: the right-hand rule's weight (with beta = 0 use PairwiseSigmoidCost alone).
-  PairAvoidanceCost(std::shared_ptr<const PairSet> pairs, const SigmoidParams& params,
-                    double beta);
+  PairAvoidanceCost(std::shared_ptr<const PairSet> pairs, const SigmoidParams& params, double beta);
   std::string name() const override { return "PairAvoidanceCost"; }
   void checkSizes(int nx, int nu) const override;
   bool stateOnly() const override { return true; }

@@ -6,6 +6,7 @@
 // dds_write allocates inside Cyclone (a serdata per sample): counted apart and excluded.
 #include <gtest/gtest.h>
 #include <signal.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -33,6 +34,23 @@ namespace {
 // Allocations made inside Cyclone's dds_write / dds_take on the manager's thread (interposed
 // below), to tell the library's share from the manager's own.
 long g_in_write = 0, g_in_take = 0;
+// Datagrams sent on the manager's thread (sendmsg/sendto interposed below) while t_count_sends is
+// set, and how many of them were sent inside dds_write_flush / dds_write.
+thread_local bool t_count_sends = false;
+thread_local int t_in_flush = 0, t_in_command_write = 0;
+long g_sends = 0, g_sends_in_flush = 0, g_sends_in_command_write = 0, g_command_writes = 0,
+     g_flushes = 0;
+void countSend() {
+  if (!t_count_sends) return;
+  ++g_sends;
+  if (t_in_flush > 0) ++g_sends_in_flush;
+  if (t_in_command_write > 0) ++g_sends_in_command_write;
+}
+bool isCommandWriter(dds_entity_t writer) {
+  char name[128] = {0};
+  if (dds_get_name(dds_get_topic(writer), name, sizeof name) < 0) return false;
+  return fleetmpc::service::TopicNames{}.command() == name;
+}
 }  // namespace
 
 extern "C" {
@@ -41,9 +59,36 @@ dds_return_t dds_write(dds_entity_t writer, const void* data) {
   using Fn = dds_return_t (*)(dds_entity_t, const void*);
   static const Fn real = reinterpret_cast<Fn>(dlsym(RTLD_NEXT, "dds_write"));
   const long before = g_allocations;
+  const bool command = t_count_sends && isCommandWriter(writer);
+  t_in_command_write += command;
   const dds_return_t r = real(writer, data);
+  t_in_command_write -= command;
   if (t_count_this_thread) g_in_write += g_allocations - before;
+  g_command_writes += command;
   return r;
+}
+void dds_write_flush(dds_entity_t writer) {
+  using Fn = void (*)(dds_entity_t);
+  static const Fn real = reinterpret_cast<Fn>(dlsym(RTLD_NEXT, "dds_write_flush"));
+  ++t_in_flush;
+  real(writer);
+  --t_in_flush;
+  if (t_count_sends) ++g_flushes;
+}
+// Cyclone's UDP transport sends with sendmsg (ddsrt_sendmsg); sendto too, to be sure none is
+// missed.
+ssize_t sendmsg(int fd, const struct msghdr* msg, int flags) {
+  using Fn = ssize_t (*)(int, const struct msghdr*, int);
+  static const Fn real = reinterpret_cast<Fn>(dlsym(RTLD_NEXT, "sendmsg"));
+  countSend();
+  return real(fd, msg, flags);
+}
+ssize_t sendto(int fd, const void* buf, size_t len, int flags, const struct sockaddr* to,
+               socklen_t tolen) {
+  using Fn = ssize_t (*)(int, const void*, size_t, int, const struct sockaddr*, socklen_t);
+  static const Fn real = reinterpret_cast<Fn>(dlsym(RTLD_NEXT, "sendto"));
+  countSend();
+  return real(fd, buf, len, flags, to, tolen);
 }
 dds_return_t dds_take(dds_entity_t reader, void** buf, dds_sample_info_t* si, size_t bufsz,
                       uint32_t maxs) {
@@ -100,6 +145,7 @@ struct Children {
 // process), when the manager runs in this process, then updates 40 to 140 allocate nothing on
 // the manager's thread outside Cyclone's dds_write.
 TEST(ServiceAllocations, ManagerSteadyStateLoopAllocatesNothing) {
+  fleetmpc::service::clearStopRequest();
   if (!fleetmpc::test_support::kAllocationsCounted)
     GTEST_SKIP() << "allocations are not counted under ASan";
   fleetmpc::test_support::g_count_all_threads = false;  // the manager's thread only
@@ -148,4 +194,54 @@ TEST(ServiceAllocations, ManagerSteadyStateLoopAllocatesNothing) {
   // shared-memory loans (iceoryx, not in Debian's build). Everything else allocates nothing.
   EXPECT_EQ(counted - g_in_write, 0) << "allocations outside dds_write";
   EXPECT_EQ(g_in_take, 0) << "dds_take with loans should not allocate";
+}
+
+// Given four simulated drones swapping corners and the manager in this process, the commands of
+// an update leave together: the command writer batches (Cyclone 0.10 copies the batch flag at
+// writer creation, dds_support.cpp), so the update's dds_write_flush sends them in one datagram.
+// One command write per update may send at once: the first sample after a control period carries
+// the heartbeat Cyclone piggybacks on a reliable writer and goes out with it (measured: 160
+// bytes, then 376 bytes in the flush). Were batching off, every command would be its own
+// datagram inside dds_write and the flush would send nothing.
+TEST(ServiceBatching, AnUpdatesCommandsLeaveTogether) {
+  fleetmpc::service::clearStopRequest();
+  setenv("CYCLONEDDS_URI", ("file://" + kConfig + "/cyclonedds-loopback.xml").c_str(), 1);
+  const std::string domain = "59";
+  fleetmpc::service::FleetConfig c =
+      fleetmpc::service::loadFleetConfig(kConfig + "/fleet_swap4.yaml");
+  c.service.domain_id = 59;
+  c.service.stale_after = 5.0;
+  c.service.state_timeout = 10.0;
+  Children children;
+  const pid_t sim = spawn({kCli, "sim", "--config", kConfig + "/fleet_swap4.yaml", "--domain",
+                           domain, "--duration", "30", "--quiet"});
+  const pid_t mission = spawn({kCli, "mission", kConfig + "/missions/swap4.yaml", "--domain",
+                               domain, "--duration", "30", "--quiet"});
+  children.pids = {mission, sim};
+  constexpr uint64_t kFrom = 40, kTo = 90;
+  fleetmpc::service::ManagerOptions o;
+  o.duration_s = 25.0;
+  o.quiet = true;
+  o.after_update = [&](uint64_t n) {
+    if (n == kFrom) {
+      g_sends = g_sends_in_flush = g_sends_in_command_write = g_command_writes = g_flushes = 0;
+      t_count_sends = true;
+    } else if (n == kTo) {
+      t_count_sends = false;
+      fleetmpc::service::requestStop();
+    }
+  };
+  const fleetmpc::service::ManagerReport r = fleetmpc::service::runFleetManager(c, o);
+  t_count_sends = false;
+  ASSERT_GE(r.updates, kTo) << "the manager did not get to update " << kTo;
+  const long updates = static_cast<long>(kTo - kFrom);
+  std::printf(
+      "manager thread, %ld updates of 4 drones: %ld command writes, %ld flushes, %ld "
+      "datagrams (%ld inside a flush, %ld inside a command write)\n",
+      updates, g_command_writes, g_flushes, g_sends, g_sends_in_flush, g_sends_in_command_write);
+  EXPECT_EQ(g_command_writes, 4 * updates);
+  EXPECT_EQ(g_flushes, updates);
+  EXPECT_LE(g_sends_in_command_write, updates) << "commands sent one by one: batching is off";
+  // One datagram per flush: one reader (the simulator), loopback unicast.
+  EXPECT_EQ(g_sends_in_flush, updates) << "the flush must send the update's commands";
 }

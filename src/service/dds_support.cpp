@@ -209,6 +209,9 @@ bool stopRequested() {
 void requestStop() {
   g_stop.store(true);
 }
+void clearStopRequest() {
+  g_stop.store(false);
+}
 
 int64_t monotonicNs() {
   timespec ts{};

@@ -83,6 +83,9 @@ bool waitForMatch(dds_entity_t endpoint, int count, double timeout_s);
 void installStopHandlers();
 bool stopRequested();
 void requestStop();
+/// Clears the flag: a process that runs several loops one after another (tests) starts each
+/// with no stop pending.
+void clearStopRequest();
 
 /// Copies a state [x, y, z, psi, vx, vy] into a message with those six fields (DroneState,
 /// DroneTarget).

@@ -125,8 +125,9 @@ void FleetManager::createEndpoints() {
   target_reader_ = makeTargetEndpoint(p, dds_.target, Role::kReader);
   QosOptions cmd_qos;
   cmd_qos.deadline_s = 2.0 * cfg_.controlPeriod();
-  // The commands of one update go out as one datagram (dds_write_flush after the last): ~40 us
-  // less for the last drone at 10 drones, and one wake-up of the receiver (README, latency).
+  // The commands of one update go out together (dds_write_flush after the last; the first one
+  // leaves at once with the writer's heartbeat): ~40 us less for the last drone at 10 drones,
+  // and fewer wake-ups of the receiver (README, latency; test ServiceBatching).
   cmd_qos.batch = true;
   command_writer_ = makeCommandEndpoint(p, dds_.command, Role::kWriter, cmd_qos);
   status_writer_ = makeStatusEndpoint(p, dds_.status, Role::kWriter);

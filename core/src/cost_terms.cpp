@@ -104,9 +104,18 @@ inline void addTrackingGradient(const double* x, const double* xr, const double*
                                 int nq, const double* u, const double* ur, const double* r2, int nr,
                                 double* gx, double* gu) {
   const int n_q = NQ > 0 ? NQ : nq, n_r = NR > 0 ? NR : nr;
-  for (int i = 0; i < n_q; ++i) {
-    const double e = x[i] - xr[i];
-    gx[i] += q2[i] * (i == yaw ? wrapAngle(e) : e);
+  if (NQ > 0) {
+    // Errors first, the yaw's wrapped in place, then one multiply-add pass: no per-element test
+    // of the yaw index, and the passes vectorise (the same arithmetic as below).
+    double e[NQ > 0 ? NQ : 1];
+    for (int i = 0; i < n_q; ++i) e[i] = x[i] - xr[i];
+    if (yaw >= 0) e[yaw] = wrapAngle(e[yaw]);
+    for (int i = 0; i < n_q; ++i) gx[i] += q2[i] * e[i];
+  } else {
+    for (int i = 0; i < n_q; ++i) {
+      const double e = x[i] - xr[i];
+      gx[i] += q2[i] * (i == yaw ? wrapAngle(e) : e);
+    }
   }
   for (int j = 0; j < n_r; ++j) gu[j] += r2[j] * (u[j] - ur[j]);
 }

@@ -139,31 +139,38 @@ struct Children {
   }
 };
 
+// The swap of four drones on `domain`: a `fleetmpc sim` and a `fleetmpc mission` process started
+// into `children`, and the manager's configuration (the fleet_swap4.yaml fleet) for this process.
+fleetmpc::service::FleetConfig startSwap4(int domain, Children* children) {
+  fleetmpc::service::clearStopRequest();  // a test before this one may have stopped its loop
+  setenv("CYCLONEDDS_URI", ("file://" + kConfig + "/cyclonedds-loopback.xml").c_str(), 1);
+  fleetmpc::service::FleetConfig c =
+      fleetmpc::service::loadFleetConfig(kConfig + "/fleet_swap4.yaml");
+  c.service.domain_id = domain;
+  // A loaded machine may delay a state by more than the default 0.3 s: that would be a stale
+  // transition (a rebuild, allocating), not the steady-state loop these tests are about.
+  c.service.stale_after = 5.0;
+  c.service.state_timeout = 10.0;
+  const std::string d = std::to_string(domain);
+  const pid_t sim = spawn({kCli, "sim", "--config", kConfig + "/fleet_swap4.yaml", "--domain", d,
+                           "--duration", "30", "--quiet"});
+  const pid_t mission = spawn({kCli, "mission", kConfig + "/missions/swap4.yaml", "--domain", d,
+                               "--duration", "30", "--quiet"});
+  children->pids = {mission, sim};
+  return c;
+}
+
 }  // namespace
 
 // Given four simulated drones (a `fleetmpc sim` process) swapping corners (a `fleetmpc mission`
 // process), when the manager runs in this process, then updates 40 to 140 allocate nothing on
 // the manager's thread outside Cyclone's dds_write.
 TEST(ServiceAllocations, ManagerSteadyStateLoopAllocatesNothing) {
-  fleetmpc::service::clearStopRequest();
   if (!fleetmpc::test_support::kAllocationsCounted)
     GTEST_SKIP() << "allocations are not counted under ASan";
   fleetmpc::test_support::g_count_all_threads = false;  // the manager's thread only
-  setenv("CYCLONEDDS_URI", ("file://" + kConfig + "/cyclonedds-loopback.xml").c_str(), 1);
-  const std::string domain = "68";
-  fleetmpc::service::FleetConfig c =
-      fleetmpc::service::loadFleetConfig(kConfig + "/fleet_swap4.yaml");
-  c.service.domain_id = 68;
-  // A loaded machine may delay a state by more than the default 0.3 s: that would be a stale
-  // transition (a rebuild, allocating), not the steady-state loop this test is about.
-  c.service.stale_after = 5.0;
-  c.service.state_timeout = 10.0;
   Children children;
-  const pid_t sim = spawn({kCli, "sim", "--config", kConfig + "/fleet_swap4.yaml", "--domain",
-                           domain, "--duration", "30", "--quiet"});
-  const pid_t mission = spawn({kCli, "mission", kConfig + "/missions/swap4.yaml", "--domain",
-                               domain, "--duration", "30", "--quiet"});
-  children.pids = {mission, sim};
+  const fleetmpc::service::FleetConfig c = startSwap4(68, &children);
   constexpr uint64_t kFrom = 40, kTo = 140;
   long counted = -1;
   fleetmpc::service::ManagerOptions o;
@@ -204,20 +211,8 @@ TEST(ServiceAllocations, ManagerSteadyStateLoopAllocatesNothing) {
 // bytes, then 376 bytes in the flush). Were batching off, every command would be its own
 // datagram inside dds_write and the flush would send nothing.
 TEST(ServiceBatching, AnUpdatesCommandsLeaveTogether) {
-  fleetmpc::service::clearStopRequest();
-  setenv("CYCLONEDDS_URI", ("file://" + kConfig + "/cyclonedds-loopback.xml").c_str(), 1);
-  const std::string domain = "59";
-  fleetmpc::service::FleetConfig c =
-      fleetmpc::service::loadFleetConfig(kConfig + "/fleet_swap4.yaml");
-  c.service.domain_id = 59;
-  c.service.stale_after = 5.0;
-  c.service.state_timeout = 10.0;
   Children children;
-  const pid_t sim = spawn({kCli, "sim", "--config", kConfig + "/fleet_swap4.yaml", "--domain",
-                           domain, "--duration", "30", "--quiet"});
-  const pid_t mission = spawn({kCli, "mission", kConfig + "/missions/swap4.yaml", "--domain",
-                               domain, "--duration", "30", "--quiet"});
-  children.pids = {mission, sim};
+  const fleetmpc::service::FleetConfig c = startSwap4(59, &children);
   constexpr uint64_t kFrom = 40, kTo = 90;
   fleetmpc::service::ManagerOptions o;
   o.duration_s = 25.0;

@@ -4,17 +4,15 @@
 # p99, and the largest max. Release build.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-# BUILD: another configured build directory to measure (e.g. one with -DFLEETMPC_ARCH=default, for
-# a side-by-side baseline); it is built, not configured.
-build=${BUILD:-build}
-if [[ "$build" == build ]]; then tools/build.sh >/dev/null; else cmake --build "$build" -j"$(nproc)" --target fleetmpc >/dev/null; fi
+# BUILD: another configured build directory to measure (tools/ensure_built.sh).
+cli=$(tools/ensure_built.sh "${BUILD:-build}")
 updates=${UPDATES:-0}
 repeat=${REPEAT:-5}
 echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), $(uname -r)"
 for s in paper_square paper_avoidance paper_avoidance_moving safe_avoidance; do
   runs=()
   for _ in $(seq "$repeat"); do
-    runs+=("$("$build/src/fleetmpc" bench "config/$s.yaml" --updates "$updates" --json)")
+    runs+=("$("$cli" bench "config/$s.yaml" --updates "$updates" --json)")
   done
   printf '%s\n' "${runs[@]}" | /usr/bin/python3 -c '
 import json, statistics, sys

@@ -8,10 +8,10 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 repeat=${REPEAT:-5}
-tools/build.sh >/dev/null
+tools/ensure_built.sh build >/dev/null
 cmake -S . -B build-default -DCMAKE_BUILD_TYPE=Release -DFLEETMPC_ARCH=default \
   -DFLEETMPC_BUILD_TESTS=OFF -DFLEETMPC_BUILD_BENCHMARKS=OFF >/dev/null
-cmake --build build-default -j"$(nproc)" --target fleetmpc >/dev/null
+tools/ensure_built.sh build-default >/dev/null
 echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), $(uname -r)"
 cases=("config/paper_square.yaml" "config/paper_avoidance_moving.yaml"
   "--drones 10 --no-bias" "--drones 20 --no-bias" "config/factory_map.yaml")

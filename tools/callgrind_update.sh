@@ -7,10 +7,8 @@
 # its map term).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-# BUILD: another configured build directory to measure (e.g. one with -DFLEETMPC_ARCH=default, for
-# a side-by-side baseline); it is built, not configured.
-build=${BUILD:-build}
-if [[ "$build" == build ]]; then tools/build.sh >/dev/null; else cmake --build "$build" -j"$(nproc)" --target fleetmpc >/dev/null; fi
+# BUILD: another configured build directory to measure (tools/ensure_built.sh).
+cli=$(tools/ensure_built.sh "${BUILD:-build}")
 fn='fleetmpc::CmscgmresSolver::update(double, Eigen::Ref<Eigen::Matrix<double, -1, 1, 0, -1, 1> const, 0, Eigen::InnerStride<1> >)'
 # The fleet controller calls the overload with the state rate given.
 fn3='fleetmpc::CmscgmresSolver::update(double, Eigen::Ref<Eigen::Matrix<double, -1, 1, 0, -1, 1> const, 0, Eigen::InnerStride<1> >, Eigen::Ref<Eigen::Matrix<double, -1, 1, 0, -1, 1> const, 0, Eigen::InnerStride<1> >)'
@@ -24,12 +22,12 @@ for s in "${@:-paper_square paper_avoidance_moving}"; do
       args=("config/$name.yaml")
       toggle=$fn
     fi
-    updates=$("$build/src/fleetmpc" bench "${args[@]}" ${BENCH_ARGS:-} --json 2>/dev/null | /usr/bin/python3 -c '
+    updates=$("$cli" bench "${args[@]}" ${BENCH_ARGS:-} --json 2>/dev/null | /usr/bin/python3 -c '
 import json, sys
 j = json.load(sys.stdin)
 print(sum(r["updates"] for r in j["runs"]) if "runs" in j else j["updates"])')
     valgrind --tool=callgrind --callgrind-out-file="$out" --toggle-collect="$toggle" \
-      "$build/src/fleetmpc" bench "${args[@]}" ${BENCH_ARGS:-} >/dev/null 2>&1
+      "$cli" bench "${args[@]}" ${BENCH_ARGS:-} >/dev/null 2>&1
     total=$(callgrind_annotate "$out" 2>/dev/null | awk '/PROGRAM TOTALS/ {gsub(",", "", $1); print $1}')
     rm -f "$out"
     echo "$name${BENCH_ARGS:+ ($BENCH_ARGS)}: $total instructions in $updates updates = $((total / updates)) per update"

@@ -146,6 +146,7 @@ void addRunCommands(CLI::App& app, int& exit_code) {
     int updates = 0;
     std::vector<int> drones;
     bool json = false, no_map = false, no_bias = false;
+    double gmres_tolerance = -1.0;  ///< < 0: the scenario's
   };
   auto bench_args = std::make_shared<BenchArgs>();
   CLI::App* bench = app.add_subcommand(
@@ -164,6 +165,11 @@ void addRunCommands(CLI::App& app, int& exit_code) {
       ->delimiter(',')
       ->check(CLI::Range(1, 10000));
   bench->add_flag("--json", bench_args->json, "print JSON");
+  bench
+      ->add_option("--gmres-tolerance", bench_args->gmres_tolerance,
+                   "override solver.gmres_tolerance (0: always kmax GMRES iterations, as in the "
+                   "paper)")
+      ->check(CLI::Range(0.0, 0.999999));
   bench->add_flag("--no-map", bench_args->no_map,
                   "leave out the scenario's map term (to measure what the map costs)");
   bench->add_flag("--no-bias", bench_args->no_bias,
@@ -180,18 +186,25 @@ void addRunCommands(CLI::App& app, int& exit_code) {
       if (!a.no_map) {
         if (const auto map = loadScenarioMap(a.scenario)) addMapToRun(*map, &opt);
       }
+      if (a.gmres_tolerance >= 0.0) sc.solver.gmres_tolerance = a.gmres_tolerance;
       const RunResult r = runScenario(sc, opt);
       const Percentiles t = percentiles(r.solve_us);
+      const Percentiles it =
+          percentiles(std::vector<double>(r.gmres_iterations.begin(), r.gmres_iterations.end()));
       if (a.json) {
         nlohmann::ordered_json j;
         j["scenario"] = sc.name;
         j["map"] = !opt.drone_costs.empty();
+        j["gmres_tolerance"] = sc.solver.gmres_tolerance;
         j["updates"] = r.updates;
         j["solve_us"] = {{"median", t.median}, {"p99", t.p99}, {"max", t.max}};
+        j["gmres_iterations"] = {{"median", it.median}, {"max", it.max}};
         std::cout << j.dump() << std::endl;
       } else {
-        std::printf("%s: %d updates, solve_us median %.2f p99 %.2f max %.2f\n", sc.name.c_str(),
-                    r.updates, t.median, t.p99, t.max);
+        std::printf(
+            "%s: %d updates, solve_us median %.2f p99 %.2f max %.2f, GMRES iterations median "
+            "%.0f max %.0f\n",
+            sc.name.c_str(), r.updates, t.median, t.p99, t.max, it.median, it.max);
       }
       exit_code = 0;
       return;
@@ -212,6 +225,7 @@ void addRunCommands(CLI::App& app, int& exit_code) {
         if (m == 1 && !pruning) continue;  // no pairs to prune
         Scenario sc = circleScenario(m, base);
         sc.pair_avoidance.pruning = pruning;
+        if (a.gmres_tolerance >= 0.0) sc.solver.gmres_tolerance = a.gmres_tolerance;
         if (a.no_bias) sc.pair_avoidance.lateral_bias = 0.0;
         std::fprintf(stderr, "[fleetmpc] bench: %d drones, pruning %s ...\n", m,
                      pruning ? "on" : "off");
@@ -226,6 +240,10 @@ void addRunCommands(CLI::App& app, int& exit_code) {
         run["updates"] = r.updates;
         run["solve_us"] = {{"median", t.median}, {"p99", t.p99}, {"max", t.max}};
         run["residual_median"] = res.median;
+        run["gmres_tolerance"] = sc.solver.gmres_tolerance;
+        run["gmres_iterations_median"] =
+            percentiles(std::vector<double>(r.gmres_iterations.begin(), r.gmres_iterations.end()))
+                .median;
         run["active_pairs_median"] = pairs.median;
         runs.push_back(run);
         if (!a.json) {

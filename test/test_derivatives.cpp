@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <functional>
+#include <limits>
 #include <random>
 
 #include "fleetmpc/core/cost_terms.hpp"
@@ -11,6 +12,8 @@
 
 namespace fleetmpc {
 namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 constexpr double kStep = 1e-6;
 // Central differences with step 1e-6 are accurate to ~1e-9 absolute for these smooth functions;
@@ -66,8 +69,9 @@ TEST(VelocityDroneModel, JacobiansMatchCentralDifferences) {
     Mat fx(6, 6), fu(6, 4);
     model.jacobians(x, u, fx, fu);
     Mat fx_num = numericJacobian(model, x, u, true), fu_num = numericJacobian(model, x, u, false);
-    Vec hx = Vec::Zero(6), hu = Vec::Zero(4);
-    model.addVjp(x, u, lambda, hx, hu);
+    // (NaN first: vjp() must write every entry, the Hamiltonian's gradient starts from it)
+    Vec hx = Vec::Constant(6, kNaN), hu = Vec::Constant(4, kNaN);
+    model.vjp(x, u, lambda, hx, hu);
     // Then they agree with central differences
     expectClose(Eigen::Map<Vec>(fx.data(), 36), Eigen::Map<Vec>(fx_num.data(), 36), "fx");
     expectClose(Eigen::Map<Vec>(fu.data(), 24), Eigen::Map<Vec>(fu_num.data(), 24), "fu");
@@ -96,8 +100,8 @@ TEST(SaturatedInputModel, JacobiansMatchCentralDifferencesInsideKneeAndTail) {
     model.jacobians(x, w, fx, fw);
     const Mat fw_num = numericJacobian(model, x, Vec(w), false);
     expectClose(Eigen::Map<Vec>(fw.data(), 24), Eigen::Map<const Vec>(fw_num.data(), 24), "fw");
-    Vec hx = Vec::Zero(6), hw = Vec::Zero(4);
-    model.addVjp(x, w, lambda, hx, hw);
+    Vec hx = Vec::Constant(6, kNaN), hw = Vec::Constant(4, kNaN);
+    model.vjp(x, w, lambda, hx, hw);
     expectClose(hw, fw.transpose() * lambda, "f_w' lambda");
     expectClose(hx, fx.transpose() * lambda, "f_x' lambda");
     // The command always lies inside the box.
@@ -109,8 +113,8 @@ TEST(SaturatedInputModel, JacobiansMatchCentralDifferencesInsideKneeAndTail) {
 }
 
 TEST(DynamicsModel, CachedPathEqualsPlainPath) {
-  // The solver's roll-outs pass the cos/sin cache from fKernel to addVjpKernel; the derivative
-  // tests check f/addVjp (no cache): they must agree.
+  // The solver's roll-outs pass the cos/sin cache from fKernel to vjpKernel; the derivative
+  // tests check f/vjp (no cache): they must agree.
   const auto drone = std::make_shared<VelocityDroneModel>();
   const SaturatedInputModel saturated(drone, -Vec4::Ones(), Vec4::Ones());
   Vec x(6), u(4), lambda(6);
@@ -125,8 +129,8 @@ TEST(DynamicsModel, CachedPathEqualsPlainPath) {
                              hu_c = Vec::Zero(4);
     m->f(x, u, dx);
     m->fKernel(x.data(), u.data(), dx_cached.data(), cache.data());
-    m->addVjp(x, u, lambda, hx, hu);
-    m->addVjpKernel(x.data(), u.data(), lambda.data(), hx_c.data(), hu_c.data(), cache.data());
+    m->vjp(x, u, lambda, hx, hu);
+    m->vjpKernel(x.data(), u.data(), lambda.data(), hx_c.data(), hu_c.data(), cache.data());
     EXPECT_EQ(dx, dx_cached);
     EXPECT_EQ(hx, hx_c);
     EXPECT_EQ(hu, hu_c);
@@ -148,7 +152,7 @@ TEST(DynamicsModel, RefWrappersRejectWrongSizesNamingTheArgument) {
   };
   EXPECT_EQ(message([&] { drone->f(x5, u4, dx6); }),
             "VelocityDroneModel: x must have 6 entries, got 5");
-  EXPECT_EQ(message([&] { drone->addVjp(x6, u3, x6, hx6, hu4); }),
+  EXPECT_EQ(message([&] { drone->vjp(x6, u3, x6, hx6, hu4); }),
             "VelocityDroneModel: u must have 4 entries, got 3");
   OptimalControlProblem problem;
   problem.addBlock(drone);
@@ -169,8 +173,8 @@ TEST(ConstantVelocityPoint, JacobiansMatchCentralDifferences) {
   lambda << 1, 2, 3, 4, 5, 6;
   Mat fx(6, 6), fu(6, 0);
   model.jacobians(x, u, fx, fu);
-  Vec hx = Vec::Zero(6), hu(0);
-  model.addVjp(x, u, lambda, hx, hu);
+  Vec hx = Vec::Constant(6, kNaN), hu(0);
+  model.vjp(x, u, lambda, hx, hu);
   expectClose(hx, fx.transpose() * lambda, "f_x' lambda");
   const Mat fx_num = numericJacobian(model, x, u, true);
   expectClose(Eigen::Map<Vec>(fx.data(), 36), Eigen::Map<const Vec>(fx_num.data(), 36), "fx");

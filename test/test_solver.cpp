@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/LU>
+#include <limits>
 #include <random>
 
 #include "fleetmpc/core/cmscgmres.hpp"
@@ -84,6 +85,45 @@ TEST_P(SolverVsReference, ContinuationConvergesToTheNewtonSolution) {
 
 INSTANTIATE_TEST_SUITE_P(SingleDroneWithAndWithoutObstacle, SolverVsReference,
                          ::testing::Values(false, true));
+
+TEST(Solver, GmresToleranceStopsEarlyWithNearlyTheSameStep) {
+  // Given the perturbed start of the reference test, solved twice from the same point: GMRES to
+  // kmax (tolerance 0, as in the paper) and stopped at ||b - A w|| <= 1e-4 ||b|| (the default)
+  SingleDrone d;
+  const Vec x0 = testState(false);
+  const Vec zero = Vec::Zero(6);
+  auto run = [&](double tolerance, int updates, Vec* u_after, int* iterations) {
+    SolverSettings s;
+    s.gmres_tolerance = tolerance;
+    CmscgmresSolver solver(&d.problem, s);
+    EXPECT_EQ(solver.initialize(0.0, x0).status, SolveStatus::kOk);
+    std::mt19937 rng(7);
+    std::normal_distribution<double> noise(0.0, 0.05);
+    for (Eigen::Index i = 0; i < solver.mutableInputs().size(); ++i)
+      solver.mutableInputs()[i] += noise(rng);
+    *iterations = 0;
+    for (int k = 0; k < updates; ++k) {
+      const SolveInfo info = solver.update(0.0, x0, zero);
+      EXPECT_EQ(info.status, SolveStatus::kOk);
+      *iterations += info.gmres_iterations;
+    }
+    *u_after = solver.inputs();
+  };
+  Vec u_exact, u_inexact, u_start;
+  int it_exact = 0, it_inexact = 0, unused = 0;
+  run(0.0, 0, &u_start, &unused);
+  // When one update runs, and then 20
+  run(0.0, 1, &u_exact, &it_exact);
+  run(1e-4, 1, &u_inexact, &it_inexact);
+  // Then the first step is the same to 1e-3 of its length, and after 20 updates both are solved,
+  // the inexact one with fewer GMRES iterations
+  EXPECT_LE((u_inexact - u_exact).norm(), 1e-3 * (u_exact - u_start).norm());
+  run(0.0, 20, &u_exact, &it_exact);
+  run(1e-4, 20, &u_inexact, &it_inexact);
+  EXPECT_LE((u_inexact - u_exact).cwiseAbs().maxCoeff(), 1e-6);
+  EXPECT_EQ(it_exact, 20 * SolverSettings{}.kmax);
+  EXPECT_LT(it_inexact, it_exact * 3 / 4);  // measured: 127 of 200
+}
 
 TEST(Solver, InitializeSolvesTheOcpFromZeros) {
   SingleDrone d;
@@ -202,6 +242,16 @@ TEST(SolverSettings, ValidationNamesTheFieldAndAcceptsDefaults) {
   s = SolverSettings{};
   s.horizon = -1.0;
   EXPECT_THROW(s.validate(), std::invalid_argument);
+  for (double tol : {-1e-3, 1.0, std::numeric_limits<double>::quiet_NaN()}) {
+    s = SolverSettings{};
+    s.gmres_tolerance = tol;
+    try {
+      s.validate();
+      FAIL() << tol;
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("gmres_tolerance"), std::string::npos) << e.what();
+    }
+  }
 }
 
 TEST(Yaw, ErrorIsWrappedSoTheTurnGoesTheShortWay) {

@@ -37,6 +37,10 @@ void SolverSettings::validate() const {
   requireAtLeastOne("stages", stages);
   requirePositive("fd_step", fd_step);
   requireAtLeastOne("kmax", kmax);
+  if (!(gmres_tolerance >= 0.0 && gmres_tolerance < 1.0)) {
+    throw std::invalid_argument("SolverSettings.gmres_tolerance must be in [0, 1), got " +
+                                num(gmres_tolerance));
+  }
   requirePositive("zeta", zeta);
   requirePositive("sampling_period", sampling_period);
   requireAtLeastOne("init_max_iterations", init_max_iterations);
@@ -129,14 +133,27 @@ namespace {
 
 // out = a + alpha b - s c over one stage (n doubles); with s = 0, c is not read (a single-shooting
 // roll-out must not pick up NaN from stale defects). The ranges never overlap (restrict: no
-// run-time alias checks, which at n = 6 cost more than the arithmetic).
-inline void stageCombine(double* __restrict out, const double* __restrict a, double alpha,
-                         const double* __restrict b, double s, const double* __restrict c, int n) {
+// run-time alias checks). N > 0: compile-time size.
+template <int N>
+inline void stageCombineN(double* __restrict out, const double* __restrict a, double alpha,
+                          const double* __restrict b, double s, const double* __restrict c, int n) {
+  const int m = N > 0 ? N : n;
   if (s == 0.0) {
-    for (int k = 0; k < n; ++k) out[k] = a[k] + alpha * b[k];
+    for (int k = 0; k < m; ++k) out[k] = a[k] + alpha * b[k];
     return;
   }
-  for (int k = 0; k < n; ++k) out[k] = a[k] + alpha * b[k] - s * c[k];
+  for (int k = 0; k < m; ++k) out[k] = a[k] + alpha * b[k] - s * c[k];
+}
+
+// A drone's stage (n = 6) at a compile-time size: the generic vector loop's peeling and remainder
+// cost several times its arithmetic there.
+inline void stageCombine(double* __restrict out, const double* __restrict a, double alpha,
+                         const double* __restrict b, double s, const double* __restrict c, int n) {
+  if (n == 6) {
+    stageCombineN<6>(out, a, alpha, b, s, c, n);
+  } else {
+    stageCombineN<0>(out, a, alpha, b, s, c, n);
+  }
 }
 
 }  // namespace
@@ -207,10 +224,11 @@ void CmscgmresSolver::rollout(double t, ConstVecRef x_start, ConstVecRef uin, do
 }
 
 template <class Op>
-SolveStatus CmscgmresSolver::gmres(Op&& op, ConstVecRef b, VecRef x, int kmax, GmresWorkspace& ws,
-                                   int* iters, double* final_residual) {
+SolveStatus CmscgmresSolver::gmres(Op&& op, ConstVecRef b, VecRef x, int kmax, double tolerance,
+                                   GmresWorkspace& ws, int* iters, double* final_residual) {
   kmax = std::min<int>(kmax, static_cast<int>(ws.hessenberg.cols()));
   *iters = 0;
+  const double stop = tolerance > 0.0 ? tolerance * b.norm() : 0.0;
   if (x.isZero(0.0)) {
     ws.r = b;
   } else {
@@ -221,7 +239,7 @@ SolveStatus CmscgmresSolver::gmres(Op&& op, ConstVecRef b, VecRef x, int kmax, G
   *final_residual = beta;
   if (!std::isfinite(beta)) return SolveStatus::kNonFinite;
   // Already solved (e.g. started exactly at the optimum): nothing to do, and no 0/0 below.
-  if (beta <= 1e-300) return SolveStatus::kOk;
+  if (beta <= 1e-300 || beta <= stop) return SolveStatus::kOk;
   auto& V = ws.basis;
   auto& H = ws.hessenberg;
   V.col(0) = ws.r / beta;
@@ -256,6 +274,8 @@ SolveStatus CmscgmresSolver::gmres(Op&& op, ConstVecRef b, VecRef x, int kmax, G
     ++k;
     // Happy breakdown: the Krylov space is invariant, the least-squares solution is exact.
     if (hnext <= 1e-14 * beta) break;
+    // Inexact solve: the least-squares residual |g_k| = ||b - A x_k|| is small enough.
+    if (std::abs(ws.g[k]) <= stop) break;
     if (k < kmax) V.col(k) = ws.w / hnext;
   }
   // Back substitution on the rotated (upper-triangular) Hessenberg matrix.
@@ -292,7 +312,8 @@ SolveInfo CmscgmresSolver::initialize(double t, ConstVecRef x0) {
     w_.setZero();
     int iters = 0;
     double gres = 0.0;
-    const SolveStatus st = gmres(jac, b_, w_, s_.init_kmax, init_ws_, &iters, &gres);
+    // (Solved to the end: the start of the continuation is an exact solution.)
+    const SolveStatus st = gmres(jac, b_, w_, s_.init_kmax, 0.0, init_ws_, &iters, &gres);
     total_iters += iters;
     if (st != SolveStatus::kOk) {
       info.status = st;
@@ -350,7 +371,8 @@ SolveStatus CmscgmresSolver::continuationStep(double t, ConstVecRef x0dot, doubl
     rollout(t + h, x0p_, u_trial_, shrink, x2_, l2_, fu2_);
     out = (fu2_ - fu1_) / h;
   };
-  const SolveStatus st = gmres(condensed, b_, w, kmax, gmres_ws_, iterations, gmres_residual);
+  const SolveStatus st =
+      gmres(condensed, b_, w, kmax, s_.gmres_tolerance, gmres_ws_, iterations, gmres_residual);
   if (st != SolveStatus::kOk) return st;
   // Expansion: dX/dt and dLambda/dt from the same recursions with the solved input rate.
   u_trial_ = u_ + h * w;

@@ -22,14 +22,14 @@ void DynamicsModel::f(ConstVecRef x, ConstVecRef u, VecRef dx) const {
   fKernel(x.data(), u.data(), dx.data(), nullptr);
 }
 
-void DynamicsModel::addVjp(ConstVecRef x, ConstVecRef u, ConstVecRef lambda, VecRef hx,
-                           VecRef hu) const {
+void DynamicsModel::vjp(ConstVecRef x, ConstVecRef u, ConstVecRef lambda, VecRef hx,
+                        VecRef hu) const {
   requireSize(*this, "x", x.size(), nx());
   requireSize(*this, "u", u.size(), nu());
   requireSize(*this, "lambda", lambda.size(), nx());
   requireSize(*this, "hx", hx.size(), nx());
   requireSize(*this, "hu", hu.size(), nu());
-  addVjpKernel(x.data(), u.data(), lambda.data(), hx.data(), hu.data(), nullptr);
+  vjpKernel(x.data(), u.data(), lambda.data(), hx.data(), hu.data(), nullptr);
 }
 
 }  // namespace fleetmpc

@@ -32,15 +32,14 @@ void OptimalControlProblem::hamiltonianGradientKernel(double t, const double* x,
                                                       const double* lambda, double* hx, double* hu,
                                                       const double* cache,
                                                       bool state_gradient) const {
-  std::fill(hx, hx + nx_, 0.0);
-  std::fill(hu, hu + nu_, 0.0);
+  // The blocks tile x and u: their products write all of hx and hu, the cost terms add to them.
+  for (const Block& b : blocks_) {
+    b.model->vjpKernel(x + b.x_offset, u + b.u_offset, lambda + b.x_offset, hx + b.x_offset,
+                       hu + b.u_offset, cache ? cache + b.cache_offset : nullptr);
+  }
   for (const CostTermPtr& c : costs_) {
     if (!state_gradient && c->stateOnly()) continue;
     c->addGradientKernel(t, x, u, hx, hu);
-  }
-  for (const Block& b : blocks_) {
-    b.model->addVjpKernel(x + b.x_offset, u + b.u_offset, lambda + b.x_offset, hx + b.x_offset,
-                          hu + b.u_offset, cache ? cache + b.cache_offset : nullptr);
   }
 }
 

@@ -52,15 +52,12 @@ void SaturatedInputModel::fKernel(const double* x, const double* w, double* dx,
   inner_->fKernel(x, u, dx, cache);
 }
 
-void SaturatedInputModel::addVjpKernel(const double* x, const double* w, const double* lambda,
-                                       double* hx, double* hw, const double* cache) const {
+void SaturatedInputModel::vjpKernel(const double* x, const double* w, const double* lambda,
+                                    double* hx, double* hw, const double* cache) const {
   double u[kMaxInputs], hu[kMaxInputs];
-  for (int i = 0; i < nu(); ++i) {
-    u[i] = sat_[i].value(w[i]);
-    hu[i] = 0.0;
-  }
-  inner_->addVjpKernel(x, u, lambda, hx, hu, cache);
-  for (int i = 0; i < nu(); ++i) hw[i] += sat_[i].slope(w[i]) * hu[i];  // chain rule through s
+  for (int i = 0; i < nu(); ++i) u[i] = sat_[i].value(w[i]);
+  inner_->vjpKernel(x, u, lambda, hx, hu, cache);
+  for (int i = 0; i < nu(); ++i) hw[i] = sat_[i].slope(w[i]) * hu[i];  // chain rule through s
 }
 
 void SaturatedInputModel::jacobians(ConstVecRef x, ConstVecRef w, MatRef fx, MatRef fw) const {

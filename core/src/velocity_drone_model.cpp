@@ -36,19 +36,21 @@ void VelocityDroneModel::fKernel(const double* x, const double* u, double* dx,
   dx[kVy] = p_.a_s * x[kVy] + p_.b_s * u[kUs];
 }
 
-void VelocityDroneModel::addVjpKernel(const double* x, const double* /*u*/, const double* l,
-                                      double* hx, double* hu, const double* cache) const {
+void VelocityDroneModel::vjpKernel(const double* x, const double* /*u*/, const double* l,
+                                   double* hx, double* hu, const double* cache) const {
   const double c = cache ? cache[0] : std::cos(x[kPsi]);
   const double s = cache ? cache[1] : std::sin(x[kPsi]);
   const double vx = x[kVx], vy = x[kVy];
-  hx[kZ] += l[kZ] * p_.a_z;
-  hx[kPsi] += l[kX] * (-vx * s - vy * c) + l[kY] * (vx * c - vy * s) + l[kPsi] * p_.a_psi;
-  hx[kVx] += l[kX] * c + l[kY] * s + l[kVx] * p_.a_f;
-  hx[kVy] += -l[kX] * s + l[kY] * c + l[kVy] * p_.a_s;
-  hu[kUf] += l[kVx] * p_.b_f;
-  hu[kUs] += l[kVy] * p_.b_s;
-  hu[kUz] += l[kZ] * p_.b_z;
-  hu[kUpsi] += l[kPsi] * p_.b_psi;
+  hx[kX] = 0.0;  // f does not depend on the position in the plane
+  hx[kY] = 0.0;
+  hx[kZ] = l[kZ] * p_.a_z;
+  hx[kPsi] = l[kX] * (-vx * s - vy * c) + l[kY] * (vx * c - vy * s) + l[kPsi] * p_.a_psi;
+  hx[kVx] = l[kX] * c + l[kY] * s + l[kVx] * p_.a_f;
+  hx[kVy] = -l[kX] * s + l[kY] * c + l[kVy] * p_.a_s;
+  hu[kUf] = l[kVx] * p_.b_f;
+  hu[kUs] = l[kVy] * p_.b_s;
+  hu[kUz] = l[kZ] * p_.b_z;
+  hu[kUpsi] = l[kPsi] * p_.b_psi;
 }
 
 void VelocityDroneModel::jacobians(ConstVecRef x, ConstVecRef /*u*/, MatRef fx, MatRef fu) const {
@@ -80,10 +82,12 @@ void ConstantVelocityPoint::fKernel(const double* x, const double* /*u*/, double
   }
 }
 
-void ConstantVelocityPoint::addVjpKernel(const double* /*x*/, const double* /*u*/, const double* l,
-                                         double* hx, double* /*hu*/,
-                                         const double* /*cache*/) const {
-  for (int k = 0; k < 3; ++k) hx[3 + k] += l[k];
+void ConstantVelocityPoint::vjpKernel(const double* /*x*/, const double* /*u*/, const double* l,
+                                      double* hx, double* /*hu*/, const double* /*cache*/) const {
+  for (int k = 0; k < 3; ++k) {
+    hx[k] = 0.0;
+    hx[3 + k] = l[k];
+  }
 }
 
 void ConstantVelocityPoint::jacobians(ConstVecRef /*x*/, ConstVecRef /*u*/, MatRef fx,

@@ -186,6 +186,7 @@ RunResult runScenario(const Scenario& scenario, const RunOptions& opt) {
     r.solve_us.push_back(out.info.solve_time_us);
     r.active_pairs.push_back(out.active_pairs);
     r.residual.push_back(out.info.residual);
+    r.gmres_iterations.push_back(out.info.gmres_iterations);
     ++r.status_counts[toString(out.info.status)];
     for (int i = 0; i < m; ++i) {
       DroneSummary& ds = r.drones[i];

@@ -82,6 +82,12 @@ class Reader {
     return v;
   }
 
+  double fraction(const YAML::Node& n, const std::string& path) const {
+    const double v = number(n, path);
+    if (!(v >= 0.0 && v < 1.0)) fail(path, "must be in [0, 1), got " + describe(n));
+    return v;
+  }
+
   double openUnit(const YAML::Node& n, const std::string& path) const {
     const double v = number(n, path);
     if (!(v > 0.0 && v < 1.0)) fail(path, "must be in (0, 1), got " + describe(n));
@@ -189,15 +195,18 @@ SigmoidParams readSigmoid(const Reader& rd, const YAML::Node& n, const std::stri
 SolverSettings readSolver(const Reader& rd, const YAML::Node& n) {
   const std::string p = "solver";
   rd.keys(n, p,
-          {"horizon", "stages", "fd_step", "kmax", "zeta", "sampling_period", "init_max_iterations",
-           "init_tolerance", "init_kmax", "divergence_residual", "max_correctors",
-           "corrector_threshold", "corrector_kmax"},
+          {"horizon", "stages", "fd_step", "kmax", "gmres_tolerance", "zeta", "sampling_period",
+           "init_max_iterations", "init_tolerance", "init_kmax", "divergence_residual",
+           "max_correctors", "corrector_threshold", "corrector_kmax"},
           {});
   SolverSettings s;
   if (n["horizon"]) s.horizon = rd.positive(n["horizon"], p + ".horizon");
   if (n["stages"]) s.stages = rd.atLeast(n["stages"], p + ".stages", 1);
   if (n["fd_step"]) s.fd_step = rd.positive(n["fd_step"], p + ".fd_step");
   if (n["kmax"]) s.kmax = rd.atLeast(n["kmax"], p + ".kmax", 1);
+  if (n["gmres_tolerance"]) {
+    s.gmres_tolerance = rd.fraction(n["gmres_tolerance"], p + ".gmres_tolerance");
+  }
   if (n["zeta"]) s.zeta = rd.positive(n["zeta"], p + ".zeta");
   if (n["sampling_period"])
     s.sampling_period = rd.positive(n["sampling_period"], p + ".sampling_period");

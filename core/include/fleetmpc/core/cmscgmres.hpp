@@ -10,10 +10,14 @@ namespace fleetmpc {
 /// as defaults (section III-A). Ranges in the comments; validate() throws std::invalid_argument
 /// naming the field and the value.
 struct SolverSettings {
-  double horizon = 1.0;          ///< T [s], > 0
-  int stages = 10;               ///< N, >= 1
-  double fd_step = 1e-3;         ///< h, forward-difference interval [s], > 0
-  int kmax = 10;                 ///< GMRES iterations per update, >= 1
+  double horizon = 1.0;   ///< T [s], > 0
+  int stages = 10;        ///< N, >= 1
+  double fd_step = 1e-3;  ///< h, forward-difference interval [s], > 0
+  int kmax = 10;          ///< GMRES iterations per update (at most), >= 1
+  /// GMRES stops before kmax once ||b - A dU/dt|| <= gmres_tolerance ||b|| (an inexact Newton
+  /// step with forcing term gmres_tolerance; also in the correctors). 0: always kmax iterations,
+  /// as in the paper. In [0, 1). The README has what 1e-4 changes.
+  double gmres_tolerance = 1e-4;
   double zeta = 10.0;            ///< continuation gain [1/s], > 0; zeta * sampling_period <= 1
   double sampling_period = 0.1;  ///< dt between updates [s] (U += dU/dt * dt), > 0
   /// Initialisation (Newton on the single-shooting OCP at t0): iterations, tolerance and GMRES
@@ -126,10 +130,11 @@ class CmscgmresSolver {
   /// writes states xo, costates lo and Fu into fuo.
   void rollout(double t, ConstVecRef x_start, ConstVecRef uin, double defect_scale, VecRef xo,
                VecRef lo, VecRef fuo);
-  /// Matrix-free GMRES from the initial guess x (warm start), at most kmax iterations.
+  /// Matrix-free GMRES from the initial guess x (warm start), at most kmax iterations, fewer once
+  /// ||b - A x|| <= tolerance ||b||.
   template <class Op>
-  SolveStatus gmres(Op&& op, ConstVecRef b, VecRef x, int kmax, GmresWorkspace& ws, int* iters,
-                    double* final_residual);
+  SolveStatus gmres(Op&& op, ConstVecRef b, VecRef x, int kmax, double tolerance,
+                    GmresWorkspace& ws, int* iters, double* final_residual);
 
   const OptimalControlProblem* problem_;
   SolverSettings s_;

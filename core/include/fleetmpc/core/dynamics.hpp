@@ -11,7 +11,7 @@ namespace fleetmpc {
 ///
 /// The solver calls the two kernels, on raw pointers into one stage of the stacked vectors: a
 /// roll-out calls them N times per GMRES product, and building an Eigen::Ref per argument cost
-/// more than the drone model itself. f() and addVjp() are size-checked wrappers for tests and
+/// more than the drone model itself. f() and vjp() are size-checked wrappers for tests and
 /// tools.
 class DynamicsModel {
  public:
@@ -24,23 +24,25 @@ class DynamicsModel {
   /// Index of the yaw angle inside the block (its tracking error is wrapped), or -1.
   virtual int yawIndex() const { return -1; }
 
-  /// Doubles of per-stage scratch that fKernel() leaves for addVjpKernel() at the same (x, u),
+  /// Doubles of per-stage scratch that fKernel() leaves for vjpKernel() at the same (x, u),
   /// e.g. cos/sin of the yaw, so that a roll-out's backward pass does not recompute them.
   virtual int cacheSize() const { return 0; }
   /// dx = f(x, u): x and dx nx doubles, u nu doubles. `cache`: cacheSize() doubles to fill, or
   /// null.
   virtual void fKernel(const double* x, const double* u, double* dx, double* cache) const = 0;
-  /// hx += f_x(x, u)' lambda and hu += f_u(x, u)' lambda (vector-Jacobian products for the
-  /// costate). `cache`: what fKernel() left at the same (x, u), or null (recompute).
-  virtual void addVjpKernel(const double* x, const double* u, const double* lambda, double* hx,
-                            double* hu, const double* cache) const = 0;
+  /// hx = f_x(x, u)' lambda and hu = f_u(x, u)' lambda (vector-Jacobian products for the
+  /// costate): every entry of the block's hx and hu is written, so that the Hamiltonian's
+  /// gradient starts from them and the cost terms add to it (no zero fill per stage).
+  /// `cache`: what fKernel() left at the same (x, u), or null (recompute).
+  virtual void vjpKernel(const double* x, const double* u, const double* lambda, double* hx,
+                         double* hu, const double* cache) const = 0;
   /// Dense Jacobians fx (nx x nx) and fu (nx x nu); for tests, the reference solve and tools.
   virtual void jacobians(ConstVecRef x, ConstVecRef u, MatRef fx, MatRef fu) const = 0;
 
   /// dx = f(x, u); throws std::invalid_argument on wrong sizes.
   void f(ConstVecRef x, ConstVecRef u, VecRef dx) const;
-  /// hx += f_x' lambda, hu += f_u' lambda; throws std::invalid_argument on wrong sizes.
-  void addVjp(ConstVecRef x, ConstVecRef u, ConstVecRef lambda, VecRef hx, VecRef hu) const;
+  /// hx = f_x' lambda, hu = f_u' lambda; throws std::invalid_argument on wrong sizes.
+  void vjp(ConstVecRef x, ConstVecRef u, ConstVecRef lambda, VecRef hx, VecRef hu) const;
 };
 
 using DynamicsModelPtr = std::shared_ptr<const DynamicsModel>;

@@ -29,8 +29,8 @@ class SaturatedInputModel final : public DynamicsModel {
   int yawIndex() const override { return inner_->yawIndex(); }
   int cacheSize() const override { return inner_->cacheSize(); }
   void fKernel(const double* x, const double* w, double* dx, double* cache) const override;
-  void addVjpKernel(const double* x, const double* w, const double* lambda, double* hx, double* hw,
-                    const double* cache) const override;
+  void vjpKernel(const double* x, const double* w, const double* lambda, double* hx, double* hw,
+                 const double* cache) const override;
   void jacobians(ConstVecRef x, ConstVecRef w, MatRef fx, MatRef fw) const override;
   /// u = s(w), the physical command.
   void applyToInputs(ConstVecRef w, VecRef u) const;

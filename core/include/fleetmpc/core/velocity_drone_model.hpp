@@ -34,8 +34,8 @@ class VelocityDroneModel final : public DynamicsModel {
   int yawIndex() const override { return kPsi; }
   int cacheSize() const override { return 2; }  // cos(psi), sin(psi)
   void fKernel(const double* x, const double* u, double* dx, double* cache) const override;
-  void addVjpKernel(const double* x, const double* u, const double* lambda, double* hx, double* hu,
-                    const double* cache) const override;
+  void vjpKernel(const double* x, const double* u, const double* lambda, double* hx, double* hu,
+                 const double* cache) const override;
   void jacobians(ConstVecRef x, ConstVecRef u, MatRef fx, MatRef fu) const override;
 
  private:
@@ -52,8 +52,8 @@ class ConstantVelocityPoint final : public DynamicsModel {
   int nu() const override { return 0; }
   int positionIndex() const override { return 0; }
   void fKernel(const double* x, const double* u, double* dx, double* cache) const override;
-  void addVjpKernel(const double* x, const double* u, const double* lambda, double* hx, double* hu,
-                    const double* cache) const override;
+  void vjpKernel(const double* x, const double* u, const double* lambda, double* hx, double* hu,
+                 const double* cache) const override;
   void jacobians(ConstVecRef x, ConstVecRef u, MatRef fx, MatRef fu) const override;
 };
 

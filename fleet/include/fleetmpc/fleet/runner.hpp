@@ -79,8 +79,9 @@ struct RunResult {
   int updates = 0;
   double init_us = 0.0;  ///< the initial Newton solve at t = 0
   double init_residual = 0.0;
-  std::vector<double> solve_us;  ///< per update
-  std::vector<double> residual;  ///< per update
+  std::vector<double> solve_us;       ///< per update
+  std::vector<double> residual;       ///< per update
+  std::vector<int> gmres_iterations;  ///< per update (continuation step and correctors)
   std::map<std::string, int> status_counts;
   std::vector<double> obstacle_keep_out_m;  ///< d of each obstacle's sigmoid
   std::vector<std::string> warnings;        ///< the scenario's (Scenario::warnings)

@@ -252,7 +252,12 @@ void addRunCommands(CLI::App& app, int& exit_code) {
         }
       }
     }
-    if (a.json) std::cout << nlohmann::ordered_json{{"runs", runs}}.dump() << std::endl;
+    if (a.json) {
+      nlohmann::ordered_json j;
+      j["vector_exp"] = logisticBatchIsVectorised();  // the pair terms' batched exponentials
+      j["runs"] = runs;
+      std::cout << j.dump() << std::endl;
+    }
     exit_code = 0;
   });
 }

@@ -4,6 +4,7 @@
 #include <functional>
 #include <limits>
 #include <random>
+#include <vector>
 
 #include "fleetmpc/core/cost_terms.hpp"
 #include "fleetmpc/core/ocp.hpp"
@@ -299,6 +300,47 @@ TEST(Validation, SettersAndConstructorsNameTheFieldAndAcceptValidInput) {
   ib.dummy_floor = 1.5;
   EXPECT_THROW(ib.validate(), std::invalid_argument);
   EXPECT_THROW(InputBoundCost(0, Vec4::Constant(1), Vec4::Constant(-1)), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace fleetmpc
+
+namespace fleetmpc {
+namespace {
+
+TEST(LogisticBatch, EqualsTheScalarLogisticAndDoesNotDependOnTheLane) {
+  // Given exponents from deep inside (s = a (d^2 - r2) large) to far away (very negative),
+  // 0 exactly, and a count that is not a multiple of four
+  std::vector<double> s;
+  for (double v = -800.0; v <= 800.0; v += 7.3) s.push_back(v);
+  for (double v = -3.0; v <= 3.0; v += 0.01) s.push_back(v);
+  s.push_back(0.0);
+  const int n = static_cast<int>(s.size());
+  ASSERT_NE(n % 4, 0);
+  std::vector<double> sigma(n), one_minus(n);
+  // When the batch is evaluated
+  logisticBatch(s.data(), sigma.data(), one_minus.data(), n);
+  // Then each pair equals the scalar logistic (d = 1, a = 1: r2 = 1 - s, whose rounding moves s
+  // by an ulp) to a few ulp, both
+  // stay finite in [0, 1], and they add up to one
+  for (int k = 0; k < n; ++k) {
+    double ref_sigma, ref_one_minus;
+    logisticOfSquaredDistance(1.0, 1.0, 1.0 - s[k], &ref_sigma, &ref_one_minus);
+    EXPECT_NEAR(sigma[k], ref_sigma, 1e-15 * ref_sigma + 1e-300) << "s = " << s[k];
+    EXPECT_NEAR(one_minus[k], ref_one_minus, 1e-15 * ref_one_minus + 1e-300) << "s = " << s[k];
+    EXPECT_TRUE(sigma[k] >= 0.0 && sigma[k] <= 1.0);
+    EXPECT_NEAR(sigma[k] + one_minus[k], 1.0, 1e-15);
+  }
+  // And a value does not change with its position in the batch (shifted by one, one at a time)
+  std::vector<double> shifted_sigma(n), shifted_one_minus(n);
+  logisticBatch(s.data() + 1, shifted_sigma.data(), shifted_one_minus.data(), n - 1);
+  for (int k = 1; k < n; ++k) EXPECT_EQ(shifted_sigma[k - 1], sigma[k]);
+  for (int k : {0, 5, n - 1}) {
+    double one, one_m;
+    logisticBatch(&s[k], &one, &one_m, 1);
+    EXPECT_EQ(one, sigma[k]);
+    EXPECT_EQ(one_m, one_minus[k]);
+  }
 }
 
 }  // namespace

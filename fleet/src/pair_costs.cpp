@@ -59,6 +59,45 @@ double PairwiseSigmoidCost::value(double, ConstVecRef x, ConstVecRef) const {
   return sum;
 }
 
+namespace {
+
+// The pairs in reach of one chunk of the pair list, gathered for one batched logisticBatch()
+// call: fixed storage on the stack (no heap in an update whatever the fleet size).
+struct PairBatch {
+  static constexpr int kSize = 64;
+  int n = 0;
+  int oi[kSize], oj[kSize];
+  const DronePair* pair[kSize];
+  double ex[kSize], ey[kSize], ez[kSize], r2[kSize], s[kSize], sigma[kSize], one_minus[kSize];
+
+  // Gathers the pairs of [q, end) (at most kSize) within reach2; returns where it stopped.
+  const DronePair* gather(const DronePair* q, const DronePair* end, const int* offs,
+                          const double* x, double reach2, const SigmoidParams& p) {
+    n = 0;
+    const double a = p.a, d2 = p.d * p.d;
+    const DronePair* stop = end - q > kSize ? q + kSize : end;
+    for (; q != stop; ++q) {
+      const int i = offs[q->i], j = offs[q->j];
+      const double dx = x[i] - x[j], dy = x[i + 1] - x[j + 1], dz = x[i + 2] - x[j + 2];
+      const double d = dx * dx + dy * dy + dz * dz;
+      if (d > reach2) continue;
+      oi[n] = i;
+      oj[n] = j;
+      pair[n] = q;
+      ex[n] = dx;
+      ey[n] = dy;
+      ez[n] = dz;
+      r2[n] = d;
+      s[n] = a * (d2 - d);  // logisticOfSquaredDistance's exponent
+      ++n;
+    }
+    logisticBatch(s, sigma, one_minus, n);
+    return q;
+  }
+};
+
+}  // namespace
+
 void PairwiseSigmoidCost::addGradientKernel(double, const double* xs, const double*, double* g,
                                             double*) const {
   // The pair list, the offsets and the parameters in locals: a store into g may alias any double
@@ -66,15 +105,14 @@ void PairwiseSigmoidCost::addGradientKernel(double, const double* xs, const doub
   const int* offs = pairs_->x_offsets.data();
   const DronePair* const end = pairs_->pairs.data() + pairs_->pairs.size();
   const SigmoidParams params = params_;
-  const double cutoff2 = cutoff2_;
-  for (const DronePair* q = pairs_->pairs.data(); q != end; ++q) {
-    const int oi = offs[q->i], oj = offs[q->j];
-    const double ex = xs[oi] - xs[oj], ey = xs[oi + 1] - xs[oj + 1], ez = xs[oi + 2] - xs[oj + 2];
-    const double r2 = ex * ex + ey * ey + ez * ez;
-    if (r2 > cutoff2) continue;
-    double v, dv;
-    sigmoidOfSquaredDistance(params, r2, &v, &dv);
-    addPairGradient(dv, ex, ey, ez, oi, oj, g);
+  const double slope = -params.a * params.b;  // d(b sigma)/d r2 = -a b sigma (1 - sigma)
+  PairBatch batch;
+  for (const DronePair* q = pairs_->pairs.data(); q != end;) {
+    q = batch.gather(q, end, offs, xs, cutoff2_, params);
+    for (int k = 0; k < batch.n; ++k) {
+      addPairGradient(slope * batch.sigma[k] * batch.one_minus[k], batch.ex[k], batch.ey[k],
+                      batch.ez[k], batch.oi[k], batch.oj[k], g);
+    }
   }
 }
 
@@ -221,23 +259,25 @@ void PairAvoidanceCost::addGradientKernel(double, const double* x, const double*
   const SigmoidParams params = sigmoid_.params_;
   const double sigmoid_cutoff2 = sigmoid_.cutoff2_, bias_cutoff2 = bias_.cutoff2_;
   const double reach2 = std::max(sigmoid_cutoff2, bias_cutoff2), beta = bias_.beta_;
-  for (const DronePair* q = sigmoid_.pairs_->pairs.data(); q != end; ++q) {
-    const int oi = offs[q->i], oj = offs[q->j];
-    const double ex = x[oi] - x[oj], ey = x[oi + 1] - x[oj + 1], ez = x[oi + 2] - x[oj + 2];
-    const double r2 = ex * ex + ey * ey + ez * ez;
-    if (r2 > reach2) continue;
-    // One exponential for both parts; each part's slope exactly as its own term computes it
-    // (sigmoidOfSquaredDistance at height b, and at height 1: sigma and -a sigma (1 - sigma)).
-    double sigma, one_minus;
-    logisticOfSquaredDistance(params.a, params.d, r2, &sigma, &one_minus);
-    if (r2 <= sigmoid_cutoff2) {
-      PairwiseSigmoidCost::addPairGradient(-params.a * params.b * sigma * one_minus, ex, ey, ez, oi,
-                                           oj, g);
-    }
-    if (r2 <= bias_cutoff2) {
-      PairRotationBiasCost::addPairGradient(beta, sigma, -params.a * sigma * one_minus,
-                                            bias_.frame(x, q->i), bias_.frame(x, q->j), ex, ey, ez,
-                                            oi, oj, g);
+  PairBatch batch;
+  for (const DronePair* q = sigmoid_.pairs_->pairs.data(); q != end;) {
+    q = batch.gather(q, end, offs, x, reach2, params);
+    for (int k = 0; k < batch.n; ++k) {
+      // One exponential for both parts; each part's slope as its own term computes it (at
+      // height b, and at height 1: sigma and -a sigma (1 - sigma)).
+      const double sigma = batch.sigma[k], one_minus = batch.one_minus[k], r2 = batch.r2[k];
+      const double ex = batch.ex[k], ey = batch.ey[k], ez = batch.ez[k];
+      const int oi = batch.oi[k], oj = batch.oj[k];
+      if (r2 <= sigmoid_cutoff2) {
+        PairwiseSigmoidCost::addPairGradient(-params.a * params.b * sigma * one_minus, ex, ey, ez,
+                                             oi, oj, g);
+      }
+      if (r2 <= bias_cutoff2) {
+        const DronePair* q_k = batch.pair[k];
+        PairRotationBiasCost::addPairGradient(beta, sigma, -params.a * sigma * one_minus,
+                                              bias_.frame(x, q_k->i), bias_.frame(x, q_k->j), ex,
+                                              ey, ez, oi, oj, g);
+      }
     }
   }
 }

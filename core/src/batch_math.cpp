@@ -1,0 +1,65 @@
+#include "fleetmpc/core/cost_terms.hpp"
+
+#if FLEETMPC_HAVE_LIBMVEC && defined(__AVX2__)
+#include <immintrin.h>
+// glibc's vector exp (libmvec), 4 lanes with AVX2: the vector ABI name of exp for __m256d.
+extern "C" __m256d _ZGVdN4v_exp(__m256d x);
+#define FLEETMPC_LOGISTIC_AVX2 1
+#endif
+
+namespace fleetmpc {
+
+#if FLEETMPC_LOGISTIC_AVX2
+
+namespace {
+
+// logisticOfSquaredDistance on four lanes: z = exp(-|s|), 1 / (1 + z) and z / (1 + z), swapped
+// where s < 0.
+inline void logistic4(__m256d s, double* sigma, double* one_minus) {
+  const __m256d sign = _mm256_set1_pd(-0.0);
+  const __m256d z = _ZGVdN4v_exp(_mm256_or_pd(s, sign));  // -|s|
+  const __m256d inv = _mm256_div_pd(_mm256_set1_pd(1.0), _mm256_add_pd(_mm256_set1_pd(1.0), z));
+  const __m256d zinv = _mm256_mul_pd(z, inv);
+  const __m256d nonneg = _mm256_cmp_pd(s, _mm256_setzero_pd(), _CMP_GE_OQ);
+  _mm256_storeu_pd(sigma, _mm256_blendv_pd(zinv, inv, nonneg));
+  _mm256_storeu_pd(one_minus, _mm256_blendv_pd(inv, zinv, nonneg));
+}
+
+}  // namespace
+
+void logisticBatch(const double* s, double* sigma, double* one_minus, int n) {
+  int k = 0;
+  for (; k + 4 <= n; k += 4) logistic4(_mm256_loadu_pd(s + k), sigma + k, one_minus + k);
+  if (k < n) {  // the tail through the same vector exp, so a value never depends on its lane
+    double sp[4] = {0.0, 0.0, 0.0, 0.0}, gp[4], op[4];
+    for (int i = k; i < n; ++i) sp[i - k] = s[i];
+    logistic4(_mm256_loadu_pd(sp), gp, op);
+    for (int i = k; i < n; ++i) {
+      sigma[i] = gp[i - k];
+      one_minus[i] = op[i - k];
+    }
+  }
+}
+
+bool logisticBatchIsVectorised() {
+  return true;
+}
+
+#else
+
+void logisticBatch(const double* s, double* sigma, double* one_minus, int n) {
+  for (int k = 0; k < n; ++k) {
+    const double z = std::exp(-std::abs(s[k]));
+    const double inv = 1.0 / (1.0 + z);
+    sigma[k] = s[k] >= 0.0 ? inv : z * inv;
+    one_minus[k] = s[k] >= 0.0 ? z * inv : inv;
+  }
+}
+
+bool logisticBatchIsVectorised() {
+  return false;
+}
+
+#endif
+
+}  // namespace fleetmpc

@@ -10,6 +10,9 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
+# Nothing here reads errno after a math call: without the errno side effect sqrt is one
+# instruction and vectorises (the input bounds' kernel). IEEE semantics are unchanged.
+add_compile_options(-fno-math-errno)
 
 # Instruction set. The controller is built on the machine that runs it (tools/setup.sh, CI), so
 # "auto" targets x86-64-v3 (AVX2, FMA: the per-stage kernels contract to FMA, the GMRES vectors

@@ -2,6 +2,10 @@
 
 #include "fleetmpc/core/velocity_drone_model.hpp"
 
+#if defined(__AVX2__) && defined(__FMA__)
+#include <immintrin.h>
+#endif
+
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -99,10 +103,14 @@ namespace {
 
 // gx += 2 Q e(x), gu += 2 R (u - u*) with the yaw error wrapped. NQ, NR > 0: compile-time sizes
 // (the drone's 6 and 4: unrolled, no loop set-up); 0: the run-time sizes nq, nr.
+// The outputs never overlap the inputs or each other (restrict: no run-time alias checks, which
+// at these sizes cost as much as the arithmetic).
 template <int NQ, int NR>
-inline void addTrackingGradient(const double* x, const double* xr, const double* q2, int yaw,
-                                int nq, const double* u, const double* ur, const double* r2, int nr,
-                                double* gx, double* gu) {
+inline void addTrackingGradient(const double* __restrict x, const double* __restrict xr,
+                                const double* __restrict q2, int yaw, int nq,
+                                const double* __restrict u, const double* __restrict ur,
+                                const double* __restrict r2, int nr, double* __restrict gx,
+                                double* __restrict gu) {
   const int n_q = NQ > 0 ? NQ : nq, n_r = NR > 0 ? NR : nr;
   if (NQ > 0) {
     // Errors first, the yaw's wrapped in place, then one multiply-add pass: no per-element test
@@ -191,6 +199,13 @@ InputBoundCost::InputBoundCost(int u_offset, const Vec& umin, const Vec& umax,
     b.g1 = s_.r_slack * b.e_switch / b.v_switch;
     b.g2 = s_.r_slack * b.rho * b.rho / (b.v_switch * b.v_switch * b.v_switch);
     bounds_.push_back(b);
+    if (i < 4) {
+      lanes_.center[i] = b.center;
+      lanes_.rho2[i] = b.rho2;
+      lanes_.e_switch[i] = b.e_switch;
+      lanes_.g1[i] = b.g1;
+      lanes_.g2[i] = b.g2;
+    }
   }
 }
 
@@ -224,6 +239,38 @@ inline void addBoundGradient(const Bound* bounds, int n, double r, const double*
   }
 }
 
+// The slopes of boundValueAndSlope() for four inputs, both branches on every lane: the inner
+// one's square root is of max(rho^2 - e^2, 0) and its quotient is discarded where |e| is beyond
+// the switch (there v may be 0). With AVX2 one vector per step (GCC keeps the loop scalar and
+// branchy: four square roots and divisions in a row, a third of a stage's time).
+template <class Lanes>
+inline void addBoundGradient4(const Lanes& b, double r, const double* __restrict u,
+                              double* __restrict gu) {
+#if defined(__AVX2__) && defined(__FMA__)
+  const __m256d sign = _mm256_set1_pd(-0.0);
+  const __m256d e = _mm256_sub_pd(_mm256_loadu_pd(u), _mm256_loadu_pd(b.center));
+  const __m256d ae = _mm256_andnot_pd(sign, e);
+  const __m256d es = _mm256_loadu_pd(b.e_switch);
+  const __m256d v2 = _mm256_fnmadd_pd(e, e, _mm256_loadu_pd(b.rho2));  // rho^2 - e^2
+  const __m256d v = _mm256_sqrt_pd(_mm256_max_pd(v2, _mm256_setzero_pd()));
+  const __m256d inner = _mm256_div_pd(_mm256_mul_pd(_mm256_set1_pd(r), e), v);
+  const __m256d mag =
+      _mm256_fmadd_pd(_mm256_loadu_pd(b.g2), _mm256_sub_pd(ae, es), _mm256_loadu_pd(b.g1));
+  const __m256d outer = _mm256_or_pd(_mm256_andnot_pd(sign, mag), _mm256_and_pd(sign, e));
+  const __m256d slope = _mm256_blendv_pd(outer, inner, _mm256_cmp_pd(ae, es, _CMP_LE_OQ));
+  _mm256_storeu_pd(gu, _mm256_add_pd(_mm256_loadu_pd(gu), slope));
+#else
+  for (int i = 0; i < 4; ++i) {
+    const double e = u[i] - b.center[i];
+    const double ae = std::abs(e);
+    const double v = std::sqrt(std::max(b.rho2[i] - e * e, 0.0));
+    const double inner = r * e / v;
+    const double outer = std::copysign(b.g1[i] + b.g2[i] * (ae - b.e_switch[i]), e);
+    gu[i] += ae <= b.e_switch[i] ? inner : outer;
+  }
+#endif
+}
+
 }  // namespace
 
 void InputBoundCost::valueAndSlope(int i, double u, double* value, double* slope) const {
@@ -243,9 +290,9 @@ double InputBoundCost::value(double, ConstVecRef, ConstVecRef u) const {
 void InputBoundCost::addGradientKernel(double, const double*, const double* u, double*,
                                        double* gu) const {
   const int n = static_cast<int>(bounds_.size());
-  if (n == VelocityDroneModel::kNu) {
-    addBoundGradient<VelocityDroneModel::kNu>(bounds_.data(), n, s_.r_slack, u + u_offset_,
-                                              gu + u_offset_);
+  if (n == 4) {
+    static_assert(VelocityDroneModel::kNu == 4, "the four-lane kernel is the drone's");
+    addBoundGradient4(lanes_, s_.r_slack, u + u_offset_, gu + u_offset_);
   } else {
     addBoundGradient<0>(bounds_.data(), n, s_.r_slack, u + u_offset_, gu + u_offset_);
   }

@@ -111,9 +111,15 @@ class InputBoundCost final : public CostTerm {
   struct Bound {
     double center, rho, rho2, e_switch, v_switch, g1, g2;
   };
+  /// The same constants per field for the drone's four inputs: the gradient kernel runs on all
+  /// four lanes at once, both branches computed and one selected (no per-input branch).
+  struct Lanes4 {
+    double center[4], rho2[4], e_switch[4], g1[4], g2[4];
+  };
   void valueAndSlope(int i, double u, double* value, double* slope) const;
   int u_offset_;
   std::vector<Bound> bounds_;
+  Lanes4 lanes_{};
   InputBoundSettings s_;
 };
 

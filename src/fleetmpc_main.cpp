@@ -254,7 +254,7 @@ void addRunCommands(CLI::App& app, int& exit_code) {
     }
     if (a.json) {
       nlohmann::ordered_json j;
-      j["vector_exp"] = logisticBatchIsVectorised();  // the pair terms' batched exponentials
+      j["vector_math"] = batchMathIsVectorised();  // batched exp and trig (libmvec)
       j["runs"] = runs;
       std::cout << j.dump() << std::endl;
     }

@@ -6,6 +6,7 @@
 #include <random>
 #include <vector>
 
+#include "fleetmpc/core/batch_math.hpp"
 #include "fleetmpc/core/cost_terms.hpp"
 #include "fleetmpc/core/ocp.hpp"
 #include "fleetmpc/core/saturated_input_model.hpp"
@@ -340,6 +341,69 @@ TEST(LogisticBatch, EqualsTheScalarLogisticAndDoesNotDependOnTheLane) {
     logisticBatch(&s[k], &one, &one_m, 1);
     EXPECT_EQ(one, sigma[k]);
     EXPECT_EQ(one_m, one_minus[k]);
+  }
+}
+
+}  // namespace
+}  // namespace fleetmpc
+
+namespace fleetmpc {
+namespace {
+
+TEST(SinCosBatch, EqualsTheScalarFunctionsAndDoesNotDependOnTheLane) {
+  // Given yaw angles over several turns, an odd count
+  std::vector<double> a;
+  for (double v = -12.0; v <= 12.0; v += 0.0137) a.push_back(v);
+  if (a.size() % 4 == 0) a.push_back(0.5);
+  const int n = static_cast<int>(a.size());
+  ASSERT_NE(n % 4, 0);
+  std::vector<double> s(n), c(n), s1(n), c1(n);
+  // When their sines and cosines are computed as one batch, and shifted by one
+  sinCosBatch(a.data(), s.data(), c.data(), n);
+  sinCosBatch(a.data() + 1, s1.data(), c1.data(), n - 1);
+  // Then they equal std::sin and std::cos to a few ulp, and a value does not depend on its lane
+  for (int k = 0; k < n; ++k) {
+    EXPECT_NEAR(s[k], std::sin(a[k]), 1e-15) << a[k];
+    EXPECT_NEAR(c[k], std::cos(a[k]), 1e-15) << a[k];
+    if (k >= 1) {
+      EXPECT_EQ(s1[k - 1], s[k]);
+      EXPECT_EQ(c1[k - 1], c[k]);
+    }
+  }
+}
+
+TEST(OptimalControlProblem, BatchedYawTrigOfSeveralDronesEqualsEachModelAlone) {
+  // Given three drones (one with saturated inputs) and an obstacle block between them: the
+  // problem computes the drones' yaw trigonometry for the stage at once
+  OptimalControlProblem problem;
+  const auto drone = std::make_shared<VelocityDroneModel>();
+  const auto saturated = std::make_shared<SaturatedInputModel>(drone, -Vec4::Ones(), Vec4::Ones());
+  problem.addBlock(drone);
+  problem.addBlock(std::make_shared<ConstantVelocityPoint>());
+  problem.addBlock(saturated);
+  problem.addBlock(drone);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> uni(-4.0, 4.0);
+  Vec x(problem.nx()), u(problem.nu());
+  for (Eigen::Index i = 0; i < x.size(); ++i) x[i] = uni(rng);
+  for (Eigen::Index i = 0; i < u.size(); ++i) u[i] = 0.3 * uni(rng);
+  std::vector<double> cache(problem.cacheSize(), kNaN);
+  Vec dx(problem.nx());
+  // When the stacked dynamics run with a cache
+  problem.dynamics(x, u, dx, cache.data());
+  // Then each block's rate is its model's own (to the vector trig's few ulp), and each drone's
+  // cache holds cos and sin of its yaw
+  for (const auto& b : problem.blocks()) {
+    SCOPED_TRACE(b.model->name());
+    const int nx = b.model->nx(), nu = b.model->nu();
+    Vec alone(nx);
+    b.model->f(x.segment(b.x_offset, nx), u.segment(b.u_offset, nu), alone);
+    for (int k = 0; k < nx; ++k) EXPECT_NEAR(dx[b.x_offset + k], alone[k], 1e-14);
+    if (b.model->yawTrigInCache()) {
+      const double yaw = x[b.x_offset + b.model->yawIndex()];
+      EXPECT_NEAR(cache[b.cache_offset], std::cos(yaw), 1e-15);
+      EXPECT_NEAR(cache[b.cache_offset + 1], std::sin(yaw), 1e-15);
+    }
   }
 }
 

@@ -1,9 +1,13 @@
-#include "fleetmpc/core/cost_terms.hpp"
+#include "fleetmpc/core/batch_math.hpp"
+
+#include <cmath>
 
 #if FLEETMPC_HAVE_LIBMVEC && defined(__AVX2__)
 #include <immintrin.h>
 // glibc's vector exp (libmvec), 4 lanes with AVX2: the vector ABI name of exp for __m256d.
 extern "C" __m256d _ZGVdN4v_exp(__m256d x);
+extern "C" __m256d _ZGVdN4v_sin(__m256d x);
+extern "C" __m256d _ZGVdN4v_cos(__m256d x);
 #define FLEETMPC_LOGISTIC_AVX2 1
 #endif
 
@@ -41,7 +45,27 @@ void logisticBatch(const double* s, double* sigma, double* one_minus, int n) {
   }
 }
 
-bool logisticBatchIsVectorised() {
+void sinCosBatch(const double* angle, double* s, double* c, int n) {
+  int k = 0;
+  for (; k + 4 <= n; k += 4) {
+    const __m256d a = _mm256_loadu_pd(angle + k);
+    _mm256_storeu_pd(s + k, _ZGVdN4v_sin(a));
+    _mm256_storeu_pd(c + k, _ZGVdN4v_cos(a));
+  }
+  if (k < n) {
+    double ap[4] = {0.0, 0.0, 0.0, 0.0}, sp[4], cp[4];
+    for (int i = k; i < n; ++i) ap[i - k] = angle[i];
+    const __m256d a = _mm256_loadu_pd(ap);
+    _mm256_storeu_pd(sp, _ZGVdN4v_sin(a));
+    _mm256_storeu_pd(cp, _ZGVdN4v_cos(a));
+    for (int i = k; i < n; ++i) {
+      s[i] = sp[i - k];
+      c[i] = cp[i - k];
+    }
+  }
+}
+
+bool batchMathIsVectorised() {
   return true;
 }
 
@@ -56,7 +80,14 @@ void logisticBatch(const double* s, double* sigma, double* one_minus, int n) {
   }
 }
 
-bool logisticBatchIsVectorised() {
+void sinCosBatch(const double* angle, double* s, double* c, int n) {
+  for (int k = 0; k < n; ++k) {
+    s[k] = std::sin(angle[k]);
+    c[k] = std::cos(angle[k]);
+  }
+}
+
+bool batchMathIsVectorised() {
   return false;
 }
 

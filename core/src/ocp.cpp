@@ -8,7 +8,13 @@ namespace fleetmpc {
 
 int OptimalControlProblem::addBlock(DynamicsModelPtr model) {
   if (!model) throw std::invalid_argument("OptimalControlProblem::addBlock: null model");
-  blocks_.push_back({model, nx_, nu_, cache_size_});
+  const bool yaw_trig =
+      model->yawTrigInCache() && model->yawIndex() >= 0 && model->cacheSize() >= 2;
+  if (yaw_trig) {
+    trig_x_.push_back(nx_ + model->yawIndex());
+    trig_cache_.push_back(cache_size_);
+  }
+  blocks_.push_back({model, nx_, nu_, cache_size_, yaw_trig});
   nx_ += model->nx();
   nu_ += model->nu();
   cache_size_ += model->cacheSize();
@@ -22,9 +28,41 @@ void OptimalControlProblem::addCost(CostTermPtr cost) {
 
 void OptimalControlProblem::dynamicsKernel(const double* x, const double* u, double* dx,
                                            double* cache) const {
+  if (cache && trig_x_.size() >= 2) {
+    dynamicsWithBatchedYawTrig(x, u, dx, cache);
+    return;
+  }
   for (const Block& b : blocks_) {
     b.model->fKernel(x + b.x_offset, u + b.u_offset, dx + b.x_offset,
                      cache ? cache + b.cache_offset : nullptr);
+  }
+}
+
+// Several drones: their yaws' cos and sin for the whole stage in vector calls (four per call
+// with libmvec), into each block's cache, where each model reads them. Not inlined: its stack
+// arrays would make the single-drone path above pay for an aligned frame.
+__attribute__((noinline)) void OptimalControlProblem::dynamicsWithBatchedYawTrig(
+    const double* x, const double* u, double* dx, double* cache) const {
+  const int n_trig = static_cast<int>(trig_x_.size());
+  constexpr int kChunk = 64;
+  double angle[kChunk], s[kChunk], c[kChunk];
+  for (int k0 = 0; k0 < n_trig; k0 += kChunk) {
+    const int n = std::min(kChunk, n_trig - k0);
+    for (int k = 0; k < n; ++k) angle[k] = x[trig_x_[k0 + k]];
+    sinCosBatch(angle, s, c, n);
+    for (int k = 0; k < n; ++k) {
+      double* t = cache + trig_cache_[k0 + k];
+      t[0] = c[k];
+      t[1] = s[k];
+    }
+  }
+  for (const Block& b : blocks_) {
+    double* bc = cache + b.cache_offset;
+    if (b.yaw_trig) {
+      b.model->fKernelWithYawTrig(x + b.x_offset, u + b.u_offset, dx + b.x_offset, bc);
+    } else {
+      b.model->fKernel(x + b.x_offset, u + b.u_offset, dx + b.x_offset, bc);
+    }
   }
 }
 

@@ -52,6 +52,13 @@ void SaturatedInputModel::fKernel(const double* x, const double* w, double* dx,
   inner_->fKernel(x, u, dx, cache);
 }
 
+void SaturatedInputModel::fKernelWithYawTrig(const double* x, const double* w, double* dx,
+                                             double* cache) const {
+  double u[kMaxInputs];
+  for (int i = 0; i < nu(); ++i) u[i] = sat_[i].value(w[i]);
+  inner_->fKernelWithYawTrig(x, u, dx, cache);
+}
+
 void SaturatedInputModel::vjpKernel(const double* x, const double* w, const double* lambda,
                                     double* hx, double* hw, const double* cache) const {
   double u[kMaxInputs], hu[kMaxInputs];

@@ -28,6 +28,16 @@ void VelocityDroneModel::fKernel(const double* x, const double* u, double* dx,
     cache[0] = c;
     cache[1] = s;
   }
+  evaluate(x, u, c, s, dx);
+}
+
+void VelocityDroneModel::fKernelWithYawTrig(const double* x, const double* u, double* dx,
+                                            double* cache) const {
+  evaluate(x, u, cache[0], cache[1], dx);
+}
+
+inline void VelocityDroneModel::evaluate(const double* x, const double* u, double c, double s,
+                                         double* dx) const {
   dx[kX] = x[kVx] * c - x[kVy] * s;
   dx[kY] = x[kVx] * s + x[kVy] * c;
   dx[kZ] = p_.a_z * x[kZ] + p_.b_z * u[kUz];

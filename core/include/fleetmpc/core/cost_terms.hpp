@@ -4,6 +4,7 @@
 #include <string>
 #include <vector>
 
+#include "fleetmpc/core/batch_math.hpp"
 #include "fleetmpc/core/types.hpp"
 
 namespace fleetmpc {
@@ -142,15 +143,6 @@ inline void logisticOfSquaredDistance(double a, double d, double r2, double* sig
   *sigma = s >= 0.0 ? inv : z * inv;
   *one_minus = s >= 0.0 ? z * inv : inv;
 }
-
-/// logisticOfSquaredDistance for n points at once, from their exponents s_k = a (d^2 - r2_k):
-/// sigma_k = 1 / (1 + exp(-s_k)) and 1 - sigma_k. Terms with many sigmoids per stage (the pairs of
-/// a fleet) call it on a batch: in an AVX2 build with glibc's libmvec, four exponentials per call
-/// of its vector exp (within 4 ulp of std::exp; the exponential was 40 % of a pair's cost), else
-/// std::exp one by one. A value does not depend on its position in the batch.
-void logisticBatch(const double* s, double* sigma, double* one_minus, int n);
-/// Whether logisticBatch() uses the vector exp in this build.
-bool logisticBatchIsVectorised();
 
 /// Value of the sigmoid of eq. (13) at squared distance r2, and its derivative with respect to r2.
 /// Inline: it sits in the innermost loop of every avoidance term.

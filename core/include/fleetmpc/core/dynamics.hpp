@@ -30,6 +30,15 @@ class DynamicsModel {
   /// dx = f(x, u): x and dx nx doubles, u nu doubles. `cache`: cacheSize() doubles to fill, or
   /// null.
   virtual void fKernel(const double* x, const double* u, double* dx, double* cache) const = 0;
+  /// True if the model's cache starts with cos and sin of its yaw (x[yawIndex()]) and
+  /// fKernelWithYawTrig() reads them from there: a problem with several such blocks then
+  /// computes the trigonometry of a whole stage at once (sinCosBatch).
+  virtual bool yawTrigInCache() const { return false; }
+  /// fKernel() with cache[0] = cos(yaw), cache[1] = sin(yaw) already filled (yawTrigInCache()).
+  virtual void fKernelWithYawTrig(const double* x, const double* u, double* dx,
+                                  double* cache) const {
+    fKernel(x, u, dx, cache);
+  }
   /// hx = f_x(x, u)' lambda and hu = f_u(x, u)' lambda (vector-Jacobian products for the
   /// costate): every entry of the block's hx and hu is written, so that the Hamiltonian's
   /// gradient starts from them and the cost terms add to it (no zero fill per stage).

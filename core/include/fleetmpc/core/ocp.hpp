@@ -17,6 +17,7 @@ class OptimalControlProblem {
     int x_offset;
     int u_offset;
     int cache_offset;  ///< into a stage's model cache (DynamicsModel::cacheSize)
+    bool yaw_trig;     ///< DynamicsModel::yawTrigInCache()
   };
 
   /// Appends a block; returns its index. Its offsets are the current nx(), nu().
@@ -55,11 +56,16 @@ class OptimalControlProblem {
   void dynamicsJacobians(ConstVecRef x, ConstVecRef u, MatRef fx, MatRef fu) const;
 
  private:
+  void dynamicsWithBatchedYawTrig(const double* x, const double* u, double* dx,
+                                  double* cache) const;
   std::vector<Block> blocks_;
   std::vector<CostTermPtr> costs_;
   int nx_ = 0;
   int nu_ = 0;
   int cache_size_ = 0;
+  /// Blocks whose yaw trigonometry the problem computes for them when a stage has several:
+  /// the yaw's index in the stacked x and where its (cos, sin) go in a stage's cache.
+  std::vector<int> trig_x_, trig_cache_;
 };
 
 }  // namespace fleetmpc

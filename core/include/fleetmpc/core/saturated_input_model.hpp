@@ -29,6 +29,9 @@ class SaturatedInputModel final : public DynamicsModel {
   int yawIndex() const override { return inner_->yawIndex(); }
   int cacheSize() const override { return inner_->cacheSize(); }
   void fKernel(const double* x, const double* w, double* dx, double* cache) const override;
+  bool yawTrigInCache() const override { return inner_->yawTrigInCache(); }
+  void fKernelWithYawTrig(const double* x, const double* w, double* dx,
+                          double* cache) const override;
   void vjpKernel(const double* x, const double* w, const double* lambda, double* hx, double* hw,
                  const double* cache) const override;
   void jacobians(ConstVecRef x, ConstVecRef w, MatRef fx, MatRef fw) const override;

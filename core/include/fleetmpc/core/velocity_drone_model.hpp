@@ -34,11 +34,15 @@ class VelocityDroneModel final : public DynamicsModel {
   int yawIndex() const override { return kPsi; }
   int cacheSize() const override { return 2; }  // cos(psi), sin(psi)
   void fKernel(const double* x, const double* u, double* dx, double* cache) const override;
+  bool yawTrigInCache() const override { return true; }
+  void fKernelWithYawTrig(const double* x, const double* u, double* dx,
+                          double* cache) const override;
   void vjpKernel(const double* x, const double* u, const double* lambda, double* hx, double* hu,
                  const double* cache) const override;
   void jacobians(ConstVecRef x, ConstVecRef u, MatRef fx, MatRef fu) const override;
 
  private:
+  void evaluate(const double* x, const double* u, double c, double s, double* dx) const;
   VelocityDroneParams p_;
 };
 

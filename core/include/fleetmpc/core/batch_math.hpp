@@ -1,0 +1,21 @@
+#pragma once
+/// Elementwise math over short arrays for the hot loops: in an x86-64-v3 (AVX2) build with
+/// glibc's vector math library (libmvec), four lanes per call of its vector functions (within
+/// 4 ulp of the scalar ones), else the scalar <cmath> functions one by one. A value never depends
+/// on its position in the array (tails go through the same vector call).
+
+namespace fleetmpc {
+
+/// The logistic factor of eq. (13) for n points from their exponents s_k = a (d^2 - r2_k):
+/// sigma_k = 1 / (1 + exp(-s_k)) and one_minus_k = 1 - sigma_k, without overflow on either side
+/// (logisticOfSquaredDistance for a batch; the exponential was 40 % of a fleet pair's cost).
+void logisticBatch(const double* s, double* sigma, double* one_minus, int n);
+
+/// s_k = sin(angle_k), c_k = cos(angle_k) for n angles (the yaw rotations of a fleet's drones at
+/// one stage; glibc's scalar sincos cost about 100 instructions per drone and stage).
+void sinCosBatch(const double* angle, double* s, double* c, int n);
+
+/// Whether the two above use libmvec in this build.
+bool batchMathIsVectorised();
+
+}  // namespace fleetmpc

@@ -303,11 +303,6 @@ TEST(Validation, SettersAndConstructorsNameTheFieldAndAcceptValidInput) {
   EXPECT_THROW(InputBoundCost(0, Vec4::Constant(1), Vec4::Constant(-1)), std::invalid_argument);
 }
 
-}  // namespace
-}  // namespace fleetmpc
-
-namespace fleetmpc {
-namespace {
 
 TEST(LogisticBatch, EqualsTheScalarLogisticAndDoesNotDependOnTheLane) {
   // Given exponents from deep inside (s = a (d^2 - r2) large) to far away (very negative),
@@ -344,11 +339,6 @@ TEST(LogisticBatch, EqualsTheScalarLogisticAndDoesNotDependOnTheLane) {
   }
 }
 
-}  // namespace
-}  // namespace fleetmpc
-
-namespace fleetmpc {
-namespace {
 
 TEST(SinCosBatch, EqualsTheScalarFunctionsAndDoesNotDependOnTheLane) {
   // Given yaw angles over several turns, an odd count

@@ -41,28 +41,32 @@ SaturatedInputModel::SaturatedInputModel(DynamicsModelPtr inner, const Vec& umin
   }
 }
 
-void SaturatedInputModel::applyToInputs(ConstVecRef w, VecRef u) const {
+void SaturatedInputModel::saturate(const double* w, double* u) const {
   for (int i = 0; i < nu(); ++i) u[i] = sat_[i].value(w[i]);
+}
+
+void SaturatedInputModel::applyToInputs(ConstVecRef w, VecRef u) const {
+  saturate(w.data(), u.data());
 }
 
 void SaturatedInputModel::fKernel(const double* x, const double* w, double* dx,
                                   double* cache) const {
   double u[kMaxInputs];  // fixed storage, no heap
-  for (int i = 0; i < nu(); ++i) u[i] = sat_[i].value(w[i]);
+  saturate(w, u);
   inner_->fKernel(x, u, dx, cache);
 }
 
 void SaturatedInputModel::fKernelWithYawTrig(const double* x, const double* w, double* dx,
                                              double* cache) const {
   double u[kMaxInputs];
-  for (int i = 0; i < nu(); ++i) u[i] = sat_[i].value(w[i]);
+  saturate(w, u);
   inner_->fKernelWithYawTrig(x, u, dx, cache);
 }
 
 void SaturatedInputModel::vjpKernel(const double* x, const double* w, const double* lambda,
                                     double* hx, double* hw, const double* cache) const {
   double u[kMaxInputs], hu[kMaxInputs];
-  for (int i = 0; i < nu(); ++i) u[i] = sat_[i].value(w[i]);
+  saturate(w, u);
   inner_->vjpKernel(x, u, lambda, hx, hu, cache);
   for (int i = 0; i < nu(); ++i) hw[i] = sat_[i].slope(w[i]) * hu[i];  // chain rule through s
 }

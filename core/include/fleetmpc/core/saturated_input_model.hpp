@@ -41,6 +41,7 @@ class SaturatedInputModel final : public DynamicsModel {
 
  private:
   static constexpr int kMaxInputs = 16;
+  void saturate(const double* w, double* u) const;  ///< u = s(w), nu() doubles each
   DynamicsModelPtr inner_;
   std::vector<SmoothSaturation> sat_;
 };

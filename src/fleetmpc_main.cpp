@@ -11,6 +11,7 @@
 #include <optional>
 
 #include "commands.hpp"
+#include "fleetmpc/core/batch_math.hpp"
 #include "fleetmpc/fleet/arena.hpp"
 #include "fleetmpc/fleet/runner.hpp"
 #include "fleetmpc/fleet/scenario.hpp"

@@ -15,34 +15,13 @@ echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -
 out=$(mktemp)
 for s in paper_square paper_avoidance paper_avoidance_moving safe_avoidance; do
   for _ in $(seq "$repeat"); do
-    for tol in scenario 0; do
+    for variant in "default" "fixed kmax"; do
       args=()
-      [[ $tol == scenario ]] || args=(--gmres-tolerance "$tol")
+      [[ $variant == default ]] || args=(--gmres-tolerance 0)
       j=$("$cli" bench "config/$s.yaml" --updates "$updates" "${args[@]}" --json)
-      printf '%s\t%s\n' "$tol" "$j" >> "$out"
+      printf '%s\t%s\t%s\n' "$s" "$variant" "$j" >> "$out"
     done
   done
 done
-/usr/bin/python3 - "$out" <<'PY'
-import collections, json, statistics, sys
-rows = collections.OrderedDict()
-for line in open(sys.argv[1]):
-    mode, j = line.rstrip("\n").split("\t", 1)
-    r = json.loads(j)
-    rows.setdefault(r["scenario"], {}).setdefault(mode, []).append(r)
-print("%-24s %-22s %9s %9s %9s %6s   ratio" % ("scenario", "GMRES", "median", "p99", "max", "iters"))
-for name, modes in rows.items():
-    med = {}
-    for mode in ("scenario", "0"):
-        rs = modes[mode]
-        med[mode] = statistics.median(r["solve_us"]["median"] for r in rs)
-        p99 = statistics.median(r["solve_us"]["p99"] for r in rs)
-        mx = max(r["solve_us"]["max"] for r in rs)
-        it = statistics.median(r["gmres_iterations"]["median"] for r in rs)
-        label = "tolerance %g" % rs[0]["gmres_tolerance"] if mode == "scenario" else "kmax (tolerance 0)"
-        print("%-24s %-22s %6.2f us %6.2f us %6.1f us %6.0f" % (name, label, med[mode], p99, mx, it),
-              end="")
-        print("   %.2f" % (med["scenario"] / med["0"]) if mode == "0" else "")
-print("(%d runs of each over the scenario's length, alternating)" % len(rs))
-PY
+/usr/bin/python3 tools/side_by_side.py "$out" --baseline "fixed kmax" --case-title scenario
 rm -f "$out"

@@ -25,21 +25,5 @@ for c in "${cases[@]}"; do
     done
   done
 done
-/usr/bin/python3 - "$out" <<'PY'
-import json, statistics, sys
-rows = {}
-for line in open(sys.argv[1]):
-    case, build, j = line.rstrip("\n").split("\t")
-    j = json.loads(j)
-    # circles: the pruning-on run of `bench --drones M`
-    r = next(x for x in j["runs"] if x["pruning"]) if "runs" in j else j
-    rows.setdefault((case, build), []).append((r["solve_us"]["median"], r["solve_us"]["p99"]))
-print("%-36s %-14s %10s %10s %8s" % ("case", "build", "median_us", "p99_us", "ratio"))
-for case in dict.fromkeys(c for c, _ in rows):
-    med = {b: statistics.median(m for m, _ in rows[(case, b)]) for b in ("build", "build-default")}
-    for b in ("build", "build-default"):
-        p99 = statistics.median(p for _, p in rows[(case, b)])
-        ratio = "%.2f" % (med[b] / med["build-default"])
-        print("%-36s %-14s %10.1f %10.1f %8s" % (case, b, med[b], p99, ratio))
-PY
+/usr/bin/python3 tools/side_by_side.py "$out" --baseline build-default
 rm -f "$out"

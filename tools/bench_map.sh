@@ -22,19 +22,5 @@ for s in "${@:-paper_avoidance_map factory_map}"; do
     done
   done
 done
-/usr/bin/python3 - "$out" <<'PY'
-import json, statistics, sys
-rows = {}
-for line in open(sys.argv[1]):
-    name, flag, j = line.rstrip("\n").split("\t")
-    t = json.loads(j)["solve_us"]
-    rows.setdefault((name, flag), []).append((t["median"], t["p99"]))
-print("%-22s %-8s %10s %10s %8s" % ("scenario", "run", "median_us", "p99_us", "ratio"))
-for name in dict.fromkeys(n for n, _ in rows):
-    base = statistics.median(m for m, _ in rows[(name, "--no-map")])
-    for flag in ("map", "--no-map"):
-        med = statistics.median(m for m, _ in rows[(name, flag)])
-        p99 = statistics.median(p for _, p in rows[(name, flag)])
-        print("%-22s %-8s %10.1f %10.1f %8.2f" % (name, flag, med, p99, med / base))
-PY
+/usr/bin/python3 tools/side_by_side.py "$out" --baseline=--no-map --case-title scenario
 rm -f "$out"

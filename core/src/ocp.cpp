@@ -1,5 +1,7 @@
 #include "fleetmpc/core/ocp.hpp"
 
+#include "fleetmpc/core/batch_math.hpp"
+
 #include <algorithm>
 #include <stdexcept>
 #include <string>

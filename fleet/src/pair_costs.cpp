@@ -1,5 +1,7 @@
 #include "fleetmpc/fleet/pair_costs.hpp"
 
+#include "fleetmpc/core/batch_math.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>

@@ -4,7 +4,6 @@
 #include <string>
 #include <vector>
 
-#include "fleetmpc/core/batch_math.hpp"
 #include "fleetmpc/core/types.hpp"
 
 namespace fleetmpc {

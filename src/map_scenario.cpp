@@ -2,8 +2,8 @@
 
 #include <yaml-cpp/yaml.h>
 
-#include <cmath>
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -163,8 +163,10 @@ void addMapToRun(const ScenarioMap& m, RunOptions* options) {
   const auto field = m.field;
   const auto map = m.map;
   const SigmoidParams sigmoid = m.sigmoid;
-  options->drone_costs.push_back([field, sigmoid](int x_offset) -> CostTermPtr {
-    return std::make_shared<MapAvoidanceCost>(x_offset, field, sigmoid);
+  // One term over all drones: their field queries and exponentials go four at a time.
+  options->drone_costs.push_back([field, sigmoid](const std::vector<int>& drone_x_offsets) {
+    return std::vector<CostTermPtr>{
+        std::make_shared<MapAvoidanceCost>(drone_x_offsets, field, sigmoid)};
   });
   options->probes.push_back({"min_map_distance_m",
                              [field](const Vec3& p) { return field->distance(p); },

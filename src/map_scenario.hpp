@@ -1,7 +1,7 @@
 #pragma once
 // A scenario's `map:` section: static obstacles from an OctoMap map (mapping/) wired into the
-// fleet run (fleet/) as one MapAvoidanceCost per drone and two per-drone probes. This is the one
-// place that knows both layers; neither knows the other.
+// fleet run (fleet/) as one MapAvoidanceCost over all drones and two per-drone probes. This is the
+// one place that knows both layers; neither knows the other.
 #include <memory>
 #include <optional>
 #include <string>

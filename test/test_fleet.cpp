@@ -426,8 +426,9 @@ TEST(Fleet, ExtraDroneCostsAndProbesPlugIntoTheRun) {
   RunOptions opt;
   opt.updates = 150;
   const RunResult a = runScenario(with_obstacle, opt);
-  opt.drone_costs.push_back(
-      [o](int x_offset) { return SigmoidAvoidanceCost::toPoint(x_offset, o.position, o.sigmoid); });
+  opt.drone_costs.push_back(eachDrone([o](int x_offset) {
+    return SigmoidAvoidanceCost::toPoint(x_offset, o.position, o.sigmoid);
+  }));
   opt.probes.push_back({"min_point_distance_m",
                         [o](const Vec3& p) { return (p - o.position).norm(); },
                         PositionProbe::Reduce::kMin});

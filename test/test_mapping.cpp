@@ -7,6 +7,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <cstdio>
@@ -583,6 +584,48 @@ TEST(DistanceField, NonFiniteQueryGivesNaNNotACrash) {
   EXPECT_TRUE(std::isnan(f.distanceAndGradient(Vec3(0, NAN, 1), &g)));
 }
 
+TEST(DistanceField, BatchQueryEqualsTheScalarOnePointByPoint) {
+  // Given points inside the volume, a few outside it and a NaN, in batches of every length 1..11
+  // (so groups of four, short last groups, and groups that mix inside and outside points)
+  const OccupancyMap m = OccupancyMap::load(kMaps + "/power_plant.bt");
+  DistanceFieldSettings s;
+  s.arena = Box3{Vec3(0, -20, 0), Vec3(20, 0, 15)};
+  const DistanceField f(m, s);
+  std::mt19937 rng(12);
+  Box3 around = f.volume();
+  around.min -= Vec3::Constant(0.5);
+  around.max += Vec3::Constant(0.5);
+  for (int n = 1; n <= 11; ++n) {
+    for (int trial = 0; trial < 20; ++trial) {
+      double x[11], y[11], z[11], d[11], gx[11], gy[11], gz[11];
+      for (int k = 0; k < n; ++k) {
+        const Vec3 p = uniformIn(trial % 2 ? around : f.volume(), rng);
+        x[k] = p.x();
+        y[k] = p.y();
+        z[k] = p.z();
+      }
+      if (trial == 7) y[n / 2] = NAN;
+      std::fill(d, d + 11, -1.0);
+      f.distanceAndGradientBatch(x, y, z, n, d, gx, gy, gz);
+      // Then every point gets what distanceAndGradient gives it (to FMA rounding), NaN for NaN,
+      // and nothing past n is written
+      for (int k = 0; k < n; ++k) {
+        Vec3 g;
+        const double expected = f.distanceAndGradient(Vec3(x[k], y[k], z[k]), &g);
+        if (std::isnan(expected)) {
+          EXPECT_TRUE(std::isnan(d[k]));
+          continue;
+        }
+        EXPECT_NEAR(d[k], expected, 1e-12) << "point " << k << " of " << n;
+        EXPECT_NEAR(gx[k], g.x(), 1e-10);
+        EXPECT_NEAR(gy[k], g.y(), 1e-10);
+        EXPECT_NEAR(gz[k], g.z(), 1e-10);
+      }
+      for (int k = n; k < 11; ++k) EXPECT_EQ(d[k], -1.0);
+    }
+  }
+}
+
 TEST(DistanceField, MadePillarGivesTheAnalyticDistanceToItsSurface) {
   // Given a made pillar of radius 0.3 m on (0, 0), 0.05 m voxels, unknown space free
   const MapSpec spec = pillarSpec(0.05);
@@ -666,20 +709,76 @@ TEST(MapAvoidanceCost, ValueAndGradientMatchCentralDifferences) {
   EXPECT_GT(checked, 80);
 }
 
+TEST(MapAvoidanceCost, FleetTermIsTheSumOfTheDronesTerms) {
+  // Given 9 drones (two groups of four and one more) of a stacked state near the made pillar,
+  // some beyond the cut-off, one term over all of them and one term per drone
+  const OccupancyMap m = makeMap(pillarSpec(0.05), "pillar");
+  DistanceFieldSettings free_outside;
+  free_outside.unknown = UnknownSpace::kFree;  // only the pillar is an obstacle
+  const auto field = std::make_shared<const DistanceField>(m, free_outside);
+  SigmoidParams sharp;  // cut off at 1.28 m
+  sharp.a = 20;
+  sharp.d = 0.5;
+  constexpr int kDrones = 9, kNx = 6 * kDrones;
+  std::vector<int> offsets;
+  for (int i = 0; i < kDrones; ++i) offsets.push_back(6 * i);
+  std::reverse(offsets.begin(), offsets.end());  // any order of blocks
+  const MapAvoidanceCost fleet(offsets, field, sharp);
+  std::mt19937 rng(5);
+  const Vec u = Vec::Zero(4 * kDrones);
+  for (int trial = 0; trial < 30; ++trial) {
+    Vec x = Vec::Random(kNx);
+    for (int i = 0; i < kDrones; ++i) {
+      x.segment<3>(6 * i) = uniformIn(Box3{Vec3(-1.9, -1.9, 0.2), Vec3(1.9, 1.9, 1.8)}, rng);
+    }
+    x.segment<3>(0) = Vec3(1.5, 1.5, 1.0);  // 1.8 m from the pillar's surface: past the cut-off
+    // Then value and gradient are the sums of the single-drone terms'
+    double sum = 0.0;
+    Vec expected = Vec::Zero(kNx), gu = Vec::Zero(4 * kDrones);
+    for (int off : offsets) {
+      const MapAvoidanceCost one(off, field, sharp);
+      sum += one.value(0, x, u);
+      one.addGradient(0, x, u, expected, gu);
+    }
+    EXPECT_NEAR(fleet.value(0, x, u), sum, 1e-12 * std::max(1.0, sum));
+    Vec g = Vec::Zero(kNx);
+    fleet.addGradient(0, x, u, g, gu);
+    EXPECT_EQ(gu.norm(), 0.0);
+    EXPECT_LT((g - expected).lpNorm<Eigen::Infinity>(), 1e-9 * std::max(1.0, expected.norm()))
+        << "trial " << trial;
+    EXPECT_EQ(g.segment<3>(0).norm(), 0.0);  // the drone past the cut-off
+    // And the gradient matches central differences of the fleet term's value
+    for (int i = 0; i < kNx; i += 5) {
+      Vec xp = x, xm = x;
+      xp[i] += 1e-6;
+      xm[i] -= 1e-6;
+      const double numeric = (fleet.value(0, xp, u) - fleet.value(0, xm, u)) / 2e-6;
+      EXPECT_NEAR(g[i], numeric, 1e-5 * std::max(1.0, std::abs(numeric))) << "entry " << i;
+    }
+  }
+  EXPECT_THROW(MapAvoidanceCost(std::vector<int>{}, field, SigmoidParams{}), std::invalid_argument);
+  EXPECT_THROW(MapAvoidanceCost(std::vector<int>{0, -6}, field, SigmoidParams{}),
+               std::invalid_argument);
+  EXPECT_NO_THROW(fleet.checkSizes(6 * (kDrones - 1) + 3, 4 * kDrones));  // the last position
+  EXPECT_THROW(fleet.checkSizes(6 * (kDrones - 1) + 2, 4 * kDrones), std::invalid_argument);
+}
+
 TEST(MapAvoidanceCost, DoesNotAllocate) {
   if (!fleetmpc::test_support::kAllocationsCounted)
     GTEST_SKIP() << "allocations are not counted under ASan";
   const OccupancyMap m = makeMap(pillarSpec(0.1), "pillar");
   const auto field = std::make_shared<const DistanceField>(m);
   const MapAvoidanceCost cost(0, field, SigmoidParams{});
-  Vec x = Vec::Zero(6), u = Vec::Zero(4), gx = Vec::Zero(6), gu = Vec::Zero(4);
-  x << 0.7, 0.2, 1.0, 0, 0, 0;
+  const MapAvoidanceCost fleet(std::vector<int>{0, 6, 12, 18, 24}, field, SigmoidParams{});
+  Vec x = Vec::Zero(30), u = Vec::Zero(20), gx = Vec::Zero(30), gu = Vec::Zero(20);
+  for (int i = 0; i < 5; ++i) x.segment<3>(6 * i) = Vec3(0.7, 0.2 - 0.3 * i, 1.0);
   const long before = g_allocations.load();
   double sum = 0;
   for (int i = 0; i < 100; ++i) {
     x[0] += 0.01;
-    sum += cost.value(0, x, u);
+    sum += cost.value(0, x, u) + fleet.value(0, x, u);
     cost.addGradient(0, x, u, gx, gu);
+    fleet.addGradient(0, x, u, gx, gu);
   }
   EXPECT_EQ(g_allocations.load() - before, 0);
   EXPECT_GT(sum, 0.0);

@@ -8,6 +8,7 @@
 #include "clients.hpp"
 #include "commands.hpp"
 #include "dynamic_fleet.hpp"
+#include "fleetmpc/mapping/map_avoidance_cost.hpp"
 #include "sample_validation.hpp"
 #include "service_config.hpp"
 
@@ -142,11 +143,14 @@ TEST(ServiceConfig, AMapIsReadFromItsFileNeverIgnored) {
   EXPECT_NE(c.map_source.find("factory_shelves.yaml"), std::string::npos) << c.map_source;
   DynamicFleet f(c.scenario, c.drone_costs);
   ASSERT_TRUE(f.setMembers({0, 1}, 0));
-  int map_terms = 0;
+  std::vector<int> mapped;  // the drones' position offsets in the map terms
   for (const CostTermPtr& t : f.controller().problem().costs()) {
-    map_terms += t->name() == "MapAvoidanceCost";
+    if (const auto* m = dynamic_cast<const MapAvoidanceCost*>(t.get())) {
+      mapped.insert(mapped.end(), m->positionOffsets().begin(), m->positionOffsets().end());
+    }
   }
-  EXPECT_EQ(map_terms, 2);
+  const auto& blocks = f.controller().problem().blocks();
+  EXPECT_EQ(mapped, (std::vector<int>{blocks[0].x_offset, blocks[1].x_offset}));
 }
 
 TEST(ServiceConfig, ScenarioErrorsStillReported) {

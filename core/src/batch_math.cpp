@@ -29,19 +29,22 @@ inline void logistic4(__m256d s, double* sigma, double* one_minus) {
   _mm256_storeu_pd(one_minus, _mm256_blendv_pd(inv, zinv, nonneg));
 }
 
+// The first `lanes` (1..3) of four lanes: a tail's load and store mask (masked-off lanes load 0).
+inline __m256i tailMask(int lanes) {
+  return _mm256_cmpgt_epi64(_mm256_set1_epi64x(lanes), _mm256_setr_epi64x(0, 1, 2, 3));
+}
+
 }  // namespace
 
 void logisticBatch(const double* s, double* sigma, double* one_minus, int n) {
   int k = 0;
   for (; k + 4 <= n; k += 4) logistic4(_mm256_loadu_pd(s + k), sigma + k, one_minus + k);
   if (k < n) {  // the tail through the same vector exp, so a value never depends on its lane
-    double sp[4] = {0.0, 0.0, 0.0, 0.0}, gp[4], op[4];
-    for (int i = k; i < n; ++i) sp[i - k] = s[i];
-    logistic4(_mm256_loadu_pd(sp), gp, op);
-    for (int i = k; i < n; ++i) {
-      sigma[i] = gp[i - k];
-      one_minus[i] = op[i - k];
-    }
+    const __m256i mask = tailMask(n - k);
+    alignas(32) double gp[4], op[4];
+    logistic4(_mm256_maskload_pd(s + k, mask), gp, op);
+    _mm256_maskstore_pd(sigma + k, mask, _mm256_load_pd(gp));
+    _mm256_maskstore_pd(one_minus + k, mask, _mm256_load_pd(op));
   }
 }
 
@@ -52,16 +55,11 @@ void sinCosBatch(const double* angle, double* s, double* c, int n) {
     _mm256_storeu_pd(s + k, _ZGVdN4v_sin(a));
     _mm256_storeu_pd(c + k, _ZGVdN4v_cos(a));
   }
-  if (k < n) {
-    double ap[4] = {0.0, 0.0, 0.0, 0.0}, sp[4], cp[4];
-    for (int i = k; i < n; ++i) ap[i - k] = angle[i];
-    const __m256d a = _mm256_loadu_pd(ap);
-    _mm256_storeu_pd(sp, _ZGVdN4v_sin(a));
-    _mm256_storeu_pd(cp, _ZGVdN4v_cos(a));
-    for (int i = k; i < n; ++i) {
-      s[i] = sp[i - k];
-      c[i] = cp[i - k];
-    }
+  if (k < n) {  // masked: no copy loops (GCC made them memcpy calls)
+    const __m256i mask = tailMask(n - k);
+    const __m256d a = _mm256_maskload_pd(angle + k, mask);
+    _mm256_maskstore_pd(s + k, mask, _ZGVdN4v_sin(a));
+    _mm256_maskstore_pd(c + k, mask, _ZGVdN4v_cos(a));
   }
 }
 

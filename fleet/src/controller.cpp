@@ -58,6 +58,14 @@ void FleetController::removeDrone(int id) {
   build();
 }
 
+DroneCostFactory eachDrone(std::function<CostTermPtr(int x_offset)> make) {
+  return [make = std::move(make)](const std::vector<int>& drone_x_offsets) {
+    std::vector<CostTermPtr> terms;
+    for (int off : drone_x_offsets) terms.push_back(make(off));
+    return terms;
+  };
+}
+
 void FleetController::build() {
   // The inputs of the previous problem, to seed the drones that stay.
   std::unique_ptr<CmscgmresSolver> previous = std::move(solver_);
@@ -107,10 +115,16 @@ void FleetController::build() {
       problem_->addCost(SigmoidAvoidanceCost::betweenStates(
           b.x_offset, blocks[obstacle_blocks_[j]].x_offset, obstacles_[j].sigmoid));
     }
+  }
+  if (!specs_.empty()) {
+    std::vector<int> drone_x_offsets;
+    for (int b : drone_blocks_) drone_x_offsets.push_back(blocks[b].x_offset);
     for (const DroneCostFactory& make : drone_costs_) {
-      CostTermPtr term = make(b.x_offset);
-      if (!term) throw std::invalid_argument("FleetController: a drone cost factory returned null");
-      problem_->addCost(std::move(term));
+      for (CostTermPtr& term : make(drone_x_offsets)) {
+        if (!term)
+          throw std::invalid_argument("FleetController: a drone cost factory returned null");
+        problem_->addCost(std::move(term));
+      }
     }
   }
   pair_set_->setAllPairs();  // reserves room for every pair: pruning never allocates

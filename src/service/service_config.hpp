@@ -40,8 +40,8 @@ struct ServiceSettings {
 struct FleetConfig {
   Scenario scenario;
   ServiceSettings service;
-  /// The scenario's map: (loadFleetConfig loads it): one term per drone the manager adds to its
-  /// controller, as `fleetmpc run` does. Empty without a map.
+  /// The scenario's map: (loadFleetConfig loads it): the map term over its drones the manager adds
+  /// to its controller, as `fleetmpc run` does. Empty without a map.
   std::vector<DroneCostFactory> drone_costs;
   std::string map_source;  ///< the map file or spec, for messages; empty without a map
   double controlPeriod() const { return scenario.solver.sampling_period; }

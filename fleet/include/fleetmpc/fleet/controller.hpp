@@ -10,10 +10,15 @@
 
 namespace fleetmpc {
 
-/// Builds an extra stage-cost term for one drone from the offset of its block in the stacked
-/// state. The fleet knows nothing of maps: the layer that does (src/, with mapping/) passes a
-/// factory per extra term, applied to every drone, also to drones that join later.
-using DroneCostFactory = std::function<CostTermPtr(int x_offset)>;
+/// Builds an extra per-drone stage cost for all drones of the problem from the offsets of their
+/// blocks in the stacked state: one term per drone, or one term that sums the cost over them (the
+/// map term, which then evaluates the drones of a stage together). The fleet knows nothing of maps:
+/// the layer that does (src/, with mapping/) passes a factory per extra cost, applied at every
+/// build, so also to drones that join later.
+using DroneCostFactory =
+    std::function<std::vector<CostTermPtr>(const std::vector<int>& drone_x_offsets)>;
+/// A DroneCostFactory of one term per drone from a builder of one drone's term.
+DroneCostFactory eachDrone(std::function<CostTermPtr(int x_offset)> make);
 
 /// What the controller did in one update.
 struct ControlOutput {

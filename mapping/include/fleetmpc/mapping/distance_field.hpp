@@ -76,6 +76,13 @@ class DistanceField {
   /// Distance and its gradient (the gradient of the interpolant, piecewise trilinear). Inline
   /// (below): the map term calls it per drone, stage and GMRES product.
   double distanceAndGradient(const Vec3& p, Vec3* gradient) const;
+  /// distanceAndGradient at n points (coordinates x, y, z; answers d, gx, gy, gz; n entries
+  /// each), point by point the same arithmetic. In an AVX2 build four points at a time on four
+  /// lanes, their 8 x 4 corners fetched by gathers, when all four lie inside volume() (else the
+  /// scalar rule for those four); a last group of fewer than four runs the same way with its last
+  /// point repeated. A fleet's map term asks for all drones of a stage at once.
+  void distanceAndGradientBatch(const double* x, const double* y, const double* z, int n, double* d,
+                                double* gx, double* gy, double* gz) const;
 
   /// Box spanned by the grid nodes; it contains the requested flight volume.
   const Box3& volume() const { return volume_; }
@@ -108,6 +115,8 @@ class DistanceField {
   UnknownSpace unknown_ = UnknownSpace::kOccupied;
   EdtMethod method_ = EdtMethod::kExact;
   std::vector<float> dist_;  ///< node (i, j, k) at i + n_x (j + n_y k)
+  /// Node indices fit the 32-bit lanes of the gathers (always, below 2^31 - 1 nodes).
+  bool int32_index_ = false;
   std::size_t build_cells_ = 0, build_scratch_bytes_ = 0;
   double build_seconds_ = 0.0;
 };

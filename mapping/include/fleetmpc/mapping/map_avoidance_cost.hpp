@@ -3,6 +3,7 @@
 /// occupied voxel, DESIGN.md section 3.
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "fleetmpc/core/cost_terms.hpp"
 #include "fleetmpc/mapping/distance_field.hpp"
@@ -16,14 +17,22 @@ namespace fleetmpc {
 /// still pushes. tolerance in (0, b); 1e-9 matches the pair-pruning bound of DESIGN.md section 3.
 double requiredFieldDistance(const SigmoidParams& params, double tolerance = 1e-9);
 
-/// One term per drone: J = b / (1 + exp(-a (d^2 - dist(p)^2))), p = x[p_offset .. +3), dist from a
-/// shared DistanceField (built once per map). Stage cost only. value/addGradient do not allocate.
+/// The map term of one or several drones: J = sum_i b / (1 + exp(-a (d^2 - dist(p_i)^2))),
+/// p_i = x[p_offsets[i] .. +3), dist from a shared DistanceField (built once per map). A fleet
+/// has one such term over all its drones rather than one per drone, so that the drones of a stage
+/// are evaluated four at a time (DistanceField::distanceAndGradient4, one vector exp). Stage cost
+/// only. value/addGradient do not allocate.
 class MapAvoidanceCost final : public CostTerm {
  public:
-  /// Throws std::invalid_argument if field is null, p_offset < 0, params are invalid, or the
-  /// field's max_distance is below requiredFieldDistance(params) + sqrt(3) * resolution.
-  MapAvoidanceCost(int p_offset, std::shared_ptr<const DistanceField> field,
+  /// Throws std::invalid_argument if field is null, there is no offset or one is < 0, params are
+  /// invalid, or the field's max_distance is below requiredFieldDistance(params) + sqrt(3) *
+  /// resolution.
+  MapAvoidanceCost(std::vector<int> p_offsets, std::shared_ptr<const DistanceField> field,
                    const SigmoidParams& params);
+  /// One drone.
+  MapAvoidanceCost(int p_offset, std::shared_ptr<const DistanceField> field,
+                   const SigmoidParams& params)
+      : MapAvoidanceCost(std::vector<int>{p_offset}, std::move(field), params) {}
   std::string name() const override { return "MapAvoidanceCost"; }
   bool stateOnly() const override { return true; }
   void checkSizes(int nx, int nu) const override;
@@ -32,14 +41,21 @@ class MapAvoidanceCost final : public CostTerm {
                          double* gu) const override;
   const SigmoidParams& params() const { return params_; }
   const DistanceField& field() const { return *field_; }
-  int positionOffset() const { return p_offset_; }
+  /// Where each drone's position starts in the stacked state.
+  const std::vector<int>& positionOffsets() const { return p_offsets_; }
 
  private:
-  int p_offset_;
+  /// addGradientKernel of two or more drones.
+  void addGradientOfFleet(const double* x, double* gx) const;
+
+  std::vector<int> p_offsets_;
+  /// p_offsets_ padded to a multiple of four with the last one: whole groups of four lanes.
+  std::vector<int> padded_offsets_;
   std::shared_ptr<const DistanceField> field_;
   SigmoidParams params_;
-  /// Beyond this distance value and gradient are below 1e-12 b (as the pair cut-off): the term
-  /// skips the sigmoid, and the map costs only a field lookup where nothing is near.
+  /// Beyond this distance value and gradient are below 1e-12 b (as the pair cut-off) and the term
+  /// is zero: the sigmoid's last 1e-12 would only be rounding noise in the GMRES products (with it,
+  /// paper_avoidance_map needed 5 instead of 4 iterations in the median).
   double cutoff_ = 0.0;
 };
 

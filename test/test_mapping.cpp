@@ -20,6 +20,8 @@
 #include <string>
 #include <vector>
 
+#include "fleetmpc/core/ocp.hpp"
+#include "fleetmpc/core/velocity_drone_model.hpp"
 #include "fleetmpc/mapping/distance_field.hpp"
 #include "fleetmpc/mapping/map_avoidance_cost.hpp"
 #include "fleetmpc/mapping/map_spec.hpp"
@@ -761,6 +763,52 @@ TEST(MapAvoidanceCost, FleetTermIsTheSumOfTheDronesTerms) {
                std::invalid_argument);
   EXPECT_NO_THROW(fleet.checkSizes(6 * (kDrones - 1) + 3, 4 * kDrones));  // the last position
   EXPECT_THROW(fleet.checkSizes(6 * (kDrones - 1) + 2, 4 * kDrones), std::invalid_argument);
+}
+
+TEST(MapAvoidanceCost, StagesAtOnceGiveWhatTheStagesGiveOneByOne) {
+  // Given a problem of three drones with tracking and the map term over them, and a horizon of
+  // 7 stages (21 points: five groups of four and one more) near the made pillar
+  const OccupancyMap m = makeMap(pillarSpec(0.05), "pillar");
+  const auto field = std::make_shared<const DistanceField>(m);
+  OptimalControlProblem p;
+  std::vector<int> offsets;
+  for (int i = 0; i < 3; ++i) {
+    const int b = p.addBlock(std::make_shared<VelocityDroneModel>());
+    const auto& block = p.blocks()[b];
+    offsets.push_back(block.x_offset);
+    p.addCost(std::make_shared<QuadraticTrackingCost>(
+        block.x_offset, block.u_offset, Vec6::Constant(1.0), Vec4::Constant(0.1),
+        Vec6::Constant(1.0), VelocityDroneModel::kPsi));
+  }
+  p.addCost(std::make_shared<MapAvoidanceCost>(offsets, field, SigmoidParams{}));
+  ASSERT_TRUE(p.hasStageBatchedTerms());
+  constexpr int kStages = 7;
+  const int nx = p.nx(), nu = p.nu();
+  std::mt19937 rng(8);
+  Vec xs(kStages * nx), us = Vec::Random(kStages * nu), lambda = Vec::Random(nx);
+  for (int k = 0; k < kStages; ++k) {
+    xs.segment(k * nx, nx) = Vec::Random(nx);
+    for (int off : offsets) {
+      xs.segment<3>(k * nx + off) =
+          uniformIn(Box3{Vec3(-1.5, -1.5, 0.3), Vec3(1.5, 1.5, 1.7)}, rng);
+    }
+  }
+  // When the map term's gradients come from one call over the stages
+  Vec batched(kStages * nx);
+  p.stageBatchedGradients(0.0, 0.1, xs.data(), kStages, batched.data());
+  for (int k = 0; k < kStages; ++k) {
+    // Then H_x and H_u of every stage are those of the stage evaluated on its own
+    using SG = OptimalControlProblem::StateGradient;
+    Vec hx1(nx), hu1(nu), hx2(nx), hu2(nu);
+    p.hamiltonianGradientKernel(0.1 * k, xs.data() + k * nx, us.data() + k * nu, lambda.data(),
+                                hx1.data(), hu1.data(), nullptr, SG::kFull);
+    p.hamiltonianGradientKernel(0.1 * k, xs.data() + k * nx, us.data() + k * nu, lambda.data(),
+                                hx2.data(), hu2.data(), nullptr, SG::kExceptStageBatched);
+    hx2 += batched.segment(k * nx, nx);
+    EXPECT_LT((hx1 - hx2).lpNorm<Eigen::Infinity>(), 1e-12 * std::max(1.0, hx1.norm()))
+        << "stage " << k;
+    EXPECT_EQ(hu1, hu2);
+  }
 }
 
 TEST(MapAvoidanceCost, DoesNotAllocate) {

@@ -222,6 +222,58 @@ TEST(Solver, RefusesACostTermThatReachesOutsideTheStage) {
   EXPECT_NO_THROW(CmscgmresSolver(&ok.problem, SolverSettings{}));
 }
 
+// A state-only term that asks to be evaluated over the stages at once, through the default
+// addStateGradientOverStages (stage by stage): the solver's batched path with known results.
+class StageBatched final : public CostTerm {
+ public:
+  StageBatched(CostTermPtr inner, bool state_only) : inner_(std::move(inner)), so_(state_only) {}
+  std::string name() const override { return "StageBatched"; }
+  double value(double t, ConstVecRef x, ConstVecRef u) const override {
+    return inner_->value(t, x, u);
+  }
+  void addGradientKernel(double t, const double* x, const double* u, double* gx,
+                         double* gu) const override {
+    inner_->addGradientKernel(t, x, u, gx, gu);
+  }
+  void checkSizes(int nx, int nu) const override { inner_->checkSizes(nx, nu); }
+  bool stateOnly() const override { return so_; }
+  bool batchesStages() const override { return true; }
+
+ private:
+  CostTermPtr inner_;
+  bool so_;
+};
+
+TEST(Solver, StageBatchedTermsGiveTheSameUpdatesAsPerStageTerms) {
+  // Given the drone and a moving obstacle, once with the avoidance term evaluated per stage and
+  // once as a term the solver evaluates over the stages between its forward and backward passes
+  SingleDrone per_stage(true);
+  SingleDrone batched(false);
+  batched.problem.addBlock(std::make_shared<ConstantVelocityPoint>());
+  batched.problem.addCost(std::make_shared<StageBatched>(
+      SigmoidAvoidanceCost::betweenStates(0, 6, SigmoidParams{}), true));
+  ASSERT_TRUE(batched.problem.hasStageBatchedTerms());
+  SolverSettings s;
+  CmscgmresSolver a(&per_stage.problem, s), b(&batched.problem, s);
+  const Vec x0 = testState(true);
+  a.initialize(0.0, x0);
+  b.initialize(0.0, x0);
+  // Then 20 updates agree to the last bit (the same additions in the same order)
+  for (int k = 1; k <= 20; ++k) {
+    const SolveInfo ia = a.update(0.01 * k, x0), ib = b.update(0.01 * k, x0);
+    ASSERT_EQ(ia.status, SolveStatus::kOk);
+    EXPECT_EQ(ia.residual, ib.residual) << "update " << k;
+    EXPECT_EQ(ia.gmres_iterations, ib.gmres_iterations);
+  }
+  EXPECT_EQ(a.inputs(), b.inputs());
+  EXPECT_EQ(a.costates(), b.costates());
+  // And a term that batches stages must be state-only (the solver gives it no inputs)
+  OptimalControlProblem p;
+  p.addBlock(std::make_shared<VelocityDroneModel>());
+  EXPECT_THROW(p.addCost(std::make_shared<StageBatched>(per_stage.tracking, false)),
+               std::invalid_argument);
+}
+
 TEST(Solver, UpdateBeforeInitializeIsReported) {
   SingleDrone d;
   CmscgmresSolver solver(&d.problem, SolverSettings{});

@@ -103,6 +103,7 @@ CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
   for (Vec* v : {&x0dot_, &x0p_, &dx_, &hx_, &stage_x0_, &zero_nx_}) {
     *v = Vec::Zero(nx_);
   }
+  if (problem_->hasStageBatchedTerms()) batched_gx_ = Vec::Zero(std::max(n_ - 1, 1) * nx_);
   w_corr_ = Vec::Zero(nus);
   u_backup_ = Vec::Zero(nus);
   x_backup_ = Vec::Zero(nxs);
@@ -158,6 +159,23 @@ inline void stageCombine(double* __restrict out, const double* __restrict a, dou
 
 }  // namespace
 
+// H_x (into hx) and H_u of stage i of the stacked trajectories x, u, lambda; gb: the stage-batched
+// terms' gradients at stages 1..N-1 (batchedGradients), or null.
+// Inlined into the two recursions (a call per stage cost paper_square 5 % of its instructions).
+__attribute__((always_inline)) inline void CmscgmresSolver::hamiltonianGradientAt(
+    int i, double t, const double* x, const double* u, const double* l, double* hx, double* hu,
+    const double* gb) {
+  using SG = OptimalControlProblem::StateGradient;
+  const int nx = nx_;
+  const SG which = i == 0 ? SG::kNone : (gb ? SG::kExceptStageBatched : SG::kFull);
+  problem_->hamiltonianGradientKernel(t + i * dtau_, x + i * nx, u + i * nu_, l + (i + 1) * nx, hx,
+                                      hu, stageCache(i), which);
+  if (which == SG::kExceptStageBatched) {
+    const double* g = gb + (i - 1) * nx;
+    for (int k = 0; k < nx; ++k) hx[k] += g[k];
+  }
+}
+
 // Residuals of the discretised optimality conditions (DESIGN.md section 4) at the stored point.
 // Raw loops over the stage vectors: at nx = 6 an Eigen segment expression costs more in set-up than
 // its arithmetic.
@@ -178,14 +196,21 @@ void CmscgmresSolver::computeResiduals(double t) {
   }
   problem_->terminalGradient(t + s_.horizon, x_.segment(n_ * nx, nx), hx_);
   for (int k = 0; k < nx; ++k) fl[n_ * nx + k] = hx[k] - l[n_ * nx + k];
+  const double* gb = batchedGradients(t, x);
   for (int i = n_ - 1; i >= 0; --i) {
     // H_x of stage 0 is never used (its state is the measurement): state-only terms skip it.
-    problem_->hamiltonianGradientKernel(t + i * dtau_, x + i * nx, u + i * nu, l + (i + 1) * nx, hx,
-                                        fu_.data() + i * nu, stageCache(i), i >= 1);
+    hamiltonianGradientAt(i, t, x, u, l, hx, fu_.data() + i * nu, gb);
     if (i >= 1) {
       stageCombine(fl + i * nx, l + (i + 1) * nx, dtau_, hx, 1.0, l + i * nx, nx);
     }
   }
+}
+
+// The state-only terms that batch stages, at stages 1..N-1 at once (stage 0's H_x is not used).
+const double* CmscgmresSolver::batchedGradients(double t, const double* x) {
+  if (batched_gx_.size() == 0 || n_ < 2) return nullptr;
+  problem_->stageBatchedGradients(t + dtau_, dtau_, x + nx_, n_ - 1, batched_gx_.data());
+  return batched_gx_.data();
 }
 
 // Forward state and backward costate recursions with the defects scaled by defect_scale:
@@ -214,9 +239,9 @@ void CmscgmresSolver::rollout(double t, ConstVecRef x_start, ConstVecRef uin, do
   }
   problem_->terminalGradient(t + s_.horizon, xo.segment(n_ * nx, nx), hx_);
   for (int k = 0; k < nx; ++k) l[n_ * nx + k] = s == 0.0 ? hx[k] : hx[k] - s * fl[n_ * nx + k];
+  const double* gb = batchedGradients(t, x);
   for (int i = n_ - 1; i >= 0; --i) {
-    problem_->hamiltonianGradientKernel(t + i * dtau_, x + i * nx, u + i * nu, l + (i + 1) * nx, hx,
-                                        fu + i * nu, stageCache(i), i >= 1);
+    hamiltonianGradientAt(i, t, x, u, l, hx, fu + i * nu, gb);
     if (i >= 1) {
       stageCombine(l + i * nx, l + (i + 1) * nx, dtau_, hx, s, fl + i * nx, nx);
     }

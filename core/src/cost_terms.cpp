@@ -12,6 +12,13 @@
 #include <string>
 
 namespace fleetmpc {
+
+void CostTerm::addStateGradientOverStages(double t0, double dtau, const double* xs, int stride,
+                                          int count, double* gxs) const {
+  for (int k = 0; k < count; ++k) {
+    addGradientKernel(t0 + k * dtau, xs + k * stride, nullptr, gxs + k * stride, nullptr);
+  }
+}
 namespace {
 
 std::string num(double v) {

@@ -25,6 +25,11 @@ int OptimalControlProblem::addBlock(DynamicsModelPtr model) {
 
 void OptimalControlProblem::addCost(CostTermPtr cost) {
   if (!cost) throw std::invalid_argument("OptimalControlProblem::addCost: null cost term");
+  if (cost->batchesStages() && !cost->stateOnly()) {
+    throw std::invalid_argument("OptimalControlProblem::addCost: " + cost->name() +
+                                " batches stages but is not state-only");
+  }
+  (cost->batchesStages() ? stage_batched_ : per_stage_).push_back(cost);
   costs_.push_back(std::move(cost));
 }
 
@@ -71,15 +76,28 @@ __attribute__((noinline)) void OptimalControlProblem::dynamicsWithBatchedYawTrig
 void OptimalControlProblem::hamiltonianGradientKernel(double t, const double* x, const double* u,
                                                       const double* lambda, double* hx, double* hu,
                                                       const double* cache,
-                                                      bool state_gradient) const {
+                                                      StateGradient state_gradient) const {
   // The blocks tile x and u: their products write all of hx and hu, the cost terms add to them.
   for (const Block& b : blocks_) {
     b.model->vjpKernel(x + b.x_offset, u + b.u_offset, lambda + b.x_offset, hx + b.x_offset,
                        hu + b.u_offset, cache ? cache + b.cache_offset : nullptr);
   }
-  for (const CostTermPtr& c : costs_) {
-    if (!state_gradient && c->stateOnly()) continue;
+  const bool skip_state_only = state_gradient == StateGradient::kNone;
+  for (const CostTermPtr& c : per_stage_) {
+    if (skip_state_only && c->stateOnly()) continue;
     c->addGradientKernel(t, x, u, hx, hu);
+  }
+  if (state_gradient != StateGradient::kFull) return;  // the stage-batched terms are state-only
+  for (const CostTermPtr& c : stage_batched_) c->addGradientKernel(t, x, u, hx, hu);
+}
+
+void OptimalControlProblem::stageBatchedGradients(double t0, double dtau, const double* xs,
+                                                  int count, double* gxs) const {
+  // Stage by stage: glibc's memset turns a fill of several kB into rep stosb, which callgrind
+  // (whose counts the README quotes) counts byte by byte.
+  for (int k = 0; k < count; ++k) std::fill(gxs + k * nx_, gxs + (k + 1) * nx_, 0.0);
+  for (const CostTermPtr& c : stage_batched_) {
+    c->addStateGradientOverStages(t0, dtau, xs, nx_, count, gxs);
   }
 }
 
@@ -108,7 +126,7 @@ void OptimalControlProblem::hamiltonianGradient(double t, ConstVecRef x, ConstVe
   requireStackedSize("hx", hx.size(), nx_);
   requireStackedSize("hu", hu.size(), nu_);
   hamiltonianGradientKernel(t, x.data(), u.data(), lambda.data(), hx.data(), hu.data(), cache,
-                            state_gradient);
+                            state_gradient ? StateGradient::kFull : StateGradient::kNone);
 }
 
 void OptimalControlProblem::terminalGradient(double t, ConstVecRef x, VecRef phix) const {

@@ -91,58 +91,81 @@ void MapAvoidanceCost::addGradientKernel(double, const double* x, const double*,
 // Out of line: its 5 kB of stack arrays would cost the single drone's path a stack probe.
 __attribute__((noinline)) void MapAvoidanceCost::addGradientOfFleet(const double* x,
                                                                     double* gx) const {
-  const double ab2 = 2.0 * params_.a * params_.b;
   const int n = static_cast<int>(p_offsets_.size());
-  // Drones in chunks on the stack (no heap, whatever the fleet size), padded to a multiple of
-  // four by repeating the last drone (a valid point; its copies are not scattered): one batched
-  // field query and one logisticBatch per chunk, and loops of whole groups of four that the
-  // compiler vectorises without remainder code.
-  constexpr int kChunk = 64;
-  const double a = params_.a, r2 = params_.d * params_.d, cutoff = cutoff_;
   for (int first = 0; first < n; first += kChunk) {
-    const int m = std::min(kChunk, n - first), padded = (m + 3) & ~3;
-    const int* off = padded_offsets_.data() + first;
-    alignas(32) double px[kChunk], py[kChunk], pz[kChunk], d[kChunk], dx[kChunk], dy[kChunk],
-        dz[kChunk], s[kChunk], sigma[kChunk], one_minus[kChunk];
+    addGradientAtPoints(x, gx, padded_offsets_.data() + first, std::min(kChunk, n - first));
+  }
+}
+
+void MapAvoidanceCost::addStateGradientOverStages(double, double, const double* xs, int stride,
+                                                  int count, double* gxs) const {
+  // The drones of all stages, chunk by chunk: point (stage k, drone i) at k * stride + offset_i.
+  int index[kChunk + 3];
+  int m = 0;
+  for (int k = 0; k < count; ++k) {
+    for (int off : p_offsets_) {
+      index[m++] = k * stride + off;
+      if (m == kChunk) {
+        addGradientAtPoints(xs, gxs, index, m);
+        m = 0;
+      }
+    }
+  }
+  if (m == 0) return;
+  for (int l = m; l < ((m + 3) & ~3); ++l) index[l] = index[m - 1];  // whole groups of four
+  addGradientAtPoints(xs, gxs, index, m);
+}
+
+void MapAvoidanceCost::addGradientAtPoints(const double* x, double* gx, const int* off,
+                                           int m) const {
+  // One batched field query and one logisticBatch for the m points, and loops of whole groups of
+  // four (off[] holds a multiple of four entries, the spare ones repeating the last point: a
+  // valid point whose copies are not scattered) that need no remainder code. No heap: the
+  // arrays are on the stack whatever the fleet size.
+  if (m <= 0) return;
+  const double ab2 = 2.0 * params_.a * params_.b;
+  const double a = params_.a, r2 = params_.d * params_.d, cutoff = cutoff_;
+  const int padded = (m + 3) & ~3;
+  alignas(32) double px[kChunk], py[kChunk], pz[kChunk], d[kChunk], dx[kChunk], dy[kChunk],
+      dz[kChunk], s[kChunk], sigma[kChunk], one_minus[kChunk];
 #if FLEETMPC_MAP_AVX2
-    // The masked form with a zero source: GCC 12 warns that the plain one's is uninitialised.
-    const __m256d zero = _mm256_setzero_pd(), all = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
-    for (int l = 0; l < padded; l += 4) {
-      const __m128i o = _mm_loadu_si128(reinterpret_cast<const __m128i*>(off + l));
-      _mm256_store_pd(px + l, _mm256_mask_i32gather_pd(zero, x, o, all, 8));
-      _mm256_store_pd(py + l, _mm256_mask_i32gather_pd(zero, x + 1, o, all, 8));
-      _mm256_store_pd(pz + l, _mm256_mask_i32gather_pd(zero, x + 2, o, all, 8));
-    }
+  // The masked form with a zero source: GCC 12 warns that the plain one's is uninitialised.
+  const __m256d zero = _mm256_setzero_pd(), all = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
+  for (int l = 0; l < padded; l += 4) {
+    const __m128i o = _mm_loadu_si128(reinterpret_cast<const __m128i*>(off + l));
+    _mm256_store_pd(px + l, _mm256_mask_i32gather_pd(zero, x, o, all, 8));
+    _mm256_store_pd(py + l, _mm256_mask_i32gather_pd(zero, x + 1, o, all, 8));
+    _mm256_store_pd(pz + l, _mm256_mask_i32gather_pd(zero, x + 2, o, all, 8));
+  }
 #else
-    for (int l = 0; l < padded; ++l) {
-      px[l] = x[off[l]];
-      py[l] = x[off[l] + 1];
-      pz[l] = x[off[l] + 2];
-    }
+  for (int l = 0; l < padded; ++l) {
+    px[l] = x[off[l]];
+    py[l] = x[off[l] + 1];
+    pz[l] = x[off[l] + 2];
+  }
 #endif
-    field_->distanceAndGradientBatch(px, py, pz, padded, d, dx, dy, dz);
-    for (int l = 0; l < padded; ++l) s[l] = a * (r2 - d[l] * d[l]);  // logisticOfSquaredDistance's
-    logisticBatch(s, sigma, one_minus, padded);
-    // s <- the factor k of the gradient, 0 beyond the cut-off.
+  field_->distanceAndGradientBatch(px, py, pz, padded, d, dx, dy, dz);
+  for (int l = 0; l < padded; ++l) s[l] = a * (r2 - d[l] * d[l]);  // logisticOfSquaredDistance's
+  logisticBatch(s, sigma, one_minus, padded);
+  // s <- the factor k of the gradient, 0 beyond the cut-off.
 #if FLEETMPC_MAP_AVX2
-    const __m256d vab2 = _mm256_set1_pd(-ab2), vcut = _mm256_set1_pd(cutoff);
-    for (int l = 0; l < padded; l += 4) {
-      const __m256d vd = _mm256_load_pd(d + l);
-      const __m256d k = _mm256_mul_pd(_mm256_mul_pd(vab2, _mm256_load_pd(sigma + l)),
-                                      _mm256_mul_pd(_mm256_load_pd(one_minus + l), vd));
-      _mm256_store_pd(s + l, _mm256_and_pd(k, _mm256_cmp_pd(vd, vcut, _CMP_LE_OQ)));
-    }
+  const __m256d vab2 = _mm256_set1_pd(-ab2), vcut = _mm256_set1_pd(cutoff);
+  for (int l = 0; l < padded; l += 4) {
+    const __m256d vd = _mm256_load_pd(d + l);
+    const __m256d k = _mm256_mul_pd(_mm256_mul_pd(vab2, _mm256_load_pd(sigma + l)),
+                                    _mm256_mul_pd(_mm256_load_pd(one_minus + l), vd));
+    _mm256_store_pd(s + l, _mm256_and_pd(k, _mm256_cmp_pd(vd, vcut, _CMP_LE_OQ)));
+  }
 #else
-    for (int l = 0; l < padded; ++l) {
-      s[l] = d[l] > cutoff ? 0.0 : -ab2 * sigma[l] * one_minus[l] * d[l];
-    }
+  for (int l = 0; l < padded; ++l) {
+    s[l] = d[l] > cutoff ? 0.0 : -ab2 * sigma[l] * one_minus[l] * d[l];
+  }
 #endif
-    for (int l = 0; l < m; ++l) {
-      double* g = gx + off[l];
-      g[0] += s[l] * dx[l];
-      g[1] += s[l] * dy[l];
-      g[2] += s[l] * dz[l];
-    }
+  for (int l = 0; l < m; ++l) {
+    double* g = gx + off[l];
+    g[0] += s[l] * dx[l];
+    g[1] += s[l] * dy[l];
+    g[2] += s[l] * dz[l];
   }
 }
 

@@ -1,3 +1,7 @@
 add_executable(fleetmpc_bench_solver bench_solver.cpp)
 target_link_libraries(fleetmpc_bench_solver PRIVATE fleetmpc_fleet benchmark::benchmark)
 target_compile_definitions(fleetmpc_bench_solver PRIVATE FLEETMPC_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
+
+add_executable(fleetmpc_bench_map_term bench_map_term.cpp)
+target_link_libraries(fleetmpc_bench_map_term PRIVATE fleetmpc_map_scenarios benchmark::benchmark)
+target_compile_definitions(fleetmpc_bench_map_term PRIVATE FLEETMPC_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")

@@ -17,7 +17,8 @@ void closedLoopUpdate(benchmark::State& state, const char* file) {
   FleetController controller(sc.drones, sc.obstacles, sc.pair_avoidance, sc.solver);
   SimulatedDrone plant(sc.drones[0].model, 0.0, 0.0, sc.drones[0].initial_state);
   std::vector<Vec6> obstacles;
-  for (const ObstacleSpec& o : sc.obstacles) obstacles.push_back((Vec6() << o.position, o.velocity).finished());
+  for (const ObstacleSpec& o : sc.obstacles)
+    obstacles.push_back((Vec6() << o.position, o.velocity).finished());
   std::vector<Vec6> states{plant.state()};
   controller.update(0.0, states, obstacles);
   const double dt = sc.solver.sampling_period;
@@ -36,7 +37,8 @@ void closedLoopUpdate(benchmark::State& state, const char* file) {
   }
 }
 
-BENCHMARK_CAPTURE(closedLoopUpdate, paper_square, "paper_square.yaml")->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(closedLoopUpdate, paper_square, "paper_square.yaml")
+    ->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(closedLoopUpdate, paper_avoidance_moving, "paper_avoidance_moving.yaml")
     ->Unit(benchmark::kMicrosecond);
 

@@ -153,6 +153,14 @@ class CmscgmresSolver {
   // Workspace (sized once).
   Vec stage_x0_, zero_nx_, w_corr_, u_backup_, x_backup_, l_backup_;
   Vec x0dot_, x0p_, u_trial_, x1_, l1_, fu1_, x2_, l2_, fu2_, b_, dx_, hx_;
+  /// Gradients of the stage-batched terms at stages 1..N-1 (OptimalControlProblem::
+  /// stageBatchedGradients), between the forward and the backward pass; empty without such terms.
+  Vec batched_gx_;
+  /// Fills batched_gx_ for the states x (stage i at i * nx); returns it, or null without
+  /// stage-batched terms.
+  const double* batchedGradients(double t, const double* x);
+  void hamiltonianGradientAt(int i, double t, const double* x, const double* u, const double* l,
+                             double* hx, double* hu, const double* gb);
   GmresWorkspace gmres_ws_, init_ws_;
 };
 

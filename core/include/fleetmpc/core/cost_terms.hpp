@@ -35,6 +35,15 @@ class CostTerm {
   /// True when the term depends on the state only (gu untouched): the solver then skips it where
   /// only H_u is needed (stage 0, whose state is the measurement and whose H_x is never used).
   virtual bool stateOnly() const { return false; }
+  /// True for a state-only term that is cheaper evaluated over all stages of the horizon at once
+  /// (MapAvoidanceCost: four points per field query and vector exp). The solver then asks for its
+  /// gradients once per roll-out, between the forward and the backward pass, through
+  /// addStateGradientOverStages, and not per stage.
+  virtual bool batchesStages() const { return false; }
+  /// gx_k += L_x(x_k) for the stages x_k = xs + k * stride, gx_k = gxs + k * stride, at times
+  /// t0 + k * dtau, k in [0, count). Default: addGradientKernel stage by stage (u and gu unused).
+  virtual void addStateGradientOverStages(double t0, double dtau, const double* xs, int stride,
+                                          int count, double* gxs) const;
   /// Projects one stage's inputs back into the region where the term is well-conditioned (a
   /// safeguard applied by the solver after each update). Default: nothing.
   virtual void projectInputs(VecRef /*u*/) const {}

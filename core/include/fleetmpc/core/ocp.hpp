@@ -43,9 +43,19 @@ class OptimalControlProblem {
   /// The two above on raw pointers to one stage's stacked vectors (x, lambda, dx, hx: nx();
   /// u, hu: nu()): the solver's roll-outs call these per stage and GMRES product.
   void dynamicsKernel(const double* x, const double* u, double* dx, double* cache) const;
+  /// Which terms of H_x the kernel evaluates: all, all but the stage-batched ones (whose share the
+  /// caller adds from stageBatchedGradients()), or none of the state-only terms (stage 0: only
+  /// H_u is exact).
+  enum class StateGradient { kFull, kExceptStageBatched, kNone };
   void hamiltonianGradientKernel(double t, const double* x, const double* u, const double* lambda,
                                  double* hx, double* hu, const double* cache,
-                                 bool state_gradient) const;
+                                 StateGradient state_gradient) const;
+  /// Whether some term evaluates the horizon's stages at once (CostTerm::batchesStages).
+  bool hasStageBatchedTerms() const { return !stage_batched_.empty(); }
+  /// gxs[k * nx() ..] = the state gradients of the stage-batched terms at the stages
+  /// x_k = xs + k * nx() (times t0 + k * dtau), k in [0, count): overwritten, not added.
+  void stageBatchedGradients(double t0, double dtau, const double* xs, int count,
+                             double* gxs) const;
   /// phix = phi_x(x), the terminal cost gradient.
   void terminalGradient(double t, ConstVecRef x, VecRef phix) const;
   /// Applies every term's projectInputs() to one stage's inputs.
@@ -60,6 +70,8 @@ class OptimalControlProblem {
                                   double* cache) const;
   std::vector<Block> blocks_;
   std::vector<CostTermPtr> costs_;
+  /// costs_ split: evaluated per stage / over the stages at once (batchesStages()).
+  std::vector<CostTermPtr> per_stage_, stage_batched_;
   int nx_ = 0;
   int nu_ = 0;
   int cache_size_ = 0;

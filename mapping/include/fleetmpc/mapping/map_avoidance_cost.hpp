@@ -35,6 +35,10 @@ class MapAvoidanceCost final : public CostTerm {
       : MapAvoidanceCost(std::vector<int>{p_offset}, std::move(field), params) {}
   std::string name() const override { return "MapAvoidanceCost"; }
   bool stateOnly() const override { return true; }
+  /// All stages' drones at once in the solver's roll-outs (four points per field query).
+  bool batchesStages() const override { return true; }
+  void addStateGradientOverStages(double t0, double dtau, const double* xs, int stride, int count,
+                                  double* gxs) const override;
   void checkSizes(int nx, int nu) const override;
   double value(double t, ConstVecRef x, ConstVecRef u) const override;
   void addGradientKernel(double t, const double* x, const double* u, double* gx,
@@ -45,8 +49,12 @@ class MapAvoidanceCost final : public CostTerm {
   const std::vector<int>& positionOffsets() const { return p_offsets_; }
 
  private:
+  static constexpr int kChunk = 64;  ///< points per batched field query (stack arrays)
   /// addGradientKernel of two or more drones.
   void addGradientOfFleet(const double* x, double* gx) const;
+  /// gx[off[l] ..] += the term's gradient at the position x[off[l] ..], l < m <= kChunk; off holds
+  /// m rounded up to a multiple of four entries.
+  void addGradientAtPoints(const double* x, double* gx, const int* off, int m) const;
 
   std::vector<int> p_offsets_;
   /// p_offsets_ padded to a multiple of four with the last one: whole groups of four lanes.

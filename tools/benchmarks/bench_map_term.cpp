@@ -1,0 +1,170 @@
+// What the map term costs in time, on the same work. A map scenario runs 30 s of its closed loop;
+// then its problem and the same problem less its MapAvoidanceCost (the same blocks, other terms
+// and pair set) are timed on
+// - solverUpdate: one solver update at that time and state, from the same converged start each
+//   time, with the paper's fixed kmax (gmres_tolerance 0) so that both do the same number of GMRES
+//   iterations (counters gmres_iterations and correctors show it): their ratio is what the term
+//   adds to an update;
+// - horizonPass: one pass of the dynamics and the Hamiltonian gradient over the horizon (what
+//   every GMRES product repeats), on the predicted trajectory: the term's share of that pass
+//   bounds its share of an update from above (the GMRES vector work does not depend on it).
+// tools/bench_map_term.sh runs it and prints the ratios.
+#include <benchmark/benchmark.h>
+
+#include <optional>
+#include <stdexcept>
+
+#include "fleetmpc/fleet/controller.hpp"
+#include "fleetmpc/fleet/plant.hpp"
+#include "fleetmpc/fleet/scenario.hpp"
+#include "fleetmpc/mapping/map_avoidance_cost.hpp"
+#include "map_scenario.hpp"
+
+namespace {
+
+using namespace fleetmpc;
+
+/// A map scenario's controller after `seconds` of closed loop on the embedded plant (exact model).
+struct ScenarioAfter {
+  Scenario scenario;
+  std::unique_ptr<FleetController> controller;
+  double t = 0.0;
+
+  ScenarioAfter(const std::string& file, double seconds) {
+    const std::string path = std::string(FLEETMPC_CONFIG_DIR) + "/" + file;
+    scenario = loadScenario(path);
+    const std::optional<ScenarioMap> map = loadScenarioMap(path);
+    if (!map) throw std::invalid_argument(path + " has no map: section");
+    RunOptions opt;
+    addMapToRun(*map, &opt);
+    const Scenario& sc = scenario;
+    controller = std::make_unique<FleetController>(sc.drones, sc.obstacles, sc.pair_avoidance,
+                                                   sc.solver, opt.drone_costs);
+    std::vector<SimulatedDrone> plants;
+    std::vector<Vec6> states;
+    for (const DroneSpec& d : sc.drones) {
+      plants.emplace_back(d.model, 0.0, 0.0, d.initial_state);
+      states.push_back(d.initial_state);
+    }
+    const double dt = sc.solver.sampling_period;
+    const int updates = static_cast<int>(seconds / dt);
+    for (int k = 0; k < updates; ++k) {
+      t = k * dt;
+      for (std::size_t i = 0; i < plants.size(); ++i) {
+        controller->setTarget(static_cast<int>(i), sc.drones[i].targetAt(t));
+      }
+      controller->update(t, states, {});
+      for (std::size_t i = 0; i < plants.size(); ++i) {
+        for (int s = 0; s < 100; ++s) plants[i].step(controller->output().commands[i], dt / 100);
+        states[i] = plants[i].state();
+      }
+    }
+  }
+};
+
+/// The same problem without its map term.
+std::unique_ptr<OptimalControlProblem> withoutMapTerm(const OptimalControlProblem& p) {
+  auto q = std::make_unique<OptimalControlProblem>();
+  for (const auto& b : p.blocks()) q->addBlock(b.model);
+  int dropped = 0;
+  for (const CostTermPtr& c : p.costs()) {
+    if (dynamic_cast<const MapAvoidanceCost*>(c.get())) {
+      ++dropped;
+    } else {
+      q->addCost(c);
+    }
+  }
+  if (dropped == 0) throw std::logic_error("withoutMapTerm: the problem has no map term");
+  return q;
+}
+
+void horizonPass(benchmark::State& state, const char* file, bool with_map) {
+  const ScenarioAfter run(file, 30.0);
+  const CmscgmresSolver& solver = run.controller->solver();
+  std::unique_ptr<OptimalControlProblem> without;
+  const OptimalControlProblem* problem = &run.controller->problem();
+  if (!with_map) {
+    without = withoutMapTerm(*problem);
+    problem = without.get();
+  }
+  const int nx = problem->nx(), nu = problem->nu(), stages = run.scenario.solver.stages;
+  const double dtau = run.scenario.solver.horizon / stages;
+  const Vec& x = solver.states();
+  const Vec& u = solver.inputs();
+  const Vec& lambda = solver.costates();
+  Vec dx(nx), hx(nx), hu(nu), batched(std::max(stages - 1, 1) * nx);
+  std::vector<double> cache(static_cast<std::size_t>(problem->cacheSize()) * stages + 1);
+  double* c = cache.data();
+  const int cs = problem->cacheSize();
+  for (auto _ : state) {
+    // As the solver's roll-out: the forward pass, the stage-batched terms at stages 1..N-1, the
+    // backward pass.
+    for (int i = 0; i < stages; ++i) {
+      problem->dynamicsKernel(x.data() + i * nx, u.data() + i * nu, dx.data(), c + i * cs);
+      benchmark::DoNotOptimize(dx.data());
+    }
+    const bool batch = problem->hasStageBatchedTerms() && stages > 1;
+    if (batch) {
+      problem->stageBatchedGradients(run.t + dtau, dtau, x.data() + nx, stages - 1, batched.data());
+    }
+    using SG = OptimalControlProblem::StateGradient;
+    for (int i = stages - 1; i >= 0; --i) {
+      const SG which = i == 0 ? SG::kNone : (batch ? SG::kExceptStageBatched : SG::kFull);
+      problem->hamiltonianGradientKernel(run.t + i * dtau, x.data() + i * nx, u.data() + i * nu,
+                                         lambda.data() + (i + 1) * nx, hx.data(), hu.data(),
+                                         c + i * cs, which);
+      if (which == SG::kExceptStageBatched) hx += batched.segment((i - 1) * nx, nx);
+      benchmark::DoNotOptimize(hu.data());
+      benchmark::DoNotOptimize(hx.data());
+    }
+    benchmark::ClobberMemory();
+  }
+  state.counters["drones"] = run.controller->droneCount();
+}
+
+void solverUpdate(benchmark::State& state, const char* file, bool with_map) {
+  const ScenarioAfter run(file, 30.0);
+  std::unique_ptr<OptimalControlProblem> without;
+  const OptimalControlProblem* problem = &run.controller->problem();
+  if (!with_map) {
+    without = withoutMapTerm(*problem);
+    problem = without.get();
+  }
+  SolverSettings settings = run.scenario.solver;
+  settings.gmres_tolerance = 0.0;  // kmax iterations in both: the same work but for the term
+  CmscgmresSolver solver(problem, settings);
+  const Vec x0 = run.controller->solver().states().head(problem->nx());
+  solver.mutableInputs() = run.controller->solver().inputs();
+  solver.initialize(run.t, x0);
+  const Vec u = solver.inputs(), x = solver.states(), lambda = solver.costates();
+  SolveInfo info;
+  for (auto _ : state) {
+    state.PauseTiming();
+    solver.mutableInputs() = u;
+    solver.mutableStates() = x;
+    solver.mutableCostates() = lambda;
+    state.ResumeTiming();
+    info = solver.update(run.t, x0);
+  }
+  if (info.status != SolveStatus::kOk) state.SkipWithError("the update failed");
+  state.counters["drones"] = run.controller->droneCount();
+  state.counters["gmres_iterations"] = info.gmres_iterations;
+  state.counters["correctors"] = info.correctors;
+}
+
+BENCHMARK_CAPTURE(solverUpdate, paper_avoidance_map_with_map, "paper_avoidance_map.yaml", true)
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(solverUpdate, paper_avoidance_map_without, "paper_avoidance_map.yaml", false)
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(solverUpdate, factory_map_with_map, "factory_map.yaml", true)
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(solverUpdate, factory_map_without, "factory_map.yaml", false)
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(horizonPass, paper_avoidance_map_with_map, "paper_avoidance_map.yaml", true);
+BENCHMARK_CAPTURE(horizonPass, paper_avoidance_map_without, "paper_avoidance_map.yaml", false);
+BENCHMARK_CAPTURE(horizonPass, factory_map_with_map, "factory_map.yaml", true);
+BENCHMARK_CAPTURE(horizonPass, factory_map_without, "factory_map.yaml", false);
+
+}  // namespace
+
+BENCHMARK_MAIN();

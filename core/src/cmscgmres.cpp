@@ -6,6 +6,7 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 
 namespace fleetmpc {
 namespace {
@@ -162,15 +163,16 @@ inline void stageCombine(double* __restrict out, const double* __restrict a, dou
 // H_x (into hx) and H_u of stage i of the stacked trajectories x, u, lambda; gb: the stage-batched
 // terms' gradients at stages 1..N-1 (batchedGradients), or null.
 // Inlined into the two recursions (a call per stage cost paper_square 5 % of its instructions).
+template <bool kBatched>
 __attribute__((always_inline)) inline void CmscgmresSolver::hamiltonianGradientAt(
     int i, double t, const double* x, const double* u, const double* l, double* hx, double* hu,
     const double* gb) {
   using SG = OptimalControlProblem::StateGradient;
   const int nx = nx_;
-  const SG which = i == 0 ? SG::kNone : (gb ? SG::kExceptStageBatched : SG::kFull);
+  const SG which = i == 0 ? SG::kNone : (kBatched ? SG::kExceptStageBatched : SG::kFull);
   problem_->hamiltonianGradientKernel(t + i * dtau_, x + i * nx, u + i * nu_, l + (i + 1) * nx, hx,
                                       hu, stageCache(i), which);
-  if (which == SG::kExceptStageBatched) {
+  if (kBatched && i >= 1) {
     const double* g = gb + (i - 1) * nx;
     for (int k = 0; k < nx; ++k) hx[k] += g[k];
   }
@@ -197,13 +199,18 @@ void CmscgmresSolver::computeResiduals(double t) {
   problem_->terminalGradient(t + s_.horizon, x_.segment(n_ * nx, nx), hx_);
   for (int k = 0; k < nx; ++k) fl[n_ * nx + k] = hx[k] - l[n_ * nx + k];
   const double* gb = batchedGradients(t, x);
-  for (int i = n_ - 1; i >= 0; --i) {
-    // H_x of stage 0 is never used (its state is the measurement): state-only terms skip it.
-    hamiltonianGradientAt(i, t, x, u, l, hx, fu_.data() + i * nu, gb);
-    if (i >= 1) {
-      stageCombine(fl + i * nx, l + (i + 1) * nx, dtau_, hx, 1.0, l + i * nx, nx);
+  // The backward pass compiled twice, with and without stage-batched terms: a test per stage cost
+  // the single drone 3 % of its instructions.
+  const auto backward = [&](auto batched) {
+    for (int i = n_ - 1; i >= 0; --i) {
+      // H_x of stage 0 is never used (its state is the measurement): state-only terms skip it.
+      hamiltonianGradientAt<decltype(batched)::value>(i, t, x, u, l, hx, fu_.data() + i * nu, gb);
+      if (i >= 1) {
+        stageCombine(fl + i * nx, l + (i + 1) * nx, dtau_, hx, 1.0, l + i * nx, nx);
+      }
     }
-  }
+  };
+  gb ? backward(std::true_type{}) : backward(std::false_type{});
 }
 
 // The state-only terms that batch stages, at stages 1..N-1 at once (stage 0's H_x is not used).
@@ -240,12 +247,15 @@ void CmscgmresSolver::rollout(double t, ConstVecRef x_start, ConstVecRef uin, do
   problem_->terminalGradient(t + s_.horizon, xo.segment(n_ * nx, nx), hx_);
   for (int k = 0; k < nx; ++k) l[n_ * nx + k] = s == 0.0 ? hx[k] : hx[k] - s * fl[n_ * nx + k];
   const double* gb = batchedGradients(t, x);
-  for (int i = n_ - 1; i >= 0; --i) {
-    hamiltonianGradientAt(i, t, x, u, l, hx, fu + i * nu, gb);
-    if (i >= 1) {
-      stageCombine(l + i * nx, l + (i + 1) * nx, dtau_, hx, s, fl + i * nx, nx);
+  const auto backward = [&](auto batched) {  // as in computeResiduals
+    for (int i = n_ - 1; i >= 0; --i) {
+      hamiltonianGradientAt<decltype(batched)::value>(i, t, x, u, l, hx, fu + i * nu, gb);
+      if (i >= 1) {
+        stageCombine(l + i * nx, l + (i + 1) * nx, dtau_, hx, s, fl + i * nx, nx);
+      }
     }
-  }
+  };
+  gb ? backward(std::true_type{}) : backward(std::false_type{});
 }
 
 template <class Op>

@@ -159,6 +159,7 @@ class CmscgmresSolver {
   /// Fills batched_gx_ for the states x (stage i at i * nx); returns it, or null without
   /// stage-batched terms.
   const double* batchedGradients(double t, const double* x);
+  template <bool kBatched>
   void hamiltonianGradientAt(int i, double t, const double* x, const double* u, const double* l,
                              double* hx, double* hu, const double* gb);
   GmresWorkspace gmres_ws_, init_ws_;

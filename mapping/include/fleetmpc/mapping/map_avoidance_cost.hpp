@@ -35,8 +35,12 @@ class MapAvoidanceCost final : public CostTerm {
       : MapAvoidanceCost(std::vector<int>{p_offset}, std::move(field), params) {}
   std::string name() const override { return "MapAvoidanceCost"; }
   bool stateOnly() const override { return true; }
-  /// All stages' drones at once in the solver's roll-outs (four points per field query).
-  bool batchesStages() const override { return true; }
+  /// Two or more drones: all stages' drones at once in the solver's roll-outs (four points per
+  /// field query, libmvec's exp). One drone keeps the scalar path per stage: glibc's scalar exp is
+  /// what made the batch pay for nine points, and the stiff single-drone avoidance loops
+  /// (b = 30) follow other paths for roundings that small (with libmvec, paper_avoidance_map
+  /// went round the pillar 0.2 m wider on its second pass and had two diverged updates).
+  bool batchesStages() const override { return p_offsets_.size() > 1; }
   void addStateGradientOverStages(double t0, double dtau, const double* xs, int stride, int count,
                                   double* gxs) const override;
   void checkSizes(int nx, int nu) const override;

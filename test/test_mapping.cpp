@@ -513,15 +513,24 @@ TEST(DistanceField, UnknownSpaceCountsAsOccupiedByDefault) {
   EXPECT_NEAR(f.distance(Vec3(3, 3, 1)), 0.0, 0.05);
 }
 
-TEST(DistanceField, GradientMatchesCentralDifferencesInsideAndOutsideTheVolume) {
+/// The power plant's field over a 20 m x 20 m x 15 m arena (the gradient and batch tests).
+DistanceField powerPlantArenaField() {
   const OccupancyMap m = OccupancyMap::load(kMaps + "/power_plant.bt");
   DistanceFieldSettings s;
   s.arena = Box3{Vec3(0, -20, 0), Vec3(20, 0, 15)};
-  const DistanceField f(m, s);
+  return DistanceField(m, s);
+}
+
+Box3 grownBy(Box3 b, double margin) {
+  b.min -= Vec3::Constant(margin);
+  b.max += Vec3::Constant(margin);
+  return b;
+}
+
+TEST(DistanceField, GradientMatchesCentralDifferencesInsideAndOutsideTheVolume) {
+  const DistanceField f = powerPlantArenaField();
   std::mt19937 rng(9);
-  Box3 around = f.volume();
-  around.min -= Vec3::Constant(1.0);  // also 1 m outside, where the lower bound applies
-  around.max += Vec3::Constant(1.0);
+  const Box3 around = grownBy(f.volume(), 1.0);  // also 1 m outside, where the lower bound applies
   // Central differences of the piecewise-trilinear interpolant with step 1e-6 are exact up to
   // rounding (~1e-9 / 1e-6 on values of a few metres stored as float): 1e-5 absolute.
   constexpr double kStep = 1e-6;
@@ -589,14 +598,9 @@ TEST(DistanceField, NonFiniteQueryGivesNaNNotACrash) {
 TEST(DistanceField, BatchQueryEqualsTheScalarOnePointByPoint) {
   // Given points inside the volume, a few outside it and a NaN, in batches of every length 1..11
   // (so groups of four, short last groups, and groups that mix inside and outside points)
-  const OccupancyMap m = OccupancyMap::load(kMaps + "/power_plant.bt");
-  DistanceFieldSettings s;
-  s.arena = Box3{Vec3(0, -20, 0), Vec3(20, 0, 15)};
-  const DistanceField f(m, s);
+  const DistanceField f = powerPlantArenaField();
   std::mt19937 rng(12);
-  Box3 around = f.volume();
-  around.min -= Vec3::Constant(0.5);
-  around.max += Vec3::Constant(0.5);
+  const Box3 around = grownBy(f.volume(), 0.5);
   for (int n = 1; n <= 11; ++n) {
     for (int trial = 0; trial < 20; ++trial) {
       double x[11], y[11], z[11], d[11], gx[11], gy[11], gz[11];

@@ -19,6 +19,7 @@ void CostTerm::addStateGradientOverStages(double t0, double dtau, const double* 
     addGradientKernel(t0 + k * dtau, xs + k * stride, nullptr, gxs + k * stride, nullptr);
   }
 }
+
 namespace {
 
 std::string num(double v) {

@@ -83,13 +83,6 @@ void OptimalControlProblem::hamiltonianGradientKernel(double t, const double* x,
                        hu + b.u_offset, cache ? cache + b.cache_offset : nullptr);
   }
   const bool skip_state_only = state_gradient == StateGradient::kNone;
-  if (stage_batched_.empty()) {  // the common case in one loop: 1 % of a single drone's update
-    for (const CostTermPtr& c : costs_) {
-      if (skip_state_only && c->stateOnly()) continue;
-      c->addGradientKernel(t, x, u, hx, hu);
-    }
-    return;
-  }
   for (const CostTermPtr& c : per_stage_) {
     if (skip_state_only && c->stateOnly()) continue;
     c->addGradientKernel(t, x, u, hx, hu);

@@ -88,7 +88,8 @@ void MapAvoidanceCost::addGradientKernel(double, const double* x, const double*,
   g[2] += k * grad[2];
 }
 
-// Out of line: its 5 kB of stack arrays would cost the single drone's path a stack probe.
+// Out of line, with addGradientAtPoints inlined into it: the 5 kB of stack arrays would cost the
+// single drone's path in addGradientKernel a stack probe.
 __attribute__((noinline)) void MapAvoidanceCost::addGradientOfFleet(const double* x,
                                                                     double* gx) const {
   const int n = static_cast<int>(p_offsets_.size());

@@ -19,9 +19,9 @@ double requiredFieldDistance(const SigmoidParams& params, double tolerance = 1e-
 
 /// The map term of one or several drones: J = sum_i b / (1 + exp(-a (d^2 - dist(p_i)^2))),
 /// p_i = x[p_offsets[i] .. +3), dist from a shared DistanceField (built once per map). A fleet
-/// has one such term over all its drones rather than one per drone, so that the drones of a stage
-/// are evaluated four at a time (DistanceField::distanceAndGradient4, one vector exp). Stage cost
-/// only. value/addGradient do not allocate.
+/// has one such term over all its drones rather than one per drone, so that its drones at all
+/// stages are evaluated together, four points per field query (distanceAndGradientBatch) and per
+/// vector exp. Stage cost only. value/addGradient do not allocate.
 class MapAvoidanceCost final : public CostTerm {
  public:
   /// Throws std::invalid_argument if field is null, there is no offset or one is < 0, params are
@@ -66,8 +66,8 @@ class MapAvoidanceCost final : public CostTerm {
   std::shared_ptr<const DistanceField> field_;
   SigmoidParams params_;
   /// Beyond this distance value and gradient are below 1e-12 b (as the pair cut-off) and the term
-  /// is zero: the sigmoid's last 1e-12 would only be rounding noise in the GMRES products (with it,
-  /// paper_avoidance_map needed 5 instead of 4 iterations in the median).
+  /// is zero (measured: without the cut-off paper_avoidance_map needed 5 instead of 4 GMRES
+  /// iterations in the median).
   double cutoff_ = 0.0;
 };
 

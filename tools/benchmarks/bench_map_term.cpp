@@ -6,8 +6,9 @@
 //   iterations (counters gmres_iterations and correctors show it): their ratio is what the term
 //   adds to an update;
 // - horizonPass: one pass of the dynamics and the Hamiltonian gradient over the horizon (what
-//   every GMRES product repeats), on the predicted trajectory: the term's share of that pass
-//   bounds its share of an update from above (the GMRES vector work does not depend on it).
+//   every GMRES product repeats; the solver's residualNorm), on the predicted trajectory: the
+//   term's share of that pass bounds its share of an update from above (the GMRES vector work
+//   does not depend on it).
 // tools/bench_map_term.sh runs it and prints the ratios.
 #include <benchmark/benchmark.h>
 
@@ -80,45 +81,21 @@ std::unique_ptr<OptimalControlProblem> withoutMapTerm(const OptimalControlProble
 
 void horizonPass(benchmark::State& state, const char* file, bool with_map) {
   const ScenarioAfter run(file, 30.0);
-  const CmscgmresSolver& solver = run.controller->solver();
   std::unique_ptr<OptimalControlProblem> without;
   const OptimalControlProblem* problem = &run.controller->problem();
   if (!with_map) {
     without = withoutMapTerm(*problem);
     problem = without.get();
   }
-  const int nx = problem->nx(), nu = problem->nu(), stages = run.scenario.solver.stages;
-  const double dtau = run.scenario.solver.horizon / stages;
-  const Vec& x = solver.states();
-  const Vec& u = solver.inputs();
-  const Vec& lambda = solver.costates();
-  Vec dx(nx), hx(nx), hu(nu), batched(std::max(stages - 1, 1) * nx);
-  std::vector<double> cache(static_cast<std::size_t>(problem->cacheSize()) * stages + 1);
-  double* c = cache.data();
-  const int cs = problem->cacheSize();
-  for (auto _ : state) {
-    // As the solver's roll-out: the forward pass, the stage-batched terms at stages 1..N-1, the
-    // backward pass.
-    for (int i = 0; i < stages; ++i) {
-      problem->dynamicsKernel(x.data() + i * nx, u.data() + i * nu, dx.data(), c + i * cs);
-      benchmark::DoNotOptimize(dx.data());
-    }
-    const bool batch = problem->hasStageBatchedTerms() && stages > 1;
-    if (batch) {
-      problem->stageBatchedGradients(run.t + dtau, dtau, x.data() + nx, stages - 1, batched.data());
-    }
-    using SG = OptimalControlProblem::StateGradient;
-    for (int i = stages - 1; i >= 0; --i) {
-      const SG which = i == 0 ? SG::kNone : (batch ? SG::kExceptStageBatched : SG::kFull);
-      problem->hamiltonianGradientKernel(run.t + i * dtau, x.data() + i * nx, u.data() + i * nu,
-                                         lambda.data() + (i + 1) * nx, hx.data(), hu.data(),
-                                         c + i * cs, which);
-      if (which == SG::kExceptStageBatched) hx += batched.segment((i - 1) * nx, nx);
-      benchmark::DoNotOptimize(hu.data());
-      benchmark::DoNotOptimize(hx.data());
-    }
-    benchmark::ClobberMemory();
-  }
+  // The solver's own pass (residualNorm: the dynamics forward, the stage-batched terms, the
+  // Hamiltonian gradient backward) at the controller's solution; it changes nothing it reads.
+  CmscgmresSolver solver(problem, run.scenario.solver);
+  const CmscgmresSolver& solved = run.controller->solver();
+  solver.mutableInputs() = solved.inputs();
+  solver.mutableStates() = solved.states();
+  solver.mutableCostates() = solved.costates();
+  const Vec x0 = solved.states().head(problem->nx());
+  for (auto _ : state) benchmark::DoNotOptimize(solver.residualNorm(run.t, x0));
   state.counters["drones"] = run.controller->droneCount();
 }
 

@@ -25,11 +25,33 @@ namespace {
 
 using namespace fleetmpc;
 
+/// The same problem without its map term.
+std::unique_ptr<OptimalControlProblem> withoutMapTerm(const OptimalControlProblem& p) {
+  auto q = std::make_unique<OptimalControlProblem>();
+  for (const auto& b : p.blocks()) q->addBlock(b.model);
+  int dropped = 0;
+  for (const CostTermPtr& c : p.costs()) {
+    if (dynamic_cast<const MapAvoidanceCost*>(c.get())) {
+      ++dropped;
+    } else {
+      q->addCost(c);
+    }
+  }
+  if (dropped == 0) throw std::logic_error("withoutMapTerm: the problem has no map term");
+  return q;
+}
+
 /// A map scenario's controller after `seconds` of closed loop on the embedded plant (exact model).
 struct ScenarioAfter {
   Scenario scenario;
   std::unique_ptr<FleetController> controller;
+  /// The controller's problem less its map term.
+  std::unique_ptr<OptimalControlProblem> without_map;
   double t = 0.0;
+
+  const OptimalControlProblem* problem(bool with_map) const {
+    return with_map ? &controller->problem() : without_map.get();
+  }
 
   ScenarioAfter(const std::string& file, double seconds) {
     const std::string path = std::string(FLEETMPC_CONFIG_DIR) + "/" + file;
@@ -60,33 +82,13 @@ struct ScenarioAfter {
         states[i] = plants[i].state();
       }
     }
+    without_map = withoutMapTerm(controller->problem());
   }
 };
 
-/// The same problem without its map term.
-std::unique_ptr<OptimalControlProblem> withoutMapTerm(const OptimalControlProblem& p) {
-  auto q = std::make_unique<OptimalControlProblem>();
-  for (const auto& b : p.blocks()) q->addBlock(b.model);
-  int dropped = 0;
-  for (const CostTermPtr& c : p.costs()) {
-    if (dynamic_cast<const MapAvoidanceCost*>(c.get())) {
-      ++dropped;
-    } else {
-      q->addCost(c);
-    }
-  }
-  if (dropped == 0) throw std::logic_error("withoutMapTerm: the problem has no map term");
-  return q;
-}
-
 void horizonPass(benchmark::State& state, const char* file, bool with_map) {
   const ScenarioAfter run(file, 30.0);
-  std::unique_ptr<OptimalControlProblem> without;
-  const OptimalControlProblem* problem = &run.controller->problem();
-  if (!with_map) {
-    without = withoutMapTerm(*problem);
-    problem = without.get();
-  }
+  const OptimalControlProblem* problem = run.problem(with_map);
   // The solver's own pass (residualNorm: the dynamics forward, the stage-batched terms, the
   // Hamiltonian gradient backward) at the controller's solution; it changes nothing it reads.
   CmscgmresSolver solver(problem, run.scenario.solver);
@@ -101,12 +103,7 @@ void horizonPass(benchmark::State& state, const char* file, bool with_map) {
 
 void solverUpdate(benchmark::State& state, const char* file, bool with_map) {
   const ScenarioAfter run(file, 30.0);
-  std::unique_ptr<OptimalControlProblem> without;
-  const OptimalControlProblem* problem = &run.controller->problem();
-  if (!with_map) {
-    without = withoutMapTerm(*problem);
-    problem = without.get();
-  }
+  const OptimalControlProblem* problem = run.problem(with_map);
   SolverSettings settings = run.scenario.solver;
   settings.gmres_tolerance = 0.0;  // kmax iterations in both: the same work but for the term
   CmscgmresSolver solver(problem, settings);

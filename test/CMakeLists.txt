@@ -1,11 +1,12 @@
 include(GoogleTest)
 
-# fleetmpc_test(NAME SOURCES ... LIBS ... [CLI] [DDS] [LABELS ...] [TIMEOUT s])
+# fleetmpc_test(NAME SOURCES ... LIBS ... [CLI] [DDS] [LABELS ...] [TIMEOUT s] [SERIAL filter])
 # One GoogleTest executable: config and test-data paths compiled in; CLI: the fleetmpc executable's
 # path as FLEETMPC_CLI (built first); DDS: the service's private headers and the loopback Cyclone
-# configuration for every test.
+# configuration for every test. SERIAL: the tests matching this GoogleTest filter run alone
+# (RUN_SERIAL): real-time tests whose deadlines a test beside them on two cores would break.
 function(fleetmpc_test name)
-  cmake_parse_arguments(T "CLI;DDS" "TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(T "CLI;DDS" "TIMEOUT;SERIAL" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
@@ -28,7 +29,12 @@ function(fleetmpc_test name)
   if(T_TIMEOUT)
     list(APPEND props TIMEOUT ${T_TIMEOUT})
   endif()
-  gtest_discover_tests(${name} PROPERTIES ${props})
+  if(T_SERIAL)
+    gtest_discover_tests(${name} TEST_FILTER "-${T_SERIAL}" PROPERTIES ${props})
+    gtest_discover_tests(${name} TEST_FILTER "${T_SERIAL}" PROPERTIES ${props} RUN_SERIAL TRUE)
+  else()
+    gtest_discover_tests(${name} PROPERTIES ${props})
+  endif()
 endfunction()
 
 fleetmpc_test(fleetmpc_core_tests
@@ -42,10 +48,12 @@ fleetmpc_test(fleetmpc_mapping_tests SOURCES test_mapping.cpp LIBS fleetmpc_mapp
 fleetmpc_test(fleetmpc_map_scenario_tests
   SOURCES test_map_scenarios.cpp LIBS fleetmpc_map_scenarios CLI TIMEOUT 600)
 # DDS service layer: unit tests, and end-to-end tests with real processes on loopback (label e2e;
-# each test has its own DDS domain, so they run in parallel). The allocation test starts `fleetmpc
-# sim` and `fleetmpc mission` processes on its own domain: e2e too.
+# each test has its own DDS domain, so they run in parallel; the real-time flights, which count
+# deadline misses and check separations on the wall clock, run alone). The allocation test starts
+# `fleetmpc sim` and `fleetmpc mission` processes on its own domain: e2e too.
 fleetmpc_test(fleetmpc_service_tests SOURCES test_service.cpp LIBS fleetmpc_service DDS)
 fleetmpc_test(fleetmpc_service_e2e_tests
-  SOURCES test_service_e2e.cpp LIBS fleetmpc_service CLI DDS LABELS e2e TIMEOUT 180)
+  SOURCES test_service_e2e.cpp LIBS fleetmpc_service CLI DDS LABELS e2e TIMEOUT 180
+  SERIAL "ServiceE2E.Realtime*")
 fleetmpc_test(fleetmpc_service_alloc_tests
   SOURCES test_service_alloc.cpp LIBS fleetmpc_service CLI DDS LABELS e2e TIMEOUT 120)

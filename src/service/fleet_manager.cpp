@@ -117,6 +117,7 @@ class FleetManager {
   std::array<fleetmpc_msg_PlanPoint, kMaxPlanPoints> plan_points_{};
   std::vector<int64_t> reported_unknown_;
   uint64_t updates_ = 0, deadline_misses_ = 0, status_seq_ = 0, plan_seq_ = 0;
+  double max_start_late_ms_ = 0.0, max_update_ms_ = 0.0;  ///< real-time mode, see ManagerReport
 };
 
 void FleetManager::createEndpoints() {
@@ -589,8 +590,16 @@ ManagerReport FleetManager::run() {
     if (opt_.after_update) opt_.after_update(updates_);
     // Absolute deadlines: the schedule never drifts; an update that ends after the next deadline
     // is a miss, and the deadlines it overran are skipped (not run late in a burst).
+    const int64_t due = next_due;
     next_due += period_ns_;
     const int64_t finished = monotonicNs();
+    const double late_ms = (now - due) * 1e-6, took_ms = (finished - now) * 1e-6;
+    max_start_late_ms_ = std::max(max_start_late_ms_, late_ms);
+    max_update_ms_ = std::max(max_update_ms_, took_ms);
+    if (next_due <= finished && !opt_.quiet) {
+      std::fprintf(stderr, "[serve] deadline miss at update %llu: started %.1f ms late, ran %.1f ms\n",
+                   static_cast<unsigned long long>(updates_), late_ms, took_ms);
+    }
     while (next_due <= finished) {
       ++deadline_misses_;
       next_due += period_ns_;
@@ -605,6 +614,8 @@ ManagerReport FleetManager::run() {
   r.solve_us_p50 = p.median;
   r.solve_us_p99 = p.p99;
   r.solve_us_max = p.max;
+  r.max_start_late_ms = max_start_late_ms_;
+  r.max_update_ms = max_update_ms_;
   return r;
 }
 

@@ -21,6 +21,9 @@ struct ManagerOptions {
 struct ManagerReport {
   uint64_t updates = 0, deadline_misses = 0, rebuilds = 0, in_place_resizes = 0;
   double solve_us_p50 = 0, solve_us_p99 = 0, solve_us_max = 0;
+  /// Where a miss came from: the latest start after its deadline (the thread woke late: the
+  /// scheduler) and the longest update, start to end (solve, takes and writes).
+  double max_start_late_ms = 0, max_update_ms = 0;
 };
 
 /// Runs the manager until the duration ends or a stop is requested.

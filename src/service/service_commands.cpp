@@ -142,12 +142,13 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
     const ManagerReport r = runFleetManager(c, o);
     std::printf(
         "serve: %llu updates, %llu deadline misses, %llu controller rebuilds, %llu in-place "
-        "resizes, solve us p50 %.0f p99 %.0f max %.0f\n",
+        "resizes, solve us p50 %.0f p99 %.0f max %.0f, latest start %.1f ms, longest update "
+        "%.1f ms\n",
         static_cast<unsigned long long>(r.updates),
         static_cast<unsigned long long>(r.deadline_misses),
         static_cast<unsigned long long>(r.rebuilds),
         static_cast<unsigned long long>(r.in_place_resizes), r.solve_us_p50, r.solve_us_p99,
-        r.solve_us_max);
+        r.solve_us_max, r.max_start_late_ms, r.max_update_ms);
     exit_code = 0;
   });
 

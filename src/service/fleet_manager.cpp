@@ -597,7 +597,8 @@ ManagerReport FleetManager::run() {
     max_start_late_ms_ = std::max(max_start_late_ms_, late_ms);
     max_update_ms_ = std::max(max_update_ms_, took_ms);
     if (next_due <= finished && !opt_.quiet) {
-      std::fprintf(stderr, "[serve] deadline miss at update %llu: started %.1f ms late, ran %.1f ms\n",
+      std::fprintf(stderr,
+                   "[serve] deadline miss at update %llu: started %.1f ms late, ran %.1f ms\n",
                    static_cast<unsigned long long>(updates_), late_ms, took_ms);
     }
     while (next_due <= finished) {

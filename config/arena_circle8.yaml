@@ -3,7 +3,7 @@
 # each fly to the antipodal point through the crowded centre.
 name: arena_circle8
 duration: 30
-solver: {horizon: 1.0, stages: 10, fd_step: 0.001, kmax: 10, zeta: 10.0, sampling_period: 0.1}
+solver: {horizon: 1.0, stages: 10, fd_step: 0.001, kmax: 6, zeta: 10.0, sampling_period: 0.1}
 pair_avoidance: {a: 3, b: 30, d: 1, lateral_bias: 2, approach_distance: 1.5,
                  pruning: true, pruning_slack: 0.5}
 drones:

@@ -99,6 +99,7 @@ void addRunCommands(CLI::App& app, int& exit_code) {
   struct RunArgs {
     std::string scenario, out;
     bool no_plots = false, quiet = false;
+    int kmax = 0;  ///< 0: the scenario's
   };
   auto run_args = std::make_shared<RunArgs>();
   CLI::App* run =
@@ -108,9 +109,13 @@ void addRunCommands(CLI::App& app, int& exit_code) {
       ->required();
   run->add_flag("--no-plots", run_args->no_plots, "do not write PNG plots");
   run->add_flag("--quiet", run_args->quiet, "no progress output");
+  run->add_option("--kmax", run_args->kmax,
+                  "override solver.kmax, the GMRES iterations per update at most (the paper: 10)")
+      ->check(CLI::Range(1, 1000));
   run->callback([run_args, &exit_code] {
     const RunArgs& a = *run_args;
-    const Scenario sc = loadScenario(a.scenario);  // before anything is written
+    Scenario sc = loadScenario(a.scenario);  // before anything is written
+    if (a.kmax > 0) sc.solver.kmax = a.kmax;
     RunOptions opt;
     const std::optional<ScenarioMap> map = loadScenarioMap(a.scenario);
     if (map) {
@@ -148,6 +153,7 @@ void addRunCommands(CLI::App& app, int& exit_code) {
     std::vector<int> drones;
     bool json = false, no_map = false, no_bias = false;
     double gmres_tolerance = -1.0;  ///< < 0: the scenario's
+    int kmax = 0;                   ///< 0: the scenario's
   };
   auto bench_args = std::make_shared<BenchArgs>();
   CLI::App* bench = app.add_subcommand(
@@ -171,6 +177,10 @@ void addRunCommands(CLI::App& app, int& exit_code) {
                    "override solver.gmres_tolerance (0: always kmax GMRES iterations, as in the "
                    "paper)")
       ->check(CLI::Range(0.0, 0.999999));
+  bench
+      ->add_option("--kmax", bench_args->kmax,
+                   "override solver.kmax, the GMRES iterations per update at most (the paper: 10)")
+      ->check(CLI::Range(1, 1000));
   bench->add_flag("--no-map", bench_args->no_map,
                   "leave out the scenario's map term (to measure what the map costs)");
   bench->add_flag("--no-bias", bench_args->no_bias,
@@ -188,6 +198,7 @@ void addRunCommands(CLI::App& app, int& exit_code) {
         if (const auto map = loadScenarioMap(a.scenario)) addMapToRun(*map, &opt);
       }
       if (a.gmres_tolerance >= 0.0) sc.solver.gmres_tolerance = a.gmres_tolerance;
+      if (a.kmax > 0) sc.solver.kmax = a.kmax;
       const RunResult r = runScenario(sc, opt);
       const Percentiles t = percentiles(r.solve_us);
       const Percentiles it =
@@ -197,6 +208,7 @@ void addRunCommands(CLI::App& app, int& exit_code) {
         j["scenario"] = sc.name;
         j["map"] = !opt.drone_costs.empty();
         j["gmres_tolerance"] = sc.solver.gmres_tolerance;
+        j["kmax"] = sc.solver.kmax;
         j["updates"] = r.updates;
         j["solve_us"] = {{"median", t.median}, {"p99", t.p99}, {"max", t.max}};
         j["gmres_iterations"] = {{"median", it.median}, {"max", it.max}};
@@ -227,6 +239,7 @@ void addRunCommands(CLI::App& app, int& exit_code) {
         Scenario sc = circleScenario(m, base);
         sc.pair_avoidance.pruning = pruning;
         if (a.gmres_tolerance >= 0.0) sc.solver.gmres_tolerance = a.gmres_tolerance;
+        if (a.kmax > 0) sc.solver.kmax = a.kmax;
         if (a.no_bias) sc.pair_avoidance.lateral_bias = 0.0;
         std::fprintf(stderr, "[fleetmpc] bench: %d drones, pruning %s ...\n", m,
                      pruning ? "on" : "off");
@@ -242,6 +255,7 @@ void addRunCommands(CLI::App& app, int& exit_code) {
         run["solve_us"] = {{"median", t.median}, {"p99", t.p99}, {"max", t.max}};
         run["residual_median"] = res.median;
         run["gmres_tolerance"] = sc.solver.gmres_tolerance;
+        run["kmax"] = sc.solver.kmax;
         run["gmres_iterations_median"] =
             percentiles(std::vector<double>(r.gmres_iterations.begin(), r.gmres_iterations.end()))
                 .median;

@@ -142,5 +142,39 @@ TEST(Cli, BadScenarioExitsNonZeroAndWritesNothing) {
   EXPECT_NE(rc_missing, 0);
 }
 
+// Given the --kmax override of run and bench (the GMRES iterations per update at most), when it
+// is out of range, then the command refuses it by name and writes nothing; when it is valid, then
+// the updates use it (bench reports it, and no update runs more iterations).
+TEST(Cli, KmaxOverrideIsCheckedAndApplied) {
+  const auto dir = std::filesystem::temp_directory_path() / "fleetmpc_cli_kmax";
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const auto out = dir / "out";
+  const std::string square_path = kConfig + "/paper_square.yaml";
+  const int rc =
+      std::system((std::string(FLEETMPC_CLI) + " run " + square_path + " --kmax 0 --out " +
+                   out.string() + " --no-plots 2>" + (dir / "err.txt").string())
+                      .c_str());
+  EXPECT_NE(rc, 0);
+  const std::string err = readFile((dir / "err.txt").string());
+  EXPECT_NE(err.find("--kmax"), std::string::npos) << err;
+  EXPECT_FALSE(std::filesystem::exists(out)) << "output directory was created";
+
+  const std::string json_path = (dir / "bench.json").string();
+  ASSERT_EQ(std::system((std::string(FLEETMPC_CLI) + " bench " + kConfig +
+                         "/paper_avoidance.yaml --kmax 3 --updates 30 --json > " + json_path +
+                         " 2>/dev/null")
+                            .c_str()),
+            0);
+  const std::string json = readFile(json_path);
+  EXPECT_NE(json.find("\"kmax\":3,"), std::string::npos) << json;
+  // The first updates fly to a target 4 m away: without the override they run up to all 10.
+  const std::regex max_iterations(
+      "\"gmres_iterations\":\\{\"median\":[0-9.]+,\"max\":([0-9.]+)\\}");
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(json, m, max_iterations)) << json;
+  EXPECT_EQ(std::stod(m[1].str()), 3.0) << json;
+}
+
 }  // namespace
 }  // namespace fleetmpc

@@ -57,6 +57,9 @@ void expectMapScenarioHolds(const MapRun& r) {
 TEST(MapScenario, PaperPillarBehavesLikeThePointObstacle) {
   const MapRun r = runWithMap("paper_avoidance_map");
   expectMapScenarioHolds(r);
+  // The initial solve reaches the optimum (it stalled at ||H_u|| 0.8 before the initialisation
+  // fell back on minimising the cost), so the run starts on the solution.
+  EXPECT_LE(r.result.init_residual, 1e-9);
   // The same task with the obstacle as a point carried as states (safe_avoidance.yaml, the same
   // sigmoid, 1 m from the axis = 0.9 m from the pillar's surface): the drone passes at the same
   // distance from the axis each time (the timing differs: the pillar is seen through the field

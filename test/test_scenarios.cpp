@@ -139,5 +139,17 @@ TEST_P(SafeAvoidance, KeepsTheKeepOutDistanceAndReachesEveryTarget) {
 INSTANTIATE_TEST_SUITE_P(StaticAndMoving, SafeAvoidance,
                          ::testing::Values("safe_avoidance", "safe_avoidance_moving"));
 
+// Given safe_avoidance's start, 4 m from a target behind the obstacle with b = 30 (u_s saturates
+// over the horizon), when the solver initialises, then it reaches the OCP's optimality conditions
+// (||H_u|| <= 1e-9). Newton with a line search on ||H_u|| alone stalls there at 0.35: its steps
+// stop decreasing ||H_u||; the initialisation then minimises the single-shooting cost instead.
+TEST(SafeAvoidance, InitialSolveReachesTheOptimumFromAFarTarget) {
+  const Scenario sc = loadScenario(std::string(FLEETMPC_CONFIG_DIR "/") + "safe_avoidance.yaml");
+  RunOptions opt;
+  opt.updates = 1;
+  const RunResult r = runScenario(sc, opt);
+  EXPECT_LE(r.init_residual, 1e-9);
+}
+
 }  // namespace
 }  // namespace fleetmpc

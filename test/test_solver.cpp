@@ -125,6 +125,44 @@ TEST(Solver, GmresToleranceStopsEarlyWithNearlyTheSameStep) {
   EXPECT_LT(it_inexact, it_exact * 3 / 4);  // measured: 127 of 200
 }
 
+TEST(Solver, InitializeReachesTheReferenceOptimumFromAFarTargetBehindAnObstacle) {
+  // Given safe_avoidance's first OCP: the drone 4 m from its target, the obstacle (b = 30, a = 3,
+  // d = 1, carried as states) between them, inputs saturating over the horizon. Newton with a
+  // line search on ||H_u|| alone stalls on it (||H_u|| 0.35).
+  OptimalControlProblem problem;
+  problem.addBlock(std::make_shared<VelocityDroneModel>());
+  problem.addBlock(std::make_shared<ConstantVelocityPoint>());
+  Vec6 q, target;
+  q << 1, 1, 3, 1, 0, 0;
+  target << 0.2, 2.0, 1.0, 0.0, 0.0, 0.0;
+  auto tracking = std::make_shared<QuadraticTrackingCost>(0, 0, q, Vec4::Ones(), q, 3);
+  tracking->setTarget(target);
+  problem.addCost(tracking);
+  problem.addCost(std::make_shared<InputBoundCost>(0, -Vec4::Ones(), Vec4::Ones()));
+  SigmoidParams sigmoid;
+  sigmoid.a = 3.0;
+  sigmoid.b = 30.0;
+  sigmoid.d = 1.0;
+  problem.addCost(SigmoidAvoidanceCost::betweenStates(0, 6, sigmoid));
+  Vec x0 = Vec::Zero(12);
+  x0.head<3>() << 0.0, -2.0, 1.0;
+  x0.segment<3>(6) << 0.0, 0.0, 1.0;
+  SolverSettings s;
+  CmscgmresSolver solver(&problem, s);
+  // When it initialises from zero inputs
+  const SolveInfo info = solver.initialize(0.0, x0);
+  // Then it reaches the optimality conditions, and the reference Newton solve (dense Jacobian of
+  // the multiple-shooting F, Eigen LU) started there confirms them: it stays within 1e-8
+  ASSERT_EQ(info.status, SolveStatus::kOk);
+  EXPECT_LE(info.residual, 1e-9);
+  EXPECT_GT(solver.inputs().cwiseAbs().maxCoeff(), 1.0);  // saturated: the hard case
+  const ReferenceLayout layout{problem.nx(), problem.nu(), s.stages, solver.dtau()};
+  Vec z = packSolver(solver);
+  const Vec start = z;
+  EXPECT_LE(testing::referenceNewton(problem, layout, 0.0, x0, z, 1e-10), 1e-10);
+  EXPECT_LE((z - start).cwiseAbs().maxCoeff(), 1e-8);
+}
+
 TEST(Solver, InitializeSolvesTheOcpFromZeros) {
   SingleDrone d;
   CmscgmresSolver solver(&d.problem, SolverSettings{});

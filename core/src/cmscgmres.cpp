@@ -325,6 +325,15 @@ SolveStatus CmscgmresSolver::gmres(Op&& op, ConstVecRef b, VecRef x, int kmax, d
   return std::isfinite(*final_residual) ? SolveStatus::kOk : SolveStatus::kNonFinite;
 }
 
+double CmscgmresSolver::singleShootingCost(double t, const Vec& x, const Vec& u) const {
+  double j = 0.0;
+  for (int i = 0; i < n_; ++i) {
+    j += dtau_ *
+         problem_->stageCost(t + i * dtau_, x.segment(i * nx_, nx_), u.segment(i * nu_, nu_));
+  }
+  return j + problem_->terminalCost(t + s_.horizon, x.segment(n_ * nx_, nx_));
+}
+
 SolveInfo CmscgmresSolver::initialize(double t, ConstVecRef x0) {
   const auto start = std::chrono::steady_clock::now();
   SolveInfo info;
@@ -334,14 +343,24 @@ SolveInfo CmscgmresSolver::initialize(double t, ConstVecRef x0) {
   rollout(t, x0p_, u_, 0.0, x_, lambda_, fu_);
   double norm = fu_.norm();
   int total_iters = 0;
+  // Newton on Fu = 0 with a line search on ||Fu||. Fu is the gradient of the single-shooting cost
+  // V(U) divided by dtau, and A = dFu/dU its (reduced) Hessian; where that line search finds no
+  // decrease or only crawls (A indefinite or nearly singular: a far target, saturated inputs,
+  // large costates) the rest is a minimisation of V: Newton steps on A + mu I with mu adapted
+  // (Levenberg-Marquardt), accepted by an Armijo test on V. mu falls to 0 near the minimum, where
+  // the full Newton step converges quadratically. Problems that plain Newton solves never get
+  // here (their results are unchanged).
+  bool on_cost = false;
+  double mu = 0.0, cost = 0.0;
   for (int it = 0; it < s_.init_max_iterations && norm > s_.init_tolerance; ++it) {
     if (!std::isfinite(norm)) break;
-    // Newton step J dU = -Fu with J v = (Fu(U + eps v) - Fu(U)) / eps, single shooting.
+    // Newton step (A + mu I) dU = -Fu with A v = (Fu(U + eps v) - Fu(U)) / eps, single shooting.
     const double eps = 1e-7 * (1.0 + u_.norm());
     auto jac = [&](ConstVecRef v, VecRef out) {
       u_trial_ = u_ + eps * v;
       rollout(t, x0p_, u_trial_, 0.0, x2_, l2_, fu2_);
       out = (fu2_ - fu_) / eps;
+      if (mu > 0.0) out += mu * v;
     };
     b_ = -fu_;
     w_.setZero();
@@ -350,24 +369,57 @@ SolveInfo CmscgmresSolver::initialize(double t, ConstVecRef x0) {
     // (Solved to the end: the start of the continuation is an exact solution.)
     const SolveStatus st = gmres(jac, b_, w_, s_.init_kmax, 0.0, init_ws_, &iters, &gres);
     total_iters += iters;
-    if (st != SolveStatus::kOk) {
+    if (st != SolveStatus::kOk && !on_cost) {
       info.status = st;
       break;
     }
-    // Backtracking on ||Fu|| keeps Newton safe far from the solution.
-    double alpha = 1.0;
-    bool accepted = false;
-    for (int ls = 0; ls < 30; ++ls, alpha *= 0.5) {
-      u_trial_ = u_ + alpha * w_;
-      rollout(t, x0p_, u_trial_, 0.0, x2_, l2_, fu2_);
-      const double trial = fu2_.norm();
-      if (std::isfinite(trial) && trial < (1.0 - 1e-4 * alpha) * norm) {
-        accepted = true;
-        break;
+    if (!on_cost) {
+      // Backtracking on ||Fu|| keeps Newton safe far from the solution.
+      double alpha = 1.0;
+      bool accepted = false;
+      for (int ls = 0; ls < 30; ++ls, alpha *= 0.5) {
+        u_trial_ = u_ + alpha * w_;
+        rollout(t, x0p_, u_trial_, 0.0, x2_, l2_, fu2_);
+        const double trial = fu2_.norm();
+        if (std::isfinite(trial) && trial < (1.0 - 1e-4 * alpha) * norm) {
+          accepted = true;
+          break;
+        }
       }
+      // No decrease of ||Fu|| along Newton's step, or only by a crawl of short steps (measured:
+      // paper_avoidance_map's start took 45 such steps from ||Fu|| 0.86 to 0.80): minimise V.
+      if (!accepted || alpha < 1.0 / 32.0) {
+        on_cost = true;
+        mu = 1.0;
+        cost = singleShootingCost(t, x_, u_);
+        continue;
+      }
+      u_ = u_trial_;
+    } else {
+      const double slope = dtau_ * fu_.dot(w_);  // dV/dalpha at 0
+      if (st != SolveStatus::kOk || !(slope < 0.0) || !w_.allFinite()) {
+        if ((mu *= 4.0) > 1e12) break;
+        continue;
+      }
+      double alpha = 1.0, trial_cost = 0.0;
+      bool accepted = false;
+      for (int ls = 0; ls < 30; ++ls, alpha *= 0.5) {
+        u_trial_ = u_ + alpha * w_;
+        rollout(t, x0p_, u_trial_, 0.0, x2_, l2_, fu2_);
+        trial_cost = singleShootingCost(t, x2_, u_trial_);
+        if (std::isfinite(trial_cost) && trial_cost <= cost + 1e-4 * alpha * slope) {
+          accepted = true;
+          break;
+        }
+      }
+      if (!accepted) {
+        if ((mu *= 4.0) > 1e12) break;
+        continue;
+      }
+      if (alpha == 1.0) mu = mu < 1e-8 ? 0.0 : 0.25 * mu;
+      u_ = u_trial_;
+      cost = trial_cost;
     }
-    if (!accepted) break;  // no more progress at this precision
-    u_ = u_trial_;
     rollout(t, x0p_, u_, 0.0, x_, lambda_, fu_);
     norm = fu_.norm();
   }

@@ -117,6 +117,8 @@ class CmscgmresSolver {
 
  private:
   void computeResiduals(double t);
+  /// The single-shooting cost sum_i L(x_i, u_i) dtau + phi(x_N) of the trajectory (x, u) from t.
+  double singleShootingCost(double t, const Vec& x, const Vec& u) const;
   /// One continuation step at the stored x0 (x_ head) with state rate x0dot, applying dt, with at
   /// most kmax GMRES iterations.
   SolveStatus continuationStep(double t, ConstVecRef x0dot, double dt, int kmax, VecRef w,

@@ -35,12 +35,12 @@ class MapAvoidanceCost final : public CostTerm {
       : MapAvoidanceCost(std::vector<int>{p_offset}, std::move(field), params) {}
   std::string name() const override { return "MapAvoidanceCost"; }
   bool stateOnly() const override { return true; }
-  /// Two or more drones: all stages' drones at once in the solver's roll-outs (four points per
-  /// field query, libmvec's exp). One drone keeps the scalar path per stage: glibc's scalar exp is
-  /// what made the batch pay for nine points, and the stiff single-drone avoidance loops
-  /// (b = 30) follow other paths for roundings that small (with libmvec, paper_avoidance_map
-  /// went round the pillar 0.2 m wider on its second pass and had two diverged updates).
-  bool batchesStages() const override { return p_offsets_.size() > 1; }
+  /// All stages' drones at once in the solver's roll-outs (four points per field query,
+  /// libmvec's exp), one drone's nine stages too: there the batch costs the update 28 % instead
+  /// of 34 % (tools/bench_map_term.sh). (It once moved paper_avoidance_map's path, 4 ulp of exp
+  /// apart, while that run started from a stalled initial solve; since the initialisation
+  /// converges there, both exps give the same run.)
+  bool batchesStages() const override { return true; }
   void addStateGradientOverStages(double t0, double dtau, const double* xs, int stride, int count,
                                   double* gxs) const override;
   void checkSizes(int nx, int nu) const override;

@@ -74,7 +74,8 @@ void MapAvoidanceCost::addGradientKernel(double, const double* x, const double*,
     addGradientOfFleet(x, gx);
     return;
   }
-  // One drone: the scalar query and exp cost about half the 4-lane ones.
+  // One drone at one stage (the solver's roll-outs take addStateGradientOverStages; this serves
+  // OptimalControlProblem::hamiltonianGradient, the tests and the reference solve): scalar.
   const double* p = x + p_offsets_[0];
   Vec3 grad;
   const double dist = field_->distanceAndGradient(Vec3(p[0], p[1], p[2]), &grad);

@@ -68,7 +68,7 @@ double MapAvoidanceCost::value(double, ConstVecRef x, ConstVecRef) const {
 
 void MapAvoidanceCost::addGradientKernel(double, const double* x, const double*, double* gx,
                                          double*) const {
-  // Called per stage and GMRES product. dJ/dp = dJ/d(dist^2) 2 dist grad(dist) with
+  // dJ/dp = dJ/d(dist^2) 2 dist grad(dist) with
   // dJ/d(dist^2) = -a b sigma (1 - sigma).
   if (p_offsets_.size() > 1) {
     addGradientOfFleet(x, gx);

@@ -326,12 +326,12 @@ SolveStatus CmscgmresSolver::gmres(Op&& op, ConstVecRef b, VecRef x, int kmax, d
 }
 
 double CmscgmresSolver::singleShootingCost(double t, const Vec& x, const Vec& u) const {
-  double j = 0.0;
+  double v = 0.0;
   for (int i = 0; i < n_; ++i) {
-    j += dtau_ *
+    v += dtau_ *
          problem_->stageCost(t + i * dtau_, x.segment(i * nx_, nx_), u.segment(i * nu_, nu_));
   }
-  return j + problem_->terminalCost(t + s_.horizon, x.segment(n_ * nx_, nx_));
+  return v + problem_->terminalCost(t + s_.horizon, x.segment(n_ * nx_, nx_));
 }
 
 SolveInfo CmscgmresSolver::initialize(double t, ConstVecRef x0) {
@@ -347,9 +347,10 @@ SolveInfo CmscgmresSolver::initialize(double t, ConstVecRef x0) {
   // V(U) divided by dtau, and A = dFu/dU its (reduced) Hessian; where that line search finds no
   // decrease or only crawls (A indefinite or nearly singular: a far target, saturated inputs,
   // large costates) the rest is a minimisation of V: Newton steps on A + mu I with mu adapted
-  // (Levenberg-Marquardt), accepted by an Armijo test on V. mu falls to 0 near the minimum, where
-  // the full Newton step converges quadratically. Problems that plain Newton solves never get
-  // here (their results are unchanged).
+  // (Levenberg-Marquardt; from 1, the order of the inputs' own curvature 2R), accepted by an
+  // Armijo test on V. mu falls to 0 near the minimum, where the full Newton step converges
+  // quadratically. Where Newton's steps decrease ||Fu|| with alpha >= 1/32 nothing changes (all
+  // scenarios but the starts of safe_avoidance and paper_avoidance_map).
   bool on_cost = false;
   double mu = 0.0, cost = 0.0;
   for (int it = 0; it < s_.init_max_iterations && norm > s_.init_tolerance; ++it) {

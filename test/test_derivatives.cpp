@@ -303,7 +303,6 @@ TEST(Validation, SettersAndConstructorsNameTheFieldAndAcceptValidInput) {
   EXPECT_THROW(InputBoundCost(0, Vec4::Constant(1), Vec4::Constant(-1)), std::invalid_argument);
 }
 
-
 TEST(LogisticBatch, EqualsTheScalarLogisticAndDoesNotDependOnTheLane) {
   // Given exponents from deep inside (s = a (d^2 - r2) large) to far away (very negative),
   // 0 exactly, and a count that is not a multiple of four
@@ -339,6 +338,38 @@ TEST(LogisticBatch, EqualsTheScalarLogisticAndDoesNotDependOnTheLane) {
   }
 }
 
+#if defined(__AVX2__)
+TEST(LogisticSlope4, EqualsSigmaTimesOneMinusSigmaOfTheScalarLogistic) {
+  // Given exponents over the whole range the map term meets (both signs; beyond +-708 the table-
+  // free exp clamps), including 0 and values between the exp's reduction intervals
+  std::vector<double> s;
+  for (double v = -800.0; v <= 800.0; v += 0.37) s.push_back(v);
+  for (double v = -3.0; v <= 3.0; v += 1e-3) s.push_back(v);
+  s.push_back(0.0);
+  s.resize(s.size() & ~std::size_t(3));
+  for (std::size_t k = 0; k < s.size(); k += 4) {
+    // When four lanes are evaluated at once
+    alignas(32) double out[4];
+    _mm256_store_pd(out, logisticSlope4(_mm256_loadu_pd(&s[k])));
+    for (int l = 0; l < 4; ++l) {
+      // Then each lane is sigma (1 - sigma) from std::exp to 1e-15 relative (a few ulp: the
+      // exps round differently), and never negative
+      const double z = std::exp(-std::abs(s[k + l])), ref = z / ((1.0 + z) * (1.0 + z));
+      if (std::abs(s[k + l]) < 708.0) {
+        EXPECT_NEAR(out[l], ref, 1e-15 * ref + 1e-300) << "s = " << s[k + l];
+      } else {  // clamped at exp(-708) = 3.3e-308: zero to any tolerance a gradient has
+        EXPECT_LE(out[l], 4e-308) << "s = " << s[k + l];
+      }
+      EXPECT_GE(out[l], 0.0);
+    }
+  }
+  // And NaN stays NaN (a NaN position must not come out as a finite gradient)
+  alignas(32) double out[4];
+  _mm256_store_pd(out, logisticSlope4(_mm256_setr_pd(std::nan(""), 1.0, -1.0, 0.0)));
+  EXPECT_TRUE(std::isnan(out[0]));
+  EXPECT_DOUBLE_EQ(out[3], 0.25);
+}
+#endif
 
 TEST(SinCosBatch, EqualsTheScalarFunctionsAndDoesNotDependOnTheLane) {
   // Given yaw angles over several turns, an odd count

@@ -63,6 +63,45 @@ void sinCosBatch(const double* angle, double* s, double* c, int n) {
   }
 }
 
+// exp(x) for x <= 0 on four lanes without a table: x = n ln 2 + r, |r| <= ln 2 / 2, exp(r) by
+// its Taylor polynomial of degree 13 (truncation below 5e-18 relative) in Estrin's scheme, times
+// 2^n built in the exponent bits. libmvec's exp looks 2^(j/2^k) up in an 8 kB table with a gather,
+// which missed the first-level cache on most calls inside a solver update (callgrind's cache
+// simulation: 40 misses per horizon pass of the map term). x below -708 is taken as -708
+// (3.3e-308 instead of a subnormal or 0: the logistic's slope is then 0 to within 1e-300);
+// NaN stays NaN.
+inline __m256d expOfNonPositive4(__m256d x) {
+  x = _mm256_max_pd(_mm256_set1_pd(-708.0), x);                // the second operand where NaN
+  const __m256d shifter = _mm256_set1_pd(6755399441055744.0);  // 1.5 2^52: rounds to integers
+  const __m256d t = _mm256_fmadd_pd(x, _mm256_set1_pd(1.4426950408889634), shifter);  // log2(e)
+  const __m256d n = _mm256_sub_pd(t, shifter);
+  __m256d r = _mm256_fnmadd_pd(n, _mm256_set1_pd(6.93147180369123816490e-01), x);  // ln 2 high
+  r = _mm256_fnmadd_pd(n, _mm256_set1_pd(1.90821492927058770002e-10), r);          // ln 2 low
+  const auto c = [](double v) { return _mm256_set1_pd(v); };
+  const __m256d q0 = _mm256_fmadd_pd(c(1.0), r, c(1.0));
+  const __m256d q1 = _mm256_fmadd_pd(c(1.0 / 6), r, c(1.0 / 2));
+  const __m256d q2 = _mm256_fmadd_pd(c(1.0 / 120), r, c(1.0 / 24));
+  const __m256d q3 = _mm256_fmadd_pd(c(1.0 / 5040), r, c(1.0 / 720));
+  const __m256d q4 = _mm256_fmadd_pd(c(1.0 / 362880), r, c(1.0 / 40320));
+  const __m256d q5 = _mm256_fmadd_pd(c(1.0 / 39916800), r, c(1.0 / 3628800));
+  const __m256d q6 = _mm256_fmadd_pd(c(1.0 / 6227020800.0), r, c(1.0 / 479001600));
+  const __m256d r2 = _mm256_mul_pd(r, r), r4 = _mm256_mul_pd(r2, r2);
+  const __m256d s0 = _mm256_fmadd_pd(q1, r2, q0), s1 = _mm256_fmadd_pd(q3, r2, q2);
+  const __m256d s2 = _mm256_fmadd_pd(q5, r2, q4);
+  const __m256d t0 = _mm256_fmadd_pd(s1, r4, s0), t1 = _mm256_fmadd_pd(q6, r4, s2);
+  const __m256d p = _mm256_fmadd_pd(t1, _mm256_mul_pd(r4, r4), t0);
+  // 2^n: n + 1023 in the exponent field; t holds n in its low mantissa bits.
+  const __m256i scale =
+      _mm256_slli_epi64(_mm256_add_epi64(_mm256_castpd_si256(t), _mm256_set1_epi64x(1023)), 52);
+  return _mm256_mul_pd(p, _mm256_castsi256_pd(scale));
+}
+
+__m256d logisticSlope4(__m256d s) {
+  const __m256d z = expOfNonPositive4(_mm256_or_pd(s, _mm256_set1_pd(-0.0)));  // -|s|
+  const __m256d inv = _mm256_div_pd(_mm256_set1_pd(1.0), _mm256_add_pd(_mm256_set1_pd(1.0), z));
+  return _mm256_mul_pd(inv, _mm256_mul_pd(z, inv));
+}
+
 bool batchMathIsVectorised() {
   return true;
 }
@@ -84,6 +123,19 @@ void sinCosBatch(const double* angle, double* s, double* c, int n) {
     c[k] = std::cos(angle[k]);
   }
 }
+
+#if defined(__AVX2__)
+__m256d logisticSlope4(__m256d s) {
+  alignas(32) double v[4];
+  _mm256_store_pd(v, s);
+  for (double& x : v) {
+    const double z = std::exp(-std::abs(x));
+    const double inv = 1.0 / (1.0 + z);
+    x = inv * (z * inv);
+  }
+  return _mm256_load_pd(v);
+}
+#endif
 
 bool batchMathIsVectorised() {
   return false;

@@ -11,10 +11,7 @@
 #include <sstream>
 #include <stdexcept>
 
-#if defined(__AVX2__) && defined(__FMA__)
-#include <immintrin.h>
-#define FLEETMPC_FIELD_AVX2 1
-#endif
+#include "distance_field_lanes.hpp"
 
 namespace fleetmpc {
 namespace {
@@ -144,7 +141,7 @@ DistanceField::DistanceField(const OccupancyMap& map, const DistanceFieldSetting
                    " cells (more than max_cells = " + std::to_string(s.max_cells) +
                    "); give a smaller arena or a coarser map");
   }
-  dist_.assign(cellCount(lattice), 0.0f);
+  dist_.assign(cellCount(lattice), 0.0);
   int32_index_ = dist_.size() < static_cast<std::size_t>(INT32_MAX);
   if (method_ == EdtMethod::kExact) {
     buildExact(map, grid);
@@ -290,26 +287,14 @@ void DistanceField::distanceAndGradientBatch(const double* x, const double* y, c
     gy[k] = g.y();
     gz[k] = g.z();
   };
-#if FLEETMPC_FIELD_AVX2
+#if FLEETMPC_FIELD_LANES
   if (!int32_index_) {
     for (int k = 0; k < n; ++k) scalar(k);
     return;
   }
-  const __m256d lox = _mm256_set1_pd(volume_.min.x()), loy = _mm256_set1_pd(volume_.min.y()),
-                loz = _mm256_set1_pd(volume_.min.z());
-  const __m256d hix = _mm256_set1_pd(volume_.max.x()), hiy = _mm256_set1_pd(volume_.max.y()),
-                hiz = _mm256_set1_pd(volume_.max.z());
-  const __m256d ih = _mm256_set1_pd(inv_h_);
-  const __m128i last_x = _mm_set1_epi32(n_[0] - 2), last_y = _mm_set1_epi32(n_[1] - 2),
-                last_z = _mm_set1_epi32(n_[2] - 2);
-  const int sy = n_[0], sz = n_[0] * n_[1];  // < 2^31: int32_index_
-  const __m128i vsy = _mm_set1_epi32(sy), vsz = _mm_set1_epi32(sz);
-  const float* base = dist_.data();
-  const auto lerp = [](__m256d lo, __m256d hi, __m256d t) {  // lo + t (hi - lo)
-    return _mm256_fmadd_pd(t, _mm256_sub_pd(hi, lo), lo);
-  };
+  const DistanceFieldLanes lanes4(*this);
   for (int k = 0; k < n; k += 4) {
-    __m256d px, py, pz;
+    __m256d px, py, pz, vd, vgx, vgy, vgz;
     const int lanes = n - k < 4 ? n - k : 4;
     if (lanes == 4) {
       px = _mm256_loadu_pd(x + k);
@@ -322,46 +307,7 @@ void DistanceField::distanceAndGradientBatch(const double* x, const double* y, c
       py = _mm256_setr_pd(y[k], y[i1], y[i2], y[il]);
       pz = _mm256_setr_pd(z[k], z[i1], z[i2], z[il]);
     }
-    // Inside on every axis (ordered compares: NaN is outside, and takes the scalar rule).
-    const __m256d inside = _mm256_and_pd(
-        _mm256_and_pd(
-            _mm256_and_pd(_mm256_cmp_pd(px, lox, _CMP_GE_OQ), _mm256_cmp_pd(px, hix, _CMP_LE_OQ)),
-            _mm256_and_pd(_mm256_cmp_pd(py, loy, _CMP_GE_OQ), _mm256_cmp_pd(py, hiy, _CMP_LE_OQ))),
-        _mm256_and_pd(_mm256_cmp_pd(pz, loz, _CMP_GE_OQ), _mm256_cmp_pd(pz, hiz, _CMP_LE_OQ)));
-    if (_mm256_movemask_pd(inside) != 0xF) {
-      for (int l = 0; l < lanes; ++l) scalar(k + l);
-      continue;
-    }
-    // interpolate() on four lanes, the same operations in the same order.
-    const __m256d ux = _mm256_mul_pd(_mm256_sub_pd(px, lox), ih);
-    const __m256d uy = _mm256_mul_pd(_mm256_sub_pd(py, loy), ih);
-    const __m256d uz = _mm256_mul_pd(_mm256_sub_pd(pz, loz), ih);
-    const __m128i cx = _mm_min_epi32(_mm256_cvttpd_epi32(ux), last_x);
-    const __m128i cy = _mm_min_epi32(_mm256_cvttpd_epi32(uy), last_y);
-    const __m128i cz = _mm_min_epi32(_mm256_cvttpd_epi32(uz), last_z);
-    const __m256d tx = _mm256_sub_pd(ux, _mm256_cvtepi32_pd(cx));
-    const __m256d ty = _mm256_sub_pd(uy, _mm256_cvtepi32_pd(cy));
-    const __m256d tz = _mm256_sub_pd(uz, _mm256_cvtepi32_pd(cz));
-    const __m128i i000 =
-        _mm_add_epi32(cx, _mm_add_epi32(_mm_mullo_epi32(cy, vsy), _mm_mullo_epi32(cz, vsz)));
-    const __m128i i001 = _mm_add_epi32(i000, vsz);
-    const auto corner = [&](__m128i index, int offset) {
-      return _mm256_cvtps_pd(_mm_i32gather_ps(base + offset, index, 4));
-    };
-    const __m256d c000 = corner(i000, 0), c100 = corner(i000, 1), c010 = corner(i000, sy),
-                  c110 = corner(i000, sy + 1);
-    const __m256d c001 = corner(i001, 0), c101 = corner(i001, 1), c011 = corner(i001, sy),
-                  c111 = corner(i001, sy + 1);
-    const __m256d c00 = lerp(c000, c100, tx), c10 = lerp(c010, c110, tx);
-    const __m256d c01 = lerp(c001, c101, tx), c11 = lerp(c011, c111, tx);
-    const __m256d c0 = lerp(c00, c10, ty), c1 = lerp(c01, c11, ty);
-    const __m256d dx0 = lerp(_mm256_sub_pd(c100, c000), _mm256_sub_pd(c110, c010), ty);
-    const __m256d dx1 = lerp(_mm256_sub_pd(c101, c001), _mm256_sub_pd(c111, c011), ty);
-    const __m256d vgx = _mm256_mul_pd(lerp(dx0, dx1, tz), ih);
-    const __m256d vgy =
-        _mm256_mul_pd(lerp(_mm256_sub_pd(c10, c00), _mm256_sub_pd(c11, c01), tz), ih);
-    const __m256d vgz = _mm256_mul_pd(_mm256_sub_pd(c1, c0), ih);
-    const __m256d vd = lerp(c0, c1, tz);
+    lanes4.query(px, py, pz, &vd, &vgx, &vgy, &vgz);
     if (lanes == 4) {
       _mm256_storeu_pd(d + k, vd);
       _mm256_storeu_pd(gx + k, vgx);

@@ -4,12 +4,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "distance_field_lanes.hpp"
 #include "fleetmpc/core/batch_math.hpp"
-
-#if defined(__AVX2__)
-#include <immintrin.h>
-#define FLEETMPC_MAP_AVX2 1
-#endif
 
 namespace fleetmpc {
 
@@ -120,54 +116,83 @@ void MapAvoidanceCost::addStateGradientOverStages(double, double, const double* 
 
 void MapAvoidanceCost::addGradientAtPoints(const double* x, double* gx, const int* off,
                                            int m) const {
-  // One batched field query and one logisticBatch for the m points, and loops of whole groups of
-  // four (off[] holds a multiple of four entries, the spare ones repeating the last point: a
-  // valid point whose copies are not scattered) that need no remainder code. No heap: the
-  // arrays are on the stack whatever the fleet size.
+  // off[] holds a multiple of four entries, the spare ones repeating the last point: a valid
+  // point whose copies are not scattered, so every loop runs whole groups of four.
   if (m <= 0) return;
   const double ab2 = 2.0 * params_.a * params_.b;
   const double a = params_.a, r2 = params_.d * params_.d, cutoff = cutoff_;
+#if FLEETMPC_FIELD_LANES
+  const DistanceFieldLanes field(*field_);
+  if (field.usable()) {
+    // Two passes over groups of four points, each short enough for the core to overlap its
+    // groups (one pass from position to gradient made each group's chain of field, exp and
+    // division a latency the out-of-order window could not hide: +11 % on factory_map):
+    // positions to distances and exponents, then logistic slopes to gradients.
+    const __m256d va = _mm256_set1_pd(a), vr2 = _mm256_set1_pd(r2), vab2 = _mm256_set1_pd(-ab2),
+                  vcut = _mm256_set1_pd(cutoff);
+    alignas(32) double d[kChunk], dx[kChunk], dy[kChunk], dz[kChunk], s[kChunk];
+    for (int l = 0; l < m; l += 4) {
+      const int* o = off + l;
+      // (x, y) of points 0, 2 and 1, 3 by 16-byte loads, unpacked to lanes; z by scalar loads.
+      const __m256d xy02 = _mm256_insertf128_pd(_mm256_castpd128_pd256(_mm_loadu_pd(x + o[0])),
+                                                _mm_loadu_pd(x + o[2]), 1);
+      const __m256d xy13 = _mm256_insertf128_pd(_mm256_castpd128_pd256(_mm_loadu_pd(x + o[1])),
+                                                _mm_loadu_pd(x + o[3]), 1);
+      const __m256d px = _mm256_unpacklo_pd(xy02, xy13), py = _mm256_unpackhi_pd(xy02, xy13);
+      const __m256d pz = _mm256_setr_pd(x[o[0] + 2], x[o[1] + 2], x[o[2] + 2], x[o[3] + 2]);
+      __m256d vd, vdx, vdy, vdz;
+      field.query(px, py, pz, &vd, &vdx, &vdy, &vdz);
+      _mm256_store_pd(d + l, vd);
+      _mm256_store_pd(dx + l, vdx);
+      _mm256_store_pd(dy + l, vdy);
+      _mm256_store_pd(dz + l, vdz);
+      // The logistic's exponent a (r^2 - dist^2), as logisticOfSquaredDistance.
+      _mm256_store_pd(s + l, _mm256_mul_pd(va, _mm256_sub_pd(vr2, _mm256_mul_pd(vd, vd))));
+    }
+    for (int l = 0; l < m; l += 4) {
+      // dJ/dp = dJ/d(dist^2) 2 dist grad(dist), dJ/d(dist^2) = -a b sigma (1 - sigma); 0 beyond
+      // the cut-off.
+      const __m256d vd = _mm256_load_pd(d + l);
+      const __m256d k = _mm256_and_pd(
+          _mm256_mul_pd(_mm256_mul_pd(vab2, logisticSlope4(_mm256_load_pd(s + l))), vd),
+          _mm256_cmp_pd(vd, vcut, _CMP_LE_OQ));
+      const __m256d kx = _mm256_mul_pd(k, _mm256_load_pd(dx + l));
+      const __m256d ky = _mm256_mul_pd(k, _mm256_load_pd(dy + l));
+      _mm256_store_pd(s + l, _mm256_mul_pd(k, _mm256_load_pd(dz + l)));  // s <- the z gradients
+      // Back to (x, y) pairs: lanes 0 and 2 in one register, 1 and 3 in the other.
+      const __m256d g02 = _mm256_unpacklo_pd(kx, ky), g13 = _mm256_unpackhi_pd(kx, ky);
+      const __m128d pair[4] = {_mm256_castpd256_pd128(g02), _mm256_castpd256_pd128(g13),
+                               _mm256_extractf128_pd(g02, 1), _mm256_extractf128_pd(g13, 1)};
+      const int* o = off + l;
+      const int lanes = m - l < 4 ? m - l : 4;
+      for (int q = 0; q < lanes; ++q) {
+        double* g = gx + o[q];
+        _mm_storeu_pd(g, _mm_add_pd(_mm_loadu_pd(g), pair[q]));
+        g[2] += s[l + q];
+      }
+    }
+    return;
+  }
+#endif
+  // One batched field query and one logisticBatch for the m points (the default-ISA build and
+  // fields too large for 32-bit gather indices). No heap: the arrays are on the stack.
   const int padded = (m + 3) & ~3;
   alignas(32) double px[kChunk], py[kChunk], pz[kChunk], d[kChunk], dx[kChunk], dy[kChunk],
       dz[kChunk], s[kChunk], sigma[kChunk], one_minus[kChunk];
-#if FLEETMPC_MAP_AVX2
-  // The masked form with a zero source: GCC 12 warns that the plain one's is uninitialised.
-  const __m256d zero = _mm256_setzero_pd(), all = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));
-  for (int l = 0; l < padded; l += 4) {
-    const __m128i o = _mm_loadu_si128(reinterpret_cast<const __m128i*>(off + l));
-    _mm256_store_pd(px + l, _mm256_mask_i32gather_pd(zero, x, o, all, 8));
-    _mm256_store_pd(py + l, _mm256_mask_i32gather_pd(zero, x + 1, o, all, 8));
-    _mm256_store_pd(pz + l, _mm256_mask_i32gather_pd(zero, x + 2, o, all, 8));
-  }
-#else
   for (int l = 0; l < padded; ++l) {
     px[l] = x[off[l]];
     py[l] = x[off[l] + 1];
     pz[l] = x[off[l] + 2];
   }
-#endif
   field_->distanceAndGradientBatch(px, py, pz, padded, d, dx, dy, dz);
   for (int l = 0; l < padded; ++l) s[l] = a * (r2 - d[l] * d[l]);  // logisticOfSquaredDistance's
   logisticBatch(s, sigma, one_minus, padded);
-  // s <- the factor k of the gradient, 0 beyond the cut-off.
-#if FLEETMPC_MAP_AVX2
-  const __m256d vab2 = _mm256_set1_pd(-ab2), vcut = _mm256_set1_pd(cutoff);
-  for (int l = 0; l < padded; l += 4) {
-    const __m256d vd = _mm256_load_pd(d + l);
-    const __m256d k = _mm256_mul_pd(_mm256_mul_pd(vab2, _mm256_load_pd(sigma + l)),
-                                    _mm256_mul_pd(_mm256_load_pd(one_minus + l), vd));
-    _mm256_store_pd(s + l, _mm256_and_pd(k, _mm256_cmp_pd(vd, vcut, _CMP_LE_OQ)));
-  }
-#else
-  for (int l = 0; l < padded; ++l) {
-    s[l] = d[l] > cutoff ? 0.0 : -ab2 * sigma[l] * one_minus[l] * d[l];
-  }
-#endif
   for (int l = 0; l < m; ++l) {
+    const double k = d[l] > cutoff ? 0.0 : -ab2 * sigma[l] * one_minus[l] * d[l];
     double* g = gx + off[l];
-    g[0] += s[l] * dx[l];
-    g[1] += s[l] * dy[l];
-    g[2] += s[l] * dz[l];
+    g[0] += k * dx[l];
+    g[1] += k * dy[l];
+    g[2] += k * dz[l];
   }
 }
 

@@ -8,12 +8,18 @@
 // - horizonPass: one pass of the dynamics and the Hamiltonian gradient over the horizon (what
 //   every GMRES product repeats; the solver's residualNorm), on the predicted trajectory: the
 //   term's share of that pass bounds its share of an update from above (the GMRES vector work
-//   does not depend on it).
+//   does not depend on it);
+// - mapTermPass: the map term alone over the same predicted trajectory (its stage-batched
+//   gradient over all drones and stages, as one horizon pass calls it): the term's cost per pass,
+//   for changes to the term itself (counter points: drones x stages).
 // tools/bench_map_term.sh runs it and prints the ratios.
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
+#include <chrono>
 #include <optional>
 #include <stdexcept>
+#include <vector>
 
 #include "fleetmpc/fleet/controller.hpp"
 #include "fleetmpc/fleet/plant.hpp"
@@ -101,6 +107,28 @@ void horizonPass(benchmark::State& state, const char* file, bool with_map) {
   state.counters["drones"] = run.controller->droneCount();
 }
 
+void mapTermPass(benchmark::State& state, const char* file) {
+  const ScenarioAfter run(file, 30.0);
+  const OptimalControlProblem& problem = run.controller->problem();
+  const MapAvoidanceCost* term = nullptr;
+  for (const CostTermPtr& c : problem.costs()) {
+    if (const auto* m = dynamic_cast<const MapAvoidanceCost*>(c.get())) term = m;
+  }
+  const CmscgmresSolver& solved = run.controller->solver();
+  // The predicted states of stages 1..N-1 (the stage-batched terms' stages in a pass, the
+  // terminal cost having its own), as the solver lays them out.
+  const int nx = problem.nx(), stages = run.scenario.solver.stages - 1;
+  const Vec xs = solved.states().segment(nx, nx * stages);
+  Vec gxs = Vec::Zero(xs.size());
+  const double dtau = run.scenario.solver.horizon / stages;
+  for (auto _ : state) {
+    term->addStateGradientOverStages(run.t + dtau, dtau, xs.data(), nx, stages, gxs.data());
+    benchmark::DoNotOptimize(gxs.data());
+    benchmark::ClobberMemory();
+  }
+  state.counters["points"] = double(stages) * term->positionOffsets().size();
+}
+
 void solverUpdate(benchmark::State& state, const char* file, bool with_map) {
   const ScenarioAfter run(file, 30.0);
   const OptimalControlProblem* problem = run.problem(with_map);
@@ -126,6 +154,63 @@ void solverUpdate(benchmark::State& state, const char* file, bool with_map) {
   state.counters["correctors"] = info.correctors;
 }
 
+/// The two solverUpdate variants interleaved update by update, so that both see the same host
+/// (on these VMs the speed drifts by 10-20 % between benchmark runs a minute apart): each
+/// iteration times one update with the map term and one without, from the same start; the
+/// counters are the medians of both and the median of the iterations' ratios. Its time is the
+/// pair's.
+void solverUpdatePaired(benchmark::State& state, const char* file) {
+  const ScenarioAfter run(file, 30.0);
+  struct Variant {
+    std::unique_ptr<CmscgmresSolver> solver;
+    Vec u, x, lambda;
+  };
+  SolverSettings settings = run.scenario.solver;
+  settings.gmres_tolerance = 0.0;  // kmax iterations in both
+  const Vec x0 = run.controller->solver().states().head(run.controller->problem().nx());
+  Variant v[2];  // 0: with the map term, 1: without
+  for (int i = 0; i < 2; ++i) {
+    v[i].solver = std::make_unique<CmscgmresSolver>(run.problem(i == 0), settings);
+    v[i].solver->mutableInputs() = run.controller->solver().inputs();
+    v[i].solver->initialize(run.t, x0);
+    v[i].u = v[i].solver->inputs();
+    v[i].x = v[i].solver->states();
+    v[i].lambda = v[i].solver->costates();
+  }
+  std::vector<double> with_us, without_us, ratio;
+  for (auto _ : state) {
+    double us[2];
+    for (int i = 0; i < 2; ++i) {
+      state.PauseTiming();
+      v[i].solver->mutableInputs() = v[i].u;
+      v[i].solver->mutableStates() = v[i].x;
+      v[i].solver->mutableCostates() = v[i].lambda;
+      state.ResumeTiming();
+      const auto start = std::chrono::steady_clock::now();
+      const SolveInfo info = v[i].solver->update(run.t, x0);
+      us[i] = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start)
+                  .count();
+      if (info.status != SolveStatus::kOk) state.SkipWithError("an update failed");
+    }
+    with_us.push_back(us[0]);
+    without_us.push_back(us[1]);
+    ratio.push_back(us[0] / us[1]);
+  }
+  const auto median = [](std::vector<double> a) {
+    if (a.empty()) return 0.0;
+    std::nth_element(a.begin(), a.begin() + a.size() / 2, a.end());
+    return a[a.size() / 2];
+  };
+  state.counters["with_us"] = median(with_us);
+  state.counters["without_us"] = median(without_us);
+  state.counters["ratio"] = median(ratio);
+  state.counters["drones"] = run.controller->droneCount();
+}
+
+BENCHMARK_CAPTURE(solverUpdatePaired, paper_avoidance_map, "paper_avoidance_map.yaml")
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(solverUpdatePaired, factory_map, "factory_map.yaml")
+    ->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(solverUpdate, paper_avoidance_map_with_map, "paper_avoidance_map.yaml", true)
     ->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(solverUpdate, paper_avoidance_map_without, "paper_avoidance_map.yaml", false)
@@ -134,6 +219,8 @@ BENCHMARK_CAPTURE(solverUpdate, factory_map_with_map, "factory_map.yaml", true)
     ->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(solverUpdate, factory_map_without, "factory_map.yaml", false)
     ->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(mapTermPass, paper_avoidance_map, "paper_avoidance_map.yaml");
+BENCHMARK_CAPTURE(mapTermPass, factory_map, "factory_map.yaml");
 BENCHMARK_CAPTURE(horizonPass, paper_avoidance_map_with_map, "paper_avoidance_map.yaml", true);
 BENCHMARK_CAPTURE(horizonPass, paper_avoidance_map_without, "paper_avoidance_map.yaml", false);
 BENCHMARK_CAPTURE(horizonPass, factory_map_with_map, "factory_map.yaml", true);

@@ -19,3 +19,17 @@ void sinCosBatch(const double* angle, double* s, double* c, int n);
 bool batchMathIsVectorised();
 
 }  // namespace fleetmpc
+
+#if defined(__AVX2__)
+#include <immintrin.h>
+
+namespace fleetmpc {
+
+/// sigma (1 - sigma) at four exponents s, the logistic's slope in eq. (13)'s gradient, for
+/// kernels that keep their points in registers: z / (1 + z)^2 with z = exp(-|s|), even in s, so
+/// no select (logisticBatch's sigma * one_minus to rounding). libmvec's exp where
+/// batchMathIsVectorised(), else the scalar one lane by lane.
+__m256d logisticSlope4(__m256d s);
+
+}  // namespace fleetmpc
+#endif

@@ -96,7 +96,7 @@ class DistanceField {
   const std::array<int, 3>& dims() const { return n_; }
   std::size_t nodeCount() const { return dist_.size(); }
   /// Memory held by the field after the build (the node grid).
-  std::size_t memoryBytes() const { return dist_.size() * sizeof(float); }
+  std::size_t memoryBytes() const { return dist_.size() * sizeof(Node); }
   /// Cells of the transient grid the transform ran on (volume padded by max_distance) and its
   /// peak scratch memory.
   std::size_t buildCellCount() const { return build_cells_; }
@@ -104,6 +104,8 @@ class DistanceField {
   double buildSeconds() const { return build_seconds_; }
 
  private:
+  friend class DistanceFieldLanes;  // the four-lane interpolant
+                                    // (mapping/src/distance_field_lanes.hpp)
   double interpolate(double x, double y, double z, double* gx, double* gy, double* gz) const;
   void buildExact(const OccupancyMap& map, const KeyBox& grid);
   void buildDynamicEdt3d(const OccupancyMap& map, const KeyBox& grid);
@@ -114,7 +116,8 @@ class DistanceField {
   double h_ = 0.0, inv_h_ = 0.0, max_distance_ = 0.0;
   UnknownSpace unknown_ = UnknownSpace::kOccupied;
   EdtMethod method_ = EdtMethod::kExact;
-  std::vector<float> dist_;  ///< node (i, j, k) at i + n_x (j + n_y k)
+  using Node = float;  ///< 4 bytes per node (held as double: 1 % faster updates, twice the memory)
+  std::vector<Node> dist_;  ///< node (i, j, k) at i + n_x (j + n_y k)
   /// Node indices fit the 32-bit lanes of the gathers (always, below 2^31 - 1 nodes).
   bool int32_index_ = false;
   std::size_t build_cells_ = 0, build_scratch_bytes_ = 0;
@@ -141,7 +144,7 @@ inline double DistanceField::interpolate(double x, double y, double z, double* g
     t[a] = u[a] - c[a];
   }
   const std::size_t sx = 1, sy = std::size_t(n_[0]), sz = std::size_t(n_[0]) * n_[1];
-  const float* p = &dist_[c[0] + sy * c[1] + sz * c[2]];
+  const Node* p = &dist_[c[0] + sy * c[1] + sz * c[2]];
   const double c000 = p[0], c100 = p[sx], c010 = p[sy], c110 = p[sx + sy];
   const double c001 = p[sz], c101 = p[sx + sz], c011 = p[sy + sz], c111 = p[sx + sy + sz];
   const double tx = t[0], ty = t[1], tz = t[2];

@@ -20,6 +20,7 @@
 #include <string>
 #include <vector>
 
+#include "fleetmpc/core/cmscgmres.hpp"
 #include "fleetmpc/core/ocp.hpp"
 #include "fleetmpc/core/velocity_drone_model.hpp"
 #include "fleetmpc/mapping/distance_field.hpp"
@@ -813,6 +814,105 @@ TEST(MapAvoidanceCost, StagesAtOnceGiveWhatTheStagesGiveOneByOne) {
         << "stage " << k;
     EXPECT_EQ(hu1, hu2);
   }
+}
+
+TEST(MapAvoidanceCost, LinearizationIsTheGradientsFirstOrderExpansion) {
+  // Given three drones' map term over 7 stages (21 points: five groups of four and one more)
+  // near the made pillar, unknown space free, and one point 0.2 m outside the field's volume
+  // (the lower-bound rule, whose Hessian comes from central differences)
+  const OccupancyMap m = makeMap(pillarSpec(0.05), "pillar");
+  DistanceFieldSettings free_outside;
+  free_outside.unknown = UnknownSpace::kFree;
+  const auto field = std::make_shared<const DistanceField>(m, free_outside);
+  constexpr int kNx = 18, kStages = 7;
+  const MapAvoidanceCost cost(std::vector<int>{0, 6, 12}, field, SigmoidParams{});
+  const int size = cost.linearizationSize(kStages);
+  if (size == 0) GTEST_SKIP() << "no four-lane field in this build: evaluated anew";
+  EXPECT_EQ(size, 48 * 6);
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> unit(-1.0, 1.0);
+  for (int trial = 0; trial < 20; ++trial) {
+    Vec xs = Vec::Random(kStages * kNx), v = Vec::Zero(kStages * kNx);
+    for (int k = 0; k < kStages; ++k) {
+      for (int off : {0, 6, 12}) {
+        Vec3 p;
+        do {
+          p = uniformIn(Box3{Vec3(-1.9, -1.9, 0.2), Vec3(1.9, 1.9, 1.8)}, rng);
+        } while (!awayFromCellFaces(*field, p) || (p.head<2>().norm() < 0.45));
+        xs.segment<3>(k * kNx + off) = p;
+        v.segment<3>(k * kNx + off) = Vec3(unit(rng), unit(rng), unit(rng));
+      }
+    }
+    xs.segment<3>(3 * kNx + 6) = field->volume().max + Vec3(0.2, -2.0, -1.0);
+    // When the term is linearised at xs
+    Vec data(size), g0 = Vec::Zero(kStages * kNx), exact = Vec::Zero(kStages * kNx);
+    cost.linearizeOverStages(0.0, 0.1, xs.data(), kNx, kStages, g0.data(), data.data());
+    cost.addStateGradientOverStages(0.0, 0.1, xs.data(), kNx, kStages, exact.data());
+    // Then the gradient it returns is the one evaluated anew
+    EXPECT_LT((g0 - exact).lpNorm<Eigen::Infinity>(), 1e-12 * std::max(1.0, exact.norm()));
+    // And at xs itself the expansion gives that gradient
+    Vec at0 = Vec::Zero(kStages * kNx);
+    cost.addLinearizedGradientOverStages(xs.data(), kNx, kStages, data.data(), at0.data());
+    EXPECT_LT((at0 - exact).lpNorm<Eigen::Infinity>(), 1e-12 * std::max(1.0, exact.norm()));
+    // And its change along v (H v) matches central differences of the gradient evaluated anew
+    constexpr double kStep = 1e-6;
+    const Vec xp = xs + kStep * v, xm = xs - kStep * v;
+    Vec glin = Vec::Zero(kStages * kNx), gp = Vec::Zero(kStages * kNx),
+        gm = Vec::Zero(kStages * kNx);
+    cost.addLinearizedGradientOverStages(xp.data(), kNx, kStages, data.data(), glin.data());
+    cost.addStateGradientOverStages(0.0, 0.1, xp.data(), kNx, kStages, gp.data());
+    cost.addStateGradientOverStages(0.0, 0.1, xm.data(), kNx, kStages, gm.data());
+    const Vec hv = (glin - exact) / kStep, numeric = (gp - gm) / (2 * kStep);
+    for (int i = 0; i < hv.size(); ++i) {
+      EXPECT_NEAR(hv[i], numeric[i], 1e-5 * std::max(1.0, numeric.cwiseAbs().maxCoeff()))
+          << "trial " << trial << " entry " << i;
+    }
+    EXPECT_GT(numeric.norm(), 1e-2);  // the term acts on these points
+  }
+}
+
+TEST(MapAvoidanceCost, LinearizedProductsApproximateTheSameDerivativeAsForwardDifferences) {
+  // Given one drone tracking a target behind the made pillar with the map term, solved at t0
+  const OccupancyMap m = makeMap(pillarSpec(0.05), "pillar");
+  const auto field = std::make_shared<const DistanceField>(m);
+  OptimalControlProblem p;
+  const int b = p.addBlock(std::make_shared<VelocityDroneModel>());
+  auto tracking = std::make_shared<QuadraticTrackingCost>(
+      p.blocks()[b].x_offset, p.blocks()[b].u_offset, Vec6::Constant(1.0), Vec4::Constant(0.1),
+      Vec6::Constant(1.0), VelocityDroneModel::kPsi);
+  Vec6 target = Vec6::Zero();
+  target.head<3>() = Vec3(1.5, 0.2, 1.0);
+  tracking->setTarget(target);
+  p.addCost(tracking);
+  p.addCost(std::make_shared<MapAvoidanceCost>(0, field, SigmoidParams{}));
+  Vec6 x0 = Vec6::Zero();
+  x0.head<3>() = Vec3(-1.0, 0.0, 1.0);
+  const Vec w = Vec::Random(40);
+  // When the condensed product is taken with and without the linearised map term, for two
+  // forward-difference steps h
+  std::vector<double> gaps;
+  for (double h : {1e-3, 1e-4}) {
+    Vec out[2];
+    for (int lin = 0; lin < 2; ++lin) {
+      SolverSettings s;
+      s.fd_step = h;
+      s.linearized_products = lin == 1;
+      CmscgmresSolver solver(&p, s);
+      if (s.linearized_products && p.stageBatchedLinearizationSize(9) == 0) {
+        GTEST_SKIP() << "no four-lane field in this build: evaluated anew";
+      }
+      solver.initialize(0.0, x0);
+      out[lin] = Vec::Zero(40);
+      solver.condensedProduct(0.0, x0, Vec6::Zero(), w, out[lin]);
+    }
+    gaps.push_back((out[1] - out[0]).norm() / out[0].norm());
+  }
+  // Then both approximate the same directional derivative: they differ by O(h) (measured 1.3e-7
+  // relative at the paper's h), about ten times less at h / 10 (a wrong Hessian leaves an O(1)
+  // gap: 3e-5 at both with its xx entry set to 1)
+  EXPECT_LT(gaps[0], 1e-5);
+  EXPECT_LT(gaps[1], 0.2 * gaps[0]);
+  EXPECT_GT(gaps[1], 0.0);
 }
 
 TEST(MapAvoidanceCost, DoesNotAllocate) {

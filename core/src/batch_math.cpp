@@ -102,6 +102,16 @@ __m256d logisticSlope4(__m256d s) {
   return _mm256_mul_pd(inv, _mm256_mul_pd(z, inv));
 }
 
+__m256d logisticSlope4(__m256d s, __m256d* tanh_half) {
+  const __m256d sign = _mm256_set1_pd(-0.0);
+  const __m256d z = expOfNonPositive4(_mm256_or_pd(s, sign));  // -|s|
+  const __m256d one = _mm256_set1_pd(1.0);
+  const __m256d inv = _mm256_div_pd(one, _mm256_add_pd(one, z));
+  // tanh(|s| / 2) = (1 - z) / (1 + z), with the sign of s.
+  *tanh_half = _mm256_or_pd(_mm256_mul_pd(_mm256_sub_pd(one, z), inv), _mm256_and_pd(s, sign));
+  return _mm256_mul_pd(inv, _mm256_mul_pd(z, inv));
+}
+
 bool batchMathIsVectorised() {
   return true;
 }
@@ -125,15 +135,22 @@ void sinCosBatch(const double* angle, double* s, double* c, int n) {
 }
 
 #if defined(__AVX2__)
-__m256d logisticSlope4(__m256d s) {
-  alignas(32) double v[4];
+__m256d logisticSlope4(__m256d s, __m256d* tanh_half) {
+  alignas(32) double v[4], th[4];
   _mm256_store_pd(v, s);
-  for (double& x : v) {
-    const double z = std::exp(-std::abs(x));
+  for (int l = 0; l < 4; ++l) {
+    const double z = std::exp(-std::abs(v[l]));
     const double inv = 1.0 / (1.0 + z);
-    x = inv * (z * inv);
+    th[l] = std::copysign((1.0 - z) * inv, v[l]);
+    v[l] = inv * (z * inv);
   }
+  *tanh_half = _mm256_load_pd(th);
   return _mm256_load_pd(v);
+}
+
+__m256d logisticSlope4(__m256d s) {
+  __m256d unused;
+  return logisticSlope4(s, &unused);
 }
 #endif
 

@@ -104,7 +104,12 @@ CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
   for (Vec* v : {&x0dot_, &x0p_, &dx_, &hx_, &stage_x0_, &zero_nx_}) {
     *v = Vec::Zero(nx_);
   }
-  if (problem_->hasStageBatchedTerms()) batched_gx_ = Vec::Zero(std::max(n_ - 1, 1) * nx_);
+  if (problem_->hasStageBatchedTerms()) {
+    batched_gx_ = Vec::Zero(std::max(n_ - 1, 1) * nx_);
+    if (s_.linearized_products && n_ >= 2) {
+      batched_linearization_ = Vec::Zero(problem_->stageBatchedLinearizationSize(n_ - 1));
+    }
+  }
   w_corr_ = Vec::Zero(nus);
   u_backup_ = Vec::Zero(nus);
   x_backup_ = Vec::Zero(nxs);
@@ -216,7 +221,16 @@ void CmscgmresSolver::computeResiduals(double t) {
 // The state-only terms that batch stages, at stages 1..N-1 at once (stage 0's H_x is not used).
 const double* CmscgmresSolver::batchedGradients(double t, const double* x) {
   if (batched_gx_.size() == 0 || n_ < 2) return nullptr;
-  problem_->stageBatchedGradients(t + dtau_, dtau_, x + nx_, n_ - 1, batched_gx_.data());
+  const BatchedMode mode = batched_linearization_.size() == 0 ? BatchedMode::kExact : batched_mode_;
+  if (mode == BatchedMode::kLinearize) {
+    problem_->linearizeStageBatched(t + dtau_, dtau_, x + nx_, n_ - 1, batched_gx_.data(),
+                                    batched_linearization_.data());
+  } else if (mode == BatchedMode::kLinearized) {
+    problem_->linearizedStageBatchedGradients(t + dtau_, dtau_, x + nx_, n_ - 1,
+                                              batched_linearization_.data(), batched_gx_.data());
+  } else {
+    problem_->stageBatchedGradients(t + dtau_, dtau_, x + nx_, n_ - 1, batched_gx_.data());
+  }
   return batched_gx_.data();
 }
 
@@ -452,7 +466,15 @@ SolveStatus CmscgmresSolver::continuationStep(double t, ConstVecRef x0dot, doubl
   const double shrink = 1.0 - h * zeta;
   // Trial trajectory at t + h from x0 + h x0dot with the current U and shrunk defects.
   x0p_ = x_.head(nx_) + h * x0dot;
+  // The products below differ from this base roll-out by O(h): the terms that linearise are
+  // expanded about it once (BatchedMode), and evaluated anew again after the step.
+  struct ModeScope {
+    BatchedMode& mode;
+    ~ModeScope() { mode = BatchedMode::kExact; }
+  } scope{batched_mode_};
+  batched_mode_ = s_.linearized_products ? BatchedMode::kLinearize : BatchedMode::kExact;
   rollout(t + h, x0p_, u_, shrink, x1_, l1_, fu1_);
+  if (s_.linearized_products) batched_mode_ = BatchedMode::kLinearized;
   b_ = -zeta * fu_ - (fu1_ - fu_) / h;
   auto condensed = [&](ConstVecRef v, VecRef out) {
     u_trial_ = u_ + h * v;
@@ -556,9 +578,13 @@ void CmscgmresSolver::condensedProduct(double t, ConstVecRef x0, ConstVecRef x0d
   const double h = s_.fd_step, shrink = 1.0 - h * s_.zeta;
   residualNorm(t, x0);
   x0p_ = x_.head(nx_) + h * x0dot;
+  // As continuationStep's products (linearised terms expanded about the base roll-out).
+  batched_mode_ = s_.linearized_products ? BatchedMode::kLinearize : BatchedMode::kExact;
   rollout(t + h, x0p_, u_, shrink, x1_, l1_, fu1_);
+  if (s_.linearized_products) batched_mode_ = BatchedMode::kLinearized;
   u_trial_ = u_ + h * w;
   rollout(t + h, x0p_, u_trial_, shrink, x2_, l2_, fu2_);
+  batched_mode_ = BatchedMode::kExact;
   out = (fu2_ - fu1_) / h;
 }
 

@@ -20,6 +20,16 @@ void CostTerm::addStateGradientOverStages(double t0, double dtau, const double* 
   }
 }
 
+void CostTerm::linearizeOverStages(double, double, const double*, int, int, double*,
+                                   double*) const {
+  throw std::logic_error(name() + " has no linearisation (linearizationSize is 0)");
+}
+
+void CostTerm::addLinearizedGradientOverStages(const double*, int, int, const double*,
+                                               double*) const {
+  throw std::logic_error(name() + " has no linearisation (linearizationSize is 0)");
+}
+
 namespace {
 
 std::string num(double v) {

@@ -101,6 +101,41 @@ void OptimalControlProblem::stageBatchedGradients(double t0, double dtau, const 
   }
 }
 
+int OptimalControlProblem::stageBatchedLinearizationSize(int count) const {
+  int size = 0;
+  for (const CostTermPtr& c : stage_batched_) size += c->linearizationSize(count);
+  return size;
+}
+
+void OptimalControlProblem::linearizeStageBatched(double t0, double dtau, const double* xs,
+                                                  int count, double* gxs, double* data) const {
+  for (int k = 0; k < count; ++k) std::fill(gxs + k * nx_, gxs + (k + 1) * nx_, 0.0);
+  for (const CostTermPtr& c : stage_batched_) {
+    const int size = c->linearizationSize(count);
+    if (size > 0) {
+      c->linearizeOverStages(t0, dtau, xs, nx_, count, gxs, data);
+      data += size;
+    } else {
+      c->addStateGradientOverStages(t0, dtau, xs, nx_, count, gxs);
+    }
+  }
+}
+
+void OptimalControlProblem::linearizedStageBatchedGradients(double t0, double dtau,
+                                                            const double* xs, int count,
+                                                            const double* data, double* gxs) const {
+  for (int k = 0; k < count; ++k) std::fill(gxs + k * nx_, gxs + (k + 1) * nx_, 0.0);
+  for (const CostTermPtr& c : stage_batched_) {
+    const int size = c->linearizationSize(count);
+    if (size > 0) {
+      c->addLinearizedGradientOverStages(xs, nx_, count, data, gxs);
+      data += size;
+    } else {
+      c->addStateGradientOverStages(t0, dtau, xs, nx_, count, gxs);
+    }
+  }
+}
+
 namespace {
 void requireStackedSize(const char* what, Eigen::Index got, int want) {
   if (got != want) {

@@ -197,7 +197,7 @@ SolverSettings readSolver(const Reader& rd, const YAML::Node& n) {
   rd.keys(n, p,
           {"horizon", "stages", "fd_step", "kmax", "gmres_tolerance", "zeta", "sampling_period",
            "init_max_iterations", "init_tolerance", "init_kmax", "divergence_residual",
-           "max_correctors", "corrector_threshold", "corrector_kmax"},
+           "max_correctors", "corrector_threshold", "corrector_kmax", "linearized_products"},
           {});
   SolverSettings s;
   if (n["horizon"]) s.horizon = rd.positive(n["horizon"], p + ".horizon");
@@ -226,6 +226,9 @@ SolverSettings readSolver(const Reader& rd, const YAML::Node& n) {
   }
   if (n["corrector_kmax"]) {
     s.corrector_kmax = rd.atLeast(n["corrector_kmax"], p + ".corrector_kmax", 1);
+  }
+  if (n["linearized_products"]) {
+    s.linearized_products = rd.boolean(n["linearized_products"], p + ".linearized_products");
   }
   return s;
 }

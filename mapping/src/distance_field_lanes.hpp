@@ -38,6 +38,24 @@ class DistanceFieldLanes {
   /// interpolate() on four lanes when all four lie inside volume(), else the scalar rule for each.
   void query(__m256d px, __m256d py, __m256d pz, __m256d* d, __m256d* gx, __m256d* gy,
              __m256d* gz) const {
+    __m256d out[4];
+    evaluate<false>(px, py, pz, out);
+    *d = out[0];
+    *gx = out[1];
+    *gy = out[2];
+    *gz = out[3];
+  }
+  /// query() and the distance's Hessian: out = {d, gx, gy, gz, hxx, hxy, hxz, hyy, hyz, hzz}.
+  /// Inside a cell the trilinear interpolant's (no diagonal: it is linear along each axis); for
+  /// four points not all inside volume(), central differences of the scalar rule's gradient.
+  void queryWithHessian(__m256d px, __m256d py, __m256d pz, __m256d out[10]) const {
+    evaluate<true>(px, py, pz, out);
+  }
+
+ private:
+  // query() and queryWithHessian().
+  template <bool kHessian>
+  void evaluate(__m256d px, __m256d py, __m256d pz, __m256d* out) const {
     // Inside on every axis (ordered compares: NaN is outside, and takes the scalar rule).
     const __m256d inside = _mm256_and_pd(
         _mm256_and_pd(
@@ -46,7 +64,7 @@ class DistanceFieldLanes {
                           _mm256_cmp_pd(py, hiy_, _CMP_LE_OQ))),
         _mm256_and_pd(_mm256_cmp_pd(pz, loz_, _CMP_GE_OQ), _mm256_cmp_pd(pz, hiz_, _CMP_LE_OQ)));
     if (_mm256_movemask_pd(inside) != 0xF) {
-      scalarRule(px, py, pz, d, gx, gy, gz);
+      scalarRule(px, py, pz, kHessian, out);
       return;
     }
     const __m256d ux = _mm256_mul_pd(_mm256_sub_pd(px, lox_), ih_);
@@ -75,35 +93,62 @@ class DistanceFieldLanes {
     const __m256d c0 = lerp(c00, c10, ty), c1 = lerp(c01, c11, ty);
     const __m256d dx0 = lerp(_mm256_sub_pd(c100, c000), _mm256_sub_pd(c110, c010), ty);
     const __m256d dx1 = lerp(_mm256_sub_pd(c101, c001), _mm256_sub_pd(c111, c011), ty);
-    *gx = _mm256_mul_pd(lerp(dx0, dx1, tz), ih_);
-    *gy = _mm256_mul_pd(lerp(_mm256_sub_pd(c10, c00), _mm256_sub_pd(c11, c01), tz), ih_);
-    *gz = _mm256_mul_pd(_mm256_sub_pd(c1, c0), ih_);
-    *d = lerp(c0, c1, tz);
+    out[0] = lerp(c0, c1, tz);
+    out[1] = _mm256_mul_pd(lerp(dx0, dx1, tz), ih_);
+    out[2] = _mm256_mul_pd(lerp(_mm256_sub_pd(c10, c00), _mm256_sub_pd(c11, c01), tz), ih_);
+    out[3] = _mm256_mul_pd(_mm256_sub_pd(c1, c0), ih_);
+    if (kHessian) {
+      // Mixed second differences of the cell's corners, interpolated along the third axis.
+      const __m256d ih2 = _mm256_mul_pd(ih_, ih_);
+      const __m256d exy0 = _mm256_sub_pd(_mm256_sub_pd(c110, c010), _mm256_sub_pd(c100, c000));
+      const __m256d exy1 = _mm256_sub_pd(_mm256_sub_pd(c111, c011), _mm256_sub_pd(c101, c001));
+      const __m256d zero = _mm256_setzero_pd();
+      out[4] = zero;
+      out[5] = _mm256_mul_pd(lerp(exy0, exy1, tz), ih2);
+      out[6] = _mm256_mul_pd(_mm256_sub_pd(dx1, dx0), ih2);
+      out[7] = zero;
+      out[8] = _mm256_mul_pd(_mm256_sub_pd(_mm256_sub_pd(c11, c01), _mm256_sub_pd(c10, c00)), ih2);
+      out[9] = zero;
+    }
   }
 
- private:
   static __m256d lerp(__m256d lo, __m256d hi, __m256d t) {  // lo + t (hi - lo), as interpolate()
     return _mm256_fmadd_pd(t, _mm256_sub_pd(hi, lo), lo);
   }
 
-  // Out of line and rare (a point outside the node box): keeps query() small where it is inlined.
-  __attribute__((noinline)) void scalarRule(__m256d px, __m256d py, __m256d pz, __m256d* d,
-                                            __m256d* gx, __m256d* gy, __m256d* gz) const {
-    alignas(32) double x[4], y[4], z[4], dd[4], ggx[4], ggy[4], ggz[4];
-    _mm256_store_pd(x, px);
-    _mm256_store_pd(y, py);
-    _mm256_store_pd(z, pz);
+  // Out of line and rare (a point outside the node box): keeps evaluate() small where it is
+  // inlined. The Hessian by central differences of the scalar rule's gradient (step 1e-5 m:
+  // truncation and rounding both near 1e-10 for the lower bound outside the box).
+  __attribute__((noinline)) void scalarRule(__m256d px, __m256d py, __m256d pz, bool hessian,
+                                            __m256d* out) const {
+    alignas(32) double p[3][4], v[10][4];
+    _mm256_store_pd(p[0], px);
+    _mm256_store_pd(p[1], py);
+    _mm256_store_pd(p[2], pz);
     for (int l = 0; l < 4; ++l) {
+      const Vec3 at(p[0][l], p[1][l], p[2][l]);
       Vec3 g;
-      dd[l] = field_.distanceAndGradient(Vec3(x[l], y[l], z[l]), &g);
-      ggx[l] = g.x();
-      ggy[l] = g.y();
-      ggz[l] = g.z();
+      v[0][l] = field_.distanceAndGradient(at, &g);
+      for (int a = 0; a < 3; ++a) v[1 + a][l] = g[a];
+      if (!hessian) continue;
+      constexpr double eps = 1e-5;
+      Vec3 col[3];
+      for (int a = 0; a < 3; ++a) {
+        Vec3 gp, gm, e = Vec3::Zero();
+        e[a] = eps;
+        field_.distanceAndGradient(at + e, &gp);
+        field_.distanceAndGradient(at - e, &gm);
+        col[a] = (gp - gm) / (2.0 * eps);
+      }
+      // Symmetrised: {xx, xy, xz, yy, yz, zz}.
+      v[4][l] = col[0][0];
+      v[5][l] = 0.5 * (col[0][1] + col[1][0]);
+      v[6][l] = 0.5 * (col[0][2] + col[2][0]);
+      v[7][l] = col[1][1];
+      v[8][l] = 0.5 * (col[1][2] + col[2][1]);
+      v[9][l] = col[2][2];
     }
-    *d = _mm256_load_pd(dd);
-    *gx = _mm256_load_pd(ggx);
-    *gy = _mm256_load_pd(ggy);
-    *gz = _mm256_load_pd(ggz);
+    for (int i = 0; i < (hessian ? 10 : 4); ++i) out[i] = _mm256_load_pd(v[i]);
   }
 
   const DistanceField& field_;

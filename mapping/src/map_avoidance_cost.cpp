@@ -95,27 +95,118 @@ __attribute__((noinline)) void MapAvoidanceCost::addGradientOfFleet(const double
   }
 }
 
-void MapAvoidanceCost::addStateGradientOverStages(double, double, const double* xs, int stride,
-                                                  int count, double* gxs) const {
-  // The drones of all stages, chunk by chunk: point (stage k, drone i) at k * stride + offset_i.
+template <class F>
+void MapAvoidanceCost::forEachChunk(int stride, int count, F&& f) const {
   int index[kChunk + 3];
-  int m = 0;
+  int m = 0, group = 0;
   for (int k = 0; k < count; ++k) {
     for (int off : p_offsets_) {
       index[m++] = k * stride + off;
       if (m == kChunk) {
-        addGradientAtPoints(xs, gxs, index, m);
+        f(index, m, group);
+        group += kChunk / 4;
         m = 0;
       }
     }
   }
   if (m == 0) return;
   for (int l = m; l < ((m + 3) & ~3); ++l) index[l] = index[m - 1];  // whole groups of four
-  addGradientAtPoints(xs, gxs, index, m);
+  f(index, m, group);
 }
 
-void MapAvoidanceCost::addGradientAtPoints(const double* x, double* gx, const int* off,
-                                           int m) const {
+void MapAvoidanceCost::addStateGradientOverStages(double, double, const double* xs, int stride,
+                                                  int count, double* gxs) const {
+  forEachChunk(stride, count,
+               [&](const int* index, int m, int) { addGradientAtPoints(xs, gxs, index, m); });
+}
+
+namespace {
+constexpr int kExpansionDoubles = 48;  // per group of four: p (3), g (3), H (6), four lanes each
+}  // namespace
+
+int MapAvoidanceCost::linearizationSize(int count) const {
+#if FLEETMPC_FIELD_LANES
+  if (!DistanceFieldLanes(*field_).usable() || count <= 0) return 0;
+  const int points = count * static_cast<int>(p_offsets_.size());
+  return kExpansionDoubles * ((points + 3) / 4);
+#else
+  (void)count;
+  return 0;
+#endif
+}
+
+void MapAvoidanceCost::linearizeOverStages(double, double, const double* xs, int stride, int count,
+                                           double* gxs, double* data) const {
+  forEachChunk(stride, count, [&](const int* index, int m, int group) {
+    addGradientAtPoints(xs, gxs, index, m, data + kExpansionDoubles * group);
+  });
+}
+
+void MapAvoidanceCost::addLinearizedGradientOverStages(const double* xs, int stride, int count,
+                                                       const double* data, double* gxs) const {
+  forEachChunk(stride, count, [&](const int* index, int m, int group) {
+    addExpansionAtPoints(xs, gxs, index, m, data + kExpansionDoubles * group);
+  });
+}
+
+namespace {
+#if FLEETMPC_FIELD_LANES
+// The positions of four points (x, y) of points 0, 2 and 1, 3 by 16-byte loads, unpacked to
+// lanes; z by scalar loads.
+inline void loadPositions(const double* x, const int* o, __m256d* px, __m256d* py, __m256d* pz) {
+  const __m256d xy02 = _mm256_insertf128_pd(_mm256_castpd128_pd256(_mm_loadu_pd(x + o[0])),
+                                            _mm_loadu_pd(x + o[2]), 1);
+  const __m256d xy13 = _mm256_insertf128_pd(_mm256_castpd128_pd256(_mm_loadu_pd(x + o[1])),
+                                            _mm_loadu_pd(x + o[3]), 1);
+  *px = _mm256_unpacklo_pd(xy02, xy13);
+  *py = _mm256_unpackhi_pd(xy02, xy13);
+  *pz = _mm256_setr_pd(x[o[0] + 2], x[o[1] + 2], x[o[2] + 2], x[o[3] + 2]);
+}
+
+// gx[o[q] ..] += (gx, gy, gz) of lane q for the first `lanes` lanes: (x, y) pairs back from
+// lanes 0 and 2 in one register, 1 and 3 in the other.
+inline void scatterGradients(double* gx, const int* o, int lanes, __m256d kx, __m256d ky,
+                             __m256d kz) {
+  alignas(32) double z[4];
+  _mm256_store_pd(z, kz);
+  const __m256d g02 = _mm256_unpacklo_pd(kx, ky), g13 = _mm256_unpackhi_pd(kx, ky);
+  const __m128d pair[4] = {_mm256_castpd256_pd128(g02), _mm256_castpd256_pd128(g13),
+                           _mm256_extractf128_pd(g02, 1), _mm256_extractf128_pd(g13, 1)};
+  for (int q = 0; q < lanes; ++q) {
+    double* g = gx + o[q];
+    _mm_storeu_pd(g, _mm_add_pd(_mm_loadu_pd(g), pair[q]));
+    g[2] += z[q];
+  }
+}
+#endif
+}  // namespace
+
+void MapAvoidanceCost::addExpansionAtPoints(const double* x, double* gx, const int* off, int m,
+                                            const double* expansion) const {
+#if FLEETMPC_FIELD_LANES
+  for (int l = 0; l < m; l += 4, expansion += kExpansionDoubles) {
+    const auto at = [&](int i) { return _mm256_load_pd(expansion + 4 * i); };
+    __m256d px, py, pz;
+    loadPositions(x, off + l, &px, &py, &pz);
+    const __m256d ex = _mm256_sub_pd(px, at(0)), ey = _mm256_sub_pd(py, at(1)),
+                  ez = _mm256_sub_pd(pz, at(2));
+    // g + H e, H stored as {xx, xy, xz, yy, yz, zz}.
+    const __m256d gxl =
+        _mm256_fmadd_pd(at(6), ex, _mm256_fmadd_pd(at(7), ey, _mm256_fmadd_pd(at(8), ez, at(3))));
+    const __m256d gyl =
+        _mm256_fmadd_pd(at(7), ex, _mm256_fmadd_pd(at(9), ey, _mm256_fmadd_pd(at(10), ez, at(4))));
+    const __m256d gzl =
+        _mm256_fmadd_pd(at(8), ex, _mm256_fmadd_pd(at(10), ey, _mm256_fmadd_pd(at(11), ez, at(5))));
+    scatterGradients(gx, off + l, m - l < 4 ? m - l : 4, gxl, gyl, gzl);
+  }
+#else
+  (void)x, (void)gx, (void)off, (void)m, (void)expansion;
+  throw std::logic_error("MapAvoidanceCost: no linearisation in this build");
+#endif
+}
+
+void MapAvoidanceCost::addGradientAtPoints(const double* x, double* gx, const int* off, int m,
+                                           double* expansion) const {
   // off[] holds a multiple of four entries, the spare ones repeating the last point: a valid
   // point whose copies are not scattered, so every loop runs whole groups of four.
   if (m <= 0) return;
@@ -127,49 +218,64 @@ void MapAvoidanceCost::addGradientAtPoints(const double* x, double* gx, const in
     // Two passes over groups of four points, each short enough for the core to overlap its
     // groups (one pass from position to gradient made each group's chain of field, exp and
     // division a latency the out-of-order window could not hide: +11 % on factory_map):
-    // positions to distances and exponents, then logistic slopes to gradients.
+    // positions to distances and exponents, then logistic slopes to gradients. With an
+    // expansion to store, the distance's Hessian too.
     const __m256d va = _mm256_set1_pd(a), vr2 = _mm256_set1_pd(r2), vab2 = _mm256_set1_pd(-ab2),
                   vcut = _mm256_set1_pd(cutoff);
     alignas(32) double d[kChunk], dx[kChunk], dy[kChunk], dz[kChunk], s[kChunk];
     for (int l = 0; l < m; l += 4) {
-      const int* o = off + l;
-      // (x, y) of points 0, 2 and 1, 3 by 16-byte loads, unpacked to lanes; z by scalar loads.
-      const __m256d xy02 = _mm256_insertf128_pd(_mm256_castpd128_pd256(_mm_loadu_pd(x + o[0])),
-                                                _mm_loadu_pd(x + o[2]), 1);
-      const __m256d xy13 = _mm256_insertf128_pd(_mm256_castpd128_pd256(_mm_loadu_pd(x + o[1])),
-                                                _mm_loadu_pd(x + o[3]), 1);
-      const __m256d px = _mm256_unpacklo_pd(xy02, xy13), py = _mm256_unpackhi_pd(xy02, xy13);
-      const __m256d pz = _mm256_setr_pd(x[o[0] + 2], x[o[1] + 2], x[o[2] + 2], x[o[3] + 2]);
-      __m256d vd, vdx, vdy, vdz;
-      field.query(px, py, pz, &vd, &vdx, &vdy, &vdz);
-      _mm256_store_pd(d + l, vd);
-      _mm256_store_pd(dx + l, vdx);
-      _mm256_store_pd(dy + l, vdy);
-      _mm256_store_pd(dz + l, vdz);
+      __m256d px, py, pz, q[10];
+      loadPositions(x, off + l, &px, &py, &pz);
+      if (expansion) {
+        double* e = expansion + kExpansionDoubles * (l / 4);
+        field.queryWithHessian(px, py, pz, q);
+        _mm256_store_pd(e, px);
+        _mm256_store_pd(e + 4, py);
+        _mm256_store_pd(e + 8, pz);
+        for (int i = 0; i < 6; ++i) _mm256_store_pd(e + 24 + 4 * i, q[4 + i]);  // Hess(dist)
+      } else {
+        field.query(px, py, pz, &q[0], &q[1], &q[2], &q[3]);
+      }
+      _mm256_store_pd(d + l, q[0]);
+      _mm256_store_pd(dx + l, q[1]);
+      _mm256_store_pd(dy + l, q[2]);
+      _mm256_store_pd(dz + l, q[3]);
       // The logistic's exponent a (r^2 - dist^2), as logisticOfSquaredDistance.
-      _mm256_store_pd(s + l, _mm256_mul_pd(va, _mm256_sub_pd(vr2, _mm256_mul_pd(vd, vd))));
+      _mm256_store_pd(s + l, _mm256_mul_pd(va, _mm256_sub_pd(vr2, _mm256_mul_pd(q[0], q[0]))));
     }
     for (int l = 0; l < m; l += 4) {
-      // dJ/dp = dJ/d(dist^2) 2 dist grad(dist), dJ/d(dist^2) = -a b sigma (1 - sigma); 0 beyond
-      // the cut-off.
-      const __m256d vd = _mm256_load_pd(d + l);
-      const __m256d k = _mm256_and_pd(
-          _mm256_mul_pd(_mm256_mul_pd(vab2, logisticSlope4(_mm256_load_pd(s + l))), vd),
-          _mm256_cmp_pd(vd, vcut, _CMP_LE_OQ));
-      const __m256d kx = _mm256_mul_pd(k, _mm256_load_pd(dx + l));
-      const __m256d ky = _mm256_mul_pd(k, _mm256_load_pd(dy + l));
-      _mm256_store_pd(s + l, _mm256_mul_pd(k, _mm256_load_pd(dz + l)));  // s <- the z gradients
-      // Back to (x, y) pairs: lanes 0 and 2 in one register, 1 and 3 in the other.
-      const __m256d g02 = _mm256_unpacklo_pd(kx, ky), g13 = _mm256_unpackhi_pd(kx, ky);
-      const __m128d pair[4] = {_mm256_castpd256_pd128(g02), _mm256_castpd256_pd128(g13),
-                               _mm256_extractf128_pd(g02, 1), _mm256_extractf128_pd(g13, 1)};
-      const int* o = off + l;
-      const int lanes = m - l < 4 ? m - l : 4;
-      for (int q = 0; q < lanes; ++q) {
-        double* g = gx + o[q];
-        _mm_storeu_pd(g, _mm_add_pd(_mm_loadu_pd(g), pair[q]));
-        g[2] += s[l + q];
+      // dJ/dp = k grad(dist), k = dJ/d(dist^2) 2 dist, dJ/d(dist^2) = -a b sigma (1 - sigma);
+      // 0 beyond the cut-off.
+      const __m256d vd = _mm256_load_pd(d + l), near = _mm256_cmp_pd(vd, vcut, _CMP_LE_OQ);
+      const __m256d vs = _mm256_load_pd(s + l);
+      __m256d tanh_half;
+      const __m256d slope = expansion ? logisticSlope4(vs, &tanh_half) : logisticSlope4(vs);
+      const __m256d k = _mm256_and_pd(_mm256_mul_pd(_mm256_mul_pd(vab2, slope), vd), near);
+      const __m256d vdx = _mm256_load_pd(dx + l), vdy = _mm256_load_pd(dy + l),
+                    vdz = _mm256_load_pd(dz + l);
+      const __m256d kx = _mm256_mul_pd(k, vdx), ky = _mm256_mul_pd(k, vdy),
+                    kz = _mm256_mul_pd(k, vdz);
+      if (expansion) {
+        // H = k' grad grad' + k Hess(dist), k' = dk/d(dist) = -2 a b sigma (1 - sigma)
+        // (1 + 2 a dist^2 tanh(s / 2)) (the slope's derivative is slope (1 - 2 sigma) ds).
+        double* e = expansion + kExpansionDoubles * (l / 4);
+        const __m256d two_a_d2 = _mm256_mul_pd(_mm256_add_pd(va, va), _mm256_mul_pd(vd, vd));
+        const __m256d kp =
+            _mm256_and_pd(_mm256_mul_pd(_mm256_mul_pd(vab2, slope),
+                                        _mm256_fmadd_pd(two_a_d2, tanh_half, _mm256_set1_pd(1.0))),
+                          near);
+        const __m256d grad[3] = {vdx, vdy, vdz};
+        _mm256_store_pd(e + 12, kx);
+        _mm256_store_pd(e + 16, ky);
+        _mm256_store_pd(e + 20, kz);
+        static constexpr int kRow[6] = {0, 0, 0, 1, 1, 2}, kCol[6] = {0, 1, 2, 1, 2, 2};
+        for (int i = 0; i < 6; ++i) {
+          double* h = e + 24 + 4 * i;
+          _mm256_store_pd(h, _mm256_fmadd_pd(_mm256_mul_pd(kp, grad[kRow[i]]), grad[kCol[i]],
+                                             _mm256_mul_pd(k, _mm256_load_pd(h))));
+        }
       }
+      scatterGradients(gx, off + l, m - l < 4 ? m - l : 4, kx, ky, kz);
     }
     return;
   }

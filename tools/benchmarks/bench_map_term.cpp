@@ -1,10 +1,11 @@
 // What the map term costs in time, on the same work. A map scenario runs 30 s of its closed loop;
 // then its problem and the same problem less its MapAvoidanceCost (the same blocks, other terms
 // and pair set) are timed on
-// - solverUpdate: one solver update at that time and state, from the same converged start each
-//   time, with the paper's fixed kmax (gmres_tolerance 0) so that both do the same number of GMRES
-//   iterations (counters gmres_iterations and correctors show it): their ratio is what the term
-//   adds to an update;
+// - solverUpdatePaired: one solver update at that time and state, from the same converged start
+//   each time, at the paper's fixed kmax (gmres_tolerance 0: every variant runs the same GMRES
+//   iterations, checked), with the map term, with it evaluated anew in the GMRES products
+//   (linearized_products off) and without it, interleaved update by update: the ratio to the
+//   update without is what the term adds to an update;
 // - horizonPass: one pass of the dynamics and the Hamiltonian gradient over the horizon (what
 //   every GMRES product repeats; the solver's residualNorm), on the predicted trajectory: the
 //   term's share of that pass bounds its share of an update from above (the GMRES vector work
@@ -129,58 +130,43 @@ void mapTermPass(benchmark::State& state, const char* file) {
   state.counters["points"] = double(stages) * term->positionOffsets().size();
 }
 
-void solverUpdate(benchmark::State& state, const char* file, bool with_map) {
-  const ScenarioAfter run(file, 30.0);
-  const OptimalControlProblem* problem = run.problem(with_map);
-  SolverSettings settings = run.scenario.solver;
-  settings.gmres_tolerance = 0.0;  // kmax iterations in both: the same work but for the term
-  CmscgmresSolver solver(problem, settings);
-  const Vec x0 = run.controller->solver().states().head(problem->nx());
-  solver.mutableInputs() = run.controller->solver().inputs();
-  solver.initialize(run.t, x0);
-  const Vec u = solver.inputs(), x = solver.states(), lambda = solver.costates();
-  SolveInfo info;
-  for (auto _ : state) {
-    state.PauseTiming();
-    solver.mutableInputs() = u;
-    solver.mutableStates() = x;
-    solver.mutableCostates() = lambda;
-    state.ResumeTiming();
-    info = solver.update(run.t, x0);
-  }
-  if (info.status != SolveStatus::kOk) state.SkipWithError("the update failed");
-  state.counters["drones"] = run.controller->droneCount();
-  state.counters["gmres_iterations"] = info.gmres_iterations;
-  state.counters["correctors"] = info.correctors;
-}
-
-/// The two solverUpdate variants interleaved update by update, so that both see the same host
-/// (on these VMs the speed drifts by 10-20 % between benchmark runs a minute apart): each
-/// iteration times one update with the map term and one without, from the same start; the
-/// counters are the medians of both and the median of the iterations' ratios. Its time is the
-/// pair's.
+/// One solver update at the scenario's state after 30 s, from the same converged start each time,
+/// with the paper's fixed kmax (gmres_tolerance 0) so that every variant does the same number of
+/// GMRES iterations (counters gmres_iterations_*; no corrector runs). The variants interleaved
+/// update by update, so that all see the same host (on
+/// these VMs the speed drifts by 10-20 % between benchmark runs a minute apart): each iteration
+/// times one update with the map term, one with it but its products evaluated anew
+/// (SolverSettings::linearized_products off, the baseline of the linearisation) and one
+/// without it, from the same start; the counters are their medians and the medians of the
+/// iterations' ratios to the update without the term. Its time is the three updates'.
 void solverUpdatePaired(benchmark::State& state, const char* file) {
   const ScenarioAfter run(file, 30.0);
   struct Variant {
     std::unique_ptr<CmscgmresSolver> solver;
     Vec u, x, lambda;
+    std::vector<double> us;
   };
-  SolverSettings settings = run.scenario.solver;
-  settings.gmres_tolerance = 0.0;  // kmax iterations in both
   const Vec x0 = run.controller->solver().states().head(run.controller->problem().nx());
-  Variant v[2];  // 0: with the map term, 1: without
-  for (int i = 0; i < 2; ++i) {
-    v[i].solver = std::make_unique<CmscgmresSolver>(run.problem(i == 0), settings);
+  Variant v[3];  // with the map term, with it evaluated anew in the products, without it
+  for (int i = 0; i < 3; ++i) {
+    SolverSettings settings = run.scenario.solver;
+    settings.gmres_tolerance = 0.0;  // kmax iterations in all three
+    settings.linearized_products = i != 1;
+    v[i].solver = std::make_unique<CmscgmresSolver>(run.problem(i != 2), settings);
     v[i].solver->mutableInputs() = run.controller->solver().inputs();
     v[i].solver->initialize(run.t, x0);
     v[i].u = v[i].solver->inputs();
     v[i].x = v[i].solver->states();
     v[i].lambda = v[i].solver->costates();
+    v[i].us.reserve(1 << 20);
   }
-  std::vector<double> with_us, without_us, ratio;
+  std::vector<double> ratio, ratio_anew;
+  int iterations[3], last_iterations = 0;
+  ratio.reserve(1 << 20);
+  ratio_anew.reserve(1 << 20);
   for (auto _ : state) {
-    double us[2];
-    for (int i = 0; i < 2; ++i) {
+    double us[3];
+    for (int i = 0; i < 3; ++i) {
       state.PauseTiming();
       v[i].solver->mutableInputs() = v[i].u;
       v[i].solver->mutableStates() = v[i].x;
@@ -191,33 +177,33 @@ void solverUpdatePaired(benchmark::State& state, const char* file) {
       us[i] = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start)
                   .count();
       if (info.status != SolveStatus::kOk) state.SkipWithError("an update failed");
+      v[i].us.push_back(us[i]);
+      iterations[i] = info.gmres_iterations + 100 * info.correctors;
+      if (i == 0) last_iterations = info.gmres_iterations;
     }
-    with_us.push_back(us[0]);
-    without_us.push_back(us[1]);
-    ratio.push_back(us[0] / us[1]);
+    if (iterations[0] != iterations[1] || iterations[0] != iterations[2]) {
+      state.SkipWithError("the variants ran different GMRES iterations or correctors");
+    }
+    ratio.push_back(us[0] / us[2]);
+    ratio_anew.push_back(us[1] / us[2]);
   }
   const auto median = [](std::vector<double> a) {
     if (a.empty()) return 0.0;
     std::nth_element(a.begin(), a.begin() + a.size() / 2, a.end());
     return a[a.size() / 2];
   };
-  state.counters["with_us"] = median(with_us);
-  state.counters["without_us"] = median(without_us);
+  state.counters["with_us"] = median(v[0].us);
+  state.counters["anew_us"] = median(v[1].us);
+  state.counters["without_us"] = median(v[2].us);
   state.counters["ratio"] = median(ratio);
+  state.counters["ratio_anew"] = median(ratio_anew);
   state.counters["drones"] = run.controller->droneCount();
+  state.counters["gmres_iterations"] = last_iterations;
 }
 
 BENCHMARK_CAPTURE(solverUpdatePaired, paper_avoidance_map, "paper_avoidance_map.yaml")
     ->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(solverUpdatePaired, factory_map, "factory_map.yaml")
-    ->Unit(benchmark::kMicrosecond);
-BENCHMARK_CAPTURE(solverUpdate, paper_avoidance_map_with_map, "paper_avoidance_map.yaml", true)
-    ->Unit(benchmark::kMicrosecond);
-BENCHMARK_CAPTURE(solverUpdate, paper_avoidance_map_without, "paper_avoidance_map.yaml", false)
-    ->Unit(benchmark::kMicrosecond);
-BENCHMARK_CAPTURE(solverUpdate, factory_map_with_map, "factory_map.yaml", true)
-    ->Unit(benchmark::kMicrosecond);
-BENCHMARK_CAPTURE(solverUpdate, factory_map_without, "factory_map.yaml", false)
     ->Unit(benchmark::kMicrosecond);
 BENCHMARK_CAPTURE(mapTermPass, paper_avoidance_map, "paper_avoidance_map.yaml");
 BENCHMARK_CAPTURE(mapTermPass, factory_map, "factory_map.yaml");

@@ -30,6 +30,9 @@ namespace fleetmpc {
 /// no select (logisticBatch's sigma * one_minus to rounding). libmvec's exp where
 /// batchMathIsVectorised(), else the scalar one lane by lane.
 __m256d logisticSlope4(__m256d s);
+/// logisticSlope4 and, into *tanh_half, tanh(s / 2) = 1 - 2 (1 - sigma) = sigma - (1 - sigma)
+/// (the slope's own derivative is slope * -tanh(s / 2)), from the same exp.
+__m256d logisticSlope4(__m256d s, __m256d* tanh_half);
 
 }  // namespace fleetmpc
 #endif

@@ -36,6 +36,11 @@ struct SolverSettings {
   /// residual), >= 1, at most kmax (the workspace's size). With 4 a corrector costs 8 roll-outs
   /// instead of 14, and paper_square's residual p95 is 4.8e-4 against 3.7e-4 with 10.
   int corrector_kmax = 4;
+  /// The continuation's directional products take the stage-batched terms that linearise
+  /// (CostTerm::linearizationSize: the map term) by their first-order expansion about the
+  /// roll-out of U rather than anew: O(h^2) apart, where the forward difference is O(h). The map
+  /// term is then evaluated in full 4 times per update instead of kmax + 5.
+  bool linearized_products = true;
   void validate() const;
 };
 
@@ -161,6 +166,11 @@ class CmscgmresSolver {
   /// Fills batched_gx_ for the states x (stage i at i * nx); returns it, or null without
   /// stage-batched terms.
   const double* batchedGradients(double t, const double* x);
+  /// How batchedGradients evaluates the terms that linearise: anew, anew and storing their
+  /// expansion (the continuation's base roll-out), or by that expansion (its products).
+  enum class BatchedMode { kExact, kLinearize, kLinearized };
+  BatchedMode batched_mode_ = BatchedMode::kExact;
+  Vec batched_linearization_;  ///< the expansion data; empty when nothing linearises
   template <bool kBatched>
   void hamiltonianGradientAt(int i, double t, const double* x, const double* u, const double* l,
                              double* hx, double* hu, const double* gb);

@@ -44,6 +44,19 @@ class CostTerm {
   /// t0 + k * dtau, k in [0, count). Default: addGradientKernel stage by stage (u and gu unused).
   virtual void addStateGradientOverStages(double t0, double dtau, const double* xs, int stride,
                                           int count, double* gxs) const;
+  /// A stage-batched term may let the continuation's directional products (DESIGN.md section 4:
+  /// (F(U + h V) - F(U)) / h, a roll-out each) take its gradient's first-order expansion about
+  /// the roll-out of U instead of evaluating it anew: g(x) = g(x1) + H(x1) (x - x1), exact to
+  /// O(|x - x1|^2) = O(h^2) where the forward difference itself is O(h). Doubles of the
+  /// expansion's data for `count` stages; 0 (default): always evaluated anew.
+  virtual int linearizationSize(int /*count*/) const { return 0; }
+  /// addStateGradientOverStages at xs, and into `data` (linearizationSize doubles) the expansion
+  /// about xs. Only called when linearizationSize(count) > 0.
+  virtual void linearizeOverStages(double t0, double dtau, const double* xs, int stride, int count,
+                                   double* gxs, double* data) const;
+  /// gx_k += the expansion stored by the last linearizeOverStages, at the stages xs.
+  virtual void addLinearizedGradientOverStages(const double* xs, int stride, int count,
+                                               const double* data, double* gxs) const;
   /// Projects one stage's inputs back into the region where the term is well-conditioned (a
   /// safeguard applied by the solver after each update). Default: nothing.
   virtual void projectInputs(VecRef /*u*/) const {}

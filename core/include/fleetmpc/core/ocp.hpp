@@ -56,6 +56,16 @@ class OptimalControlProblem {
   /// x_k = xs + k * nx() (times t0 + k * dtau), k in [0, count): overwritten, not added.
   void stageBatchedGradients(double t0, double dtau, const double* xs, int count,
                              double* gxs) const;
+  /// Doubles of expansion data of the stage-batched terms that linearise (CostTerm::
+  /// linearizationSize) over `count` stages.
+  int stageBatchedLinearizationSize(int count) const;
+  /// stageBatchedGradients, storing the linearising terms' expansions into `data`.
+  void linearizeStageBatched(double t0, double dtau, const double* xs, int count, double* gxs,
+                             double* data) const;
+  /// stageBatchedGradients with the linearising terms' expansions from the last
+  /// linearizeStageBatched (the others evaluated anew).
+  void linearizedStageBatchedGradients(double t0, double dtau, const double* xs, int count,
+                                       const double* data, double* gxs) const;
   /// phix = phi_x(x), the terminal cost gradient.
   void terminalGradient(double t, ConstVecRef x, VecRef phix) const;
   /// Applies every term's projectInputs() to one stage's inputs.

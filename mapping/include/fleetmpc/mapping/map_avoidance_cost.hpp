@@ -43,6 +43,14 @@ class MapAvoidanceCost final : public CostTerm {
   bool batchesStages() const override { return true; }
   void addStateGradientOverStages(double t0, double dtau, const double* xs, int stride, int count,
                                   double* gxs) const override;
+  /// The continuation's products take the gradient's expansion g(p1) + H(p1) (p - p1) per point,
+  /// H = k'(dist) grad(dist) grad(dist)' + k(dist) Hess(dist) with g = k grad(dist) (needs the
+  /// four-lane field: AVX2 builds with 32-bit node indices; else 0, evaluated anew).
+  int linearizationSize(int count) const override;
+  void linearizeOverStages(double t0, double dtau, const double* xs, int stride, int count,
+                           double* gxs, double* data) const override;
+  void addLinearizedGradientOverStages(const double* xs, int stride, int count, const double* data,
+                                       double* gxs) const override;
   void checkSizes(int nx, int nu) const override;
   double value(double t, ConstVecRef x, ConstVecRef u) const override;
   void addGradientKernel(double t, const double* x, const double* u, double* gx,
@@ -58,7 +66,17 @@ class MapAvoidanceCost final : public CostTerm {
   void addGradientOfFleet(const double* x, double* gx) const;
   /// gx[off[l] ..] += the term's gradient at the position x[off[l] ..], l < m <= kChunk; off holds
   /// m rounded up to a multiple of four entries.
-  void addGradientAtPoints(const double* x, double* gx, const int* off, int m) const;
+  /// With `expansion` (48 doubles per group of four points) also stores each point's position,
+  /// gradient and Hessian there (linearizeOverStages).
+  void addGradientAtPoints(const double* x, double* gx, const int* off, int m,
+                           double* expansion = nullptr) const;
+  /// gx[off[l] ..] += the stored expansion at x[off[l] ..] (addLinearizedGradientOverStages).
+  void addExpansionAtPoints(const double* x, double* gx, const int* off, int m,
+                            const double* expansion) const;
+  /// Calls f(index, m, group) for the points (stage k, drone i) at k * stride + offset_i in
+  /// chunks of kChunk, index padded to whole groups of four; group: the chunk's first group.
+  template <class F>
+  void forEachChunk(int stride, int count, F&& f) const;
 
   std::vector<int> p_offsets_;
   /// p_offsets_ padded to a multiple of four with the last one: whole groups of four lanes.

@@ -915,6 +915,42 @@ TEST(MapAvoidanceCost, LinearizedProductsApproximateTheSameDerivativeAsForwardDi
   EXPECT_GT(gaps[1], 0.0);
 }
 
+TEST(MapAvoidanceCost, SolverUpdatesWithItsExpansionDoNotAllocate) {
+  if (!fleetmpc::test_support::kAllocationsCounted)
+    GTEST_SKIP() << "allocations are not counted under ASan";
+  // Given two drones tracking targets past the made pillar with the fleet's map term
+  const OccupancyMap m = makeMap(pillarSpec(0.1), "pillar");
+  const auto field = std::make_shared<const DistanceField>(m);
+  OptimalControlProblem p;
+  std::vector<int> offsets;
+  for (int i = 0; i < 2; ++i) {
+    const int b = p.addBlock(std::make_shared<VelocityDroneModel>());
+    auto tracking = std::make_shared<QuadraticTrackingCost>(
+        p.blocks()[b].x_offset, p.blocks()[b].u_offset, Vec6::Constant(1.0),
+        Vec4::Constant(0.1), Vec6::Constant(1.0), VelocityDroneModel::kPsi);
+    Vec6 target = Vec6::Zero();
+    target.head<3>() = Vec3(1.5, 0.5 - i, 1.0);
+    tracking->setTarget(target);
+    p.addCost(tracking);
+    offsets.push_back(p.blocks()[b].x_offset);
+  }
+  p.addCost(std::make_shared<MapAvoidanceCost>(offsets, field, SigmoidParams{}));
+  CmscgmresSolver solver(&p, SolverSettings{});
+  Vec x0 = Vec::Zero(12);
+  x0.segment<3>(0) = Vec3(-1.2, 0.4, 1.0);
+  x0.segment<3>(6) = Vec3(-1.2, -0.4, 1.0);
+  solver.initialize(0.0, x0);
+  // When it updates (products through the expansion where this build has it)
+  const long before = g_allocations.load();
+  for (int k = 0; k < 20; ++k) {
+    const SolveInfo info = solver.update(0.1 * k, x0);
+    ASSERT_EQ(info.status, SolveStatus::kOk);
+    x0 += 0.1 * Vec::Ones(12) * 0.05;
+  }
+  // Then nothing was allocated
+  EXPECT_EQ(g_allocations.load() - before, 0);
+}
+
 TEST(MapAvoidanceCost, DoesNotAllocate) {
   if (!fleetmpc::test_support::kAllocationsCounted)
     GTEST_SKIP() << "allocations are not counted under ASan";

@@ -280,6 +280,7 @@ void MapAvoidanceCost::addGradientAtPoints(const double* x, double* gx, const in
     return;
   }
 #endif
+  (void)expansion;  // never asked for here: linearizationSize is 0 without the four-lane field
   // One batched field query and one logisticBatch for the m points (the default-ISA build and
   // fields too large for 32-bit gather indices). No heap: the arrays are on the stack.
   const int padded = (m + 3) & ~3;

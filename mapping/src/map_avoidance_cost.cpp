@@ -121,7 +121,9 @@ void MapAvoidanceCost::addStateGradientOverStages(double, double, const double* 
 }
 
 namespace {
-constexpr int kExpansionDoubles = 48;  // per group of four: p (3), g (3), H (6), four lanes each
+// Per group of four points: p (3), g (3), H (6), four lanes each (unaligned loads and stores:
+// the caller's buffer need not be 32-byte aligned).
+constexpr int kExpansionDoubles = 48;
 }  // namespace
 
 int MapAvoidanceCost::linearizationSize(int count) const {
@@ -185,7 +187,7 @@ void MapAvoidanceCost::addExpansionAtPoints(const double* x, double* gx, const i
                                             const double* expansion) const {
 #if FLEETMPC_FIELD_LANES
   for (int l = 0; l < m; l += 4, expansion += kExpansionDoubles) {
-    const auto at = [&](int i) { return _mm256_load_pd(expansion + 4 * i); };
+    const auto at = [&](int i) { return _mm256_loadu_pd(expansion + 4 * i); };
     __m256d px, py, pz;
     loadPositions(x, off + l, &px, &py, &pz);
     const __m256d ex = _mm256_sub_pd(px, at(0)), ey = _mm256_sub_pd(py, at(1)),
@@ -229,10 +231,10 @@ void MapAvoidanceCost::addGradientAtPoints(const double* x, double* gx, const in
       if (expansion) {
         double* e = expansion + kExpansionDoubles * (l / 4);
         field.queryWithHessian(px, py, pz, q);
-        _mm256_store_pd(e, px);
-        _mm256_store_pd(e + 4, py);
-        _mm256_store_pd(e + 8, pz);
-        for (int i = 0; i < 6; ++i) _mm256_store_pd(e + 24 + 4 * i, q[4 + i]);  // Hess(dist)
+        _mm256_storeu_pd(e, px);
+        _mm256_storeu_pd(e + 4, py);
+        _mm256_storeu_pd(e + 8, pz);
+        for (int i = 0; i < 6; ++i) _mm256_storeu_pd(e + 24 + 4 * i, q[4 + i]);  // Hess(dist)
       } else {
         field.query(px, py, pz, &q[0], &q[1], &q[2], &q[3]);
       }
@@ -265,14 +267,14 @@ void MapAvoidanceCost::addGradientAtPoints(const double* x, double* gx, const in
                                         _mm256_fmadd_pd(two_a_d2, tanh_half, _mm256_set1_pd(1.0))),
                           near);
         const __m256d grad[3] = {vdx, vdy, vdz};
-        _mm256_store_pd(e + 12, kx);
-        _mm256_store_pd(e + 16, ky);
-        _mm256_store_pd(e + 20, kz);
+        _mm256_storeu_pd(e + 12, kx);
+        _mm256_storeu_pd(e + 16, ky);
+        _mm256_storeu_pd(e + 20, kz);
         static constexpr int kRow[6] = {0, 0, 0, 1, 1, 2}, kCol[6] = {0, 1, 2, 1, 2, 2};
         for (int i = 0; i < 6; ++i) {
           double* h = e + 24 + 4 * i;
-          _mm256_store_pd(h, _mm256_fmadd_pd(_mm256_mul_pd(kp, grad[kRow[i]]), grad[kCol[i]],
-                                             _mm256_mul_pd(k, _mm256_load_pd(h))));
+          _mm256_storeu_pd(h, _mm256_fmadd_pd(_mm256_mul_pd(kp, grad[kRow[i]]), grad[kCol[i]],
+                                              _mm256_mul_pd(k, _mm256_loadu_pd(h))));
         }
       }
       scatterGradients(gx, off + l, m - l < 4 ? m - l : 4, kx, ky, kz);

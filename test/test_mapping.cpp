@@ -818,8 +818,8 @@ TEST(MapAvoidanceCost, StagesAtOnceGiveWhatTheStagesGiveOneByOne) {
 
 TEST(MapAvoidanceCost, LinearizationIsTheGradientsFirstOrderExpansion) {
   // Given three drones' map term over 7 stages (21 points: five groups of four and one more)
-  // near the made pillar, unknown space free, and one point 0.2 m outside the field's volume
-  // (the lower-bound rule, whose Hessian comes from central differences)
+  // near the made pillar, unknown space free, and two points outside the field's volume, past
+  // one face and past an edge (the lower-bound rule and its own Hessian)
   const OccupancyMap m = makeMap(pillarSpec(0.05), "pillar");
   DistanceFieldSettings free_outside;
   free_outside.unknown = UnknownSpace::kFree;
@@ -843,7 +843,8 @@ TEST(MapAvoidanceCost, LinearizationIsTheGradientsFirstOrderExpansion) {
         v.segment<3>(k * kNx + off) = Vec3(unit(rng), unit(rng), unit(rng));
       }
     }
-    xs.segment<3>(3 * kNx + 6) = field->volume().max + Vec3(0.2, -2.0, -1.0);
+    xs.segment<3>(3 * kNx + 6) = field->volume().max + Vec3(0.2, -2.0, -1.0);   // one axis out
+    xs.segment<3>(5 * kNx + 12) = field->volume().max + Vec3(0.2, 0.15, -1.0);  // two axes out
     // When the term is linearised at xs
     Vec data(size), g0 = Vec::Zero(kStages * kNx), exact = Vec::Zero(kStages * kNx);
     cost.linearizeOverStages(0.0, 0.1, xs.data(), kNx, kStages, g0.data(), data.data());
@@ -868,6 +869,44 @@ TEST(MapAvoidanceCost, LinearizationIsTheGradientsFirstOrderExpansion) {
           << "trial " << trial << " entry " << i;
     }
     EXPECT_GT(numeric.norm(), 1e-2);  // the term acts on these points
+  }
+}
+
+TEST(MapAvoidanceCost, ExpansionOutsideTheVolumeIsTheLowerBoundsHessian) {
+  // Given one drone past a face, an edge and a corner of the made pillar's volume (unknown space
+  // free), each time with the keep-out at its distance (where the sigmoid is steepest)
+  const OccupancyMap m = makeMap(pillarSpec(0.05), "pillar");
+  DistanceFieldSettings free_outside;
+  free_outside.unknown = UnknownSpace::kFree;
+  free_outside.max_distance = 5.0;
+  const auto field = std::make_shared<const DistanceField>(m, free_outside);
+  const Vec3 hi = field->volume().max;
+  for (const Vec3& p : {Vec3(hi.x() + 0.2, 0.37, 1.13), Vec3(hi.x() + 0.2, hi.y() + 0.15, 1.13),
+                        Vec3(hi.x() + 0.1, hi.y() + 0.15, hi.z() + 0.05)}) {
+    SigmoidParams steep;
+    steep.d = field->distance(p);
+    const MapAvoidanceCost cost(0, field, steep);
+    if (cost.linearizationSize(1) == 0) GTEST_SKIP() << "no four-lane field in this build";
+    Vec x = Vec::Zero(6);
+    x.head<3>() = p;
+    // When the term is linearised there
+    Vec data(cost.linearizationSize(1)), g0 = Vec::Zero(6);
+    cost.linearizeOverStages(0.0, 0.1, x.data(), 6, 1, g0.data(), data.data());
+    ASSERT_GT(g0.norm(), 1e-3) << "the term acts at " << p.transpose();
+    // Then along each axis H e_a equals central differences of the gradient evaluated anew
+    for (int a = 0; a < 3; ++a) {
+      constexpr double kStep = 1e-6;
+      Vec xp = x, xm = x, gl = Vec::Zero(6), gp = Vec::Zero(6), gm = Vec::Zero(6);
+      xp[a] += kStep;
+      xm[a] -= kStep;
+      cost.addLinearizedGradientOverStages(xp.data(), 6, 1, data.data(), gl.data());
+      cost.addStateGradientOverStages(0.0, 0.1, xp.data(), 6, 1, gp.data());
+      cost.addStateGradientOverStages(0.0, 0.1, xm.data(), 6, 1, gm.data());
+      const Vec hv = (gl - g0) / kStep, numeric = (gp - gm) / (2 * kStep);
+      EXPECT_LT((hv - numeric).norm(), 1e-5 * std::max(1e-3, numeric.norm()))
+          << "at " << p.transpose() << " along axis " << a << ": " << hv.transpose() << " vs "
+          << numeric.transpose();
+    }
   }
 }
 
@@ -926,8 +965,8 @@ TEST(MapAvoidanceCost, SolverUpdatesWithItsExpansionDoNotAllocate) {
   for (int i = 0; i < 2; ++i) {
     const int b = p.addBlock(std::make_shared<VelocityDroneModel>());
     auto tracking = std::make_shared<QuadraticTrackingCost>(
-        p.blocks()[b].x_offset, p.blocks()[b].u_offset, Vec6::Constant(1.0),
-        Vec4::Constant(0.1), Vec6::Constant(1.0), VelocityDroneModel::kPsi);
+        p.blocks()[b].x_offset, p.blocks()[b].u_offset, Vec6::Constant(1.0), Vec4::Constant(0.1),
+        Vec6::Constant(1.0), VelocityDroneModel::kPsi);
     Vec6 target = Vec6::Zero();
     target.head<3>() = Vec3(1.5, 0.5 - i, 1.0);
     tracking->setTarget(target);

@@ -46,8 +46,8 @@ class DistanceFieldLanes {
     *gz = out[3];
   }
   /// query() and the distance's Hessian: out = {d, gx, gy, gz, hxx, hxy, hxz, hyy, hyz, hzz}.
-  /// Inside a cell the trilinear interpolant's (no diagonal: it is linear along each axis); for
-  /// four points not all inside volume(), central differences of the scalar rule's gradient.
+  /// Inside a cell the trilinear interpolant's (no diagonal: it is linear along each axis);
+  /// outside volume() that of the lower-bound rule (scalarRule).
   void queryWithHessian(__m256d px, __m256d py, __m256d pz, __m256d out[10]) const {
     evaluate<true>(px, py, pz, out);
   }
@@ -117,36 +117,48 @@ class DistanceFieldLanes {
   }
 
   // Out of line and rare (a point outside the node box): keeps evaluate() small where it is
-  // inlined. The Hessian by central differences of the scalar rule's gradient (step 1e-5 m:
-  // truncation and rounding both near 1e-10 for the lower bound outside the box).
+  // inlined. Value and gradient by the scalar rule; the Hessian of that rule where asked:
+  // outside, d = D(c) - |p - c| with c = clamp(p) moving along the unclamped axes only (P) and
+  // n = (p - c) / s along the clamped ones (Q = I - P), so H = P Hess D(c) P - (Q - n n') / s,
+  // Hess D(c) from the interpolant at c (always inside); 0 where the bound is 0.
   __attribute__((noinline)) void scalarRule(__m256d px, __m256d py, __m256d pz, bool hessian,
                                             __m256d* out) const {
-    alignas(32) double p[3][4], v[10][4];
+    alignas(32) double p[3][4], c[3][4], v[10][4];
     _mm256_store_pd(p[0], px);
     _mm256_store_pd(p[1], py);
     _mm256_store_pd(p[2], pz);
+    const Vec3 &lo = field_.volume_.min, &hi = field_.volume_.max;
     for (int l = 0; l < 4; ++l) {
-      const Vec3 at(p[0][l], p[1][l], p[2][l]);
       Vec3 g;
-      v[0][l] = field_.distanceAndGradient(at, &g);
-      for (int a = 0; a < 3; ++a) v[1 + a][l] = g[a];
-      if (!hessian) continue;
-      constexpr double eps = 1e-5;
-      Vec3 col[3];
+      v[0][l] = field_.distanceAndGradient(Vec3(p[0][l], p[1][l], p[2][l]), &g);
       for (int a = 0; a < 3; ++a) {
-        Vec3 gp, gm, e = Vec3::Zero();
-        e[a] = eps;
-        field_.distanceAndGradient(at + e, &gp);
-        field_.distanceAndGradient(at - e, &gm);
-        col[a] = (gp - gm) / (2.0 * eps);
+        v[1 + a][l] = g[a];
+        c[a][l] = detail::clampTo(p[a][l], lo[a], hi[a]);
       }
-      // Symmetrised: {xx, xy, xz, yy, yz, zz}.
-      v[4][l] = col[0][0];
-      v[5][l] = 0.5 * (col[0][1] + col[1][0]);
-      v[6][l] = 0.5 * (col[0][2] + col[2][0]);
-      v[7][l] = col[1][1];
-      v[8][l] = 0.5 * (col[1][2] + col[2][1]);
-      v[9][l] = col[2][2];
+    }
+    if (hessian) {
+      __m256d at_c[10];
+      evaluate<true>(_mm256_load_pd(c[0]), _mm256_load_pd(c[1]), _mm256_load_pd(c[2]), at_c);
+      alignas(32) double hc[6][4];
+      for (int i = 0; i < 6; ++i) _mm256_store_pd(hc[i], at_c[4 + i]);
+      static constexpr int kRow[6] = {0, 0, 0, 1, 1, 2}, kCol[6] = {0, 1, 2, 1, 2, 2};
+      for (int l = 0; l < 4; ++l) {
+        const Vec3 o(p[0][l] - c[0][l], p[1][l] - c[1][l], p[2][l] - c[2][l]);
+        const double s2 = o.squaredNorm(), s = std::sqrt(s2);
+        for (int i = 0; i < 6; ++i) {
+          const int r = kRow[i], k = kCol[i];
+          if (s2 == 0.0) {  // inside (or on the box): the interpolant's
+            v[4 + i][l] = hc[i][l];
+          } else if (v[0][l] <= 0.0) {  // the bound is 0 (NaN fails this and stays NaN)
+            v[4 + i][l] = 0.0;
+          } else {
+            const bool free_r = o[r] == 0.0, free_k = o[k] == 0.0;  // unclamped axes
+            const double along = (free_r && free_k) ? hc[i][l] : 0.0;
+            const double q = (r == k && !free_r) ? 1.0 : 0.0;
+            v[4 + i][l] = along - (q - o[r] * o[k] / s2) / s;
+          }
+        }
+      }
     }
     for (int i = 0; i < (hessian ? 10 : 4); ++i) out[i] = _mm256_load_pd(v[i]);
   }

@@ -39,7 +39,7 @@ struct SolverSettings {
   /// The continuation's directional products take the stage-batched terms that linearise
   /// (CostTerm::linearizationSize: the map term) by their first-order expansion about the
   /// roll-out of U rather than anew: O(h^2) apart, where the forward difference is O(h). The map
-  /// term is then evaluated in full 4 times per update instead of kmax + 5.
+  /// term is then evaluated in full 3 times per update instead of kmax + 5.
   bool linearized_products = true;
   void validate() const;
 };

@@ -349,8 +349,12 @@ TEST(LogisticSlope4, EqualsSigmaTimesOneMinusSigmaOfTheScalarLogistic) {
   s.resize(s.size() & ~std::size_t(3));
   for (std::size_t k = 0; k < s.size(); k += 4) {
     // When four lanes are evaluated at once
-    alignas(32) double out[4];
+    alignas(32) double out[4], th[4];
     _mm256_store_pd(out, logisticSlope4(_mm256_loadu_pd(&s[k])));
+    __m256d tanh_half;
+    alignas(32) double both[4];
+    _mm256_store_pd(both, logisticSlope4(_mm256_loadu_pd(&s[k]), &tanh_half));
+    _mm256_store_pd(th, tanh_half);
     for (int l = 0; l < 4; ++l) {
       // Then each lane is sigma (1 - sigma) from std::exp to 1e-15 relative (a few ulp: the
       // exps round differently), and never negative
@@ -361,6 +365,9 @@ TEST(LogisticSlope4, EqualsSigmaTimesOneMinusSigmaOfTheScalarLogistic) {
         EXPECT_LE(out[l], 4e-308) << "s = " << s[k + l];
       }
       EXPECT_GE(out[l], 0.0);
+      // And the overload with tanh(s / 2) (the slope's derivative) gives the same slope
+      EXPECT_EQ(both[l], out[l]);
+      EXPECT_NEAR(th[l], std::tanh(0.5 * s[k + l]), 5e-16) << "s = " << s[k + l];  // 2 ulp of 1
     }
   }
   // And NaN stays NaN (a NaN position must not come out as a finite gradient)

@@ -96,12 +96,6 @@ inline __m256d expOfNonPositive4(__m256d x) {
   return _mm256_mul_pd(p, _mm256_castsi256_pd(scale));
 }
 
-__m256d logisticSlope4(__m256d s) {
-  const __m256d z = expOfNonPositive4(_mm256_or_pd(s, _mm256_set1_pd(-0.0)));  // -|s|
-  const __m256d inv = _mm256_div_pd(_mm256_set1_pd(1.0), _mm256_add_pd(_mm256_set1_pd(1.0), z));
-  return _mm256_mul_pd(inv, _mm256_mul_pd(z, inv));
-}
-
 __m256d logisticSlope4(__m256d s, __m256d* tanh_half) {
   const __m256d sign = _mm256_set1_pd(-0.0);
   const __m256d z = expOfNonPositive4(_mm256_or_pd(s, sign));  // -|s|
@@ -147,17 +141,19 @@ __m256d logisticSlope4(__m256d s, __m256d* tanh_half) {
   *tanh_half = _mm256_load_pd(th);
   return _mm256_load_pd(v);
 }
-
-__m256d logisticSlope4(__m256d s) {
-  __m256d unused;
-  return logisticSlope4(s, &unused);
-}
 #endif
 
 bool batchMathIsVectorised() {
   return false;
 }
 
+#endif
+
+#if defined(__AVX2__)
+__m256d logisticSlope4(__m256d s) {
+  __m256d unused;  // the same exp and division; tanh(s / 2) costs two more operations
+  return logisticSlope4(s, &unused);
+}
 #endif
 
 }  // namespace fleetmpc

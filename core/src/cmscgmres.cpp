@@ -460,21 +460,26 @@ SolveInfo CmscgmresSolver::update(double t, ConstVecRef x0) {
   return update(t, x0, x0dot_);
 }
 
+// The continuation's base roll-out x1, l1, fu1 at U from x0p_. The products that follow differ
+// from it by O(h): the terms that linearise are expanded about it here, and the products take
+// the expansion (until batched_mode_ is set back to kExact).
+void CmscgmresSolver::baseRollout(double t, double defect_scale) {
+  batched_mode_ = s_.linearized_products ? BatchedMode::kLinearize : BatchedMode::kExact;
+  rollout(t, x0p_, u_, defect_scale, x1_, l1_, fu1_);
+  if (s_.linearized_products) batched_mode_ = BatchedMode::kLinearized;
+}
+
 SolveStatus CmscgmresSolver::continuationStep(double t, ConstVecRef x0dot, double dt, int kmax,
                                               VecRef w, int* iterations, double* gmres_residual) {
   const double h = s_.fd_step, zeta = s_.zeta;
   const double shrink = 1.0 - h * zeta;
   // Trial trajectory at t + h from x0 + h x0dot with the current U and shrunk defects.
   x0p_ = x_.head(nx_) + h * x0dot;
-  // The products below differ from this base roll-out by O(h): the terms that linearise are
-  // expanded about it once (BatchedMode), and evaluated anew again after the step.
-  struct ModeScope {
+  struct ModeScope {  // the terms that linearise are evaluated anew again after the step
     BatchedMode& mode;
     ~ModeScope() { mode = BatchedMode::kExact; }
   } scope{batched_mode_};
-  batched_mode_ = s_.linearized_products ? BatchedMode::kLinearize : BatchedMode::kExact;
-  rollout(t + h, x0p_, u_, shrink, x1_, l1_, fu1_);
-  if (s_.linearized_products) batched_mode_ = BatchedMode::kLinearized;
+  baseRollout(t + h, shrink);
   b_ = -zeta * fu_ - (fu1_ - fu_) / h;
   auto condensed = [&](ConstVecRef v, VecRef out) {
     u_trial_ = u_ + h * v;
@@ -578,10 +583,7 @@ void CmscgmresSolver::condensedProduct(double t, ConstVecRef x0, ConstVecRef x0d
   const double h = s_.fd_step, shrink = 1.0 - h * s_.zeta;
   residualNorm(t, x0);
   x0p_ = x_.head(nx_) + h * x0dot;
-  // As continuationStep's products (linearised terms expanded about the base roll-out).
-  batched_mode_ = s_.linearized_products ? BatchedMode::kLinearize : BatchedMode::kExact;
-  rollout(t + h, x0p_, u_, shrink, x1_, l1_, fu1_);
-  if (s_.linearized_products) batched_mode_ = BatchedMode::kLinearized;
+  baseRollout(t + h, shrink);  // as continuationStep's products
   u_trial_ = u_ + h * w;
   rollout(t + h, x0p_, u_trial_, shrink, x2_, l2_, fu2_);
   batched_mode_ = BatchedMode::kExact;

@@ -93,12 +93,7 @@ void OptimalControlProblem::hamiltonianGradientKernel(double t, const double* x,
 
 void OptimalControlProblem::stageBatchedGradients(double t0, double dtau, const double* xs,
                                                   int count, double* gxs) const {
-  // Stage by stage: glibc's memset turns a fill of several kB into rep stosb, which callgrind
-  // (whose counts the README quotes) counts byte by byte.
-  for (int k = 0; k < count; ++k) std::fill(gxs + k * nx_, gxs + (k + 1) * nx_, 0.0);
-  for (const CostTermPtr& c : stage_batched_) {
-    c->addStateGradientOverStages(t0, dtau, xs, nx_, count, gxs);
-  }
+  batchedGradients(t0, dtau, xs, count, gxs, nullptr, nullptr);
 }
 
 int OptimalControlProblem::stageBatchedLinearizationSize(int count) const {
@@ -109,27 +104,29 @@ int OptimalControlProblem::stageBatchedLinearizationSize(int count) const {
 
 void OptimalControlProblem::linearizeStageBatched(double t0, double dtau, const double* xs,
                                                   int count, double* gxs, double* data) const {
-  for (int k = 0; k < count; ++k) std::fill(gxs + k * nx_, gxs + (k + 1) * nx_, 0.0);
-  for (const CostTermPtr& c : stage_batched_) {
-    const int size = c->linearizationSize(count);
-    if (size > 0) {
-      c->linearizeOverStages(t0, dtau, xs, nx_, count, gxs, data);
-      data += size;
-    } else {
-      c->addStateGradientOverStages(t0, dtau, xs, nx_, count, gxs);
-    }
-  }
+  batchedGradients(t0, dtau, xs, count, gxs, data, nullptr);
 }
 
 void OptimalControlProblem::linearizedStageBatchedGradients(double t0, double dtau,
                                                             const double* xs, int count,
                                                             const double* data, double* gxs) const {
+  batchedGradients(t0, dtau, xs, count, gxs, nullptr, data);
+}
+
+void OptimalControlProblem::batchedGradients(double t0, double dtau, const double* xs, int count,
+                                             double* gxs, double* store,
+                                             const double* expansion) const {
+  // Stage by stage: glibc's memset turns a fill of several kB into rep stosb, which callgrind
+  // (whose counts the README quotes) counts byte by byte.
   for (int k = 0; k < count; ++k) std::fill(gxs + k * nx_, gxs + (k + 1) * nx_, 0.0);
   for (const CostTermPtr& c : stage_batched_) {
-    const int size = c->linearizationSize(count);
-    if (size > 0) {
-      c->addLinearizedGradientOverStages(xs, nx_, count, data, gxs);
-      data += size;
+    const int size = (store || expansion) ? c->linearizationSize(count) : 0;
+    if (size > 0 && store) {
+      c->linearizeOverStages(t0, dtau, xs, nx_, count, gxs, store);
+      store += size;
+    } else if (size > 0) {
+      c->addLinearizedGradientOverStages(xs, nx_, count, expansion, gxs);
+      expansion += size;
     } else {
       c->addStateGradientOverStages(t0, dtau, xs, nx_, count, gxs);
     }

@@ -171,6 +171,8 @@ class CmscgmresSolver {
   enum class BatchedMode { kExact, kLinearize, kLinearized };
   BatchedMode batched_mode_ = BatchedMode::kExact;
   Vec batched_linearization_;  ///< the expansion data; empty when nothing linearises
+  /// The continuation's base roll-out (x1_, l1_, fu1_ at U from x0p_), storing the expansion.
+  void baseRollout(double t, double defect_scale);
   template <bool kBatched>
   void hamiltonianGradientAt(int i, double t, const double* x, const double* u, const double* l,
                              double* hx, double* hu, const double* gb);

@@ -78,6 +78,10 @@ class OptimalControlProblem {
  private:
   void dynamicsWithBatchedYawTrig(const double* x, const double* u, double* dx,
                                   double* cache) const;
+  /// The stage-batched gradients, zeroed first: the linearising terms store their expansion
+  /// into `store`, or take the one in `expansion`, or (both null) are evaluated as the rest.
+  void batchedGradients(double t0, double dtau, const double* xs, int count, double* gxs,
+                        double* store, const double* expansion) const;
   std::vector<Block> blocks_;
   std::vector<CostTermPtr> costs_;
   /// costs_ split: evaluated per stage / over the stages at once (batchesStages()).

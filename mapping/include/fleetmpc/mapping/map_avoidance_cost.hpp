@@ -35,11 +35,9 @@ class MapAvoidanceCost final : public CostTerm {
       : MapAvoidanceCost(std::vector<int>{p_offset}, std::move(field), params) {}
   std::string name() const override { return "MapAvoidanceCost"; }
   bool stateOnly() const override { return true; }
-  /// All stages' drones at once in the solver's roll-outs (four points per field query,
-  /// libmvec's exp), one drone's nine stages too: there the batch costs the update 28 % instead
-  /// of 34 % (tools/bench_map_term.sh). (It once moved paper_avoidance_map's path, 4 ulp of exp
-  /// apart, while that run started from a stalled initial solve; since the initialisation
-  /// converges there, both exps give the same run.)
+  /// All stages' drones at once in the solver's roll-outs (four points per field query and
+  /// per exp), one drone's nine stages too: there the batch cost the update 28 % instead of
+  /// 34 % per stage (tools/bench_map_term.sh, 2026-12-15, before the products' expansion).
   bool batchesStages() const override { return true; }
   void addStateGradientOverStages(double t0, double dtau, const double* xs, int stride, int count,
                                   double* gxs) const override;

@@ -141,6 +141,27 @@ MapSpec pillarSpec(double resolution) {
   return spec;
 }
 
+/// Adds one AR.Drone per target to p, each tracking its target (unit state weights, 0.1 on the
+/// inputs), and the fleet's map term over them; returns their position offsets.
+std::vector<int> addTrackingDronesWithMap(OptimalControlProblem* p,
+                                          std::shared_ptr<const DistanceField> field,
+                                          const std::vector<Vec3>& targets) {
+  std::vector<int> offsets;
+  for (const Vec3& target : targets) {
+    const auto& block = p->blocks()[p->addBlock(std::make_shared<VelocityDroneModel>())];
+    auto tracking = std::make_shared<QuadraticTrackingCost>(
+        block.x_offset, block.u_offset, Vec6::Constant(1.0), Vec4::Constant(0.1),
+        Vec6::Constant(1.0), VelocityDroneModel::kPsi);
+    Vec6 x_ref = Vec6::Zero();
+    x_ref.head<3>() = target;
+    tracking->setTarget(x_ref);
+    p->addCost(tracking);
+    offsets.push_back(block.x_offset);
+  }
+  p->addCost(std::make_shared<MapAvoidanceCost>(offsets, std::move(field), SigmoidParams{}));
+  return offsets;
+}
+
 // ---------------------------------------------------------------------------------------------
 // Loading real maps
 
@@ -776,16 +797,8 @@ TEST(MapAvoidanceCost, StagesAtOnceGiveWhatTheStagesGiveOneByOne) {
   const OccupancyMap m = makeMap(pillarSpec(0.05), "pillar");
   const auto field = std::make_shared<const DistanceField>(m);
   OptimalControlProblem p;
-  std::vector<int> offsets;
-  for (int i = 0; i < 3; ++i) {
-    const int b = p.addBlock(std::make_shared<VelocityDroneModel>());
-    const auto& block = p.blocks()[b];
-    offsets.push_back(block.x_offset);
-    p.addCost(std::make_shared<QuadraticTrackingCost>(
-        block.x_offset, block.u_offset, Vec6::Constant(1.0), Vec4::Constant(0.1),
-        Vec6::Constant(1.0), VelocityDroneModel::kPsi));
-  }
-  p.addCost(std::make_shared<MapAvoidanceCost>(offsets, field, SigmoidParams{}));
+  const std::vector<int> offsets =
+      addTrackingDronesWithMap(&p, field, {Vec3::Zero(), Vec3::Zero(), Vec3::Zero()});
   ASSERT_TRUE(p.hasStageBatchedTerms());
   constexpr int kStages = 7;
   const int nx = p.nx(), nu = p.nu();
@@ -915,15 +928,7 @@ TEST(MapAvoidanceCost, LinearizedProductsApproximateTheSameDerivativeAsForwardDi
   const OccupancyMap m = makeMap(pillarSpec(0.05), "pillar");
   const auto field = std::make_shared<const DistanceField>(m);
   OptimalControlProblem p;
-  const int b = p.addBlock(std::make_shared<VelocityDroneModel>());
-  auto tracking = std::make_shared<QuadraticTrackingCost>(
-      p.blocks()[b].x_offset, p.blocks()[b].u_offset, Vec6::Constant(1.0), Vec4::Constant(0.1),
-      Vec6::Constant(1.0), VelocityDroneModel::kPsi);
-  Vec6 target = Vec6::Zero();
-  target.head<3>() = Vec3(1.5, 0.2, 1.0);
-  tracking->setTarget(target);
-  p.addCost(tracking);
-  p.addCost(std::make_shared<MapAvoidanceCost>(0, field, SigmoidParams{}));
+  addTrackingDronesWithMap(&p, field, {Vec3(1.5, 0.2, 1.0)});
   Vec6 x0 = Vec6::Zero();
   x0.head<3>() = Vec3(-1.0, 0.0, 1.0);
   const Vec w = Vec::Random(40);
@@ -961,19 +966,7 @@ TEST(MapAvoidanceCost, SolverUpdatesWithItsExpansionDoNotAllocate) {
   const OccupancyMap m = makeMap(pillarSpec(0.1), "pillar");
   const auto field = std::make_shared<const DistanceField>(m);
   OptimalControlProblem p;
-  std::vector<int> offsets;
-  for (int i = 0; i < 2; ++i) {
-    const int b = p.addBlock(std::make_shared<VelocityDroneModel>());
-    auto tracking = std::make_shared<QuadraticTrackingCost>(
-        p.blocks()[b].x_offset, p.blocks()[b].u_offset, Vec6::Constant(1.0), Vec4::Constant(0.1),
-        Vec6::Constant(1.0), VelocityDroneModel::kPsi);
-    Vec6 target = Vec6::Zero();
-    target.head<3>() = Vec3(1.5, 0.5 - i, 1.0);
-    tracking->setTarget(target);
-    p.addCost(tracking);
-    offsets.push_back(p.blocks()[b].x_offset);
-  }
-  p.addCost(std::make_shared<MapAvoidanceCost>(offsets, field, SigmoidParams{}));
+  addTrackingDronesWithMap(&p, field, {Vec3(1.5, 0.5, 1.0), Vec3(1.5, -0.5, 1.0)});
   CmscgmresSolver solver(&p, SolverSettings{});
   Vec x0 = Vec::Zero(12);
   x0.segment<3>(0) = Vec3(-1.2, 0.4, 1.0);

@@ -4,6 +4,7 @@ add_library(fleetmpc_fleet
   src/plant.cpp
   src/pair_costs.cpp
   src/arena.cpp
+  src/braking.cpp
   src/controller.cpp
   src/runner.cpp)
 target_include_directories(fleetmpc_fleet PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

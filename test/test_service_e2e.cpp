@@ -455,8 +455,9 @@ TEST_F(ServiceE2E, Ros2PoseInAndTwistOut) {
 }
 
 // Given a flying drone, when its simulator freezes (SIGSTOP), then the drone is first commanded
-// to hover (stale state), then leaves (liveliness lost / timeout); when it resumes, it joins again.
-TEST_F(ServiceE2E, FrozenDroneHoversLeavesAndRejoins) {
+// to hover (stale state), then is lost (liveliness lost / timeout) but stays in the status (an
+// obstacle for the others, commanded to hover); when it resumes, it is found and tracks again.
+TEST_F(ServiceE2E, FrozenDroneHoversIsLostAndIsFound) {
   const std::string domain = "66";
   const std::string fleet = kConfig + "/fleet_paper_square.yaml";
   Process& serve =
@@ -471,7 +472,13 @@ TEST_F(ServiceE2E, FrozenDroneHoversLeavesAndRejoins) {
         return e && e->mode == fleetmpc_msg_MODE_HOVER_STALE && e->command[0] == 0.0;
       },
       5));
-  EXPECT_TRUE(peer.waitForStatus([](const auto& st) { return hasEvent(st, "leave", 0); }, 5));
+  EXPECT_TRUE(peer.waitForStatus([](const auto& st) { return hasEvent(st, "lost", 0); }, 5));
+  EXPECT_TRUE(peer.waitForStatus(
+      [](const auto& st) {
+        const auto* e = entryFor(st, 0);
+        return e && e->mode == fleetmpc_msg_MODE_LOST;
+      },
+      2));
   sim.signal(SIGCONT);
   EXPECT_TRUE(peer.waitForStatus(
       [](const auto& st) {

@@ -58,6 +58,10 @@ void SimulatedDrone::step(const Vec4& command, double dt) {
   s_ += dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
 }
 
+void SimulatedDrone::stepHover(double time_constant, double dt) {
+  step(hoverInput(p_, state(), time_constant), dt);
+}
+
 Vec6 StateNoise::apply(const Vec6& x) {
   if (std_.isZero(0.0)) return x;
   Vec6 y = x;

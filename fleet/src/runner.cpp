@@ -171,6 +171,16 @@ RunResult runScenario(const Scenario& scenario, const RunOptions& opt) {
   sample(0.0);
 
   std::vector<Vec6> measured(m);
+  // Braking-safe plans (fleets): drones whose braking paths would meet hover instead, as the
+  // manager commands them; the plant then runs the drone's own hover.
+  BrakingSafetyCheck braking(sc.failsafe);
+  braking.reserve(m);
+  std::vector<const VelocityDroneParams*> models;
+  for (const DroneSpec& d : sc.drones) models.push_back(&d.model);
+  std::vector<Vec4> commands(m);
+  std::vector<char> brake(m, 0);
+  const bool check_braking = m > 1 && sc.failsafe.braking_check;
+  r.braking_min_clearance_m = std::numeric_limits<double>::infinity();
   double next_progress = opt.progress_every;
   for (int k = 0; k < updates; ++k) {
     const double t = k * r.dt;
@@ -188,19 +198,32 @@ RunResult runScenario(const Scenario& scenario, const RunOptions& opt) {
     r.residual.push_back(out.info.residual);
     r.gmres_iterations.push_back(out.info.gmres_iterations);
     ++r.status_counts[toString(out.info.status)];
+    commands = out.commands;
+    if (check_braking) {
+      const int n = braking.apply(models, measured, &commands, &brake, nullptr, 0);
+      r.braking_commands += n;
+      r.updates_with_braking += n > 0;
+      r.braking_min_clearance_m = std::min(r.braking_min_clearance_m, braking.minClearance());
+    }
     for (int i = 0; i < m; ++i) {
       DroneSummary& ds = r.drones[i];
-      ds.max_abs_u = std::max(ds.max_abs_u, out.commands[i].cwiseAbs().maxCoeff());
+      ds.max_abs_u = std::max(ds.max_abs_u, commands[i].cwiseAbs().maxCoeff());
       const Vec4 excess =
           (out.raw_inputs[i] - sc.drones[i].umax).cwiseMax(sc.drones[i].umin - out.raw_inputs[i]);
       ds.max_bound_violation = std::max(ds.max_bound_violation, excess.maxCoeff());
       const Vec6& ref = sc.drones[i].targetAt(t);
-      r.rows.push_back({t, sc.drones[i].id, plants[i].state(), out.commands[i], ref.head<4>(),
+      r.rows.push_back({t, sc.drones[i].id, plants[i].state(), commands[i], ref.head<4>(),
                         out.info.solve_time_us, out.info.residual});
     }
     for (int j = 0; j < n_obs; ++j) r.obstacle_rows.emplace_back(t, j, obstacles[j].head<3>());
     for (int s = 0; s < substeps; ++s) {
-      for (int i = 0; i < m; ++i) plants[i].step(out.commands[i], step);
+      for (int i = 0; i < m; ++i) {
+        if (brake[i] || out.hover_failsafe) {
+          plants[i].stepHover(sc.failsafe.hover_time_constant, step);
+        } else {
+          plants[i].step(commands[i], step);
+        }
+      }
       for (int j = 0; j < n_obs; ++j) obstacles[j].head<3>() += step * obstacles[j].tail<3>();
       sample(t + (s + 1) * step);
     }
@@ -247,6 +270,13 @@ std::string summaryJson(const RunResult& r) {
     j["keep_out_m"] = *r.keep_out_m;
     j["min_separation_m"] = r.closest_pair->distance_m;
     j["closest_pair"] = {r.closest_pair->drone_a, r.closest_pair->drone_b, r.closest_pair->t};
+    ordered_json b;
+    b["commands_replaced"] = r.braking_commands;
+    b["updates"] = r.updates_with_braking;
+    b["min_clearance_m"] = std::isfinite(r.braking_min_clearance_m)
+                               ? ordered_json(r.braking_min_clearance_m)
+                               : ordered_json(nullptr);
+    j["braking_check"] = b;
     const Percentiles pairs =
         percentiles(std::vector<double>(r.active_pairs.begin(), r.active_pairs.end()));
     j["active_pairs"] = {{"median", pairs.median}, {"max", pairs.max}};

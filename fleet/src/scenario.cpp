@@ -337,6 +337,12 @@ void Scenario::validate() {
     throw ConfigError(
         src + ": pair_avoidance: lateral_bias, pruning_slack and approach_distance must be >= 0");
   }
+  if (failsafe.min_separation < 0.0) failsafe.min_separation = 0.5 * pair_avoidance.sigmoid.d;
+  try {
+    failsafe.validate();
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError(src + ": failsafe: " + e.what());
+  }
   // Drones starting inside each other's keep-out distance are pushed apart by the first updates:
   // allowed (drones parked close on the ground), but rarely meant.
   warnings.clear();
@@ -378,7 +384,7 @@ Scenario parseScenario(const std::string& yaml_text, const std::string& source) 
   // "service" (DDS settings) and "map" belong to the layers above and are read there.
   rd.keys(root, "",
           {"name", "duration", "solver", "drones", "obstacles", "pair_avoidance", "plant",
-           "service", "map"},
+           "failsafe", "service", "map"},
           {"name", "duration", "drones"});
   Scenario sc;
   sc.source = source;
@@ -435,6 +441,28 @@ Scenario parseScenario(const std::string& yaml_text, const std::string& source) 
       sc.plant.noise_std = rd.fixedNonNegative<6>(pl["noise_std"], "plant.noise_std");
     if (pl["seed"]) sc.plant.seed = static_cast<unsigned>(rd.atLeast(pl["seed"], "plant.seed", 0));
     if (pl["step"]) sc.plant.step = rd.positive(pl["step"], "plant.step");
+  }
+  if (const YAML::Node fs = root["failsafe"]) {
+    rd.keys(fs, "failsafe",
+            {"hover_time_constant", "command_hold", "min_separation", "braking_check"}, {});
+    FailsafeSettings& f = sc.failsafe;
+    if (fs["hover_time_constant"]) {
+      f.hover_time_constant =
+          rd.positive(fs["hover_time_constant"], "failsafe.hover_time_constant");
+      if (f.hover_time_constant > 10.0)
+        rd.fail("failsafe.hover_time_constant",
+                "must be in (0, 10] s, got " + Reader::describe(fs["hover_time_constant"]));
+    }
+    if (fs["command_hold"]) {
+      f.command_hold = rd.nonNegative(fs["command_hold"], "failsafe.command_hold");
+      if (f.command_hold > 5.0)
+        rd.fail("failsafe.command_hold",
+                "must be in [0, 5] s, got " + Reader::describe(fs["command_hold"]));
+    }
+    if (fs["min_separation"])
+      f.min_separation = rd.nonNegative(fs["min_separation"], "failsafe.min_separation");
+    if (fs["braking_check"])
+      f.braking_check = rd.boolean(fs["braking_check"], "failsafe.braking_check");
   }
   sc.validate();
   return sc;

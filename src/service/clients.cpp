@@ -30,6 +30,10 @@ const char* modeName(uint8_t mode) {
       return "hover-stale";
     case fleetmpc_msg_MODE_HOVER_FAILSAFE:
       return "hover-failsafe";
+    case fleetmpc_msg_MODE_LOST:
+      return "lost";
+    case fleetmpc_msg_MODE_BRAKE:
+      return "brake";
     default:
       return "unknown";
   }
@@ -108,6 +112,52 @@ bool publishTarget(const Endpoint& ep, int drone_id, const Vec6& target, double 
   ddsCheck(dds_write(writer, &t), "write target");
   ddsCheck(dds_wait_for_acks(writer, DDS_SECS(5)), "wait for the manager's acknowledgement");
   return true;
+}
+
+int requestRemoval(const Endpoint& ep, int drone_id, double wait_s) {
+  FleetTopics dds(ep.domain_id, names(ep));
+  // The status reader before the order: FleetStatus is volatile, the answer comes in the next one.
+  Entity status = makeStatusEndpoint(dds.participant, dds.status, Role::kReader, true);
+  Entity writer = makeOperatorEndpoint(dds.participant, dds.operator_command, Role::kWriter);
+  const int64_t end = monotonicNs() + static_cast<int64_t>(wait_s * 1e9);
+  if (!waitForMatch(writer, 1, wait_s) || !waitForMatch(status, 1, wait_s)) {
+    std::fprintf(stderr, "fleetmpc remove: no fleet manager on domain %d within %.1f s\n",
+                 ep.domain_id, wait_s);
+    return 1;
+  }
+  fleetmpc_msg_OperatorCommand c{};
+  c.drone_id = static_cast<uint32_t>(drone_id);
+  c.seq = static_cast<uint64_t>(wallNs());
+  c.stamp_ns = wallNs();
+  c.action = fleetmpc_msg_OPERATOR_REMOVE;
+  ddsCheck(dds_write(writer, &c), "write operator command");
+  while (monotonicNs() < end && !stopRequested()) {
+    void* samples[8] = {nullptr};
+    dds_sample_info_t infos[8];
+    const int n = dds_take(status, samples, infos, 8, 8);
+    int verdict = -1;
+    for (int i = 0; i < n && verdict < 0; ++i) {
+      if (!infos[i].valid_data) continue;
+      const auto& st = *static_cast<const fleetmpc_msg_FleetStatus*>(samples[i]);
+      for (uint32_t k = 0; k < st.events._length; ++k) {
+        const fleetmpc_msg_StatusEvent& e = st.events._buffer[k];
+        if (e.drone_id != drone_id) continue;
+        const std::string code = e.code;
+        if (code == "removed") {
+          std::printf("drone %d removed: %s\n", drone_id, e.text);
+          verdict = 0;
+        } else if (code == "remove_refused") {
+          std::fprintf(stderr, "fleetmpc remove: drone %d: refused: %s\n", drone_id, e.text);
+          verdict = 1;
+        }
+      }
+    }
+    if (n > 0) dds_return_loan(status, samples, n);
+    if (verdict >= 0) return verdict;
+    dds_sleepfor(DDS_MSECS(20));
+  }
+  std::fprintf(stderr, "fleetmpc remove: no answer from the fleet manager within %.1f s\n", wait_s);
+  return 1;
 }
 
 void runMission(const Endpoint& ep, const Mission& m, int64_t t0_ns, double duration_s,

@@ -19,6 +19,11 @@ Vec6 parsePosition(const std::string& text);
 /// when no manager matched within wait_s.
 bool publishTarget(const Endpoint& ep, int drone_id, const Vec6& target, double wait_s);
 
+/// Asks the manager to remove a silent (stale or lost) drone from the plan: it is down or gone.
+/// Waits up to wait_s for the manager's answer (a `removed` or `remove_refused` event for the
+/// drone). Returns 0 when removed, 1 when refused (the reason printed) or unanswered.
+int requestRemoval(const Endpoint& ep, int drone_id, double wait_s);
+
 /// Publishes the mission's targets scheduled at t0_ns + t on the fleet clock, then keeps the
 /// writer alive (transient-local: a manager that restarts gets the schedule) until the last
 /// target is past or duration_s (0: that default) ends or a stop is requested.

@@ -102,6 +102,15 @@ Entity makeTargetEndpoint(dds_entity_t participant, dds_entity_t topic, Role rol
   return create(participant, topic, role, q, "create target endpoint");
 }
 
+Entity makeOperatorEndpoint(dds_entity_t participant, dds_entity_t topic, Role role) {
+  // Reliable, keep all, volatile: an order is for the manager running now, delivered once.
+  Qos q;
+  dds_qset_reliability(q.get(), DDS_RELIABILITY_RELIABLE, seconds(1.0));
+  dds_qset_history(q.get(), DDS_HISTORY_KEEP_ALL, 0);
+  dds_qset_durability(q.get(), DDS_DURABILITY_VOLATILE);
+  return create(participant, topic, role, q, "create operator endpoint");
+}
+
 Entity makeCommandEndpoint(dds_entity_t participant, dds_entity_t topic, Role role,
                            const QosOptions& opt) {
   // Reliable, keep last 1, volatile: every command is delivered unless a newer one replaces it
@@ -169,6 +178,7 @@ FleetTopics::FleetTopics(int domain_id, const TopicNames& names) {
   command = topic(&fleetmpc_msg_VelocityCommand_desc, names.command());
   status = topic(&fleetmpc_msg_FleetStatus_desc, names.status());
   plan = topic(&fleetmpc_msg_PredictedPlan_desc, names.plan());
+  operator_command = topic(&fleetmpc_msg_OperatorCommand_desc, names.operatorCommand());
 }
 
 bool waitForMatch(dds_entity_t endpoint, int count, double timeout_s) {

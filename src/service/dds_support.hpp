@@ -41,6 +41,7 @@ struct TopicNames {
   std::string command() const { return prefix + "velocity_command"; }
   std::string status() const { return prefix + "fleet_status"; }
   std::string plan() const { return prefix + "predicted_plan"; }
+  std::string operatorCommand() const { return prefix + "operator_command"; }
 };
 std::string ros2CmdVelTopic(const std::string& ros_prefix, int drone_id);
 std::string ros2PoseTopic(const std::string& ros_prefix, int drone_id);
@@ -63,6 +64,7 @@ Entity makeCommandEndpoint(dds_entity_t participant, dds_entity_t topic, Role ro
 Entity makeStatusEndpoint(dds_entity_t participant, dds_entity_t topic, Role role,
                           bool keep_all = false);
 Entity makePlanEndpoint(dds_entity_t participant, dds_entity_t topic, Role role);
+Entity makeOperatorEndpoint(dds_entity_t participant, dds_entity_t topic, Role role);
 /// ROS 2 cmd_vel (reliable writer: matches reliable and best-effort ROS subscribers) and pose
 /// (best-effort reader: matches the reliable and the sensor-data QoS of ROS publishers).
 Entity makeRosCmdVelEndpoint(dds_entity_t participant, dds_entity_t topic, Role role);
@@ -71,7 +73,7 @@ Entity makeRosPoseEndpoint(dds_entity_t participant, dds_entity_t topic, Role ro
 /// A participant with the fleetmpc topics created on it.
 struct FleetTopics {
   Entity participant;
-  Entity state, target, command, status, plan;
+  Entity state, target, command, status, plan, operator_command;
   FleetTopics(int domain_id, const TopicNames& names);
 };
 

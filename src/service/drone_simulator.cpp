@@ -19,6 +19,7 @@ struct SimDrone {
   int id = 0;
   SimulatedDrone plant;
   Vec4 command = Vec4::Zero();
+  bool hover_commanded = true;     // the last command's mode was not tracking
   int64_t command_ns = INT64_MIN;  // monotonic receipt; INT64_MIN: none yet
   int64_t sim_ns = 0;              // monotonic time the plant has been integrated to
   bool hovering = true;
@@ -92,11 +93,16 @@ void DroneSimulator::advanceTo(SimDrone& d, int64_t t) {
   const auto watchdog_ns = static_cast<int64_t>(cfg_.service.watchdog * 1e9);
   while (d.sim_ns < t) {
     const int64_t h = std::min(step_ns, t - d.sim_ns);
-    // The AR.Drone hovers by itself when commands stop: so does the simulated one.
-    const bool hover = d.command_ns == INT64_MIN || d.sim_ns - d.command_ns > watchdog_ns;
-    if (hover && !d.hovering) ++report_.watchdog_hovers;
-    d.hovering = hover;
-    d.plant.step(hover ? Vec4::Zero() : d.command, h * 1e-9);
+    // The AR.Drone hovers by itself when commands stop, and when told to (every mode but
+    // tracking): it brakes actively (FailsafeSettings::hover_time_constant), as the real one does.
+    const bool timed_out = d.command_ns == INT64_MIN || d.sim_ns - d.command_ns > watchdog_ns;
+    if (timed_out && !d.hovering) ++report_.watchdog_hovers;
+    d.hovering = timed_out;
+    if (timed_out || d.hover_commanded) {
+      d.plant.stepHover(cfg_.scenario.failsafe.hover_time_constant, h * 1e-9);
+    } else {
+      d.plant.step(d.command, h * 1e-9);
+    }
     d.sim_ns += h;
   }
 }
@@ -126,6 +132,7 @@ void DroneSimulator::takeCommands(int64_t now) {
           }
         }
         d.command = u;
+        d.hover_commanded = c.mode != fleetmpc_msg_MODE_TRACKING;
         d.command_ns = now;
         if (opt_.lockstep && c.state_seq >= d.awaited_seq) d.got_command = true;
         break;
@@ -228,7 +235,13 @@ SimulatorReport DroneSimulator::runLockstep() {
       takeCommands(monotonicNs());
     }
     for (SimDrone& d : drones_) {
-      for (int s = 0; s < substeps; ++s) d.plant.step(d.command, h);
+      for (int s = 0; s < substeps; ++s) {
+        if (d.hover_commanded) {
+          d.plant.stepHover(cfg_.scenario.failsafe.hover_time_constant, h);
+        } else {
+          d.plant.step(d.command, h);
+        }
+      }
     }
     ++report_.steps;
   }

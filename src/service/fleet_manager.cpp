@@ -10,6 +10,7 @@
 
 #include "dds_support.hpp"
 #include "dynamic_fleet.hpp"
+#include "fleetmpc/fleet/braking.hpp"
 #include "fleetmpc/fleet/runner.hpp"
 #include "sample_validation.hpp"
 
@@ -34,7 +35,16 @@ struct DroneSlot {
   bool joined = false;
   bool alive = false;  // its DDS instance has a live writer
   bool fresh = false;  // a state arrived since the last update
-  bool stale = false;
+  bool stale = false;  // its state is older than stale_after
+  // No state for state_timeout, or its writer gone: still an obstacle until it is heard again or
+  // the operator removes it (a silent drone is never silently absent from the plan).
+  bool lost = false;
+  // While stale or lost: where it can be (from its last state and the last command it may have
+  // received), computed once when the silence begins.
+  bool has_envelope = false;
+  SilentDroneEnvelope envelope;
+  Vec4 last_cmd = Vec4::Zero();
+  uint8_t last_mode = fleetmpc_msg_MODE_TRACKING;
   Vec6 state = Vec6::Zero();
   uint64_t state_seq = 0;
   int64_t state_stamp_ns = 0;
@@ -57,7 +67,12 @@ struct DroneSlot {
 class FleetManager {
  public:
   FleetManager(const FleetConfig& c, const ManagerOptions& o)
-      : cfg_(c), opt_(o), fleet_(c.scenario, c.drone_costs), dds_(c.service.domain_id, names(c)) {
+      : cfg_(c),
+        opt_(o),
+        fleet_(c.scenario, c.drone_costs),
+        dds_(c.service.domain_id, names(c)),
+        predictor_(c.scenario.failsafe),
+        braking_(c.scenario.failsafe) {
     period_ns_ = static_cast<int64_t>(std::llround(cfg_.controlPeriod() * 1e9));
     slots_.resize(cfg_.scenario.drones.size());
     for (std::size_t i = 0; i < slots_.size(); ++i) {
@@ -68,7 +83,14 @@ class FleetManager {
     member_slots_.reserve(kMaxDrones);
     stale_slots_.reserve(kMaxDrones);
     states_.reserve(kMaxDrones);
-    obstacles_.reserve(kMaxDrones + cfg_.scenario.obstacles.size());
+    obstacles_.reserve(kMaxDrones * SilentDroneEnvelope::kChainPoints +
+                       cfg_.scenario.obstacles.size());
+    member_models_.reserve(kMaxDrones);
+    commands_.reserve(kMaxDrones);
+    modes_.reserve(kMaxDrones);
+    brake_.reserve(kMaxDrones);
+    silent_envelopes_.reserve(kMaxDrones);
+    braking_.reserve(kMaxDrones);
     solve_us_.reserve(1 << 16);
     createEndpoints();
   }
@@ -93,9 +115,20 @@ class FleetManager {
   void takePoses(DroneSlot& slot);
   void acceptState(DroneSlot& slot, const fleetmpc_msg_DroneState& s, uint64_t writer);
   void takeTargets();
-  void checkLeaves(int64_t now_ns);
+  void takeOperatorCommands();
+  /// Age of a drone's state: since it was taken, and since its source timestamp where the clocks
+  /// are shared (a sample that waited in a reader while the manager was stopped is old).
+  int64_t stateAgeNs(const DroneSlot& s, int64_t now_ns, int64_t wall_ns) const {
+    const int64_t taken = now_ns - s.received_ns;
+    return cfg_.service.shared_clock ? std::max(taken, wall_ns - s.state_stamp_ns) : taken;
+  }
+  void checkHealth(int64_t now_ns, int64_t wall_ns);
+  void beginSilence(DroneSlot& s);
   void update(double t, int64_t fleet_now_ns, int64_t now_ns);
   void publishCommand(DroneSlot& slot, const Vec4& u, uint8_t mode, int64_t stamp);
+  static uint8_t silentMode(const DroneSlot& s) {
+    return s.lost ? fleetmpc_msg_MODE_LOST : fleetmpc_msg_MODE_HOVER_STALE;
+  }
   void publishStatus(double t, const ControlOutput* out, int64_t stamp, int64_t now_ns);
 
   FleetConfig cfg_;
@@ -103,13 +136,21 @@ class FleetManager {
   int64_t last_fleet_now_ns_ = 0;  ///< fleet clock of the last update (lock-step: simulated time)
   DynamicFleet fleet_;
   FleetTopics dds_;
+  BrakingPredictor predictor_;
+  BrakingSafetyCheck braking_;
   Entity state_reader_, target_reader_, command_writer_, status_writer_, plan_writer_;
+  Entity operator_reader_;
   Entity waitset_;
   int64_t period_ns_ = 0;
   std::vector<DroneSlot> slots_;
   // Reused every update (capacity reserved up front: no allocation in the loop).
   std::vector<int> member_specs_, member_slots_, stale_slots_;
   std::vector<Vec6> states_, obstacles_;
+  std::vector<const VelocityDroneParams*> member_models_;
+  std::vector<Vec4> commands_;  ///< per member: what is sent (the plan, or the drone's hover)
+  std::vector<uint8_t> modes_;  ///< per member
+  std::vector<char> brake_;
+  std::vector<const SilentDroneEnvelope*> silent_envelopes_;
   std::vector<double> solve_us_;
   std::array<fleetmpc_msg_DroneStatusEntry, kMaxDrones> status_entries_{};
   std::array<fleetmpc_msg_StatusEvent, kMaxEvents> events_{};
@@ -117,6 +158,7 @@ class FleetManager {
   std::array<fleetmpc_msg_PlanPoint, kMaxPlanPoints> plan_points_{};
   std::vector<int64_t> reported_unknown_;
   uint64_t updates_ = 0, deadline_misses_ = 0, status_seq_ = 0, plan_seq_ = 0;
+  uint64_t brake_commands_ = 0;  ///< commands replaced by the drone's hover (braking check)
   double max_start_late_ms_ = 0.0, max_update_ms_ = 0.0;  ///< real-time mode, see ManagerReport
 };
 
@@ -124,6 +166,7 @@ void FleetManager::createEndpoints() {
   const dds_entity_t p = dds_.participant;
   state_reader_ = makeStateEndpoint(p, dds_.state, Role::kReader);
   target_reader_ = makeTargetEndpoint(p, dds_.target, Role::kReader);
+  operator_reader_ = makeOperatorEndpoint(p, dds_.operator_command, Role::kReader);
   QosOptions cmd_qos;
   cmd_qos.deadline_s = 2.0 * cfg_.controlPeriod();
   // The commands of one update go out together (dds_write_flush after the last; the first one
@@ -141,6 +184,7 @@ void FleetManager::createEndpoints() {
   };
   attach(state_reader_);
   attach(target_reader_);
+  attach(operator_reader_);
   const Ros2Settings& ros = cfg_.service.ros2;
   for (DroneSlot& s : slots_) {
     if (ros.pose_input) {
@@ -187,6 +231,15 @@ void FleetManager::acceptState(DroneSlot& slot, const fleetmpc_msg_DroneState& s
     event(slot.id, "state_rejected", why);
     return;
   }
+  // On a shared clock a stamp from the future is a clock fault: its age would read as fresh.
+  constexpr int64_t kFutureSlackNs = 50'000'000;
+  if (cfg_.service.shared_clock && !opt_.lockstep && s.stamp_ns > wallNs() + kFutureSlackNs) {
+    ++slot.rejected;
+    std::snprintf(why, sizeof why, "stamp %.3f s in the future (service.shared_clock is true)",
+                  (s.stamp_ns - wallNs()) * 1e-9);
+    event(slot.id, "state_rejected", why);
+    return;
+  }
   if (slot.state_filter.check(s.seq, writer) == SequenceFilter::Verdict::kOld) return;
   slot.state << s.x, s.y, s.z, wrapAngle(s.psi), s.vx, s.vy;
   slot.state_seq = s.seq;
@@ -197,6 +250,8 @@ void FleetManager::acceptState(DroneSlot& slot, const fleetmpc_msg_DroneState& s
   if (!slot.joined) {
     slot.joined = true;
     slot.stale = false;
+    slot.lost = false;
+    slot.has_envelope = false;
     // Until a target arrives the drone holds where it joined.
     if (!slot.has_target) {
       slot.target << slot.state.head<4>(), 0.0, 0.0;
@@ -344,30 +399,83 @@ void FleetManager::takeTargets() {
   }
 }
 
-void FleetManager::checkLeaves(int64_t now_ns) {
+void FleetManager::beginSilence(DroneSlot& s) {
+  // It may still fly the last tracking command it received: the manager sent commands from its
+  // last state until the first update that found it stale (stale_after + one period), and the
+  // drone holds the last one for its watchdog; then it hovers by itself.
+  const FailsafeSettings& f = cfg_.scenario.failsafe;
+  const VelocityDroneParams& model = cfg_.scenario.drones[s.spec].model;
+  const bool tracking = s.last_mode == fleetmpc_msg_MODE_TRACKING;
+  const Vec4 u = tracking ? s.last_cmd : hoverInput(model, s.state, f.hover_time_constant);
+  const double hold =
+      tracking ? cfg_.service.stale_after + cfg_.controlPeriod() + f.command_hold : 0.0;
+  s.envelope.compute(predictor_, model, s.state, u, hold);
+  s.has_envelope = true;
+}
+
+void FleetManager::checkHealth(int64_t now_ns, int64_t wall_ns) {
   const auto timeout = static_cast<int64_t>(cfg_.service.state_timeout * 1e9);
   const auto stale_after = static_cast<int64_t>(cfg_.service.stale_after * 1e9);
+  char text[96];
   for (DroneSlot& s : slots_) {
     if (!s.joined) continue;
-    const int64_t age = now_ns - s.received_ns;
+    const int64_t age = stateAgeNs(s, now_ns, wall_ns);
     // In lock-step the simulator waits for the manager: wall-clock age means nothing there.
-    const bool timed_out = !opt_.lockstep && age > timeout;
-    if (!s.alive || timed_out) {
-      s.joined = false;
-      s.fresh = false;
-      s.stale = false;
-      // The sequence filter stays: the same writer continues its numbers when the drone rejoins.
-      event(s.id, "leave",
-            !s.alive ? "state writer gone (disposed or liveliness lost)" : "state timeout");
-      continue;
-    }
+    const bool gone = !s.alive || (!opt_.lockstep && age > timeout);
     const bool stale = !opt_.lockstep && age > stale_after;
+    if (gone != s.lost) {
+      s.lost = gone;
+      if (gone) {
+        std::snprintf(text, sizeof text, "%s: hover, still an obstacle (fleetmpc remove)",
+                      !s.alive ? "state writer gone" : "state timeout");
+      } else {
+        std::snprintf(text, sizeof text, "heard again (state age %.3f s)", age * 1e-9);
+      }
+      event(s.id, gone ? "lost" : "found", text);
+    }
     if (stale != s.stale) {
       s.stale = stale;
-      event(s.id, stale ? "stale" : "fresh",
-            stale ? "state too old: hover, static obstacle" : "state fresh again");
+      if (stale) {
+        std::snprintf(text, sizeof text, "state %.3f s old: hover, obstacle for the others",
+                      age * 1e-9);
+      } else {
+        std::snprintf(text, sizeof text, "state fresh again (%.3f s)", age * 1e-9);
+      }
+      event(s.id, stale ? "stale" : "fresh", text);
+    }
+    const bool silent = s.stale || s.lost;
+    if (silent && !s.has_envelope) beginSilence(s);
+    if (!silent) s.has_envelope = false;
+  }
+}
+
+void FleetManager::takeOperatorCommands() {
+  void* samples[kTakeBatch] = {nullptr};
+  dds_sample_info_t infos[kTakeBatch];
+  const int n = dds_take(operator_reader_, samples, infos, kTakeBatch, kTakeBatch);
+  char text[96];
+  for (int i = 0; i < n; ++i) {
+    if (!infos[i].valid_data) continue;
+    const auto& c = *static_cast<const fleetmpc_msg_OperatorCommand*>(samples[i]);
+    DroneSlot* slot = slotById(c.drone_id);
+    if (c.action != fleetmpc_msg_OPERATOR_REMOVE) {
+      std::snprintf(text, sizeof text, "unknown operator action %u", c.action);
+      event(c.drone_id, "remove_refused", text);
+    } else if (!slot || !slot->joined) {
+      event(c.drone_id, "remove_refused", "not in the fleet now");
+    } else if (!slot->stale && !slot->lost) {
+      // A drone whose states arrive is flying under control: removing it would make it invisible.
+      std::snprintf(text, sizeof text, "it is live (state age %.3f s): not removed",
+                    stateAgeNs(*slot, monotonicNs(), wallNs()) * 1e-9);
+      event(c.drone_id, "remove_refused", text);
+    } else {
+      slot->joined = false;
+      slot->stale = slot->lost = slot->has_envelope = false;
+      slot->fresh = false;
+      event(c.drone_id, "removed", "removed by the operator: no longer an obstacle");
     }
   }
+  if (n > 0) dds_return_loan(operator_reader_, samples, n);
 }
 
 void FleetManager::publishCommand(DroneSlot& slot, const Vec4& u, uint8_t mode, int64_t stamp) {
@@ -381,6 +489,8 @@ void FleetManager::publishCommand(DroneSlot& slot, const Vec4& u, uint8_t mode, 
   c.u_z = u[2];
   c.u_psi = u[3];
   c.mode = mode;
+  slot.last_cmd = u;
+  slot.last_mode = mode;
   dds_write(command_writer_, &c);
   if (slot.cmd_vel_writer.get() > 0) {
     geometry_msgs_msg_dds__Twist_ tw{};
@@ -409,14 +519,15 @@ void FleetManager::update(double t, int64_t fleet_now_ns, int64_t now_ns) {
       std::move(s.pending.begin() + due, s.pending.begin() + s.n_pending, s.pending.begin());
       s.n_pending -= due;
     }
-    if (s.stale) {
+    if (s.stale || s.lost) {
       stale_slots_.push_back(static_cast<int>(i));
     } else {
       member_specs_.push_back(s.spec);
     }
   }
   const int rebuilds = fleet_.rebuilds();
-  if (fleet_.setMembers(member_specs_, static_cast<int>(stale_slots_.size()))) {
+  constexpr int kChain = SilentDroneEnvelope::kChainPoints;
+  if (fleet_.setMembers(member_specs_, kChain * static_cast<int>(stale_slots_.size()))) {
     char text[96];
     std::snprintf(text, sizeof text, "%zu drones in the OCP, %zu stale (%s)", member_specs_.size(),
                   stale_slots_.size(), fleet_.rebuilds() != rebuilds ? "rebuilt" : "in place");
@@ -438,23 +549,40 @@ void FleetManager::update(double t, int64_t fleet_now_ns, int64_t now_ns) {
       ob << o.position + t * o.velocity, o.velocity;  // constant velocity from t = 0, as `run`
       obstacles_.push_back(ob);
     }
+    // A silent drone is a chain of static obstacles over its braking envelope.
+    silent_envelopes_.clear();
     for (int i : stale_slots_) {
-      Vec6 ob;
-      ob << slots_[i].state.head<3>(), Vec3::Zero();
-      obstacles_.push_back(ob);
+      silent_envelopes_.push_back(&slots_[i].envelope);
+      for (const Vec3& p : slots_[i].envelope.chain) {
+        Vec6 ob;
+        ob << p, Vec3::Zero();
+        obstacles_.push_back(ob);
+      }
     }
     out = &fleet_.update(t, states_, obstacles_);
     if (solve_us_.size() < solve_us_.capacity()) solve_us_.push_back(out->info.solve_time_us);
     if (out->hover_failsafe) event(-1, "hover_failsafe", toString(out->info.status));
+    commands_.assign(out->commands.begin(), out->commands.end());
+    modes_.assign(member_slots_.size(), out->hover_failsafe ? fleetmpc_msg_MODE_HOVER_FAILSAFE
+                                                            : fleetmpc_msg_MODE_TRACKING);
+    if (!out->hover_failsafe && cfg_.scenario.failsafe.braking_check) {
+      member_models_.clear();
+      for (int i : member_slots_) member_models_.push_back(&cfg_.scenario.drones[i].model);
+      const int braked =
+          braking_.apply(member_models_, states_, &commands_, &brake_, silent_envelopes_.data(),
+                         static_cast<int>(silent_envelopes_.size()));
+      if (braked > 0) {
+        for (std::size_t m = 0; m < member_slots_.size(); ++m) {
+          if (brake_[m]) modes_[m] = fleetmpc_msg_MODE_BRAKE;
+        }
+        brake_commands_ += static_cast<uint64_t>(braked);
+      }
+    }
   }
   const int64_t stamp = opt_.lockstep ? fleet_now_ns : wallNs();
-  for (std::size_t m = 0; m < member_slots_.size(); ++m) {
-    publishCommand(
-        slots_[member_slots_[m]], out->commands[m],
-        out->hover_failsafe ? fleetmpc_msg_MODE_HOVER_FAILSAFE : fleetmpc_msg_MODE_TRACKING, stamp);
-  }
-  for (int i : stale_slots_)
-    publishCommand(slots_[i], Vec4::Zero(), fleetmpc_msg_MODE_HOVER_STALE, stamp);
+  for (std::size_t m = 0; m < member_slots_.size(); ++m)
+    publishCommand(slots_[member_slots_[m]], commands_[m], modes_[m], stamp);
+  for (int i : stale_slots_) publishCommand(slots_[i], Vec4::Zero(), silentMode(slots_[i]), stamp);
   dds_write_flush(command_writer_);  // the writer batches: this sends the update's commands
   ++updates_;
   publishStatus(t, out, stamp, now_ns);
@@ -474,6 +602,7 @@ void FleetManager::publishStatus(double t, const ControlOutput* out, int64_t sta
   st.deadline_misses = deadline_misses_;
   st.updates = updates_;
   uint32_t n = 0;
+  const int64_t wall_now = wallNs();
   auto entry = [&](const DroneSlot& s, uint8_t mode, const Vec4& u) {
     fleetmpc_msg_DroneStatusEntry& e = status_entries_[n++];
     e.drone_id = static_cast<uint32_t>(s.id);
@@ -484,17 +613,14 @@ void FleetManager::publishStatus(double t, const ControlOutput* out, int64_t sta
       e.command[k] = u[k];
       e.ref[k] = s.target[k];
     }
-    e.state_age_s = (now_ns - s.received_ns) * 1e-9;
+    e.state_age_s = stateAgeNs(s, now_ns, wall_now) * 1e-9;
     e.rejected_samples = s.rejected;
     e.discarded_old_seq = s.state_filter.discardedOld() + s.target_filter.discardedOld();
     e.seq_gaps = s.state_filter.gaps();
   };
-  for (std::size_t m = 0; m < member_slots_.size(); ++m) {
-    entry(slots_[member_slots_[m]],
-          out->hover_failsafe ? fleetmpc_msg_MODE_HOVER_FAILSAFE : fleetmpc_msg_MODE_TRACKING,
-          out->commands[m]);
-  }
-  for (int i : stale_slots_) entry(slots_[i], fleetmpc_msg_MODE_HOVER_STALE, Vec4::Zero());
+  for (std::size_t m = 0; m < member_slots_.size(); ++m)
+    entry(slots_[member_slots_[m]], modes_[m], commands_[m]);
+  for (int i : stale_slots_) entry(slots_[i], silentMode(slots_[i]), Vec4::Zero());
   st.drones._buffer = status_entries_.data();
   st.drones._length = n;
   st.drones._maximum = kMaxDrones;
@@ -558,11 +684,12 @@ ManagerReport FleetManager::run() {
     dds_waitset_wait(waitset_, triggered.data(), triggered.size(), wait);
     takeStates();
     takeTargets();
+    takeOperatorCommands();
     for (DroneSlot& s : slots_) {
       if (s.pose_reader.get() > 0) takePoses(s);
     }
     now = monotonicNs();
-    checkLeaves(now);
+    checkHealth(now, wallNs());
     if (opt_.lockstep) {
       // Start once every configured drone joined (as `run` starts with all of them), then run
       // one update per simulated step, when every joined drone has its new state.
@@ -617,6 +744,7 @@ ManagerReport FleetManager::run() {
   r.solve_us_max = p.max;
   r.max_start_late_ms = max_start_late_ms_;
   r.max_update_ms = max_update_ms_;
+  r.brake_commands = brake_commands_;
   return r;
 }
 

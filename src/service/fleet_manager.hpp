@@ -24,6 +24,7 @@ struct ManagerReport {
   /// Where a miss came from: the latest start after its deadline (the thread woke late: the
   /// scheduler) and the longest update, start to end (solve, takes and writes).
   double max_start_late_ms = 0, max_update_ms = 0;
+  uint64_t brake_commands = 0;  ///< commands replaced by the drone's own hover (braking check)
 };
 
 /// Runs the manager until the duration ends or a stop is requested.

@@ -1,4 +1,4 @@
-// The DDS service's command-line group: sim, serve, target, mission, status, record.
+// The DDS service's command-line group: sim, serve, target, remove, mission, status, record.
 #include <sched.h>
 
 #include <cerrno>
@@ -143,12 +143,13 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
     std::printf(
         "serve: %llu updates, %llu deadline misses, %llu controller rebuilds, %llu in-place "
         "resizes, solve us p50 %.0f p99 %.0f max %.0f, latest start %.1f ms, longest update "
-        "%.1f ms\n",
+        "%.1f ms, %llu braking commands\n",
         static_cast<unsigned long long>(r.updates),
         static_cast<unsigned long long>(r.deadline_misses),
         static_cast<unsigned long long>(r.rebuilds),
         static_cast<unsigned long long>(r.in_place_resizes), r.solve_us_p50, r.solve_us_p99,
-        r.solve_us_max, r.max_start_late_ms, r.max_update_ms);
+        r.solve_us_max, r.max_start_late_ms, r.max_update_ms,
+        static_cast<unsigned long long>(r.brake_commands));
     exit_code = 0;
   });
 
@@ -224,6 +225,22 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
                 x[3]);
     exit_code = 0;
   });
+
+  // --- remove ---
+  struct RemoveArgs {
+    Where where;
+    int drone = -1;
+    double wait = 5.0;
+  };
+  auto rm = std::make_shared<RemoveArgs>();
+  CLI::App* remove = app.add_subcommand(
+      "remove", "tell the manager a silent drone is down or gone: no longer an obstacle (DDS)");
+  addWhere(remove, rm->where, false);
+  remove->add_option("--drone", rm->drone, "drone id")->required()->check(CLI::NonNegativeNumber);
+  remove->add_option("--wait", rm->wait, "seconds to wait for the manager's answer")
+      ->check(CLI::PositiveNumber);
+  remove->callback(
+      [rm, &exit_code] { exit_code = requestRemoval(endpointOf(rm->where), rm->drone, rm->wait); });
 
   // --- mission ---
   struct MissionArgs {

@@ -108,10 +108,10 @@ constexpr double kBig = 1e6;
 
 void readService(const Keys& k, const YAML::Node& n, FleetConfig& c) {
   const std::string p = "service";
-  k.allowed(
-      n, p,
-      {"domain_id", "topic_prefix", "manager_id", "control_period", "state_rate", "stale_after",
-       "state_timeout", "watchdog", "liveliness_lease", "sim_latency", "limits", "ros2"});
+  k.allowed(n, p,
+            {"domain_id", "topic_prefix", "manager_id", "control_period", "state_rate",
+             "stale_after", "state_timeout", "watchdog", "liveliness_lease", "sim_latency",
+             "shared_clock", "limits", "ros2"});
   ServiceSettings& s = c.service;
   if (n["domain_id"]) s.domain_id = k.integer(n["domain_id"], p + ".domain_id", 0, 230);
   if (n["topic_prefix"]) s.topic_prefix = k.text(n["topic_prefix"], p + ".topic_prefix");
@@ -131,11 +131,12 @@ void readService(const Keys& k, const YAML::Node& n, FleetConfig& c) {
     k.fail(p + ".state_timeout", "must be >= stale_after (" + std::to_string(s.stale_after) +
                                      "), got " + std::to_string(s.state_timeout));
   }
-  if (n["watchdog"]) s.watchdog = k.number(n["watchdog"], p + ".watchdog", 0.0, kBig, true);
+  if (n["watchdog"]) s.watchdog = k.number(n["watchdog"], p + ".watchdog", 0.0, 5.0, true);
   if (n["liveliness_lease"]) {
     s.liveliness_lease = k.number(n["liveliness_lease"], p + ".liveliness_lease", 0.0, kBig, true);
   }
   if (n["sim_latency"]) s.sim_latency = k.number(n["sim_latency"], p + ".sim_latency", 0.0, 10.0);
+  if (n["shared_clock"]) s.shared_clock = k.boolean(n["shared_clock"], p + ".shared_clock");
   if (const YAML::Node l = n["limits"]) {
     k.allowed(l, p + ".limits", {"max_abs_position", "max_speed"});
     if (l["max_abs_position"]) {
@@ -184,6 +185,12 @@ FleetConfig parseFleetConfig(const std::string& yaml_text, const std::string& so
     k.fail("drones", "the service handles at most 64 drones, got " +
                          std::to_string(c.scenario.drones.size()));
   }
+  // The drones keep their last command for the watchdog time when commands stop: the braking
+  // envelopes and the braking-safe check predict exactly that.
+  if (root["failsafe"] && root["failsafe"]["command_hold"]) {
+    k.fail("failsafe.command_hold", "a fleet configuration takes it from service.watchdog");
+  }
+  c.scenario.failsafe.command_hold = c.service.watchdog;
   c.scenario.validate();  // control_period may have changed the sampling period
   return c;
 }

@@ -25,13 +25,18 @@ struct Ros2Settings {
 struct ServiceSettings {
   int domain_id = 0;  ///< [0, 230]: ports are 7400 + 250 * domain + ...
   std::string topic_prefix = "fleetmpc/";
-  int manager_id = 0;             ///< FleetStatus key, >= 0
-  double state_rate = 100.0;      ///< [Hz] simulator state publication, > 0
-  double stale_after = 0.3;       ///< [s] older state: hover, static obstacle for the others
-  double state_timeout = 1.0;     ///< [s] older state: the drone leaves, >= stale_after
-  double watchdog = 0.25;         ///< [s] simulator: hover without a command this long
+  int manager_id = 0;          ///< FleetStatus key, >= 0
+  double state_rate = 100.0;   ///< [Hz] simulator state publication, > 0
+  double stale_after = 0.3;    ///< [s] older state: hover, static obstacle for the others
+  double state_timeout = 1.0;  ///< [s] older state: the drone leaves, >= stale_after
+  double watchdog = 0.25;  ///< [s] [0, 5] drones hover by themselves without a command this long
   double liveliness_lease = 0.5;  ///< [s] state writers' MANUAL_BY_TOPIC lease, > 0
   double sim_latency = 0.0;       ///< [s] simulator: state measurement delay, >= 0
+  /// The drones' source timestamps are on the manager's wall clock (one machine, or clocks
+  /// synchronised by PTP/NTP to well below stale_after): a state's age is then counted from its
+  /// stamp, not from when the manager took it (a sample that waited in a reader is old). false:
+  /// from the take time only.
+  bool shared_clock = true;
   StateLimits limits;
   Ros2Settings ros2;
 };

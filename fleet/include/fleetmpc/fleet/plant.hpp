@@ -15,6 +15,9 @@ class SimulatedDrone {
                  const Vec6& initial_state);
   /// Integrates one step dt holding the command u (clamped to [-1, 1] as the drone does).
   void step(const Vec4& u, double dt);
+  /// One step dt of the drone's own hover (hoverInput with this time constant, from the state at
+  /// the step's start): what it does when told to hover or when its watchdog expires.
+  void stepHover(double time_constant, double dt);
   /// True state [x, y, z, psi, vx, vy], psi wrapped to (-pi, pi].
   Vec6 state() const;
   Vec3 position() const { return s_.head<3>(); }

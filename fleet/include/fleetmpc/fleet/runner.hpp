@@ -92,6 +92,11 @@ struct RunResult {
   /// Per update: the smallest pair distance over the update's plant instants (fleets only).
   std::vector<double> min_separation_per_update;
   std::vector<int> active_pairs;  ///< per update, after pruning
+  /// Braking-safe plans (fleets, failsafe.braking_check): commands replaced by the drone's own
+  /// hover, updates with at least one, and the smallest clearance of the braking paths after the
+  /// check (+inf: no drones in reach of each other).
+  int braking_commands = 0, updates_with_braking = 0;
+  double braking_min_clearance_m = 0.0;
   std::vector<DroneSummary> drones;
   std::vector<TrajectoryRow> rows;
   /// Obstacle positions per update: (t, obstacle, position).

@@ -6,6 +6,7 @@
 #include "fleetmpc/core/cmscgmres.hpp"
 #include "fleetmpc/core/cost_terms.hpp"
 #include "fleetmpc/core/velocity_drone_model.hpp"
+#include "fleetmpc/fleet/braking.hpp"
 
 namespace fleetmpc {
 
@@ -77,6 +78,7 @@ struct Scenario {
   std::vector<ObstacleSpec> obstacles;
   PairAvoidanceSettings pair_avoidance;
   PlantSettings plant;
+  FailsafeSettings failsafe;  ///< the drones' own hover and the braking-safe plan check
   /// Things that are allowed but probably not meant (drones starting inside each other's
   /// keep-out distance): printed by the runner and written to summary.json.
   std::vector<std::string> warnings;

@@ -43,7 +43,7 @@ fleetmpc_test(fleetmpc_core_tests
 fleetmpc_test(fleetmpc_alloc_tests SOURCES test_allocations.cpp LIBS fleetmpc_fleet)
 fleetmpc_test(fleetmpc_scenario_tests
   SOURCES test_scenarios.cpp test_config.cpp LIBS fleetmpc_fleet CLI TIMEOUT 600)
-fleetmpc_test(fleetmpc_fleet_tests SOURCES test_fleet.cpp LIBS fleetmpc_fleet TIMEOUT 600)
+fleetmpc_test(fleetmpc_fleet_tests SOURCES test_fleet.cpp test_braking.cpp LIBS fleetmpc_fleet TIMEOUT 600)
 fleetmpc_test(fleetmpc_mapping_tests SOURCES test_mapping.cpp LIBS fleetmpc_mapping CLI)
 fleetmpc_test(fleetmpc_map_scenario_tests
   SOURCES test_map_scenarios.cpp LIBS fleetmpc_map_scenarios CLI TIMEOUT 600)

@@ -12,6 +12,7 @@ namespace {
 constexpr double kMinStep = 0.02;   // [s] path sample step
 constexpr double kSubstep = 0.005;  // [s] integration step inside a sample
 constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kPredictionMargin = 0.05;  // [m] added to min_separation
 
 double clampUnit(double v) {
   return std::min(1.0, std::max(-1.0, v));
@@ -202,7 +203,9 @@ int BrakingSafetyCheck::apply(const std::vector<const VelocityDroneParams*>& mod
   min_clearance_ = kInf;
   if (!s_.braking_check) return 0;
   for (int i = 0; i < m; ++i) predict(i, *models[i], states[i], (*commands)[i], s_.command_hold);
-  const double gap = s_.min_separation;
+  // The prediction is within 2 cm of the plant over a braking (test); the sampled time base can
+  // miss a closest approach between samples by less than the segment's: 5 cm of margin.
+  const double gap = s_.min_separation + kPredictionMargin;
   int braked = 0;
   // Each pass brakes the drones of every conflict found; braking only shortens a path, but a
   // shorter path can meet another one at a different time, so pass again until nothing changes.

@@ -96,8 +96,9 @@ class BrakingSafetyCheck {
             std::vector<Vec4>* commands, std::vector<char>* brake,
             const SilentDroneEnvelope* const* silent, int n_silent);
   /// After apply(): the smallest clearance between the final paths (any pair, or to a silent
-  /// envelope); +inf without neighbours in reach. Below min_separation when braking could not
-  /// help (the drones were already too close at their speeds).
+  /// envelope) of those within min_separation of each other's bounding boxes; +inf when none is.
+  /// Below min_separation when braking could not help (the drones were already too close at their
+  /// speeds).
   double minClearance() const { return min_clearance_; }
   double minSeparation() const { return s_.min_separation; }
   const FailsafeSettings& settings() const { return s_; }

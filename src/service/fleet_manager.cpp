@@ -493,11 +493,14 @@ void FleetManager::publishCommand(DroneSlot& slot, const Vec4& u, uint8_t mode, 
   slot.last_mode = mode;
   dds_write(command_writer_, &c);
   if (slot.cmd_vel_writer.get() > 0) {
+    // A ROS driver knows no modes: an all-zero Twist is its hover (ardrone_autonomy sends the
+    // AR.Drone's hover flag for it), so every mode but tracking is sent as zero.
+    const Vec4 v = mode == fleetmpc_msg_MODE_TRACKING ? u : Vec4::Zero();
     geometry_msgs_msg_dds__Twist_ tw{};
-    tw.linear.x = u[0];
-    tw.linear.y = u[1];
-    tw.linear.z = u[2];
-    tw.angular.z = u[3];
+    tw.linear.x = v[0];
+    tw.linear.y = v[1];
+    tw.linear.z = v[2];
+    tw.angular.z = v[3];
     dds_write(slot.cmd_vel_writer, &tw);
   }
 }

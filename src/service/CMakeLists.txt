@@ -14,6 +14,7 @@ add_library(fleetmpc_service STATIC
   service_config.cpp
   sample_validation.cpp
   dynamic_fleet.cpp
+  journal.cpp
   fleet_manager.cpp
   drone_simulator.cpp
   clients.cpp

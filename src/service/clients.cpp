@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -95,27 +96,128 @@ Vec6 parsePosition(const std::string& text) {
   return s;
 }
 
-bool publishTarget(const Endpoint& ep, int drone_id, const Vec6& target, double wait_s) {
+uint64_t nextTargetSeq() {
+  static std::atomic<uint64_t> last{0};
+  const auto now = static_cast<uint64_t>(wallNs());
+  uint64_t prev = last.load();
+  uint64_t next = 0;
+  do {
+    next = std::max(now, prev + 1);
+  } while (!last.compare_exchange_weak(prev, next));
+  return next;
+}
+
+namespace {
+
+// The FleetStatus reader a client creates before it writes targets (status is volatile: a reader
+// created later would miss the update that carries the ack), and the matching of the acks.
+class AckReader {
+ public:
+  explicit AckReader(const FleetTopics& dds)
+      : reader_(makeStatusEndpoint(dds.participant, dds.status, Role::kReader, true)) {}
+  /// Waits until a status writer (a fleet manager) matched, up to the monotonic deadline.
+  void waitForManager(int64_t deadline_ns) {
+    while (!stopRequested() && monotonicNs() < deadline_ns) {
+      if (waitForMatch(reader_, 1, 0.0)) return;
+      dds_sleepfor(DDS_MSECS(10));
+    }
+  }
+  /// Takes the statuses that arrived and records the acks of `c`. True when all are answered.
+  bool poll(std::vector<TargetConfirmation>& c) {
+    for (;;) {
+      void* samples[16] = {nullptr};
+      dds_sample_info_t infos[16];
+      const int n = dds_take(reader_, samples, infos, 16, 16);
+      if (n <= 0) break;
+      for (int i = 0; i < n; ++i) {
+        if (!infos[i].valid_data) continue;
+        const auto& st = *static_cast<const fleetmpc_msg_FleetStatus*>(samples[i]);
+        for (uint32_t k = 0; k < st.target_acks._length; ++k) {
+          const fleetmpc_msg_TargetAck& a = st.target_acks._buffer[k];
+          for (TargetConfirmation& t : c) {
+            if (t.answered || t.drone_id != a.drone_id || t.seq != a.seq) continue;
+            t.answered = true;
+            t.accepted = a.accepted;
+            t.code = a.code;
+            t.text = a.text;
+          }
+        }
+      }
+      dds_return_loan(reader_, samples, n);
+      if (n < 16) break;
+    }
+    return std::all_of(c.begin(), c.end(), [](const auto& t) { return t.answered; });
+  }
+  /// Polls until every sample is answered, the monotonic deadline passed or a stop is requested.
+  bool waitAll(std::vector<TargetConfirmation>& c, int64_t deadline_ns) {
+    for (;;) {
+      if (poll(c)) return true;
+      if (stopRequested() || monotonicNs() >= deadline_ns) return false;
+      dds_sleepfor(DDS_MSECS(10));
+    }
+  }
+
+ private:
+  Entity reader_;
+};
+
+int64_t deadlineIn(double s) {
+  return monotonicNs() + static_cast<int64_t>(s * 1e9);
+}
+
+}  // namespace
+
+int reportConfirmations(const char* who, const std::vector<TargetConfirmation>& c,
+                        double timeout_s) {
+  int code = 0;
+  for (const TargetConfirmation& t : c) {
+    if (t.answered && t.accepted) continue;
+    code = 1;
+    if (t.answered) {
+      std::fprintf(stderr, "%s: target seq %llu for drone %u rejected: %s: %s\n", who,
+                   static_cast<unsigned long long>(t.seq), t.drone_id, t.code.c_str(),
+                   t.text.c_str());
+    } else {
+      std::fprintf(stderr,
+                   "%s: no fleet manager confirmed target seq %llu for drone %u within %.1f s\n",
+                   who, static_cast<unsigned long long>(t.seq), t.drone_id, timeout_s);
+    }
+  }
+  return code;
+}
+
+bool publishTarget(const Endpoint& ep, int drone_id, const Vec6& target, double wait_s,
+                   double confirm_s, TargetConfirmation* confirmation) {
   FleetTopics dds(ep.domain_id, names(ep));
+  AckReader acks(dds);
   Entity writer = makeTargetEndpoint(dds.participant, dds.target, Role::kWriter);
   if (!waitForMatch(writer, 1, wait_s)) return false;
+  const int64_t deadline = deadlineIn(confirm_s);
+  acks.waitForManager(deadline);
   fleetmpc_msg_DroneTarget t{};
   t.drone_id = static_cast<uint32_t>(drone_id);
-  t.seq = 1;
+  t.seq = nextTargetSeq();
   t.stamp_ns = wallNs();
   t.start_ns = 0;  // at once
   setStateFields(t, target);
+  std::vector<TargetConfirmation> c(1);
+  c[0].drone_id = t.drone_id;
+  c[0].seq = t.seq;
   ddsCheck(dds_write(writer, &t), "write target");
-  ddsCheck(dds_wait_for_acks(writer, DDS_SECS(5)), "wait for the manager's acknowledgement");
+  acks.waitAll(c, deadline);
+  *confirmation = c[0];
   return true;
 }
 
-void runMission(const Endpoint& ep, const Mission& m, int64_t t0_ns, double duration_s,
-                bool quiet) {
+std::vector<TargetConfirmation> runMission(const Endpoint& ep, const Mission& m, int64_t t0_ns,
+                                           double duration_s, bool quiet, double confirm_s) {
   FleetTopics dds(ep.domain_id, names(ep));
+  AckReader acks(dds);
   Entity writer = makeTargetEndpoint(dds.participant, dds.target, Role::kWriter);
+  // A manager's status must reach this reader before its ack goes out (discovery, bounded).
+  acks.waitForManager(deadlineIn(confirm_s));
   double last_t = 0.0;
-  std::map<int, uint64_t> seq;
+  std::vector<TargetConfirmation> confirmations;
   // Interleave by time so that every drone's schedule is in order on the wire.
   std::vector<std::pair<double, std::pair<int, Vec6>>> all;
   for (const MissionDrone& d : m.drones) {
@@ -127,22 +229,33 @@ void runMission(const Endpoint& ep, const Mission& m, int64_t t0_ns, double dura
     const auto& [id, x] = item;
     fleetmpc_msg_DroneTarget msg{};
     msg.drone_id = static_cast<uint32_t>(id);
-    msg.seq = ++seq[id];
+    msg.seq = nextTargetSeq();
     msg.stamp_ns = wallNs();
     msg.start_ns = t0_ns + std::llround(t * 1e9);
     setStateFields(msg, x);
     ddsCheck(dds_write(writer, &msg), "write target");
+    TargetConfirmation c;
+    c.drone_id = msg.drone_id;
+    c.seq = msg.seq;
+    confirmations.push_back(c);
     last_t = std::max(last_t, t);
   }
+  const int64_t confirm_deadline = deadlineIn(confirm_s);
   if (!quiet) {
     std::fprintf(stderr, "[mission] %s: %zu targets for %zu drones published, t0 = %.3f s\n",
                  m.name.c_str(), all.size(), m.drones.size(), t0_ns * 1e-9);
   }
-  // Keep the durable writer alive while the schedule runs (on the wall clock).
+  // Keep the durable writer alive while the schedule runs (on the wall clock), reading the acks.
   const int64_t now_wall = wallNs();
   const double remaining = (t0_ns - now_wall) * 1e-9 + last_t + 1.0;
   const double stay = duration_s > 0 ? duration_s : std::max(1.0, remaining);
-  sleepUntilMonotonic(monotonicNs() + static_cast<int64_t>(stay * 1e9));
+  const int64_t stay_end = deadlineIn(stay);
+  while (!stopRequested() && monotonicNs() < stay_end) {
+    acks.poll(confirmations);
+    sleepUntilMonotonic(std::min(stay_end, monotonicNs() + 20'000'000));
+  }
+  acks.waitAll(confirmations, confirm_deadline);
+  return confirmations;
 }
 
 bool runStatus(const Endpoint& ep, double refresh_s, double duration_s, bool once, double wait_s) {

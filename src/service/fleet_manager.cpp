@@ -5,12 +5,14 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "dds_support.hpp"
 #include "dynamic_fleet.hpp"
 #include "fleetmpc/fleet/runner.hpp"
+#include "journal.hpp"
 #include "sample_validation.hpp"
 
 namespace fleetmpc::service {
@@ -19,6 +21,8 @@ namespace {
 constexpr int kMaxDrones = 64;       // FleetStatus.drones bound
 constexpr int kMaxEvents = 16;       // FleetStatus.events bound
 constexpr int kMaxPlanPoints = 201;  // PredictedPlan.points bound
+constexpr int kMaxAcks = 64;         // FleetStatus.target_acks bound
+constexpr uint64_t kAckAwaitsSubmit = UINT64_MAX;  // accepted, its journal write not yet submitted
 constexpr int kTakeBatch = 64;
 constexpr int64_t kTargetStartSlackNs = 1000;  // start times equal to an update time count as due
 
@@ -43,6 +47,7 @@ struct DroneSlot {
   uint32_t rejected = 0;
   Vec6 target = Vec6::Zero();
   bool has_target = false;
+  bool target_from_client = false;  // `target` came from a target sample (journaled), not a hold
   std::array<PendingTarget, kMaxMissionSteps> pending{};
   int n_pending = 0;
   uint64_t cmd_seq = 0;
@@ -54,15 +59,37 @@ struct DroneSlot {
   Entity pose_reader, cmd_vel_writer;
 };
 
+// One target sample's answer, waiting for its update's status (and, when accepted and the
+// manager journals, for the journal write of generation `gen`; 0: nothing to wait for).
+struct QueuedAck {
+  fleetmpc_msg_TargetAck ack{};
+  uint64_t gen = 0;
+};
+
 class FleetManager {
  public:
-  FleetManager(const FleetConfig& c, const ManagerOptions& o)
+  FleetManager(const FleetConfig& c, const ManagerOptions& o, const Journal* resumed)
       : cfg_(c), opt_(o), fleet_(c.scenario, c.drone_costs), dds_(c.service.domain_id, names(c)) {
     period_ns_ = static_cast<int64_t>(std::llround(cfg_.controlPeriod() * 1e9));
     slots_.resize(cfg_.scenario.drones.size());
     for (std::size_t i = 0; i < slots_.size(); ++i) {
       slots_[i].spec = static_cast<int>(i);
       slots_[i].id = cfg_.scenario.drones[i].id;
+    }
+    if (resumed) {
+      for (const JournalDrone& d : resumed->drones) {
+        DroneSlot* s = slotById(d.id);
+        if (!s) continue;  // resumeJournal dropped it already
+        s->has_target = s->target_from_client = d.has_target;
+        s->target = d.target;
+        s->n_pending = static_cast<int>(std::min<std::size_t>(d.pending.size(), kMaxMissionSteps));
+        for (int k = 0; k < s->n_pending; ++k)
+          s->pending[k] = {d.pending[k].start_ns, d.pending[k].state};
+      }
+    }
+    if (!opt_.journal_path.empty()) {
+      journal_ = std::make_unique<JournalWriter>(opt_.journal_path);
+      snapshot_ = std::make_unique<JournalSnapshot>();
     }
     member_specs_.reserve(kMaxDrones);
     member_slots_.reserve(kMaxDrones);
@@ -93,6 +120,8 @@ class FleetManager {
   void takePoses(DroneSlot& slot);
   void acceptState(DroneSlot& slot, const fleetmpc_msg_DroneState& s, uint64_t writer);
   void takeTargets();
+  void ack(uint32_t drone, uint64_t seq, bool accepted, const char* code, const char* text);
+  void submitJournal();
   void checkLeaves(int64_t now_ns);
   void update(double t, int64_t fleet_now_ns, int64_t now_ns);
   void publishCommand(DroneSlot& slot, const Vec4& u, uint8_t mode, int64_t stamp);
@@ -105,6 +134,8 @@ class FleetManager {
   FleetTopics dds_;
   Entity state_reader_, target_reader_, command_writer_, status_writer_, plan_writer_;
   Entity waitset_;
+  dds_entity_t target_condition_ = 0;
+  bool target_attached_ = true;
   int64_t period_ns_ = 0;
   std::vector<DroneSlot> slots_;
   // Reused every update (capacity reserved up front: no allocation in the loop).
@@ -116,6 +147,11 @@ class FleetManager {
   uint32_t n_events_ = 0, dropped_events_ = 0;
   std::array<fleetmpc_msg_PlanPoint, kMaxPlanPoints> plan_points_{};
   std::vector<int64_t> reported_unknown_;
+  std::array<QueuedAck, kMaxAcks> acks_{};
+  std::array<fleetmpc_msg_TargetAck, kMaxAcks> ack_out_{};
+  int n_acks_ = 0;
+  std::unique_ptr<JournalWriter> journal_;     // null: no journal
+  std::unique_ptr<JournalSnapshot> snapshot_;  // reused: no allocation per write
   uint64_t updates_ = 0, deadline_misses_ = 0, status_seq_ = 0, plan_seq_ = 0;
   double max_start_late_ms_ = 0.0, max_update_ms_ = 0.0;  ///< real-time mode, see ManagerReport
 };
@@ -138,9 +174,10 @@ void FleetManager::createEndpoints() {
     const dds_entity_t rc =
         ddsCheck(dds_create_readcondition(reader, DDS_ANY_STATE), "read condition");
     ddsCheck(dds_waitset_attach(waitset_, rc, reader), "waitset attach");
+    return rc;
   };
   attach(state_reader_);
-  attach(target_reader_);
+  target_condition_ = attach(target_reader_);
   const Ros2Settings& ros = cfg_.service.ros2;
   for (DroneSlot& s : slots_) {
     if (ros.pose_input) {
@@ -287,11 +324,26 @@ void FleetManager::takePoses(DroneSlot& slot) {
   if (n > 0) dds_return_loan(slot.pose_reader, samples, n);
 }
 
+void FleetManager::ack(uint32_t drone, uint64_t seq, bool accepted, const char* code,
+                       const char* text) {
+  QueuedAck& q = acks_[n_acks_++];  // takeTargets takes no more samples than there are free acks
+  q.ack.drone_id = drone;
+  q.ack.seq = seq;
+  q.ack.accepted = accepted;
+  copyText(q.ack.code, code);
+  copyText(q.ack.text, text);
+  q.gen = accepted && journal_ ? kAckAwaitsSubmit : 0;
+}
+
 void FleetManager::takeTargets() {
   void* samples[kTakeBatch] = {nullptr};
   dds_sample_info_t infos[kTakeBatch];
-  for (;;) {
-    const int n = dds_take(target_reader_, samples, infos, kTakeBatch, kTakeBatch);
+  bool accepted_any = false;
+  // Every sample taken gets one ack in the status; the rest waits in the reader for the next
+  // update when the acks of this one are all used.
+  while (n_acks_ < kMaxAcks) {
+    const int budget = std::min(kTakeBatch, kMaxAcks - n_acks_);
+    const int n = dds_take(target_reader_, samples, infos, budget, budget);
     if (n <= 0) break;
     for (int i = 0; i < n; ++i) {
       if (!infos[i].valid_data) continue;  // a client that exits leaves its target in force
@@ -302,15 +354,19 @@ void FleetManager::takeTargets() {
         std::snprintf(why, sizeof why, "target (%.2f, %.2f, %.2f) for a drone not in the fleet",
                       s.x, s.y, s.z);
         event(s.drone_id, "unknown_drone", why);
+        ack(s.drone_id, s.seq, false, "unknown_drone", why);
         continue;
       }
       if (!validTarget(s, cfg_.service.limits, why, sizeof why)) {
         ++slot->rejected;
         event(slot->id, "target_rejected", why);
+        ack(s.drone_id, s.seq, false, "invalid", why);
         continue;
       }
       if (slot->target_filter.check(s.seq, infos[i].publication_handle) ==
           SequenceFilter::Verdict::kOld) {
+        ack(s.drone_id, s.seq, false, "old_seq",
+            "sequence number not above the last one of this writer");
         continue;
       }
       // A start a day or more away from the fleet clock was scheduled on another clock (a
@@ -324,6 +380,7 @@ void FleetManager::takeTargets() {
                       (s.start_ns - clock_ns) * 1e-9,
                       opt_.lockstep ? "lock-step: mission --t0 0" : "real time: no --t0");
         event(slot->id, "target_rejected", why);
+        ack(s.drone_id, s.seq, false, "clock", why);
         continue;
       }
       // A target cancels whatever was scheduled from its start on (start 0: now).
@@ -333,14 +390,40 @@ void FleetManager::takeTargets() {
       slot->n_pending = keep;
       if (slot->n_pending == kMaxMissionSteps) {
         event(slot->id, "target_rejected", "too many scheduled targets");
+        ack(s.drone_id, s.seq, false, "too_many", "too many scheduled targets");
+        accepted_any = true;  // the cancelled steps change the journal all the same
         continue;
       }
       PendingTarget& p = slot->pending[slot->n_pending++];
       p.start_ns = start;
       p.state << s.x, s.y, s.z, s.psi, s.vx, s.vy;
+      ack(s.drone_id, s.seq, true, "accepted", journal_ ? "journaled" : "not journaled");
+      accepted_any = true;
     }
     dds_return_loan(target_reader_, samples, n);
-    if (n < kTakeBatch) break;
+    if (n < budget) break;
+  }
+  if (accepted_any && journal_) submitJournal();
+}
+
+// Hands the journaled state (client targets and scheduled steps) to the writer thread; the acks
+// of the samples just accepted wait for that write.
+void FleetManager::submitJournal() {
+  JournalSnapshot& snap = *snapshot_;
+  snap.n = 0;
+  for (const DroneSlot& s : slots_) {
+    if (!s.target_from_client && s.n_pending == 0) continue;
+    JournalSnapshot::Drone& d = snap.drones[snap.n++];
+    d.id = s.id;
+    d.has_target = s.target_from_client;
+    d.target = s.target;
+    d.n_pending = s.n_pending;
+    for (int k = 0; k < s.n_pending; ++k)
+      d.pending[k] = {s.pending[k].start_ns, s.pending[k].state};
+  }
+  const uint64_t gen = journal_->submit(snap);
+  for (int i = 0; i < n_acks_; ++i) {
+    if (acks_[i].gen == kAckAwaitsSubmit) acks_[i].gen = gen;
   }
 }
 
@@ -406,6 +489,7 @@ void FleetManager::update(double t, int64_t fleet_now_ns, int64_t now_ns) {
     if (due > 0) {
       s.target = s.pending[due - 1].state;
       s.has_target = true;
+      s.target_from_client = true;
       std::move(s.pending.begin() + due, s.pending.begin() + s.n_pending, s.pending.begin());
       s.n_pending -= due;
     }
@@ -510,6 +594,31 @@ void FleetManager::publishStatus(double t, const ControlOutput* out, int64_t sta
   st.events._length = n_events_;
   st.events._maximum = kMaxEvents;
   st.events._release = false;
+  // Acks whose journal write is done (or that wait for none) go out; a failed write turns an
+  // accepted ack into journal_failed: the target is in force but would not survive a restart.
+  const uint64_t done = journal_ ? journal_->doneGeneration() : 0;
+  const uint64_t ok = journal_ ? journal_->okGeneration() : 0;
+  uint32_t n_out = 0;
+  int kept = 0;
+  for (int i = 0; i < n_acks_; ++i) {
+    QueuedAck& q = acks_[i];
+    if (q.gen != 0 && q.gen > done) {
+      acks_[kept++] = q;
+      continue;
+    }
+    fleetmpc_msg_TargetAck& a = ack_out_[n_out++];
+    a = q.ack;
+    if (q.gen != 0 && q.gen > ok) {
+      a.accepted = false;
+      copyText(a.code, "journal_failed");
+      copyText(a.text, "in force, but the journal write failed (serve log): lost on a restart");
+    }
+  }
+  n_acks_ = kept;
+  st.target_acks._buffer = ack_out_.data();
+  st.target_acks._length = n_out;
+  st.target_acks._maximum = kMaxAcks;
+  st.target_acks._release = false;
   dds_write(status_writer_, &st);
   n_events_ = 0;
   dropped_events_ = 0;
@@ -555,6 +664,16 @@ ManagerReport FleetManager::run() {
     // Bounded waits: a stop request and the next deadline are never missed by more than 50 ms.
     int64_t wait = 50'000'000;
     if (!opt_.lockstep) wait = std::min(wait, std::max<int64_t>(0, next_due - now));
+    // With every ack of this update used, the target samples wait in the reader: their
+    // condition leaves the waitset meanwhile (it would wake the loop at once, over and over).
+    if ((n_acks_ < kMaxAcks) != target_attached_) {
+      target_attached_ = !target_attached_;
+      if (target_attached_) {
+        ddsCheck(dds_waitset_attach(waitset_, target_condition_, target_reader_), "waitset attach");
+      } else {
+        ddsCheck(dds_waitset_detach(waitset_, target_condition_), "waitset detach");
+      }
+    }
     dds_waitset_wait(waitset_, triggered.data(), triggered.size(), wait);
     takeStates();
     takeTargets();
@@ -623,7 +742,25 @@ ManagerReport FleetManager::run() {
 }  // namespace
 
 ManagerReport runFleetManager(const FleetConfig& config, const ManagerOptions& options) {
-  FleetManager m(config, options);
+  Journal loaded;
+  JournalResume resumed;
+  const bool journaled = !options.journal_path.empty();
+  if (journaled) {
+    // Corrupt or unreadable: ConfigError naming the file (serve exits 2), before any DDS traffic.
+    const bool found = loadJournal(options.journal_path, &loaded);
+    std::vector<int> ids;
+    for (const DroneSpec& d : config.scenario.drones) ids.push_back(d.id);
+    // Lock-step: the fleet clock is the simulated time, unknown before the first update (which
+    // applies the due steps).
+    resumed = resumeJournal(loaded, ids, options.lockstep ? INT64_MIN : wallNs());
+    for (const std::string& w : resumed.warnings)
+      std::fprintf(stderr, "[serve] journal %s: warning: %s\n", options.journal_path.c_str(),
+                   w.c_str());
+    std::fprintf(stderr, "[serve] journal %s: %s, resumed %d targets and %d scheduled steps\n",
+                 options.journal_path.c_str(), found ? "read" : "none yet", resumed.targets,
+                 resumed.steps);
+  }
+  FleetManager m(config, options, journaled ? &resumed.journal : nullptr);
   return m.run();
 }
 

@@ -2,6 +2,7 @@
 // `fleetmpc serve`: the fleet manager over DDS.
 #include <cstdint>
 #include <functional>
+#include <string>
 
 #include "service_config.hpp"
 
@@ -13,6 +14,10 @@ struct ManagerOptions {
   /// state, at the time stamped in it (simulated time), instead of on the monotonic clock.
   bool lockstep = false;
   bool quiet = false;
+  /// Journal of the targets and scheduled steps (journal.hpp): read on start (resumed), written
+  /// on a writer thread after every accepted target; an accepted target's ack waits for that
+  /// write. Empty: no journal.
+  std::string journal_path;
   /// Called on the manager's thread after every update with the number of updates so far (tests:
   /// e.g. the allocation check of the steady-state loop). Empty: nothing is called.
   std::function<void(uint64_t)> after_update;

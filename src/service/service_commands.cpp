@@ -13,6 +13,7 @@
 #include "drone_simulator.hpp"
 #include "fleet_manager.hpp"
 #include "fleetmpc/fleet/runner.hpp"
+#include "journal.hpp"
 #include "service_config.hpp"
 
 namespace fleetmpc {
@@ -112,6 +113,8 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
     Realtime rt;
     double duration = 0.0, period = 0.0;
     bool lockstep = false, quiet = false;
+    std::string journal;
+    bool no_journal = false;
   };
   auto sa = std::make_shared<ServeArgs>();
   CLI::App* serve =
@@ -126,6 +129,12 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
   serve->add_flag("--lockstep", sa->lockstep,
                   "update on each new set of states (with sim --lockstep)");
   serve->add_flag("--quiet", sa->quiet, "no event lines on stderr");
+  auto* journal = serve->add_option(
+      "--journal", sa->journal,
+      "target journal (overrides service.journal; default: "
+      "${XDG_STATE_HOME:-$HOME/.local/state}/fleetmpc/manager-<domain>-<manager_id>.journal; "
+      "with --lockstep none unless given)");
+  serve->add_flag("--no-journal", sa->no_journal, "keep no target journal")->excludes(journal);
   addRealtime(serve, sa->rt);
   serve->callback([sa, &exit_code] {
     FleetConfig c = loadWith(sa->where);
@@ -139,6 +148,14 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
     o.duration_s = sa->duration;
     o.lockstep = sa->lockstep;
     o.quiet = sa->quiet;
+    // Lock-step runs on a simulated clock: a journal of them is kept only when asked for by name.
+    if (!sa->journal.empty()) {
+      o.journal_path = sa->journal;
+    } else if (!sa->no_journal && !sa->lockstep) {
+      o.journal_path = !c.service.journal.empty()
+                           ? c.service.journal
+                           : defaultJournalPath(c.service.domain_id, c.service.manager_id);
+    }
     const ManagerReport r = runFleetManager(c, o);
     std::printf(
         "serve: %llu updates, %llu deadline misses, %llu controller rebuilds, %llu in-place "
@@ -202,7 +219,7 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
     Where where;
     int drone = -1;
     std::string pos;
-    double wait = 5.0;
+    double wait = 5.0, confirm = 5.0;
   };
   auto ta = std::make_shared<TargetArgs>();
   CLI::App* target = app.add_subcommand("target", "set one drone's target (DDS)");
@@ -211,25 +228,31 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
   target->add_option("--pos", ta->pos, "x,y,z[,yaw] in metres and radians")->required();
   target->add_option("--wait", ta->wait, "seconds to wait for a fleet manager")
       ->check(CLI::PositiveNumber);
+  target
+      ->add_option("--confirm-timeout", ta->confirm,
+                   "seconds to wait for the fleet manager's confirmation (exit 1 without)")
+      ->check(CLI::Range(0.0, kMaxDurationS));
   target->callback([ta, &exit_code] {
     const Vec6 x = parsePosition(ta->pos);
     const Endpoint ep = endpointOf(ta->where);
-    if (!publishTarget(ep, ta->drone, x, ta->wait)) {
+    TargetConfirmation c;
+    if (!publishTarget(ep, ta->drone, x, ta->wait, ta->confirm, &c)) {
       std::fprintf(stderr, "fleetmpc target: no fleet manager on domain %d within %.1f s\n",
                    ep.domain_id, ta->wait);
       exit_code = 1;
       return;
     }
-    std::printf("target for drone %d: (%.3f, %.3f, %.3f, yaw %.3f)\n", ta->drone, x[0], x[1], x[2],
-                x[3]);
-    exit_code = 0;
+    exit_code = reportConfirmations("fleetmpc target", {c}, ta->confirm);
+    if (exit_code != 0) return;
+    std::printf("target for drone %d: (%.3f, %.3f, %.3f, yaw %.3f), seq %llu confirmed\n",
+                ta->drone, x[0], x[1], x[2], x[3], static_cast<unsigned long long>(c.seq));
   });
 
   // --- mission ---
   struct MissionArgs {
     Where where;
     std::string file;
-    double t0 = -1.0, lead = 0.5, duration = 0.0;
+    double t0 = -1.0, lead = 0.5, duration = 0.0, confirm = 5.0;
     bool quiet = false;
   };
   auto ma = std::make_shared<MissionArgs>();
@@ -245,6 +268,10 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
       ->check(CLI::Range(0.0, kMaxDurationS));
   mission->add_option("--duration", ma->duration, "keep the schedule published this long [s]")
       ->check(CLI::Range(0.0, kMaxDurationS));
+  mission
+      ->add_option("--confirm-timeout", ma->confirm,
+                   "seconds to wait for the fleet manager's confirmation of every target")
+      ->check(CLI::Range(0.0, kMaxDurationS));
   mission->add_flag("--quiet", ma->quiet, "no summary line");
   mission->callback([ma, &exit_code] {
     const Mission m = loadMission(ma->file);
@@ -252,8 +279,9 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
     installStopHandlers();
     const int64_t t0 =
         ma->t0 >= 0 ? std::llround(ma->t0 * 1e9) : wallNs() + std::llround(ma->lead * 1e9);
-    runMission(ep, m, t0, ma->duration, ma->quiet);
-    exit_code = 0;
+    const std::vector<TargetConfirmation> c =
+        runMission(ep, m, t0, ma->duration, ma->quiet, ma->confirm);
+    exit_code = reportConfirmations("fleetmpc mission", c, ma->confirm);
   });
 
   // --- status ---

@@ -6,6 +6,7 @@
 
 #include <cctype>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <set>
 #include <sstream>
@@ -111,7 +112,8 @@ void readService(const Keys& k, const YAML::Node& n, FleetConfig& c) {
   k.allowed(
       n, p,
       {"domain_id", "topic_prefix", "manager_id", "control_period", "state_rate", "stale_after",
-       "state_timeout", "watchdog", "liveliness_lease", "sim_latency", "limits", "ros2"});
+       "state_timeout", "watchdog", "liveliness_lease", "sim_latency", "limits", "ros2",
+       "journal"});
   ServiceSettings& s = c.service;
   if (n["domain_id"]) s.domain_id = k.integer(n["domain_id"], p + ".domain_id", 0, 230);
   if (n["topic_prefix"]) s.topic_prefix = k.text(n["topic_prefix"], p + ".topic_prefix");
@@ -136,6 +138,10 @@ void readService(const Keys& k, const YAML::Node& n, FleetConfig& c) {
     s.liveliness_lease = k.number(n["liveliness_lease"], p + ".liveliness_lease", 0.0, kBig, true);
   }
   if (n["sim_latency"]) s.sim_latency = k.number(n["sim_latency"], p + ".sim_latency", 0.0, 10.0);
+  if (n["journal"]) {
+    s.journal = k.text(n["journal"], p + ".journal");
+    if (s.journal.empty()) k.fail(p + ".journal", "must be a path, got ''");
+  }
   if (const YAML::Node l = n["limits"]) {
     k.allowed(l, p + ".limits", {"max_abs_position", "max_speed"});
     if (l["max_abs_position"]) {
@@ -188,7 +194,23 @@ FleetConfig parseFleetConfig(const std::string& yaml_text, const std::string& so
   return c;
 }
 
+namespace {
+// service.journal relative to the configuration file's folder.
+FleetConfig resolvedAgainst(FleetConfig c, const std::string& path) {
+  const std::filesystem::path j(c.service.journal);
+  if (!c.service.journal.empty() && j.is_relative())
+    c.service.journal = (std::filesystem::path(path).parent_path() / j).string();
+  return c;
+}
+FleetConfig loadFleetConfigAsGiven(const std::string& path);
+}  // namespace
+
 FleetConfig loadFleetConfig(const std::string& path) {
+  return resolvedAgainst(loadFleetConfigAsGiven(path), path);
+}
+
+namespace {
+FleetConfig loadFleetConfigAsGiven(const std::string& path) {
   const std::string text = readFile(path, "fleet configuration");
   YAML::Node root;
   try {
@@ -211,6 +233,7 @@ FleetConfig loadFleetConfig(const std::string& path) {
   }
   return c;
 }
+}  // namespace
 
 Mission parseMission(const std::string& yaml_text, const std::string& source) {
   const Keys k(source);

@@ -34,6 +34,9 @@ struct ServiceSettings {
   double sim_latency = 0.0;       ///< [s] simulator: state measurement delay, >= 0
   StateLimits limits;
   Ros2Settings ros2;
+  /// Target journal of `serve` (journal.hpp); relative paths are resolved against the FLEET.yaml's
+  /// folder by loadFleetConfig. Empty: the default path (serve --journal / --no-journal override).
+  std::string journal;
 };
 
 /// A FLEET.yaml: the scenario (drones, models, weights, solver, plant) plus the service section.

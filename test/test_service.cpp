@@ -2,12 +2,14 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <limits>
 
 #include "clients.hpp"
 #include "commands.hpp"
 #include "dynamic_fleet.hpp"
+#include "journal.hpp"
 #include "fleetmpc/mapping/map_avoidance_cost.hpp"
 #include "sample_validation.hpp"
 #include "service_config.hpp"
@@ -357,4 +359,175 @@ TEST(DynamicFleet, ParkedObstacleSlotChangesNothing) {
     ASSERT_EQ(a.commands[0], b.commands[0]) << "update " << k;
     x.head<2>() += 0.1 * a.commands[0].head<2>();
   }
+}
+
+namespace {
+
+// A folder of its own under the temp directory, removed at the end of the test.
+struct TempDir {
+  TempDir() {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    path = std::filesystem::temp_directory_path() /
+           ("fleetmpc_journal_" + std::string(info->name()) + "_" + std::to_string(getpid()));
+    std::filesystem::remove_all(path);
+    std::filesystem::create_directories(path);
+  }
+  ~TempDir() { std::filesystem::remove_all(path); }
+  std::filesystem::path path;
+};
+
+std::string journalError(const std::string& path) {
+  try {
+    Journal j;
+    loadJournal(path, &j);
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+}  // namespace
+
+// Given targets and scheduled steps of two drones (values that print with many digits), when the
+// journal is written atomically and read back, then every value is bit-identical and no
+// temporary file is left.
+TEST(Journal, RoundTripKeepsTargetsAndPendingSteps) {
+  TempDir dir;
+  Journal j;
+  JournalDrone a;
+  a.id = 3;
+  a.has_target = true;
+  a.target << 0.1, -2.0 / 3.0, 1.5, M_PI, 1e-300, -0.0;
+  a.pending.push_back({1765000000123456789LL, (Vec6() << 1, 2, 3, 0.25, 0, 0).finished()});
+  a.pending.push_back({1765000001123456789LL, (Vec6() << -1, 1.0 / 7.0, 2, -3, 0.5, 0).finished()});
+  JournalDrone b;  // steps only: the current target is still the hold where it joined
+  b.id = 0;
+  b.pending.push_back({0, (Vec6() << 4, 5, 6, 0, 0, 0).finished()});
+  j.drones = {a, b};
+  const std::string path = (dir.path / "sub" / "m.journal").string();
+  std::string error;
+  ASSERT_TRUE(writeFileAtomically(path, formatJournal(j), &error)) << error;
+  EXPECT_FALSE(std::filesystem::exists(path + ".tmp"));
+
+  Journal got;
+  ASSERT_TRUE(loadJournal(path, &got));
+  ASSERT_EQ(got.drones.size(), 2u);
+  for (std::size_t i = 0; i < 2; ++i) {
+    const JournalDrone& e = j.drones[i];
+    const JournalDrone& g = got.drones[i];
+    EXPECT_EQ(g.id, e.id);
+    EXPECT_EQ(g.has_target, e.has_target);
+    if (e.has_target) {
+      EXPECT_EQ(g.target, e.target);
+    }
+    ASSERT_EQ(g.pending.size(), e.pending.size());
+    for (std::size_t k = 0; k < e.pending.size(); ++k) {
+      EXPECT_EQ(g.pending[k].start_ns, e.pending[k].start_ns);
+      EXPECT_EQ(g.pending[k].state, e.pending[k].state);
+    }
+  }
+  EXPECT_EQ(formatJournal(got), formatJournal(j));
+  // The first line names the format and its version.
+  EXPECT_EQ(formatJournal(j).rfind("fleetmpc-journal: 1\n", 0), 0u);
+}
+
+// Given no journal yet, loading it is a first start (false), not an error.
+TEST(Journal, MissingFileIsAFirstStart) {
+  TempDir dir;
+  Journal j;
+  EXPECT_FALSE(loadJournal((dir.path / "none.journal").string(), &j));
+  EXPECT_TRUE(j.drones.empty());
+}
+
+// Given a corrupt journal (a target of 2 numbers, bad YAML, a foreign file, another version, an
+// empty file), loading it throws a ConfigError naming the file and the fault.
+TEST(Journal, CorruptJournalIsAnErrorNamingTheFileAndTheFault) {
+  TempDir dir;
+  const struct {
+    const char* text;
+    const char* fault;
+  } cases[] = {
+      {"fleetmpc-journal: 1\ndrones:\n  - id: 0\n    target: [1, 2]\n    pending: []\n",
+       "drones[0].target: must be a list of 6 numbers"},
+      {"fleetmpc-journal: 1\ndrones: [ {id: 0, pending: [ {start_ns: 5, state: [1, 2",
+       "not valid YAML"},
+      {"name: a scenario\ndrones: []\n", "not a fleetmpc journal"},
+      {"fleetmpc-journal: 2\ndrones: []\n", "version 2, this fleetmpc reads version 1"},
+      {"", "not a fleetmpc journal"},
+      {"fleetmpc-journal: 1\ndrones:\n  - id: 0\n    target: [1, 2, .nan, 0, 0, 0]\n"
+       "    pending: []\n",
+       "drones[0].target[2]: not finite"},
+      {"fleetmpc-journal: 1\ndrones:\n  - id: 0\n    pending:\n"
+       "      - {start_ns: 9, state: [0, 0, 1, 0, 0, 0]}\n"
+       "      - {start_ns: 5, state: [0, 0, 1, 0, 0, 0]}\n",
+       "drones[0].pending[1].start_ns: before the step ahead of it"},
+  };
+  int i = 0;
+  for (const auto& c : cases) {
+    const std::string path = (dir.path / ("bad" + std::to_string(i++) + ".journal")).string();
+    std::ofstream(path) << c.text;
+    const std::string e = journalError(path);
+    EXPECT_NE(e.find(path + ": journal: "), std::string::npos) << e;
+    EXPECT_NE(e.find(c.fault), std::string::npos) << "expected '" << c.fault << "' in: " << e;
+  }
+}
+
+// Given a journal with an entry for a drone the fleet configuration does not have, when it is
+// resumed, then that entry is dropped with a warning naming the drone and the others are kept.
+TEST(Journal, EntryForAnUnknownDroneIsDroppedWithAWarning) {
+  Journal j;
+  JournalDrone known, unknown;
+  known.id = 1;
+  known.has_target = true;
+  known.target << 1, 2, 3, 0, 0, 0;
+  unknown.id = 7;
+  unknown.has_target = true;
+  unknown.target << 4, 5, 6, 0, 0, 0;
+  j.drones = {unknown, known};
+  const JournalResume r = resumeJournal(j, {0, 1, 2}, 1000);
+  ASSERT_EQ(r.journal.drones.size(), 1u);
+  EXPECT_EQ(r.journal.drones[0].id, 1);
+  EXPECT_EQ(r.journal.drones[0].target, known.target);
+  EXPECT_EQ(r.targets, 1);
+  ASSERT_EQ(r.warnings.size(), 1u);
+  EXPECT_NE(r.warnings[0].find("drone 7 is not in the fleet configuration"), std::string::npos)
+      << r.warnings[0];
+}
+
+// Given a current target and three scheduled steps, when the journal is resumed between the
+// second and the third start, then the second step is the current target and only the third is
+// still pending; resumed before any clock (lock-step), every step stays pending.
+TEST(Journal, ResumeAppliesDueStepsAndKeepsLaterOnes) {
+  Journal j;
+  JournalDrone d;
+  d.id = 0;
+  d.has_target = true;
+  d.target << 9, 9, 9, 0, 0, 0;
+  for (int k = 1; k <= 3; ++k)
+    d.pending.push_back({100 * k, (Vec6() << k, 0, 1, 0, 0, 0).finished()});
+  j.drones = {d};
+  const JournalResume r = resumeJournal(j, {0}, 250);
+  ASSERT_EQ(r.journal.drones.size(), 1u);
+  const JournalDrone& g = r.journal.drones[0];
+  EXPECT_TRUE(g.has_target);
+  EXPECT_EQ(g.target[0], 2.0);
+  ASSERT_EQ(g.pending.size(), 1u);
+  EXPECT_EQ(g.pending[0].start_ns, 300);
+  EXPECT_EQ(r.targets, 1);
+  EXPECT_EQ(r.steps, 1);
+  const JournalResume later = resumeJournal(j, {0}, INT64_MIN);
+  EXPECT_EQ(later.journal.drones[0].target[0], 9.0);
+  EXPECT_EQ(later.steps, 3);
+}
+
+// Given service.journal as a relative path in a FLEET.yaml, it is resolved against the file's
+// folder; the default path follows XDG_STATE_HOME.
+TEST(Journal, ConfiguredPathIsRelativeToTheConfigFile) {
+  TempDir dir;
+  const std::string fleet = (dir.path / "fleet.yaml").string();
+  std::ofstream(fleet) << scenarioWith("service:\n  journal: state/m.journal\n");
+  EXPECT_EQ(loadFleetConfig(fleet).service.journal, (dir.path / "state" / "m.journal").string());
+  setenv("XDG_STATE_HOME", dir.path.c_str(), 1);
+  EXPECT_EQ(defaultJournalPath(12, 3), (dir.path / "fleetmpc" / "manager-12-3.journal").string());
+  unsetenv("XDG_STATE_HOME");
 }

@@ -104,6 +104,8 @@ class ServiceE2E : public ::testing::Test {
            ("fleetmpc_e2e_" + std::string(info->name()) + "_" + std::to_string(getpid()));
     fs::remove_all(dir_);
     fs::create_directories(dir_);
+    // serve's default target journal goes to the test's folder, never a journal of another run.
+    setenv("XDG_STATE_HOME", dir_.c_str(), 1);
   }
   void TearDown() override {
     procs_.clear();  // stops whatever still runs
@@ -119,6 +121,10 @@ class ServiceE2E : public ::testing::Test {
     std::ofstream(p) << text;
     return p.string();
   }
+  /// The restart of the safety issue, once (tools/restart_loss.sh repeats it): a target confirmed
+  /// by `fleetmpc target`, the manager killed (SIGKILL) right after, a new manager on the same
+  /// journal; its reference for drone 0 is that target again within 3 s and the drone arrives.
+  void restartKeepsConfirmedTarget(int domain, const Vec3& goal);
   fs::path dir_;
   std::vector<std::unique_ptr<Process>> procs_;
 };
@@ -187,6 +193,13 @@ bool hasEvent(const fleetmpc_msg_FleetStatus& st, const char* code, int64_t dron
 const fleetmpc_msg_DroneStatusEntry* entryFor(const fleetmpc_msg_FleetStatus& st, uint32_t id) {
   for (uint32_t i = 0; i < st.drones._length; ++i) {
     if (st.drones._buffer[i].drone_id == id) return &st.drones._buffer[i];
+  }
+  return nullptr;
+}
+
+const fleetmpc_msg_TargetAck* ackFor(const fleetmpc_msg_FleetStatus& st, uint32_t id) {
+  for (uint32_t i = 0; i < st.target_acks._length; ++i) {
+    if (st.target_acks._buffer[i].drone_id == id) return &st.target_acks._buffer[i];
   }
   return nullptr;
 }
@@ -329,10 +342,22 @@ TEST_F(ServiceE2E, TargetForUnknownDroneIsAStatusEntry) {
   ASSERT_TRUE(peer.waitForStatus([](const auto& st) { return st.drones._length == 1; }, 15));
   Process& target =
       start("target", {"target", "--drone", "42", "--pos", "1,2,3", "--domain", domain});
-  bool seen = false;
+  bool seen = false, rejected = false;
   EXPECT_TRUE(peer.waitForStatus(
-      [&](const auto& st) { return seen = seen || hasEvent(st, "unknown_drone", 42); }, 10));
-  EXPECT_EQ(target.wait(20), 0) << target.log();
+      [&](const auto& st) {
+        seen = seen || hasEvent(st, "unknown_drone", 42);
+        const auto* a = ackFor(st, 42);
+        rejected = rejected || (a && !a->accepted && std::string(a->code) == "unknown_drone");
+        return seen && rejected;
+      },
+      10));
+  EXPECT_TRUE(rejected) << "no rejecting ack for drone 42";
+  // The manager's ack rejects it: `target` exits 1 naming the reason (it exited 0 before acks).
+  EXPECT_EQ(target.wait(20), 1) << target.log();
+  EXPECT_NE(target.log().find("for drone 42 rejected: unknown_drone: target (1.00, 2.00, 3.00) "
+                              "for a drone not in the fleet"),
+            std::string::npos)
+      << target.log();
   // Still controlling drone 0.
   EXPECT_TRUE(peer.waitForStatus([](const auto& st) { return entryFor(st, 0) != nullptr; }, 5));
   EXPECT_EQ(sim.wait(0.1), -1) << "sim died";
@@ -568,4 +593,84 @@ TEST_F(ServiceE2E, RealtimeCircle20NoDeadlineMiss) {
   std::printf("circle20 over DDS: worst distance to the target after %.0f s: %.3g m\n", flight_s,
               worst_arrival);
   EXPECT_GE(min_sep, d_des - 0.02);
+}
+
+void ServiceE2E::restartKeepsConfirmedTarget(int domain, const Vec3& goal) {
+  const std::string d = std::to_string(domain);
+  const std::string fleet = kConfig + "/fleet_paper_square.yaml";
+  const std::string journal = (dir_ / "manager.journal").string();
+  const std::vector<std::string> serve_args = {"serve",     "--config", fleet,     "--domain", d,
+                                               "--journal", journal,    "--duration", "60"};
+  Peer peer(domain);
+  Process& sim = start("sim", {"sim", "--config", fleet, "--domain", d, "--duration", "60"});
+  Process& serve1 = start("serve1", serve_args);
+  ASSERT_TRUE(peer.waitForStatus([](const auto& st) { return entryFor(st, 0) != nullptr; }, 15))
+      << serve1.log();
+  char pos[64];
+  std::snprintf(pos, sizeof pos, "%.2f,%.2f,%.2f", goal[0], goal[1], goal[2]);
+  Process& target = start("target", {"target", "--drone", "0", "--pos", pos, "--domain", d});
+  ASSERT_EQ(target.wait(20), 0) << target.log();
+  // The crash right after the confirmation.
+  serve1.signal(SIGKILL);
+  ASSERT_EQ(serve1.wait(5), 128 + SIGKILL);
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  peer.waitForStatus([](const auto&) { return false; }, 0.2);  // drops serve1's last statuses
+
+  Process& serve2 = start("serve2", serve_args);
+  auto near = [&](const double* v, double tol) {
+    return std::hypot(v[0] - goal[0], v[1] - goal[1], v[2] - goal[2]) < tol;
+  };
+  EXPECT_TRUE(peer.waitForStatus(
+      [&](const auto& st) {
+        const auto* e = entryFor(st, 0);
+        return e && near(e->ref, 1e-9);
+      },
+      3.0))
+      << "the new manager's reference for drone 0 is not the confirmed target within 3 s\n"
+      << serve2.log();
+  EXPECT_NE(serve2.log().find("resumed 1 targets and 0 scheduled steps"), std::string::npos)
+      << serve2.log();
+  EXPECT_TRUE(peer.waitForStatus(
+      [&](const auto& st) {
+        const auto* e = entryFor(st, 0);
+        return e && near(e->ref, 1e-9) && near(e->state, 0.1);
+      },
+      20))
+      << "drone 0 did not fly to the resumed target\n"
+      << serve2.log();
+  EXPECT_EQ(sim.wait(0.1), -1) << "sim died";
+  EXPECT_EQ(serve2.stop(), 0) << serve2.log();
+}
+
+// Given a target confirmed by `fleetmpc target` (exit 0 after the manager's ack), when the
+// manager is killed (SIGKILL) and a new one starts on the same journal, then within 3 s its
+// reference for the drone is that target again and the drone flies to it.
+TEST_F(ServiceE2E, RestartKeepsConfirmedTarget) {
+  restartKeepsConfirmedTarget(80, Vec3(1.0, 0.5, 1.5));
+}
+
+// Given no fleet manager but another target reader on the domain (it matches and acknowledges
+// the sample on the DDS level), `fleetmpc target` exits 1 within --confirm-timeout + 2 s with
+// the timeout message.
+TEST_F(ServiceE2E, TargetWithoutManagerTimesOut) {
+  const std::string domain = "81";
+  Peer peer(81);
+  Entity reader = makeTargetEndpoint(peer.topics.participant, peer.topics.target, Role::kReader);
+  const auto t0 = std::chrono::steady_clock::now();
+  Process& target = start("target", {"target", "--drone", "0", "--pos", "1,1,1", "--domain",
+                                     domain, "--confirm-timeout", "2"});
+  const int code = target.wait(10);
+  const double took =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_EQ(code, 1) << target.log();
+  EXPECT_LT(took, 4.0) << target.log();
+  EXPECT_NE(target.log().find("no fleet manager confirmed target seq "), std::string::npos)
+      << target.log();
+  EXPECT_NE(target.log().find(" for drone 0 within 2.0 s"), std::string::npos) << target.log();
+  // The sample did reach the other reader: a DDS acknowledgement is not a confirmation.
+  void* samples[1] = {nullptr};
+  dds_sample_info_t info;
+  const int n = dds_take(reader, samples, &info, 1, 1);
+  EXPECT_EQ(n, 1);
+  if (n > 0) dds_return_loan(reader, samples, n);
 }

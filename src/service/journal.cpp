@@ -155,11 +155,13 @@ bool loadJournal(const std::string& path, Journal* out) {
     if (ec) fail(path, "cannot check the file: " + ec.message());
     return false;
   }
+  if (fs::is_directory(path, ec)) fail(path, "a folder, not a journal file");
   std::ifstream in(path);
   if (!in) fail(path, std::string("cannot open: ") + std::strerror(errno));
   std::stringstream ss;
   ss << in.rdbuf();
   if (in.bad()) fail(path, "read error");
+  if (ss.str().empty()) fail(path, "empty file (not a fleetmpc journal)");
   *out = parseJournal(ss.str(), path);
   return true;
 }

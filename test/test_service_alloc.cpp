@@ -163,20 +163,40 @@ fleetmpc::service::FleetConfig startSwap4(int domain, Children* children) {
 }  // namespace
 
 // Given four simulated drones (a `fleetmpc sim` process) swapping corners (a `fleetmpc mission`
-// process), when the manager runs in this process, then updates 40 to 140 allocate nothing on
-// the manager's thread outside Cyclone's dds_write.
+// process), when the manager runs in this process with a journal and a `fleetmpc target` arrives
+// at update 60 (drone 1's target again: the flight is the same), then updates 40 to 140 allocate
+// nothing on the manager's thread outside Cyclone's dds_write, taking, journaling (the writer
+// thread writes) and confirming that target included.
 TEST(ServiceAllocations, ManagerSteadyStateLoopAllocatesNothing) {
   if (!fleetmpc::test_support::kAllocationsCounted)
     GTEST_SKIP() << "allocations are not counted under ASan";
   fleetmpc::test_support::g_count_all_threads = false;  // the manager's thread only
   Children children;
   const fleetmpc::service::FleetConfig c = startSwap4(68, &children);
-  constexpr uint64_t kFrom = 40, kTo = 140;
+  constexpr uint64_t kFrom = 40, kTo = 140, kTargetAt = 60;
   long counted = -1;
+  const std::string journal =
+      "/tmp/fleetmpc_alloc_journal_" + std::to_string(getpid()) + ".journal";
+  std::atomic<uint64_t> updates{0};
+  std::atomic<uint64_t> target_done_at{0};
+  std::atomic<int> target_code{-1};
+  // Not the manager's thread: spawns `fleetmpc target` at update kTargetAt and notes the update
+  // by which it exited (with the manager's confirmation, i.e. after the journal write).
+  std::thread client([&] {
+    while (updates.load() < kTargetAt && !fleetmpc::service::stopRequested()) usleep(5000);
+    if (fleetmpc::service::stopRequested()) return;
+    const pid_t p = spawn({kCli, "target", "--drone", "1", "--pos", "2,2,1,0", "--domain", "68"});
+    int st = 0;
+    waitpid(p, &st, 0);
+    target_code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+    target_done_at = updates.load();
+  });
   fleetmpc::service::ManagerOptions o;
   o.duration_s = 25.0;
   o.quiet = true;
+  o.journal_path = journal;
   o.after_update = [&](uint64_t n) {
+    updates = n;
     if (n == kFrom) {
       g_allocations = 0;
       g_in_write = g_in_take = 0;
@@ -189,7 +209,11 @@ TEST(ServiceAllocations, ManagerSteadyStateLoopAllocatesNothing) {
   };
   const fleetmpc::service::ManagerReport r = fleetmpc::service::runFleetManager(c, o);
   t_count_this_thread = false;
+  client.join();
+  std::remove(journal.c_str());
   ASSERT_GE(r.updates, kTo) << "the manager did not get to update " << kTo;
+  EXPECT_EQ(target_code.load(), 0) << "the target was not confirmed";
+  EXPECT_LT(target_done_at.load(), kTo) << "the target was not confirmed inside the window";
   EXPECT_EQ(r.rebuilds, 1u) << "membership changed during the check";
   std::printf(
       "manager thread: %ld allocations in updates %llu..%llu (4 drones, 10 Hz), %ld of "

@@ -311,8 +311,7 @@ void JournalWriter::loop() {
     if (writeFileAtomically(path_, formatJournal(own_->toJournal()), &error)) {
       ok_gen_.store(gen);
     } else {
-      std::fprintf(stderr, "[serve] journal %s: write failed: %s\n", path_.c_str(),
-                   error.c_str());
+      std::fprintf(stderr, "[serve] journal %s: write failed: %s\n", path_.c_str(), error.c_str());
     }
     done_gen_.store(gen);
     written = gen;

@@ -9,8 +9,8 @@
 #include "clients.hpp"
 #include "commands.hpp"
 #include "dynamic_fleet.hpp"
-#include "journal.hpp"
 #include "fleetmpc/mapping/map_avoidance_cost.hpp"
+#include "journal.hpp"
 #include "sample_validation.hpp"
 #include "service_config.hpp"
 

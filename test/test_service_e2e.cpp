@@ -599,7 +599,7 @@ void ServiceE2E::restartKeepsConfirmedTarget(int domain, const Vec3& goal) {
   const std::string d = std::to_string(domain);
   const std::string fleet = kConfig + "/fleet_paper_square.yaml";
   const std::string journal = (dir_ / "manager.journal").string();
-  const std::vector<std::string> serve_args = {"serve",     "--config", fleet,     "--domain", d,
+  const std::vector<std::string> serve_args = {"serve",     "--config", fleet,        "--domain", d,
                                                "--journal", journal,    "--duration", "60"};
   Peer peer(domain);
   Process& sim = start("sim", {"sim", "--config", fleet, "--domain", d, "--duration", "60"});
@@ -657,11 +657,10 @@ TEST_F(ServiceE2E, TargetWithoutManagerTimesOut) {
   Peer peer(81);
   Entity reader = makeTargetEndpoint(peer.topics.participant, peer.topics.target, Role::kReader);
   const auto t0 = std::chrono::steady_clock::now();
-  Process& target = start("target", {"target", "--drone", "0", "--pos", "1,1,1", "--domain",
-                                     domain, "--confirm-timeout", "2"});
+  Process& target = start("target", {"target", "--drone", "0", "--pos", "1,1,1", "--domain", domain,
+                                     "--confirm-timeout", "2"});
   const int code = target.wait(10);
-  const double took =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   EXPECT_EQ(code, 1) << target.log();
   EXPECT_LT(took, 4.0) << target.log();
   EXPECT_NE(target.log().find("no fleet manager confirmed target seq "), std::string::npos)

@@ -39,6 +39,9 @@ struct ServiceSettings {
   bool shared_clock = true;
   StateLimits limits;
   Ros2Settings ros2;
+  /// Target journal of `serve` (journal.hpp); relative paths are resolved against the FLEET.yaml's
+  /// folder by loadFleetConfig. Empty: the default path (serve --journal / --no-journal override).
+  std::string journal;
 };
 
 /// A FLEET.yaml: the scenario (drones, models, weights, solver, plant) plus the service section.

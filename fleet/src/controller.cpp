@@ -142,6 +142,7 @@ void FleetController::build() {
   x0_ = Vec::Zero(problem_->nx());
   out_.commands.assign(specs_.size(), Vec4::Zero());
   out_.raw_inputs.assign(specs_.size(), Vec4::Zero());
+  warm_.assign(specs_.size(), 0);
   if (specs_.empty()) return;  // nothing to solve until a drone joins
   solver_ = std::make_unique<CmscgmresSolver>(problem_.get(), settings_);
   if (previous) {
@@ -153,11 +154,38 @@ void FleetController::build() {
     for (std::size_t i = 0; i < specs_.size(); ++i) {
       for (std::size_t k = 0; k < previous_ids.size(); ++k) {
         if (previous_ids[k] != specs_[i].id) continue;
+        warm_[i] = 1;
         const int from = previous_u_offsets[k], to = blocks[drone_blocks_[i]].u_offset;
         for (int stage = 0; stage < settings_.stages; ++stage) {
           u.segment<4>(stage * nu_new + to) = previous->inputs().segment<4>(stage * nu_old + from);
         }
       }
+    }
+  }
+}
+
+void FleetController::guessBraking(const std::vector<Vec6>& drone_states) {
+  // A drone without a plan of its own (a first solve, a restart, a joining drone) starts from its
+  // braking: the inputs of its own hover along the horizon. Newton starts where a manager death
+  // would leave the drone, not from inputs that let it coast (zero input keeps its speed for
+  // seconds), so a first solve that stops early is a braking plan.
+  Vec& u = solver_->mutableInputs();
+  const auto& blocks = problem_->blocks();
+  const double dtau = solver_->dtau();
+  for (std::size_t i = 0; i < specs_.size(); ++i) {
+    if (warm_[i] || saturated_[i]) continue;  // saturation: inputs are not in u's space
+    const VelocityDroneParams& p = specs_[i].model;
+    Vec6 x = drone_states[i];
+    for (int stage = 0; stage < settings_.stages; ++stage) {
+      const Vec4 h = hoverInput(p, x, hover_time_constant_);
+      u.segment<4>(stage * problem_->nu() + blocks[drone_blocks_[i]].u_offset) = h;
+      const double c = std::cos(x[3]), sn = std::sin(x[3]);
+      x[0] += dtau * (x[4] * c - x[5] * sn);
+      x[1] += dtau * (x[4] * sn + x[5] * c);
+      x[2] += dtau * (p.a_z * x[2] + p.b_z * h[2]);
+      x[3] += dtau * (p.a_psi * x[3] + p.b_psi * h[3]);
+      x[4] += dtau * (p.a_f * x[4] + p.b_f * h[0]);
+      x[5] += dtau * (p.a_s * x[5] + p.b_s * h[1]);
     }
   }
 }
@@ -202,6 +230,7 @@ const ControlOutput& FleetController::update(double t, const std::vector<Vec6>& 
     tracking_[i]->setTarget(tracked);
   }
   if (!solver_->initialized()) {
+    guessBraking(drone_states);
     // Newton from far away can move the plans anywhere: every pair takes part.
     pair_set_->setAllPairs();
     init_info_ = solver_->initialize(t, x0_);
@@ -228,7 +257,12 @@ const ControlOutput& FleetController::update(double t, const std::vector<Vec6>& 
                            : Vec4(out_.raw_inputs[i].cwiseMax(d.umin).cwiseMin(d.umax));
   }
   // A failed solve drops the warm start; the next update starts again from a Newton solve.
-  if (out_.hover_failsafe) solver_->reset();
+  if (out_.hover_failsafe) {
+    solver_->reset();
+    warm_.assign(specs_.size(), 0);
+  } else {
+    warm_.assign(specs_.size(), 1);
+  }
   return out_;
 }
 

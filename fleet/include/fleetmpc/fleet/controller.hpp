@@ -66,6 +66,9 @@ class FleetController {
   const OptimalControlProblem& problem() const { return *problem_; }
   const PairSet& pairSet() const { return *pair_set_; }
   const PairAvoidanceSettings& pairSettings() const { return pair_settings_; }
+  /// Time constant of the drones' own hover (FailsafeSettings): a drone without a plan (first
+  /// solve, restart, joining) starts its Newton solve from the inputs of that hover.
+  void setHoverTimeConstant(double tau) { hover_time_constant_ = tau; }
   /// Predicted position of drone i at stage k of the horizon.
   Vec3 predictedPosition(int drone, int stage) const;
 
@@ -73,6 +76,7 @@ class FleetController {
   /// Builds problem, cost terms and solver for specs_. With a previous build, the inputs of the
   /// drones that stay (matched by id) become the new solver's initial guess.
   void build();
+  void guessBraking(const std::vector<Vec6>& drone_states);
 
   std::vector<DroneSpec> specs_;
   std::vector<ObstacleSpec> obstacles_;
@@ -93,6 +97,8 @@ class FleetController {
   Vec x0_;
   ControlOutput out_;
   SolveInfo init_info_;
+  std::vector<char> warm_;  ///< per drone: its inputs are a plan (kept or solved), not a guess
+  double hover_time_constant_ = FailsafeSettings{}.hover_time_constant;
 };
 
 }  // namespace fleetmpc

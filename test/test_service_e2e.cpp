@@ -8,6 +8,7 @@
 
 #include <fcntl.h>
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -679,4 +680,156 @@ TEST_F(ServiceE2E, TargetWithoutManagerTimesOut) {
   const int n = dds_take(reader, samples, &info, 1, 1);
   EXPECT_EQ(n, 1);
   if (n > 0) dds_return_loan(reader, samples, n);
+}
+
+// Given a drone holding its position under the manager, when a second writer publishes that
+// drone's state (x = 50, sequence number 1, at 200 Hz for 2 s: the attack of the security issue),
+// then the manager raises duplicate_writer, never flies on the fake state (the drone moves less
+// than 5 cm), holds it in hover meanwhile, and tracks again once the intruder is silent.
+TEST_F(ServiceE2E, SecondStateWriterIsAlarmedAndNeverFlownOn) {
+  const std::string domain = "70";
+  const std::string fleet = kConfig + "/fleet_paper_square.yaml";
+  Peer peer(70);
+  Process& serve =
+      start("serve", {"serve", "--config", fleet, "--domain", domain, "--duration", "40"});
+  Process& sim = start("sim", {"sim", "--config", fleet, "--domain", domain, "--duration", "40"});
+  Vec3 x0 = Vec3::Zero();
+  ASSERT_TRUE(peer.waitForStatus(
+      [&](const auto& st) {
+        const auto* e = entryFor(st, 0);
+        if (!e || e->mode != fleetmpc_msg_MODE_TRACKING || st.updates < 10) return false;
+        x0 = Vec3(e->state[0], e->state[1], e->state[2]);
+        return true;
+      },
+      15));
+  Entity writer = makeStateEndpoint(peer.topics.participant, peer.topics.state, Role::kWriter);
+  ASSERT_TRUE(waitForMatch(writer, 1, 10));
+  std::atomic<bool> attacking{true};
+  std::thread attack([&] {
+    fleetmpc_msg_DroneState s{};
+    s.drone_id = 0;
+    s.seq = 1;
+    s.x = 50.0;
+    s.y = 1.0;
+    s.z = 1.0;
+    const int64_t end = monotonicNs() + 2'000'000'000LL;
+    while (monotonicNs() < end) {
+      s.stamp_ns = wallNs();
+      dds_write(writer, &s);
+      dds_sleepfor(DDS_MSECS(5));
+    }
+    attacking = false;
+  });
+  bool alarm = false, held = false;
+  double moved = 0.0;
+  peer.waitForStatus(
+      [&](const auto& st) {
+        alarm = alarm || hasEvent(st, "duplicate_writer", 0);
+        if (const auto* e = entryFor(st, 0)) {
+          held = held || e->mode == fleetmpc_msg_MODE_HOLD_DUPLICATE;
+          moved = std::max(moved, (Vec3(e->state[0], e->state[1], e->state[2]) - x0).norm());
+        }
+        return !attacking;
+      },
+      10);
+  attack.join();
+  EXPECT_TRUE(alarm) << serve.log();
+  EXPECT_TRUE(held);
+  EXPECT_LT(moved, 0.05) << "the drone was flown on the fake state";
+  bool resolved = false;
+  EXPECT_TRUE(peer.waitForStatus(
+      [&](const auto& st) {
+        resolved = resolved || hasEvent(st, "duplicate_resolved", 0);
+        const auto* e = entryFor(st, 0);
+        return resolved && e && e->mode == fleetmpc_msg_MODE_TRACKING;
+      },
+      5))
+      << serve.log();
+  EXPECT_EQ(sim.wait(0.1), -1) << "sim died";
+  EXPECT_EQ(serve.stop(), 0) << serve.log();
+}
+
+// Given a drone that joined, when its state is replayed with a source timestamp 3 s old, then
+// the sample is rejected with its age and the drone's state is not the replayed one.
+TEST_F(ServiceE2E, ReplayedOldStateIsNotUsed) {
+  const std::string domain = "71";
+  Process& serve = start("serve", {"serve", "--config", kConfig + "/fleet_paper_square.yaml",
+                                   "--domain", domain, "--duration", "40"});
+  Peer peer(71);
+  Entity writer = makeStateEndpoint(peer.topics.participant, peer.topics.state, Role::kWriter);
+  ASSERT_TRUE(waitForMatch(writer, 1, 15));
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  auto write = [&](uint64_t seq, double x, int64_t stamp) {
+    fleetmpc_msg_DroneState s{};
+    s.drone_id = 0;
+    s.seq = seq;
+    s.stamp_ns = stamp;
+    s.x = x;
+    s.y = 1;
+    s.z = 1;
+    ASSERT_GE(dds_write(writer, &s), 0);
+  };
+  write(10, -1.0, wallNs());
+  ASSERT_TRUE(peer.waitForStatus([](const auto& st) { return entryFor(st, 0) != nullptr; }, 10));
+  write(11, 3.0, wallNs() - 3'000'000'000LL);
+  bool rejected = false, replayed = false;
+  peer.waitForStatus(
+      [&](const auto& st) {
+        for (uint32_t i = 0; i < st.events._length; ++i) {
+          const auto& e = st.events._buffer[i];
+          rejected = rejected || (std::string(e.code) == "state_rejected" && e.drone_id == 0 &&
+                                  std::string(e.text).find("3.0") != std::string::npos);
+        }
+        const auto* e = entryFor(st, 0);
+        replayed = replayed || (e && e->state[0] == 3.0);
+        return rejected;
+      },
+      5);
+  EXPECT_TRUE(rejected) << serve.log();
+  EXPECT_FALSE(replayed);
+  EXPECT_EQ(serve.stop(), 0) << serve.log();
+}
+
+// Given a drone under the manager, when a rogue writer sends it full-forward commands at 50 Hz
+// for 2 s, then the simulator ignores them (the drone moves less than 5 cm) and reports them.
+TEST_F(ServiceE2E, RogueCommandsAreIgnoredByTheSimulator) {
+  const std::string domain = "72";
+  const std::string fleet = kConfig + "/fleet_paper_square.yaml";
+  Peer peer(72);
+  Process& serve =
+      start("serve", {"serve", "--config", fleet, "--domain", domain, "--duration", "40"});
+  Process& sim = start("sim", {"sim", "--config", fleet, "--domain", domain, "--duration", "40"});
+  Vec3 x0 = Vec3::Zero();
+  ASSERT_TRUE(peer.waitForStatus(
+      [&](const auto& st) {
+        const auto* e = entryFor(st, 0);
+        if (!e || st.updates < 10) return false;
+        x0 = Vec3(e->state[0], e->state[1], e->state[2]);
+        return true;
+      },
+      15));
+  Entity writer = makeCommandEndpoint(peer.topics.participant, peer.topics.command, Role::kWriter);
+  ASSERT_TRUE(waitForMatch(writer, 1, 10));
+  fleetmpc_msg_VelocityCommand c{};
+  c.drone_id = 0;
+  c.u_f = 1.0;
+  c.mode = fleetmpc_msg_MODE_TRACKING;
+  for (int k = 0; k < 100; ++k) {
+    c.seq = static_cast<uint64_t>(k + 1);
+    c.stamp_ns = wallNs();
+    dds_write(writer, &c);
+    dds_sleepfor(DDS_MSECS(20));
+  }
+  double moved = 0.0;
+  peer.waitForStatus(
+      [&](const auto& st) {
+        if (const auto* e = entryFor(st, 0))
+          moved = std::max(moved, (Vec3(e->state[0], e->state[1], e->state[2]) - x0).norm());
+        return false;
+      },
+      1.0);
+  EXPECT_LT(moved, 0.05) << "the simulator obeyed a rogue writer";
+  EXPECT_EQ(sim.stop(), 0);
+  EXPECT_NE(sim.log().find("rogue_command"), std::string::npos) << sim.log();
+  EXPECT_EQ(serve.stop(), 0) << serve.log();
 }

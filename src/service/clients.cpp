@@ -35,6 +35,8 @@ const char* modeName(uint8_t mode) {
       return "lost";
     case fleetmpc_msg_MODE_BRAKE:
       return "brake";
+    case fleetmpc_msg_MODE_HOLD_DUPLICATE:
+      return "hold-duplicate";
     default:
       return "unknown";
   }

@@ -70,7 +70,9 @@ Entity makeStateEndpoint(dds_entity_t participant, dds_entity_t topic, Role role
   // would only delay the fresher sample behind it.
   Qos q;
   dds_qset_reliability(q.get(), DDS_RELIABILITY_BEST_EFFORT, 0);
-  dds_qset_history(q.get(), DDS_HISTORY_KEEP_LAST, 1);
+  // The reader keeps 8 per drone: a second writer of the same drone id must not hide the first
+  // one's samples (the manager takes each; ownership, fleet_manager.cpp).
+  dds_qset_history(q.get(), DDS_HISTORY_KEEP_LAST, role == Role::kReader ? 8 : 1);
   dds_qset_durability(q.get(), DDS_DURABILITY_VOLATILE);
   if (role == Role::kWriter) {
     if (opt.deadline_s > 0) dds_qset_deadline(q.get(), seconds(opt.deadline_s));

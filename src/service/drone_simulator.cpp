@@ -75,6 +75,10 @@ class DroneSimulator {
   // Integrates one drone to monotonic time t, hovering when the watchdog has expired.
   void advanceTo(SimDrone& d, int64_t t);
   void takeCommands(int64_t now);
+  /// Commands come from one manager writer: the first one heard, until it has been silent for
+  /// the watchdog time (the drones hover by themselves then; a restarted manager takes over).
+  /// Another writer meanwhile is a rogue: its commands are ignored, counted and reported.
+  bool fromManager(uint64_t writer, int64_t now);
   void publish(SimDrone& d, const Vec6& measured, int64_t stamp, int64_t now);
   SimulatorReport runRealtime();
   SimulatorReport runLockstep();
@@ -86,6 +90,9 @@ class DroneSimulator {
   std::vector<SimDrone> drones_;
   Entity state_writer_, command_reader_, waitset_;
   SimulatorReport report_;
+  bool has_manager_ = false;
+  uint64_t manager_ = 0;
+  int64_t manager_heard_ns_ = 0, rogue_reported_ns_ = INT64_MIN / 2;
 };
 
 void DroneSimulator::advanceTo(SimDrone& d, int64_t t) {
@@ -117,6 +124,7 @@ void DroneSimulator::takeCommands(int64_t now) {
     for (int i = 0; i < n; ++i) {
       if (!infos[i].valid_data) continue;
       const auto& c = *static_cast<const fleetmpc_msg_VelocityCommand*>(samples[i]);
+      if (!fromManager(infos[i].publication_handle, now)) continue;
       for (SimDrone& d : drones_) {
         if (d.id != static_cast<int>(c.drone_id)) continue;
         const Vec4 u(c.u_f, c.u_s, c.u_z, c.u_psi);
@@ -151,6 +159,28 @@ void DroneSimulator::publish(SimDrone& d, const Vec6& x, int64_t stamp, int64_t 
   setStateFields(s, x);
   d.published_ns[s.seq % kSeqRing] = now;
   ddsCheck(dds_write(state_writer_, &s), "write state");
+}
+
+bool DroneSimulator::fromManager(uint64_t writer, int64_t now) {
+  const auto watchdog_ns = static_cast<int64_t>(cfg_.service.watchdog * 1e9);
+  if (!has_manager_ || writer == manager_ || now - manager_heard_ns_ > watchdog_ns) {
+    if (has_manager_ && writer != manager_ && !opt_.quiet)
+      std::fprintf(stderr, "[sim] a new manager writer took over (the last one was silent)\n");
+    has_manager_ = true;
+    manager_ = writer;
+    manager_heard_ns_ = now;
+    return true;
+  }
+  ++report_.rogue_commands;
+  // One line per second at most: a flood of rogue commands gives a count, not megabytes.
+  if (!opt_.quiet && now - rogue_reported_ns_ > 1'000'000'000LL) {
+    std::fprintf(stderr,
+                 "[sim] rogue_command: %ld commands from a second writer ignored so far "
+                 "(only the manager heard first commands the drones)\n",
+                 report_.rogue_commands);
+    rogue_reported_ns_ = now;
+  }
+  return false;
 }
 
 SimulatorReport DroneSimulator::runRealtime() {

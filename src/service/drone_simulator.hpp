@@ -20,6 +20,7 @@ struct SimulatorOptions {
 struct SimulatorReport {
   long steps = 0;                  ///< state publications per drone
   long watchdog_hovers = 0;        ///< times a drone fell back to hover
+  long rogue_commands = 0;         ///< commands from a writer other than the manager's, ignored
   std::vector<double> latency_us;  ///< state written -> command for it received (per command)
 };
 

@@ -19,10 +19,10 @@
 namespace fleetmpc::service {
 namespace {
 
-constexpr int kMaxDrones = 64;       // FleetStatus.drones bound
-constexpr int kMaxEvents = 16;       // FleetStatus.events bound
-constexpr int kMaxPlanPoints = 201;  // PredictedPlan.points bound
-constexpr int kMaxAcks = 64;         // FleetStatus.target_acks bound
+constexpr int kMaxDrones = 64;                     // FleetStatus.drones bound
+constexpr int kMaxEvents = 16;                     // FleetStatus.events bound
+constexpr int kMaxPlanPoints = 201;                // PredictedPlan.points bound
+constexpr int kMaxAcks = 64;                       // FleetStatus.target_acks bound
 constexpr uint64_t kAckAwaitsSubmit = UINT64_MAX;  // accepted, its journal write not yet submitted
 constexpr int kTakeBatch = 64;
 constexpr int64_t kTargetStartSlackNs = 1000;  // start times equal to an update time count as due
@@ -49,6 +49,15 @@ struct DroneSlot {
   SilentDroneEnvelope envelope;
   Vec4 last_cmd = Vec4::Zero();
   uint8_t last_mode = fleetmpc_msg_MODE_TRACKING;
+  // Ownership (defence in depth, without DDS Security): one writer speaks for the drone, the
+  // first whose sample was accepted, until it is gone (the instance lost its writers, or it was
+  // silent for state_timeout). Another writer meanwhile is an intruder: the drone holds in hover
+  // and is an obstacle until the intruder has been silent for state_timeout.
+  bool has_owner = false;
+  uint64_t owner = 0, intruder = 0;
+  int64_t owner_heard_ns = 0, intruder_heard_ns = 0;
+  bool duplicate = false;
+  uint32_t intruder_samples = 0;
   Vec6 state = Vec6::Zero();
   uint64_t state_seq = 0;
   int64_t state_stamp_ns = 0;
@@ -150,12 +159,17 @@ class FleetManager {
     return cfg_.service.shared_clock ? std::max(taken, wall_ns - s.state_stamp_ns) : taken;
   }
   void checkHealth(int64_t now_ns, int64_t wall_ns);
+  int64_t timeoutNs() const { return static_cast<int64_t>(cfg_.service.state_timeout * 1e9); }
+  int64_t staleAfterNs() const { return static_cast<int64_t>(cfg_.service.stale_after * 1e9); }
+  /// Not commanded by the plan: no fresh state, no state at all, or two writers claim it.
+  static bool silent(const DroneSlot& s) { return s.stale || s.lost || s.duplicate; }
   void beginSilence(DroneSlot& s);
   void ack(uint32_t drone, uint64_t seq, bool accepted, const char* code, const char* text);
   void submitJournal();
   void update(double t, int64_t fleet_now_ns, int64_t now_ns);
   void publishCommand(DroneSlot& slot, const Vec4& u, uint8_t mode, int64_t stamp);
   static uint8_t silentMode(const DroneSlot& s) {
+    if (s.duplicate) return fleetmpc_msg_MODE_HOLD_DUPLICATE;
     return s.lost ? fleetmpc_msg_MODE_LOST : fleetmpc_msg_MODE_HOVER_STALE;
   }
   void publishStatus(double t, const ControlOutput* out, int64_t stamp, int64_t now_ns);
@@ -277,11 +291,42 @@ void FleetManager::acceptState(DroneSlot& slot, const fleetmpc_msg_DroneState& s
     event(slot.id, "state_rejected", why);
     return;
   }
+  const int64_t now = monotonicNs();
+  if (!slot.has_owner || writer == slot.owner) {
+    slot.has_owner = true;
+    slot.owner = writer;
+    slot.owner_heard_ns = now;
+  } else if (!slot.duplicate && (!slot.alive || now - slot.owner_heard_ns > timeoutNs())) {
+    // The old writer is gone (a restarted simulator or bridge): the new one speaks for the drone,
+    // its sequence numbers start anew (the filter is per writer).
+    slot.owner = writer;
+    slot.owner_heard_ns = now;
+    event(slot.id, "writer_changed", "a new state writer took over from one that is gone");
+  } else {
+    ++slot.intruder_samples;
+    slot.intruder = writer;
+    slot.intruder_heard_ns = now;
+    if (!slot.duplicate) {
+      slot.duplicate = true;
+      event(slot.id, "duplicate_writer",
+            "a second writer publishes this drone's state: hover until one is gone");
+    }
+    return;  // an intruder's sample is never flown on
+  }
+  // Replays and samples that waited too long are not flown on either (their age is the stamp's).
+  if (cfg_.service.shared_clock && !opt_.lockstep &&
+      (s.stamp_ns < slot.state_stamp_ns || wallNs() - s.stamp_ns > staleAfterNs())) {
+    ++slot.rejected;
+    std::snprintf(why, sizeof why, "stamp %.3f s old%s", (wallNs() - s.stamp_ns) * 1e-9,
+                  s.stamp_ns < slot.state_stamp_ns ? ", older than the last state" : "");
+    event(slot.id, "state_rejected", why);
+    return;
+  }
   if (slot.state_filter.check(s.seq, writer) == SequenceFilter::Verdict::kOld) return;
   slot.state << s.x, s.y, s.z, wrapAngle(s.psi), s.vx, s.vy;
   slot.state_seq = s.seq;
   slot.state_stamp_ns = s.stamp_ns;
-  slot.received_ns = monotonicNs();
+  slot.received_ns = now;
   slot.fresh = true;
   slot.alive = true;
   if (!slot.joined) {
@@ -526,9 +571,22 @@ void FleetManager::checkHealth(int64_t now_ns, int64_t wall_ns) {
       }
       event(s.id, stale ? "stale" : "fresh", text);
     }
-    const bool silent = s.stale || s.lost;
-    if (silent && !s.has_envelope) beginSilence(s);
-    if (!silent) s.has_envelope = false;
+    // Two writers: resolved when one of them has been silent for state_timeout. If it is the
+    // first, it is gone (a drone restarted before its old writer's lease ran out): the second one
+    // speaks for the drone from now on.
+    if (s.duplicate && now_ns - s.intruder_heard_ns > timeout) {
+      s.duplicate = false;
+      std::snprintf(text, sizeof text, "the second writer is silent (%u samples ignored)",
+                    s.intruder_samples);
+      event(s.id, "duplicate_resolved", text);
+    } else if (s.duplicate && now_ns - s.owner_heard_ns > timeout) {
+      s.duplicate = false;
+      s.owner = s.intruder;
+      s.owner_heard_ns = s.intruder_heard_ns;
+      event(s.id, "writer_changed", "the first writer is silent: the second one speaks for it");
+    }
+    if (silent(s) && !s.has_envelope) beginSilence(s);
+    if (!silent(s)) s.has_envelope = false;
   }
 }
 
@@ -546,14 +604,15 @@ void FleetManager::takeOperatorCommands() {
       event(c.drone_id, "remove_refused", text);
     } else if (!slot || !slot->joined) {
       event(c.drone_id, "remove_refused", "not in the fleet now");
-    } else if (!slot->stale && !slot->lost) {
+    } else if (!silent(*slot)) {
       // A drone whose states arrive is flying under control: removing it would make it invisible.
       std::snprintf(text, sizeof text, "it is live (state age %.3f s): not removed",
                     stateAgeNs(*slot, monotonicNs(), wallNs()) * 1e-9);
       event(c.drone_id, "remove_refused", text);
     } else {
       slot->joined = false;
-      slot->stale = slot->lost = slot->has_envelope = false;
+      slot->stale = slot->lost = slot->has_envelope = slot->duplicate = false;
+      slot->has_owner = false;
       slot->fresh = false;
       event(c.drone_id, "removed", "removed by the operator: no longer an obstacle");
     }
@@ -606,7 +665,7 @@ void FleetManager::update(double t, int64_t fleet_now_ns, int64_t now_ns) {
       std::move(s.pending.begin() + due, s.pending.begin() + s.n_pending, s.pending.begin());
       s.n_pending -= due;
     }
-    if (s.stale || s.lost) {
+    if (silent(s)) {
       stale_slots_.push_back(static_cast<int>(i));
     } else {
       member_specs_.push_back(s.spec);

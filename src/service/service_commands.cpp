@@ -209,8 +209,9 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
     if (!si->quiet) {
       std::printf(
           "sim: %ld steps, %ld watchdog hovers, latency state->command us p50 %.0f p99 %.0f "
-          "max %.0f (%zu samples)\n",
-          r.steps, r.watchdog_hovers, p.median, p.p99, p.max, r.latency_us.size());
+          "max %.0f (%zu samples), %ld rogue commands ignored\n",
+          r.steps, r.watchdog_hovers, p.median, p.p99, p.max, r.latency_us.size(),
+          r.rogue_commands);
     }
     exit_code = 0;
   });

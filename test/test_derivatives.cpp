@@ -228,6 +228,19 @@ std::vector<TermCase> allTermCases() {
       {"SigmoidAvoidanceCost states", SigmoidAvoidanceCost::betweenStates(0, 6, sp), x, u});
   cases.push_back({"SigmoidAvoidanceCost point",
                    SigmoidAvoidanceCost::toPoint(0, Vec3(0.5, 0.0, 1.0), sp), x, u});
+
+  // The drone's position is (0.3, -0.4, 1.2); the knee is at 0.1 m outside the box.
+  auto wall = [](const Vec3& lo, const Vec3& hi) {
+    return std::make_shared<BoxWallCost>(0, lo, hi, 50.0, 0.1);
+  };
+  cases.push_back({"BoxWallCost inside", wall(Vec3(-1, -1, 0.3), Vec3(1, 1, 3)), x, u});
+  cases.push_back({"BoxWallCost near the wall (inside the knee)",
+                   wall(Vec3(-1, -1, 1.25), Vec3(0.27, 1, 3)), x, u});
+  cases.push_back({"BoxWallCost at the knee", wall(Vec3(-1, -1, 1.3), Vec3(1, 1, 3)), x, u});
+  cases.push_back({"BoxWallCost outside (beyond the knee)",
+                   wall(Vec3(-1, 0.0, -1), Vec3(1, 1, 0.9)), x, u});
+  cases.push_back({"BoxWallCost at the obstacle's offset",
+                   std::make_shared<BoxWallCost>(6, Vec3(0.2, 0.25, 1.5), Vec3(1, 1, 3), 7.0), x, u});
   return cases;
 }
 
@@ -252,6 +265,30 @@ TEST(CostTerms, GradientsMatchCentralDifferences) {
                   c.name + " terminal");
     }
   }
+}
+
+TEST(BoxWallCost, ZeroInsideAndGrowsOutsideEachFace) {
+  const BoxWallCost wall(0, Vec3(-1, -2, 0.3), Vec3(1, 2, 3), 100.0, 0.1);
+  Vec x = Vec::Zero(6), u = Vec::Zero(4);
+  const Vec3 inside[] = {Vec3(0, 0, 1), Vec3(-1, -2, 0.3), Vec3(1, 2, 3)};  // faces included
+  for (const Vec3& p : inside) {
+    x.head<3>() = p;
+    Vec gx = Vec::Zero(6), gu = Vec::Zero(4);
+    wall.addGradient(0.0, x, u, gx, gu);
+    EXPECT_EQ(wall.value(0.0, x, u), 0.0);
+    EXPECT_EQ(gx, Vec::Zero(6));
+  }
+  // Below the floor by 0.5 m (beyond the knee): w (v^2 - k v + k^2 / 3), pushed up by w (2 v - k).
+  x.head<3>() = Vec3(0, 0, -0.2);
+  Vec gx = Vec::Zero(6), gu = Vec::Zero(4);
+  wall.addGradient(0.0, x, u, gx, gu);
+  EXPECT_NEAR(wall.value(0.0, x, u), 100.0 * (0.25 - 0.05 + 0.01 / 3.0), 1e-12);
+  EXPECT_NEAR(gx[2], -100.0 * (1.0 - 0.1), 1e-12);  // the descent direction -g points up
+  // Beyond max x by 0.05 m (inside the knee): w v^3 / (3 k).
+  x.head<3>() = Vec3(1.05, 0, 1);
+  EXPECT_NEAR(wall.value(0.0, x, u), 100.0 * 0.05 * 0.05 * 0.05 / 0.3, 1e-12);
+  EXPECT_THROW(BoxWallCost(0, Vec3(1, 0, 0), Vec3(0, 1, 1), 1.0), std::invalid_argument);
+  EXPECT_THROW(BoxWallCost(0, Vec3::Zero(), Vec3::Ones(), 0.0), std::invalid_argument);
 }
 
 TEST(InputBoundCost, EliminatedDummyAndMultiplierSatisfyThePaperConditions) {

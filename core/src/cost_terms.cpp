@@ -422,4 +422,52 @@ void SigmoidAvoidanceCost::addGradientKernel(double, const double* x, const doub
   if (o_offset_ >= 0) Eigen::Map<Vec3>(gx + o_offset_) -= gp;
 }
 
+// ---------------------------------------------------------------- BoxWallCost
+
+BoxWallCost::BoxWallCost(int p_offset, const Vec3& lo, const Vec3& hi, double weight, double knee)
+    : p_offset_(p_offset), lo_(lo), hi_(hi), w_(weight), k_(knee) {
+  if (p_offset < 0) throw std::invalid_argument("BoxWallCost.p_offset must be >= 0");
+  for (int a = 0; a < 3; ++a) {
+    if (!(std::isfinite(lo[a]) && std::isfinite(hi[a]) && lo[a] <= hi[a])) {
+      throw std::invalid_argument("BoxWallCost: axis " + std::to_string(a) +
+                                  " must be finite with lo <= hi, got [" + num(lo[a]) + ", " +
+                                  num(hi[a]) + "]");
+    }
+  }
+  if (!(std::isfinite(weight) && weight > 0.0)) {
+    throw std::invalid_argument("BoxWallCost.weight must be finite and > 0, got " + num(weight));
+  }
+  if (!(std::isfinite(knee) && knee > 0.0)) {
+    throw std::invalid_argument("BoxWallCost.knee must be finite and > 0, got " + num(knee));
+  }
+  w_over_k_ = w_ / k_;
+}
+
+void BoxWallCost::checkSizes(int nx, int) const { requireWithinStage(*this, "x", p_offset_, 3, nx); }
+
+double BoxWallCost::value(double, ConstVecRef x, ConstVecRef) const {
+  double total = 0.0;
+  for (int a = 0; a < 3; ++a) {
+    const double p = x[p_offset_ + a];
+    const double v = std::max(lo_[a] - p, p - hi_[a]);
+    if (!(v > 0.0)) continue;
+    total += v < k_ ? w_over_k_ * v * v * v / 3.0 : w_ * (v * v - k_ * v + k_ * k_ / 3.0);
+  }
+  return total;
+}
+
+void BoxWallCost::addGradientKernel(double, const double* x, const double*, double* gx,
+                                    double*) const {
+  const double* p = x + p_offset_;
+  double* g = gx + p_offset_;
+  for (int a = 0; a < 3; ++a) {
+    const double below = lo_[a] - p[a], above = p[a] - hi_[a];
+    if (below > 0.0) {
+      g[a] -= below < k_ ? w_over_k_ * below * below : w_ * (2.0 * below - k_);
+    } else if (above > 0.0) {
+      g[a] += above < k_ ? w_over_k_ * above * above : w_ * (2.0 * above - k_);
+    }
+  }
+}
+
 }  // namespace fleetmpc

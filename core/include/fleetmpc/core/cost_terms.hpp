@@ -209,4 +209,29 @@ class SigmoidAvoidanceCost final : public CostTerm {
   SigmoidParams params_;
 };
 
+/// Keeps one position of the stacked state, p = x[p_offset .. +3), inside the box [lo, hi] (an
+/// arena already shrunk by its margin). Zero inside; outside, per axis, w f(v) of the violation v
+/// (lo - p below, p - hi above) with f(v) = v^3 / (3 k) up to the knee v = k and
+/// v^2 - k v + k^2 / 3 beyond: C2 (value, slope w k and curvature 2 w continue at the knee, all
+/// zero at the wall), quadratic far out. State-only; inside it costs six compares.
+class BoxWallCost final : public CostTerm {
+ public:
+  /// lo <= hi per axis, finite; weight w > 0 and knee k > 0 [m], finite.
+  BoxWallCost(int p_offset, const Vec3& lo, const Vec3& hi, double weight, double knee = 0.1);
+  std::string name() const override { return "BoxWallCost"; }
+  void checkSizes(int nx, int nu) const override;
+  bool stateOnly() const override { return true; }
+  double value(double t, ConstVecRef x, ConstVecRef u) const override;
+  void addGradientKernel(double t, const double* x, const double* u, double* gx,
+                         double* gu) const override;
+  const Vec3& lower() const { return lo_; }
+  const Vec3& upper() const { return hi_; }
+  double weight() const { return w_; }
+
+ private:
+  int p_offset_;
+  Vec3 lo_, hi_;
+  double w_, k_, w_over_k_;  ///< w / k: the cubic's slope factor
+};
+
 }  // namespace fleetmpc

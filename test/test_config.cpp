@@ -2,6 +2,7 @@
 // writes nothing.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -100,6 +101,41 @@ INSTANTIATE_TEST_SUITE_P(
                 "dummy_floor: 0.03",
                 "dummy_floor: 1.5",
                 {"drones[0].bounds.dummy_floor", "'1.5'"}},
+        BadCase{"arena min not below max",
+                "\ndrones:",
+                "\narena: {min: [-2, -2, 3], max: [2, 2, 1]}\ndrones:",
+                {"arena.min[2]", "must be below arena.max[2] (1), got 3"}},
+        BadCase{"arena unknown key",
+                "\ndrones:",
+                "\narena: {min: [-2, -2, 0], wal_weight: 3}\ndrones:",
+                {"arena.wal_weight", "unknown key"}},
+        BadCase{"arena negative margin",
+                "\ndrones:",
+                "\narena: {margin: -0.1}\ndrones:",
+                {"arena.margin", "'-0.1'"}},
+        BadCase{"arena margin wider than the box",
+                "\ndrones:",
+                "\narena: {min: [-3, -3, 0], max: [3, 3, 0.5]}\ndrones:",
+                {"arena.margin", "half the arena's extent in z (0.25)"}},
+        BadCase{"arena zero wall weight",
+                "\ndrones:",
+                "\narena: {wall_weight: 0}\ndrones:",
+                {"arena.wall_weight", "'0'"}},
+        BadCase{"target below the floor",
+                "{t: 8.4,  state: [-1, -1, 1,",
+                "{t: 8.4,  state: [-1, -1, -0.5,",
+                {"drones[0].targets[1]: z = -0.5 below the arena floor 0.3 (arena.min z 0 + "
+                 "margin 0.3)"}},
+        BadCase{"start beyond a wall",
+                "\ndrones:",
+                "\narena: {min: [-1.2, -3, 0], max: [3, 3, 3]}\ndrones:",
+                {"drones[0].initial_state: x = -1 beyond arena min x -0.9 (arena.min x -1.2 + "
+                 "margin 0.3)"}},
+        BadCase{"target above the ceiling",
+                "\ndrones:",
+                "\narena: {min: [-3, -3, 0], max: [3, 3, 1.2], margin: 0.25}\ndrones:",
+                {"drones[0].initial_state: z = 1 above the arena ceiling 0.95 (arena.max z 1.2 - "
+                 "margin 0.25)"}},
         BadCase{"not yaml", "drones:", "drones: [", {"YAML"}}),
     [](const ::testing::TestParamInfo<BadCase>& info) {
       return std::regex_replace(info.param.name, std::regex("[^A-Za-z0-9]"), "_");
@@ -123,6 +159,65 @@ TEST(GoodScenario, DefaultsAreThePaperValues) {
   EXPECT_DOUBLE_EQ(sc.drones[0].model.a_f, -0.5092);
   EXPECT_DOUBLE_EQ(sc.drones[0].targetAt(13.4)[0], 1.0);
   EXPECT_DOUBLE_EQ(sc.drones[0].targetAt(13.39)[0], -1.0);
+}
+
+TEST(GoodScenario, ArenaKeysAndTheDefaultFloor) {
+  // Without `arena:` the arena is the floor alone (the other faces at the state limits' 100 m).
+  const Scenario plain = loadScenario(kConfig + "/paper_square.yaml");
+  EXPECT_EQ(plain.arena.min, Vec3(-100, -100, 0));
+  EXPECT_EQ(plain.arena.max, Vec3(100, 100, 100));
+  EXPECT_DOUBLE_EQ(plain.arena.margin, 0.3);
+  EXPECT_GT(plain.arena.wall_weight, 0.0);
+  const Scenario boxed = parseScenario(
+      replaceOnce(square(), "\ndrones:",
+                  "\narena: {min: [-3, -2.5, 0.2], max: [3, 2.5, 3], margin: 0.5, wall_weight: "
+                  "250}\ndrones:"),
+      "boxed.yaml");
+  EXPECT_EQ(boxed.arena.min, Vec3(-3, -2.5, 0.2));
+  EXPECT_EQ(boxed.arena.max, Vec3(3, 2.5, 3));
+  EXPECT_DOUBLE_EQ(boxed.arena.margin, 0.5);
+  EXPECT_DOUBLE_EQ(boxed.arena.wall_weight, 250.0);
+  EXPECT_EQ(boxed.arena.innerMin(), Vec3(-2.5, -2, 0.7));
+  // Only some keys: the others keep their defaults.
+  const Scenario margin_only =
+      parseScenario(replaceOnce(square(), "\ndrones:", "\narena: {margin: 0}\ndrones:"), "m.yaml");
+  EXPECT_EQ(margin_only.arena.min, Vec3(-100, -100, 0));
+  EXPECT_DOUBLE_EQ(margin_only.arena.margin, 0.0);
+}
+
+TEST(Arena, OneCheckNamesTheAxisThePointAndTheFace) {
+  ArenaSettings a;
+  a.min = Vec3(-3.5, -3.5, 0);
+  a.max = Vec3(3.5, 3.5, 3);
+  char why[128];
+  EXPECT_TRUE(insideArena(a, Vec3(0, 0, 1), a.margin, why, sizeof why));
+  EXPECT_STREQ(why, "");
+  EXPECT_TRUE(insideArena(a, Vec3(3.2, -3.2, 0.3), a.margin, why, sizeof why));  // faces count
+  EXPECT_FALSE(insideArena(a, Vec3(-2, -2, -50), a.margin, why, sizeof why));
+  EXPECT_STREQ(why, "z = -50 below the arena floor 0.3 (arena.min z 0 + margin 0.3)");
+  EXPECT_FALSE(insideArena(a, Vec3(99, 99, 99), a.margin, why, sizeof why));
+  EXPECT_STREQ(why, "x = 99 beyond arena max x 3.2 (arena.max x 3.5 - margin 0.3)");
+  EXPECT_FALSE(insideArena(a, Vec3(0, -3.4, 1), a.margin, why, sizeof why));
+  EXPECT_STREQ(why, "y = -3.4 beyond arena min y -3.2 (arena.min y -3.5 + margin 0.3)");
+  EXPECT_FALSE(insideArena(a, Vec3(0, 0, 2.8), a.margin, why, sizeof why));
+  EXPECT_STREQ(why, "z = 2.8 above the arena ceiling 2.7 (arena.max z 3 - margin 0.3)");
+  // The walls themselves (margin 0, as for states): no margin in the text.
+  EXPECT_TRUE(insideArena(a, Vec3(0, 0, 0.1), 0.0, why, sizeof why));
+  EXPECT_FALSE(insideArena(a, Vec3(0, 0, -0.25), 0.0, why, sizeof why));
+  EXPECT_STREQ(why, "z = -0.25 below the arena floor 0");
+  EXPECT_FALSE(insideArena(a, Vec3(0, std::nan(""), 1), 0.0, why, sizeof why));  // NaN: outside
+  // A map's volume that is tighter owns its faces; the rest stay the arena's.
+  a.intersect(Vec3(-8, -1, -0.3), Vec3(2, 12, 2.8), "map volume");
+  EXPECT_EQ(a.min, Vec3(-3.5, -1, 0));
+  EXPECT_EQ(a.max, Vec3(2, 3.5, 2.8));
+  EXPECT_FALSE(insideArena(a, Vec3(1.9, 0, 1), a.margin, why, sizeof why));
+  EXPECT_STREQ(why, "x = 1.9 beyond map volume max x 1.7 (map volume max x 2 - margin 0.3)");
+  EXPECT_FALSE(insideArena(a, Vec3(0, 0, 0.2), a.margin, why, sizeof why));
+  EXPECT_STREQ(why, "z = 0.2 below the arena floor 0.3 (arena.min z 0 + margin 0.3)");
+  // A short buffer is cut, not overrun.
+  char tiny[8];
+  EXPECT_FALSE(insideArena(a, Vec3(0, 0, -5), a.margin, tiny, sizeof tiny));
+  EXPECT_STREQ(tiny, "z = -5 ");
 }
 
 TEST(Cli, BadScenarioExitsNonZeroAndWritesNothing) {

@@ -8,12 +8,14 @@ namespace fleetmpc {
 FleetController::FleetController(const std::vector<DroneSpec>& drones,
                                  const std::vector<ObstacleSpec>& obstacles,
                                  const PairAvoidanceSettings& pairs, const SolverSettings& settings,
-                                 std::vector<DroneCostFactory> drone_costs)
+                                 std::vector<DroneCostFactory> drone_costs,
+                                 std::optional<ArenaSettings> arena)
     : specs_(drones),
       obstacles_(obstacles),
       pair_settings_(pairs),
       settings_(settings),
-      drone_costs_(std::move(drone_costs)) {
+      drone_costs_(std::move(drone_costs)),
+      arena_(std::move(arena)) {
   settings_.validate();
   pair_settings_.sigmoid.validate();
   for (std::size_t i = 0; i < specs_.size(); ++i) {
@@ -110,6 +112,10 @@ void FleetController::build() {
     problem_->addCost(tracking);
     if (!saturated_[i]) {
       problem_->addCost(std::make_shared<InputBoundCost>(b.u_offset, d.umin, d.umax, d.bounds));
+    }
+    if (arena_) {
+      problem_->addCost(std::make_shared<BoxWallCost>(b.x_offset, arena_->innerMin(),
+                                                      arena_->innerMax(), arena_->wall_weight));
     }
     for (std::size_t j = 0; j < obstacles_.size(); ++j) {
       problem_->addCost(SigmoidAvoidanceCost::betweenStates(

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <set>
 #include <sstream>
@@ -304,7 +305,70 @@ DroneSpec readDrone(const Reader& rd, const YAML::Node& n, const std::string& p)
   return d;
 }
 
+ArenaSettings readArena(const Reader& rd, const YAML::Node& n) {
+  rd.keys(n, "arena", {"min", "max", "margin", "wall_weight"}, {});
+  ArenaSettings a;
+  if (n["min"]) a.min = rd.fixed<3>(n["min"], "arena.min");
+  if (n["max"]) a.max = rd.fixed<3>(n["max"], "arena.max");
+  if (n["margin"]) a.margin = rd.nonNegative(n["margin"], "arena.margin");
+  if (n["wall_weight"]) a.wall_weight = rd.positive(n["wall_weight"], "arena.wall_weight");
+  return a;
+}
+
+std::string shortNumber(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", v);
+  return buf;
+}
+
 }  // namespace
+
+void ArenaSettings::intersect(const Vec3& lo, const Vec3& hi, const std::string& owner) {
+  for (int a = 0; a < 3; ++a) {
+    if (lo[a] > min[a]) {
+      min[a] = lo[a];
+      face_owner[a] = owner;
+    }
+    if (hi[a] < max[a]) {
+      max[a] = hi[a];
+      face_owner[3 + a] = owner;
+    }
+  }
+}
+
+bool insideArena(const ArenaSettings& arena, const Vec3& p, double margin, char* why,
+                 std::size_t why_size) {
+  static const char* const kAxis[3] = {"x", "y", "z"};
+  for (int a = 0; a < 3; ++a) {
+    for (int side = 0; side < 2; ++side) {
+      const double wall = side == 0 ? arena.min[a] : arena.max[a];
+      const double limit = side == 0 ? wall + margin : wall - margin;
+      const bool out = side == 0 ? !(p[a] >= limit) : !(p[a] <= limit);
+      if (!out) continue;
+      const char* owner = arena.face_owner[side * 3 + a].c_str();
+      char face[64];
+      if (a == 2) {
+        std::snprintf(face, sizeof face, "%s the %s %s", side == 0 ? "below" : "above", owner,
+                      side == 0 ? "floor" : "ceiling");
+      } else {
+        std::snprintf(face, sizeof face, "beyond %s %s %s", owner, side == 0 ? "min" : "max",
+                      kAxis[a]);
+      }
+      if (margin > 0.0) {
+        // "arena.min z" names the key; a map's volume is one list, "map volume min z".
+        const char* sep = std::strcmp(owner, "arena") == 0 ? "." : " ";
+        std::snprintf(why, why_size, "%s = %g %s %g (%s%s%s %s %g %c margin %g)", kAxis[a], p[a],
+                      face, limit, owner, sep, side == 0 ? "min" : "max", kAxis[a], wall,
+                      side == 0 ? '+' : '-', margin);
+      } else {
+        std::snprintf(why, why_size, "%s = %g %s %g", kAxis[a], p[a], face, limit);
+      }
+      return false;
+    }
+  }
+  if (why_size > 0) why[0] = '\0';
+  return true;
+}
 
 const Vec6& DroneSpec::targetAt(double t) const {
   std::size_t k = 0;
@@ -355,6 +419,48 @@ void Scenario::validate() {
       }
     }
   }
+  // The arena: a box with room inside its margin, and every start and target in that room.
+  static const char* const kAxis[3] = {"x", "y", "z"};
+  for (int a = 0; a < 3; ++a) {
+    const std::string axis = kAxis[a];
+    if (!(std::isfinite(arena.min[a]) && std::isfinite(arena.max[a]))) {
+      throw ConfigError(src + ": arena: min and max must be finite, got " + axis + " in [" +
+                        shortNumber(arena.min[a]) + ", " + shortNumber(arena.max[a]) + "]");
+    }
+    if (!(arena.min[a] < arena.max[a])) {
+      const bool mapped = arena.face_owner[a] != "arena" || arena.face_owner[3 + a] != "arena";
+      throw ConfigError(src + ": arena.min[" + std::to_string(a) + "]: must be below arena.max[" +
+                        std::to_string(a) + "] (" + shortNumber(arena.max[a]) + "), got " +
+                        shortNumber(arena.min[a]) +
+                        (mapped ? " (the arena intersected with the map volume)" : ""));
+    }
+  }
+  if (!(std::isfinite(arena.margin) && arena.margin >= 0.0)) {
+    throw ConfigError(src + ": arena.margin: must be >= 0, got " + shortNumber(arena.margin));
+  }
+  for (int a = 0; a < 3; ++a) {
+    if (!(2.0 * arena.margin < arena.max[a] - arena.min[a])) {
+      throw ConfigError(src + ": arena.margin: must be below half the arena's extent in " +
+                        kAxis[a] + " (" + shortNumber(0.5 * (arena.max[a] - arena.min[a])) +
+                        "), got " + shortNumber(arena.margin));
+    }
+  }
+  if (!(std::isfinite(arena.wall_weight) && arena.wall_weight > 0.0)) {
+    throw ConfigError(src + ": arena.wall_weight: must be > 0, got " +
+                      shortNumber(arena.wall_weight));
+  }
+  char why[160];
+  for (std::size_t i = 0; i < drones.size(); ++i) {
+    const std::string dp = "drones[" + std::to_string(i) + "]";
+    if (!insideArena(arena, drones[i].initial_state.head<3>(), arena.margin, why, sizeof why))
+      throw ConfigError(src + ": " + dp + ".initial_state: " + why);
+    for (std::size_t k = 0; k < drones[i].targets.size(); ++k) {
+      if (!insideArena(arena, drones[i].targets[k].state.head<3>(), arena.margin, why,
+                       sizeof why)) {
+        throw ConfigError(src + ": " + dp + ".targets[" + std::to_string(k) + "]: " + why);
+      }
+    }
+  }
   const double ratio = solver.sampling_period / plant.step;
   if (std::abs(ratio - std::round(ratio)) > 1e-9 * ratio || ratio < 1.0) {
     throw ConfigError(src + ": plant.step: must divide solver.sampling_period (" +
@@ -378,7 +484,7 @@ Scenario parseScenario(const std::string& yaml_text, const std::string& source) 
   // "service" (DDS settings) and "map" belong to the layers above and are read there.
   rd.keys(root, "",
           {"name", "duration", "solver", "drones", "obstacles", "pair_avoidance", "plant",
-           "service", "map"},
+           "arena", "service", "map"},
           {"name", "duration", "drones"});
   Scenario sc;
   sc.source = source;
@@ -436,6 +542,7 @@ Scenario parseScenario(const std::string& yaml_text, const std::string& source) 
     if (pl["seed"]) sc.plant.seed = static_cast<unsigned>(rd.atLeast(pl["seed"], "plant.seed", 0));
     if (pl["step"]) sc.plant.step = rd.positive(pl["step"], "plant.step");
   }
+  if (root["arena"]) sc.arena = readArena(rd, root["arena"]);
   sc.validate();
   return sc;
 }

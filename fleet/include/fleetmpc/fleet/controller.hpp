@@ -1,6 +1,7 @@
 #pragma once
 #include <functional>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "fleetmpc/core/cmscgmres.hpp"
@@ -38,9 +39,12 @@ struct ControlOutput {
 /// other drones' warm start.
 class FleetController {
  public:
+  /// arena: when set, every drone gets a BoxWallCost keeping its plan inside the arena shrunk by
+  /// the margin (runs and the service pass the scenario's, which always has at least the floor).
   FleetController(const std::vector<DroneSpec>& drones, const std::vector<ObstacleSpec>& obstacles,
                   const PairAvoidanceSettings& pairs, const SolverSettings& settings,
-                  std::vector<DroneCostFactory> drone_costs = {});
+                  std::vector<DroneCostFactory> drone_costs = {},
+                  std::optional<ArenaSettings> arena = std::nullopt);
 
   int droneCount() const { return static_cast<int>(specs_.size()); }
   const DroneSpec& drone(int index) const { return specs_.at(index); }
@@ -66,6 +70,7 @@ class FleetController {
   const OptimalControlProblem& problem() const { return *problem_; }
   const PairSet& pairSet() const { return *pair_set_; }
   const PairAvoidanceSettings& pairSettings() const { return pair_settings_; }
+  const std::optional<ArenaSettings>& arena() const { return arena_; }
   /// Predicted position of drone i at stage k of the horizon.
   Vec3 predictedPosition(int drone, int stage) const;
 
@@ -79,6 +84,7 @@ class FleetController {
   PairAvoidanceSettings pair_settings_;
   SolverSettings settings_;
   std::vector<DroneCostFactory> drone_costs_;
+  std::optional<ArenaSettings> arena_;
 
   std::unique_ptr<OptimalControlProblem> problem_;
   std::vector<int> drone_blocks_, obstacle_blocks_;

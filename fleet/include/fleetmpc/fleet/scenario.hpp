@@ -1,4 +1,6 @@
 #pragma once
+#include <array>
+#include <cstddef>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -67,6 +69,38 @@ struct PlantSettings {
   double step = 1e-3;  ///< RK4 integration step [s], > 0, divides the period
 };
 
+/// The flight volume, scenario key `arena:` (README, scenario files). Without the key the arena is
+/// the floor alone: min z = 0, the other five faces at the state limits' +-100 m / 100 m. With a
+/// map, the layer that knows maps (src/) intersects it with the map's volume. Targets must lie
+/// inside the box shrunk by the margin, and every drone's plan is kept there by a BoxWallCost.
+struct ArenaSettings {
+  Vec3 min = Vec3(-100.0, -100.0, 0.0);  ///< [m] finite, < max per axis; min z is the floor
+  Vec3 max = Vec3(100.0, 100.0, 100.0);  ///< [m] finite
+  /// [m] How far inside the walls targets must be and plans are kept, >= 0; below half the
+  /// box's extent on every axis.
+  double margin = 0.3;
+  /// Weight w of the wall term (BoxWallCost), > 0. 1000: a plan 0.1 m past the shrunk box meets a
+  /// slope w k = 100, ten times the pair sigmoid's largest (b a d / 2 = 9 at the paper's a = 6,
+  /// b = 3, d = 1) and the map sigmoid's at b = 30, a = 20, d = 0.3 (90); README, arena.
+  double wall_weight = 1000.0;
+  /// Who set each face, for messages ("arena", or "map volume" where a map's volume is tighter):
+  /// index axis for the min faces, 3 + axis for the max faces.
+  std::array<std::string, 6> face_owner{"arena", "arena", "arena", "arena", "arena", "arena"};
+  Vec3 innerMin() const { return min + Vec3::Constant(margin); }
+  Vec3 innerMax() const { return max - Vec3::Constant(margin); }
+  /// Shrinks the box to its intersection with [lo, hi]; the faces that move are owned by `owner`.
+  /// The result may be empty (min >= max): validate() reports it.
+  void intersect(const Vec3& lo, const Vec3& hi, const std::string& owner);
+};
+
+/// The one point-in-arena check (the loader's validation and the service's targets and states):
+/// true when p lies in the arena shrunk by `margin` (faces included; 0: the walls themselves).
+/// Otherwise false, with the first face crossed described in `why` (no allocation), e.g.
+/// "z = -0.5 below the arena floor 0.3 (arena.min z 0 + margin 0.3)",
+/// "x = 99 beyond arena max x 3.2 (arena.max x 3.5 - margin 0.3)". A NaN coordinate is outside.
+bool insideArena(const ArenaSettings& arena, const Vec3& p, double margin, char* why,
+                 std::size_t why_size);
+
 /// A closed-loop scenario: what `fleetmpc run` executes.
 struct Scenario {
   std::string name;
@@ -77,10 +111,12 @@ struct Scenario {
   std::vector<ObstacleSpec> obstacles;
   PairAvoidanceSettings pair_avoidance;
   PlantSettings plant;
+  ArenaSettings arena;
   /// Things that are allowed but probably not meant (drones starting inside each other's
   /// keep-out distance): printed by the runner and written to summary.json.
   std::vector<std::string> warnings;
-  /// Throws ConfigError naming the field and value on inconsistent content; refreshes warnings.
+  /// Throws ConfigError naming the field and value on inconsistent content (also an initial
+  /// state or a target outside the arena shrunk by its margin); refreshes warnings.
   void validate();
 };
 

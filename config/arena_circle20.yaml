@@ -6,6 +6,7 @@ duration: 40
 solver: {horizon: 1.0, stages: 10, fd_step: 0.001, kmax: 6, zeta: 10.0, sampling_period: 0.1}
 pair_avoidance: {a: 3, b: 30, d: 1, lateral_bias: 2, approach_distance: 1.5,
                  pruning: true, pruning_slack: 0.5}
+arena: {min: [-9.490567, -9.490567, 0], max: [9.490567, 9.490567, 3]}
 drones:
   - id: 0
     initial_state: [7.990567, 0, 1.5, 0, 0, 0]

@@ -6,6 +6,7 @@ duration: 80
 solver: {horizon: 1.0, stages: 10, fd_step: 0.001, kmax: 6, zeta: 10.0, sampling_period: 0.1}
 pair_avoidance: {a: 3, b: 30, d: 1, lateral_bias: 2, approach_distance: 1.5,
                  pruning: true, pruning_slack: 0.5}
+arena: {min: [-10, -5, 0], max: [10, 5, 3]}
 drones:
   - id: 0
     initial_state: [-8.75, -4, 1.5, 0, 0, 0]

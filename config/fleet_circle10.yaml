@@ -10,6 +10,7 @@ solver:
   zeta: 10.0
   sampling_period: 0.1
 pair_avoidance: {a: 3.0, b: 30.0, d: 1.0}
+arena: {min: [-6.5, -6.5, 0], max: [6.5, 6.5, 3]}   # walls 1.5 m beyond the circle
 drones:
   - id: 0
     initial_state: [5.0, 0.0, 1, 0, 0, 0]

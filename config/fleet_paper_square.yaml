@@ -11,6 +11,7 @@ solver:
   zeta: 10.0           # continuation parameter (alpha in the paper)
   sampling_period: 0.1 # control period dt [s]
   max_correctors: 2    # Newton correctors after a step (not in the paper; see README)
+arena: {min: [-3, -3, 0], max: [3, 3, 3]}   # walls 2 m beyond the square
 drones:
   - id: 0
     model: {a_z: 0.0, b_z: 1.0, a_psi: 0.0, b_psi: 1.6, a_f: -0.5092, b_f: 1.458, a_s: -0.5092, b_s: 1.458}

@@ -14,6 +14,7 @@ solver:
 # d = d_des [m]; right-hand-rule bias and carrot as config/arena_swap4.yaml (the symmetric
 # crossing deadlocks without a bias; DDS timing breaks the symmetry differently every run).
 pair_avoidance: {a: 3.0, b: 30.0, d: 1.0, lateral_bias: 2, approach_distance: 1.5}
+arena: {min: [-3.5, -3.5, 0], max: [3.5, 3.5, 3]}   # the lab: walls 1.5 m beyond the corners
 drones:
   - id: 1
     initial_state: [-2, -2, 1, 0, 0, 0]

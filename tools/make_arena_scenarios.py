@@ -34,6 +34,10 @@ APPROACH = 1.5
 # Neighbours on the circles start this many keep-out distances apart (the issue asks >= 1.5): at
 # 2.5 the a = 3 sigmoid of parked neighbours pushes a drone off its target by < 1 mm.
 SPACING = 2.5
+# The arena (`arena:` key): floor at 0, ceiling at CEILING; around a circle of radius r the walls
+# stand at +-(r + ARENA_CLEARANCE) (circleScenario() in fleet/src/arena.cpp: the same rule).
+CEILING = 3.0
+ARENA_CLEARANCE = 1.5
 
 
 def circle_radius(m, keep_out=KEEP_OUT):
@@ -45,6 +49,16 @@ def circle_radius(m, keep_out=KEEP_OUT):
 def fmt(v):
     s = f"{v:.6f}".rstrip("0").rstrip(".")
     return "0" if s in ("-0", "") else s
+
+
+def arena(xy_min, xy_max):
+    return (f"arena: {{min: [{fmt(xy_min[0])}, {fmt(xy_min[1])}, 0], "
+            f"max: [{fmt(xy_max[0])}, {fmt(xy_max[1])}, {fmt(CEILING)}]}}\n")
+
+
+def circle_arena(r):
+    w = r + ARENA_CLEARANCE
+    return arena((-w, -w), (w, w))
 
 
 def drone_block(i, start, targets):
@@ -88,12 +102,14 @@ def main():
     for (x, y) in corners:
         swap.append(((x, y, ALTITUDE), [(0.0, (-x, -y, ALTITUDE))]))
     write("arena_swap4", "Four drones at the corners of a 4 m square swap diagonally through the centre.\n"
-          "Exactly symmetric: pure repulsion would stall them in the middle.", 25.0, swap)
+          "Exactly symmetric: pure repulsion would stall them in the middle.", 25.0, swap,
+          extra=arena((-3.5, -3.5), (3.5, 3.5)))
 
     for m, duration in ((8, 30.0), (20, 40.0), (50, 60.0)):
         r, drones = circle(m)
         write(f"arena_circle{m}", f"{m} drones evenly on a circle of radius {r:.3f} m (neighbours {SPACING} d_des apart),\n"
-              "each fly to the antipodal point through the crowded centre.", duration, drones)
+              "each fly to the antipodal point through the crowded centre.", duration, drones,
+              extra=circle_arena(r))
 
     # Smart factory: a 20 m x 10 m hall, stations along the south (y = -4) and north (y = +4)
     # walls every 2.5 m; 16 drones shuttle between them over four phases, each phase a fixed
@@ -125,7 +141,8 @@ def main():
         goals = [d[1][p][1] for d in drones]
         assert len(set(goals)) == len(goals), f"phase {p}: two drones share a station"
     write("arena_factory16", "16 drones shuttle between 16 stations along the walls of a 20 m x 10 m hall\n"
-          "over four phases (a smart-factory run); paths cross in the aisle.", 80.0, drones)
+          "over four phases (a smart-factory run); paths cross in the aisle.", 80.0, drones,
+          extra=arena((-10.0, -5.0), (10.0, 5.0)))  # the hall's walls
 
     # The factory among shelves (mapping issue): config/maps/factory_shelves.yaml's hall, three
     # rows of shelves along x (2.0 .. 16.9 m) with aisles at y = 3.5 and 6.5 (2.2 m wide). Ten

@@ -22,6 +22,11 @@ Scenario circleScenario(int m, const Scenario& base) {
   const DroneSpec& model = base.drones.front();
   const double altitude = model.initial_state[2];
   const double r = circleRadius(m, base.pair_avoidance.sigmoid.d);
+  const double wall = r + kCircleArenaClearance;
+  for (int a = 0; a < 2; ++a) {
+    sc.arena.min[a] = -wall;
+    sc.arena.max[a] = wall;
+  }
   sc.drones.clear();
   for (int i = 0; i < m; ++i) {
     DroneSpec d = model;

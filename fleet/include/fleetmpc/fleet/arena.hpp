@@ -13,8 +13,13 @@ constexpr double kCircleSpacing = 2.5;
 /// writes config/arena_circle*.yaml with the same rule).
 double circleRadius(int m, double keep_out);
 
+/// Clearance of the circles' arena walls [m]: at +-(radius + this) in x and y.
+constexpr double kCircleArenaClearance = 1.5;
+
 /// m drones evenly on a circle at the base's first drone's altitude, each flying to the antipodal
-/// point; everything else (solver, pair avoidance, weights, bounds, model, duration) from `base`.
+/// point; everything else (solver, pair avoidance, weights, bounds, model, duration, the arena's
+/// floor, ceiling, margin and weight) from `base`. The arena's x and y walls stand at
+/// +-(radius + kCircleArenaClearance) (tools/make_arena_scenarios.py: the same rule).
 Scenario circleScenario(int m, const Scenario& base);
 
 }  // namespace fleetmpc

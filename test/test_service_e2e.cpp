@@ -8,6 +8,7 @@
 
 #include <fcntl.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -335,6 +336,74 @@ TEST_F(ServiceE2E, TargetForUnknownDroneIsAStatusEntry) {
   EXPECT_EQ(target.wait(20), 0) << target.log();
   // Still controlling drone 0.
   EXPECT_TRUE(peer.waitForStatus([](const auto& st) { return entryFor(st, 0) != nullptr; }, 5));
+  EXPECT_EQ(sim.wait(0.1), -1) << "sim died";
+  EXPECT_EQ(serve.stop(), 0) << serve.log();
+}
+
+// Given serve + sim on config/fleet_swap4.yaml (arena x, y in [-3.5, 3.5], z in [0, 3], margin
+// 0.3), when targets under the floor and beyond a wall arrive for drone 1 (the safety issue's
+// (-2, -2, -50) and (99, 99, 99)), then the status carries target_rejected events naming the floor
+// and the arena face, drone 1 keeps its previous reference (where it joined) and stays above
+// z = 0.5. (`target`'s exit code is not asserted: it is about to report rejections itself.)
+TEST_F(ServiceE2E, TargetsOutsideTheArenaAreRejected) {
+  const std::string domain = "90";
+  const std::string fleet = kConfig + "/fleet_swap4.yaml";
+  Process& serve =
+      start("serve", {"serve", "--config", fleet, "--domain", domain, "--duration", "40"});
+  Process& sim = start("sim", {"sim", "--config", fleet, "--domain", domain, "--duration", "40"});
+  Peer peer(90);
+  Vec3 ref0 = Vec3::Constant(std::numeric_limits<double>::quiet_NaN());
+  ASSERT_TRUE(peer.waitForStatus(
+      [&](const auto& st) {
+        const fleetmpc_msg_DroneStatusEntry* e = entryFor(st, 1);
+        if (st.drones._length != 4 || !e) return false;
+        ref0 = Vec3(e->ref[0], e->ref[1], e->ref[2]);  // where it joined, (-2, -2, 1)
+        return true;
+      },
+      15));
+  EXPECT_LT((ref0 - Vec3(-2, -2, 1)).norm(), 0.05);
+  auto rejected = [](const fleetmpc_msg_FleetStatus& st, const std::string& needle) {
+    for (uint32_t i = 0; i < st.events._length; ++i) {
+      const auto& e = st.events._buffer[i];
+      if (std::string(e.code) == "target_rejected" && e.drone_id == 1 &&
+          std::string(e.text).find(needle) != std::string::npos) {
+        return true;
+      }
+    }
+    return false;
+  };
+  start("target_floor", {"target", "--drone", "1", "--pos", "-2,-2,-50", "--domain", domain});
+  EXPECT_TRUE(peer.waitForStatus(
+      [&](const auto& st) {
+        return rejected(st, "z = -50 below the arena floor 0.3 (arena.min z 0 + margin 0.3)");
+      },
+      15));
+  start("target_far", {"target", "--drone", "1", "--pos", "99,99,99", "--domain", domain});
+  EXPECT_TRUE(peer.waitForStatus(
+      [&](const auto& st) {
+        return rejected(st, "x = 99 beyond arena max x 3.2 (arena.max x 3.5 - margin 0.3)");
+      },
+      15));
+  // For 3 s: the reference is still where drone 1 joined, and it flies well above the floor.
+  const int64_t end = monotonicNs() + 3'000'000'000LL;
+  int statuses = 0;
+  double min_z = std::numeric_limits<double>::infinity(), max_ref_error = 0.0;
+  while (monotonicNs() < end) {
+    peer.waitForStatus(
+        [&](const auto& st) {
+          const fleetmpc_msg_DroneStatusEntry* e = entryFor(st, 1);
+          if (!e) return false;
+          ++statuses;
+          min_z = std::min(min_z, e->state[2]);
+          max_ref_error = std::max(
+              max_ref_error, (Vec3(e->ref[0], e->ref[1], e->ref[2]) - ref0).norm());
+          return true;
+        },
+        0.5);
+  }
+  EXPECT_GT(statuses, 10);
+  EXPECT_LT(max_ref_error, 1e-9) << "the rejected targets replaced the reference";
+  EXPECT_GT(min_z, 0.5);
   EXPECT_EQ(sim.wait(0.1), -1) << "sim died";
   EXPECT_EQ(serve.stop(), 0) << serve.log();
 }

@@ -40,7 +40,7 @@ void DynamicFleet::rebuild(const std::vector<int>& spec_indices, int obstacle_sl
   }
   controller_.reset();  // the old one's memory first
   controller_ = std::make_unique<FleetController>(drones, obstacles, scenario_.pair_avoidance,
-                                                  scenario_.solver, drone_costs_);
+                                                  scenario_.solver, drone_costs_, scenario_.arena);
   members_ = spec_indices;
   members_.reserve(scenario_.drones.size());
   obstacle_slots_ = obstacle_slots;

@@ -41,6 +41,7 @@ struct DroneSlot {
   int64_t received_ns = 0;  // monotonic
   SequenceFilter state_filter, target_filter;
   uint32_t rejected = 0;
+  bool outside_arena = false;  // its last state was outside the arena (events on the changes)
   Vec6 target = Vec6::Zero();
   bool has_target = false;
   std::array<PendingTarget, kMaxMissionSteps> pending{};
@@ -205,6 +206,14 @@ void FleetManager::acceptState(DroneSlot& slot, const fleetmpc_msg_DroneState& s
     std::snprintf(why, sizeof why, "joined at (%.2f, %.2f, %.2f)", s.x, s.y, s.z);
     event(slot.id, "join", why);
   }
+  // Outside the walls (not shrunk by the margin) the drone stays controlled (its wall term pulls
+  // it back); one event when it leaves the box and one when it is back, not one per sample.
+  const bool inside = insideArena(cfg_.scenario.arena, slot.state.head<3>(), 0.0, why, sizeof why);
+  if (inside == slot.outside_arena) {
+    slot.outside_arena = !inside;
+    event(slot.id, inside ? "inside_arena" : "outside_arena",
+          inside ? "back inside the arena" : why);
+  }
 }
 
 void FleetManager::takeStates() {
@@ -305,6 +314,13 @@ void FleetManager::takeTargets() {
         continue;
       }
       if (!validTarget(s, cfg_.service.limits, why, sizeof why)) {
+        ++slot->rejected;
+        event(slot->id, "target_rejected", why);
+        continue;
+      }
+      // Targets lie inside the (effective) arena shrunk by its margin; the previous one is kept.
+      const ArenaSettings& arena = cfg_.scenario.arena;
+      if (!insideArena(arena, Vec3(s.x, s.y, s.z), arena.margin, why, sizeof why)) {
         ++slot->rejected;
         event(slot->id, "target_rejected", why);
         continue;

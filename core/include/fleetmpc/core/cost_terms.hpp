@@ -213,7 +213,8 @@ class SigmoidAvoidanceCost final : public CostTerm {
 /// arena already shrunk by its margin). Zero inside; outside, per axis, w f(v) of the violation v
 /// (lo - p below, p - hi above) with f(v) = v^3 / (3 k) up to the knee v = k and
 /// v^2 - k v + k^2 / 3 beyond: C2 (value, slope w k and curvature 2 w continue at the knee, all
-/// zero at the wall), quadratic far out. State-only; inside it costs six compares.
+/// zero at the wall), quadratic far out. State-only; inside it costs six compares. The same
+/// penalty is the terminal cost: the plan's last state, which no stage cost sees, stays inside too.
 class BoxWallCost final : public CostTerm {
  public:
   /// lo <= hi per axis, finite; weight w > 0 and knee k > 0 [m], finite.
@@ -224,6 +225,11 @@ class BoxWallCost final : public CostTerm {
   double value(double t, ConstVecRef x, ConstVecRef u) const override;
   void addGradientKernel(double t, const double* x, const double* u, double* gx,
                          double* gu) const override;
+  bool hasTerminal() const override { return true; }
+  double terminalValue(double t, ConstVecRef x) const override { return value(t, x, Vec()); }
+  void addTerminalGradient(double t, ConstVecRef x, VecRef gx) const override {
+    addGradientKernel(t, x.data(), nullptr, gx.data(), nullptr);
+  }
   const Vec3& lower() const { return lo_; }
   const Vec3& upper() const { return hi_; }
   double weight() const { return w_; }

@@ -119,6 +119,7 @@ void addRunCommands(CLI::App& app, int& exit_code) {
     RunOptions opt;
     const std::optional<ScenarioMap> map = loadScenarioMap(a.scenario);
     if (map) {
+      restrictArenaToMap(*map, &sc);
       addMapToRun(*map, &opt);
       if (!a.quiet) {
         std::fprintf(stderr,
@@ -195,7 +196,10 @@ void addRunCommands(CLI::App& app, int& exit_code) {
       RunOptions opt;
       opt.updates = a.updates;
       if (!a.no_map) {
-        if (const auto map = loadScenarioMap(a.scenario)) addMapToRun(*map, &opt);
+        if (const auto map = loadScenarioMap(a.scenario)) {
+          restrictArenaToMap(*map, &sc);
+          addMapToRun(*map, &opt);
+        }
       }
       if (a.gmres_tolerance >= 0.0) sc.solver.gmres_tolerance = a.gmres_tolerance;
       if (a.kmax > 0) sc.solver.kmax = a.kmax;

@@ -159,6 +159,12 @@ int writeMapSlice(const ScenarioMap& m, const RunResult& run, const std::string&
   return cells;
 }
 
+void restrictArenaToMap(const ScenarioMap& map, Scenario* scenario) {
+  const Box3& volume = map.field->requestedVolume();
+  scenario->arena.intersect(volume.min, volume.max, "map volume");
+  scenario->validate();
+}
+
 void addMapToRun(const ScenarioMap& m, RunOptions* options) {
   const auto field = m.field;
   const auto map = m.map;

@@ -32,6 +32,12 @@ struct ScenarioMap {
 /// a bad map: MapError naming the map file.
 std::optional<ScenarioMap> loadScenarioMap(const std::string& scenario_path);
 
+/// The arena a run with this map flies in: the scenario's arena intersected with the map's volume
+/// (the distance field's requested volume; faces it tightens are named "map volume" in messages),
+/// and the scenario validated again in it. Throws ConfigError naming the drone, the point and the
+/// face when a start or a target lies outside (by the margin), or when the two do not overlap.
+void restrictArenaToMap(const ScenarioMap& map, Scenario* scenario);
+
 /// Adds the map term for every drone and the probes "min_map_distance_m" (the field, minimum over
 /// the 1 ms plant instants) and "inside_occupied" (the raw octree: plant instants inside an
 /// occupied voxel) to the run.

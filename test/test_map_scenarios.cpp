@@ -26,6 +26,7 @@ MapRun runWithMap(const std::string& name) {
   const std::string path = kConfig + "/" + name + ".yaml";
   MapRun r{loadScenario(path), *loadScenarioMap(path), {}};
   RunOptions opt;
+  restrictArenaToMap(r.map, &r.scenario);  // as `fleetmpc run` does
   addMapToRun(r.map, &opt);
   r.result = runScenario(r.scenario, opt);
   return r;
@@ -150,6 +151,48 @@ TEST(MapScenario, CliRunWritesTheMapMetricsToSummaryJson) {
   const std::string json((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   EXPECT_NE(json.find("\"min_map_distance_m\""), std::string::npos);
   EXPECT_NE(json.find("\"inside_occupied\": 0"), std::string::npos);
+}
+
+// The arena of a run with a map is the scenario's arena intersected with the map's volume; a start
+// or target outside that volume (by the margin) is an error naming the map's volume.
+TEST(MapScenario, ArenaIsIntersectedWithTheMapVolume) {
+  auto scenario = [](const std::string& volume, const std::string& arena) {
+    return writeTemp("arena_map.yaml",
+                     "name: t\nduration: 1\n" + arena + "map: {spec: " + kConfig +
+                         "/maps/paper_pillar.yaml, unknown: free, max_distance: 3.5, sigmoid: {a: "
+                         "3, b: 30, d: 0.9}, volume: " +
+                         volume +
+                         "}\ndrones: [{id: 0, initial_state: [0, -2, 1, 0, 0, 0], targets: [{t: "
+                         "0, state: [0.2, 2, 1, 0, 0, 0]}]}]\n");
+  };
+  auto expectError = [](const std::string& path, const std::string& needle) {
+    Scenario sc = loadScenario(path);  // the fleet layer alone knows no map: it loads
+    try {
+      restrictArenaToMap(*loadScenarioMap(path), &sc);
+      FAIL() << "accepted " << needle;
+    } catch (const ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << e.what();
+    }
+  };
+  expectError(scenario("[-1, -1.5, 0, 1, 3, 2.5]", ""),
+              "drones[0].initial_state: y = -2 beyond map volume min y -1.2 (map volume min y "
+              "-1.5 + margin 0.3)");
+  expectError(scenario("[-1, -3, 0, 1, 1.5, 2.5]", ""),
+              "drones[0].targets[0]: y = 2 beyond map volume max y 1.2 (map volume max y 1.5 - "
+              "margin 0.3)");
+  // The map's volume and the arena do not overlap in x.
+  expectError(scenario("[2, -3, 0, 3, 3, 2.5]", "arena: {min: [-1, -5, 0], max: [1, 5, 3]}\n"),
+              "arena.min[0]: must be below arena.max[0] (1), got 2 (the arena intersected with the "
+              "map volume)");
+  // Inside both: each face from the tighter of the two.
+  const std::string ok = scenario("[-1, -3, 0.5, 1, 3, 2.5]", "arena: {max: [0.8, 10, 3]}\n");
+  Scenario sc = loadScenario(ok);
+  restrictArenaToMap(*loadScenarioMap(ok), &sc);
+  EXPECT_EQ(sc.arena.min, Vec3(-1, -3, 0.5));
+  EXPECT_EQ(sc.arena.max, Vec3(0.8, 3, 2.5));
+  EXPECT_EQ(sc.arena.face_owner[0], "map volume");
+  EXPECT_EQ(sc.arena.face_owner[3], "arena");
+  EXPECT_EQ(sc.arena.face_owner[5], "map volume");
 }
 
 }  // namespace

@@ -151,6 +151,19 @@ TEST(ServiceConfig, AMapIsReadFromItsFileNeverIgnored) {
   }
   const auto& blocks = f.controller().problem().blocks();
   EXPECT_EQ(mapped, (std::vector<int>{blocks[0].x_offset, blocks[1].x_offset}));
+  // The manager's arena (its targets' check) is the floor arena cut to the map's volume, the hall
+  // of config/maps/factory_shelves.yaml, and each drone's wall term keeps it shrunk by the margin.
+  EXPECT_EQ(c.scenario.arena.min, Vec3(0, 0, 0));
+  EXPECT_EQ(c.scenario.arena.max, Vec3(20, 10, 3));
+  EXPECT_EQ(c.scenario.arena.face_owner[3], "map volume");
+  int walls = 0;
+  for (const CostTermPtr& t : f.controller().problem().costs()) {
+    if (const auto* w = dynamic_cast<const BoxWallCost*>(t.get())) {
+      ++walls;
+      EXPECT_LT((w->upper() - Vec3(19.7, 9.7, 2.7)).norm(), 1e-12);
+    }
+  }
+  EXPECT_EQ(walls, 2);
 }
 
 TEST(ServiceConfig, ScenarioErrorsStillReported) {

@@ -204,6 +204,7 @@ FleetConfig loadFleetConfig(const std::string& path) {
   out << without;
   FleetConfig c = parseFleetConfig(out.c_str(), path);
   if (const auto map = loadScenarioMap(path)) {
+    restrictArenaToMap(*map, &c.scenario);  // the manager's targets are checked in it too
     RunOptions opt;
     addMapToRun(*map, &opt);
     c.drone_costs = opt.drone_costs;

@@ -408,6 +408,61 @@ TEST_F(ServiceE2E, TargetsOutsideTheArenaAreRejected) {
   EXPECT_EQ(serve.stop(), 0) << serve.log();
 }
 
+// Given states written by hand for drone 0 of config/fleet_paper_square.yaml (arena z in [0, 3]),
+// when the drone goes under the floor for three samples and comes back, then the status carries
+// one outside_arena event naming the floor and then one inside_arena event, and the drone is
+// still controlled (it stays in the status, tracking) throughout.
+TEST_F(ServiceE2E, StatesOutsideTheArenaFlagTheDroneOnce) {
+  const std::string domain = "91";
+  Process& serve = start("serve", {"serve", "--config", kConfig + "/fleet_paper_square.yaml",
+                                   "--domain", domain, "--duration", "40"});
+  Peer peer(91);
+  Entity writer = makeStateEndpoint(peer.topics.participant, peer.topics.state, Role::kWriter);
+  ASSERT_TRUE(waitForMatch(writer, 1, 15));
+  ASSERT_TRUE(waitForMatch(peer.status_reader, 1, 15));
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // the manager's reader matched
+  uint64_t seq = 0;
+  auto write = [&](double z) {
+    fleetmpc_msg_DroneState s{};
+    s.drone_id = 0;
+    s.seq = ++seq;
+    s.stamp_ns = wallNs();
+    s.x = -1;
+    s.y = 1;
+    s.z = z;
+    ASSERT_GE(dds_write(writer, &s), 0);
+  };
+  write(1.0);
+  ASSERT_TRUE(peer.waitForStatus([](const auto& st) { return entryFor(st, 0) != nullptr; }, 10));
+  int outside = 0, inside = 0, tracking = 0;
+  std::string text;
+  auto count = [&](const fleetmpc_msg_FleetStatus& st) {
+    for (uint32_t i = 0; i < st.events._length; ++i) {
+      const auto& e = st.events._buffer[i];
+      if (e.drone_id != 0) continue;
+      if (std::string(e.code) == "outside_arena") {
+        ++outside;
+        text = e.text;
+      }
+      inside += std::string(e.code) == "inside_arena";
+    }
+    const auto* e = entryFor(st, 0);
+    tracking += e && e->mode == fleetmpc_msg_MODE_TRACKING;
+  };
+  for (double z : {-0.2, -0.3, -0.25}) {  // spaced: the reader keeps the last sample per drone
+    write(z);
+    peer.waitForStatus([&](const auto& st) { return count(st), false; }, 0.15);
+  }
+  write(1.0);
+  EXPECT_TRUE(peer.waitForStatus([&](const auto& st) { return count(st), inside > 0; }, 10));
+  peer.waitForStatus([&](const auto& st) { return count(st), false; }, 0.3);
+  EXPECT_EQ(outside, 1);
+  EXPECT_EQ(inside, 1);
+  EXPECT_EQ(text, "z = -0.2 below the arena floor 0");
+  EXPECT_GT(tracking, 3);
+  EXPECT_EQ(serve.stop(), 0) << serve.log();
+}
+
 // Given states written by hand, when one has a sequence number older than the last, then it is
 // discarded and counted; a NaN state is rejected with a status event.
 TEST_F(ServiceE2E, OldSequenceDiscardedAndNaNRejected) {

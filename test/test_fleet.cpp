@@ -1,6 +1,9 @@
 // The fleet: pair terms, pruning, resizing, symmetric deadlock, arena scenarios, bad fleet input.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <functional>
 #include <random>
 
@@ -446,6 +449,78 @@ TEST(Fleet, ExtraDroneCostsAndProbesPlugIntoTheRun) {
   const std::string json = summaryJson(b);
   EXPECT_NE(json.find("\"min_point_distance_m\""), std::string::npos);
   EXPECT_NE(json.find("\"samples_below_0_9_m\": 0"), std::string::npos) << json;
+}
+
+}  // namespace
+}  // namespace fleetmpc
+
+namespace fleetmpc {
+namespace {
+
+// How far the point lies outside the box [lo, hi] (0 inside): the largest excess over the axes.
+double excess(const Vec3& p, const Vec3& lo, const Vec3& hi) {
+  return std::max(0.0, std::max((lo - p).maxCoeff(), (p - hi).maxCoeff()));
+}
+
+struct WallFlight {
+  double plan_excess = 0.0;    ///< past the shrunk box, over every update's plan (all stages)
+  double flight_excess = 0.0;  ///< past the shrunk box, over every 1 ms plant instant
+  std::vector<double> max_x;   ///< per drone, over the plant instants
+  int failed_updates = 0;
+};
+
+// config/arena_walls.yaml in closed loop on the embedded plant, the plans read at every update.
+WallFlight flyWalls(double wall_weight) {
+  Scenario sc = loadScenario(kConfig + "/arena_walls.yaml");
+  sc.arena.wall_weight = wall_weight;
+  FleetController c(sc.drones, {}, sc.pair_avoidance, sc.solver, {}, sc.arena);
+  std::vector<SimulatedDrone> plants;
+  for (const DroneSpec& d : sc.drones) plants.emplace_back(d.model, 0.0, 0.0, d.initial_state);
+  const Vec3 lo = sc.arena.innerMin(), hi = sc.arena.innerMax();
+  const int m = static_cast<int>(sc.drones.size());
+  WallFlight f;
+  f.max_x.assign(m, -1e9);
+  const double dt = sc.solver.sampling_period;
+  const int steps = static_cast<int>(std::lround(dt / sc.plant.step));
+  std::vector<Vec6> x(m);
+  for (int k = 0; k * dt < sc.duration - 1e-9; ++k) {
+    for (int i = 0; i < m; ++i) x[i] = plants[i].state();
+    const ControlOutput& out = c.update(k * dt, x, {});
+    f.failed_updates += out.hover_failsafe;
+    for (int i = 0; i < m; ++i) {
+      for (int stage = 0; stage <= sc.solver.stages; ++stage) {
+        const double e = excess(c.predictedPosition(i, stage), lo, hi);
+        f.plan_excess = std::max(f.plan_excess, e);
+      }
+    }
+    for (int s = 0; s < steps; ++s) {
+      for (int i = 0; i < m; ++i) {
+        plants[i].step(out.commands[i], sc.plant.step);
+        f.flight_excess = std::max(f.flight_excess, excess(plants[i].position(), lo, hi));
+        f.max_x[i] = std::max(f.max_x[i], plants[i].position()[0]);
+      }
+    }
+  }
+  return f;
+}
+
+// Given drone 0 pushed towards the +x wall by drone 1's pair sigmoid and drone 4 stepping 5.3 m to
+// the shrunk +x wall (config/arena_walls.yaml), when flown with the wall term at the default
+// weight, then every plan stays within 5 cm of the box shrunk by the margin (measured 4.3 cm, the
+// last stage of drone 4's approach) and the flight within 3 cm (measured 2.0 cm), so 0.25 m inside
+// the walls; with the wall term all but off, drone 0 is pushed past the wall (3.09 m) and drone 4
+// overshoots its target by 0.2 m.
+TEST(ArenaWalls, PlansAndFlightsStayInsideTheWalls) {
+  const WallFlight with = flyWalls(ArenaSettings{}.wall_weight);
+  EXPECT_EQ(with.failed_updates, 0);
+  EXPECT_LT(with.plan_excess, 0.05);
+  EXPECT_LT(with.flight_excess, 0.03);
+  const WallFlight without = flyWalls(1e-9);
+  EXPECT_GT(without.max_x[0], 3.0);  // beyond the wall itself
+  EXPECT_GT(without.max_x[4], 2.85);
+  std::printf("wall term: plan %.4f m, flight %.4f m past the shrunk box; without: drone 0 at "
+              "x = %.3f, drone 4 at x = %.3f\n",
+              with.plan_excess, with.flight_excess, without.max_x[0], without.max_x[4]);
 }
 
 }  // namespace

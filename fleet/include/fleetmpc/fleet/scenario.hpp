@@ -80,8 +80,10 @@ struct ArenaSettings {
   /// box's extent on every axis.
   double margin = 0.3;
   /// Weight w of the wall term (BoxWallCost), > 0. 1000: a plan 0.1 m past the shrunk box meets a
-  /// slope w k = 100, ten times the pair sigmoid's largest (b a d / 2 = 9 at the paper's a = 6,
-  /// b = 3, d = 1) and the map sigmoid's at b = 30, a = 20, d = 0.3 (90); README, arena.
+  /// slope w k = 100, above the pair sigmoid's largest (b a d / 2 = 9 at the paper's a = 6, b = 3,
+  /// d = 1) and the map sigmoid's at a = 20, b = 30, d = 0.3 (90). On config/arena_walls.yaml the
+  /// flights stay within 2 cm and the plans within 4.3 cm of the shrunk box; 10000 diverges
+  /// there (README, arena).
   double wall_weight = 1000.0;
   /// Who set each face, for messages ("arena", or "map volume" where a map's volume is tighter):
   /// index axis for the min faces, 3 + axis for the max faces.

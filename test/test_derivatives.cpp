@@ -237,10 +237,11 @@ std::vector<TermCase> allTermCases() {
   cases.push_back({"BoxWallCost near the wall (inside the knee)",
                    wall(Vec3(-1, -1, 1.25), Vec3(0.27, 1, 3)), x, u});
   cases.push_back({"BoxWallCost at the knee", wall(Vec3(-1, -1, 1.3), Vec3(1, 1, 3)), x, u});
-  cases.push_back({"BoxWallCost outside (beyond the knee)",
-                   wall(Vec3(-1, 0.0, -1), Vec3(1, 1, 0.9)), x, u});
+  cases.push_back(
+      {"BoxWallCost outside (beyond the knee)", wall(Vec3(-1, 0.0, -1), Vec3(1, 1, 0.9)), x, u});
   cases.push_back({"BoxWallCost at the obstacle's offset",
-                   std::make_shared<BoxWallCost>(6, Vec3(0.2, 0.25, 1.5), Vec3(1, 1, 3), 7.0), x, u});
+                   std::make_shared<BoxWallCost>(6, Vec3(0.2, 0.25, 1.5), Vec3(1, 1, 3), 7.0), x,
+                   u});
   return cases;
 }
 

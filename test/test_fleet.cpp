@@ -518,9 +518,10 @@ TEST(ArenaWalls, PlansAndFlightsStayInsideTheWalls) {
   const WallFlight without = flyWalls(1e-9);
   EXPECT_GT(without.max_x[0], 3.0);  // beyond the wall itself
   EXPECT_GT(without.max_x[4], 2.85);
-  std::printf("wall term: plan %.4f m, flight %.4f m past the shrunk box; without: drone 0 at "
-              "x = %.3f, drone 4 at x = %.3f\n",
-              with.plan_excess, with.flight_excess, without.max_x[0], without.max_x[4]);
+  std::printf(
+      "wall term: plan %.4f m, flight %.4f m past the shrunk box; without: drone 0 at "
+      "x = %.3f, drone 4 at x = %.3f\n",
+      with.plan_excess, with.flight_excess, without.max_x[0], without.max_x[4]);
 }
 
 }  // namespace

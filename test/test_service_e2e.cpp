@@ -395,8 +395,8 @@ TEST_F(ServiceE2E, TargetsOutsideTheArenaAreRejected) {
           if (!e) return false;
           ++statuses;
           min_z = std::min(min_z, e->state[2]);
-          max_ref_error = std::max(
-              max_ref_error, (Vec3(e->ref[0], e->ref[1], e->ref[2]) - ref0).norm());
+          max_ref_error =
+              std::max(max_ref_error, (Vec3(e->ref[0], e->ref[1], e->ref[2]) - ref0).norm());
           return true;
         },
         0.5);

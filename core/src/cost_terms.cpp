@@ -443,7 +443,9 @@ BoxWallCost::BoxWallCost(int p_offset, const Vec3& lo, const Vec3& hi, double we
   w_over_k_ = w_ / k_;
 }
 
-void BoxWallCost::checkSizes(int nx, int) const { requireWithinStage(*this, "x", p_offset_, 3, nx); }
+void BoxWallCost::checkSizes(int nx, int) const {
+  requireWithinStage(*this, "x", p_offset_, 3, nx);
+}
 
 double BoxWallCost::value(double, ConstVecRef x, ConstVecRef) const {
   double total = 0.0;

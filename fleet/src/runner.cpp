@@ -103,8 +103,8 @@ RunResult runScenario(const Scenario& scenario, const RunOptions& opt) {
   sc.validate();
   const int m = static_cast<int>(sc.drones.size());
   const int n_obs = static_cast<int>(sc.obstacles.size());
-  FleetController controller(sc.drones, sc.obstacles, sc.pair_avoidance, sc.solver,
-                             opt.drone_costs, sc.arena);
+  FleetController controller(sc.drones, sc.obstacles, sc.pair_avoidance, sc.solver, opt.drone_costs,
+                             sc.arena);
   const std::size_t n_probes = opt.probes.size();
   std::vector<double> probe_values(m * n_probes);
   for (int i = 0; i < m; ++i) {

@@ -483,8 +483,8 @@ Scenario parseScenario(const std::string& yaml_text, const std::string& source) 
   }
   // "service" (DDS settings) and "map" belong to the layers above and are read there.
   rd.keys(root, "",
-          {"name", "duration", "solver", "drones", "obstacles", "pair_avoidance", "plant",
-           "arena", "service", "map"},
+          {"name", "duration", "solver", "drones", "obstacles", "pair_avoidance", "plant", "arena",
+           "service", "map"},
           {"name", "duration", "drones"});
   Scenario sc;
   sc.source = source;

@@ -79,12 +79,12 @@ struct ArenaSettings {
   /// [m] How far inside the walls targets must be and plans are kept, >= 0; below half the
   /// box's extent on every axis.
   double margin = 0.3;
-  /// Weight w of the wall term (BoxWallCost), > 0. 1000: a plan 0.1 m past the shrunk box meets a
-  /// slope w k = 100, above the pair sigmoid's largest (b a d / 2 = 9 at the paper's a = 6, b = 3,
-  /// d = 1) and the map sigmoid's at a = 20, b = 30, d = 0.3 (90). On config/arena_walls.yaml the
-  /// flights stay within 2 cm and the plans within 4.3 cm of the shrunk box; 10000 diverges
-  /// there (README, arena).
-  double wall_weight = 1000.0;
+  /// Weight w of the wall term (BoxWallCost), > 0. 300 (README, arena): on config/arena_walls.yaml
+  /// the flights stay within 3.3 cm and the plans within 4.2 cm of the shrunk box (1000: 2.0 and
+  /// 4.3 cm; 10000 diverges), and on config/arena_factory16.yaml the residual's maximum is that
+  /// of the run without walls (1000: 50x larger spikes). A plan 0.2 m past the shrunk box meets a
+  /// slope w (2 v - k) = 90, ten times the paper pair sigmoid's largest (b a d / 2 = 9).
+  double wall_weight = 300.0;
   /// Who set each face, for messages ("arena", or "map volume" where a map's volume is tighter):
   /// index axis for the min faces, 3 + axis for the max faces.
   std::array<std::string, 6> face_owner{"arena", "arena", "arena", "arena", "arena", "arena"};

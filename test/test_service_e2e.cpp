@@ -8,6 +8,7 @@
 
 #include <fcntl.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -362,6 +363,129 @@ TEST_F(ServiceE2E, TargetForUnknownDroneIsAStatusEntry) {
   // Still controlling drone 0.
   EXPECT_TRUE(peer.waitForStatus([](const auto& st) { return entryFor(st, 0) != nullptr; }, 5));
   EXPECT_EQ(sim.wait(0.1), -1) << "sim died";
+  EXPECT_EQ(serve.stop(), 0) << serve.log();
+}
+
+// Given serve + sim on config/fleet_swap4.yaml (arena x, y in [-3.5, 3.5], z in [0, 3], margin
+// 0.3), when targets under the floor and beyond a wall arrive for drone 1 (the safety issue's
+// (-2, -2, -50) and (99, 99, 99)), then the status carries target_rejected events naming the floor
+// and the arena face, drone 1 keeps its previous reference (where it joined) and stays above
+// z = 0.5. (`target`'s exit code is not asserted: it is about to report rejections itself.)
+TEST_F(ServiceE2E, TargetsOutsideTheArenaAreRejected) {
+  const std::string domain = "90";
+  const std::string fleet = kConfig + "/fleet_swap4.yaml";
+  Process& serve =
+      start("serve", {"serve", "--config", fleet, "--domain", domain, "--duration", "40"});
+  Process& sim = start("sim", {"sim", "--config", fleet, "--domain", domain, "--duration", "40"});
+  Peer peer(90);
+  Vec3 ref0 = Vec3::Constant(std::numeric_limits<double>::quiet_NaN());
+  ASSERT_TRUE(peer.waitForStatus(
+      [&](const auto& st) {
+        const fleetmpc_msg_DroneStatusEntry* e = entryFor(st, 1);
+        if (st.drones._length != 4 || !e) return false;
+        ref0 = Vec3(e->ref[0], e->ref[1], e->ref[2]);  // where it joined, (-2, -2, 1)
+        return true;
+      },
+      15));
+  EXPECT_LT((ref0 - Vec3(-2, -2, 1)).norm(), 0.05);
+  auto rejected = [](const fleetmpc_msg_FleetStatus& st, const std::string& needle) {
+    for (uint32_t i = 0; i < st.events._length; ++i) {
+      const auto& e = st.events._buffer[i];
+      if (std::string(e.code) == "target_rejected" && e.drone_id == 1 &&
+          std::string(e.text).find(needle) != std::string::npos) {
+        return true;
+      }
+    }
+    return false;
+  };
+  start("target_floor", {"target", "--drone", "1", "--pos", "-2,-2,-50", "--domain", domain});
+  EXPECT_TRUE(peer.waitForStatus(
+      [&](const auto& st) {
+        return rejected(st, "z = -50 below the arena floor 0.3 (arena.min z 0 + margin 0.3)");
+      },
+      15));
+  start("target_far", {"target", "--drone", "1", "--pos", "99,99,99", "--domain", domain});
+  EXPECT_TRUE(peer.waitForStatus(
+      [&](const auto& st) {
+        return rejected(st, "x = 99 beyond arena max x 3.2 (arena.max x 3.5 - margin 0.3)");
+      },
+      15));
+  // For 3 s: the reference is still where drone 1 joined, and it flies well above the floor.
+  const int64_t end = monotonicNs() + 3'000'000'000LL;
+  int statuses = 0;
+  double min_z = std::numeric_limits<double>::infinity(), max_ref_error = 0.0;
+  while (monotonicNs() < end) {
+    peer.waitForStatus(
+        [&](const auto& st) {
+          const fleetmpc_msg_DroneStatusEntry* e = entryFor(st, 1);
+          if (!e) return false;
+          ++statuses;
+          min_z = std::min(min_z, e->state[2]);
+          max_ref_error =
+              std::max(max_ref_error, (Vec3(e->ref[0], e->ref[1], e->ref[2]) - ref0).norm());
+          return true;
+        },
+        0.5);
+  }
+  EXPECT_GT(statuses, 10);
+  EXPECT_LT(max_ref_error, 1e-9) << "the rejected targets replaced the reference";
+  EXPECT_GT(min_z, 0.5);
+  EXPECT_EQ(sim.wait(0.1), -1) << "sim died";
+  EXPECT_EQ(serve.stop(), 0) << serve.log();
+}
+
+// Given states written by hand for drone 0 of config/fleet_paper_square.yaml (arena z in [0, 3]),
+// when the drone goes under the floor for three samples and comes back, then the status carries
+// one outside_arena event naming the floor and then one inside_arena event, and the drone is
+// still controlled (it stays in the status, tracking) throughout.
+TEST_F(ServiceE2E, StatesOutsideTheArenaFlagTheDroneOnce) {
+  const std::string domain = "91";
+  Process& serve = start("serve", {"serve", "--config", kConfig + "/fleet_paper_square.yaml",
+                                   "--domain", domain, "--duration", "40"});
+  Peer peer(91);
+  Entity writer = makeStateEndpoint(peer.topics.participant, peer.topics.state, Role::kWriter);
+  ASSERT_TRUE(waitForMatch(writer, 1, 15));
+  ASSERT_TRUE(waitForMatch(peer.status_reader, 1, 15));
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));  // the manager's reader matched
+  uint64_t seq = 0;
+  auto write = [&](double z) {
+    fleetmpc_msg_DroneState s{};
+    s.drone_id = 0;
+    s.seq = ++seq;
+    s.stamp_ns = wallNs();
+    s.x = -1;
+    s.y = 1;
+    s.z = z;
+    ASSERT_GE(dds_write(writer, &s), 0);
+  };
+  write(1.0);
+  ASSERT_TRUE(peer.waitForStatus([](const auto& st) { return entryFor(st, 0) != nullptr; }, 10));
+  int outside = 0, inside = 0, tracking = 0;
+  std::string text;
+  auto count = [&](const fleetmpc_msg_FleetStatus& st) {
+    for (uint32_t i = 0; i < st.events._length; ++i) {
+      const auto& e = st.events._buffer[i];
+      if (e.drone_id != 0) continue;
+      if (std::string(e.code) == "outside_arena") {
+        ++outside;
+        text = e.text;
+      }
+      inside += std::string(e.code) == "inside_arena";
+    }
+    const auto* e = entryFor(st, 0);
+    tracking += e && e->mode == fleetmpc_msg_MODE_TRACKING;
+  };
+  for (double z : {-0.2, -0.3, -0.25}) {  // spaced: the reader keeps the last sample per drone
+    write(z);
+    peer.waitForStatus([&](const auto& st) { return count(st), false; }, 0.15);
+  }
+  write(1.0);
+  EXPECT_TRUE(peer.waitForStatus([&](const auto& st) { return count(st), inside > 0; }, 10));
+  peer.waitForStatus([&](const auto& st) { return count(st), false; }, 0.3);
+  EXPECT_EQ(outside, 1);
+  EXPECT_EQ(inside, 1);
+  EXPECT_EQ(text, "z = -0.2 below the arena floor 0");
+  EXPECT_GT(tracking, 3);
   EXPECT_EQ(serve.stop(), 0) << serve.log();
 }
 

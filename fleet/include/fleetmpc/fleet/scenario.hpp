@@ -1,4 +1,6 @@
 #pragma once
+#include <array>
+#include <cstddef>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -68,6 +70,40 @@ struct PlantSettings {
   double step = 1e-3;  ///< RK4 integration step [s], > 0, divides the period
 };
 
+/// The flight volume, scenario key `arena:` (README, scenario files). Without the key the arena is
+/// the floor alone: min z = 0, the other five faces at the state limits' +-100 m / 100 m. With a
+/// map, the layer that knows maps (src/) intersects it with the map's volume. Targets must lie
+/// inside the box shrunk by the margin, and every drone's plan is kept there by a BoxWallCost.
+struct ArenaSettings {
+  Vec3 min = Vec3(-100.0, -100.0, 0.0);  ///< [m] finite, < max per axis; min z is the floor
+  Vec3 max = Vec3(100.0, 100.0, 100.0);  ///< [m] finite
+  /// [m] How far inside the walls targets must be and plans are kept, >= 0; below half the
+  /// box's extent on every axis.
+  double margin = 0.3;
+  /// Weight w of the wall term (BoxWallCost), > 0. 300 (README, arena): on config/arena_walls.yaml
+  /// the flights stay within 3.3 cm and the plans within 4.2 cm of the shrunk box (1000: 2.0 and
+  /// 4.3 cm; 10000 diverges), and on config/arena_factory16.yaml the residual's maximum is that
+  /// of the run without walls (1000: 50x larger spikes). A plan 0.2 m past the shrunk box meets a
+  /// slope w (2 v - k) = 90, ten times the paper pair sigmoid's largest (b a d / 2 = 9).
+  double wall_weight = 300.0;
+  /// Who set each face, for messages ("arena", or "map volume" where a map's volume is tighter):
+  /// index axis for the min faces, 3 + axis for the max faces.
+  std::array<std::string, 6> face_owner{"arena", "arena", "arena", "arena", "arena", "arena"};
+  Vec3 innerMin() const { return min + Vec3::Constant(margin); }
+  Vec3 innerMax() const { return max - Vec3::Constant(margin); }
+  /// Shrinks the box to its intersection with [lo, hi]; the faces that move are owned by `owner`.
+  /// The result may be empty (min >= max): validate() reports it.
+  void intersect(const Vec3& lo, const Vec3& hi, const std::string& owner);
+};
+
+/// The one point-in-arena check (the loader's validation and the service's targets and states):
+/// true when p lies in the arena shrunk by `margin` (faces included; 0: the walls themselves).
+/// Otherwise false, with the first face crossed described in `why` (no allocation), e.g.
+/// "z = -0.5 below the arena floor 0.3 (arena.min z 0 + margin 0.3)",
+/// "x = 99 beyond arena max x 3.2 (arena.max x 3.5 - margin 0.3)". A NaN coordinate is outside.
+bool insideArena(const ArenaSettings& arena, const Vec3& p, double margin, char* why,
+                 std::size_t why_size);
+
 /// A closed-loop scenario: what `fleetmpc run` executes.
 struct Scenario {
   std::string name;
@@ -79,10 +115,12 @@ struct Scenario {
   PairAvoidanceSettings pair_avoidance;
   PlantSettings plant;
   FailsafeSettings failsafe;  ///< the drones' own hover and the braking-safe plan check
+  ArenaSettings arena;
   /// Things that are allowed but probably not meant (drones starting inside each other's
   /// keep-out distance): printed by the runner and written to summary.json.
   std::vector<std::string> warnings;
-  /// Throws ConfigError naming the field and value on inconsistent content; refreshes warnings.
+  /// Throws ConfigError naming the field and value on inconsistent content (also an initial
+  /// state or a target outside the arena shrunk by its margin); refreshes warnings.
   void validate();
 };
 

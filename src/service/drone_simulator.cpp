@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <stdexcept>
 
 #include "dds_support.hpp"
@@ -13,6 +14,31 @@ namespace fleetmpc::service {
 namespace {
 
 constexpr int kSeqRing = 1024;  // publication times kept for the latency measurement
+constexpr int64_t kLogFlushNs = 100'000'000;  // truth and command logs: a kill loses <= 0.1 s
+
+// An optional CSV file (truth, command log): buffered, flushed by the caller, closed at the end.
+class CsvLog {
+ public:
+  CsvLog(const std::string& path, const char* header) {
+    if (path.empty()) return;
+    f_ = std::fopen(path.c_str(), "w");
+    if (!f_) throw std::runtime_error("sim: cannot open " + path + " for writing");
+    std::setvbuf(f_, nullptr, _IOFBF, 1 << 16);
+    std::fprintf(f_, "%s\n", header);
+  }
+  CsvLog(const CsvLog&) = delete;
+  CsvLog& operator=(const CsvLog&) = delete;
+  ~CsvLog() {
+    if (f_) std::fclose(f_);
+  }
+  std::FILE* get() const { return f_; }
+  void flush() {
+    if (f_) std::fflush(f_);
+  }
+
+ private:
+  std::FILE* f_ = nullptr;
+};
 
 struct SimDrone {
   SimDrone(int drone_id, const SimulatedDrone& p) : id(drone_id), plant(p) {}
@@ -38,11 +64,17 @@ class DroneSimulator {
       : cfg_(c),
         opt_(o),
         dds_(c.service.domain_id, names(c)),
-        noise_(c.scenario.plant.noise_std, c.scenario.plant.seed) {
+        noise_(c.scenario.plant.noise_std, c.scenario.plant.seed),
+        truth_(o.truth_path, "mono_ns,drone,x,y,z,psi,vx,vy,hovering"),
+        command_log_(o.command_log_path, "mono_ns,drone,mode,state_seq,state_age_s") {
     const PlantSettings& pl = cfg_.scenario.plant;
     const int delay_ticks =
         static_cast<int>(std::lround(cfg_.service.sim_latency * cfg_.service.state_rate));
     for (const DroneSpec& d : cfg_.scenario.drones) {
+      if (!opt_.drones.empty() &&
+          std::find(opt_.drones.begin(), opt_.drones.end(), d.id) == opt_.drones.end()) {
+        continue;
+      }
       SimDrone s(d.id, SimulatedDrone(pl.has_model ? pl.model : d.model, pl.lag_z, pl.lag_psi,
                                       d.initial_state));
       s.delay_line.assign(static_cast<std::size_t>(delay_ticks) + 1, d.initial_state);
@@ -75,6 +107,9 @@ class DroneSimulator {
   void advanceTo(SimDrone& d, int64_t t);
   void takeCommands(int64_t now);
   void publish(SimDrone& d, const Vec6& measured, int64_t stamp, int64_t now);
+  void logTruth(const SimDrone& d, int64_t t);
+  void logCommand(const SimDrone& d, const fleetmpc_msg_VelocityCommand& c, int64_t now);
+  void flushLogs(int64_t now);
   SimulatorReport runRealtime();
   SimulatorReport runLockstep();
 
@@ -82,6 +117,8 @@ class DroneSimulator {
   SimulatorOptions opt_;
   FleetTopics dds_;
   StateNoise noise_;
+  CsvLog truth_, command_log_;
+  int64_t logs_flushed_ns_ = 0;
   std::vector<SimDrone> drones_;
   Entity state_writer_, command_reader_, waitset_;
   SimulatorReport report_;
@@ -113,6 +150,7 @@ void DroneSimulator::takeCommands(int64_t now) {
       const auto& c = *static_cast<const fleetmpc_msg_VelocityCommand*>(samples[i]);
       for (SimDrone& d : drones_) {
         if (d.id != static_cast<int>(c.drone_id)) continue;
+        logCommand(d, c, now);
         const Vec4 u(c.u_f, c.u_s, c.u_z, c.u_psi);
         if (!u.allFinite()) break;  // a drone ignores a malformed command (and hovers on time-out)
         if (!opt_.lockstep) advanceTo(d, now);  // the old command acted until now
@@ -146,6 +184,37 @@ void DroneSimulator::publish(SimDrone& d, const Vec6& x, int64_t stamp, int64_t 
   ddsCheck(dds_write(state_writer_, &s), "write state");
 }
 
+void DroneSimulator::logTruth(const SimDrone& d, int64_t t) {
+  if (!truth_.get()) return;
+  const Vec6& x = d.plant.state();
+  std::fprintf(truth_.get(), "%lld,%d,%.6f,%.6f,%.6f,%.6f,%.6f,%.6f,%d\n",
+               static_cast<long long>(t), d.id, x[0], x[1], x[2], x[3], x[4], x[5],
+               d.hovering ? 1 : 0);
+}
+
+void DroneSimulator::logCommand(const SimDrone& d, const fleetmpc_msg_VelocityCommand& c,
+                                int64_t now) {
+  if (!command_log_.get()) return;
+  // Age of the state the command was computed from: receipt minus its publication. A sequence
+  // number this simulator never published (0, or one of another run) has no age (nan); one older
+  // than the ring, at least the ring's span.
+  double age = std::numeric_limits<double>::quiet_NaN();
+  if (c.state_seq > 0 && c.state_seq <= d.seq) {
+    age = d.seq - c.state_seq < kSeqRing
+              ? (now - d.published_ns[c.state_seq % kSeqRing]) * 1e-9
+              : (d.seq - c.state_seq) / cfg_.service.state_rate;
+  }
+  std::fprintf(command_log_.get(), "%lld,%d,%d,%llu,%.6f\n", static_cast<long long>(now), d.id,
+               static_cast<int>(c.mode), static_cast<unsigned long long>(c.state_seq), age);
+}
+
+void DroneSimulator::flushLogs(int64_t now) {
+  if (now - logs_flushed_ns_ < kLogFlushNs) return;
+  truth_.flush();
+  command_log_.flush();
+  logs_flushed_ns_ = now;
+}
+
 SimulatorReport DroneSimulator::runRealtime() {
   const auto period = static_cast<int64_t>(1e9 / cfg_.service.state_rate);
   const int64_t start = monotonicNs();
@@ -171,8 +240,10 @@ SimulatorReport DroneSimulator::runRealtime() {
       d.delay_line[d.delay_head] = noise_.apply(d.plant.state());
       d.delay_head = (d.delay_head + 1) % n;
       publish(d, d.delay_line[d.delay_head], wallNs(), monotonicNs());
+      logTruth(d, next_pub);
     }
     dds_write_flush(state_writer_);
+    flushLogs(now);
     ++report_.steps;
     next_pub += period;
     if (next_pub < now) next_pub = now + period;  // overloaded: skip, do not burst
@@ -202,8 +273,10 @@ SimulatorReport DroneSimulator::runLockstep() {
       d.measured = noise_.apply(d.plant.state());
       publish(d, d.measured, stamp, monotonicNs());
       d.awaited_seq = d.seq;
+      logTruth(d, monotonicNs());
     }
     dds_write_flush(state_writer_);
+    flushLogs(monotonicNs());
     const int64_t give_up = monotonicNs() + 10'000'000'000LL;
     int64_t resend = monotonicNs() + 1'000'000'000LL;
     for (;;) {

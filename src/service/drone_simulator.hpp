@@ -1,5 +1,6 @@
 #pragma once
 // `fleetmpc sim`: simulated AR.Drones over DDS.
+#include <string>
 #include <vector>
 
 #include "service_config.hpp"
@@ -15,6 +16,15 @@ struct SimulatorOptions {
   /// Lock-step paced by the wall clock (a step starts every dt): latency benchmarks.
   bool paced = false;
   bool quiet = false;
+  /// Ids of the configuration's drones to serve (empty: all of them), so that each drone can run
+  /// in its own process (fault tests). Every id must be configured.
+  std::vector<int> drones;
+  /// CSV of the true plant state of each served drone at every state tick (empty: none):
+  /// mono_ns,drone,x,y,z,psi,vx,vy,hovering (CLOCK_MONOTONIC); flushed every ~100 ms and at exit.
+  std::string truth_path;
+  /// CSV of every command received for a served drone (empty: none):
+  /// mono_ns,drone,mode,state_seq,state_age_s (receipt minus publication of the state state_seq).
+  std::string command_log_path;
 };
 
 struct SimulatorReport {

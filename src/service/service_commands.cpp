@@ -5,7 +5,9 @@
 #include <cstdio>
 #include <cstring>
 #include <memory>
+#include <sstream>
 #include <string>
+#include <vector>
 
 #include "clients.hpp"
 #include "commands.hpp"
@@ -103,6 +105,33 @@ void applyRealtime(const Realtime& rt) {
   }
 }
 
+// `sim --drones 1,3`: ids of the configuration (empty text: all drones).
+std::vector<int> parseDroneIds(const std::string& text, const FleetConfig& c) {
+  std::vector<int> ids;
+  if (text.empty()) return ids;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    std::size_t used = 0;
+    int id = -1;
+    try {
+      id = std::stoi(item, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used == 0 || used != item.size() || id < 0) {
+      throw InputError("--drones: '" + item + "' is not a drone id (expected e.g. 1,3)");
+    }
+    bool configured = false;
+    for (const DroneSpec& d : c.scenario.drones) configured = configured || d.id == id;
+    if (!configured) {
+      throw InputError("--drones: drone " + std::to_string(id) + " is not in the configuration");
+    }
+    ids.push_back(id);
+  }
+  return ids;
+}
+
 }  // namespace
 
 void addServiceCommands(CLI::App& app, int& exit_code) {
@@ -158,6 +187,7 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
     Realtime rt;
     double duration = 0.0, period = 0.0;
     bool lockstep = false, paced = false, quiet = false;
+    std::string drones, truth, command_log;
   };
   auto si = std::make_shared<SimArgs>();
   CLI::App* sim = app.add_subcommand("sim", "simulated drones: states out, commands in (DDS)");
@@ -171,6 +201,14 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
   sim->add_flag("--lockstep", si->lockstep, "step with the manager (deterministic, as `run`)");
   sim->add_flag("--paced", si->paced, "with --lockstep: one step per control period of wall time");
   sim->add_flag("--quiet", si->quiet, "no summary line");
+  sim->add_option("--drones", si->drones,
+                  "serve only these ids of the configuration, comma-separated (default: all)");
+  sim->add_option("--truth", si->truth,
+                  "write the true state of each drone at every state tick to this CSV "
+                  "(mono_ns,drone,x,y,z,psi,vx,vy,hovering)");
+  sim->add_option("--command-log", si->command_log,
+                  "write a CSV row per command received "
+                  "(mono_ns,drone,mode,state_seq,state_age_s)");
   addRealtime(sim, si->rt);
   sim->callback([si, &exit_code] {
     FleetConfig c = loadWith(si->where);
@@ -186,6 +224,9 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
     o.lockstep = si->lockstep;
     o.paced = si->paced;
     o.quiet = si->quiet;
+    o.drones = parseDroneIds(si->drones, c);
+    o.truth_path = si->truth;
+    o.command_log_path = si->command_log;
     const SimulatorReport r = runDroneSimulator(c, o);
     const Percentiles p = percentiles(r.latency_us);
     if (!si->quiet) {

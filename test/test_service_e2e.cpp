@@ -2,11 +2,6 @@
 // Each test has its own DDS domain, so the tests can run in parallel; every process is started
 // with a --duration and is killed by the test's teardown if it outlives it.
 #include <gtest/gtest.h>
-#include <signal.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
-#include <fcntl.h>
 
 #include <chrono>
 #include <cmath>
@@ -21,6 +16,7 @@
 #include <vector>
 
 #include "dds_support.hpp"
+#include "e2e_support.hpp"
 #include "service_config.hpp"
 
 namespace fs = std::filesystem;
@@ -29,72 +25,7 @@ using namespace fleetmpc::service;
 
 namespace {
 
-const std::string kCli = FLEETMPC_CLI;
-const std::string kConfig = FLEETMPC_CONFIG_DIR;
-
-// Every process of this test binary (and its children) talks loopback only.
-const bool kLoopback = [] {
-  setenv("CYCLONEDDS_URI", ("file://" + kConfig + "/cyclonedds-loopback.xml").c_str(), 1);
-  return true;
-}();
-
-class Process {
- public:
-  Process(const std::vector<std::string>& args, const std::string& log) : log_(log) {
-    pid_ = fork();
-    if (pid_ == 0) {
-      const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      dup2(fd, 1);
-      dup2(fd, 2);
-      std::vector<char*> argv;
-      for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-      argv.push_back(nullptr);
-      execv(argv[0], argv.data());
-      _exit(127);
-    }
-  }
-  Process(const Process&) = delete;
-  Process& operator=(const Process&) = delete;
-  ~Process() { stop(); }
-  /// Waits up to timeout_s for the exit; returns the exit code, or -1 on timeout.
-  int wait(double timeout_s) {
-    if (done_) return code_;
-    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
-    while (std::chrono::steady_clock::now() < end) {
-      int st = 0;
-      if (waitpid(pid_, &st, WNOHANG) == pid_) {
-        done_ = true;
-        code_ = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-        return code_;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    }
-    return -1;
-  }
-  /// SIGTERM, then SIGKILL if it does not stop within 5 s.
-  int stop() {
-    if (done_ || pid_ <= 0) return code_;
-    kill(pid_, SIGTERM);
-    if (wait(5.0) == -1) {
-      kill(pid_, SIGKILL);
-      wait(5.0);
-    }
-    return code_;
-  }
-  void signal(int sig) { kill(pid_, sig); }
-  std::string log() const {
-    std::ifstream in(log_);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
-  }
-
- private:
-  std::string log_;
-  pid_t pid_ = -1;
-  bool done_ = false;
-  int code_ = -1;
-};
+using namespace fleetmpc::e2e;
 
 class ServiceE2E : public ::testing::Test {
  protected:
@@ -143,52 +74,6 @@ std::map<std::pair<long, int>, Row> readTrajectory(const fs::path& csv) {
                                                                 v[12], v[13], v[14]};
   }
   return rows;
-}
-
-// A participant of the test itself on the test's domain.
-struct Peer {
-  // The status reader exists from the start: status is volatile, so a reader created later would
-  // miss the events of the updates before it matched.
-  explicit Peer(int domain)
-      : topics(domain, TopicNames{}),
-        status_reader(makeStatusEndpoint(topics.participant, topics.status, Role::kReader, true)) {}
-  FleetTopics topics;
-  Entity status_reader;
-  // Waits for a FleetStatus satisfying pred, up to timeout_s. Takes one sample at a time, so that
-  // the statuses after the match stay in the reader for whoever reads next.
-  template <class Pred>
-  bool waitForStatus(Pred pred, double timeout_s) {
-    const int64_t end = monotonicNs() + static_cast<int64_t>(timeout_s * 1e9);
-    while (monotonicNs() < end) {
-      void* samples[1] = {nullptr};
-      dds_sample_info_t infos[1];
-      const int n = dds_take(status_reader, samples, infos, 1, 1);
-      if (n <= 0) {
-        dds_sleepfor(DDS_MSECS(20));
-        continue;
-      }
-      const bool found =
-          infos[0].valid_data && pred(*static_cast<const fleetmpc_msg_FleetStatus*>(samples[0]));
-      dds_return_loan(status_reader, samples, n);
-      if (found) return true;
-    }
-    return false;
-  }
-};
-
-bool hasEvent(const fleetmpc_msg_FleetStatus& st, const char* code, int64_t drone) {
-  for (uint32_t i = 0; i < st.events._length; ++i) {
-    if (std::string(st.events._buffer[i].code) == code && st.events._buffer[i].drone_id == drone)
-      return true;
-  }
-  return false;
-}
-
-const fleetmpc_msg_DroneStatusEntry* entryFor(const fleetmpc_msg_FleetStatus& st, uint32_t id) {
-  for (uint32_t i = 0; i < st.drones._length; ++i) {
-    if (st.drones._buffer[i].drone_id == id) return &st.drones._buffer[i];
-  }
-  return nullptr;
 }
 
 }  // namespace

@@ -23,17 +23,30 @@ function(fleetmpc_test name)
     list(APPEND props ENVIRONMENT
       "CYCLONEDDS_URI=file://${PROJECT_SOURCE_DIR}/config/cyclonedds-loopback.xml")
   endif()
-  if(T_LABELS)
-    list(APPEND props LABELS "${T_LABELS}")
+  # gtest_discover_tests flattens list values: several labels are set by a script ctest runs
+  # after the discovered tests (TEST_INCLUDE_FILES), one label directly.
+  list(LENGTH T_LABELS n_labels)
+  if(n_labels EQUAL 1)
+    list(APPEND props LABELS ${T_LABELS})
   endif()
   if(T_TIMEOUT)
     list(APPEND props TIMEOUT ${T_TIMEOUT})
   endif()
   if(T_SERIAL)
-    gtest_discover_tests(${name} TEST_FILTER "-${T_SERIAL}" PROPERTIES ${props})
-    gtest_discover_tests(${name} TEST_FILTER "${T_SERIAL}" PROPERTIES ${props} RUN_SERIAL TRUE)
+    gtest_discover_tests(${name} TEST_FILTER "-${T_SERIAL}" PROPERTIES ${props}
+      TEST_LIST ${name}_parallel)
+    gtest_discover_tests(${name} TEST_FILTER "${T_SERIAL}" PROPERTIES ${props} RUN_SERIAL TRUE
+      TEST_LIST ${name}_serial)
   else()
-    gtest_discover_tests(${name} PROPERTIES ${props})
+    gtest_discover_tests(${name} PROPERTIES ${props} TEST_LIST ${name}_parallel)
+  endif()
+  if(n_labels GREATER 1)
+    set(script "${CMAKE_CURRENT_BINARY_DIR}/${name}_labels.cmake")
+    file(WRITE "${script}"
+      "foreach(t IN LISTS ${name}_parallel ${name}_serial)\n"
+      "  set_tests_properties(\"\${t}\" PROPERTIES LABELS \"${T_LABELS}\")\n"
+      "endforeach()\n")
+    set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${script}")
   endif()
 endfunction()
 
@@ -57,3 +70,9 @@ fleetmpc_test(fleetmpc_service_e2e_tests
   SERIAL "ServiceE2E.Realtime*")
 fleetmpc_test(fleetmpc_service_alloc_tests
   SOURCES test_service_alloc.cpp LIBS fleetmpc_service CLI DDS LABELS e2e TIMEOUT 120)
+# Fault suite (test_faults.cpp): real-time flights with one process per drone and one fault each,
+# checked on the simulators' true positions. Every flight runs alone (SERIAL): two on two cores
+# would measure the machine, not the fault. CI runs a subset (the file's header; ~6 min).
+fleetmpc_test(fleetmpc_fault_tests
+  SOURCES test_faults.cpp LIBS fleetmpc_service CLI DDS LABELS faults e2e TIMEOUT 120
+  SERIAL "*")

@@ -105,6 +105,9 @@ class DroneSimulator {
   }
   // Integrates one drone to monotonic time t, hovering when the watchdog has expired.
   void advanceTo(SimDrone& d, int64_t t);
+  // advanceTo, and with a truth log a row at every state period of a gap longer than one (the
+  // process was stopped or starved): the log has the plant's path, not a jump.
+  void advanceLogged(SimDrone& d, int64_t t);
   void takeCommands(int64_t now);
   void publish(SimDrone& d, const Vec6& measured, int64_t stamp, int64_t now);
   void logTruth(const SimDrone& d, int64_t t);
@@ -138,6 +141,17 @@ void DroneSimulator::advanceTo(SimDrone& d, int64_t t) {
   }
 }
 
+void DroneSimulator::advanceLogged(SimDrone& d, int64_t t) {
+  if (truth_.get()) {
+    const auto period = static_cast<int64_t>(1e9 / cfg_.service.state_rate);
+    while (t - d.sim_ns > period) {
+      advanceTo(d, d.sim_ns + period);
+      logTruth(d, d.sim_ns);
+    }
+  }
+  advanceTo(d, t);
+}
+
 void DroneSimulator::takeCommands(int64_t now) {
   constexpr int kBatch = 64;
   void* samples[kBatch] = {nullptr};
@@ -153,7 +167,7 @@ void DroneSimulator::takeCommands(int64_t now) {
         logCommand(d, c, now);
         const Vec4 u(c.u_f, c.u_s, c.u_z, c.u_psi);
         if (!u.allFinite()) break;  // a drone ignores a malformed command (and hovers on time-out)
-        if (!opt_.lockstep) advanceTo(d, now);  // the old command acted until now
+        if (!opt_.lockstep) advanceLogged(d, now);  // the old command acted until now
         // The first command includes the manager's set-up (controller build, Newton start):
         // not a steady-state latency.
         const bool first = d.command_ns == INT64_MIN;
@@ -234,7 +248,7 @@ SimulatorReport DroneSimulator::runRealtime() {
     takeCommands(now);
     if (now < next_pub) continue;
     for (SimDrone& d : drones_) {
-      advanceTo(d, next_pub);
+      advanceLogged(d, next_pub);
       // Measurement: noise on the true state, then the configured delay.
       const int n = static_cast<int>(d.delay_line.size());
       d.delay_line[d.delay_head] = noise_.apply(d.plant.state());

@@ -11,10 +11,11 @@
 //   max_age=... verdict=PASS|FAIL
 // which tools/faults.sh turns into a table (docs/faults.md).
 //
-// CI subset (the flights run one at a time, ~20 s each on swap4, ~25 s on circle8; the suite
+// CI subset (the flights run one at a time: 14-19 s each on swap4, 18-22 s on circle8; the suite
 // must stay under 8 minutes on CI's 2 cores): every fault on swap4; on circle8 the drone-silent
 // faults (sim SIGSTOP never resumed, sim kill -9, link cut) and the manager's death (serve kill -9
-// and restart). FLEETMPC_FAULTS_ALL=1 (tools/faults.sh) runs every fault on both fleets.
+// and restart). 17 flights, 4 min 33 s on the development VM. FLEETMPC_FAULTS_ALL=1
+// (tools/faults.sh) runs every fault on both fleets (26 flights, ~8.5 min).
 #include <gtest/gtest.h>
 
 #include <algorithm>

@@ -80,6 +80,7 @@ enum class Fault {
   kSimReadmit,      // a drone's sim killed and relaunched (before the swap): readmitted < 1 s
   kLoss20,          // 20 % of every datagram lost (Cyclone Internal/Test/XmitLossiness)
   kCpuStarvation,   // two busy loops beside the flight (nothing niced)
+  kNone,            // the control flight: the harness itself measures no violation
 };
 
 const char* faultName(Fault f) {
@@ -110,6 +111,8 @@ const char* faultName(Fault f) {
       return "loss_20pct";
     case Fault::kCpuStarvation:
       return "cpu_starvation";
+    case Fault::kNone:
+      return "none";
   }
   return "?";
 }
@@ -157,6 +160,7 @@ struct StatusEntry {
   uint32_t id;
   uint8_t mode;
   double ref_x, ref_y;
+  uint32_t seq_gaps;  // states missing between accepted ones (lost)
 };
 struct StatusRecord {
   int64_t received_ns;  // CLOCK_MONOTONIC in the test
@@ -199,7 +203,7 @@ class Collector {
           r.received_ns = now;
           for (uint32_t k = 0; k < st.drones._length; ++k) {
             const auto& e = st.drones._buffer[k];
-            r.drones.push_back({e.drone_id, e.mode, e.ref[0], e.ref[1]});
+            r.drones.push_back({e.drone_id, e.mode, e.ref[0], e.ref[1], e.seq_gaps});
           }
           for (uint32_t k = 0; k < st.events._length; ++k) {
             r.events.emplace_back(st.events._buffer[k].code, st.events._buffer[k].drone_id);
@@ -895,9 +899,16 @@ TEST_P(Faults, Loss20Percent) {
   finishFlight();
   const Metrics m = analyse(-1, 0);
   const bool lost = eventFor("stale", -1, joined_ns_) || eventFor("leave", -1, joined_ns_);
+  // The loss is real: the manager counts the states it never got (about 20 % of 100 Hz).
+  uint32_t gaps = 0;
+  for (const StatusRecord& r : records_) {
+    for (const StatusEntry& e : r.drones) gaps = std::max(gaps, e.seq_gaps);
+  }
+  std::printf("  most states missing of one drone: %u\n", gaps);
   verdict(f, m, "no_lost", kNaN,
           {{m.worst_arrival < 0.1, "a drone " + fmt(m.worst_arrival) + " m from its target"},
-           {!lost, "a stale or leave event under 20 % loss"}});
+           {!lost, "a stale or leave event under 20 % loss"},
+           {gaps > 100, "no loss seen (seq gaps " + std::to_string(gaps) + "): XmitLossiness?"}});
 }
 
 // Two busy loops (one per core of CI's machine), not niced, beside the whole flight.
@@ -918,6 +929,21 @@ TEST_P(Faults, CpuStarvation) {
   others_.clear();
   const Metrics m = analyse(-1, 0);
   verdict(f, m, "-", kNaN);
+}
+
+// No fault: the same flight as every test's, the reference for the rows above.
+TEST_P(Faults, NoFaultControlFlight) {
+  const Fault f = Fault::kNone;
+  if (skipOutsideCi(f)) GTEST_SKIP() << "not in the CI subset (FLEETMPC_FAULTS_ALL=1 runs it)";
+  setDomain(f);
+  startPeer();
+  ASSERT_NO_FATAL_FAILURE(flyToSwitch());
+  finishFlight();
+  const Metrics m = analyse(-1, 0);
+  const bool events = eventFor("stale", -1, joined_ns_) || eventFor("leave", -1, joined_ns_);
+  verdict(f, m, "-", kNaN,
+          {{m.worst_arrival < 0.1, "a drone " + fmt(m.worst_arrival) + " m from its target"},
+           {!events, "a stale or leave event without a fault"}});
 }
 
 INSTANTIATE_TEST_SUITE_P(Fleets, Faults, ::testing::Values(kSwap4, kCircle8),

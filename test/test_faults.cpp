@@ -14,8 +14,8 @@
 // CI subset (the flights run one at a time: 14-19 s each on swap4, 18-22 s on circle8; the suite
 // must stay under 8 minutes on CI's 2 cores): every fault on swap4; on circle8 the drone-silent
 // faults (sim SIGSTOP never resumed, sim kill -9, link cut) and the manager's death (serve kill -9
-// and restart). 17 flights, 4 min 33 s on the development VM. FLEETMPC_FAULTS_ALL=1
-// (tools/faults.sh) runs every fault on both fleets (26 flights, ~8.5 min).
+// and restart); the control flight on swap4. 18 flights, 4 min 49 s on the development VM.
+// FLEETMPC_FAULTS_ALL=1 (tools/faults.sh) runs every fault on both fleets (28 flights, ~9 min).
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -459,7 +459,9 @@ class Faults : public ::testing::TestWithParam<FleetCase> {
     std::map<int, int64_t> first_hover_after_fault;  // drone: CLOCK_MONOTONIC ns
   };
 
-  Metrics analyse(int faulted, int64_t fault_ns) {
+  // frozen_ns > 0: the faulted drone's sim was stopped then for good; rows it logs after (the
+  // plant catching up when the teardown continues it to stop it) are not its flight.
+  Metrics analyse(int faulted, int64_t fault_ns, int64_t frozen_ns = 0) {
     Metrics m;
     std::map<int, std::vector<TruthRow>> truth;
     m.max_age = 0.0;
@@ -468,6 +470,7 @@ class Faults : public ::testing::TestWithParam<FleetCase> {
       if (name.rfind("truth_", 0) == 0) {
         for (const auto& v : readCsv(entry.path())) {
           if (v.size() < 9) continue;
+          if (frozen_ns > 0 && static_cast<int>(v[1]) == faulted && v[0] > frozen_ns) continue;
           truth[static_cast<int>(v[1])].push_back(
               {static_cast<int64_t>(v[0]), v[2], v[3], v[4], v[8] != 0.0});
         }
@@ -625,7 +628,8 @@ class Faults : public ::testing::TestWithParam<FleetCase> {
       }
     }
     finishFlight();
-    const Metrics m = analyse(fc_.faulted, fault_ns);
+    const Metrics m =
+        analyse(fc_.faulted, fault_ns, f == Fault::kSimStopForever ? fault_ns : int64_t{0});
     const double reaction = droneReaction(fc_.faulted, fault_ns);
     const double limit = cfg_.service.stale_after + 2 * cfg_.controlPeriod();
     verdict(f, m, "hover_stale<=" + fmt(limit, 2) + "s", reaction,

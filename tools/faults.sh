@@ -7,7 +7,7 @@
 # --filter: a test name or part of one (SimKill9, ServeSigstop5s, 'DroneLinkCut/swap4') or a
 # GoogleTest filter with '*'; --ci: only the subset CI runs (the test file's header); --md: also
 # write the table as Markdown (docs/faults.md takes it). BUILD=dir: another build directory.
-# Each flight takes 15-25 s; the whole suite once, about 8 minutes. Exit code 1 if a row FAILs.
+# Each flight takes 14-22 s; the whole suite once, about 9 minutes. Exit code 1 if a row FAILs.
 # The link-cut test needs root (ip netns); without it, it is skipped.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"

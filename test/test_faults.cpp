@@ -455,6 +455,7 @@ class Faults : public ::testing::TestWithParam<FleetCase> {
     double min_sep_t = kNaN;  // s after the switch
     int pair_a = -1, pair_b = -1;
     long tracking_commands = 0;
+    long applied_too_old = 0;  ///< tracking commands flown although older than the watchdog
     double worst_arrival = kNaN;
     std::map<int, int64_t> first_hover_after_fault;  // drone: CLOCK_MONOTONIC ns
   };
@@ -476,9 +477,14 @@ class Faults : public ::testing::TestWithParam<FleetCase> {
         }
       } else if (name.rfind("cmd_", 0) == 0) {
         for (const auto& v : readCsv(entry.path())) {
-          if (v.size() < 5 || static_cast<int>(v[2]) != fleetmpc_msg_MODE_TRACKING) continue;
+          if (v.size() < 7 || static_cast<int>(v[2]) != fleetmpc_msg_MODE_TRACKING) continue;
           ++m.tracking_commands;
-          if (std::isfinite(v[4])) m.max_age = std::max(m.max_age, v[4]);
+          // The state's age when the manager computed the command (its stamp minus the state's):
+          // the product's promise. A command that then waited in a stopped simulator's reader is
+          // ignored there (applied 0) and counted apart.
+          if (std::isfinite(v[5])) m.max_age = std::max(m.max_age, v[5]);
+          if (v[6] != 0.0 && std::isfinite(v[4] - v[5]) && v[4] - v[5] > watchdog())
+            ++m.applied_too_old;  // it waited in transit longer than the watchdog, and was flown
         }
       }
     }
@@ -566,6 +572,7 @@ class Faults : public ::testing::TestWithParam<FleetCase> {
   }
 
   double stalePlusPeriod() const { return cfg_.service.stale_after + cfg_.controlPeriod(); }
+  double watchdog() const { return cfg_.service.watchdog; }
 
   // The product's requirements, the fault's own checks (extra), the FAULTROW line.
   void verdict(Fault f, const Metrics& m, const std::string& expected, double reaction,
@@ -581,6 +588,9 @@ class Faults : public ::testing::TestWithParam<FleetCase> {
                             " s old (limit stale_after + period = " + fmt(stalePlusPeriod()) +
                             " s)");
     checks.emplace_back(m.tracking_commands > 0, "no tracking command received");
+    checks.emplace_back(m.applied_too_old == 0,
+                        std::to_string(m.applied_too_old) +
+                            " tracking commands flown after waiting longer than the watchdog");
     for (auto& e : extra) checks.push_back(std::move(e));
     bool pass = true;
     for (const auto& [ok, what] : checks) {

@@ -13,7 +13,7 @@
 namespace fleetmpc::service {
 namespace {
 
-constexpr int kSeqRing = 1024;  // publication times kept for the latency measurement
+constexpr int kSeqRing = 1024;                // publication times kept for the latency measurement
 constexpr int64_t kLogFlushNs = 100'000'000;  // truth and command logs: a kill loses <= 0.1 s
 
 // An optional CSV file (truth, command log): buffered, flushed by the caller, closed at the end.
@@ -57,6 +57,7 @@ struct SimDrone {
   std::vector<Vec6> delay_line;  // measurement latency: states of past ticks
   int delay_head = 0;
   std::array<int64_t, kSeqRing> published_ns{};
+  std::array<int64_t, kSeqRing> published_stamp{};  // the states' source timestamps
 };
 
 class DroneSimulator {
@@ -116,7 +117,8 @@ class DroneSimulator {
   bool fromManager(uint64_t writer, int64_t now);
   void publish(SimDrone& d, const Vec6& measured, int64_t stamp, int64_t now);
   void logTruth(const SimDrone& d, int64_t t);
-  void logCommand(const SimDrone& d, const fleetmpc_msg_VelocityCommand& c, int64_t now);
+  void logCommand(const SimDrone& d, const fleetmpc_msg_VelocityCommand& c, int64_t now,
+                  bool applied);
   void flushLogs(int64_t now);
   SimulatorReport runRealtime();
   SimulatorReport runLockstep();
@@ -178,7 +180,17 @@ void DroneSimulator::takeCommands(int64_t now) {
       if (!fromManager(infos[i].publication_handle, now)) continue;
       for (SimDrone& d : drones_) {
         if (d.id != static_cast<int>(c.drone_id)) continue;
-        logCommand(d, c, now);
+        // A command that waited longer than the watchdog (this process was stopped, or the link
+        // queued it) is not flown: by then the drone hovers by itself, and the command is from a
+        // state it left long ago. Its age is its source timestamp's (shared clock).
+        const auto watchdog_ns = static_cast<int64_t>(cfg_.service.watchdog * 1e9);
+        const bool too_old =
+            !opt_.lockstep && cfg_.service.shared_clock && wallNs() - c.stamp_ns > watchdog_ns;
+        logCommand(d, c, now, !too_old);
+        if (too_old) {
+          ++report_.stale_commands;
+          break;
+        }
         const Vec4 u(c.u_f, c.u_s, c.u_z, c.u_psi);
         if (!u.allFinite()) break;  // a drone ignores a malformed command (and hovers on time-out)
         if (!opt_.lockstep) advanceLogged(d, now);  // the old command acted until now
@@ -210,6 +222,7 @@ void DroneSimulator::publish(SimDrone& d, const Vec6& x, int64_t stamp, int64_t 
   s.stamp_ns = stamp;
   setStateFields(s, x);
   d.published_ns[s.seq % kSeqRing] = now;
+  d.published_stamp[s.seq % kSeqRing] = stamp;
   ddsCheck(dds_write(state_writer_, &s), "write state");
 }
 
@@ -244,19 +257,23 @@ void DroneSimulator::logTruth(const SimDrone& d, int64_t t) {
 }
 
 void DroneSimulator::logCommand(const SimDrone& d, const fleetmpc_msg_VelocityCommand& c,
-                                int64_t now) {
+                                int64_t now, bool applied) {
   if (!command_log_.get()) return;
   // Age of the state the command was computed from: receipt minus its publication. A sequence
   // number this simulator never published (0, or one of another run) has no age (nan); one older
   // than the ring, at least the ring's span.
-  double age = std::numeric_limits<double>::quiet_NaN();
+  // computed_age: the command's stamp minus its state's (how old the state was when the manager
+  // computed the command; shared clock).
+  double age = std::numeric_limits<double>::quiet_NaN(), computed_age = age;
   if (c.state_seq > 0 && c.state_seq <= d.seq) {
-    age = d.seq - c.state_seq < kSeqRing
-              ? (now - d.published_ns[c.state_seq % kSeqRing]) * 1e-9
-              : (d.seq - c.state_seq) / cfg_.service.state_rate;
+    const bool in_ring = d.seq - c.state_seq < kSeqRing;
+    age = in_ring ? (now - d.published_ns[c.state_seq % kSeqRing]) * 1e-9
+                  : (d.seq - c.state_seq) / cfg_.service.state_rate;
+    if (in_ring) computed_age = (c.stamp_ns - d.published_stamp[c.state_seq % kSeqRing]) * 1e-9;
   }
-  std::fprintf(command_log_.get(), "%lld,%d,%d,%llu,%.6f\n", static_cast<long long>(now), d.id,
-               static_cast<int>(c.mode), static_cast<unsigned long long>(c.state_seq), age);
+  std::fprintf(command_log_.get(), "%lld,%d,%d,%llu,%.6f,%.6f,%d\n", static_cast<long long>(now),
+               d.id, static_cast<int>(c.mode), static_cast<unsigned long long>(c.state_seq), age,
+               computed_age, applied ? 1 : 0);
 }
 
 void DroneSimulator::flushLogs(int64_t now) {

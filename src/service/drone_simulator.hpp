@@ -23,7 +23,10 @@ struct SimulatorOptions {
   /// mono_ns,drone,x,y,z,psi,vx,vy,hovering (CLOCK_MONOTONIC); flushed every ~100 ms and at exit.
   std::string truth_path;
   /// CSV of every command received for a served drone (empty: none):
-  /// mono_ns,drone,mode,state_seq,state_age_s (receipt minus publication of the state state_seq).
+  /// mono_ns,drone,mode,state_seq,state_age_s,computed_age_s,applied: state_age_s is the receipt
+  /// minus the publication of the state state_seq, computed_age_s the command's stamp minus that
+  /// state's (its age when the manager computed the command), applied 0 for a command ignored as
+  /// older than the watchdog.
   std::string command_log_path;
 };
 
@@ -31,6 +34,7 @@ struct SimulatorReport {
   long steps = 0;                  ///< state publications per drone
   long watchdog_hovers = 0;        ///< times a drone fell back to hover
   long rogue_commands = 0;         ///< commands from a writer other than the manager's, ignored
+  long stale_commands = 0;         ///< commands older than the watchdog on arrival, ignored
   std::vector<double> latency_us;  ///< state written -> command for it received (per command)
 };
 

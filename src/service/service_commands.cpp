@@ -226,7 +226,7 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
                   "(mono_ns,drone,x,y,z,psi,vx,vy,hovering)");
   sim->add_option("--command-log", si->command_log,
                   "write a CSV row per command received "
-                  "(mono_ns,drone,mode,state_seq,state_age_s)");
+                  "(mono_ns,drone,mode,state_seq,state_age_s,computed_age_s,applied)");
   addRealtime(sim, si->rt);
   sim->callback([si, &exit_code] {
     FleetConfig c = loadWith(si->where);

@@ -192,7 +192,7 @@ int reportConfirmations(const char* who, const std::vector<TargetConfirmation>& 
 
 bool publishTarget(const Endpoint& ep, int drone_id, const Vec6& target, double wait_s,
                    double confirm_s, TargetConfirmation* confirmation) {
-  FleetTopics dds(ep.domain_id, names(ep));
+  FleetTopics dds(ep.domain_id, names(ep), ep.security);
   AckReader acks(dds);
   Entity writer = makeTargetEndpoint(dds.participant, dds.target, Role::kWriter);
   if (!waitForMatch(writer, 1, wait_s)) return false;
@@ -214,7 +214,7 @@ bool publishTarget(const Endpoint& ep, int drone_id, const Vec6& target, double 
 }
 
 int requestRemoval(const Endpoint& ep, int drone_id, double wait_s) {
-  FleetTopics dds(ep.domain_id, names(ep));
+  FleetTopics dds(ep.domain_id, names(ep), ep.security);
   // The status reader before the order: FleetStatus is volatile, the answer comes in the next one.
   Entity status = makeStatusEndpoint(dds.participant, dds.status, Role::kReader, true);
   Entity writer = makeOperatorEndpoint(dds.participant, dds.operator_command, Role::kWriter);
@@ -261,7 +261,7 @@ int requestRemoval(const Endpoint& ep, int drone_id, double wait_s) {
 
 std::vector<TargetConfirmation> runMission(const Endpoint& ep, const Mission& m, int64_t t0_ns,
                                            double duration_s, bool quiet, double confirm_s) {
-  FleetTopics dds(ep.domain_id, names(ep));
+  FleetTopics dds(ep.domain_id, names(ep), ep.security);
   AckReader acks(dds);
   Entity writer = makeTargetEndpoint(dds.participant, dds.target, Role::kWriter);
   // A manager's status must reach this reader before its ack goes out (discovery, bounded).
@@ -309,7 +309,7 @@ std::vector<TargetConfirmation> runMission(const Endpoint& ep, const Mission& m,
 }
 
 bool runStatus(const Endpoint& ep, double refresh_s, double duration_s, bool once, double wait_s) {
-  FleetTopics dds(ep.domain_id, names(ep));
+  FleetTopics dds(ep.domain_id, names(ep), ep.security);
   Entity reader = makeStatusEndpoint(dds.participant, dds.status, Role::kReader);
   const int64_t start = monotonicNs();
   const int64_t end = duration_s > 0 ? start + static_cast<int64_t>(duration_s * 1e9) : INT64_MAX;
@@ -356,7 +356,7 @@ bool runStatus(const Endpoint& ep, double refresh_s, double duration_s, bool onc
 }
 
 long runRecord(const Endpoint& ep, const RecordOptions& opt) {
-  FleetTopics dds(ep.domain_id, names(ep));
+  FleetTopics dds(ep.domain_id, names(ep), ep.security);
   Entity reader = makeStatusEndpoint(dds.participant, dds.status, Role::kReader, true);
   Entity waitset(ddsCheck(dds_create_waitset(dds.participant), "create waitset"));
   const dds_entity_t rc =

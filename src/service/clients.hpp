@@ -8,10 +8,12 @@
 
 namespace fleetmpc::service {
 
-/// Where the clients talk: the domain and topic prefix (from a FLEET.yaml or the defaults).
+/// Where the clients talk: the domain and topic prefix (from a FLEET.yaml or the defaults), and
+/// the DDS Security identity (service.security; none: unsecured).
 struct Endpoint {
   int domain_id = 0;
   std::string topic_prefix = "fleetmpc/";
+  SecurityFiles security;
 };
 
 /// Parses "x,y,z" or "x,y,z,yaw" (finite numbers); throws InputError naming --pos and the text.

@@ -1,7 +1,10 @@
 #include "dds_support.hpp"
 
+#include <dlfcn.h>
+
 #include <csignal>
 #include <ctime>
+#include <filesystem>
 #include <stdexcept>
 
 namespace fleetmpc::service {
@@ -50,13 +53,24 @@ dds_duration_t seconds(double s) {
 }
 
 Entity create(dds_entity_t participant, dds_entity_t topic, Role role, const Qos& qos,
-              const char* what, bool batch = false) {
+              const char* what, bool batch = false, const std::string& partition = {}) {
+  ddsCheck(topic, what);  // a topic a secured participant may not use holds the error
+  // A partition is a publisher/subscriber policy: one of its own for this endpoint (deleted with
+  // the participant).
+  dds_entity_t parent = participant;
+  if (!partition.empty()) {
+    Qos pq;
+    dds_qset_partition1(pq.get(), partition.c_str());
+    parent = ddsCheck(role == Role::kReader ? dds_create_subscriber(participant, pq.get(), nullptr)
+                                            : dds_create_publisher(participant, pq.get(), nullptr),
+                      what);
+  }
   // Cyclone 0.10 has no per-writer batching QoS: a writer copies the domain's write-batch flag
   // when it is created, and dds_write_set_batch sets that flag. Set around this one creation.
   if (batch) dds_write_set_batch(true);
   const dds_entity_t e = role == Role::kReader
-                             ? dds_create_reader(participant, topic, qos.get(), nullptr)
-                             : dds_create_writer(participant, topic, qos.get(), nullptr);
+                             ? dds_create_reader(parent, topic, qos.get(), nullptr)
+                             : dds_create_writer(parent, topic, qos.get(), nullptr);
   if (batch) dds_write_set_batch(false);
   ddsCheck(e, what);
   return Entity(e);
@@ -82,7 +96,7 @@ Entity makeStateEndpoint(dds_entity_t participant, dds_entity_t topic, Role role
     // A simulator that stops disposes its drones: the manager sees them leave at once.
     dds_qset_writer_data_lifecycle(q.get(), true);
   }
-  return create(participant, topic, role, q, "create state endpoint", opt.batch);
+  return create(participant, topic, role, q, "create state endpoint", opt.batch, opt.partition);
 }
 
 Entity makeTargetEndpoint(dds_entity_t participant, dds_entity_t topic, Role role) {
@@ -161,15 +175,71 @@ Entity makeRosPoseEndpoint(dds_entity_t participant, dds_entity_t topic, Role ro
   return create(participant, topic, role, q, "create ROS 2 pose endpoint");
 }
 
-FleetTopics::FleetTopics(int domain_id, const TopicNames& names) {
-  const dds_entity_t p =
-      dds_create_participant(static_cast<dds_domainid_t>(domain_id), nullptr, nullptr);
-  ddsCheck(p,
-           ("create participant on domain " + std::to_string(domain_id) + " (check CYCLONEDDS_URI)")
-               .c_str());
+std::string droneStatePartition(int drone_id) {
+  return "drone" + std::to_string(drone_id);
+}
+
+namespace {
+
+// The builtin security plugin NAME (dds_security_auth, ...): Debian ships them in a folder of their
+// own beside libddsc (.../libddsc0debian/), where Cyclone's loader does not look; by full path
+// when found there or beside libddsc, else by name (the loader's search path).
+std::string securityPlugin(const char* name) {
+  Dl_info info{};
+  if (dladdr(reinterpret_cast<void*>(&dds_create_participant), &info) != 0 && info.dli_fname) {
+    const std::filesystem::path dir = std::filesystem::path(info.dli_fname).parent_path();
+    const std::string file = std::string("lib") + name + ".so";
+    for (const auto& p : {dir / "libddsc0debian" / file, dir / file}) {
+      std::error_code ec;
+      if (std::filesystem::exists(p, ec)) return p.string();
+    }
+  }
+  return name;
+}
+
+// The DDS Security properties of a participant (DDS Security 1.1, section 9: builtin plugins).
+void setSecurity(dds_qos_t* q, const SecurityFiles& s) {
+  const auto prop = [q](const char* name, const std::string& value) {
+    dds_qset_prop(q, name, value.c_str());
+  };
+  const auto file = [](const std::string& path) {
+    return "file:" + std::filesystem::absolute(path).string();
+  };
+  prop("dds.sec.auth.library.path", securityPlugin("dds_security_auth"));
+  prop("dds.sec.auth.library.init", "init_authentication");
+  prop("dds.sec.auth.library.finalize", "finalize_authentication");
+  prop("dds.sec.crypto.library.path", securityPlugin("dds_security_crypto"));
+  prop("dds.sec.crypto.library.init", "init_crypto");
+  prop("dds.sec.crypto.library.finalize", "finalize_crypto");
+  prop("dds.sec.access.library.path", securityPlugin("dds_security_ac"));
+  prop("dds.sec.access.library.init", "init_access_control");
+  prop("dds.sec.access.library.finalize", "finalize_access_control");
+  prop("dds.sec.auth.identity_ca", file(s.identity_ca));
+  prop("dds.sec.auth.identity_certificate", file(s.identity_certificate));
+  prop("dds.sec.auth.private_key", file(s.private_key));
+  prop("dds.sec.access.permissions_ca", file(s.permissions_ca));
+  prop("dds.sec.access.governance", file(s.governance));
+  prop("dds.sec.access.permissions", file(s.permissions));
+}
+
+}  // namespace
+
+FleetTopics::FleetTopics(int domain_id, const TopicNames& names, const SecurityFiles& security)
+    : secured(security.enabled()) {
+  Qos q;
+  if (secured) setSecurity(q.get(), security);
+  const dds_entity_t p = dds_create_participant(static_cast<dds_domainid_t>(domain_id),
+                                                secured ? q.get() : nullptr, nullptr);
+  ddsCheck(p, ("create participant on domain " + std::to_string(domain_id) +
+               (secured ? " with the DDS Security identity " + security.identity +
+                              " (its certificate, key, permissions and governance: the log above)"
+                        : std::string(" (check CYCLONEDDS_URI)")))
+                  .c_str());
   participant = Entity(p);
   auto topic = [&](const dds_topic_descriptor_t* desc, const std::string& name) {
     const dds_entity_t t = dds_create_topic(p, desc, name.c_str(), nullptr, nullptr);
+    // No grant for the topic: an endpoint on it reports the error when it is made.
+    if (secured && t == DDS_RETCODE_NOT_ALLOWED_BY_SECURITY) return Entity(t);
     ddsCheck(t, ("create topic " + name).c_str());
     return Entity(t);
   };

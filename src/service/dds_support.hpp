@@ -54,6 +54,9 @@ struct QosOptions {
   /// writer: dds_write queues the sample in the writer's packet and sends nothing; the caller
   /// sends the packet with dds_write_flush (one datagram for a set of drones' samples).
   bool batch = false;
+  /// reader and writer: the endpoint's partition (a publisher or subscriber of its own; Cyclone
+  /// takes no partition from a writer's or reader's QoS). Empty: the default partition.
+  std::string partition;
 };
 Entity makeStateEndpoint(dds_entity_t participant, dds_entity_t topic, Role role,
                          const QosOptions& opt = {});
@@ -70,11 +73,28 @@ Entity makeOperatorEndpoint(dds_entity_t participant, dds_entity_t topic, Role r
 Entity makeRosCmdVelEndpoint(dds_entity_t participant, dds_entity_t topic, Role role);
 Entity makeRosPoseEndpoint(dds_entity_t participant, dds_entity_t topic, Role role);
 
-/// A participant with the fleetmpc topics created on it.
+/// DDS Security files of one participant (README "Security"): paths of the identity CA, the
+/// identity's certificate and private key, the permissions CA, the signed governance and the
+/// identity's signed permissions. All empty: an unsecured participant.
+struct SecurityFiles {
+  std::string identity;  ///< the identity's name (messages only)
+  std::string identity_ca, identity_certificate, private_key;
+  std::string permissions_ca, governance, permissions;
+  bool enabled() const { return !governance.empty(); }
+};
+/// With security on, each drone's state is published in a partition of its own (permissions
+/// grant by topic and partition, not by key): drone d in "drone<d>"; the manager reads "drone*".
+std::string droneStatePartition(int drone_id);
+constexpr const char* kAllDroneStatePartitions = "drone*";
+
+/// A participant with the fleetmpc topics created on it. With security, the topics the identity
+/// has no grant for are not created (Cyclone refuses them): their handle holds the error, and an
+/// endpoint made on one fails with "Not Allowed By Security".
 struct FleetTopics {
   Entity participant;
   Entity state, target, command, status, plan, operator_command;
-  FleetTopics(int domain_id, const TopicNames& names);
+  bool secured = false;
+  FleetTopics(int domain_id, const TopicNames& names, const SecurityFiles& security = {});
 };
 
 /// Waits until `endpoint` (reader or writer) is matched by at least `count` peers, up to

@@ -28,6 +28,7 @@ struct SimDrone {
                                  // one (for a resend) ends the step
   Vec6 measured = Vec6::Zero();  // lock-step: this step's measurement, resent unchanged
   bool got_command = false;
+  dds_entity_t writer = 0;       // its state writer (one for all drones unless secured)
   std::vector<Vec6> delay_line;  // measurement latency: states of past ticks
   int delay_head = 0;
   std::array<int64_t, kSeqRing> published_ns{};
@@ -38,7 +39,7 @@ class DroneSimulator {
   DroneSimulator(const FleetConfig& c, const SimulatorOptions& o)
       : cfg_(c),
         opt_(o),
-        dds_(c.service.domain_id, names(c)),
+        dds_(c.service.domain_id, names(c), resolveSecurity(c.service, defaultIdentity(c))),
         noise_(c.scenario.plant.noise_std, c.scenario.plant.seed) {
     const PlantSettings& pl = cfg_.scenario.plant;
     const int delay_ticks =
@@ -55,7 +56,15 @@ class DroneSimulator {
     // One datagram per tick for all simulated drones (dds_write_flush after the set): one wake-up
     // of the manager's receive thread instead of one per drone.
     state_qos.batch = true;
-    state_writer_ = makeStateEndpoint(dds_.participant, dds_.state, Role::kWriter, state_qos);
+    // Secured: each drone's states in its partition (README "Security"), a writer per drone.
+    for (SimDrone& d : drones_) {
+      if (state_writers_.empty() || dds_.secured) {
+        if (dds_.secured) state_qos.partition = droneStatePartition(d.id);
+        state_writers_.push_back(
+            makeStateEndpoint(dds_.participant, dds_.state, Role::kWriter, state_qos));
+      }
+      d.writer = state_writers_.back();
+    }
     command_reader_ = makeCommandEndpoint(dds_.participant, dds_.command, Role::kReader);
     waitset_ = Entity(ddsCheck(dds_create_waitset(dds_.participant), "create waitset"));
     const dds_entity_t rc =
@@ -72,6 +81,15 @@ class DroneSimulator {
     n.prefix = c.service.topic_prefix;
     return n;
   }
+  // The drone's own identity when the simulator serves one drone; `sim` (granted every drone's
+  // state partition, tools/make-certs.sh) when it serves several.
+  static std::string defaultIdentity(const FleetConfig& c) {
+    const auto& ds = c.scenario.drones;
+    return ds.size() == 1 ? "drone-" + std::to_string(ds.front().id) : "sim";
+  }
+  void flushStates() {
+    for (const Entity& w : state_writers_) dds_write_flush(w);
+  }
   // Integrates one drone to monotonic time t, hovering when the watchdog has expired.
   void advanceTo(SimDrone& d, int64_t t);
   void takeCommands(int64_t now);
@@ -84,7 +102,8 @@ class DroneSimulator {
   FleetTopics dds_;
   StateNoise noise_;
   std::vector<SimDrone> drones_;
-  Entity state_writer_, command_reader_, waitset_;
+  std::vector<Entity> state_writers_;
+  Entity command_reader_, waitset_;
   SimulatorReport report_;
 };
 
@@ -150,7 +169,7 @@ void DroneSimulator::publish(SimDrone& d, const Vec6& x, int64_t stamp, int64_t 
   s.stamp_ns = stamp;
   setStateFields(s, x);
   d.published_ns[s.seq % kSeqRing] = now;
-  ddsCheck(dds_write(state_writer_, &s), "write state");
+  ddsCheck(dds_write(d.writer, &s), "write state");
 }
 
 SimulatorReport DroneSimulator::runRealtime() {
@@ -179,7 +198,7 @@ SimulatorReport DroneSimulator::runRealtime() {
       d.delay_head = (d.delay_head + 1) % n;
       publish(d, d.delay_line[d.delay_head], wallNs(), monotonicNs());
     }
-    dds_write_flush(state_writer_);
+    flushStates();
     ++report_.steps;
     next_pub += period;
     if (next_pub < now) next_pub = now + period;  // overloaded: skip, do not burst
@@ -193,7 +212,9 @@ SimulatorReport DroneSimulator::runLockstep() {
   const double h = dt / substeps;
   const long steps = opt_.duration_s > 0 ? std::lround(opt_.duration_s / dt) : -1;
   // The manager must see step 0: wait until it reads states and writes commands.
-  if (!waitForMatch(state_writer_, 1, 60.0) || !waitForMatch(command_reader_, 1, 60.0)) {
+  bool matched = waitForMatch(command_reader_, 1, 60.0);
+  for (const Entity& w : state_writers_) matched = matched && waitForMatch(w, 1, 60.0);
+  if (!matched) {
     if (stopRequested()) return report_;
     throw std::runtime_error("sim --lockstep: no fleet manager matched on domain " +
                              std::to_string(cfg_.service.domain_id) + " within 60 s");
@@ -210,7 +231,7 @@ SimulatorReport DroneSimulator::runLockstep() {
       publish(d, d.measured, stamp, monotonicNs());
       d.awaited_seq = d.seq;
     }
-    dds_write_flush(state_writer_);
+    flushStates();
     const int64_t give_up = monotonicNs() + 10'000'000'000LL;
     int64_t resend = monotonicNs() + 1'000'000'000LL;
     for (;;) {
@@ -228,7 +249,7 @@ SimulatorReport DroneSimulator::runLockstep() {
         for (SimDrone& d : drones_) {
           if (!d.got_command) publish(d, d.measured, stamp, now);
         }
-        dds_write_flush(state_writer_);
+        flushStates();
         resend = now + 1'000'000'000LL;
       }
       dds_waitset_wait(waitset_, triggered.data(), triggered.size(), DDS_MSECS(50));

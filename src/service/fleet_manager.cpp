@@ -82,7 +82,7 @@ class FleetManager {
       : cfg_(c),
         opt_(o),
         fleet_(c.scenario, c.drone_costs),
-        dds_(c.service.domain_id, names(c)),
+        dds_(c.service.domain_id, names(c), resolveSecurity(c.service, "manager")),
         predictor_(c.scenario.failsafe),
         braking_(c.scenario.failsafe) {
     period_ns_ = static_cast<int64_t>(std::llround(cfg_.controlPeriod() * 1e9));
@@ -200,7 +200,10 @@ class FleetManager {
 
 void FleetManager::createEndpoints() {
   const dds_entity_t p = dds_.participant;
-  state_reader_ = makeStateEndpoint(p, dds_.state, Role::kReader);
+  QosOptions state_qos;
+  // Secured: every drone publishes in a partition of its own (README "Security"); read them all.
+  if (dds_.secured) state_qos.partition = kAllDroneStatePartitions;
+  state_reader_ = makeStateEndpoint(p, dds_.state, Role::kReader, state_qos);
   target_reader_ = makeTargetEndpoint(p, dds_.target, Role::kReader);
   operator_reader_ = makeOperatorEndpoint(p, dds_.operator_command, Role::kReader);
   QosOptions cmd_qos;

@@ -26,11 +26,12 @@ constexpr double kMaxClockS = 1e9;
 
 using namespace fleetmpc::service;
 
-// Options every service command shares: where to talk.
+// Options every service command shares: where to talk, and as whom (DDS Security).
 struct Where {
   std::string config;
   int domain = -1;  // -1: from the config (or 0)
   std::string prefix;
+  std::string identity;  // empty: the command's default (service.security)
 };
 
 void addWhere(CLI::App* cmd, Where& w, bool config_required) {
@@ -39,14 +40,22 @@ void addWhere(CLI::App* cmd, Where& w, bool config_required) {
   cmd->add_option("--domain", w.domain, "DDS domain id (overrides service.domain_id)")
       ->check(CLI::Range(0, 230));
   cmd->add_option("--topic-prefix", w.prefix, "topic name prefix (overrides service.topic_prefix)");
+  cmd->add_option("--identity", w.identity,
+                  "DDS Security identity NAME: NAME.crt, NAME.key, NAME-permissions.p7s in "
+                  "service.security.folder (default: manager for serve; drone-<id> or sim for "
+                  "sim; client-operator for the clients)");
 }
 
 FleetConfig loadWith(const Where& w) {
   FleetConfig c = loadFleetConfig(w.config);
   if (w.domain >= 0) c.service.domain_id = w.domain;
   if (!w.prefix.empty()) c.service.topic_prefix = w.prefix;
+  c.service.identity = w.identity;
   return c;
 }
+
+// The clients' identity by default (tools/make-certs.sh --clients operator).
+constexpr const char* kDefaultClientIdentity = "client-operator";
 
 Endpoint endpointOf(const Where& w) {
   Endpoint ep;
@@ -54,7 +63,12 @@ Endpoint endpointOf(const Where& w) {
     const FleetConfig c = loadWith(w);
     ep.domain_id = c.service.domain_id;
     ep.topic_prefix = c.service.topic_prefix;
+    ep.security = resolveSecurity(c.service, kDefaultClientIdentity);
   } else {
+    if (!w.identity.empty()) {
+      throw InputError("--identity " + w.identity +
+                       ": needs --config (a fleet configuration with service.security)");
+    }
     if (w.domain >= 0) ep.domain_id = w.domain;
     if (!w.prefix.empty()) ep.topic_prefix = w.prefix;
   }

@@ -8,8 +8,10 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <initializer_list>
 #include <set>
 #include <sstream>
+#include <utility>
 
 namespace fleetmpc::service {
 namespace {
@@ -112,7 +114,7 @@ void readService(const Keys& k, const YAML::Node& n, FleetConfig& c) {
   k.allowed(n, p,
             {"domain_id", "topic_prefix", "manager_id", "control_period", "state_rate",
              "stale_after", "state_timeout", "watchdog", "liveliness_lease", "sim_latency",
-             "shared_clock", "limits", "ros2", "journal"});
+             "shared_clock", "limits", "ros2", "journal", "security"});
   ServiceSettings& s = c.service;
   if (n["domain_id"]) s.domain_id = k.integer(n["domain_id"], p + ".domain_id", 0, 230);
   if (n["topic_prefix"]) s.topic_prefix = k.text(n["topic_prefix"], p + ".topic_prefix");
@@ -141,6 +143,39 @@ void readService(const Keys& k, const YAML::Node& n, FleetConfig& c) {
   if (n["journal"]) {
     s.journal = k.text(n["journal"], p + ".journal");
     if (s.journal.empty()) k.fail(p + ".journal", "must be a path, got ''");
+  }
+  if (const YAML::Node sec = n["security"]) {
+    const std::string sp = p + ".security";
+    k.allowed(sec, sp,
+              {"folder", "identity_ca", "identity_certificate", "private_key", "permissions_ca",
+               "governance", "permissions"});
+    SecuritySettings& x = s.security;
+    using Field = std::pair<const char*, std::string*>;
+    for (auto [key, field] :
+         std::initializer_list<Field>{{"folder", &x.folder},
+                                      {"identity_ca", &x.identity_ca},
+                                      {"identity_certificate", &x.identity_certificate},
+                                      {"private_key", &x.private_key},
+                                      {"permissions_ca", &x.permissions_ca},
+                                      {"governance", &x.governance},
+                                      {"permissions", &x.permissions}}) {
+      if (!sec[key]) continue;
+      *field = k.text(sec[key], sp + "." + key);
+      if (field->empty()) k.fail(sp + "." + key, "must be a path, got ''");
+    }
+    if (!x.enabled()) k.fail(sp, "needs a folder or the files (allowed: folder, identity_ca, ...)");
+    const int own =
+        !x.identity_certificate.empty() + !x.private_key.empty() + !x.permissions.empty();
+    if (own != 0 && own != 3) {
+      k.fail(sp, "identity_certificate, private_key and permissions go together (one identity)");
+    }
+    if (x.folder.empty()) {
+      for (auto [key, field] : std::initializer_list<Field>{{"identity_ca", &x.identity_ca},
+                                                            {"permissions_ca", &x.permissions_ca},
+                                                            {"governance", &x.governance}}) {
+        if (field->empty()) k.fail(sp + "." + key, "missing required key (no folder given)");
+      }
+    }
   }
   if (const YAML::Node l = n["limits"]) {
     k.allowed(l, p + ".limits", {"max_abs_position", "max_speed"});
@@ -201,11 +236,18 @@ FleetConfig parseFleetConfig(const std::string& yaml_text, const std::string& so
 }
 
 namespace {
-// service.journal relative to the configuration file's folder.
+// service.journal and the service.security paths relative to the configuration file's folder.
 FleetConfig resolvedAgainst(FleetConfig c, const std::string& path) {
-  const std::filesystem::path j(c.service.journal);
-  if (!c.service.journal.empty() && j.is_relative())
-    c.service.journal = (std::filesystem::path(path).parent_path() / j).string();
+  const auto resolve = [&](std::string& file) {
+    const std::filesystem::path j(file);
+    if (!file.empty() && j.is_relative())
+      file = (std::filesystem::path(path).parent_path() / j).string();
+  };
+  resolve(c.service.journal);
+  SecuritySettings& x = c.service.security;
+  for (std::string* f : {&x.folder, &x.identity_ca, &x.identity_certificate, &x.private_key,
+                         &x.permissions_ca, &x.governance, &x.permissions})
+    resolve(*f);
   return c;
 }
 FleetConfig loadFleetConfigAsGiven(const std::string& path);
@@ -240,6 +282,58 @@ FleetConfig loadFleetConfigAsGiven(const std::string& path) {
   return c;
 }
 }  // namespace
+
+SecurityFiles resolveSecurity(const ServiceSettings& s, const std::string& role_identity) {
+  const SecuritySettings& x = s.security;
+  if (!x.enabled()) {
+    if (!s.identity.empty()) {
+      throw ConfigError("--identity " + s.identity +
+                        ": the fleet configuration has no service.security section");
+    }
+    return {};
+  }
+  const std::filesystem::path folder(x.folder);
+  const auto pick = [&](const std::string& given, const std::string& in_folder) {
+    return !given.empty() ? given : (folder / in_folder).string();
+  };
+  SecurityFiles f;
+  f.identity_ca = pick(x.identity_ca, "ca.crt");
+  f.permissions_ca = pick(x.permissions_ca, "ca.crt");
+  f.governance = pick(x.governance, "governance.p7s");
+  if (s.identity.empty() && !x.identity_certificate.empty()) {
+    f.identity = "of service.security.identity_certificate";
+    f.identity_certificate = x.identity_certificate;
+    f.private_key = x.private_key;
+    f.permissions = x.permissions;
+  } else {
+    f.identity = s.identity.empty() ? role_identity : s.identity;
+    if (x.folder.empty()) {
+      throw ConfigError("identity " + f.identity +
+                        ": service.security has no folder to take NAME.crt, NAME.key and "
+                        "NAME-permissions.p7s from");
+    }
+    f.identity_certificate = (folder / (f.identity + ".crt")).string();
+    f.private_key = (folder / (f.identity + ".key")).string();
+    f.permissions = (folder / (f.identity + "-permissions.p7s")).string();
+  }
+  // Never an unsecured (or half-configured) participant: every file must be there and readable.
+  using File = std::pair<const std::string*, const char*>;
+  for (auto [file, what] :
+       std::initializer_list<File>{{&f.identity_ca, "identity CA"},
+                                   {&f.identity_certificate, "identity certificate"},
+                                   {&f.private_key, "private key"},
+                                   {&f.permissions_ca, "permissions CA"},
+                                   {&f.governance, "governance document"},
+                                   {&f.permissions, "permissions document"}}) {
+    std::ifstream in(*file);
+    char c = 0;
+    if (!in || !in.get(c)) {
+      throw ConfigError(*file + ": cannot read the " + what + " (DDS Security identity " +
+                        f.identity + ", service.security)");
+    }
+  }
+  return f;
+}
 
 Mission parseMission(const std::string& yaml_text, const std::string& source) {
   const Keys k(source);

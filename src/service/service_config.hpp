@@ -3,6 +3,7 @@
 #include <string>
 #include <vector>
 
+#include "dds_support.hpp"
 #include "fleetmpc/fleet/controller.hpp"
 #include "fleetmpc/fleet/scenario.hpp"
 
@@ -19,6 +20,23 @@ struct Ros2Settings {
   bool cmd_vel = false;     ///< also publish rt/<prefix><id>/cmd_vel (geometry_msgs Twist)
   bool pose_input = false;  ///< read states from rt/<prefix><id>/pose (geometry_msgs PoseStamped)
   std::string prefix = "drone";
+};
+
+/// service.security (README "Security"): DDS Security from the files tools/make-certs.sh makes.
+/// `folder` holds ca.crt (the identity and the permissions CA), governance.p7s and, per identity
+/// NAME, NAME.crt, NAME.key, NAME-permissions.p7s; the explicit keys override the folder's files
+/// (identity_certificate, private_key and permissions together: one identity for every process
+/// that reads this file, unless a process names another with --identity). Paths relative to the
+/// FLEET.yaml (loadFleetConfig). All empty: security off.
+struct SecuritySettings {
+  std::string folder;
+  std::string identity_ca, identity_certificate, private_key;
+  std::string permissions_ca, governance, permissions;
+  bool enabled() const {
+    return !(folder + identity_ca + identity_certificate + private_key + permissions_ca +
+             governance + permissions)
+                .empty();
+  }
 };
 
 /// Settings of the DDS layer. Ranges in comments; FLEET.yaml keys have the same names.
@@ -42,7 +60,17 @@ struct ServiceSettings {
   /// Target journal of `serve` (journal.hpp); relative paths are resolved against the FLEET.yaml's
   /// folder by loadFleetConfig. Empty: the default path (serve --journal / --no-journal override).
   std::string journal;
+  SecuritySettings security;
+  /// The identity of this process (--identity NAME: the folder's NAME.* files); empty: the
+  /// explicit identity keys, else the role's default (resolveSecurity).
+  std::string identity;
 };
+
+/// The security files of a process of `role_identity` (manager, sim, drone-<id>, client-...)
+/// under `s`: s.identity when given, else the explicit identity keys, else role_identity, from
+/// s.security.folder. Every file must be readable: else ConfigError("PATH: cannot read the ...").
+/// Security off: no files (an identity given then is an error: no unsecured fallback).
+SecurityFiles resolveSecurity(const ServiceSettings& s, const std::string& role_identity);
 
 /// A FLEET.yaml: the scenario (drones, models, weights, solver, plant) plus the service section.
 struct FleetConfig {

@@ -57,3 +57,8 @@ fleetmpc_test(fleetmpc_service_e2e_tests
   SERIAL "ServiceE2E.Realtime*")
 fleetmpc_test(fleetmpc_service_alloc_tests
   SOURCES test_service_alloc.cpp LIBS fleetmpc_service CLI DDS LABELS e2e TIMEOUT 120)
+# DDS Security (label security): certificates from tools/make-certs.sh (openssl) in the fixture;
+# secured `fleetmpc` processes on loopback, domains 160-179. The secured real-time swap runs alone.
+fleetmpc_test(fleetmpc_security_tests
+  SOURCES test_security.cpp LIBS fleetmpc_service CLI DDS LABELS security TIMEOUT 180
+  SERIAL "SecurityE2E.Realtime*")

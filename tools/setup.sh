@@ -7,7 +7,7 @@ packages=(
   libeigen3-dev libyaml-cpp-dev nlohmann-json3-dev libcli11-dev
   libgtest-dev libbenchmark-dev
   liboctomap-dev libdynamicedt3d-dev
-  cyclonedds-dev cyclonedds-tools
+  cyclonedds-dev cyclonedds-tools openssl
   python3 python3-matplotlib
 )
 missing=()

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Set-up, Release build and every test through ctest (unit, scenario, map and the DDS end-to-end
-# tests, label e2e), then the map tests again under AddressSanitizer + UBSan: they parse untrusted
-# files. This is the command CI runs.
+# Set-up, Release build and every test through ctest (unit, scenario, map, the DDS end-to-end
+# tests, label e2e, and the DDS Security tests, label security: certificates made with openssl by
+# tools/make-certs.sh), then the map tests again under AddressSanitizer + UBSan: they parse
+# untrusted files. This is the command CI runs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 tools/setup.sh

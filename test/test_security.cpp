@@ -391,8 +391,10 @@ TEST_F(SecurityE2E, WritersWithoutGrantAreRefused) {
 }
 
 // Given drone-2's identity, when it creates a state writer in drone 1's partition (or in the
-// default one, or in all), then the creation fails; in its own partition it succeeds. A
-// simulator of the four drones run as drone-2 stops with the error.
+// default one, or in all), then the creation fails; in its own partition it succeeds. When it
+// writes there states naming drone 1 and drone 2, the secured manager takes drone 2's only (a
+// state_rejected event for drone 2; drone 1 never joins). A simulator of the four drones run as
+// drone-2 stops with the error.
 TEST_F(SecurityE2E, DroneCannotWriteAnotherDronesState) {
   {
     FleetTopics drone(168, TopicNames{}, identity("certs", "drone-2"));
@@ -414,6 +416,35 @@ TEST_F(SecurityE2E, DroneCannotWriteAnotherDronesState) {
               "");
   }
   const std::string fleet = securedSwap4("certs");
+  {
+    Process& serve =
+        start("serve", {"serve", "--config", fleet, "--domain", "172", "--duration", "6"});
+    FleetTopics drone(172, TopicNames{}, identity("certs", "drone-2"));
+    QosOptions own;
+    own.partition = droneStatePartition(2);
+    Entity writer = makeStateEndpoint(drone.participant, drone.state, Role::kWriter, own);
+    ASSERT_TRUE(waitForMatch(writer, 1, 10.0)) << "drone-2 never matched the manager";
+    const int64_t end = monotonicNs() + 3'000'000'000LL;
+    for (uint64_t seq = 1; monotonicNs() < end; ++seq) {
+      for (uint32_t id : {1u, 2u}) {
+        fleetmpc_msg_DroneState st{};
+        st.drone_id = id;
+        st.seq = seq;
+        st.stamp_ns = wallNs();
+        st.x = id == 1 ? -2.0 : 2.0;
+        st.y = -2.0;
+        st.z = 1.0;
+        dds_write(writer, &st);
+      }
+      dds_sleepfor(DDS_MSECS(10));
+    }
+    EXPECT_EQ(serve.wait(20), 0) << serve.log();
+    const std::string log = serve.log();
+    EXPECT_NE(log.find("drone 2: join:"), std::string::npos) << log;
+    EXPECT_EQ(log.find("drone 1: join:"), std::string::npos) << log;
+    EXPECT_NE(log.find("drone 2: state_rejected: a state naming another drone"), std::string::npos)
+        << log;
+  }
   Process& sim = start("sim", {"sim", "--config", fleet, "--domain", "169", "--identity", "drone-2",
                                "--duration", "3"});
   EXPECT_EQ(sim.wait(20), 1) << sim.log();

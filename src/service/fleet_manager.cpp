@@ -67,6 +67,10 @@ struct DroneSlot {
   Vec3 pose_pos = Vec3::Zero();
   uint64_t pose_seq = 0;
   Entity pose_reader, cmd_vel_writer;
+  // Secured: the states of this drone's partition only (README "Security"), and whether a sample
+  // there that named another drone was reported.
+  Entity state_reader;
+  bool reported_foreign_state = false;
 };
 
 // One target sample's answer, waiting for its update's status (and, when accepted and the
@@ -139,6 +143,8 @@ class FleetManager {
   }
   void event(int64_t drone, const char* code, const char* text);
   void takeStates();
+  /// own: the slot whose partition `reader` reads (secured), null: any drone's states.
+  void takeStates(dds_entity_t reader, DroneSlot* own);
   void takePoses(DroneSlot& slot);
   void acceptState(DroneSlot& slot, const fleetmpc_msg_DroneState& s, uint64_t writer);
   void takeTargets();
@@ -200,10 +206,9 @@ class FleetManager {
 
 void FleetManager::createEndpoints() {
   const dds_entity_t p = dds_.participant;
-  QosOptions state_qos;
-  // Secured: every drone publishes in a partition of its own (README "Security"); read them all.
-  if (dds_.secured) state_qos.partition = kAllDroneStatePartitions;
-  state_reader_ = makeStateEndpoint(p, dds_.state, Role::kReader, state_qos);
+  // Secured: every drone publishes in a partition of its own (README "Security"), read by a reader
+  // of its own: a sample is taken for the drone whose partition it came in, and only for it.
+  if (!dds_.secured) state_reader_ = makeStateEndpoint(p, dds_.state, Role::kReader);
   target_reader_ = makeTargetEndpoint(p, dds_.target, Role::kReader);
   operator_reader_ = makeOperatorEndpoint(p, dds_.operator_command, Role::kReader);
   QosOptions cmd_qos;
@@ -222,11 +227,17 @@ void FleetManager::createEndpoints() {
     ddsCheck(dds_waitset_attach(waitset_, rc, reader), "waitset attach");
     return rc;
   };
-  attach(state_reader_);
+  if (!dds_.secured) attach(state_reader_);
   target_condition_ = attach(target_reader_);
   attach(operator_reader_);
   const Ros2Settings& ros = cfg_.service.ros2;
   for (DroneSlot& s : slots_) {
+    if (dds_.secured) {
+      QosOptions own;
+      own.partition = droneStatePartition(s.id);
+      s.state_reader = makeStateEndpoint(p, dds_.state, Role::kReader, own);
+      attach(s.state_reader);
+    }
     if (ros.pose_input) {
       const std::string name = ros2PoseTopic(ros.prefix, s.id);
       const dds_entity_t t = ddsCheck(dds_create_topic(p, &geometry_msgs_msg_dds__PoseStamped__desc,
@@ -303,21 +314,35 @@ void FleetManager::acceptState(DroneSlot& slot, const fleetmpc_msg_DroneState& s
 }
 
 void FleetManager::takeStates() {
+  if (!dds_.secured) return takeStates(state_reader_, nullptr);
+  for (DroneSlot& s : slots_) takeStates(s.state_reader, &s);
+}
+
+void FleetManager::takeStates(dds_entity_t reader, DroneSlot* own) {
   void* samples[kTakeBatch] = {nullptr};
   dds_sample_info_t infos[kTakeBatch];
   for (;;) {
-    const int n = dds_take(state_reader_, samples, infos, kTakeBatch, kTakeBatch);
+    const int n = dds_take(reader, samples, infos, kTakeBatch, kTakeBatch);
     if (n <= 0) break;
     for (int i = 0; i < n; ++i) {
       const auto* s = static_cast<const fleetmpc_msg_DroneState*>(samples[i]);
       fleetmpc_msg_DroneState key{};
       if (!infos[i].valid_data) {
         // Disposed or no live writer (liveliness lost): the drone leaves at the next check.
-        if (dds_instance_get_key(state_reader_, infos[i].instance_handle, &key) != DDS_RETCODE_OK)
+        if (dds_instance_get_key(reader, infos[i].instance_handle, &key) != DDS_RETCODE_OK)
           continue;
         s = &key;
       }
       DroneSlot* slot = slotById(s->drone_id);
+      if (own && slot != own) {  // drone d's writer speaking for another drone: never taken
+        ++own->rejected;
+        if (!own->reported_foreign_state) {
+          own->reported_foreign_state = true;  // once: not the hot path
+          event(own->id, "state_rejected",
+                "a state naming another drone in this drone's partition (ignored)");
+        }
+        continue;
+      }
       if (!slot) {
         if (std::find(reported_unknown_.begin(), reported_unknown_.end(), s->drone_id) ==
             reported_unknown_.end()) {
@@ -335,7 +360,7 @@ void FleetManager::takeStates() {
       // sample over valid but with the instance no longer alive: the drone leaves all the same.
       if (infos[i].instance_state != DDS_IST_ALIVE) slot->alive = false;
     }
-    dds_return_loan(state_reader_, samples, n);
+    dds_return_loan(reader, samples, n);
     if (n < kTakeBatch) break;
   }
 }

@@ -118,11 +118,15 @@ namespace {
 class AckReader {
  public:
   explicit AckReader(const FleetTopics& dds)
-      : reader_(makeStatusEndpoint(dds.participant, dds.status, Role::kReader, true)) {}
+      : reader_(makeStatusEndpoint(dds.participant, dds.status, Role::kReader, true)),
+        secured_(dds.secured) {}
   /// Waits until a status writer (a fleet manager) matched, up to the monotonic deadline.
+  /// Secured, until its first status arrived: DDS Security matches each endpoint pair on its own
+  /// after a key exchange, so this reader may know the manager's status writer before that writer
+  /// knows this reader, and an ack in a status sent meanwhile would be lost.
   void waitForManager(int64_t deadline_ns) {
     while (!stopRequested() && monotonicNs() < deadline_ns) {
-      if (waitForMatch(reader_, 1, 0.0)) return;
+      if (waitForMatch(reader_, 1, 0.0) && (!secured_ || statusArrived())) return;
       dds_sleepfor(DDS_MSECS(10));
     }
   }
@@ -152,6 +156,14 @@ class AckReader {
     }
     return std::all_of(c.begin(), c.end(), [](const auto& t) { return t.answered; });
   }
+  /// Takes the statuses that arrived (before any target is written: no ack in them); true if any.
+  bool statusArrived() {
+    void* samples[16] = {nullptr};
+    dds_sample_info_t infos[16];
+    const int n = dds_take(reader_, samples, infos, 16, 16);
+    if (n > 0) dds_return_loan(reader_, samples, n);
+    return n > 0;
+  }
   /// Polls until every sample is answered, the monotonic deadline passed or a stop is requested.
   bool waitAll(std::vector<TargetConfirmation>& c, int64_t deadline_ns) {
     for (;;) {
@@ -163,6 +175,7 @@ class AckReader {
 
  private:
   Entity reader_;
+  bool secured_ = false;
 };
 
 int64_t deadlineIn(double s) {
@@ -223,6 +236,15 @@ int requestRemoval(const Endpoint& ep, int drone_id, double wait_s) {
     std::fprintf(stderr, "fleetmpc remove: no fleet manager on domain %d within %.1f s\n",
                  ep.domain_id, wait_s);
     return 1;
+  }
+  // Secured: until the manager's status writer knows this reader too (AckReader::waitForManager).
+  for (bool got = !dds.secured; !got && monotonicNs() < end && !stopRequested();) {
+    void* samples[8] = {nullptr};
+    dds_sample_info_t infos[8];
+    const int n = dds_take(status, samples, infos, 8, 8);
+    if (n > 0) dds_return_loan(status, samples, n);
+    got = n > 0;
+    if (!got) dds_sleepfor(DDS_MSECS(10));
   }
   fleetmpc_msg_OperatorCommand c{};
   c.drone_id = static_cast<uint32_t>(drone_id);

@@ -83,7 +83,8 @@ struct SecurityFiles {
   bool enabled() const { return !governance.empty(); }
 };
 /// With security on, each drone's state is published in a partition of its own (permissions
-/// grant by topic and partition, not by key): drone d in "drone<d>"; the manager reads "drone*".
+/// grant by topic and partition, not by key): drone d in "drone<d>". The manager's grant covers
+/// "drone*"; it reads each configured drone's partition with a reader of its own.
 std::string droneStatePartition(int drone_id);
 constexpr const char* kAllDroneStatePartitions = "drone*";
 

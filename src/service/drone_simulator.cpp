@@ -56,7 +56,8 @@ class DroneSimulator {
     // One datagram per tick for all simulated drones (dds_write_flush after the set): one wake-up
     // of the manager's receive thread instead of one per drone.
     state_qos.batch = true;
-    // Secured: each drone's states in its partition (README "Security"), a writer per drone.
+    // Secured: each drone's states in its partition (README "Security"), a writer per drone (and
+    // a datagram per drone and tick: each writer flushes its own).
     for (SimDrone& d : drones_) {
       if (state_writers_.empty() || dds_.secured) {
         if (dds_.secured) state_qos.partition = droneStatePartition(d.id);

@@ -120,11 +120,15 @@ namespace {
 class AckReader {
  public:
   explicit AckReader(const FleetTopics& dds)
-      : reader_(makeStatusEndpoint(dds.participant, dds.status, Role::kReader, true)) {}
+      : reader_(makeStatusEndpoint(dds.participant, dds.status, Role::kReader, true)),
+        secured_(dds.secured) {}
   /// Waits until a status writer (a fleet manager) matched, up to the monotonic deadline.
+  /// Secured, until its first status arrived: DDS Security matches each endpoint pair on its own
+  /// after a key exchange, so this reader may know the manager's status writer before that writer
+  /// knows this reader, and an ack in a status sent meanwhile would be lost.
   void waitForManager(int64_t deadline_ns) {
     while (!stopRequested() && monotonicNs() < deadline_ns) {
-      if (waitForMatch(reader_, 1, 0.0)) return;
+      if (waitForMatch(reader_, 1, 0.0) && (!secured_ || statusArrived())) return;
       dds_sleepfor(DDS_MSECS(10));
     }
   }
@@ -154,6 +158,14 @@ class AckReader {
     }
     return std::all_of(c.begin(), c.end(), [](const auto& t) { return t.answered; });
   }
+  /// Takes the statuses that arrived (before any target is written: no ack in them); true if any.
+  bool statusArrived() {
+    void* samples[16] = {nullptr};
+    dds_sample_info_t infos[16];
+    const int n = dds_take(reader_, samples, infos, 16, 16);
+    if (n > 0) dds_return_loan(reader_, samples, n);
+    return n > 0;
+  }
   /// Polls until every sample is answered, the monotonic deadline passed or a stop is requested.
   bool waitAll(std::vector<TargetConfirmation>& c, int64_t deadline_ns) {
     for (;;) {
@@ -165,6 +177,7 @@ class AckReader {
 
  private:
   Entity reader_;
+  bool secured_ = false;
 };
 
 int64_t deadlineIn(double s) {
@@ -194,7 +207,7 @@ int reportConfirmations(const char* who, const std::vector<TargetConfirmation>& 
 
 bool publishTarget(const Endpoint& ep, int drone_id, const Vec6& target, double wait_s,
                    double confirm_s, TargetConfirmation* confirmation) {
-  FleetTopics dds(ep.domain_id, names(ep));
+  FleetTopics dds(ep.domain_id, names(ep), ep.security);
   AckReader acks(dds);
   Entity writer = makeTargetEndpoint(dds.participant, dds.target, Role::kWriter);
   if (!waitForMatch(writer, 1, wait_s)) return false;
@@ -216,7 +229,7 @@ bool publishTarget(const Endpoint& ep, int drone_id, const Vec6& target, double 
 }
 
 int requestRemoval(const Endpoint& ep, int drone_id, double wait_s) {
-  FleetTopics dds(ep.domain_id, names(ep));
+  FleetTopics dds(ep.domain_id, names(ep), ep.security);
   // The status reader before the order: FleetStatus is volatile, the answer comes in the next one.
   Entity status = makeStatusEndpoint(dds.participant, dds.status, Role::kReader, true);
   Entity writer = makeOperatorEndpoint(dds.participant, dds.operator_command, Role::kWriter);
@@ -225,6 +238,15 @@ int requestRemoval(const Endpoint& ep, int drone_id, double wait_s) {
     std::fprintf(stderr, "fleetmpc remove: no fleet manager on domain %d within %.1f s\n",
                  ep.domain_id, wait_s);
     return 1;
+  }
+  // Secured: until the manager's status writer knows this reader too (AckReader::waitForManager).
+  for (bool got = !dds.secured; !got && monotonicNs() < end && !stopRequested();) {
+    void* samples[8] = {nullptr};
+    dds_sample_info_t infos[8];
+    const int n = dds_take(status, samples, infos, 8, 8);
+    if (n > 0) dds_return_loan(status, samples, n);
+    got = n > 0;
+    if (!got) dds_sleepfor(DDS_MSECS(10));
   }
   fleetmpc_msg_OperatorCommand c{};
   c.drone_id = static_cast<uint32_t>(drone_id);
@@ -263,7 +285,7 @@ int requestRemoval(const Endpoint& ep, int drone_id, double wait_s) {
 
 std::vector<TargetConfirmation> runMission(const Endpoint& ep, const Mission& m, int64_t t0_ns,
                                            double duration_s, bool quiet, double confirm_s) {
-  FleetTopics dds(ep.domain_id, names(ep));
+  FleetTopics dds(ep.domain_id, names(ep), ep.security);
   AckReader acks(dds);
   Entity writer = makeTargetEndpoint(dds.participant, dds.target, Role::kWriter);
   // A manager's status must reach this reader before its ack goes out (discovery, bounded).
@@ -311,7 +333,7 @@ std::vector<TargetConfirmation> runMission(const Endpoint& ep, const Mission& m,
 }
 
 bool runStatus(const Endpoint& ep, double refresh_s, double duration_s, bool once, double wait_s) {
-  FleetTopics dds(ep.domain_id, names(ep));
+  FleetTopics dds(ep.domain_id, names(ep), ep.security);
   Entity reader = makeStatusEndpoint(dds.participant, dds.status, Role::kReader);
   const int64_t start = monotonicNs();
   const int64_t end = duration_s > 0 ? start + static_cast<int64_t>(duration_s * 1e9) : INT64_MAX;
@@ -358,7 +380,7 @@ bool runStatus(const Endpoint& ep, double refresh_s, double duration_s, bool onc
 }
 
 long runRecord(const Endpoint& ep, const RecordOptions& opt) {
-  FleetTopics dds(ep.domain_id, names(ep));
+  FleetTopics dds(ep.domain_id, names(ep), ep.security);
   Entity reader = makeStatusEndpoint(dds.participant, dds.status, Role::kReader, true);
   Entity waitset(ddsCheck(dds_create_waitset(dds.participant), "create waitset"));
   const dds_entity_t rc =

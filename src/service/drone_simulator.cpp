@@ -54,6 +54,7 @@ struct SimDrone {
                                  // one (for a resend) ends the step
   Vec6 measured = Vec6::Zero();  // lock-step: this step's measurement, resent unchanged
   bool got_command = false;
+  dds_entity_t writer = 0;       // its state writer (one for all drones unless secured)
   std::vector<Vec6> delay_line;  // measurement latency: states of past ticks
   int delay_head = 0;
   std::array<int64_t, kSeqRing> published_ns{};
@@ -65,10 +66,11 @@ class DroneSimulator {
   DroneSimulator(const FleetConfig& c, const SimulatorOptions& o)
       : cfg_(c),
         opt_(o),
-        dds_(c.service.domain_id, names(c)),
+        dds_(c.service.domain_id, names(c), resolveSecurity(c.service, defaultIdentity(c))),
         noise_(c.scenario.plant.noise_std, c.scenario.plant.seed),
         truth_(o.truth_path, "mono_ns,drone,x,y,z,psi,vx,vy,hovering"),
-        command_log_(o.command_log_path, "mono_ns,drone,mode,state_seq,state_age_s") {
+        command_log_(o.command_log_path,
+                     "mono_ns,drone,mode,state_seq,state_age_s,computed_age_s,applied") {
     const PlantSettings& pl = cfg_.scenario.plant;
     const int delay_ticks =
         static_cast<int>(std::lround(cfg_.service.sim_latency * cfg_.service.state_rate));
@@ -88,7 +90,16 @@ class DroneSimulator {
     // One datagram per tick for all simulated drones (dds_write_flush after the set): one wake-up
     // of the manager's receive thread instead of one per drone.
     state_qos.batch = true;
-    state_writer_ = makeStateEndpoint(dds_.participant, dds_.state, Role::kWriter, state_qos);
+    // Secured: each drone's states in its partition (README "Security"), a writer per drone (and
+    // a datagram per drone and tick: each writer flushes its own).
+    for (SimDrone& d : drones_) {
+      if (state_writers_.empty() || dds_.secured) {
+        if (dds_.secured) state_qos.partition = droneStatePartition(d.id);
+        state_writers_.push_back(
+            makeStateEndpoint(dds_.participant, dds_.state, Role::kWriter, state_qos));
+      }
+      d.writer = state_writers_.back();
+    }
     command_reader_ = makeCommandEndpoint(dds_.participant, dds_.command, Role::kReader);
     waitset_ = Entity(ddsCheck(dds_create_waitset(dds_.participant), "create waitset"));
     const dds_entity_t rc =
@@ -104,6 +115,15 @@ class DroneSimulator {
     TopicNames n;
     n.prefix = c.service.topic_prefix;
     return n;
+  }
+  // The drone's own identity when the simulator serves one drone; `sim` (granted every drone's
+  // state partition, tools/make-certs.sh) when it serves several.
+  static std::string defaultIdentity(const FleetConfig& c) {
+    const auto& ds = c.scenario.drones;
+    return ds.size() == 1 ? "drone-" + std::to_string(ds.front().id) : "sim";
+  }
+  void flushStates() {
+    for (const Entity& w : state_writers_) dds_write_flush(w);
   }
   // Integrates one drone to monotonic time t, hovering when the watchdog has expired.
   void advanceTo(SimDrone& d, int64_t t);
@@ -130,7 +150,8 @@ class DroneSimulator {
   CsvLog truth_, command_log_;
   int64_t logs_flushed_ns_ = 0;
   std::vector<SimDrone> drones_;
-  Entity state_writer_, command_reader_, waitset_;
+  std::vector<Entity> state_writers_;
+  Entity command_reader_, waitset_;
   SimulatorReport report_;
   bool has_manager_ = false;
   uint64_t manager_ = 0;
@@ -223,7 +244,7 @@ void DroneSimulator::publish(SimDrone& d, const Vec6& x, int64_t stamp, int64_t 
   setStateFields(s, x);
   d.published_ns[s.seq % kSeqRing] = now;
   d.published_stamp[s.seq % kSeqRing] = stamp;
-  ddsCheck(dds_write(state_writer_, &s), "write state");
+  ddsCheck(dds_write(d.writer, &s), "write state");
 }
 
 bool DroneSimulator::fromManager(uint64_t writer, int64_t now) {
@@ -310,7 +331,7 @@ SimulatorReport DroneSimulator::runRealtime() {
       publish(d, d.delay_line[d.delay_head], wallNs(), monotonicNs());
       logTruth(d, next_pub);
     }
-    dds_write_flush(state_writer_);
+    flushStates();
     flushLogs(now);
     ++report_.steps;
     next_pub += period;
@@ -325,7 +346,9 @@ SimulatorReport DroneSimulator::runLockstep() {
   const double h = dt / substeps;
   const long steps = opt_.duration_s > 0 ? std::lround(opt_.duration_s / dt) : -1;
   // The manager must see step 0: wait until it reads states and writes commands.
-  if (!waitForMatch(state_writer_, 1, 60.0) || !waitForMatch(command_reader_, 1, 60.0)) {
+  bool matched = waitForMatch(command_reader_, 1, 60.0);
+  for (const Entity& w : state_writers_) matched = matched && waitForMatch(w, 1, 60.0);
+  if (!matched) {
     if (stopRequested()) return report_;
     throw std::runtime_error("sim --lockstep: no fleet manager matched on domain " +
                              std::to_string(cfg_.service.domain_id) + " within 60 s");
@@ -343,7 +366,7 @@ SimulatorReport DroneSimulator::runLockstep() {
       d.awaited_seq = d.seq;
       logTruth(d, monotonicNs());
     }
-    dds_write_flush(state_writer_);
+    flushStates();
     flushLogs(monotonicNs());
     const int64_t give_up = monotonicNs() + 10'000'000'000LL;
     int64_t resend = monotonicNs() + 1'000'000'000LL;
@@ -362,7 +385,7 @@ SimulatorReport DroneSimulator::runLockstep() {
         for (SimDrone& d : drones_) {
           if (!d.got_command) publish(d, d.measured, stamp, now);
         }
-        dds_write_flush(state_writer_);
+        flushStates();
         resend = now + 1'000'000'000LL;
       }
       dds_waitset_wait(waitset_, triggered.data(), triggered.size(), DDS_MSECS(50));

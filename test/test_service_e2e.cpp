@@ -842,3 +842,33 @@ TEST_F(ServiceE2E, RogueCommandsAreIgnoredByTheSimulator) {
   EXPECT_NE(sim.log().find("rogue_command"), std::string::npos) << sim.log();
   EXPECT_EQ(serve.stop(), 0) << serve.log();
 }
+
+// Given a manager and one simulator of 50 drones (config/arena_circle50.yaml served as a fleet),
+// when they all start at once, then every drone is in the plan, tracking, within 1 s of the first
+// join (the tester's figure: 87 ms), and the manager keeps running.
+TEST_F(ServiceE2E, RealtimeFiftyDronesJoinAtOnce) {
+  const std::string domain = "73";
+  const std::string fleet = kConfig + "/arena_circle50.yaml";
+  Peer peer(73);
+  Process& serve =
+      start("serve", {"serve", "--config", fleet, "--domain", domain, "--duration", "40"});
+  std::this_thread::sleep_for(std::chrono::seconds(1));
+  Process& sim = start("sim", {"sim", "--config", fleet, "--domain", domain, "--duration", "40"});
+  int64_t first = 0, all = 0;
+  const bool joined = peer.waitForStatus(
+      [&](const auto& st) {
+        int tracking = 0;
+        for (uint32_t i = 0; i < st.drones._length; ++i)
+          tracking += st.drones._buffer[i].mode == fleetmpc_msg_MODE_TRACKING;
+        if (st.drones._length > 0 && first == 0) first = st.stamp_ns;
+        if (tracking == 50) all = st.stamp_ns;
+        return tracking == 50;
+      },
+      30);
+  ASSERT_TRUE(joined) << serve.log();
+  const double join_s = (all - first) * 1e-9;
+  std::printf("50 drones: all tracking %.3f s after the first join\n", join_s);
+  EXPECT_LT(join_s, 1.0);
+  EXPECT_EQ(sim.wait(0.1), -1) << "sim died";
+  EXPECT_EQ(serve.stop(), 0) << serve.log();
+}

@@ -5,6 +5,8 @@
 #include <Eigen/Core>
 #include <cmath>
 
+#include "fleetmpc/core/abi.hpp"
+
 namespace fleetmpc {
 
 using Vec = Eigen::VectorXd;

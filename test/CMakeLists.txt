@@ -37,23 +37,33 @@ function(fleetmpc_test name)
   endif()
 endfunction()
 
+# Each executable is built when the layers it needs are: core alone (FLEETMPC_WITH_FLEET=OFF,
+# FLEETMPC_WITH_MAPPING=OFF, FLEETMPC_WITH_DDS=OFF) builds and runs the core tests only; the tests
+# that start the fleetmpc CLI need it (fleet and mapping), the service tests need DDS.
 fleetmpc_test(fleetmpc_core_tests
-  SOURCES test_derivatives.cpp test_solver.cpp reference_newton.cpp LIBS fleetmpc_core)
-# Allocation counting interposes malloc (allocation_counter.hpp): own executables.
-fleetmpc_test(fleetmpc_alloc_tests SOURCES test_allocations.cpp LIBS fleetmpc_fleet)
-fleetmpc_test(fleetmpc_scenario_tests
-  SOURCES test_scenarios.cpp test_config.cpp LIBS fleetmpc_fleet CLI TIMEOUT 600)
-fleetmpc_test(fleetmpc_fleet_tests SOURCES test_fleet.cpp test_braking.cpp LIBS fleetmpc_fleet TIMEOUT 600)
-fleetmpc_test(fleetmpc_mapping_tests SOURCES test_mapping.cpp LIBS fleetmpc_mapping CLI)
-fleetmpc_test(fleetmpc_map_scenario_tests
-  SOURCES test_map_scenarios.cpp LIBS fleetmpc_map_scenarios CLI TIMEOUT 600)
-# DDS service layer: unit tests, and end-to-end tests with real processes on loopback (label e2e;
-# each test has its own DDS domain, so they run in parallel; the real-time flights, which count
-# deadline misses and check separations on the wall clock, run alone). The allocation test starts
-# `fleetmpc sim` and `fleetmpc mission` processes on its own domain: e2e too.
-fleetmpc_test(fleetmpc_service_tests SOURCES test_service.cpp LIBS fleetmpc_service DDS)
-fleetmpc_test(fleetmpc_service_e2e_tests
-  SOURCES test_service_e2e.cpp LIBS fleetmpc_service CLI DDS LABELS e2e TIMEOUT 180
-  SERIAL "ServiceE2E.Realtime*")
-fleetmpc_test(fleetmpc_service_alloc_tests
-  SOURCES test_service_alloc.cpp LIBS fleetmpc_service CLI DDS LABELS e2e TIMEOUT 120)
+  SOURCES test_derivatives.cpp test_solver.cpp reference_newton.cpp
+  LIBS fleetmpc_core $<BUILD_INTERFACE:fleetmpc_core_internal>)
+if(FLEETMPC_WITH_FLEET)
+  # Allocation counting interposes malloc (allocation_counter.hpp): own executables.
+  fleetmpc_test(fleetmpc_alloc_tests SOURCES test_allocations.cpp LIBS fleetmpc_fleet)
+  fleetmpc_test(fleetmpc_fleet_tests SOURCES test_fleet.cpp test_braking.cpp LIBS fleetmpc_fleet TIMEOUT 600)
+endif()
+if(FLEETMPC_BUILD_CLI)
+  fleetmpc_test(fleetmpc_scenario_tests
+    SOURCES test_scenarios.cpp test_config.cpp LIBS fleetmpc_fleet CLI TIMEOUT 600)
+  fleetmpc_test(fleetmpc_mapping_tests SOURCES test_mapping.cpp LIBS fleetmpc_mapping CLI)
+  fleetmpc_test(fleetmpc_map_scenario_tests
+    SOURCES test_map_scenarios.cpp LIBS fleetmpc_map_scenarios CLI TIMEOUT 600)
+endif()
+if(FLEETMPC_WITH_DDS)
+  # DDS service layer: unit tests, and end-to-end tests with real processes on loopback (label e2e;
+  # each test has its own DDS domain, so they run in parallel; the real-time flights, which count
+  # deadline misses and check separations on the wall clock, run alone). The allocation test starts
+  # `fleetmpc sim` and `fleetmpc mission` processes on its own domain: e2e too.
+  fleetmpc_test(fleetmpc_service_tests SOURCES test_service.cpp LIBS fleetmpc_service DDS)
+  fleetmpc_test(fleetmpc_service_e2e_tests
+    SOURCES test_service_e2e.cpp LIBS fleetmpc_service CLI DDS LABELS e2e TIMEOUT 180
+    SERIAL "ServiceE2E.Realtime*")
+  fleetmpc_test(fleetmpc_service_alloc_tests
+    SOURCES test_service_alloc.cpp LIBS fleetmpc_service CLI DDS LABELS e2e TIMEOUT 120)
+endif()

@@ -15,6 +15,7 @@
 #include "fleetmpc/fleet/arena.hpp"
 #include "fleetmpc/fleet/runner.hpp"
 #include "fleetmpc/fleet/scenario.hpp"
+#include "fleetmpc/version.hpp"
 #include "map_scenario.hpp"
 
 #ifndef FLEETMPC_CONFIG_DIR
@@ -27,6 +28,32 @@
 namespace {
 
 using namespace fleetmpc;
+
+/// <prefix>/share/fleetmpc of an installed fleetmpc (bin/fleetmpc -> ../share/fleetmpc), found from
+/// the executable's own path; empty in the build tree, where the source tree's files are used.
+std::filesystem::path installedShareDir() {
+#ifdef FLEETMPC_SHARE_SUBDIR
+  std::error_code ec;
+  const std::filesystem::path exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+  if (!ec) {
+    const std::filesystem::path share = exe.parent_path().parent_path() / FLEETMPC_SHARE_SUBDIR;
+    if (std::filesystem::is_directory(share / "config", ec)) return share;
+  }
+#endif
+  return {};
+}
+
+/// The bundled scenarios: share/fleetmpc/config when installed, else the source tree's config/.
+std::string configDir() {
+  const std::filesystem::path share = installedShareDir();
+  return share.empty() ? std::string(FLEETMPC_CONFIG_DIR) : (share / "config").string();
+}
+
+/// tools/plot_run.py: share/fleetmpc/plot_run.py when installed, else the source tree's.
+std::string plotScript() {
+  const std::filesystem::path share = installedShareDir();
+  return share.empty() ? std::string(FLEETMPC_PLOT_SCRIPT) : (share / "plot_run.py").string();
+}
 
 void printTable(const RunResult& r) {
   const Percentiles t = percentiles(r.solve_us), res = percentiles(r.residual);
@@ -77,7 +104,7 @@ void printTable(const RunResult& r) {
 }
 
 int runPlots(const std::string& dir) {
-  const std::string script = FLEETMPC_PLOT_SCRIPT;
+  const std::string script = plotScript();
   if (script.empty() || !std::filesystem::exists(script)) {
     std::fprintf(stderr, "fleetmpc: plot script not found (%s); plots skipped\n", script.c_str());
     return 1;
@@ -227,7 +254,7 @@ void addRunCommands(CLI::App& app, int& exit_code) {
       return;
     }
     const std::string base_path =
-        a.scenario.empty() ? std::string(FLEETMPC_CONFIG_DIR) + "/arena_circle8.yaml" : a.scenario;
+        a.scenario.empty() ? configDir() + "/arena_circle8.yaml" : a.scenario;
     const Scenario base = loadScenario(base_path);
     RunOptions opt;
     opt.updates = a.updates > 0 ? a.updates : 100;
@@ -288,12 +315,19 @@ int main(int argc, char** argv) {
   CLI::App app{
       "fleetmpc: centralised nonlinear MPC (CMSCGMRES) for fleets of velocity-command drones"};
   app.require_subcommand(1);
+  const std::string march = FLEETMPC_BUILD_MARCH;
+  app.set_version_flag("--version",
+                       std::string("fleetmpc ") + FLEETMPC_VERSION_STRING + "\ninstruction set: " +
+                           (march == "default" ? "the compiler's default" : "-march=" + march) +
+                           (batchMathIsVectorised() ? " (libmvec vector math)" : ""));
   // Each subcommand runs in its CLI11 callback and leaves its exit code here; errors are thrown
   // and mapped to exit codes below (2: bad configuration or input, 1: anything else).
   int exit_code = 0;
   addRunCommands(app, exit_code);
   addMapCommands(app, exit_code);
+#ifdef FLEETMPC_HAVE_DDS
   addServiceCommands(app, exit_code);
+#endif
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
 # Set-up, Release build and every test through ctest (unit, scenario, map and the DDS end-to-end
-# tests, label e2e), then the map tests again under AddressSanitizer + UBSan: they parse untrusted
-# files. This is the command CI runs.
+# tests, label e2e), the installed package with the examples built against it
+# (tools/test_examples.sh: default compiler flags, the ABI check), then the map tests again under
+# AddressSanitizer + UBSan: they parse untrusted files. This is the command CI runs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 tools/setup.sh
 tools/build.sh
 (cd build && ctest --output-on-failure -j"$(nproc)")
+tools/test_examples.sh build
 echo "[test] map tests under AddressSanitizer + UBSan (build-asan)"
 cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=Release -DFLEETMPC_SANITIZE=ON \
   -DFLEETMPC_BUILD_BENCHMARKS=OFF > /dev/null

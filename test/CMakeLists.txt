@@ -57,6 +57,10 @@ fleetmpc_test(fleetmpc_alloc_tests SOURCES test_allocations.cpp LIBS fleetmpc_fl
 fleetmpc_test(fleetmpc_scenario_tests
   SOURCES test_scenarios.cpp test_config.cpp LIBS fleetmpc_fleet CLI TIMEOUT 600)
 fleetmpc_test(fleetmpc_fleet_tests SOURCES test_fleet.cpp test_braking.cpp LIBS fleetmpc_fleet TIMEOUT 600)
+# docs/reference.md documents every key the configuration loaders allow (reads their sources).
+fleetmpc_test(fleetmpc_reference_tests SOURCES test_reference.cpp LIBS fleetmpc_fleet)
+target_compile_definitions(fleetmpc_reference_tests PRIVATE
+  FLEETMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 fleetmpc_test(fleetmpc_mapping_tests SOURCES test_mapping.cpp LIBS fleetmpc_mapping CLI)
 fleetmpc_test(fleetmpc_map_scenario_tests
   SOURCES test_map_scenarios.cpp LIBS fleetmpc_map_scenarios CLI TIMEOUT 600)

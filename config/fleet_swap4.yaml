@@ -1,5 +1,5 @@
 # Four AR.Drones on the corners of a 4 m square swap diagonally: all four paths cross the centre,
-# so only the pairwise avoidance (DESIGN.md section 3) keeps them apart. Served over DDS with
+# so only the pairwise avoidance (docs/design.md) keeps them apart. Served over DDS with
 # config/missions/swap4.yaml; `fleetmpc run` on this file flies the same targets without DDS.
 name: fleet_swap4
 duration: 20.0

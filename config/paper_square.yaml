@@ -16,7 +16,7 @@ drones:
     initial_state: [-1, 1, 1, 0, 0, 0]
     weights:
       q: [1, 1, 1, 1, 0, 0]    # eq. (8)
-      r: [1, 1, 1, 1]          # printed R is garbled; identity as in DESIGN.md
+      r: [1, 1, 1, 1]          # printed R is garbled; identity as in docs/design.md
       qf: [1, 1, 1, 1, 0, 0]   # terminal weight = Q
     bounds:
       umin: [-1, -1, -1, -1]

@@ -1,6 +1,6 @@
 #pragma once
 // An independent reference solve of the discretised OCP: all of (U, X, Lambda) as unknowns, the
-// full residual F of DESIGN.md section 4 written out directly from the problem's functions, a dense
+// full residual F of docs/design.md written out directly from the problem's functions, a dense
 // Jacobian by central differences and Newton with Eigen's LU. Slow and simple on purpose.
 #include "fleetmpc/core/ocp.hpp"
 

@@ -312,7 +312,7 @@ TEST(Sigmoid, MatchesEquation13AndIsSafeFarAndDeep) {
   sigmoidOfSquaredDistance(p, 1.0, &v, &dv);
   EXPECT_DOUBLE_EQ(v, 1.5);  // at the keep-out distance: b / 2
   sigmoidOfSquaredDistance(p, 9.0, &v, &dv);
-  EXPECT_NEAR(v, 3.0 * std::exp(-48.0), 1e-25);  // 3 m apart: b e^-48 (DESIGN.md section 3)
+  EXPECT_NEAR(v, 3.0 * std::exp(-48.0), 1e-25);  // 3 m apart: b e^-48 (docs/design.md)
   sigmoidOfSquaredDistance(p, 1e6, &v, &dv);
   EXPECT_EQ(v, 0.0);
   EXPECT_EQ(dv, 0.0);

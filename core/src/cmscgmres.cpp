@@ -183,7 +183,7 @@ __attribute__((always_inline)) inline void CmscgmresSolver::hamiltonianGradientA
   }
 }
 
-// Residuals of the discretised optimality conditions (DESIGN.md section 4) at the stored point.
+// Residuals of the discretised optimality conditions (docs/design.md) at the stored point.
 // Raw loops over the stage vectors: at nx = 6 an Eigen segment expression costs more in set-up than
 // its arithmetic.
 void CmscgmresSolver::computeResiduals(double t) {

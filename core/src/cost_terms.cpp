@@ -229,7 +229,7 @@ InputBoundCost::InputBoundCost(int u_offset, const Vec& umin, const Vec& umax,
 
 namespace {
 
-// The eliminated dummy's cost -r v(u) and its slope (DESIGN.md section 2, paper eq. 6).
+// The eliminated dummy's cost -r v(u) and its slope (docs/design.md, paper eq. 6).
 template <class Bound>
 inline void boundValueAndSlope(const Bound& b, double r, double u, double* value, double* slope) {
   const double e = u - b.center;

@@ -6,7 +6,7 @@
 
 namespace fleetmpc {
 
-/// Settings of the condensed multiple-shooting C/GMRES solver (DESIGN.md section 4). Paper values
+/// Settings of the condensed multiple-shooting C/GMRES solver (docs/design.md). Paper values
 /// as defaults (section III-A). Ranges in the comments; validate() throws std::invalid_argument
 /// naming the field and the value.
 struct SolverSettings {
@@ -77,7 +77,7 @@ struct GmresWorkspace {
   Vec givens_c, givens_s, g, y, r, w;
 };
 
-/// Condensed multiple-shooting continuation/GMRES solver (CMSCGMRES), DESIGN.md section 4.
+/// Condensed multiple-shooting continuation/GMRES solver (CMSCGMRES), docs/design.md.
 /// Unknowns: inputs U (N x nu; the dummy inputs and multipliers of the bounds are eliminated per
 /// stage by InputBoundCost), states X and costates Lambda (multiple shooting). GMRES runs on dU/dt
 /// only; dX/dt and dLambda/dt follow from the forward and backward recursions.

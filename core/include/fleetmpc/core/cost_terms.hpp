@@ -44,7 +44,7 @@ class CostTerm {
   /// t0 + k * dtau, k in [0, count). Default: addGradientKernel stage by stage (u and gu unused).
   virtual void addStateGradientOverStages(double t0, double dtau, const double* xs, int stride,
                                           int count, double* gxs) const;
-  /// A stage-batched term may let the continuation's directional products (DESIGN.md section 4:
+  /// A stage-batched term may let the continuation's directional products (docs/design.md:
   /// (F(U + h V) - F(U)) / h, a roll-out each) take its gradient's first-order expansion about
   /// the roll-out of U instead of evaluating it anew: g(x) = g(x1) + H(x1) (x - x1), exact to
   /// O(|x - x1|^2) = O(h^2) where the forward difference itself is O(h). Doubles of the
@@ -94,7 +94,7 @@ class QuadraticTrackingCost final : public CostTerm {
   Vec two_q_, two_r_;  ///< 2 Q, 2 R: the gradient's factors (exact: a factor 2 does not round)
 };
 
-/// Settings of the input bounds (paper eq. 6 with the dummy-input method of DESIGN.md section 2).
+/// Settings of the input bounds (paper eq. 6 with the dummy-input method of docs/design.md).
 struct InputBoundSettings {
   double r_slack = 0.001;  ///< weight of -v in the stage cost (paper: 0.001), > 0
   /// The dummy input v = sqrt(rho^2 - (u - ubar)^2) is kept at or above dummy_floor * rho, where
@@ -176,7 +176,7 @@ inline void sigmoidOfSquaredDistance(const SigmoidParams& p, double r2, double* 
 }
 
 /// Distance beyond which the sigmoid of eq. (13) and its gradient with respect to the position are
-/// both below rel * b (rel in (0, 1)): pair pruning skips pairs farther apart (DESIGN.md section 3)
+/// both below rel * b (rel in (0, 1)): pair pruning skips pairs farther apart (docs/design.md)
 /// and a map's distance field must be exact at least this far.
 double sigmoidCutoffDistance(const SigmoidParams& p, double rel = 1e-12);
 

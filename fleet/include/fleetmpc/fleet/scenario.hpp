@@ -44,7 +44,7 @@ struct ObstacleSpec {
   SigmoidParams sigmoid;
 };
 
-/// Drone-drone avoidance of the fleet (DESIGN.md section 3, section 5).
+/// Drone-drone avoidance of the fleet (docs/design.md).
 struct PairAvoidanceSettings {
   SigmoidParams sigmoid;  ///< eq. (13); sigmoid.d is the pairwise keep-out distance d_des
   /// beta of PairRotationBiasCost (right-hand rule that resolves symmetric deadlocks), >= 0;

@@ -1,6 +1,6 @@
 #pragma once
 /// Static-map collision avoidance: the paper's sigmoid (eq. 13) of the distance to the nearest
-/// occupied voxel, DESIGN.md section 3.
+/// occupied voxel, docs/design.md.
 #include <memory>
 #include <string>
 #include <vector>
@@ -14,7 +14,7 @@ namespace fleetmpc {
 /// with respect to the position, 2 r a b sigma (1 - sigma), are both below `tolerance` [m].
 /// A distance field must be exact at least this far (plus one voxel diagonal for interpolation):
 /// where the field saturates the term is flat, so a smaller field would cut the term off while it
-/// still pushes. tolerance in (0, b); 1e-9 matches the pair-pruning bound of DESIGN.md section 3.
+/// still pushes. tolerance in (0, b); 1e-9 matches the pair-pruning bound of docs/design.md.
 double requiredFieldDistance(const SigmoidParams& params, double tolerance = 1e-9);
 
 /// The map term of one or several drones: J = sum_i b / (1 + exp(-a (d^2 - dist(p_i)^2))),

@@ -100,7 +100,58 @@ INSTANTIATE_TEST_SUITE_P(
                 "dummy_floor: 0.03",
                 "dummy_floor: 1.5",
                 {"drones[0].bounds.dummy_floor", "'1.5'"}},
-        BadCase{"not yaml", "drones:", "drones: [", {"YAML"}}),
+        BadCase{"not yaml", "drones:", "drones: [", {"YAML"}},
+        // The security issue's accepted values: file, key, value and range in the message.
+        BadCase{"duplicate top-level key",
+                "duration: 35.0\n",
+                "duration: 35.0\nduration: 70.0\n",
+                {"duration: given twice (lines 4 and 5)"}},
+        BadCase{"duplicate nested key",
+                "kmax: 10 ",
+                "kmax: 10\n  kmax: 20 ",
+                {"solver.kmax: given twice (lines"}},
+        BadCase{"horizon 1e300",
+                "horizon: 1.0",
+                "horizon: 1e300",
+                {"solver.horizon: must be in (0, 10] s, got '1e300'"}},
+        BadCase{"stages 1000000",
+                "stages: 10",
+                "stages: 1000000",
+                {"solver.stages: must be an integer in [1, 200], got '1000000'"}},
+        BadCase{"fd_step 1e-320",
+                "fd_step: 0.001",
+                "fd_step: 1e-320",
+                {"solver.fd_step: must be in [1e-9, 0.1] s, got '1e-320'"}},
+        BadCase{"kmax 1000", "kmax: 10 ", "kmax: 1000 ", {"solver.kmax", "[1, 100]", "'1000'"}},
+        BadCase{"sampling period 10 s",
+                "sampling_period: 0.1",
+                "sampling_period: 10",
+                {"solver.sampling_period: must be in [0.001, 1] s, got '10'"}},
+        BadCase{"sigmoid b 1e300",
+                "duration: 35.0\n",
+                "duration: 35.0\npair_avoidance: {b: 1e300}\n",
+                {"pair_avoidance.b: must be in (0, 10000], got '1e300'"}},
+        BadCase{"sigmoid d 100 m",
+                "duration: 35.0\n",
+                "duration: 35.0\npair_avoidance: {d: 100}\n",
+                {"pair_avoidance.d: must be in (0, 50] m, got '100'"}},
+        BadCase{"model b_f 1e21",
+                "b_f: 1.458",
+                "b_f: 1e21",
+                {"drones[0].model.b_f: must be in (0, 50] 1/s, got '1e21'"}},
+        BadCase{"model b_f 0", "b_f: 1.458", "b_f: 0", {"drones[0].model.b_f", "(0, 50]", "'0'"}},
+        BadCase{"model a_f -100",
+                "a_f: -0.5092",
+                "a_f: -100",
+                {"drones[0].model.a_f: must be in [-50, 50] 1/s, got '-100'"}},
+        BadCase{"weight 1e9",
+                "q: [1, 1, 1, 1, 0, 0]",
+                "q: [1, 1e9, 1, 1, 0, 0]",
+                {"drones[0].weights.q[1]: must be in [0, 1e6], got '1e9'"}},
+        BadCase{"duration a year",
+                "duration: 35.0",
+                "duration: 3.2e7",
+                {"duration: must be in (0, 86400] s, got '3.2e7'"}}),
     [](const ::testing::TestParamInfo<BadCase>& info) {
       return std::regex_replace(info.param.name, std::regex("[^A-Za-z0-9]"), "_");
     });
@@ -110,6 +161,49 @@ TEST(GoodScenario, EveryShippedScenarioLoads) {
     if (entry.path().extension() != ".yaml") continue;
     SCOPED_TRACE(entry.path().string());
     EXPECT_NO_THROW(loadScenario(entry.path().string()));
+  }
+}
+
+// Given settings within every range whose OCP is still too big (100 drones, 200 stages, a GMRES
+// basis of 501 vectors for the initial solve: ~330 MiB), when the scenario is validated, then it
+// is refused with the estimate before anything is allocated.
+TEST(ScenarioLimits, OcpMemoryIsEstimatedAndRefusedPastTheLimit) {
+  Scenario sc = loadScenario(kConfig + "/paper_square.yaml");
+  const DroneSpec one = sc.drones[0];
+  sc.drones.clear();
+  for (int i = 0; i < 100; ++i) {
+    sc.drones.push_back(one);
+    sc.drones.back().id = i;
+    sc.drones.back().initial_state[0] = 3.0 * i;
+  }
+  sc.solver.stages = 200;
+  sc.solver.init_kmax = 500;
+  const double bytes = estimatedSolverBytes(600, 400, 200, sc.solver);
+  EXPECT_GT(bytes, kMaxSolverBytes);
+  try {
+    sc.validate();
+    FAIL() << "accepted an OCP of " << bytes / 1048576.0 << " MiB";
+  } catch (const ConfigError& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("solver: the OCP would need about 3"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("100 drones"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("limit of 256 MiB"), std::string::npos) << msg;
+  }
+  // The paper's OCP is a few kB.
+  EXPECT_LT(estimatedSolverBytes(6, 4, 2, SolverSettings{}), 64 * 1024);
+}
+
+TEST(ScenarioLimits, DuplicateKeyDeepInAListNamesBothLines) {
+  std::string text = square();
+  text = replaceOnce(text, "r_slack: 0.001", "r_slack: 0.001\n      r_slack: 0.002");
+  try {
+    parseScenario(text, "dup.yaml");
+    FAIL() << "accepted a key given twice";
+  } catch (const ConfigError& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("dup.yaml: drones[0].bounds.r_slack: given twice (lines "),
+              std::string::npos)
+        << msg;
   }
 }
 

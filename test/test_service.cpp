@@ -114,10 +114,68 @@ TEST(ServiceConfig, RejectsNonNumberAndNonFinite) {
             std::string::npos);
 }
 
+// The security issue's accepted service values: each refused naming the file, the key, the value
+// and the range.
+TEST(ServiceConfig, RejectsValuesOutsideTheDocumentedRanges) {
+  const std::pair<const char*, const char*> cases[] = {
+      {"  watchdog: 1e6\n", "fleet.yaml: service.watchdog: must be in (0, 5] s, got '1e6'"},
+      {"  stale_after: 1e6\n", "fleet.yaml: service.stale_after: must be in (0, 5] s, got '1e6'"},
+      {"  control_period: 10\n",
+       "fleet.yaml: service.control_period: must be in [0.005, 1] s, got '10'"},
+      {"  state_rate: 5000\n",
+       "fleet.yaml: service.state_rate: must be in [1, 1000] Hz, got '5000'"},
+      {"  state_timeout: 100\n",
+       "fleet.yaml: service.state_timeout: must be in (0, 60] s, got '100'"},
+      {"  liveliness_lease: 1e6\n",
+       "fleet.yaml: service.liveliness_lease: must be in (0, 60] s, got '1e6'"},
+      {"  sim_latency: 5\n", "fleet.yaml: service.sim_latency: must be in [0, 1] s, got '5'"},
+      {"  limits: {max_speed: 1e9}\n",
+       "fleet.yaml: service.limits.max_speed: must be in (0, 100] m/s, got '1e9'"},
+      {"  limits: {max_abs_position: 1e9}\n",
+       "fleet.yaml: service.limits.max_abs_position: must be in (0, 10000] m, got '1e9'"},
+      {"  topic_prefix: ''\n", "fleet.yaml: service.topic_prefix: must be 1 to 64 characters"},
+      {"  topic_prefix: aaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaa\n",
+       "fleet.yaml: service.topic_prefix: must be 1 to 64 characters, got 'aaaa"},
+      {"  ros2: {prefix: ''}\n", "fleet.yaml: service.ros2.prefix: must be 1 to 64 characters"},
+      {"  watchdog: 0.25\n  watchdog: 0.5\n", "fleet.yaml: service.watchdog: given twice (lines "},
+  };
+  for (const auto& [yaml, expected] : cases) {
+    const std::string e = configError(scenarioWith(std::string("service:\n") + yaml));
+    EXPECT_NE(e.find(expected), std::string::npos) << "for " << yaml << "got: " << e;
+  }
+}
+
+TEST(Mission, RejectsAKeyGivenTwice) {
+  try {
+    parseMission("name: m\nname: n\ndrones: []\n", "m.yaml");
+    FAIL() << "accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("m.yaml: name: given twice (lines 1 and 2)"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+// Every shipped fleet configuration (every config/*.yaml with a service: section) still loads.
+TEST(ServiceConfig, EveryShippedFleetConfigLoads) {
+  int loaded = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(FLEETMPC_CONFIG_DIR)) {
+    if (entry.path().extension() != ".yaml") continue;
+    std::ifstream in(entry.path());
+    std::stringstream ss;
+    ss << in.rdbuf();
+    if (ss.str().find("\nservice:") == std::string::npos) continue;
+    SCOPED_TRACE(entry.path().string());
+    EXPECT_NO_THROW(loadFleetConfig(entry.path().string()));
+    ++loaded;
+  }
+  EXPECT_GE(loaded, 4);
+}
+
 TEST(ServiceConfig, RejectsTimeoutBelowStaleLimit) {
   const std::string e =
       configError(scenarioWith("service:\n  stale_after: 2\n  state_timeout: 1\n"));
-  EXPECT_NE(e.find("service.state_timeout: must be >= stale_after"), std::string::npos) << e;
+  EXPECT_NE(e.find("service.state_timeout: must be in [stale_after (2"), std::string::npos) << e;
 }
 
 TEST(ServiceConfig, RejectsBadRosFlag) {

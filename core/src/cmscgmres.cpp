@@ -76,6 +76,17 @@ const char* toString(SolveStatus s) {
   return "unknown";
 }
 
+double estimatedSolverBytes(int nx, int nu, int cache_size, const SolverSettings& s) {
+  const double n = s.stages, nxs = (n + 1) * nx, nus = n * nu;
+  const auto gmres = [&](int kmax) {
+    const double k = std::min<double>(kmax, nus);
+    return nus * (k + 1) + (k + 1) * k + 2 * nus + 4 * k;  // basis, Hessenberg, r, w, Givens
+  };
+  const double doubles =
+      10 * nxs + 9 * nus + n * nx + n * cache_size + gmres(s.kmax) + gmres(s.init_kmax);
+  return doubles * sizeof(double);
+}
+
 void GmresWorkspace::resize(int n, int k) {
   basis = Mat::Zero(n, k + 1);
   hessenberg = Mat::Zero(k + 1, k);
@@ -97,6 +108,12 @@ CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
   n_ = s_.stages;
   if (nu_ < 1) throw std::invalid_argument("CmscgmresSolver: the problem has no inputs");
   for (const CostTermPtr& c : problem_->costs()) c->checkSizes(nx_, nu_);
+  const double bytes = estimatedSolverBytes(nx_, nu_, problem_->cacheSize(), s_);
+  if (bytes > kMaxSolverBytes) {
+    throw std::invalid_argument("CmscgmresSolver: the workspace would need " +
+                                num(bytes / (1024.0 * 1024.0)) + " MiB, more than the limit of " +
+                                num(kMaxSolverBytes / (1024.0 * 1024.0)) + " MiB");
+  }
   dtau_ = s_.horizon / n_;
   const int nxs = (n_ + 1) * nx_, nus = n_ * nu_;
   for (Vec* v : {&x_, &lambda_, &fx_, &fl_, &x1_, &l1_, &x2_, &l2_}) *v = Vec::Zero(nxs);

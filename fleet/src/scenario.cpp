@@ -2,6 +2,8 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "fleetmpc/core/yaml_duplicates.hpp"
+
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -70,18 +72,6 @@ class Reader {
     return v;
   }
 
-  double positive(const YAML::Node& n, const std::string& path) const {
-    const double v = number(n, path);
-    if (!(v > 0.0)) fail(path, "must be > 0, got " + describe(n));
-    return v;
-  }
-
-  double nonNegative(const YAML::Node& n, const std::string& path) const {
-    const double v = number(n, path);
-    if (v < 0.0) fail(path, "must be >= 0, got " + describe(n));
-    return v;
-  }
-
   double fraction(const YAML::Node& n, const std::string& path) const {
     const double v = number(n, path);
     if (!(v >= 0.0 && v < 1.0)) fail(path, "must be in [0, 1), got " + describe(n));
@@ -105,10 +95,38 @@ class Reader {
     return v;
   }
 
-  int atLeast(const YAML::Node& n, const std::string& path, long lo) const {
+  /// "1e-09" as "1e-9": the bounds of the range messages.
+  static std::string num(double v) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%g", v);
+    std::string out = buf;
+    for (const char* pad : {"e-0", "e+0"}) {
+      const auto at = out.find(pad);
+      if (at != std::string::npos) out.erase(at + 2, 1);
+    }
+    const auto plus = out.find("e+");
+    if (plus != std::string::npos) out.erase(plus + 1, 1);
+    return out;
+  }
+
+  /// A number in [lo, hi] (an open end when lo_open/hi_open): otherwise "must be in [lo, hi]
+  /// UNIT, got VALUE". The ranges and their reasons: docs/config.md.
+  double range(const YAML::Node& n, const std::string& path, double lo, double hi, const char* unit,
+               bool lo_open = false, bool hi_open = false) const {
+    const double v = number(n, path);
+    if (v < lo || v > hi || (lo_open && v == lo) || (hi_open && v == hi)) {
+      fail(path, "must be in " + std::string(lo_open ? "(" : "[") + num(lo) + ", " + num(hi) +
+                     (hi_open ? ")" : "]") + (*unit ? " " : "") + unit + ", got " + describe(n));
+    }
+    return v;
+  }
+
+  /// An integer in [lo, hi]: otherwise "must be in [lo, hi], got VALUE".
+  int integerIn(const YAML::Node& n, const std::string& path, long lo, long hi) const {
     const long v = integer(n, path);
-    if (v < lo || v > 1000000) {
-      fail(path, "must be an integer in [" + std::to_string(lo) + ", 1000000], got " + describe(n));
+    if (v < lo || v > hi) {
+      fail(path, "must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) +
+                     "], got " + describe(n));
     }
     return static_cast<int>(v);
   }
@@ -150,13 +168,13 @@ class Reader {
     return vector(n, path, {N});
   }
 
+  /// N numbers, each in [lo, hi].
   template <int N>
-  Eigen::Matrix<double, N, 1> fixedNonNegative(const YAML::Node& n, const std::string& path) const {
+  Eigen::Matrix<double, N, 1> fixedIn(const YAML::Node& n, const std::string& path, double lo,
+                                      double hi, const char* unit) const {
     Eigen::Matrix<double, N, 1> v = fixed<N>(n, path);
-    for (int i = 0; i < N; ++i) {
-      if (v[i] < 0.0)
-        fail(path + "[" + std::to_string(i) + "]", "must be >= 0, got " + describe(n[i]));
-    }
+    for (int i = 0; i < N; ++i)
+      v[i] = range(n[i], path + "[" + std::to_string(i) + "]", lo, hi, unit);
     return v;
   }
 
@@ -172,8 +190,12 @@ VelocityDroneParams readModel(const Reader& rd, const YAML::Node& n, const std::
   const std::pair<const char*, double*> fields[] = {
       {"a_z", &p.a_z}, {"b_z", &p.b_z}, {"a_psi", &p.a_psi}, {"b_psi", &p.b_psi},
       {"a_f", &p.a_f}, {"b_f", &p.b_f}, {"a_s", &p.a_s},     {"b_s", &p.b_s}};
+  // a_*: the velocity's decay rate, |a| <= 50 1/s (a 20 ms time constant; the AR.Drone's is 2 s);
+  // b_*: the input's gain, (0, 50] (1.458 m/s^2 per unit command for the AR.Drone).
   for (const auto& [key, dst] : fields) {
-    if (n[key]) *dst = rd.number(n[key], Reader::join(path, key));
+    if (!n[key]) continue;
+    const bool gain = key[0] == 'b';
+    *dst = rd.range(n[key], Reader::join(path, key), gain ? 0.0 : -50.0, 50.0, "1/s", gain);
   }
   return p;
 }
@@ -181,9 +203,9 @@ VelocityDroneParams readModel(const Reader& rd, const YAML::Node& n, const std::
 /// a, b, d of a map whose keys the caller has checked.
 SigmoidParams readSigmoidFields(const Reader& rd, const YAML::Node& n, const std::string& path) {
   SigmoidParams s;
-  if (n["a"]) s.a = rd.positive(n["a"], path + ".a");
-  if (n["b"]) s.b = rd.positive(n["b"], path + ".b");
-  if (n["d"]) s.d = rd.positive(n["d"], path + ".d");
+  if (n["a"]) s.a = rd.range(n["a"], path + ".a", 0.0, 1e3, "1/m^2", true);
+  if (n["b"]) s.b = rd.range(n["b"], path + ".b", 0.0, 1e4, "", true);
+  if (n["d"]) s.d = rd.range(n["d"], path + ".d", 0.0, 50.0, "m", true);
   return s;
 }
 
@@ -200,32 +222,36 @@ SolverSettings readSolver(const Reader& rd, const YAML::Node& n) {
            "max_correctors", "corrector_threshold", "corrector_kmax", "linearized_products"},
           {});
   SolverSettings s;
-  if (n["horizon"]) s.horizon = rd.positive(n["horizon"], p + ".horizon");
-  if (n["stages"]) s.stages = rd.atLeast(n["stages"], p + ".stages", 1);
-  if (n["fd_step"]) s.fd_step = rd.positive(n["fd_step"], p + ".fd_step");
-  if (n["kmax"]) s.kmax = rd.atLeast(n["kmax"], p + ".kmax", 1);
+  if (n["horizon"]) s.horizon = rd.range(n["horizon"], p + ".horizon", 0.0, 10.0, "s", true);
+  if (n["stages"]) s.stages = rd.integerIn(n["stages"], p + ".stages", 1, 200);
+  if (n["fd_step"]) s.fd_step = rd.range(n["fd_step"], p + ".fd_step", 1e-9, 1e-1, "s");
+  if (n["kmax"]) s.kmax = rd.integerIn(n["kmax"], p + ".kmax", 1, 100);
   if (n["gmres_tolerance"]) {
     s.gmres_tolerance = rd.fraction(n["gmres_tolerance"], p + ".gmres_tolerance");
   }
-  if (n["zeta"]) s.zeta = rd.positive(n["zeta"], p + ".zeta");
-  if (n["sampling_period"])
-    s.sampling_period = rd.positive(n["sampling_period"], p + ".sampling_period");
+  if (n["zeta"]) s.zeta = rd.range(n["zeta"], p + ".zeta", 0.0, 1e3, "1/s", true);
+  if (n["sampling_period"]) {
+    s.sampling_period = rd.range(n["sampling_period"], p + ".sampling_period", 1e-3, 1.0, "s");
+  }
   if (n["init_max_iterations"]) {
-    s.init_max_iterations = rd.atLeast(n["init_max_iterations"], p + ".init_max_iterations", 1);
+    s.init_max_iterations =
+        rd.integerIn(n["init_max_iterations"], p + ".init_max_iterations", 1, 1000);
   }
   if (n["init_tolerance"])
-    s.init_tolerance = rd.positive(n["init_tolerance"], p + ".init_tolerance");
-  if (n["init_kmax"]) s.init_kmax = rd.atLeast(n["init_kmax"], p + ".init_kmax", 1);
+    s.init_tolerance = rd.range(n["init_tolerance"], p + ".init_tolerance", 1e-15, 1.0, "");
+  if (n["init_kmax"]) s.init_kmax = rd.integerIn(n["init_kmax"], p + ".init_kmax", 1, 500);
   if (n["divergence_residual"]) {
-    s.divergence_residual = rd.positive(n["divergence_residual"], p + ".divergence_residual");
+    s.divergence_residual =
+        rd.range(n["divergence_residual"], p + ".divergence_residual", 1e-6, 1e12, "");
   }
   if (n["max_correctors"])
-    s.max_correctors = rd.atLeast(n["max_correctors"], p + ".max_correctors", 0);
+    s.max_correctors = rd.integerIn(n["max_correctors"], p + ".max_correctors", 0, 20);
   if (n["corrector_threshold"]) {
-    s.corrector_threshold = rd.positive(n["corrector_threshold"], p + ".corrector_threshold");
+    s.corrector_threshold =
+        rd.range(n["corrector_threshold"], p + ".corrector_threshold", 1e-12, 1e6, "");
   }
   if (n["corrector_kmax"]) {
-    s.corrector_kmax = rd.atLeast(n["corrector_kmax"], p + ".corrector_kmax", 1);
+    s.corrector_kmax = rd.integerIn(n["corrector_kmax"], p + ".corrector_kmax", 1, 100);
   }
   if (n["linearized_products"]) {
     s.linearized_products = rd.boolean(n["linearized_products"], p + ".linearized_products");
@@ -233,10 +259,22 @@ SolverSettings readSolver(const Reader& rd, const YAML::Node& n) {
   return s;
 }
 
-Vec6 readState(const Reader& rd, const YAML::Node& n, const std::string& path) {
-  const Vec v = rd.vector(n, path, {4, 6});
+/// [x, y, z, psi] or [x, y, z, psi, vx, vy]: positions within 10 km [m], yaw within 1000 rad (the
+/// solver unwraps it), speeds within 100 m/s.
+Vec6 readState(const Reader& rd, const YAML::Node& n, const std::string& path,
+               std::initializer_list<int> sizes = {4, 6}) {
+  const Vec v = rd.vector(n, path, sizes);
   Vec6 s = Vec6::Zero();
-  s.head(v.size()) = v;
+  for (int i = 0; i < v.size(); ++i) {
+    const std::string at = path + "[" + std::to_string(i) + "]";
+    if (i < 3) {
+      s[i] = rd.range(n[i], at, -1e4, 1e4, "m");
+    } else if (i == 3) {
+      s[i] = rd.range(n[i], at, -1e3, 1e3, "rad");
+    } else {
+      s[i] = rd.range(n[i], at, -100.0, 100.0, "m/s");
+    }
+  }
   return s;
 }
 
@@ -244,22 +282,22 @@ DroneSpec readDrone(const Reader& rd, const YAML::Node& n, const std::string& p)
   rd.keys(n, p, {"id", "model", "initial_state", "weights", "bounds", "targets"},
           {"id", "initial_state", "targets"});
   DroneSpec d;
-  d.id = rd.atLeast(n["id"], p + ".id", 0);
+  d.id = rd.integerIn(n["id"], p + ".id", 0, 1000000);
   if (n["model"]) d.model = readModel(rd, n["model"], p + ".model");
-  d.initial_state = rd.fixed<6>(n["initial_state"], p + ".initial_state");
+  d.initial_state = readState(rd, n["initial_state"], p + ".initial_state", {6});
   if (const YAML::Node w = n["weights"]) {
     rd.keys(w, p + ".weights", {"q", "r", "qf"}, {});
-    if (w["q"]) d.q = rd.fixedNonNegative<6>(w["q"], p + ".weights.q");
+    if (w["q"]) d.q = rd.fixedIn<6>(w["q"], p + ".weights.q", 0.0, 1e6, "");
     d.qf = d.q;  // paper: terminal weight = Q unless given
-    if (w["r"]) d.r = rd.fixedNonNegative<4>(w["r"], p + ".weights.r");
-    if (w["qf"]) d.qf = rd.fixedNonNegative<6>(w["qf"], p + ".weights.qf");
+    if (w["r"]) d.r = rd.fixedIn<4>(w["r"], p + ".weights.r", 0.0, 1e6, "");
+    if (w["qf"]) d.qf = rd.fixedIn<6>(w["qf"], p + ".weights.qf", 0.0, 1e6, "");
   }
   if (const YAML::Node b = n["bounds"]) {
     const std::string bp = p + ".bounds";
     rd.keys(b, bp, {"umin", "umax", "method", "r_slack", "dummy_floor", "update_margin", "knee"},
             {});
-    if (b["umin"]) d.umin = rd.fixed<4>(b["umin"], bp + ".umin");
-    if (b["umax"]) d.umax = rd.fixed<4>(b["umax"], bp + ".umax");
+    if (b["umin"]) d.umin = rd.fixedIn<4>(b["umin"], bp + ".umin", -100.0, 100.0, "");
+    if (b["umax"]) d.umax = rd.fixedIn<4>(b["umax"], bp + ".umax", -100.0, 100.0, "");
     for (int i = 0; i < 4; ++i) {
       if (!(d.umin[i] < d.umax[i])) {
         rd.fail(bp + ".umin[" + std::to_string(i) + "]", "must be below umax (" +
@@ -277,10 +315,11 @@ DroneSpec readDrone(const Reader& rd, const YAML::Node& n, const std::string& p)
                 "must be 'saturation' or 'dummy', got " + Reader::describe(b["method"]));
       }
     }
-    if (b["r_slack"]) d.bounds.r_slack = rd.positive(b["r_slack"], bp + ".r_slack");
+    if (b["r_slack"])
+      d.bounds.r_slack = rd.range(b["r_slack"], bp + ".r_slack", 0.0, 1e3, "", true);
     if (b["dummy_floor"]) d.bounds.dummy_floor = rd.openUnit(b["dummy_floor"], bp + ".dummy_floor");
     if (b["update_margin"]) {
-      d.bounds.update_margin = rd.nonNegative(b["update_margin"], bp + ".update_margin");
+      d.bounds.update_margin = rd.range(b["update_margin"], bp + ".update_margin", 0.0, 1.0, "");
     }
     if (b["knee"]) d.saturation_knee = rd.openUnit(b["knee"], bp + ".knee");
   }
@@ -292,7 +331,7 @@ DroneSpec readDrone(const Reader& rd, const YAML::Node& n, const std::string& p)
     const std::string tp = p + ".targets[" + std::to_string(k) + "]";
     rd.keys(ts[k], tp, {"t", "state"}, {"t", "state"});
     TargetChange tc;
-    tc.t = rd.nonNegative(ts[k]["t"], tp + ".t");
+    tc.t = rd.range(ts[k]["t"], tp + ".t", 0.0, 86400.0, "s");
     tc.state = readState(rd, ts[k]["state"], tp + ".state");
     if (k == 0 && tc.t != 0.0)
       rd.fail(tp + ".t", "the first target must start at 0, got " + Reader::describe(ts[k]["t"]));
@@ -320,6 +359,21 @@ void Scenario::validate() {
     throw ConfigError(src + ": solver: " + e.what());
   }
   if (drones.empty()) throw ConfigError(src + ": drones: at least one drone is required");
+  // The OCP's size, before anything is built: drones x (6 states + 4 inputs) and 6 states per
+  // obstacle, x stages, x the solver's per-stage vectors and GMRES bases.
+  const int nx = 6 * static_cast<int>(drones.size() + obstacles.size());
+  const int nu = 4 * static_cast<int>(drones.size());
+  const double bytes = estimatedSolverBytes(nx, nu, 2 * static_cast<int>(drones.size()), solver);
+  if (bytes > kMaxSolverBytes) {
+    char msg[320];
+    std::snprintf(msg, sizeof msg,
+                  ": solver: the OCP would need about %.0f MiB (%zu drones x (6 states + 4 "
+                  "inputs), %zu obstacles, %d stages, kmax %d, init_kmax %d), more than the "
+                  "limit of %.0f MiB",
+                  bytes / 1048576.0, drones.size(), obstacles.size(), solver.stages, solver.kmax,
+                  solver.init_kmax, kMaxSolverBytes / 1048576.0);
+    throw ConfigError(src + msg);
+  }
   std::set<int> ids;
   for (std::size_t i = 0; i < drones.size(); ++i) {
     if (!ids.insert(drones[i].id).second) {
@@ -381,6 +435,8 @@ Scenario parseScenario(const std::string& yaml_text, const std::string& source) 
   } catch (const YAML::Exception& e) {
     throw ConfigError(source + ": not valid YAML: " + e.what());
   }
+  const std::string duplicate = findDuplicateKey(root);
+  if (!duplicate.empty()) throw ConfigError(source + ": " + duplicate);
   // "service" (DDS settings) and "map" belong to the layers above and are read there.
   rd.keys(root, "",
           {"name", "duration", "solver", "drones", "obstacles", "pair_avoidance", "plant",
@@ -389,7 +445,7 @@ Scenario parseScenario(const std::string& yaml_text, const std::string& source) 
   Scenario sc;
   sc.source = source;
   sc.name = rd.text(root["name"], "name");
-  sc.duration = rd.positive(root["duration"], "duration");
+  sc.duration = rd.range(root["duration"], "duration", 0.0, 86400.0, "s", true);
   if (root["solver"]) sc.solver = readSolver(rd, root["solver"]);
   const YAML::Node ds = root["drones"];
   if (!ds.IsSequence() || ds.size() == 0) {
@@ -404,8 +460,9 @@ Scenario parseScenario(const std::string& yaml_text, const std::string& source) 
       const std::string op = "obstacles[" + std::to_string(i) + "]";
       rd.keys(os[i], op, {"position", "velocity", "sigmoid"}, {"position"});
       ObstacleSpec o;
-      o.position = rd.fixed<3>(os[i]["position"], op + ".position");
-      if (os[i]["velocity"]) o.velocity = rd.fixed<3>(os[i]["velocity"], op + ".velocity");
+      o.position = rd.fixedIn<3>(os[i]["position"], op + ".position", -1e4, 1e4, "m");
+      if (os[i]["velocity"])
+        o.velocity = rd.fixedIn<3>(os[i]["velocity"], op + ".velocity", -100.0, 100.0, "m/s");
       if (os[i]["sigmoid"]) o.sigmoid = readSigmoid(rd, os[i]["sigmoid"], op + ".sigmoid");
       sc.obstacles.push_back(o);
     }
@@ -416,17 +473,17 @@ Scenario parseScenario(const std::string& yaml_text, const std::string& source) 
     sc.pair_avoidance.sigmoid = readSigmoidFields(rd, pa, "pair_avoidance");
     if (pa["lateral_bias"]) {
       sc.pair_avoidance.lateral_bias =
-          rd.nonNegative(pa["lateral_bias"], "pair_avoidance.lateral_bias");
+          rd.range(pa["lateral_bias"], "pair_avoidance.lateral_bias", 0.0, 1e3, "");
     }
     if (pa["approach_distance"]) {
       sc.pair_avoidance.approach_distance =
-          rd.nonNegative(pa["approach_distance"], "pair_avoidance.approach_distance");
+          rd.range(pa["approach_distance"], "pair_avoidance.approach_distance", 0.0, 1e3, "m");
     }
     if (pa["pruning"])
       sc.pair_avoidance.pruning = rd.boolean(pa["pruning"], "pair_avoidance.pruning");
     if (pa["pruning_slack"]) {
       sc.pair_avoidance.pruning_slack =
-          rd.nonNegative(pa["pruning_slack"], "pair_avoidance.pruning_slack");
+          rd.range(pa["pruning_slack"], "pair_avoidance.pruning_slack", 0.0, 100.0, "m");
     }
   }
   if (const YAML::Node pl = root["plant"]) {
@@ -435,12 +492,13 @@ Scenario parseScenario(const std::string& yaml_text, const std::string& source) 
       sc.plant.has_model = true;
       sc.plant.model = readModel(rd, pl["model"], "plant.model");
     }
-    if (pl["lag_z"]) sc.plant.lag_z = rd.nonNegative(pl["lag_z"], "plant.lag_z");
-    if (pl["lag_psi"]) sc.plant.lag_psi = rd.nonNegative(pl["lag_psi"], "plant.lag_psi");
+    if (pl["lag_z"]) sc.plant.lag_z = rd.range(pl["lag_z"], "plant.lag_z", 0.0, 10.0, "s");
+    if (pl["lag_psi"]) sc.plant.lag_psi = rd.range(pl["lag_psi"], "plant.lag_psi", 0.0, 10.0, "s");
     if (pl["noise_std"])
-      sc.plant.noise_std = rd.fixedNonNegative<6>(pl["noise_std"], "plant.noise_std");
-    if (pl["seed"]) sc.plant.seed = static_cast<unsigned>(rd.atLeast(pl["seed"], "plant.seed", 0));
-    if (pl["step"]) sc.plant.step = rd.positive(pl["step"], "plant.step");
+      sc.plant.noise_std = rd.fixedIn<6>(pl["noise_std"], "plant.noise_std", 0.0, 10.0, "");
+    if (pl["seed"])
+      sc.plant.seed = static_cast<unsigned>(rd.integerIn(pl["seed"], "plant.seed", 0, 2147483647));
+    if (pl["step"]) sc.plant.step = rd.range(pl["step"], "plant.step", 1e-5, 0.1, "s");
   }
   if (const YAML::Node fs = root["failsafe"]) {
     rd.keys(fs, "failsafe",
@@ -448,19 +506,13 @@ Scenario parseScenario(const std::string& yaml_text, const std::string& source) 
     FailsafeSettings& f = sc.failsafe;
     if (fs["hover_time_constant"]) {
       f.hover_time_constant =
-          rd.positive(fs["hover_time_constant"], "failsafe.hover_time_constant");
-      if (f.hover_time_constant > 10.0)
-        rd.fail("failsafe.hover_time_constant",
-                "must be in (0, 10] s, got " + Reader::describe(fs["hover_time_constant"]));
+          rd.range(fs["hover_time_constant"], "failsafe.hover_time_constant", 0.0, 10.0, "s", true);
     }
     if (fs["command_hold"]) {
-      f.command_hold = rd.nonNegative(fs["command_hold"], "failsafe.command_hold");
-      if (f.command_hold > 5.0)
-        rd.fail("failsafe.command_hold",
-                "must be in [0, 5] s, got " + Reader::describe(fs["command_hold"]));
+      f.command_hold = rd.range(fs["command_hold"], "failsafe.command_hold", 0.0, 5.0, "s");
     }
     if (fs["min_separation"])
-      f.min_separation = rd.nonNegative(fs["min_separation"], "failsafe.min_separation");
+      f.min_separation = rd.range(fs["min_separation"], "failsafe.min_separation", 0.0, 50.0, "m");
     if (fs["braking_check"])
       f.braking_check = rd.boolean(fs["braking_check"], "failsafe.braking_check");
   }

@@ -4,6 +4,8 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "fleetmpc/core/yaml_duplicates.hpp"
+
 #include <cctype>
 #include <cmath>
 #include <filesystem>
@@ -52,8 +54,9 @@ class Keys {
       if (!n[r]) fail(path + "." + r, "missing required key");
     }
   }
+  /// A number in [lo, hi] (lo excluded when lo_open): "must be in [lo, hi] UNIT, got VALUE".
   double number(const YAML::Node& n, const std::string& path, double lo, double hi,
-                bool lo_open = false) const {
+                bool lo_open = false, const char* unit = "") const {
     double v = 0.0;
     bool ok = n.IsScalar();
     if (ok) {
@@ -67,7 +70,7 @@ class Keys {
     if (!std::isfinite(v)) fail(path, "must be finite, got " + describe(n));
     if (v < lo || v > hi || (lo_open && v == lo)) {
       std::ostringstream range;
-      range << (lo_open ? "(" : "[") << lo << ", " << hi << "]";
+      range << (lo_open ? "(" : "[") << lo << ", " << hi << "]" << (*unit ? " " : "") << unit;
       fail(path, "must be in " + range.str() + ", got " + describe(n));
     }
     return v;
@@ -119,24 +122,26 @@ void readService(const Keys& k, const YAML::Node& n, FleetConfig& c) {
   if (n["manager_id"]) s.manager_id = k.integer(n["manager_id"], p + ".manager_id", 0, 1 << 30);
   if (n["control_period"]) {
     c.scenario.solver.sampling_period =
-        k.number(n["control_period"], p + ".control_period", 0.0, 10.0, true);
+        k.number(n["control_period"], p + ".control_period", 0.005, 1.0, false, "s");
   }
   if (n["state_rate"])
-    s.state_rate = k.number(n["state_rate"], p + ".state_rate", 0.0, 10000.0, true);
+    s.state_rate = k.number(n["state_rate"], p + ".state_rate", 1.0, 1000.0, false, "Hz");
   if (n["stale_after"])
-    s.stale_after = k.number(n["stale_after"], p + ".stale_after", 0.0, kBig, true);
+    s.stale_after = k.number(n["stale_after"], p + ".stale_after", 0.0, 5.0, true, "s");
   if (n["state_timeout"]) {
-    s.state_timeout = k.number(n["state_timeout"], p + ".state_timeout", 0.0, kBig, true);
+    s.state_timeout = k.number(n["state_timeout"], p + ".state_timeout", 0.0, 60.0, true, "s");
   }
   if (s.state_timeout < s.stale_after) {
-    k.fail(p + ".state_timeout", "must be >= stale_after (" + std::to_string(s.stale_after) +
-                                     "), got " + std::to_string(s.state_timeout));
+    k.fail(p + ".state_timeout", "must be in [stale_after (" + std::to_string(s.stale_after) +
+                                     "), 60] s, got " + std::to_string(s.state_timeout));
   }
-  if (n["watchdog"]) s.watchdog = k.number(n["watchdog"], p + ".watchdog", 0.0, 5.0, true);
+  if (n["watchdog"]) s.watchdog = k.number(n["watchdog"], p + ".watchdog", 0.0, 5.0, true, "s");
   if (n["liveliness_lease"]) {
-    s.liveliness_lease = k.number(n["liveliness_lease"], p + ".liveliness_lease", 0.0, kBig, true);
+    s.liveliness_lease =
+        k.number(n["liveliness_lease"], p + ".liveliness_lease", 0.0, 60.0, true, "s");
   }
-  if (n["sim_latency"]) s.sim_latency = k.number(n["sim_latency"], p + ".sim_latency", 0.0, 10.0);
+  if (n["sim_latency"])
+    s.sim_latency = k.number(n["sim_latency"], p + ".sim_latency", 0.0, 1.0, false, "s");
   if (n["shared_clock"]) s.shared_clock = k.boolean(n["shared_clock"], p + ".shared_clock");
   if (n["journal"]) {
     s.journal = k.text(n["journal"], p + ".journal");
@@ -146,10 +151,11 @@ void readService(const Keys& k, const YAML::Node& n, FleetConfig& c) {
     k.allowed(l, p + ".limits", {"max_abs_position", "max_speed"});
     if (l["max_abs_position"]) {
       s.limits.max_abs_position =
-          k.number(l["max_abs_position"], p + ".limits.max_abs_position", 0.0, kBig, true);
+          k.number(l["max_abs_position"], p + ".limits.max_abs_position", 0.0, 1e4, true, "m");
     }
     if (l["max_speed"]) {
-      s.limits.max_speed = k.number(l["max_speed"], p + ".limits.max_speed", 0.0, kBig, true);
+      s.limits.max_speed =
+          k.number(l["max_speed"], p + ".limits.max_speed", 0.0, 100.0, true, "m/s");
     }
   }
   if (const YAML::Node r = n["ros2"]) {
@@ -164,6 +170,15 @@ void readService(const Keys& k, const YAML::Node& n, FleetConfig& c) {
     k.fail(p + ".liveliness_lease", "must be at least two state periods (2 / state_rate = " +
                                         std::to_string(2.0 / s.state_rate) + " s), got " +
                                         std::to_string(s.liveliness_lease));
+  }
+  // Topic names are prefix + a name of at most 17 characters; DDS allows 256.
+  for (const auto& [key, prefix] :
+       {std::pair<const char*, const std::string&>{"topic_prefix", s.topic_prefix},
+        {"ros2.prefix", s.ros2.prefix}}) {
+    if (prefix.empty() || prefix.size() > 64) {
+      k.fail(p + "." + key, "must be 1 to 64 characters, got '" + prefix.substr(0, 80) + "' (" +
+                                std::to_string(prefix.size()) + " characters)");
+    }
   }
   for (const char ch : s.topic_prefix + s.ros2.prefix) {
     if (!(std::isalnum(static_cast<unsigned char>(ch)) || ch == '_' || ch == '/')) {
@@ -249,6 +264,8 @@ Mission parseMission(const std::string& yaml_text, const std::string& source) {
   } catch (const YAML::Exception& e) {
     throw ConfigError(source + ": not valid YAML: " + e.what());
   }
+  const std::string duplicate = findDuplicateKey(root);
+  if (!duplicate.empty()) throw ConfigError(source + ": " + duplicate);
   if (!root.IsMap()) k.fail("(top level)", "must be a map, got " + Keys::describe(root));
   k.allowed(root, "mission", {"name", "drones"}, {"name", "drones"});
   Mission m;

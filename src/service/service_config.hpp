@@ -11,27 +11,28 @@ namespace fleetmpc::service {
 /// Limits a state sample must respect to be accepted (a mocap glitch or a unit error is rejected
 /// instead of flown on).
 struct StateLimits {
-  double max_abs_position = 100.0;  ///< [m] per axis, > 0
-  double max_speed = 20.0;          ///< [m/s] |vx|, |vy|, > 0
+  double max_abs_position = 100.0;  ///< [m] per axis, (0, 1e4]
+  double max_speed = 20.0;          ///< [m/s] |vx|, |vy|, (0, 100]
 };
 
 struct Ros2Settings {
   bool cmd_vel = false;     ///< also publish rt/<prefix><id>/cmd_vel (geometry_msgs Twist)
   bool pose_input = false;  ///< read states from rt/<prefix><id>/pose (geometry_msgs PoseStamped)
-  std::string prefix = "drone";
+  std::string prefix = "drone";  ///< 1 to 64 characters: letters, digits, '_' and '/'
 };
 
 /// Settings of the DDS layer. Ranges in comments; FLEET.yaml keys have the same names.
 struct ServiceSettings {
   int domain_id = 0;  ///< [0, 230]: ports are 7400 + 250 * domain + ...
-  std::string topic_prefix = "fleetmpc/";
-  int manager_id = 0;          ///< FleetStatus key, >= 0
-  double state_rate = 100.0;   ///< [Hz] simulator state publication, > 0
-  double stale_after = 0.3;    ///< [s] older state: hover, static obstacle for the others
-  double state_timeout = 1.0;  ///< [s] older state: the drone leaves, >= stale_after
-  double watchdog = 0.25;  ///< [s] [0, 5] drones hover by themselves without a command this long
-  double liveliness_lease = 0.5;  ///< [s] state writers' MANUAL_BY_TOPIC lease, > 0
-  double sim_latency = 0.0;       ///< [s] simulator: state measurement delay, >= 0
+  std::string topic_prefix = "fleetmpc/";  ///< 1 to 64 characters: letters, digits, '_' and '/'
+  int manager_id = 0;                      ///< FleetStatus key, [0, 2^30]
+  double state_rate = 100.0;               ///< [Hz] simulator state publication, [1, 1000]
+  double stale_after = 0.3;    ///< [s] (0, 5] older state: hover, static obstacle for the others
+  double state_timeout = 1.0;  ///< [s] [stale_after, 60] older state: the drone leaves
+  double watchdog = 0.25;  ///< [s] (0, 5] drones hover by themselves without a command this long
+  /// [s] (0, 60], at least 2 / state_rate: state writers' MANUAL_BY_TOPIC lease
+  double liveliness_lease = 0.5;
+  double sim_latency = 0.0;  ///< [s] [0, 1] simulator: state measurement delay
   /// The drones' source timestamps are on the manager's wall clock (one machine, or clocks
   /// synchronised by PTP/NTP to well below stale_after): a state's age is then counted from its
   /// stamp, not from when the manager took it (a sample that waited in a reader is old). false:
@@ -55,8 +56,9 @@ struct FleetConfig {
   double controlPeriod() const { return scenario.solver.sampling_period; }
 };
 
-/// Reads FLEET.yaml. Errors throw ConfigError("FILE: KEY: fault (value)"); unknown keys too.
-/// service.control_period, when given, sets the solver's sampling period. A map: section is
+/// Reads FLEET.yaml. Errors throw ConfigError("FILE: KEY: fault (value)"); unknown keys and keys
+/// given twice too. service.control_period [s], in [0.005, 1], when given, sets the solver's
+/// sampling period. A map: section is
 /// loaded (paths relative to the file; a bad map throws MapError naming it). parseFleetConfig
 /// has no file to resolve a map against and refuses one.
 FleetConfig loadFleetConfig(const std::string& path);

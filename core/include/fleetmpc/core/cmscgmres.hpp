@@ -7,33 +7,34 @@
 namespace fleetmpc {
 
 /// Settings of the condensed multiple-shooting C/GMRES solver (DESIGN.md section 4). Paper values
-/// as defaults (section III-A). Ranges in the comments; validate() throws std::invalid_argument
-/// naming the field and the value.
+/// as defaults (section III-A). validate() throws std::invalid_argument naming the field and the
+/// value when the struct is inconsistent; the ranges in the comments are those the scenario loader
+/// enforces (docs/config.md has the reasons).
 struct SolverSettings {
-  double horizon = 1.0;   ///< T [s], > 0
-  int stages = 10;        ///< N, >= 1
-  double fd_step = 1e-3;  ///< h, forward-difference interval [s], > 0
-  int kmax = 10;          ///< GMRES iterations per update (at most), >= 1
+  double horizon = 1.0;   ///< T [s], (0, 10]
+  int stages = 10;        ///< N, [1, 200]
+  double fd_step = 1e-3;  ///< h, forward-difference interval [s], [1e-9, 1e-1]
+  int kmax = 10;          ///< GMRES iterations per update (at most), [1, 100]
   /// GMRES stops before kmax once ||b - A dU/dt|| <= gmres_tolerance ||b|| (an inexact Newton
   /// step with forcing term gmres_tolerance; also in the correctors). 0: always kmax iterations,
   /// as in the paper. In [0, 1). The README has what 1e-4 changes.
   double gmres_tolerance = 1e-4;
-  double zeta = 10.0;            ///< continuation gain [1/s], > 0; zeta * sampling_period <= 1
-  double sampling_period = 0.1;  ///< dt between updates [s] (U += dU/dt * dt), > 0
+  double zeta = 10.0;            ///< continuation gain [1/s], (0, 1e3]; zeta * fd_step < 1
+  double sampling_period = 0.1;  ///< dt between updates [s] (U += dU/dt * dt), [0.001, 1]
   /// Initialisation (Newton on the single-shooting OCP at t0): iterations, tolerance and GMRES
   /// size.
-  int init_max_iterations = 50;  ///< >= 1
-  double init_tolerance = 1e-9;  ///< on ||H_u||, > 0
-  int init_kmax = 60;            ///< GMRES iterations per Newton step, >= 1
-  /// A residual ||F|| above this is reported as diverged; > 0.
+  int init_max_iterations = 50;  ///< [1, 1000]
+  double init_tolerance = 1e-9;  ///< on ||H_u||, [1e-15, 1]
+  int init_kmax = 60;            ///< GMRES iterations per Newton step, [1, 500]
+  /// A residual ||F|| above this is reported as diverged; [1e-6, 1e12].
   double divergence_residual = 1e6;
   /// Newton corrector steps after the continuation step when its residual exceeds the threshold
   /// (0: pure continuation as in the paper). Each costs about one more update; they run only on
   /// the few updates after a target step or an active-set change of a bound.
-  int max_correctors = 0;             ///< >= 0
-  double corrector_threshold = 1e-2;  ///< > 0
+  int max_correctors = 0;             ///< [0, 20]
+  double corrector_threshold = 1e-2;  ///< [1e-12, 1e6]
   /// GMRES iterations of a corrector step (an inexact Newton step, kept only if it lowers the
-  /// residual), >= 1, at most kmax (the workspace's size). With 4 a corrector costs 8 roll-outs
+  /// residual), [1, 100], at most kmax (the workspace's size). With 4 a corrector costs 8 roll-outs
   /// instead of 14, and paper_square's residual p95 is 4.8e-4 against 3.7e-4 with 10.
   int corrector_kmax = 4;
   /// The continuation's directional products take the stage-batched terms that linearise
@@ -43,6 +44,17 @@ struct SolverSettings {
   bool linearized_products = true;
   void validate() const;
 };
+
+/// The solver's workspace is refused past this size (CmscgmresSolver's constructor, and the
+/// scenario loader before anything is built): a configuration error, not an allocation of
+/// gigabytes that ends in an out-of-memory kill.
+constexpr double kMaxSolverBytes = 256.0 * 1024.0 * 1024.0;
+
+/// Bytes CmscgmresSolver allocates for a problem of nx stacked states and nu stacked inputs
+/// (drones x (states + inputs) plus obstacle states): the 10 state-sized and 9 input-sized vectors
+/// per stage, the model caches (cache_size doubles per stage) and both GMRES workspaces (an
+/// N nu x (k + 1) basis each, k = kmax and init_kmax). Computed in double: no overflow.
+double estimatedSolverBytes(int nx, int nu, int cache_size, const SolverSettings& s);
 
 enum class SolveStatus {
   kOk,              ///< update applied

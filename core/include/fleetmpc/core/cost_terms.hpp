@@ -96,14 +96,14 @@ class QuadraticTrackingCost final : public CostTerm {
 
 /// Settings of the input bounds (paper eq. 6 with the dummy-input method of DESIGN.md section 2).
 struct InputBoundSettings {
-  double r_slack = 0.001;  ///< weight of -v in the stage cost (paper: 0.001), > 0
+  double r_slack = 0.001;  ///< weight of -v in the stage cost (paper: 0.001), (0, 1e3]
   /// The dummy input v = sqrt(rho^2 - (u - ubar)^2) is kept at or above dummy_floor * rho, where
   /// rho is the half-width of the box. Below it the eliminated cost continues as its second-order
   /// Taylor expansion, so value, gradient and curvature stay finite for every u. In (0, 1).
   double dummy_floor = 0.03;
   /// After each solver update the inputs are projected into [umin - m, umax + m] with
   /// m = update_margin * rho: a Newton step from the flat interior of the barrier cannot land deep
-  /// in the stiff continuation, where the next step would overshoot back. >= 0.
+  /// in the stiff continuation, where the next step would overshoot back. [0, 1].
   double update_margin = 0.05;
   void validate() const;
 };
@@ -147,9 +147,9 @@ class InputBoundCost final : public CostTerm {
 
 /// Parameters of the sigmoid keep-out cost, paper eq. (13): b / (1 + exp(-a (d^2 - |o - p|^2))).
 struct SigmoidParams {
-  double a = 6.0;  ///< sharpness [1/m^2], > 0
-  double b = 3.0;  ///< height, > 0
-  double d = 1.0;  ///< keep-out distance d_des [m], > 0
+  double a = 6.0;  ///< sharpness [1/m^2], (0, 1e3]
+  double b = 3.0;  ///< height (cost units), (0, 1e4]
+  double d = 1.0;  ///< keep-out distance d_des [m], (0, 50]
   void validate() const;
 };
 

@@ -21,7 +21,7 @@ struct FailsafeSettings {
   /// hovers by itself (the watchdog of the simulator and of the bridges). A fleet configuration
   /// takes it from service.watchdog.
   double command_hold = 0.25;
-  /// [m] >= 0: braking-safe plans keep the drones' braking paths this far apart; negative: half
+  /// [m] [0, 50]: braking-safe plans keep the drones' braking paths this far apart; negative: half
   /// of pair_avoidance.d (what Scenario::validate sets it to).
   double min_separation = -1.0;
   /// Check every update that a manager death now would not bring two drones closer than

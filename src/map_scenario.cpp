@@ -42,6 +42,14 @@ double positive(const std::string& file, const YAML::Node& n, const std::string&
   return v;
 }
 
+/// In (lo, hi] UNIT: the scenario's sigmoid ranges (docs/config.md).
+double inRange(const std::string& file, const YAML::Node& n, const std::string& key, double hi,
+               const char* range_text) {
+  const double v = positive(file, n, key);
+  if (v > hi) fail(file, key, std::string("must be in ") + range_text + ", got " + describe(n));
+  return v;
+}
+
 }  // namespace
 
 std::optional<ScenarioMap> loadScenarioMap(const std::string& scenario_path) {
@@ -91,7 +99,9 @@ std::optional<ScenarioMap> loadScenarioMap(const std::string& scenario_path) {
     }
     settings.arena = box;
   }
-  if (m["max_distance"]) settings.max_distance = positive(f, m["max_distance"], "max_distance");
+  if (m["max_distance"]) {
+    settings.max_distance = inRange(f, m["max_distance"], "max_distance", 50.0, "(0, 50] m");
+  }
   ScenarioMap out;
   if (const YAML::Node s = m["sigmoid"]) {
     if (!s.IsMap()) fail(f, "sigmoid", "must be {a, b, d}, got " + describe(s));
@@ -100,9 +110,9 @@ std::optional<ScenarioMap> loadScenarioMap(const std::string& scenario_path) {
       if (k != "a" && k != "b" && k != "d")
         fail(f, "sigmoid." + k, "unknown key (allowed: a, b, d)");
     }
-    if (s["a"]) out.sigmoid.a = positive(f, s["a"], "sigmoid.a");
-    if (s["b"]) out.sigmoid.b = positive(f, s["b"], "sigmoid.b");
-    if (s["d"]) out.sigmoid.d = positive(f, s["d"], "sigmoid.d");
+    if (s["a"]) out.sigmoid.a = inRange(f, s["a"], "sigmoid.a", 1e3, "(0, 1000] 1/m^2");
+    if (s["b"]) out.sigmoid.b = inRange(f, s["b"], "sigmoid.b", 1e4, "(0, 10000]");
+    if (s["d"]) out.sigmoid.d = inRange(f, s["d"], "sigmoid.d", 50.0, "(0, 50] m");
   }
   std::shared_ptr<OccupancyMap> map;
   if (m["file"]) {

@@ -314,6 +314,37 @@ TEST(OccupancyMapErrors, BadResolutionInHeader) {
   expectMapError(path, "resolution '-0.2' is not a positive number");
 }
 
+// The security issue's accepted map files: a tree id that is not OcTree (binary and full
+// format), a resolution of 1 um or 1000 km.
+TEST(OccupancyMapErrors, TreeTypeMustBeOcTree) {
+  const std::string dir = scratchDir();
+  std::string bytes = readBytes(kMaps + "/power_plant.bt");
+  const std::size_t at = bytes.find("id OcTree");
+  ASSERT_NE(at, std::string::npos);
+  bytes.replace(at, 9, "id NotATree");
+  writeBytes(dir + "/type.bt", bytes);
+  expectMapError(dir + "/type.bt", "unsupported octree type 'NotATree'");
+  ASSERT_TRUE(makeMap(pillarSpec(0.1), "pillar").tree().write(dir + "/full.ot"));
+  std::string full = readBytes(dir + "/full.ot");
+  const std::size_t id = full.find("id OcTree");
+  ASSERT_NE(id, std::string::npos);
+  full.replace(id, 9, "id ColorOcTree");
+  writeBytes(dir + "/color.ot", full);
+  expectMapError(dir + "/color.ot", "unsupported octree type 'ColorOcTree'");
+}
+
+TEST(OccupancyMapErrors, ResolutionOutsideOneMillimetreToTenMetres) {
+  for (const char* res : {"1e-6", "1e6"}) {
+    const std::string path = scratchDir() + "/res_range.bt";
+    std::string bytes = readBytes(kMaps + "/power_plant.bt");
+    const std::size_t at = bytes.find("res 0.25");
+    ASSERT_NE(at, std::string::npos);
+    bytes.replace(at, 8, std::string("res ") + res);
+    writeBytes(path, bytes);
+    expectMapError(path, std::string("resolution must be in [0.001, 10] m, got ") + res);
+  }
+}
+
 TEST(OccupancyMapErrors, BinaryFileNamedOt) {
   const std::string path = scratchDir() + "/renamed.ot";
   fs::copy_file(kMaps + "/power_plant.bt", path);
@@ -1103,6 +1134,37 @@ TEST(MapSpec, BadSpecsNameFileKeyAndFault) {
                       " depth: 1, height: 1, gap: 0}\n",
                   "shapes[0].axis: must be x or y");
   expectSpecError(std::string(kGoodHead) + "shapes: [\n", "");  // syntax error: file:line:col
+  expectSpecError("resolution: 1e-6\nbounds: {min: [0, 0, 0], max: [2, 2, 2]}\nshapes: []\n",
+                  "resolution: must be in [0.001, 10] m, got 1e-6");
+  expectSpecError("resolution: 1e6\nbounds: {min: [0, 0, 0], max: [2, 2, 2]}\nshapes: []\n",
+                  "resolution: must be in [0.001, 10] m, got 1e6");
+  // A body (one entry of shapes) given twice, and a key given twice.
+  expectSpecError(std::string(kGoodHead) +
+                      "shapes:\n  - {type: pillar, center: [1, 1], radius: 0.2}\n"
+                      "  - {type: box, min: [0, 0, 0], max: [1, 1, 1]}\n"
+                      "  - {type: pillar, center: [1, 1], radius: 0.2}\n",
+                  "shapes[2]: the same body as shapes[0]");
+  expectSpecError(std::string(kGoodHead) + "resolution: 0.2\nshapes: []\n",
+                  "resolution: given twice (lines 1 and 3)");
+  expectSpecError(std::string(kGoodHead) +
+                      "shapes:\n  - {type: pillar, center: [1, 1], radius: 0.2, radius: 0.5}\n",
+                  "shapes[0].radius: given twice");
+}
+
+TEST(MapSpec, EveryShippedSpecAndTestMapLoads) {
+  int specs = 0;
+  for (const auto& entry : fs::directory_iterator(kSpecs)) {
+    if (entry.path().extension() != ".yaml") continue;
+    SCOPED_TRACE(entry.path().string());
+    EXPECT_NO_THROW(loadMapSpec(entry.path().string()));
+    ++specs;
+  }
+  EXPECT_GE(specs, 2);
+  for (const auto& entry : fs::directory_iterator(kMaps)) {
+    if (entry.path().extension() != ".bt") continue;
+    SCOPED_TRACE(entry.path().string());
+    EXPECT_NO_THROW(OccupancyMap::load(entry.path().string()));
+  }
 }
 
 TEST(MapSpec, SpecWithoutObstaclesIsRefused) {

@@ -3,6 +3,8 @@
 #include <octomap/OcTree.h>
 #include <yaml-cpp/yaml.h>
 
+#include "fleetmpc/core/yaml_duplicates.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <initializer_list>
@@ -12,6 +14,34 @@
 
 namespace fleetmpc {
 namespace {
+
+/// A "body" is one entry of `shapes:` (a box, pillar, wall or shelf row: a solid the map fills).
+/// Two entries of the same type with the same numbers are the same body given twice: the map
+/// would not change, so it is a copy-paste slip (the second was meant to go elsewhere) and an
+/// error. This is the body's type and numbers, to compare them.
+std::vector<double> bodyKey(const MapShape& shape) {
+  struct Visitor {
+    std::vector<double> operator()(const BoxShape& b) const {
+      return {b.min.x(), b.min.y(), b.min.z(), b.max.x(), b.max.y(), b.max.z()};
+    }
+    std::vector<double> operator()(const PillarShape& p) const {
+      return {p.cx, p.cy, p.radius, p.z0, p.z1};
+    }
+    std::vector<double> operator()(const WallShape& w) const {
+      return {w.x0, w.y0, w.x1, w.y1, w.thickness, w.z0, w.z1};
+    }
+    std::vector<double> operator()(const ShelfRowShape& s) const {
+      return {s.ox,  s.oy, double(s.axis), double(s.count), s.length, s.depth, s.height,
+              s.gap, s.z0};
+    }
+  };
+  std::vector<double> key = std::visit(Visitor{}, shape);
+  key.insert(key.begin(), double(shape.index()));
+  return key;
+}
+
+constexpr double kMinResolution = 1e-3;  // [m] a 1 mm voxel: finer than any sensor maps
+constexpr double kMaxResolution = 10.0;  // [m] coarser blurs every indoor obstacle away
 
 /// Reads one YAML file, naming every fault as FILE:key: fault.
 class SpecReader {
@@ -162,10 +192,16 @@ class SpecReader {
                      std::to_string(e.mark.column + 1) + ": YAML syntax error: " + e.msg);
     }
     if (!root || root.IsNull()) fail("", "the spec is empty");
+    const std::string duplicate = findDuplicateKey(root);
+    if (!duplicate.empty()) throw MapError(path_ + ":" + duplicate);
     try {
       onlyKeys(root, "", {"resolution", "bounds", "shapes"});
       MapSpec spec;
       spec.resolution = positive(required(root, "", "resolution"), "resolution");
+      if (spec.resolution < kMinResolution || spec.resolution > kMaxResolution) {
+        fail("resolution",
+             "must be in [0.001, 10] m, got " + required(root, "", "resolution").Scalar());
+      }
       const YAML::Node b = required(root, "", "bounds");
       onlyKeys(b, "bounds", {"min", "max"});
       spec.bounds.min = vector<3>(required(b, "bounds", "min"), "bounds.min");
@@ -182,8 +218,17 @@ class SpecReader {
       }
       const YAML::Node shapes = required(root, "", "shapes");
       if (!shapes.IsSequence()) fail("shapes", "must be a list");
+      std::vector<std::vector<double>> bodies;
       for (std::size_t i = 0; i < shapes.size(); ++i) {
-        spec.shapes.push_back(shape(shapes[i], "shapes[" + std::to_string(i) + "]", spec.bounds));
+        const std::string key = "shapes[" + std::to_string(i) + "]";
+        spec.shapes.push_back(shape(shapes[i], key, spec.bounds));
+        bodies.push_back(bodyKey(spec.shapes.back()));
+        for (std::size_t j = 0; j < i; ++j) {
+          if (bodies[j] == bodies[i]) {
+            fail(key, "the same body as shapes[" + std::to_string(j) +
+                          "] (same type and numbers): a body given twice");
+          }
+        }
       }
       return spec;
     } catch (const YAML::Exception& e) {  // e.g. a scalar where a map was expected

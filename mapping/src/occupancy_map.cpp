@@ -99,6 +99,11 @@ class HeaderParser {
         if (v.empty() || *end != '\0' || !std::isfinite(h.resolution) || h.resolution <= 0.0) {
           fail(path_, "bad header: resolution '" + v + "' is not a positive number");
         }
+        // 1 mm to 10 m: finer is no sensor's map (and 2^15 voxels then span 33 m), coarser blurs
+        // every obstacle indoors away.
+        if (h.resolution < 1e-3 || h.resolution > 10.0) {
+          fail(path_, "bad header: resolution must be in [0.001, 10] m, got " + v.substr(0, 40));
+        }
       } else if (token == "size") {
         const std::string v = nextToken();
         char* end = nullptr;
@@ -116,7 +121,7 @@ class HeaderParser {
     if (h.id == "1") h.id = "OcTree";  // OctoMap's deprecated id, which it renames the same way
     if (h.resolution <= 0.0) fail(path_, "bad header: no 'res' line");
     if (!have_size) fail(path_, "bad header: no 'size' line");
-    if (actual == FileFormat::kFull && h.id != "OcTree") {
+    if (h.id != "OcTree") {
       fail(path_, "unsupported octree type '" + h.id.substr(0, 40) +
                       "' (only OcTree; convert other types, e.g. ColorOcTree, to an OcTree)");
     }

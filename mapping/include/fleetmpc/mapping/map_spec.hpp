@@ -5,7 +5,7 @@
 /// Schema (lengths in metres; every key listed is required unless a default is given; unknown keys
 /// are errors):
 ///
-///     resolution: 0.05                      # voxel edge, > 0
+///     resolution: 0.05                      # voxel edge [m], in [0.001, 10]
 ///     bounds: {min: [x, y, z], max: [x, y, z]}   # mapped volume: free unless a shape fills it
 ///     shapes:                               # may be empty (then map make refuses: no obstacle)
 ///       - {type: box, min: [x, y, z], max: [x, y, z]}
@@ -17,7 +17,8 @@
 /// `z` defaults to the bounds' z range. A shelf row is `count` solid boxes of length x depth x
 /// height, the first with its lowest corner at (origin, z0), laid along `axis` (x or y) with `gap`
 /// between them; z0 defaults to bounds.min z. A voxel is occupied when its centre is inside a
-/// shape; only voxels whose centres lie inside the bounds are mapped.
+/// shape; only voxels whose centres lie inside the bounds are mapped. A body (one entry of shapes)
+/// given twice, the same type with the same numbers, is an error, as is a key given twice.
 #include <string>
 #include <variant>
 #include <vector>

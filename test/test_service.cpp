@@ -11,6 +11,7 @@
 #include "dynamic_fleet.hpp"
 #include "fleetmpc/mapping/map_avoidance_cost.hpp"
 #include "journal.hpp"
+#include "log_limiter.hpp"
 #include "sample_validation.hpp"
 #include "service_config.hpp"
 
@@ -588,4 +589,52 @@ TEST(Journal, ConfiguredPathIsRelativeToTheConfigFile) {
   setenv("XDG_STATE_HOME", dir.path.c_str(), 1);
   EXPECT_EQ(defaultJournalPath(12, 3), (dir.path / "fleetmpc" / "manager-12-3.journal").string());
   unsetenv("XDG_STATE_HOME");
+}
+
+namespace {
+void collectLine(void* ctx, const char* line) {
+  static_cast<std::vector<std::string>*>(ctx)->push_back(line);
+}
+}  // namespace
+
+// Given a limiter of 3 lines per second per kind, when one kind fires 1000 times in 0.5 s, then 3
+// lines pass and, once the window has ended, one summary counts the other 997; another drone's
+// lines and another code are kinds of their own; a kind that went quiet is forgotten.
+TEST(LogLimiter, PassesABurstPerKindThenOneSummaryPerWindow) {
+  std::vector<std::string> lines;
+  LogLimiter lim(3, 1.0, "", &collectLine, &lines);
+  int passed = 0;
+  for (int i = 0; i < 1000; ++i) passed += lim.allow("state_rejected", 2, 10.0 + i * 0.0005);
+  EXPECT_EQ(passed, 3);
+  EXPECT_TRUE(lim.allow("state_rejected", 3, 10.6));  // another drone
+  EXPECT_TRUE(lim.allow("stale", 2, 10.6));           // another code
+  EXPECT_TRUE(lines.empty());
+  lim.flush(10.9);  // the window has not ended
+  EXPECT_TRUE(lines.empty());
+  lim.flush(11.2);
+  ASSERT_EQ(lines.size(), 1u);
+  EXPECT_EQ(lines[0], "997 more state_rejected events for drone 2 in the last 1.2 s");
+  EXPECT_EQ(lim.suppressed(), 997);
+  // A new window: a burst again, and the summary comes with the next line after it ended.
+  for (int i = 0; i < 10; ++i) lim.allow("state_rejected", 2, 11.3);
+  EXPECT_TRUE(lim.allow("state_rejected", 2, 12.5));
+  ASSERT_EQ(lines.size(), 2u);
+  EXPECT_EQ(lines[1], "7 more state_rejected events for drone 2 in the last 1.3 s");
+  // Events without a drone.
+  for (int i = 0; i < 6; ++i) lim.allow("resize", -1, 20.0);
+  lim.flush(21.0);
+  ASSERT_EQ(lines.size(), 3u);
+  EXPECT_EQ(lines[2], "3 more resize events in the last 1.0 s");
+}
+
+// Given more kinds than the table holds, the rest share one slot: still bounded.
+TEST(LogLimiter, KindsBeyondTheTableShareOneSlot) {
+  std::vector<std::string> lines;
+  LogLimiter lim(1, 1.0, "", &collectLine, &lines);
+  int passed = 0;
+  for (int d = 0; d < 10 * LogLimiter::kSlots; ++d) passed += lim.allow("lost", d, 5.0);
+  EXPECT_EQ(passed, LogLimiter::kSlots + 1);
+  lim.flush(6.0);
+  ASSERT_EQ(lines.size(), 1u);
+  EXPECT_EQ(lines[0], "1151 more other events in the last 1.0 s");
 }

@@ -412,6 +412,52 @@ TEST_F(ServiceE2E, OldSequenceDiscardedAndNaNRejected) {
   EXPECT_EQ(serve.stop(), 0) << serve.log();
 }
 
+// Given serve and a test writer that floods it with 20 000 NaN states of drone 0 in about 4 s,
+// when serve stops, then its stderr stays below 4 kB: a few state_rejected lines a second and
+// one summary line per second counting the rest (the security issue: 22.6 MB of log lines).
+TEST_F(ServiceE2E, FloodOfBadSamplesKeepsTheLogSmall) {
+  Process& serve = start("serve", {"serve", "--config", kConfig + "/fleet_paper_square.yaml",
+                                   "--domain", "150", "--duration", "30", "--no-journal"});
+  Peer peer(150);
+  Entity writer = makeStateEndpoint(peer.topics.participant, peer.topics.state, Role::kWriter);
+  ASSERT_TRUE(waitForMatch(writer, 1, 15));
+  ASSERT_TRUE(waitForMatch(peer.status_reader, 1, 15));
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  auto write = [&](uint64_t seq, double x) {
+    fleetmpc_msg_DroneState s{};
+    s.drone_id = 0;
+    s.seq = seq;
+    s.stamp_ns = wallNs();
+    s.x = x;
+    s.z = 1;
+    ASSERT_GE(dds_write(writer, &s), 0);
+  };
+  write(1, 0.0);  // the drone joins, so that its status entry counts the rejected samples
+  ASSERT_TRUE(peer.waitForStatus([](const auto& st) { return entryFor(st, 0) != nullptr; }, 10));
+  // Every 50th sample valid: the drone stays in the fleet.
+  for (uint64_t seq = 2; seq <= 20001; ++seq) {
+    write(seq, seq % 50 == 0 ? 0.0 : NAN);
+    if (seq % 10 == 0) std::this_thread::sleep_for(std::chrono::microseconds(2000));
+  }
+  // The manager saw a flood (it keeps the last sample per drone: not all 20 000).
+  uint32_t rejected = 0;
+  peer.waitForStatus(
+      [&](const auto& st) {
+        if (const auto* e = entryFor(st, 0)) rejected = std::max(rejected, e->rejected_samples);
+        return rejected >= 200;
+      },
+      10);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // the last window's summary
+  EXPECT_EQ(serve.stop(), 0);
+  const std::string log = serve.log();
+  RecordProperty("rejected_samples", static_cast<int>(rejected));
+  RecordProperty("log_bytes", static_cast<int>(log.size()));
+  EXPECT_GE(rejected, 200u) << log;
+  EXPECT_LT(log.size(), 4096u) << log;
+  EXPECT_NE(log.find("more state_rejected events for drone 0 in the last"), std::string::npos)
+      << log;
+}
+
 // Given the ROS 2 option, when a plain DDS writer publishes geometry_msgs PoseStamped on
 // rt/drone0/pose, then the manager flies drone 0 from those poses and a plain reader receives
 // geometry_msgs Twist on rt/drone0/cmd_vel pointing towards the target.

@@ -13,6 +13,7 @@ add_library(fleetmpc_service STATIC
   dds_support.cpp
   service_config.cpp
   sample_validation.cpp
+  log_limiter.cpp
   dynamic_fleet.cpp
   journal.cpp
   fleet_manager.cpp

@@ -1,7 +1,12 @@
 #include "dds_support.hpp"
 
+#include "log_limiter.hpp"
+
 #include <csignal>
+#include <cstdio>
+#include <cstring>
 #include <ctime>
+#include <mutex>
 #include <stdexcept>
 
 namespace fleetmpc::service {
@@ -161,7 +166,41 @@ Entity makeRosPoseEndpoint(dds_entity_t participant, dds_entity_t topic, Role ro
   return create(participant, topic, role, q, "create ROS 2 pose endpoint");
 }
 
+namespace {
+struct DdsLog {
+  std::mutex mutex;
+  LogLimiter limiter{5, 1.0, "[dds] "};
+};
+DdsLog& ddsLog() {
+  static DdsLog* log = new DdsLog;  // never destroyed: Cyclone's threads may log at exit
+  return *log;
+}
+void ddsLogSink(void* /*ctx*/, const dds_log_data_t* d) {
+  DdsLog& log = ddsLog();
+  char code[LogLimiter::kCodeSize];
+  std::snprintf(code, sizeof code, "dds_%s:%u", d->function ? d->function : "?", d->line);
+  const double now = monotonicNs() * 1e-9;
+  std::lock_guard<std::mutex> lock(log.mutex);
+  if (!log.limiter.allow(code, -1, now)) return;
+  const std::size_t n = d->message ? std::strlen(d->message) : 0;
+  std::fwrite(d->message, 1, n, stderr);
+  if (n == 0 || d->message[n - 1] != '\n') std::fputc('\n', stderr);
+}
+}  // namespace
+
+void installDdsLogLimiter() {
+  static std::once_flag once;
+  std::call_once(once, [] { dds_set_log_sink(&ddsLogSink, nullptr); });
+}
+
+void flushDdsLog(double now_s) {
+  DdsLog& log = ddsLog();
+  std::lock_guard<std::mutex> lock(log.mutex);
+  log.limiter.flush(now_s);
+}
+
 FleetTopics::FleetTopics(int domain_id, const TopicNames& names) {
+  installDdsLogLimiter();
   const dds_entity_t p =
       dds_create_participant(static_cast<dds_domainid_t>(domain_id), nullptr, nullptr);
   ddsCheck(p,

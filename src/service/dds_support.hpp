@@ -13,6 +13,13 @@
 
 namespace fleetmpc::service {
 
+/// Routes Cyclone DDS's own log lines (warnings, errors: e.g. one per malformed datagram) through
+/// a LogLimiter: at most 5 a second per logging site, then "N more dds_<function>:<line> events
+/// in the last S s". Installed once, by the first FleetTopics. flushDdsLog prints the summaries
+/// of ended windows (the manager's loop calls it; otherwise the next DDS line does).
+void installDdsLogLimiter();
+void flushDdsLog(double now_s);
+
 /// Throws std::runtime_error("what: DDS error text") when rc is a DDS error code.
 dds_return_t ddsCheck(dds_return_t rc, const char* what);
 

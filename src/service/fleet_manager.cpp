@@ -14,6 +14,7 @@
 #include "fleetmpc/fleet/braking.hpp"
 #include "fleetmpc/fleet/runner.hpp"
 #include "journal.hpp"
+#include "log_limiter.hpp"
 #include "sample_validation.hpp"
 
 namespace fleetmpc::service {
@@ -186,6 +187,9 @@ class FleetManager {
   std::array<fleetmpc_msg_DroneStatusEntry, kMaxDrones> status_entries_{};
   std::array<fleetmpc_msg_StatusEvent, kMaxEvents> events_{};
   uint32_t n_events_ = 0, dropped_events_ = 0;
+  /// stderr: at most 5 lines a second per event code and drone, then one summary line (a flood
+  /// of bad samples is not megabytes of log). FleetStatus keeps its own bound (kMaxEvents).
+  LogLimiter log_limiter_{5, 1.0, "[serve] "};
   std::array<fleetmpc_msg_PlanPoint, kMaxPlanPoints> plan_points_{};
   std::vector<int64_t> reported_unknown_;
   std::array<QueuedAck, kMaxAcks> acks_{};
@@ -243,7 +247,7 @@ void FleetManager::createEndpoints() {
 }
 
 void FleetManager::event(int64_t drone, const char* code, const char* text) {
-  if (!opt_.quiet) {
+  if (!opt_.quiet && log_limiter_.allow(code, drone, monotonicNs() * 1e-9)) {
     if (drone >= 0) {
       std::fprintf(stderr, "[serve] drone %lld: %s: %s\n", static_cast<long long>(drone), code,
                    text);
@@ -812,6 +816,8 @@ ManagerReport FleetManager::run() {
     }
     now = monotonicNs();
     checkHealth(now, wallNs());
+    log_limiter_.flush(now * 1e-9);
+    flushDdsLog(now * 1e-9);
     if (opt_.lockstep) {
       // Start once every configured drone joined (as `run` starts with all of them), then run
       // one update per simulated step, when every joined drone has its new state.

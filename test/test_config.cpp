@@ -148,6 +148,16 @@ INSTANTIATE_TEST_SUITE_P(
                 "q: [1, 1, 1, 1, 0, 0]",
                 "q: [1, 1e9, 1, 1, 0, 0]",
                 {"drones[0].weights.q[1]: must be in [0, 1e6], got '1e9'"}},
+        // Found by fuzz_scenario (test/fuzz/corpus/fuzz_scenario/crash_list_as_key.yaml): a list
+        // as a key threw yaml-cpp's TypedBadConversion out of the loader instead of ConfigError.
+        BadCase{"list as a top-level key",
+                "duration: 35.0\n",
+                "duration: 35.0\n? [1, 2]\n: 3\n",
+                {"(top level): keys must be names, got a list (line 5)"}},
+        BadCase{"list as a drone key",
+                "initial_state: [-1, 1, 1, 0, 0, 0]",
+                "? - {t: 20.0}\n    : 1\n    initial_state: [-1, 1, 1, 0, 0, 0]",
+                {"drones[0]: keys must be names, got a list"}},
         BadCase{"duration a year",
                 "duration: 35.0",
                 "duration: 3.2e7",

@@ -138,6 +138,7 @@ TEST(ServiceConfig, RejectsValuesOutsideTheDocumentedRanges) {
       {"  topic_prefix: aaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaa\n",
        "fleet.yaml: service.topic_prefix: must be 1 to 64 characters, got 'aaaa"},
       {"  ros2: {prefix: ''}\n", "fleet.yaml: service.ros2.prefix: must be 1 to 64 characters"},
+      {"  ? [a, b]\n  : 1\n", "fleet.yaml: service: keys must be names, got a list"},
       {"  watchdog: 0.25\n  watchdog: 0.5\n", "fleet.yaml: service.watchdog: given twice (lines "},
   };
   for (const auto& [yaml, expected] : cases) {

@@ -44,7 +44,10 @@ class Reader {
     if (!node.IsMap())
       fail(path.empty() ? "(top level)" : path, "must be a map, got " + describe(node));
     for (const auto& kv : node) {
-      const std::string k = kv.first.as<std::string>();
+      // `? [a, b]: v` or `{[a]: v}`: a list or map as a key (as<std::string> would throw).
+      if (!kv.first.IsScalar())
+        fail(path.empty() ? "(top level)" : path, "keys must be names, got " + describe(kv.first));
+      const std::string k = kv.first.Scalar();
       if (!allowed.count(k)) {
         std::string list;
         for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + a;
@@ -343,6 +346,8 @@ DroneSpec readDrone(const Reader& rd, const YAML::Node& n, const std::string& p)
   return d;
 }
 
+/// The keys of a scenario into sc (parseScenario validates it after).
+void readScenario(const Reader& rd, const YAML::Node& root, Scenario& sc);
 }  // namespace
 
 const Vec6& DroneSpec::targetAt(double t) const {
@@ -444,6 +449,17 @@ Scenario parseScenario(const std::string& yaml_text, const std::string& source) 
           {"name", "duration", "drones"});
   Scenario sc;
   sc.source = source;
+  try {
+    readScenario(rd, root, sc);
+  } catch (const YAML::Exception& e) {  // a node of a shape the reader did not foresee
+    throw ConfigError(source + ": line " + std::to_string(e.mark.line + 1) + ": " + e.msg);
+  }
+  sc.validate();
+  return sc;
+}
+
+namespace {
+void readScenario(const Reader& rd, const YAML::Node& root, Scenario& sc) {
   sc.name = rd.text(root["name"], "name");
   sc.duration = rd.range(root["duration"], "duration", 0.0, 86400.0, "s", true);
   if (root["solver"]) sc.solver = readSolver(rd, root["solver"]);
@@ -516,9 +532,8 @@ Scenario parseScenario(const std::string& yaml_text, const std::string& source) 
     if (fs["braking_check"])
       f.braking_check = rd.boolean(fs["braking_check"], "failsafe.braking_check");
   }
-  sc.validate();
-  return sc;
 }
+}  // namespace
 
 Scenario loadScenario(const std::string& path) {
   std::ifstream in(path);

@@ -43,7 +43,8 @@ class Keys {
                const std::set<std::string>& required = {}) const {
     if (!n.IsMap()) fail(path, "must be a map, got " + describe(n));
     for (const auto& kv : n) {
-      const std::string k = kv.first.as<std::string>();
+      if (!kv.first.IsScalar()) fail(path, "keys must be names, got " + describe(kv.first));
+      const std::string k = kv.first.Scalar();
       if (!keys.count(k)) {
         std::string list;
         for (const auto& a : keys) list += (list.empty() ? "" : ", ") + a;
@@ -195,7 +196,11 @@ FleetConfig parseFleetConfig(const std::string& yaml_text, const std::string& so
   c.scenario = parseScenario(yaml_text, source);  // ignores `service:`
   const YAML::Node root = YAML::Load(yaml_text);  // valid: parseScenario read it
   const Keys k(source);
-  if (root["service"]) readService(k, root["service"], c);
+  try {
+    if (root["service"]) readService(k, root["service"], c);
+  } catch (const YAML::Exception& e) {  // a node of a shape the reader did not foresee
+    throw ConfigError(source + ": line " + std::to_string(e.mark.line + 1) + ": " + e.msg);
+  }
   // A map the manager would not avoid is worse than an error: from text there is no file to
   // resolve it against (loadFleetConfig loads it).
   if (root["map"]) {

@@ -52,9 +52,22 @@ option(FLEETMPC_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(FLEETMPC_BUILD_BENCHMARKS "Build the Google Benchmark executables" ON)
 option(FLEETMPC_SANITIZE "Build with AddressSanitizer and UBSan" OFF)
 
+option(FLEETMPC_FUZZ "Build the libFuzzer targets of test/fuzz (clang only; tools/fuzz.sh)" OFF)
+
 add_compile_options(-Wall -Wextra -Wpedantic)
 if(FLEETMPC_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+# Fuzzing: every library instrumented for libFuzzer's coverage and for ASan + UBSan (an undefined
+# behaviour stops the run like a crash); the targets link libFuzzer's main (test/fuzz).
+if(FLEETMPC_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "FLEETMPC_FUZZ needs clang (libFuzzer): configure with "
+                        "-DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ (tools/fuzz.sh does)")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=all
+                      -fno-omit-frame-pointer -g)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
@@ -76,6 +89,9 @@ if(FLEETMPC_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   add_subdirectory(test)
+endif()
+if(FLEETMPC_FUZZ)
+  add_subdirectory(test/fuzz)
 endif()
 if(FLEETMPC_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Set-up, Release build and every test through ctest (unit, scenario, map and the DDS end-to-end
 # tests, label e2e), then the map tests again under AddressSanitizer + UBSan: they parse untrusted
-# files. This is the command CI runs.
+# files; then 30 s of libFuzzer on each loader (tools/fuzz.sh, build-fuzz/). This is the command CI
+# runs.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 tools/setup.sh
@@ -13,3 +14,5 @@ cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=Release -DFLEETMPC_SANITIZE=ON \
 cmake --build build-asan -j"$(nproc)" --target fleetmpc_mapping_tests fleetmpc > /dev/null
 ASAN_OPTIONS=detect_leaks=1:abort_on_error=0 UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 \
   build-asan/test/fleetmpc_mapping_tests
+echo "[test] fuzzing: 30 s per target (tools/fuzz.sh, build-fuzz)"
+tools/fuzz.sh --seconds 30

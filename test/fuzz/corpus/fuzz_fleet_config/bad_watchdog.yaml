@@ -1,0 +1,44 @@
+# The paper's square experiment (config/paper_square.yaml, same drone, solver and weights) served
+# over DDS: `fleetmpc sim/serve --config` this file, targets from config/missions/paper_square.yaml.
+# The targets below only satisfy the scenario format: the manager takes its targets from DDS.
+name: fleet_paper_square
+duration: 35.0
+solver:
+  horizon: 1.0         # T [s]
+  stages: 10           # N (nhor)
+  fd_step: 0.001       # h [s]
+  kmax: 10             # GMRES iterations per update (it_max)
+  zeta: 10.0           # continuation parameter (alpha in the paper)
+  sampling_period: 0.1 # control period dt [s]
+  max_correctors: 2    # Newton correctors after a step (not in the paper; see README)
+drones:
+  - id: 0
+    model: {a_z: 0.0, b_z: 1.0, a_psi: 0.0, b_psi: 1.6, a_f: -0.5092, b_f: 1.458, a_s: -0.5092, b_s: 1.458}
+    initial_state: [-1, 1, 1, 0, 0, 0]
+    weights:
+      q: [1, 1, 1, 1, 0, 0]    # eq. (8)
+      r: [1, 1, 1, 1]          # printed R is garbled; identity as in DESIGN.md
+      qf: [1, 1, 1, 1, 0, 0]   # terminal weight = Q
+    bounds:
+      umin: [-1, -1, -1, -1]
+      umax: [1, 1, 1, 1]
+      r_slack: 0.001           # paper's slack penalty
+      dummy_floor: 0.03
+      update_margin: 0.05
+    targets:                   # Table I
+      - {t: 0.0,  state: [-1,  1, 1, 0, 0, 0]}
+      - {t: 8.4,  state: [-1, -1, 1, 0, 0, 0]}
+      - {t: 13.4, state: [ 1, -1, 1, 0, 0, 0]}
+      - {t: 18.4, state: [ 1,  1, 1, 0, 0, 0]}
+      - {t: 23.4, state: [ 1, -1, 1, 0, 0, 0]}
+      - {t: 28.4, state: [ 0,  0, 1, 0, 0, 0]}
+service:
+  domain_id: 0
+  topic_prefix: fleetmpc/
+  state_rate: 100.0      # [Hz] simulator state publication
+  stale_after: 0.3       # [s] older state: hover command, static obstacle for the others
+  state_timeout: 1.0     # [s] older state: the drone leaves the fleet problem
+  watchdog: 1e6         # [s] simulator hovers without a command this long
+  liveliness_lease: 0.5  # [s] state writers' MANUAL_BY_TOPIC lease
+  limits: {max_abs_position: 50.0, max_speed: 10.0}
+  ros2: {cmd_vel: false, pose_input: false, prefix: drone}

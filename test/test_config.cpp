@@ -2,6 +2,7 @@
 // writes nothing.
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -215,6 +216,37 @@ TEST(ScenarioLimits, DuplicateKeyDeepInAListNamesBothLines) {
               std::string::npos)
         << msg;
   }
+}
+
+// Found by fuzz_scenario (corpus/fuzz_scenario/timeout_cyclic_alias.yaml): an alias inside its own
+// anchor made the duplicate-key walk exponential (a 10 s timeout); and a billion-node alias bomb.
+// Each list or map is walked once: both fail at once with a ConfigError.
+TEST(ScenarioLimits, AliasCyclesAndAliasBombsFailFast) {
+  const auto start = std::chrono::steady_clock::now();
+  try {
+    parseScenario("a: &a [1, 1]\nb: &b [*a, *a, *b, *b]\n" + square(), "cycle.yaml");
+    FAIL() << "accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("cycle.yaml: b[2]: an alias refers to a node that "
+                                         "contains it"),
+              std::string::npos)
+        << e.what();
+  }
+  std::string bomb = "a0: &a0 [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]\n";
+  for (int i = 1; i < 10; ++i) {
+    const std::string p = "*a" + std::to_string(i - 1);
+    bomb += "a" + std::to_string(i) + ": &a" + std::to_string(i) + " [" + p;
+    for (int k = 1; k < 10; ++k) bomb += ", " + p;
+    bomb += "]\n";
+  }
+  try {
+    parseScenario(bomb + square(), "bomb.yaml");
+    FAIL() << "accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("bomb.yaml: a0: unknown key"), std::string::npos)
+        << e.what();
+  }
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 2.0);
 }
 
 TEST(GoodScenario, DefaultsAreThePaperValues) {

@@ -244,7 +244,10 @@ FleetConfig loadFleetConfigAsGiven(const std::string& path) {
   } catch (const YAML::Exception&) {
     return parseFleetConfig(text, path);  // reports the YAML error with the file name
   }
-  if (!root.IsMap() || !root["map"]) return parseFleetConfig(text, path);
+  // parseFleetConfig reports keys given twice and alias cycles (which YAML::Clone would follow
+  // forever).
+  if (!root.IsMap() || !root["map"] || !findDuplicateKey(root).empty())
+    return parseFleetConfig(text, path);
   // The same config without its map, then the map through the run's own wiring.
   YAML::Node without = YAML::Clone(root);
   without.remove("map");

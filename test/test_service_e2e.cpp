@@ -6,7 +6,10 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <arpa/inet.h>
 #include <fcntl.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 
 #include <chrono>
 #include <cmath>
@@ -15,6 +18,7 @@
 #include <fstream>
 #include <limits>
 #include <map>
+#include <random>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -456,6 +460,40 @@ TEST_F(ServiceE2E, FloodOfBadSamplesKeepsTheLogSmall) {
   EXPECT_LT(log.size(), 4096u) << log;
   EXPECT_NE(log.find("more state_rejected events for drone 0 in the last"), std::string::npos)
       << log;
+}
+
+// Given serve alone on its domain, when 100 000 malformed RTPS datagrams (an RTPS header, then
+// random bytes) arrive on loopback at its unicast discovery and data ports (7410 + 250 domain + 2 i
+// and + 1, participant index i = 0, 1), then Cyclone's "malformed packet" warnings reach stderr
+// through the limiter: a few a second and a summary, well below 8 kB (22.6 MB before).
+TEST_F(ServiceE2E, GarbageDatagramsKeepTheLogSmall) {
+  const int domain = 152;
+  Process& serve =
+      start("serve", {"serve", "--config", kConfig + "/fleet_paper_square.yaml", "--domain",
+                      std::to_string(domain), "--duration", "30", "--no-journal"});
+  std::this_thread::sleep_for(std::chrono::seconds(2));
+  const int fd = socket(AF_INET, SOCK_DGRAM, 0);
+  ASSERT_GE(fd, 0);
+  std::mt19937 rng(3);
+  unsigned char packet[64] = {'R', 'T', 'P', 'S', 2, 1, 1, 0x10};
+  for (int i = 0; i < 25000; ++i) {
+    for (int port = 7410 + 250 * domain; port < 7414 + 250 * domain; ++port) {
+      for (std::size_t b = 8; b < sizeof packet; ++b) packet[b] = static_cast<unsigned char>(rng());
+      sockaddr_in to{};
+      to.sin_family = AF_INET;
+      to.sin_port = htons(static_cast<uint16_t>(port));
+      to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+      sendto(fd, packet, sizeof packet, 0, reinterpret_cast<const sockaddr*>(&to), sizeof to);
+    }
+    if (i % 100 == 0) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  close(fd);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  EXPECT_EQ(serve.stop(), 0);
+  const std::string log = serve.log();
+  RecordProperty("log_bytes", static_cast<int>(log.size()));
+  EXPECT_LT(log.size(), 8192u) << log.substr(0, 4096);
+  EXPECT_NE(log.find("more dds_"), std::string::npos) << log.substr(0, 4096);
 }
 
 // Given the ROS 2 option, when a plain DDS writer publishes geometry_msgs PoseStamped on

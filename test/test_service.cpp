@@ -147,6 +147,25 @@ TEST(ServiceConfig, RejectsValuesOutsideTheDocumentedRanges) {
   }
 }
 
+// Given 64 drones with 200 stages, kmax 100 and init_kmax 500 (the members' OCP alone fits), when
+// the service reads it, then it is refused: with silent drones carried as obstacles the OCP could
+// outgrow the limit while serve runs.
+TEST(ServiceConfig, RefusesAnOcpThatCouldOutgrowTheLimitWhileServing) {
+  std::string yaml =
+      "name: big\nduration: 10\n"
+      "solver: {stages: 200, kmax: 100, init_kmax: 500, horizon: 1.0}\n"
+      "drones:\n";
+  for (int i = 0; i < 64; ++i) {
+    yaml += "  - {id: " + std::to_string(i) + ", initial_state: [" + std::to_string(3 * i) +
+            ", 0, 1, 0, 0, 0], targets: [{t: 0, state: [0, 0, 1, 0]}]}\n";
+  }
+  EXPECT_NO_THROW(parseScenario(yaml, "big.yaml"));
+  const std::string e = configError(yaml);
+  EXPECT_NE(e.find("fleet.yaml: solver: the service's OCP would need up to "), std::string::npos)
+      << e;
+  EXPECT_NE(e.find("64 configured drones"), std::string::npos) << e;
+}
+
 TEST(Mission, RejectsAKeyGivenTwice) {
   try {
     parseMission("name: m\nname: n\ndrones: []\n", "m.yaml");

@@ -210,6 +210,21 @@ FleetConfig parseFleetConfig(const std::string& yaml_text, const std::string& so
     k.fail("drones", "the service handles at most 64 drones, got " +
                          std::to_string(c.scenario.drones.size()));
   }
+  // The OCP at its largest: every configured drone a member, or silent and then carried as
+  // SilentDroneEnvelope::kChainPoints static obstacles (6 states each), checked before anything
+  // is built (Scenario::validate checks the members alone).
+  const int n = static_cast<int>(c.scenario.drones.size());
+  const int obstacles = static_cast<int>(c.scenario.obstacles.size());
+  const double bytes = estimatedSolverBytes(6 * (SilentDroneEnvelope::kChainPoints * n + obstacles),
+                                            4 * n, 2 * n, c.scenario.solver);
+  if (bytes > kMaxSolverBytes) {
+    k.fail("solver", "the service's OCP would need up to " +
+                         std::to_string(static_cast<long>(bytes / 1048576.0)) + " MiB (" +
+                         std::to_string(n) + " configured drones, " +
+                         std::to_string(c.scenario.solver.stages) +
+                         " stages, silent drones as obstacles), more than the limit of " +
+                         std::to_string(static_cast<long>(kMaxSolverBytes / 1048576.0)) + " MiB");
+  }
   // The drones keep their last command for the watchdog time when commands stop: the braking
   // envelopes and the braking-safe check predict exactly that.
   if (root["failsafe"] && root["failsafe"]["command_hold"]) {

@@ -139,7 +139,7 @@ INSTANTIATE_TEST_SUITE_P(
         BadCase{"model b_f 1e21",
                 "b_f: 1.458",
                 "b_f: 1e21",
-                {"drones[0].model.b_f: must be in (0, 50] 1/s, got '1e21'"}},
+                {"drones[0].model.b_f: must be in (0, 50] per unit command, got '1e21'"}},
         BadCase{"model b_f 0", "b_f: 1.458", "b_f: 0", {"drones[0].model.b_f", "(0, 50]", "'0'"}},
         BadCase{"model a_f -100",
                 "a_f: -0.5092",

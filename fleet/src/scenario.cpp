@@ -198,7 +198,8 @@ VelocityDroneParams readModel(const Reader& rd, const YAML::Node& n, const std::
   for (const auto& [key, dst] : fields) {
     if (!n[key]) continue;
     const bool gain = key[0] == 'b';
-    *dst = rd.range(n[key], Reader::join(path, key), gain ? 0.0 : -50.0, 50.0, "1/s", gain);
+    *dst = rd.range(n[key], Reader::join(path, key), gain ? 0.0 : -50.0, 50.0,
+                    gain ? "per unit command" : "1/s", gain);
   }
   return p;
 }

@@ -5,8 +5,8 @@ namespace fleetmpc {
 
 /// Parameters of the semilinear velocity-command quadrotor model (paper eq. 3). Defaults: the
 /// Parrot AR.Drone 2.0 identification of the paper (section II-A). Another drone type is another
-/// parameter set. Ranges (the scenario loader's): a_* [1/s] in [-50, 50], b_* [1/s per unit
-/// command] in (0, 50].
+/// parameter set. Ranges (the scenario loader's): a_* [1/s] in [-50, 50], b_* (m/s^2, m/s or rad/s
+/// per unit command) in (0, 50].
 struct VelocityDroneParams {
   double a_z = 0.0, b_z = 1.0;
   double a_psi = 0.0, b_psi = 1.6;

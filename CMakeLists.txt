@@ -81,9 +81,22 @@ else()
   message(STATUS "fleetmpc: the fleetmpc CLI needs FLEETMPC_WITH_FLEET and FLEETMPC_WITH_MAPPING: skipped")
 endif()
 
+option(FLEETMPC_FUZZ "Build the libFuzzer targets of test/fuzz (clang only; tools/fuzz.sh)" OFF)
+
 add_compile_options(-Wall -Wextra -Wpedantic)
 if(FLEETMPC_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+# Fuzzing: every library instrumented for libFuzzer's coverage and for ASan + UBSan (an undefined
+# behaviour stops the run like a crash); the targets link libFuzzer's main (test/fuzz).
+if(FLEETMPC_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "FLEETMPC_FUZZ needs clang (libFuzzer): configure with "
+                        "-DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ (tools/fuzz.sh does)")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=all
+                      -fno-omit-frame-pointer -g)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
@@ -135,6 +148,9 @@ if(FLEETMPC_BUILD_TESTS)
   enable_testing()
   fleetmpc_require(GTest libgtest-dev FLEETMPC_BUILD_TESTS)
   add_subdirectory(test)
+endif()
+if(FLEETMPC_FUZZ)
+  add_subdirectory(test/fuzz)
 endif()
 if(FLEETMPC_BUILD_BENCHMARKS AND FLEETMPC_BUILD_CLI)
   fleetmpc_require(benchmark libbenchmark-dev FLEETMPC_BUILD_BENCHMARKS)

@@ -11,6 +11,7 @@
 #include "dynamic_fleet.hpp"
 #include "fleetmpc/mapping/map_avoidance_cost.hpp"
 #include "journal.hpp"
+#include "log_limiter.hpp"
 #include "sample_validation.hpp"
 #include "service_config.hpp"
 
@@ -114,10 +115,90 @@ TEST(ServiceConfig, RejectsNonNumberAndNonFinite) {
             std::string::npos);
 }
 
+// The security issue's accepted service values: each refused naming the file, the key, the value
+// and the range.
+TEST(ServiceConfig, RejectsValuesOutsideTheDocumentedRanges) {
+  const std::pair<const char*, const char*> cases[] = {
+      {"  watchdog: 1e6\n", "fleet.yaml: service.watchdog: must be in (0, 5] s, got '1e6'"},
+      {"  stale_after: 1e6\n", "fleet.yaml: service.stale_after: must be in (0, 5] s, got '1e6'"},
+      {"  control_period: 10\n",
+       "fleet.yaml: service.control_period: must be in [0.005, 1] s, got '10'"},
+      {"  state_rate: 5000\n",
+       "fleet.yaml: service.state_rate: must be in [1, 1000] Hz, got '5000'"},
+      {"  state_timeout: 100\n",
+       "fleet.yaml: service.state_timeout: must be in (0, 60] s, got '100'"},
+      {"  liveliness_lease: 1e6\n",
+       "fleet.yaml: service.liveliness_lease: must be in (0, 60] s, got '1e6'"},
+      {"  sim_latency: 5\n", "fleet.yaml: service.sim_latency: must be in [0, 1] s, got '5'"},
+      {"  limits: {max_speed: 1e9}\n",
+       "fleet.yaml: service.limits.max_speed: must be in (0, 100] m/s, got '1e9'"},
+      {"  limits: {max_abs_position: 1e9}\n",
+       "fleet.yaml: service.limits.max_abs_position: must be in (0, 10000] m, got '1e9'"},
+      {"  topic_prefix: ''\n", "fleet.yaml: service.topic_prefix: must be 1 to 64 characters"},
+      {"  topic_prefix: aaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaaa\n",
+       "fleet.yaml: service.topic_prefix: must be 1 to 64 characters, got 'aaaa"},
+      {"  ros2: {prefix: ''}\n", "fleet.yaml: service.ros2.prefix: must be 1 to 64 characters"},
+      {"  ? [a, b]\n  : 1\n", "fleet.yaml: service: keys must be names, got a list"},
+      {"  watchdog: 0.25\n  watchdog: 0.5\n", "fleet.yaml: service.watchdog: given twice (lines "},
+  };
+  for (const auto& [yaml, expected] : cases) {
+    const std::string e = configError(scenarioWith(std::string("service:\n") + yaml));
+    EXPECT_NE(e.find(expected), std::string::npos) << "for " << yaml << "got: " << e;
+  }
+}
+
+// Given 64 drones with 200 stages, kmax 100 and init_kmax 500 (the members' OCP alone fits), when
+// the service reads it, then it is refused: with silent drones carried as obstacles the OCP could
+// outgrow the limit while serve runs.
+TEST(ServiceConfig, RefusesAnOcpThatCouldOutgrowTheLimitWhileServing) {
+  std::string yaml =
+      "name: big\nduration: 10\n"
+      "solver: {stages: 200, kmax: 100, init_kmax: 500, horizon: 1.0}\n"
+      "drones:\n";
+  for (int i = 0; i < 64; ++i) {
+    // An 8 x 8 grid, 3 m apart: inside the default arena (+-100 m).
+    yaml += "  - {id: " + std::to_string(i) + ", initial_state: [" + std::to_string(3 * (i % 8)) +
+            ", " + std::to_string(3 * (i / 8)) +
+            ", 1, 0, 0, 0], targets: [{t: 0, state: [0, 0, 1, 0]}]}\n";
+  }
+  EXPECT_NO_THROW(parseScenario(yaml, "big.yaml"));
+  const std::string e = configError(yaml);
+  EXPECT_NE(e.find("fleet.yaml: solver: the service's OCP would need up to "), std::string::npos)
+      << e;
+  EXPECT_NE(e.find("64 configured drones"), std::string::npos) << e;
+}
+
+TEST(Mission, RejectsAKeyGivenTwice) {
+  try {
+    parseMission("name: m\nname: n\ndrones: []\n", "m.yaml");
+    FAIL() << "accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("m.yaml: name: given twice (lines 1 and 2)"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+// Every shipped fleet configuration (every config/*.yaml with a service: section) still loads.
+TEST(ServiceConfig, EveryShippedFleetConfigLoads) {
+  int loaded = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(FLEETMPC_CONFIG_DIR)) {
+    if (entry.path().extension() != ".yaml") continue;
+    std::ifstream in(entry.path());
+    std::stringstream ss;
+    ss << in.rdbuf();
+    if (ss.str().find("\nservice:") == std::string::npos) continue;
+    SCOPED_TRACE(entry.path().string());
+    EXPECT_NO_THROW(loadFleetConfig(entry.path().string()));
+    ++loaded;
+  }
+  EXPECT_GE(loaded, 4);
+}
+
 TEST(ServiceConfig, RejectsTimeoutBelowStaleLimit) {
   const std::string e =
       configError(scenarioWith("service:\n  stale_after: 2\n  state_timeout: 1\n"));
-  EXPECT_NE(e.find("service.state_timeout: must be >= stale_after"), std::string::npos) << e;
+  EXPECT_NE(e.find("service.state_timeout: must be in [stale_after (2"), std::string::npos) << e;
 }
 
 TEST(ServiceConfig, RejectsBadRosFlag) {
@@ -543,4 +624,52 @@ TEST(Journal, ConfiguredPathIsRelativeToTheConfigFile) {
   setenv("XDG_STATE_HOME", dir.path.c_str(), 1);
   EXPECT_EQ(defaultJournalPath(12, 3), (dir.path / "fleetmpc" / "manager-12-3.journal").string());
   unsetenv("XDG_STATE_HOME");
+}
+
+namespace {
+void collectLine(void* ctx, const char* line) {
+  static_cast<std::vector<std::string>*>(ctx)->push_back(line);
+}
+}  // namespace
+
+// Given a limiter of 3 lines per second per kind, when one kind fires 1000 times in 0.5 s, then 3
+// lines pass and, once the window has ended, one summary counts the other 997; another drone's
+// lines and another code are kinds of their own; a kind that went quiet is forgotten.
+TEST(LogLimiter, PassesABurstPerKindThenOneSummaryPerWindow) {
+  std::vector<std::string> lines;
+  LogLimiter lim(3, 1.0, "", &collectLine, &lines);
+  int passed = 0;
+  for (int i = 0; i < 1000; ++i) passed += lim.allow("state_rejected", 2, 10.0 + i * 0.0005);
+  EXPECT_EQ(passed, 3);
+  EXPECT_TRUE(lim.allow("state_rejected", 3, 10.6));  // another drone
+  EXPECT_TRUE(lim.allow("stale", 2, 10.6));           // another code
+  EXPECT_TRUE(lines.empty());
+  lim.flush(10.9);  // the window has not ended
+  EXPECT_TRUE(lines.empty());
+  lim.flush(11.2);
+  ASSERT_EQ(lines.size(), 1u);
+  EXPECT_EQ(lines[0], "997 more state_rejected events for drone 2 in the last 1.2 s");
+  EXPECT_EQ(lim.suppressed(), 997);
+  // A new window: a burst again, and the summary comes with the next line after it ended.
+  for (int i = 0; i < 10; ++i) lim.allow("state_rejected", 2, 11.3);
+  EXPECT_TRUE(lim.allow("state_rejected", 2, 12.5));
+  ASSERT_EQ(lines.size(), 2u);
+  EXPECT_EQ(lines[1], "7 more state_rejected events for drone 2 in the last 1.3 s");
+  // Events without a drone.
+  for (int i = 0; i < 6; ++i) lim.allow("resize", -1, 20.0);
+  lim.flush(21.0);
+  ASSERT_EQ(lines.size(), 3u);
+  EXPECT_EQ(lines[2], "3 more resize events in the last 1.0 s");
+}
+
+// Given more kinds than the table holds, the rest share one slot: still bounded.
+TEST(LogLimiter, KindsBeyondTheTableShareOneSlot) {
+  std::vector<std::string> lines;
+  LogLimiter lim(1, 1.0, "", &collectLine, &lines);
+  int passed = 0;
+  for (int d = 0; d < 10 * LogLimiter::kSlots; ++d) passed += lim.allow("lost", d, 5.0);
+  EXPECT_EQ(passed, LogLimiter::kSlots + 1);
+  lim.flush(6.0);
+  ASSERT_EQ(lines.size(), 1u);
+  EXPECT_EQ(lines[0], "1151 more other events in the last 1.0 s");
 }

@@ -2,6 +2,9 @@
 // Each test has its own DDS domain, so the tests can run in parallel; every process is started
 // with a --duration and is killed by the test's teardown if it outlives it.
 #include <gtest/gtest.h>
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
 
 #include <algorithm>
 #include <atomic>
@@ -12,6 +15,7 @@
 #include <fstream>
 #include <limits>
 #include <map>
+#include <random>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -420,6 +424,86 @@ TEST_F(ServiceE2E, OldSequenceDiscardedAndNaNRejected) {
   EXPECT_TRUE(peer.waitForStatus(
       [&](const auto& st) { return rejected_event = hasEvent(st, "state_rejected", 0); }, 10));
   EXPECT_EQ(serve.stop(), 0) << serve.log();
+}
+
+// Given serve and a test writer that floods it with 20 000 NaN states of drone 0 in about 4 s,
+// when serve stops, then its stderr stays below 4 kB: a few state_rejected lines a second and
+// one summary line per second counting the rest (the security issue: 22.6 MB of log lines).
+TEST_F(ServiceE2E, FloodOfBadSamplesKeepsTheLogSmall) {
+  Process& serve = start("serve", {"serve", "--config", kConfig + "/fleet_paper_square.yaml",
+                                   "--domain", "150", "--duration", "30", "--no-journal"});
+  Peer peer(150);
+  Entity writer = makeStateEndpoint(peer.topics.participant, peer.topics.state, Role::kWriter);
+  ASSERT_TRUE(waitForMatch(writer, 1, 15));
+  ASSERT_TRUE(waitForMatch(peer.status_reader, 1, 15));
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  auto write = [&](uint64_t seq, double x) {
+    fleetmpc_msg_DroneState s{};
+    s.drone_id = 0;
+    s.seq = seq;
+    s.stamp_ns = wallNs();
+    s.x = x;
+    s.z = 1;
+    ASSERT_GE(dds_write(writer, &s), 0);
+  };
+  write(1, 0.0);  // the drone joins, so that its status entry counts the rejected samples
+  ASSERT_TRUE(peer.waitForStatus([](const auto& st) { return entryFor(st, 0) != nullptr; }, 10));
+  // Every 50th sample valid: the drone stays in the fleet.
+  for (uint64_t seq = 2; seq <= 20001; ++seq) {
+    write(seq, seq % 50 == 0 ? 0.0 : NAN);
+    if (seq % 10 == 0) std::this_thread::sleep_for(std::chrono::microseconds(2000));
+  }
+  // The manager saw a flood (it keeps the last sample per drone: not all 20 000).
+  uint32_t rejected = 0;
+  peer.waitForStatus(
+      [&](const auto& st) {
+        if (const auto* e = entryFor(st, 0)) rejected = std::max(rejected, e->rejected_samples);
+        return rejected >= 200;
+      },
+      10);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // the last window's summary
+  EXPECT_EQ(serve.stop(), 0);
+  const std::string log = serve.log();
+  RecordProperty("rejected_samples", static_cast<int>(rejected));
+  RecordProperty("log_bytes", static_cast<int>(log.size()));
+  EXPECT_GE(rejected, 200u) << log;
+  EXPECT_LT(log.size(), 4096u) << log;
+  EXPECT_NE(log.find("more state_rejected events for drone 0 in the last"), std::string::npos)
+      << log;
+}
+
+// Given serve alone on its domain, when 100 000 malformed RTPS datagrams (an RTPS header, then
+// random bytes) arrive on loopback at its unicast discovery and data ports (7410 + 250 domain + 2 i
+// and + 1, participant index i = 0, 1), then Cyclone's "malformed packet" warnings reach stderr
+// through the limiter: a few a second and a summary, well below 8 kB (22.6 MB before).
+TEST_F(ServiceE2E, GarbageDatagramsKeepTheLogSmall) {
+  const int domain = 152;
+  Process& serve =
+      start("serve", {"serve", "--config", kConfig + "/fleet_paper_square.yaml", "--domain",
+                      std::to_string(domain), "--duration", "30", "--no-journal"});
+  std::this_thread::sleep_for(std::chrono::seconds(2));
+  const int fd = socket(AF_INET, SOCK_DGRAM, 0);
+  ASSERT_GE(fd, 0);
+  std::mt19937 rng(3);
+  unsigned char packet[64] = {'R', 'T', 'P', 'S', 2, 1, 1, 0x10};
+  for (int i = 0; i < 25000; ++i) {
+    for (int port = 7410 + 250 * domain; port < 7414 + 250 * domain; ++port) {
+      for (std::size_t b = 8; b < sizeof packet; ++b) packet[b] = static_cast<unsigned char>(rng());
+      sockaddr_in to{};
+      to.sin_family = AF_INET;
+      to.sin_port = htons(static_cast<uint16_t>(port));
+      to.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+      sendto(fd, packet, sizeof packet, 0, reinterpret_cast<const sockaddr*>(&to), sizeof to);
+    }
+    if (i % 100 == 0) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  close(fd);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  EXPECT_EQ(serve.stop(), 0);
+  const std::string log = serve.log();
+  RecordProperty("log_bytes", static_cast<int>(log.size()));
+  EXPECT_LT(log.size(), 8192u) << log.substr(0, 4096);
+  EXPECT_NE(log.find("more dds_"), std::string::npos) << log.substr(0, 4096);
 }
 
 // Given the ROS 2 option, when a plain DDS writer publishes geometry_msgs PoseStamped on

@@ -5,8 +5,10 @@ include(GoogleTest)
 # path as FLEETMPC_CLI (built first); DDS: the service's private headers and the loopback Cyclone
 # configuration for every test. SERIAL: the tests matching this GoogleTest filter run alone
 # (RUN_SERIAL): real-time tests whose deadlines a test beside them on two cores would break.
+# MATCH_LABELS "REGEX=LABEL" ...: the tests whose name matches REGEX get LABELS and LABEL (ctest's
+# scripts cannot read a property back, so one match per test).
 function(fleetmpc_test name)
-  cmake_parse_arguments(T "CLI;DDS" "TIMEOUT;SERIAL" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(T "CLI;DDS" "TIMEOUT;SERIAL" "SOURCES;LIBS;LABELS;MATCH_LABELS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
@@ -48,6 +50,23 @@ function(fleetmpc_test name)
       "endforeach()\n")
     set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${script}")
   endif()
+  if(T_MATCH_LABELS)
+    set(script "${CMAKE_CURRENT_BINARY_DIR}/${name}_match_labels.cmake")
+    set(body "")
+    foreach(pair IN LISTS T_MATCH_LABELS)
+      string(REPLACE "=" ";" kv "${pair}")
+      list(GET kv 0 regex)
+      list(GET kv 1 label)
+      string(APPEND body
+        "foreach(t IN LISTS ${name}_parallel ${name}_serial)\n"
+        "  if(t MATCHES \"${regex}\")\n"
+        "    set_tests_properties(\"\${t}\" PROPERTIES LABELS \"${T_LABELS};${label}\")\n"
+        "  endif()\n"
+        "endforeach()\n")
+    endforeach()
+    file(WRITE "${script}" "${body}")
+    set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${script}")
+  endif()
 endfunction()
 
 # Each executable is built when the layers it needs are: core alone (FLEETMPC_WITH_FLEET=OFF,
@@ -80,7 +99,11 @@ if(FLEETMPC_WITH_DDS)
   fleetmpc_test(fleetmpc_service_tests SOURCES test_service.cpp LIBS fleetmpc_service DDS)
   fleetmpc_test(fleetmpc_service_e2e_tests
     SOURCES test_service_e2e.cpp LIBS fleetmpc_service CLI DDS LABELS e2e TIMEOUT 180
-    SERIAL "ServiceE2E.Realtime*")
+    SERIAL "ServiceE2E.Realtime*"
+    # Ownership without DDS Security (the security issue's unsecured attacks); the faults of the
+    # safety issue that live here (restart, unconfirmed targets, arena, frozen drone, 50 drones).
+    MATCH_LABELS "SecondStateWriter|ReplayedOldState|RogueCommands=security"
+      "RestartKeepsConfirmedTarget|TargetWithoutManager|TargetsOutsideTheArena|StatesOutsideTheArena|FrozenDrone|FiftyDrones=faults")
   fleetmpc_test(fleetmpc_service_alloc_tests
     SOURCES test_service_alloc.cpp LIBS fleetmpc_service CLI DDS LABELS e2e TIMEOUT 120)
   # Fault suite (test_faults.cpp): real-time flights with one process per drone and one fault

@@ -1,6 +1,7 @@
 #pragma once
-// Helpers of the end-to-end tests (test_service_e2e.cpp, test_faults.cpp): real `fleetmpc`
-// processes and a DDS participant of the test itself. One test executable includes this once.
+// Helpers of the end-to-end tests (test_service_e2e.cpp, test_faults.cpp, test_security.cpp): real
+// `fleetmpc` processes and a DDS participant of the test itself. One test executable includes this
+// once.
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -8,8 +9,10 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdlib>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -147,6 +150,28 @@ inline const fleetmpc_msg_DroneStatusEntry* entryFor(const fleetmpc_msg_FleetSta
     if (st.drones._buffer[i].drone_id == id) return &st.drones._buffer[i];
   }
   return nullptr;
+}
+
+struct Row {
+  double x, y, z;
+  double ref_x, ref_y, ref_z;
+};
+// trajectory.csv rows keyed by (update time in ms, drone).
+inline std::map<std::pair<long, int>, Row> readTrajectory(const std::string& csv) {
+  std::map<std::pair<long, int>, Row> rows;
+  std::ifstream in(csv);
+  std::string line;
+  std::getline(in, line);
+  while (std::getline(in, line)) {
+    std::vector<double> v;
+    std::stringstream ss(line);
+    std::string cell;
+    while (std::getline(ss, cell, ',')) v.push_back(std::stod(cell));
+    if (v.size() < 16) continue;
+    rows[{std::lround(v[0] * 1000), static_cast<int>(v[1])}] = {v[2],  v[3],  v[4],
+                                                                v[12], v[13], v[14]};
+  }
+  return rows;
 }
 
 }  // namespace fleetmpc::e2e

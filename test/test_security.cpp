@@ -23,22 +23,21 @@
 #include <vector>
 
 #include "dds_support.hpp"
+#include "e2e_support.hpp"
 #include "service_config.hpp"
 
 namespace fs = std::filesystem;
 using namespace fleetmpc;
 using namespace fleetmpc::service;
+using fleetmpc::e2e::kCli;
+using fleetmpc::e2e::kConfig;
+using fleetmpc::e2e::Process;
+using fleetmpc::e2e::readTrajectory;
+using fleetmpc::e2e::Row;
 
 namespace {
 
-const std::string kCli = FLEETMPC_CLI;
-const std::string kConfig = FLEETMPC_CONFIG_DIR;
 const std::string kMakeCerts = kConfig + "/../tools/make-certs.sh";
-
-const bool kLoopback = [] {
-  setenv("CYCLONEDDS_URI", ("file://" + kConfig + "/cyclonedds-loopback.xml").c_str(), 1);
-  return true;
-}();
 
 std::string readText(const fs::path& p) {
   std::ifstream in(p);
@@ -46,59 +45,6 @@ std::string readText(const fs::path& p) {
   ss << in.rdbuf();
   return ss.str();
 }
-
-// A child process with stdout and stderr in a log file (as test_service_e2e.cpp).
-class Process {
- public:
-  Process(const std::vector<std::string>& args, const std::string& log) : log_(log) {
-    pid_ = fork();
-    if (pid_ == 0) {
-      const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      dup2(fd, 1);
-      dup2(fd, 2);
-      std::vector<char*> argv;
-      for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-      argv.push_back(nullptr);
-      execv(argv[0], argv.data());
-      _exit(127);
-    }
-  }
-  Process(const Process&) = delete;
-  Process& operator=(const Process&) = delete;
-  ~Process() { stop(); }
-  /// Waits up to timeout_s for the exit; returns the exit code, or -1 on timeout.
-  int wait(double timeout_s) {
-    if (done_) return code_;
-    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
-    while (std::chrono::steady_clock::now() < end) {
-      int st = 0;
-      if (waitpid(pid_, &st, WNOHANG) == pid_) {
-        done_ = true;
-        code_ = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-        return code_;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    }
-    return -1;
-  }
-  /// SIGTERM, then SIGKILL if it does not stop within 5 s.
-  int stop() {
-    if (done_ || pid_ <= 0) return code_;
-    kill(pid_, SIGTERM);
-    if (wait(5.0) == -1) {
-      kill(pid_, SIGKILL);
-      wait(5.0);
-    }
-    return code_;
-  }
-  std::string log() const { return readText(log_); }
-
- private:
-  std::string log_;
-  pid_t pid_ = -1;
-  bool done_ = false;
-  int code_ = -1;
-};
 
 class SecurityE2E : public ::testing::Test {
  protected:
@@ -153,28 +99,6 @@ class SecurityE2E : public ::testing::Test {
   std::vector<std::unique_ptr<Process>> procs_;
 };
 fs::path SecurityE2E::root_;
-
-struct Row {
-  double x, y, z;
-  double ref_x, ref_y, ref_z;
-};
-// trajectory.csv rows keyed by (update time in ms, drone), as in test_service_e2e.cpp.
-std::map<std::pair<long, int>, Row> readTrajectory(const fs::path& csv) {
-  std::map<std::pair<long, int>, Row> rows;
-  std::ifstream in(csv);
-  std::string line;
-  std::getline(in, line);
-  while (std::getline(in, line)) {
-    std::vector<double> v;
-    std::stringstream ss(line);
-    std::string cell;
-    while (std::getline(ss, cell, ',')) v.push_back(std::stod(cell));
-    if (v.size() < 16) continue;
-    rows[{std::lround(v[0] * 1000), static_cast<int>(v[1])}] = {v[2],  v[3],  v[4],
-                                                                v[12], v[13], v[14]};
-  }
-  return rows;
-}
 
 // The message of the error an endpoint's creation throws; empty when it was created.
 template <class Make>

@@ -1,8 +1,8 @@
 // End-to-end tests of the DDS service: real `fleetmpc` processes on loopback (ctest label e2e).
 // Each test has its own DDS domain, so the tests can run in parallel; every process is started
 // with a --duration and is killed by the test's teardown if it outlives it.
-#include <gtest/gtest.h>
 #include <arpa/inet.h>
+#include <gtest/gtest.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
 
@@ -65,28 +65,6 @@ class ServiceE2E : public ::testing::Test {
   fs::path dir_;
   std::vector<std::unique_ptr<Process>> procs_;
 };
-
-struct Row {
-  double x, y, z;
-  double ref_x, ref_y, ref_z;
-};
-// trajectory.csv rows keyed by (update time in ms, drone).
-std::map<std::pair<long, int>, Row> readTrajectory(const fs::path& csv) {
-  std::map<std::pair<long, int>, Row> rows;
-  std::ifstream in(csv);
-  std::string line;
-  std::getline(in, line);
-  while (std::getline(in, line)) {
-    std::vector<double> v;
-    std::stringstream ss(line);
-    std::string cell;
-    while (std::getline(ss, cell, ',')) v.push_back(std::stod(cell));
-    if (v.size() < 16) continue;
-    rows[{std::lround(v[0] * 1000), static_cast<int>(v[1])}] = {v[2],  v[3],  v[4],
-                                                                v[12], v[13], v[14]};
-  }
-  return rows;
-}
 
 const fleetmpc_msg_TargetAck* ackFor(const fleetmpc_msg_FleetStatus& st, uint32_t id) {
   for (uint32_t i = 0; i < st.target_acks._length; ++i) {

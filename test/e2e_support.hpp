@@ -8,6 +8,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
@@ -172,6 +173,30 @@ inline std::map<std::pair<long, int>, Row> readTrajectory(const std::string& csv
                                                                 v[12], v[13], v[14]};
   }
   return rows;
+}
+
+// A recorded flight: the closest approach of two drones over the updates, and each drone's last
+// row.
+struct FlightSummary {
+  double min_separation = 1e9;
+  std::map<int, Row> last;
+};
+inline FlightSummary summarizeFlight(const std::map<std::pair<long, int>, Row>& rows) {
+  FlightSummary f;
+  std::map<long, std::vector<Row>> by_time;
+  for (const auto& [key, r] : rows) {
+    by_time[key.first].push_back(r);
+    f.last[key.second] = r;
+  }
+  for (const auto& [t, rs] : by_time) {
+    for (std::size_t i = 0; i < rs.size(); ++i) {
+      for (std::size_t j = i + 1; j < rs.size(); ++j) {
+        f.min_separation = std::min(
+            f.min_separation, std::hypot(rs[i].x - rs[j].x, rs[i].y - rs[j].y, rs[i].z - rs[j].z));
+      }
+    }
+  }
+  return f;
 }
 
 }  // namespace fleetmpc::e2e

@@ -29,11 +29,13 @@
 namespace fs = std::filesystem;
 using namespace fleetmpc;
 using namespace fleetmpc::service;
+using fleetmpc::e2e::FlightSummary;
 using fleetmpc::e2e::kCli;
 using fleetmpc::e2e::kConfig;
 using fleetmpc::e2e::Process;
 using fleetmpc::e2e::readTrajectory;
 using fleetmpc::e2e::Row;
+using fleetmpc::e2e::summarizeFlight;
 
 namespace {
 
@@ -181,22 +183,9 @@ TEST_F(SecurityE2E, RealtimeSecuredSwap4ArrivesApart) {
   EXPECT_EQ(serve.log().find("Not Allowed"), std::string::npos) << serve.log();
 
   const double d_des = 1.0;  // fleet_swap4.yaml pair_avoidance.d
-  const auto rows = readTrajectory(dir_ / "rec" / "trajectory.csv");
-  std::map<long, std::vector<Row>> by_time;
-  std::map<int, Row> last;
-  for (const auto& [key, r] : rows) {
-    by_time[key.first].push_back(r);
-    last[key.second] = r;
-  }
-  double min_sep = 1e9;
-  for (const auto& [t, rs] : by_time) {
-    for (std::size_t i = 0; i < rs.size(); ++i) {
-      for (std::size_t j = i + 1; j < rs.size(); ++j) {
-        min_sep =
-            std::min(min_sep, std::hypot(rs[i].x - rs[j].x, rs[i].y - rs[j].y, rs[i].z - rs[j].z));
-      }
-    }
-  }
+  const FlightSummary flight = summarizeFlight(readTrajectory(dir_ / "rec" / "trajectory.csv"));
+  const double min_sep = flight.min_separation;
+  const std::map<int, Row>& last = flight.last;
   ASSERT_EQ(last.size(), 4u) << serve.log();
   for (const auto& [id, r] : last) {
     const double err = std::hypot(r.x - r.ref_x, r.y - r.ref_y, r.z - r.ref_z);

@@ -138,22 +138,9 @@ TEST_F(ServiceE2E, RealtimeSwap4ArrivesApart) {
   serve.stop();
 
   const double d_des = 1.0;  // fleet_swap4.yaml pair_avoidance.d
-  const auto rows = readTrajectory(dir_ / "rec" / "trajectory.csv");
-  std::map<long, std::vector<Row>> by_time;
-  std::map<int, Row> last;
-  for (const auto& [key, r] : rows) {
-    by_time[key.first].push_back(r);
-    last[key.second] = r;
-  }
-  double min_sep = 1e9;
-  for (const auto& [t, rs] : by_time) {
-    for (std::size_t i = 0; i < rs.size(); ++i) {
-      for (std::size_t j = i + 1; j < rs.size(); ++j) {
-        min_sep =
-            std::min(min_sep, std::hypot(rs[i].x - rs[j].x, rs[i].y - rs[j].y, rs[i].z - rs[j].z));
-      }
-    }
-  }
+  const FlightSummary flight = summarizeFlight(readTrajectory(dir_ / "rec" / "trajectory.csv"));
+  const double min_sep = flight.min_separation;
+  const std::map<int, Row>& last = flight.last;
   ASSERT_EQ(last.size(), 4u);
   for (const auto& [id, r] : last) {
     EXPECT_NEAR(r.ref_x, -r.x, 4.1) << "sanity";

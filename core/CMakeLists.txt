@@ -22,7 +22,8 @@ target_compile_definitions(fleetmpc_core PUBLIC EIGEN_MAX_STATIC_ALIGN_BYTES=16
   EIGEN_MALLOC_ALREADY_ALIGNED=0)
 set_target_properties(fleetmpc_core PROPERTIES EXPORT_NAME core)
 add_library(fleetmpc::core ALIAS fleetmpc_core)
-# Private headers shared by core, fleet, mapping and the CLI (intrinsics: batch_math.hpp); never
+# Private headers shared by core, fleet, mapping, the service and the CLI (intrinsics:
+# batch_math.hpp; yaml_duplicates.hpp, which needs yaml-cpp, a dependency core does not have); never
 # installed. Link it as $<BUILD_INTERFACE:fleetmpc_core_internal>.
 add_library(fleetmpc_core_internal INTERFACE)
 target_include_directories(fleetmpc_core_internal INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/src/include)

@@ -28,7 +28,7 @@ target_include_directories(fleetmpc_service PUBLIC $<BUILD_INTERFACE:${CMAKE_CUR
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/fleetmpc/service>
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/..)
 target_link_libraries(fleetmpc_service PUBLIC fleetmpc_fleet fleetmpc_map_scenarios fleetmpc_service_types CycloneDDS::ddsc
-  yaml-cpp CLI11::CLI11 PRIVATE nlohmann_json::nlohmann_json)
+  yaml-cpp CLI11::CLI11 PRIVATE nlohmann_json::nlohmann_json $<BUILD_INTERFACE:fleetmpc_core_internal>)
 set_target_properties(fleetmpc_service PROPERTIES EXPORT_NAME service)
 set_target_properties(fleetmpc_service_types PROPERTIES EXPORT_NAME service_types)
 add_library(fleetmpc::service ALIAS fleetmpc_service)

@@ -62,6 +62,13 @@ void printTable(const RunResult& r) {
               t.median, t.p99, t.max, r.init_us);
   std::printf("  residual ||F||    median %8.2e   p95 %8.2e   max %8.2e\n", res.median, res.p95,
               res.max);
+  if (r.solver_mode == "converged") {
+    const Percentiles its =
+        percentiles(std::vector<double>(r.newton_iterations.begin(), r.newton_iterations.end()));
+    std::printf(
+        "  newton iterations median %6.0f   p95 %8.0f   max %8.0f   (converged, budget %.3g ms)\n",
+        its.median, its.p95, its.max, 1e3 * r.time_budget_s);
+  }
   std::printf("  status           ");
   for (const auto& [k, v] : r.status_counts) std::printf(" %s: %d", k.c_str(), v);
   std::printf("\n");

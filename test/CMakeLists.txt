@@ -79,6 +79,9 @@ if(FLEETMPC_WITH_FLEET)
   # Allocation counting interposes malloc (allocation_counter.hpp): own executables.
   fleetmpc_test(fleetmpc_alloc_tests SOURCES test_allocations.cpp LIBS fleetmpc_fleet)
   fleetmpc_test(fleetmpc_fleet_tests SOURCES test_fleet.cpp test_braking.cpp LIBS fleetmpc_fleet TIMEOUT 600)
+  # Converged mode against the exact NMPC in closed loop (dense reference Newton every update).
+  fleetmpc_test(fleetmpc_converged_tests
+    SOURCES test_converged.cpp reference_newton.cpp LIBS fleetmpc_fleet TIMEOUT 900)
   # docs/reference.md documents every key the configuration loaders allow (reads their sources).
   fleetmpc_test(fleetmpc_reference_tests SOURCES test_reference.cpp LIBS fleetmpc_fleet)
   target_compile_definitions(fleetmpc_reference_tests PRIVATE

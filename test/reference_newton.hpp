@@ -22,5 +22,9 @@ Mat referenceJacobian(const OptimalControlProblem& p, const ReferenceLayout& l, 
 /// Newton from z until ||F|| <= tol; returns the final ||F||.
 double referenceNewton(const OptimalControlProblem& p, const ReferenceLayout& l, double t,
                        const Vec& x0, Vec& z, double tol, int max_iterations = 50);
+/// referenceNewton with a backtracking line search on ||F|| (for the closed-loop reference, whose
+/// warm start is far after a target step). Returns the final ||F||.
+double referenceNewtonDamped(const OptimalControlProblem& p, const ReferenceLayout& l, double t,
+                             const Vec& x0, Vec& z, double tol, int max_iterations = 50);
 
 }  // namespace fleetmpc::testing

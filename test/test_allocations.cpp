@@ -20,16 +20,21 @@ DroneSpec drone(const Vec6& start, const Vec6& target) {
   return d;
 }
 
-TEST(Allocations, SolverUpdateAllocatesNothing) {
-  // Given an initialised controller with one drone and a moving obstacle carried as states
+class SolverUpdateAllocations : public ::testing::TestWithParam<SolverMode> {};
+
+TEST_P(SolverUpdateAllocations, AllocatesNothing) {
+  // Given an initialised controller with one drone and a moving obstacle carried as states, in
+  // either mode (converged: Newton iterations with their line searches in every update)
   Vec6 start, target;
   start << -1, 1, 1, 0, 0, 0;
   target << 1, -1, 1, 0.5, 0, 0;
   ObstacleSpec obstacle;
   obstacle.position = Vec3(0, 0, 1);
   obstacle.velocity = Vec3(0.1, 0, 0);
-  FleetController controller({drone(start, target)}, {obstacle}, PairAvoidanceSettings{},
-                             SolverSettings{});
+  SolverSettings settings;
+  settings.mode = GetParam();
+  settings.time_budget = 1.0;  // never the limit: the iterations run to the tolerance
+  FleetController controller({drone(start, target)}, {obstacle}, PairAvoidanceSettings{}, settings);
   Vec6 obs;
   obs << obstacle.position, obstacle.velocity;
   std::vector<Vec6> states{start}, obstacles{obs};
@@ -40,15 +45,26 @@ TEST(Allocations, SolverUpdateAllocatesNothing) {
   // When 200 updates run, including a saturating target step
   const long before = g_allocations.load();
   SolveInfo info;
+  int iterations = 0;
   for (int k = 1; k <= 200; ++k) {
     x0[0] += 0.001;
     info = solver.update(0.1 * k, x0);
+    iterations += info.iterations;
   }
   const long during = g_allocations.load() - before;
   // Then none of them allocated
   EXPECT_EQ(during, 0);
   EXPECT_EQ(info.status, SolveStatus::kOk);
+  if (GetParam() == SolverMode::kConverged) {
+    EXPECT_GT(iterations, 0);
+  }
 }
+
+INSTANTIATE_TEST_SUITE_P(BothModes, SolverUpdateAllocations,
+                         ::testing::Values(SolverMode::kContinuation, SolverMode::kConverged),
+                         [](const ::testing::TestParamInfo<SolverMode>& i) {
+                           return std::string(toString(i.param));
+                         });
 
 TEST(Allocations, ControllerUpdateAllocatesNothing) {
   Vec6 start, target;

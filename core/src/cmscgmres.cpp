@@ -54,6 +54,15 @@ void SolverSettings::validate() const {
   }
   requirePositive("corrector_threshold", corrector_threshold);
   requireAtLeastOne("corrector_kmax", corrector_kmax);
+  if (!(std::isfinite(time_budget) && time_budget >= 0.0)) {
+    throw std::invalid_argument("SolverSettings.time_budget must be finite and >= 0, got " +
+                                num(time_budget));
+  }
+  requirePositive("tolerance", tolerance);
+  if (mode != SolverMode::kContinuation && mode != SolverMode::kConverged) {
+    throw std::invalid_argument("SolverSettings.mode is not a SolverMode, got " +
+                                std::to_string(static_cast<int>(mode)));
+  }
   if (fd_step * zeta >= 1.0) {
     throw std::invalid_argument("SolverSettings: fd_step * zeta must be < 1, got " +
                                 num(fd_step * zeta));
@@ -72,6 +81,18 @@ const char* toString(SolveStatus s) {
       return "diverged";
     case SolveStatus::kNotInitialized:
       return "not_initialized";
+    case SolveStatus::kInaccurate:
+      return "inaccurate";
+  }
+  return "unknown";
+}
+
+const char* toString(SolverMode m) {
+  switch (m) {
+    case SolverMode::kContinuation:
+      return "continuation";
+    case SolverMode::kConverged:
+      return "converged";
   }
   return "unknown";
 }
@@ -83,7 +104,7 @@ double estimatedSolverBytes(int nx, int nu, int cache_size, const SolverSettings
     return nus * (k + 1) + (k + 1) * k + 2 * nus + 4 * k;  // basis, Hessenberg, r, w, Givens
   };
   const double doubles =
-      10 * nxs + 9 * nus + n * nx + n * cache_size + gmres(s.kmax) + gmres(s.init_kmax);
+      10 * nxs + 9 * nus + (n + 2) * nx + n * cache_size + gmres(s.kmax) + gmres(s.init_kmax);
   return doubles * sizeof(double);
 }
 
@@ -118,7 +139,7 @@ CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
   const int nxs = (n_ + 1) * nx_, nus = n_ * nu_;
   for (Vec* v : {&x_, &lambda_, &fx_, &fl_, &x1_, &l1_, &x2_, &l2_}) *v = Vec::Zero(nxs);
   for (Vec* v : {&u_, &w_, &fu_, &u_trial_, &fu1_, &fu2_, &b_}) *v = Vec::Zero(nus);
-  for (Vec* v : {&x0dot_, &x0p_, &dx_, &hx_, &stage_x0_, &zero_nx_}) {
+  for (Vec* v : {&x0dot_, &x0p_, &dx_, &hx_, &stage_x0_, &zero_nx_, &x_measured_, &x_predicted_}) {
     *v = Vec::Zero(nx_);
   }
   if (problem_->hasStageBatchedTerms()) {
@@ -584,9 +605,145 @@ SolveInfo CmscgmresSolver::update(double t, ConstVecRef x0, ConstVecRef x0dot) {
     ++info.correctors;
     info.residual = corrected;
   }
+  if (s_.mode == SolverMode::kConverged && info.residual > s_.tolerance &&
+      std::isfinite(info.residual)) {
+    convergeWithinBudget(t, x0dot, start, &info);
+  }
   info.residual_u = fu_.norm();
   if (!std::isfinite(info.residual)) return finish(SolveStatus::kNonFinite);
-  return finish(info.residual > s_.divergence_residual ? SolveStatus::kDiverged : SolveStatus::kOk);
+  if (info.residual > s_.divergence_residual) return finish(SolveStatus::kDiverged);
+  const bool inaccurate = s_.mode == SolverMode::kConverged && info.residual > s_.tolerance;
+  return finish(inaccurate ? SolveStatus::kInaccurate : SolveStatus::kOk);
+}
+
+// Converged mode (docs/design.md): the OCP at the point the update is made for, (t + dt,
+// x0 + dt x0dot), by Newton on the single-shooting residual Fu(U) = 0 (X and Lambda the exact
+// roll-outs, so Fx = Flambda = 0 and ||F|| = ||Fu||), globalised as the initialisation: a
+// backtracking line search on ||Fu||, and where it finds no decrease or only crawls, Levenberg-
+// Marquardt steps (A + mu I) dU = -Fu accepted by an Armijo test on the cost V(U). The Jacobian
+// products are forward differences with a step of 1e-7 (1 + |U|), near-exact, so Newton converges
+// quadratically; GMRES stops at the forcing term min(0.1, ||Fu||) (Eisenstat-Walker: inexact far
+// away, exact enough close by). Before each iteration one clock read: the iteration is started
+// only if the longest one measured so far still fits into the budget.
+template <class TimePoint>
+void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoint start,
+                                           SolveInfo* info) {
+  using Clock = std::chrono::steady_clock;
+  const double budget_us = 1e6 * s_.timeBudget();
+  const double t1 = t + s_.sampling_period;
+  const auto us_since = [](TimePoint from, TimePoint to) {
+    return std::chrono::duration<double, std::micro>(to - from).count();
+  };
+  TimePoint now = Clock::now();
+  if (us_since(start, now) + iteration_us_estimate_ > budget_us) return;
+  const TimePoint begin = now;
+  // The continuation's (multiple-shooting) point is kept if Newton ends worse than it started.
+  const double continuation_residual = info->residual;
+  u_backup_ = u_;
+  x_backup_ = x_;
+  l_backup_ = lambda_;
+  x_measured_ = x_.head(nx_);
+  x_predicted_ = x_measured_ + s_.sampling_period * x0dot;
+  rollout(t1, x_predicted_, u_, 0.0, x_, lambda_, fu_);
+  double norm = fu_.norm();
+  bool on_cost = false;
+  double mu = 0.0, cost = 0.0, longest_us = 0.0;
+  // The previous updates' longest iteration, decaying: one preempted iteration does not stop the
+  // iterations of every later update.
+  const double earlier_us = 0.5 * iteration_us_estimate_;
+  int iterations = 0;
+  while (std::isfinite(norm) && norm > s_.tolerance) {
+    const TimePoint it_start = now;
+    const double eps = 1e-7 * (1.0 + u_.norm());
+    auto jac = [&](ConstVecRef v, VecRef out) {
+      u_trial_ = u_ + eps * v;
+      rollout(t1, x_predicted_, u_trial_, 0.0, x2_, l2_, fu2_);
+      out = (fu2_ - fu_) / eps;
+      if (mu > 0.0) out += mu * v;
+    };
+    b_ = -fu_;
+    w_corr_.setZero();
+    int iters = 0;
+    double gres = 0.0;
+    const double forcing = std::min(0.1, norm);
+    const SolveStatus st = gmres(jac, b_, w_corr_, s_.init_kmax, forcing, init_ws_, &iters, &gres);
+    info->gmres_iterations += iters;
+    bool stop = false;
+    if (!on_cost && st == SolveStatus::kOk) {
+      double alpha = 1.0;
+      bool accepted = false;
+      for (int ls = 0; ls < 12; ++ls, alpha *= 0.5) {
+        u_trial_ = u_ + alpha * w_corr_;
+        rollout(t1, x_predicted_, u_trial_, 0.0, x2_, l2_, fu2_);
+        const double trial = fu2_.norm();
+        if (std::isfinite(trial) && trial < (1.0 - 1e-4 * alpha) * norm) {
+          accepted = true;
+          break;
+        }
+      }
+      if (accepted && alpha >= 1.0 / 32.0) {
+        u_ = u_trial_;
+        x_.swap(x2_);  // the accepted trial's roll-out is the new point (O(1), no copy)
+        lambda_.swap(l2_);
+        fu_.swap(fu2_);
+        norm = fu_.norm();
+      } else {
+        on_cost = true;
+        mu = 1.0;
+        cost = singleShootingCost(t1, x_, u_);
+      }
+    } else {
+      if (!on_cost) {  // a breakdown of Newton's system: regularise it
+        on_cost = true;
+        mu = 1.0;
+        cost = singleShootingCost(t1, x_, u_);
+      }
+      const double slope = dtau_ * fu_.dot(w_corr_);  // dV/dalpha at 0
+      bool accepted = false;
+      double alpha = 1.0, trial_cost = 0.0;
+      if (st == SolveStatus::kOk && slope < 0.0 && w_corr_.allFinite()) {
+        for (int ls = 0; ls < 12; ++ls, alpha *= 0.5) {
+          u_trial_ = u_ + alpha * w_corr_;
+          rollout(t1, x_predicted_, u_trial_, 0.0, x2_, l2_, fu2_);
+          trial_cost = singleShootingCost(t1, x2_, u_trial_);
+          if (std::isfinite(trial_cost) && trial_cost <= cost + 1e-4 * alpha * slope) {
+            accepted = true;
+            break;
+          }
+        }
+      }
+      if (accepted) {
+        if (alpha == 1.0) mu = mu < 1e-8 ? 0.0 : 0.25 * mu;
+        u_ = u_trial_;
+        x_.swap(x2_);
+        lambda_.swap(l2_);
+        fu_.swap(fu2_);
+        norm = fu_.norm();
+        cost = trial_cost;
+      } else {
+        mu *= 4.0;
+        stop = mu > 1e12;
+      }
+    }
+    ++iterations;
+    now = Clock::now();
+    longest_us = std::max(longest_us, us_since(it_start, now));
+    if (stop || us_since(start, now) + std::max(longest_us, earlier_us) > budget_us) break;
+  }
+  iteration_us_estimate_ = std::max(longest_us, earlier_us);
+  x_.head(nx_) = x_measured_;  // X's head is the measurement, as after every update
+  if (!(norm < continuation_residual)) {
+    u_ = u_backup_;
+    x_ = x_backup_;
+    lambda_ = l_backup_;
+    residualAtPrediction(t, x0dot);  // restores Fx, Flambda, Fu of the kept solution
+  } else {
+    fx_.setZero();  // a single-shooting point: no defects
+    fl_.setZero();
+    info->residual = norm;
+  }
+  info->iterations = iterations;
+  info->iteration_time_us = us_since(begin, Clock::now());
 }
 
 double CmscgmresSolver::residualNorm(double t, ConstVecRef x0) {

@@ -249,7 +249,10 @@ const ControlOutput& FleetController::update(double t, const std::vector<Vec6>& 
   }
   out_.active_pairs = static_cast<int>(pair_set_->pairs.size());
   out_.info = solver_->update(t, x0_);
-  out_.hover_failsafe = out_.info.status != SolveStatus::kOk;
+  // An inaccurate update (converged mode, budget spent) is applied: it is the best point
+  // reached, at least the continuation's.
+  out_.hover_failsafe =
+      out_.info.status != SolveStatus::kOk && out_.info.status != SolveStatus::kInaccurate;
   const Vec& u = solver_->inputs();
   for (std::size_t i = 0; i < drone_blocks_.size(); ++i) {
     out_.raw_inputs[i] = u.segment<4>(blocks[drone_blocks_[i]].u_offset);

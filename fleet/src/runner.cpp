@@ -131,6 +131,8 @@ RunResult runScenario(const Scenario& scenario, const RunOptions& opt) {
   RunResult r;
   r.scenario = sc.name;
   r.dt = sc.solver.sampling_period;
+  r.solver_mode = toString(sc.solver.mode);
+  r.time_budget_s = sc.solver.timeBudget();
   for (const ObstacleSpec& o : sc.obstacles) r.obstacle_keep_out_m.push_back(o.sigmoid.d);
   r.warnings = sc.warnings;
   ClosestPair closest;
@@ -198,6 +200,7 @@ RunResult runScenario(const Scenario& scenario, const RunOptions& opt) {
     r.active_pairs.push_back(out.active_pairs);
     r.residual.push_back(out.info.residual);
     r.gmres_iterations.push_back(out.info.gmres_iterations);
+    r.newton_iterations.push_back(out.info.iterations);
     ++r.status_counts[toString(out.info.status)];
     commands = out.commands;
     if (check_braking) {
@@ -266,6 +269,13 @@ std::string summaryJson(const RunResult& r) {
   j["solve_us"] = {{"median", t.median}, {"p99", t.p99}, {"max", t.max}};
   j["init"] = {{"solve_us", r.init_us}, {"residual", r.init_residual}};
   j["residual"] = {{"median", res.median}, {"p95", res.p95}, {"max", res.max}};
+  const Percentiles its =
+      percentiles(std::vector<double>(r.newton_iterations.begin(), r.newton_iterations.end()));
+  j["solver"] = {
+      {"mode", r.solver_mode},
+      {"time_budget_s",
+       r.solver_mode == "converged" ? ordered_json(r.time_budget_s) : ordered_json(nullptr)},
+      {"newton_iterations", {{"median", its.median}, {"p95", its.p95}, {"max", its.max}}}};
   if (!r.obstacle_keep_out_m.empty()) j["obstacle_keep_out_m"] = r.obstacle_keep_out_m;
   if (r.keep_out_m) {
     j["keep_out_m"] = *r.keep_out_m;

@@ -224,7 +224,8 @@ SolverSettings readSolver(const Reader& rd, const YAML::Node& n) {
   rd.keys(n, p,
           {"horizon", "stages", "fd_step", "kmax", "gmres_tolerance", "zeta", "sampling_period",
            "init_max_iterations", "init_tolerance", "init_kmax", "divergence_residual",
-           "max_correctors", "corrector_threshold", "corrector_kmax", "linearized_products"},
+           "max_correctors", "corrector_threshold", "corrector_kmax", "linearized_products", "mode",
+           "time_budget", "tolerance"},
           {});
   SolverSettings s;
   if (n["horizon"]) s.horizon = rd.range(n["horizon"], p + ".horizon", 0.0, 10.0, "s", true);
@@ -261,6 +262,21 @@ SolverSettings readSolver(const Reader& rd, const YAML::Node& n) {
   if (n["linearized_products"]) {
     s.linearized_products = rd.boolean(n["linearized_products"], p + ".linearized_products");
   }
+  if (n["mode"]) {
+    const std::string mode = rd.text(n["mode"], p + ".mode");
+    if (mode == "continuation") {
+      s.mode = SolverMode::kContinuation;
+    } else if (mode == "converged") {
+      s.mode = SolverMode::kConverged;
+    } else {
+      rd.fail(p + ".mode",
+              "must be 'continuation' or 'converged', got " + Reader::describe(n["mode"]));
+    }
+  }
+  if (n["time_budget"]) {
+    s.time_budget = rd.range(n["time_budget"], p + ".time_budget", 0.0, 10.0, "s");
+  }
+  if (n["tolerance"]) s.tolerance = rd.range(n["tolerance"], p + ".tolerance", 1e-12, 1.0, "");
   return s;
 }
 

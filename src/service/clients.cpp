@@ -348,11 +348,11 @@ bool runStatus(const Endpoint& ep, double refresh_s, double duration_s, bool onc
       const auto& st = *static_cast<const fleetmpc_msg_FleetStatus*>(samples[0]);
       if (tty) std::printf("\033[H\033[2J");
       std::printf(
-          "fleet manager %u: update %llu, t %.2f s, solve %.0f us (%s), residual %.2e, "
-          "deadline misses %llu, %u drones\n",
+          "fleet manager %u: update %llu, t %.2f s, solve %.0f us (%s, %u Newton iterations), "
+          "residual %.2e, deadline misses %llu, %u drones\n",
           st.manager_id, static_cast<unsigned long long>(st.updates), st.t, st.solve_us,
-          st.solve_status, st.residual, static_cast<unsigned long long>(st.deadline_misses),
-          st.drones._length);
+          st.solve_status, st.solve_iterations, st.residual,
+          static_cast<unsigned long long>(st.deadline_misses), st.drones._length);
       for (uint32_t i = 0; i < st.drones._length; ++i) {
         const auto& d = st.drones._buffer[i];
         std::printf(

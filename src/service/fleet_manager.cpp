@@ -793,6 +793,7 @@ void FleetManager::publishStatus(double t, const ControlOutput* out, int64_t sta
   st.solve_us = out ? out->info.solve_time_us : 0.0;
   st.residual = out ? out->info.residual : 0.0;
   copyText(st.solve_status, out ? toString(out->info.status) : "no_drones");
+  st.solve_iterations = out ? static_cast<uint32_t>(out->info.iterations) : 0;
   st.deadline_misses = deadline_misses_;
   st.updates = updates_;
   uint32_t n = 0;

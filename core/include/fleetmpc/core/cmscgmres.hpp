@@ -6,6 +6,15 @@
 
 namespace fleetmpc {
 
+/// What an update does after the continuation step (docs/design.md, "Converged mode").
+enum class SolverMode {
+  kContinuation,  ///< one linearised step per update, as in the paper (and the correctors)
+  /// Then Newton iterations on the OCP at the predicted point until ||F|| <= tolerance or the
+  /// time budget would be exceeded by one more iteration (then SolveStatus::kInaccurate).
+  kConverged,
+};
+const char* toString(SolverMode m);
+
 /// Settings of the condensed multiple-shooting C/GMRES solver (docs/design.md). Paper values
 /// as defaults (section III-A). validate() throws std::invalid_argument naming the field and the
 /// value when the struct is inconsistent; the ranges in the comments are those the scenario loader
@@ -42,6 +51,13 @@ struct SolverSettings {
   /// roll-out of U rather than anew: O(h^2) apart, where the forward difference is O(h). The map
   /// term is then evaluated in full 3 times per update instead of kmax + 5.
   bool linearized_products = true;
+  SolverMode mode = SolverMode::kContinuation;
+  /// Converged mode: wall time an update may take, continuation step included [s]; 0 means
+  /// 20 % of sampling_period (timeBudget()). [0, 10].
+  double time_budget = 0.0;
+  /// Converged mode: an update whose ||F|| stays above this is reported kInaccurate. [1e-12, 1].
+  double tolerance = 1e-6;
+  double timeBudget() const { return time_budget > 0.0 ? time_budget : 0.2 * sampling_period; }
   void validate() const;
 };
 
@@ -62,6 +78,9 @@ enum class SolveStatus {
   kGmresBreakdown,  ///< singular Krylov least-squares system; the solution was not changed
   kDiverged,        ///< residual above divergence_residual; the update was applied
   kNotInitialized,  ///< update() before initialize()
+  /// Converged mode: the time budget ran out with ||F|| still above the tolerance; the update
+  /// (the best point reached) was applied.
+  kInaccurate,
 };
 const char* toString(SolveStatus s);
 
@@ -77,8 +96,10 @@ struct SolveInfo {
   double residual_u = 0.0;      ///< ||Fu|| part of residual
   double gmres_residual = 0.0;  ///< ||b - A W|| at the end of GMRES
   int gmres_iterations = 0;
-  int correctors = 0;          ///< Newton corrector steps taken in this update
-  double solve_time_us = 0.0;  ///< wall time of the update (steady clock)
+  int correctors = 0;  ///< Newton corrector steps taken in this update
+  int iterations = 0;  ///< converged mode: Newton iterations after the continuation step
+  double iteration_time_us = 0.0;  ///< converged mode: wall time of those iterations
+  double solve_time_us = 0.0;      ///< wall time of the update (steady clock)
 };
 
 /// Matrix-free GMRES scratch, sized once (dimension n, at most k iterations).
@@ -142,6 +163,10 @@ class CmscgmresSolver {
                                int* iterations, double* gmres_residual);
   /// ||F|| at (t + dt, x0 + dt x0dot) for the current solution.
   double residualAtPrediction(double t, ConstVecRef x0dot);
+  /// Converged mode: Newton iterations on the single-shooting OCP at the predicted point from
+  /// `start` (the update's start) until info->residual <= tolerance or the budget is spent.
+  template <class TimePoint>
+  void convergeWithinBudget(double t, ConstVecRef x0dot, TimePoint start, SolveInfo* info);
   /// Copies x0 into the solution's first state with every yaw angle unwrapped to within pi of the
   /// previous one, so that a measured yaw crossing +-pi does not open a 2 pi defect in X.
   void setInitialState(ConstVecRef x0);
@@ -189,6 +214,10 @@ class CmscgmresSolver {
   void hamiltonianGradientAt(int i, double t, const double* x, const double* u, const double* l,
                              double* hx, double* hu, const double* gb);
   GmresWorkspace gmres_ws_, init_ws_;
+  /// Converged mode: the measured and the predicted first state, and the longest Newton
+  /// iteration of the last update that iterated (the budget check's estimate) [us].
+  Vec x_measured_, x_predicted_;
+  double iteration_us_estimate_ = 0.0;
 };
 
 }  // namespace fleetmpc

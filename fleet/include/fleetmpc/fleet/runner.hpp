@@ -82,6 +82,10 @@ struct RunResult {
   std::vector<double> solve_us;       ///< per update
   std::vector<double> residual;       ///< per update
   std::vector<int> gmres_iterations;  ///< per update (continuation step and correctors)
+  /// Solver mode ("continuation" or "converged") and, converged, its time budget [s].
+  std::string solver_mode = "continuation";
+  double time_budget_s = 0.0;
+  std::vector<int> newton_iterations;  ///< per update (converged mode's, after the continuation)
   std::map<std::string, int> status_counts;
   std::vector<double> obstacle_keep_out_m;  ///< d of each obstacle's sigmoid
   std::vector<std::string> warnings;        ///< the scenario's (Scenario::warnings)

@@ -1,0 +1,279 @@
+// Converged mode (issue 17) against the exact NMPC: the same discretised OCP solved to optimality
+// at every update by reference_newton.cpp's dense Newton (all of U, X, Lambda, central-difference
+// Jacobian, LU), both in closed loop on the same plant, compared update by update.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <limits>
+
+#include "fleetmpc/fleet/controller.hpp"
+#include "fleetmpc/fleet/plant.hpp"
+#include "fleetmpc/fleet/runner.hpp"
+#include "fleetmpc/fleet/scenario.hpp"
+#include "reference_newton.hpp"
+
+namespace fleetmpc {
+namespace {
+
+using testing::ReferenceLayout;
+
+const std::string kConfig = FLEETMPC_CONFIG_DIR;
+
+// What a closed loop leaves per update: every drone's true position, the solver's status and
+// residual; and the smallest obstacle and pair distances over the 1 ms plant instants.
+struct Loop {
+  std::vector<std::vector<Vec3>> positions;  // [update][drone]
+  std::vector<SolveStatus> status;
+  std::vector<double> residual;
+  std::vector<int> iterations;
+  double min_obstacle = std::numeric_limits<double>::infinity();
+  double min_pair = std::numeric_limits<double>::infinity();
+};
+
+// The plant of runScenario (RK4 at plant.step, the scenario's lags and seeded noise, hover on a
+// failed solve); `control` maps (t, measured states, obstacles) to the commands and whether the
+// update failed.
+template <class Control>
+Loop closedLoop(const Scenario& sc, int updates, Control&& control) {
+  const int m = static_cast<int>(sc.drones.size());
+  std::vector<SimulatedDrone> plants;
+  for (const DroneSpec& d : sc.drones) {
+    plants.emplace_back(sc.plant.has_model ? sc.plant.model : d.model, sc.plant.lag_z,
+                        sc.plant.lag_psi, d.initial_state);
+  }
+  StateNoise noise(sc.plant.noise_std, sc.plant.seed);
+  std::vector<Vec6> obstacles;
+  for (const ObstacleSpec& o : sc.obstacles) {
+    obstacles.push_back((Vec6() << o.position, o.velocity).finished());
+  }
+  const double dt = sc.solver.sampling_period;
+  const int substeps = static_cast<int>(std::lround(dt / sc.plant.step));
+  Loop loop;
+  std::vector<Vec6> measured(m);
+  for (int k = 0; k < updates; ++k) {
+    const double t = k * dt;
+    std::vector<Vec3> pos;
+    for (int i = 0; i < m; ++i) {
+      measured[i] = noise.apply(plants[i].state());
+      pos.push_back(plants[i].position());
+    }
+    loop.positions.push_back(pos);
+    bool hover = false;
+    const std::vector<Vec4> u = control(t, measured, obstacles, &loop, &hover);
+    for (int s = 0; s < substeps; ++s) {
+      for (int i = 0; i < m; ++i) {
+        if (hover) {
+          plants[i].stepHover(sc.failsafe.hover_time_constant, dt / substeps);
+        } else {
+          plants[i].step(u[i], dt / substeps);
+        }
+      }
+      for (Vec6& o : obstacles) o.head<3>() += (dt / substeps) * o.tail<3>();
+      for (int i = 0; i < m; ++i) {
+        for (const Vec6& o : obstacles) {
+          loop.min_obstacle =
+              std::min(loop.min_obstacle, (plants[i].position() - o.head<3>()).norm());
+        }
+        for (int j = i + 1; j < m; ++j) {
+          loop.min_pair =
+              std::min(loop.min_pair, (plants[i].position() - plants[j].position()).norm());
+        }
+      }
+    }
+  }
+  return loop;
+}
+
+// The converged mode in the FleetController, as `fleetmpc run` flies it.
+Loop convergedLoop(const Scenario& sc, int updates, const SolverSettings& s) {
+  FleetController c(sc.drones, sc.obstacles, sc.pair_avoidance, s, {}, sc.arena);
+  c.setHoverTimeConstant(sc.failsafe.hover_time_constant);
+  return closedLoop(sc, updates,
+                    [&](double t, const std::vector<Vec6>& x, const std::vector<Vec6>& obs,
+                        Loop* loop, bool* hover) {
+                      for (int i = 0; i < c.droneCount(); ++i) {
+                        c.setTarget(i, sc.drones[i].targetAt(t));
+                      }
+                      const ControlOutput& out = c.update(t, x, obs);
+                      loop->status.push_back(out.info.status);
+                      loop->residual.push_back(out.info.residual);
+                      loop->iterations.push_back(out.info.iterations);
+                      *hover = out.hover_failsafe;
+                      return out.commands;
+                    });
+}
+
+// The exact NMPC: the controller's OCP (its targets, carrots and pair terms set by its update),
+// solved by the dense reference Newton to ||F|| <= 1e-10 at the point the solver's update is made
+// for, (t + dt, x0 + dt f(x0, u_0 of the previous plan)); the command is that plan's first input
+// clamped to the bounds, as the controller's. Only the very first warm start comes from the
+// controller's initial solve.
+Loop referenceLoop(const Scenario& sc, int updates) {
+  SolverSettings s = sc.solver;
+  s.mode = SolverMode::kContinuation;
+  FleetController c(sc.drones, sc.obstacles, sc.pair_avoidance, s, {}, sc.arena);
+  const OptimalControlProblem& p = c.problem();
+  const ReferenceLayout layout{p.nx(), p.nu(), s.stages, s.horizon / s.stages};
+  Vec z, u_prev, x0dot(p.nx());
+  std::vector<int> u_offsets;
+  for (const auto& b : p.blocks()) {
+    if (b.model->nu() > 0) u_offsets.push_back(b.u_offset);
+  }
+  return closedLoop(
+      sc, updates,
+      [&](double t, const std::vector<Vec6>& x, const std::vector<Vec6>& obs, Loop* loop,
+          bool* hover) {
+        for (int i = 0; i < c.droneCount(); ++i) {
+          c.setTarget(i, sc.drones[i].targetAt(t));
+        }
+        c.update(t, x, obs);  // sets the costs' targets; its plan is not used
+        const Vec x0 = c.solver().states().head(p.nx());
+        if (z.size() == 0) {
+          const CmscgmresSolver& cs = c.solver();
+          const int n = cs.stages(), nx = p.nx();
+          z.resize(layout.size());
+          z << cs.inputs(), cs.states().tail(n * nx), cs.costates().tail(n * nx);
+          // The initial solve's point, (0, x0): its first input predicts x0.
+          EXPECT_LE(testing::referenceNewtonDamped(p, layout, t, x0, z, 1e-10), 1e-10);
+          u_prev = z.head(p.nu());
+        }
+        p.dynamics(x0, u_prev, x0dot);
+        const Vec xp = x0 + s.sampling_period * x0dot;
+        const double r =
+            testing::referenceNewtonDamped(p, layout, t + s.sampling_period, xp, z, 1e-10);
+        EXPECT_LE(r, 1e-10) << "reference at t = " << t;
+        loop->status.push_back(SolveStatus::kOk);
+        loop->residual.push_back(r);
+        loop->iterations.push_back(0);
+        *hover = false;
+        u_prev = z.head(p.nu());
+        std::vector<Vec4> u;
+        for (int i = 0; i < c.droneCount(); ++i) {
+          const DroneSpec& d = sc.drones[i];
+          u.push_back(Vec4(u_prev.segment<4>(u_offsets[i])).cwiseMax(d.umin).cwiseMin(d.umax));
+        }
+        return u;
+      });
+}
+
+struct Case {
+  const char* file;
+  int updates;  // 0: the scenario's duration
+};
+
+class ConvergedVsExact : public ::testing::TestWithParam<Case> {};
+
+TEST_P(ConvergedVsExact, FollowsTheExactNmpcWithin2cm) {
+  // Given a scenario (pair pruning off: both solve the same OCP with every pair)
+  Scenario sc = loadScenario(kConfig + "/" + GetParam().file);
+  sc.pair_avoidance.pruning = false;
+  const int updates = GetParam().updates > 0
+                          ? GetParam().updates
+                          : static_cast<int>(std::lround(sc.duration / sc.solver.sampling_period));
+  SolverSettings s = sc.solver;
+  s.mode = SolverMode::kConverged;
+  // When the converged mode (default budget and tolerance) and the exact NMPC fly it
+  const Loop conv = convergedLoop(sc, updates, s);
+  const Loop ref = referenceLoop(sc, updates);
+  // Then the positions agree within 2 cm at every update,
+  double worst = 0.0;
+  int worst_k = 0;
+  for (int k = 0; k < updates; ++k) {
+    for (std::size_t i = 0; i < sc.drones.size(); ++i) {
+      const double e = (conv.positions[k][i] - ref.positions[k][i]).norm();
+      if (e > worst) {
+        worst = e;
+        worst_k = k;
+      }
+    }
+  }
+  EXPECT_LE(worst, 0.02) << "at t = " << worst_k * sc.solver.sampling_period;
+  // every update ends at ||F|| <= 1e-6 or says inaccurate, on at most 1 % of the updates,
+  int inaccurate = 0;
+  for (int k = 0; k < updates; ++k) {
+    const SolveStatus st = conv.status[k];
+    ASSERT_TRUE(st == SolveStatus::kOk || st == SolveStatus::kInaccurate)
+        << toString(st) << " at t = " << k * sc.solver.sampling_period;
+    if (st == SolveStatus::kOk) {
+      EXPECT_LE(conv.residual[k], s.tolerance) << "t = " << k * sc.solver.sampling_period;
+    }
+    inaccurate += st == SolveStatus::kInaccurate;
+  }
+  EXPECT_LE(inaccurate, updates / 100);
+  // and the closest approaches are the exact NMPC's within 2 cm.
+  if (!sc.obstacles.empty()) {
+    EXPECT_NEAR(conv.min_obstacle, ref.min_obstacle, 0.02);
+  }
+  if (sc.drones.size() > 1) {
+    EXPECT_NEAR(conv.min_pair, ref.min_pair, 0.02);
+  }
+  std::printf(
+      "%s: worst position error %.4f m at t = %.1f s; min obstacle %.4f / %.4f m, min pair "
+      "%.4f / %.4f m (converged / exact); %d inaccurate of %d\n",
+      GetParam().file, worst, worst_k * sc.solver.sampling_period, conv.min_obstacle,
+      ref.min_obstacle, conv.min_pair, ref.min_pair, inaccurate, updates);
+}
+
+// The 4-drone swap is cut to its crossing (the dense reference costs about 0.1 s an update there).
+INSTANTIATE_TEST_SUITE_P(PaperAndSwap, ConvergedVsExact,
+                         ::testing::Values(Case{"paper_square.yaml", 0},
+                                           Case{"paper_avoidance.yaml", 0},
+                                           Case{"safe_avoidance.yaml", 0},
+                                           Case{"arena_swap4.yaml", 80}),
+                         [](const ::testing::TestParamInfo<Case>& info) {
+                           std::string n = info.param.file;
+                           return n.substr(0, n.find('.'));
+                         });
+
+TEST(ConvergedMode, PaperAvoidancePassesWhereTheExactNmpcDoes) {
+  // Given paper_avoidance (the paper's sigmoid, a = 6, b = 3, d = 1)
+  const Scenario sc = loadScenario(kConfig + "/paper_avoidance.yaml");
+  SolverSettings s = sc.solver;
+  s.mode = SolverMode::kConverged;
+  // When the converged mode flies it
+  const Loop conv = convergedLoop(sc, 300, s);
+  // Then it passes the obstacle centre at about 0.81 m, as the exact NMPC (continuation: 0.24 m)
+  EXPECT_NEAR(conv.min_obstacle, 0.81, 0.03);
+}
+
+TEST(ConvergedMode, ATooSmallBudgetIsInaccurateNeverOk) {
+  // Given paper_square in converged mode with a budget no Newton iteration fits into (0.1 us)
+  const Scenario sc = loadScenario(kConfig + "/paper_square.yaml");
+  SolverSettings s = sc.solver;
+  s.mode = SolverMode::kConverged;
+  s.time_budget = 1e-7;
+  // When it flies
+  const Loop conv = convergedLoop(sc, 150, s);
+  // Then no update iterates, every update above the tolerance says inaccurate (those after the
+  // target steps: the continuation alone does not reach 1e-6), none says ok above it, none fails.
+  int inaccurate = 0;
+  for (std::size_t k = 0; k < conv.status.size(); ++k) {
+    EXPECT_EQ(conv.iterations[k], 0);
+    const bool above = conv.residual[k] > s.tolerance;
+    EXPECT_EQ(conv.status[k], above ? SolveStatus::kInaccurate : SolveStatus::kOk)
+        << "t = " << k * sc.solver.sampling_period << ", residual " << conv.residual[k];
+    inaccurate += conv.status[k] == SolveStatus::kInaccurate;
+  }
+  EXPECT_GE(inaccurate, 20);  // measured: 33 of 150
+}
+
+TEST(ConvergedMode, RunReportsTheModeIterationsAndStatus) {
+  // Given paper_square in converged mode through runScenario
+  Scenario sc = loadScenario(kConfig + "/paper_square.yaml");
+  sc.solver.mode = SolverMode::kConverged;
+  sc.solver.time_budget = 1e-7;
+  // When it runs
+  const RunResult r = runScenario(sc);
+  // Then summary.json has the mode, the budget, the iterations and the inaccurate updates
+  const std::string j = summaryJson(r);
+  EXPECT_NE(j.find("\"mode\": \"converged\""), std::string::npos) << j;
+  EXPECT_NE(j.find("\"time_budget_s\": 1e-07"), std::string::npos) << j;
+  EXPECT_NE(j.find("\"newton_iterations\""), std::string::npos) << j;
+  ASSERT_TRUE(r.status_counts.count("inaccurate"));
+  EXPECT_GT(r.status_counts.at("inaccurate"), 0);
+  // and an inaccurate update is flown (no hover, no reset): every drone still arrives.
+  EXPECT_TRUE(r.drones[0].arrived);
+}
+
+}  // namespace
+}  // namespace fleetmpc

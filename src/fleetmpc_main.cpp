@@ -189,6 +189,7 @@ void addRunCommands(CLI::App& app, int& exit_code) {
     bool json = false, no_map = false, no_bias = false;
     double gmres_tolerance = -1.0;  ///< < 0: the scenario's
     int kmax = 0;                   ///< 0: the scenario's
+    std::string mode;               ///< empty: the scenario's solver.mode
   };
   auto bench_args = std::make_shared<BenchArgs>();
   CLI::App* bench = app.add_subcommand(
@@ -216,6 +217,11 @@ void addRunCommands(CLI::App& app, int& exit_code) {
       ->add_option("--kmax", bench_args->kmax,
                    "override solver.kmax, the GMRES iterations per update at most (the paper: 10)")
       ->check(CLI::Range(1, 1000));
+  bench
+      ->add_option("--mode", bench_args->mode,
+                   "override solver.mode: continuation (the paper's) or converged (Newton within "
+                   "solver.time_budget)")
+      ->check(CLI::IsMember({"continuation", "converged"}));
   bench->add_flag("--no-map", bench_args->no_map,
                   "leave out the scenario's map term (to measure what the map costs)");
   bench->add_flag("--no-bias", bench_args->no_bias,
@@ -237,6 +243,9 @@ void addRunCommands(CLI::App& app, int& exit_code) {
       }
       if (a.gmres_tolerance >= 0.0) sc.solver.gmres_tolerance = a.gmres_tolerance;
       if (a.kmax > 0) sc.solver.kmax = a.kmax;
+      if (!a.mode.empty()) {
+        sc.solver.mode = a.mode == "converged" ? SolverMode::kConverged : SolverMode::kContinuation;
+      }
       const RunResult r = runScenario(sc, opt);
       const Percentiles t = percentiles(r.solve_us);
       const Percentiles it =
@@ -247,6 +256,7 @@ void addRunCommands(CLI::App& app, int& exit_code) {
         j["map"] = !opt.drone_costs.empty();
         j["gmres_tolerance"] = sc.solver.gmres_tolerance;
         j["kmax"] = sc.solver.kmax;
+        j["mode"] = toString(sc.solver.mode);
         j["updates"] = r.updates;
         j["solve_us"] = {{"median", t.median}, {"p99", t.p99}, {"max", t.max}};
         j["gmres_iterations"] = {{"median", it.median}, {"max", it.max}};
@@ -278,6 +288,10 @@ void addRunCommands(CLI::App& app, int& exit_code) {
         sc.pair_avoidance.pruning = pruning;
         if (a.gmres_tolerance >= 0.0) sc.solver.gmres_tolerance = a.gmres_tolerance;
         if (a.kmax > 0) sc.solver.kmax = a.kmax;
+        if (!a.mode.empty()) {
+          sc.solver.mode =
+              a.mode == "converged" ? SolverMode::kConverged : SolverMode::kContinuation;
+        }
         if (a.no_bias) sc.pair_avoidance.lateral_bias = 0.0;
         std::fprintf(stderr, "[fleetmpc] bench: %d drones, pruning %s ...\n", m,
                      pruning ? "on" : "off");

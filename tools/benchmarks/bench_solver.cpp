@@ -4,6 +4,8 @@
 // callgrind.
 #include <benchmark/benchmark.h>
 
+#include <chrono>
+
 #include "fleetmpc/fleet/controller.hpp"
 #include "fleetmpc/fleet/plant.hpp"
 #include "fleetmpc/fleet/scenario.hpp"
@@ -12,8 +14,10 @@ namespace {
 
 using namespace fleetmpc;
 
-void closedLoopUpdate(benchmark::State& state, const char* file) {
-  const Scenario sc = loadScenario(std::string(FLEETMPC_CONFIG_DIR) + "/" + file);
+// mode: the scenario's solver.mode replaced (converged: the default budget and tolerance).
+void closedLoopUpdate(benchmark::State& state, const char* file, SolverMode mode) {
+  Scenario sc = loadScenario(std::string(FLEETMPC_CONFIG_DIR) + "/" + file);
+  sc.solver.mode = mode;
   FleetController controller(sc.drones, sc.obstacles, sc.pair_avoidance, sc.solver);
   SimulatedDrone plant(sc.drones[0].model, 0.0, 0.0, sc.drones[0].initial_state);
   std::vector<Vec6> obstacles;
@@ -37,10 +41,23 @@ void closedLoopUpdate(benchmark::State& state, const char* file) {
   }
 }
 
-BENCHMARK_CAPTURE(closedLoopUpdate, paper_square, "paper_square.yaml")
+BENCHMARK_CAPTURE(closedLoopUpdate, paper_square, "paper_square.yaml", SolverMode::kContinuation)
     ->Unit(benchmark::kMicrosecond);
-BENCHMARK_CAPTURE(closedLoopUpdate, paper_avoidance_moving, "paper_avoidance_moving.yaml")
+BENCHMARK_CAPTURE(closedLoopUpdate, paper_avoidance_moving, "paper_avoidance_moving.yaml",
+                  SolverMode::kContinuation)
     ->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(closedLoopUpdate, paper_square_converged, "paper_square.yaml",
+                  SolverMode::kConverged)
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(closedLoopUpdate, paper_avoidance_moving_converged, "paper_avoidance_moving.yaml",
+                  SolverMode::kConverged)
+    ->Unit(benchmark::kMicrosecond);
+
+// What the budget check costs: one clock read per Newton iteration.
+void budgetCheck(benchmark::State& state) {
+  for (auto _ : state) benchmark::DoNotOptimize(std::chrono::steady_clock::now());
+}
+BENCHMARK(budgetCheck);
 
 }  // namespace
 

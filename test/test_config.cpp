@@ -2,8 +2,8 @@
 // writes nothing.
 #include <gtest/gtest.h>
 
-#include <cmath>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -85,6 +85,18 @@ INSTANTIATE_TEST_SUITE_P(
                 "max_correctors: 2",
                 "linearized_products: maybe\n  max_correctors: 2",
                 {"solver.linearized_products", "'maybe'"}},
+        BadCase{"unknown solver mode",
+                "max_correctors: 2",
+                "mode: fast\n  max_correctors: 2",
+                {"solver.mode", "'continuation' or 'converged'", "'fast'"}},
+        BadCase{"negative time budget",
+                "max_correctors: 2",
+                "time_budget: -0.01\n  max_correctors: 2",
+                {"solver.time_budget", "'-0.01'"}},
+        BadCase{"tolerance 0",
+                "max_correctors: 2",
+                "tolerance: 0\n  max_correctors: 2",
+                {"solver.tolerance", "'0'"}},
         BadCase{"infinite target",
                 "{t: 8.4,  state: [-1, -1,",
                 "{t: 8.4,  state: [-1, .inf,",

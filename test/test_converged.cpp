@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <fstream>
+#include <iterator>
 #include <limits>
 
 #include "fleetmpc/fleet/controller.hpp"
@@ -226,6 +228,23 @@ INSTANTIATE_TEST_SUITE_P(PaperAndSwap, ConvergedVsExact,
                            std::string n = info.param.file;
                            return n.substr(0, n.find('.'));
                          });
+
+TEST(ConvergedMode, TheScenarioKeysAreReadAndTheBudgetDefaultsTo20PercentOfThePeriod) {
+  std::ifstream in(kConfig + "/paper_avoidance.yaml");
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string line = "solver: {";
+  ASSERT_NE(text.find(line), std::string::npos);
+  const Scenario plain = parseScenario(text, "paper_avoidance.yaml");
+  EXPECT_EQ(plain.solver.mode, SolverMode::kContinuation);
+  EXPECT_DOUBLE_EQ(plain.solver.timeBudget(), 0.02);
+  EXPECT_DOUBLE_EQ(plain.solver.tolerance, 1e-6);
+  text.replace(text.find(line), line.size(),
+               "solver: {mode: converged, time_budget: 0.005, tolerance: 1e-8, ");
+  const Scenario sc = parseScenario(text, "paper_avoidance.yaml");
+  EXPECT_EQ(sc.solver.mode, SolverMode::kConverged);
+  EXPECT_DOUBLE_EQ(sc.solver.timeBudget(), 0.005);
+  EXPECT_DOUBLE_EQ(sc.solver.tolerance, 1e-8);
+}
 
 TEST(ConvergedMode, ATooSmallBudgetIsInaccurateNeverOk) {
   // Given paper_square in converged mode with a budget no Newton iteration fits into (0.1 us)

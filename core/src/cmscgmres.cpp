@@ -622,9 +622,8 @@ SolveInfo CmscgmresSolver::update(double t, ConstVecRef x0, ConstVecRef x0dot) {
 // backtracking line search on ||Fu||, and where it finds no decrease or only crawls, Levenberg-
 // Marquardt steps (A + mu I) dU = -Fu accepted by an Armijo test on the cost V(U). The Jacobian
 // products are forward differences with a step of 1e-7 (1 + |U|), near-exact, so Newton converges
-// quadratically; GMRES stops at the forcing term min(0.1, ||Fu||) (Eisenstat-Walker: inexact far
-// away, exact enough close by). Before each iteration one clock read: the iteration is started
-// only if the longest one measured so far still fits into the budget.
+// quadratically. Before each iteration one clock read: the iteration is started only if the
+// estimate of one still fits into the budget.
 template <class TimePoint>
 void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoint start,
                                            SolveInfo* info) {
@@ -635,7 +634,13 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
     return std::chrono::duration<double, std::micro>(to - from).count();
   };
   TimePoint now = Clock::now();
-  if (us_since(start, now) + iteration_us_estimate_ > budget_us) return;
+  // The estimate of one iteration: the most roll-outs an iteration of the last iterating update
+  // took (a count: a preempted iteration does not inflate it) times the least time a roll-out
+  // took there (the single-drone roll-out is about 0.4 us, a 50-drone one 100 us).
+  if (us_since(start, now) + iteration_rollouts_ * rollout_us_ > budget_us) {
+    iteration_rollouts_ *= 0.9;  // skipped: retried after a few updates (the cost may have fallen)
+    return;
+  }
   const TimePoint begin = now;
   // The continuation's (multiple-shooting) point is kept if Newton ends worse than it started.
   const double continuation_residual = info->residual;
@@ -647,17 +652,18 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
   rollout(t1, x_predicted_, u_, 0.0, x_, lambda_, fu_);
   double norm = fu_.norm();
   bool on_cost = false;
-  double mu = 0.0, cost = 0.0, longest_us = 0.0;
-  // The previous updates' longest iteration, decaying: one preempted iteration does not stop the
-  // iterations of every later update.
-  const double earlier_us = 0.5 * iteration_us_estimate_;
+  double mu = 0.0, cost = 0.0;
+  double most_rollouts = 0.0, least_rollout_us = std::numeric_limits<double>::infinity();
+  int rollouts = 0;
   int iterations = 0;
   while (std::isfinite(norm) && norm > s_.tolerance) {
     const TimePoint it_start = now;
+    rollouts = 0;
     const double eps = 1e-7 * (1.0 + u_.norm());
     auto jac = [&](ConstVecRef v, VecRef out) {
       u_trial_ = u_ + eps * v;
       rollout(t1, x_predicted_, u_trial_, 0.0, x2_, l2_, fu2_);
+      ++rollouts;
       out = (fu2_ - fu_) / eps;
       if (mu > 0.0) out += mu * v;
     };
@@ -665,7 +671,11 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
     w_corr_.setZero();
     int iters = 0;
     double gres = 0.0;
-    const double forcing = std::min(0.1, norm);
+    // Eisenstat-Walker's forcing term ||Fu|| far away; close by (||Fu|| < 0.01, where Newton is
+    // quadratic) one that lands at a tenth of the tolerance in one step: an iteration saved
+    // costs more than the few GMRES iterations more (paper_square, 1 and 20 drones).
+    const double forcing =
+        norm < 1e-2 ? std::max(0.1 * s_.tolerance / norm, 1e-12) : std::min(0.1, norm);
     const SolveStatus st = gmres(jac, b_, w_corr_, s_.init_kmax, forcing, init_ws_, &iters, &gres);
     info->gmres_iterations += iters;
     bool stop = false;
@@ -675,6 +685,7 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
       for (int ls = 0; ls < 12; ++ls, alpha *= 0.5) {
         u_trial_ = u_ + alpha * w_corr_;
         rollout(t1, x_predicted_, u_trial_, 0.0, x2_, l2_, fu2_);
+        ++rollouts;
         const double trial = fu2_.norm();
         if (std::isfinite(trial) && trial < (1.0 - 1e-4 * alpha) * norm) {
           accepted = true;
@@ -705,6 +716,7 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
         for (int ls = 0; ls < 12; ++ls, alpha *= 0.5) {
           u_trial_ = u_ + alpha * w_corr_;
           rollout(t1, x_predicted_, u_trial_, 0.0, x2_, l2_, fu2_);
+          ++rollouts;
           trial_cost = singleShootingCost(t1, x2_, u_trial_);
           if (std::isfinite(trial_cost) && trial_cost <= cost + 1e-4 * alpha * slope) {
             accepted = true;
@@ -727,10 +739,13 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
     }
     ++iterations;
     now = Clock::now();
-    longest_us = std::max(longest_us, us_since(it_start, now));
-    if (stop || us_since(start, now) + std::max(longest_us, earlier_us) > budget_us) break;
+    rollouts = std::max(rollouts, 1);
+    most_rollouts = std::max<double>(most_rollouts, rollouts);
+    least_rollout_us = std::min(least_rollout_us, us_since(it_start, now) / rollouts);
+    if (stop || us_since(start, now) + most_rollouts * least_rollout_us > budget_us) break;
   }
-  iteration_us_estimate_ = std::max(longest_us, earlier_us);
+  iteration_rollouts_ = most_rollouts;
+  rollout_us_ = least_rollout_us;
   x_.head(nx_) = x_measured_;  // X's head is the measurement, as after every update
   if (!(norm < continuation_residual)) {
     u_ = u_backup_;

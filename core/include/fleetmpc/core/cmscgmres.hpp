@@ -214,10 +214,10 @@ class CmscgmresSolver {
   void hamiltonianGradientAt(int i, double t, const double* x, const double* u, const double* l,
                              double* hx, double* hu, const double* gb);
   GmresWorkspace gmres_ws_, init_ws_;
-  /// Converged mode: the measured and the predicted first state, and the longest Newton
-  /// iteration of the last update that iterated (the budget check's estimate) [us].
+  /// Converged mode: the measured and the predicted first state; the budget check's estimate of
+  /// an iteration, roll-outs (the most of one iteration) times the time of one [us].
   Vec x_measured_, x_predicted_;
-  double iteration_us_estimate_ = 0.0;
+  double iteration_rollouts_ = 0.0, rollout_us_ = 0.0;
 };
 
 }  // namespace fleetmpc

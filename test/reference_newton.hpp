@@ -27,4 +27,15 @@ double referenceNewton(const OptimalControlProblem& p, const ReferenceLayout& l,
 double referenceNewtonDamped(const OptimalControlProblem& p, const ReferenceLayout& l, double t,
                              const Vec& x0, Vec& z, double tol, int max_iterations = 50);
 
+/// The OCP with the input box (OptimalControlProblem::inputBox) as hard constraints, as the
+/// converged mode poses it: the single-shooting cost V(U) of the Euler roll-out from x0 minimised
+/// from U = z's head over the box by dense projected Newton (Bertsekas): inputs at a bound whose
+/// gradient pushes outwards are held; the others take Newton's step on their block of the
+/// Hessian (central differences of the adjoint gradient dtau H_u, LU), projected back into the
+/// box and damped on the free gradient's norm; where that fails, the step of the Hessian with its
+/// eigenvalues lifted to 1e-8, with an Armijo line search on V. Stops at ||H_u|| over the free
+/// inputs <= tol; z gets U and the roll-out's X and Lambda. Returns that norm.
+double referenceBoxMinimize(const OptimalControlProblem& p, const ReferenceLayout& l, double t,
+                            const Vec& x0, Vec& z, double tol, int max_iterations = 100);
+
 }  // namespace fleetmpc::testing

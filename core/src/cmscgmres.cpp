@@ -149,6 +149,18 @@ CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
     }
   }
   w_corr_ = Vec::Zero(nus);
+  masked_ = Vec::Zero(nus);
+  free_ = Vec::Zero(nus);
+  box_lo_ = Vec::Zero(nus);
+  box_hi_ = Vec::Zero(nus);
+  {
+    Vec lo(nu_), hi(nu_);
+    problem_->inputBox(lo, hi);
+    for (int i = 0; i < n_; ++i) {
+      box_lo_.segment(i * nu_, nu_) = lo;
+      box_hi_.segment(i * nu_, nu_) = hi;
+    }
+  }
   u_backup_ = Vec::Zero(nus);
   x_backup_ = Vec::Zero(nxs);
   l_backup_ = Vec::Zero(nxs);
@@ -605,22 +617,30 @@ SolveInfo CmscgmresSolver::update(double t, ConstVecRef x0, ConstVecRef x0dot) {
     ++info.correctors;
     info.residual = corrected;
   }
-  if (s_.mode == SolverMode::kConverged && info.residual > s_.tolerance &&
-      std::isfinite(info.residual)) {
+  // Converged mode: also where the continuation's plan left the box (it may by update_margin).
+  if (s_.mode == SolverMode::kConverged && std::isfinite(info.residual) &&
+      (info.residual > s_.tolerance || !inBox(u_))) {
     convergeWithinBudget(t, x0dot, start, &info);
   }
   info.residual_u = fu_.norm();
   if (!std::isfinite(info.residual)) return finish(SolveStatus::kNonFinite);
   if (info.residual > s_.divergence_residual) return finish(SolveStatus::kDiverged);
-  const bool inaccurate = s_.mode == SolverMode::kConverged && info.residual > s_.tolerance;
+  // Converged mode: a plan above the tolerance, or outside the box (no iteration fitted after a
+  // continuation step that left it), is not the OCP's solution.
+  const bool inaccurate =
+      s_.mode == SolverMode::kConverged && (info.residual > s_.tolerance || !inBox(u_));
   return finish(inaccurate ? SolveStatus::kInaccurate : SolveStatus::kOk);
 }
 
 // Converged mode (docs/design.md): the OCP at the point the update is made for, (t + dt,
-// x0 + dt x0dot), by Newton on the single-shooting residual Fu(U) = 0 (X and Lambda the exact
-// roll-outs, so Fx = Flambda = 0 and ||F|| = ||Fu||), globalised as the initialisation: a
-// backtracking line search on ||Fu||, and where it finds no decrease or only crawls, Levenberg-
-// Marquardt steps (A + mu I) dU = -Fu accepted by an Armijo test on the cost V(U). The Jacobian
+// x0 + dt x0dot), with the inputs' box as hard constraints besides the dummy-input cost (whose
+// C2 continuation past the floor would let a saturated optimum lie outside the box). Newton on the
+// single-shooting residual Fu(U) = 0 (X and Lambda the exact roll-outs, so Fx = Flambda = 0)
+// projected on the box (Bertsekas' projected Newton): an input at a bound with Fu pushing it
+// outwards is held there (the bound's multiplier is -Fu), ||F|| is the norm of Fu over the others,
+// and the step solves the Newton system on those, trials projected back into the box. Globalised
+// as the initialisation: backtracking on ||F||, and where that finds no decrease or only crawls,
+// Levenberg-Marquardt steps (A + mu I) accepted by an Armijo test on the cost V(U). The Jacobian
 // products are forward differences with a step of 1e-7 (1 + |U|), near-exact, so Newton converges
 // quadratically. Before each iteration one clock read: the iteration is started only if the
 // estimate of one still fits into the budget.
@@ -642,63 +662,71 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
     return;
   }
   const TimePoint begin = now;
-  // The continuation's (multiple-shooting) point is kept if Newton ends worse than it started.
+  // The continuation's (multiple-shooting) point is kept if Newton ends worse than it started
+  // and that point is inside the box.
   const double continuation_residual = info->residual;
+  const bool continuation_in_box = inBox(u_);
   u_backup_ = u_;
   x_backup_ = x_;
   l_backup_ = lambda_;
   x_measured_ = x_.head(nx_);
   x_predicted_ = x_measured_ + s_.sampling_period * x0dot;
+  u_ = u_.cwiseMax(box_lo_).cwiseMin(box_hi_);
   rollout(t1, x_predicted_, u_, 0.0, x_, lambda_, fu_);
-  double norm = fu_.norm();
+  double norm = boxResidual(u_, fu_);
   bool on_cost = false;
   double mu = 0.0, cost = 0.0;
   double most_rollouts = 0.0, least_rollout_us = std::numeric_limits<double>::infinity();
-  int rollouts = 0;
-  int iterations = 0;
+  int iterations = 0, rollouts = 0;
+  // Armijo on V along the projected path: V(P(U + alpha dU)) <= V + 1e-4 dtau Fu'(P(..) - U).
+  const auto cost_decrease = [&](double trial_cost) {
+    return trial_cost <= cost + 1e-4 * dtau_ * fu_.dot(u_trial_ - u_);
+  };
   while (std::isfinite(norm) && norm > s_.tolerance) {
     const TimePoint it_start = now;
     rollouts = 0;
+    // The inputs held at their bounds, and the right-hand side -Fu on the others.
+    for (Eigen::Index i = 0; i < u_.size(); ++i) {
+      const bool held =
+          (u_[i] <= box_lo_[i] && fu_[i] > 0.0) || (u_[i] >= box_hi_[i] && fu_[i] < 0.0);
+      free_[i] = held ? 0.0 : 1.0;
+      b_[i] = held ? 0.0 : -fu_[i];
+    }
     const double eps = 1e-7 * (1.0 + u_.norm());
+    // (P A P + mu P + (I - P)) v, P the free inputs' mask: the held ones decouple (identity).
     auto jac = [&](ConstVecRef v, VecRef out) {
-      u_trial_ = u_ + eps * v;
+      masked_ = free_.cwiseProduct(v);
+      u_trial_ = u_ + eps * masked_;
       rollout(t1, x_predicted_, u_trial_, 0.0, x2_, l2_, fu2_);
       ++rollouts;
-      out = (fu2_ - fu_) / eps;
-      if (mu > 0.0) out += mu * v;
+      out = free_.cwiseProduct((fu2_ - fu_) / eps + mu * masked_) + (v - masked_);
     };
-    b_ = -fu_;
     w_corr_.setZero();
     int iters = 0;
     double gres = 0.0;
-    // Eisenstat-Walker's forcing term ||Fu|| far away; close by (||Fu|| < 0.01, where Newton is
+    // Eisenstat-Walker's forcing term ||F|| far away; close by (||F|| < 0.01, where Newton is
     // quadratic) one that lands at a tenth of the tolerance in one step: an iteration saved
     // costs more than the few GMRES iterations more (paper_square, 1 and 20 drones).
     const double forcing =
         norm < 1e-2 ? std::max(0.1 * s_.tolerance / norm, 1e-12) : std::min(0.1, norm);
     const SolveStatus st = gmres(jac, b_, w_corr_, s_.init_kmax, forcing, init_ws_, &iters, &gres);
     info->gmres_iterations += iters;
-    bool stop = false;
+    bool stop = false, accepted = false;
+    double alpha = 1.0, trial_cost = 0.0, trial_norm = 0.0;
     if (!on_cost && st == SolveStatus::kOk) {
-      double alpha = 1.0;
-      bool accepted = false;
       for (int ls = 0; ls < 12; ++ls, alpha *= 0.5) {
-        u_trial_ = u_ + alpha * w_corr_;
+        u_trial_ = (u_ + alpha * w_corr_).cwiseMax(box_lo_).cwiseMin(box_hi_);
         rollout(t1, x_predicted_, u_trial_, 0.0, x2_, l2_, fu2_);
         ++rollouts;
-        const double trial = fu2_.norm();
-        if (std::isfinite(trial) && trial < (1.0 - 1e-4 * alpha) * norm) {
+        trial_norm = boxResidual(u_trial_, fu2_);
+        if (std::isfinite(trial_norm) && trial_norm < (1.0 - 1e-4 * alpha) * norm) {
           accepted = true;
           break;
         }
       }
-      if (accepted && alpha >= 1.0 / 32.0) {
-        u_ = u_trial_;
-        x_.swap(x2_);  // the accepted trial's roll-out is the new point (O(1), no copy)
-        lambda_.swap(l2_);
-        fu_.swap(fu2_);
-        norm = fu_.norm();
-      } else {
+      if (!accepted || alpha < 1.0 / 32.0) {
+        // No decrease of ||F|| along Newton's step, or only a crawl: minimise V instead.
+        accepted = false;
         on_cost = true;
         mu = 1.0;
         cost = singleShootingCost(t1, x_, u_);
@@ -709,16 +737,13 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
         mu = 1.0;
         cost = singleShootingCost(t1, x_, u_);
       }
-      const double slope = dtau_ * fu_.dot(w_corr_);  // dV/dalpha at 0
-      bool accepted = false;
-      double alpha = 1.0, trial_cost = 0.0;
-      if (st == SolveStatus::kOk && slope < 0.0 && w_corr_.allFinite()) {
+      if (st == SolveStatus::kOk && w_corr_.allFinite() && fu_.dot(w_corr_) < 0.0) {
         for (int ls = 0; ls < 12; ++ls, alpha *= 0.5) {
-          u_trial_ = u_ + alpha * w_corr_;
+          u_trial_ = (u_ + alpha * w_corr_).cwiseMax(box_lo_).cwiseMin(box_hi_);
           rollout(t1, x_predicted_, u_trial_, 0.0, x2_, l2_, fu2_);
           ++rollouts;
           trial_cost = singleShootingCost(t1, x2_, u_trial_);
-          if (std::isfinite(trial_cost) && trial_cost <= cost + 1e-4 * alpha * slope) {
+          if (std::isfinite(trial_cost) && cost_decrease(trial_cost)) {
             accepted = true;
             break;
           }
@@ -726,16 +751,19 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
       }
       if (accepted) {
         if (alpha == 1.0) mu = mu < 1e-8 ? 0.0 : 0.25 * mu;
-        u_ = u_trial_;
-        x_.swap(x2_);
-        lambda_.swap(l2_);
-        fu_.swap(fu2_);
-        norm = fu_.norm();
         cost = trial_cost;
+        trial_norm = boxResidual(u_trial_, fu2_);
       } else {
         mu *= 4.0;
         stop = mu > 1e12;
       }
+    }
+    if (accepted) {
+      u_ = u_trial_;
+      x_.swap(x2_);  // the accepted trial's roll-out is the new point (O(1), no copy)
+      lambda_.swap(l2_);
+      fu_.swap(fu2_);
+      norm = trial_norm;
     }
     ++iterations;
     now = Clock::now();
@@ -745,9 +773,9 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
     if (stop || us_since(start, now) + most_rollouts * least_rollout_us > budget_us) break;
   }
   iteration_rollouts_ = most_rollouts;
-  rollout_us_ = least_rollout_us;
+  rollout_us_ = std::isfinite(least_rollout_us) ? least_rollout_us : rollout_us_;
   x_.head(nx_) = x_measured_;  // X's head is the measurement, as after every update
-  if (!(norm < continuation_residual)) {
+  if (!std::isfinite(norm) || (continuation_in_box && !(norm < continuation_residual))) {
     u_ = u_backup_;
     x_ = x_backup_;
     lambda_ = l_backup_;
@@ -759,6 +787,24 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
   }
   info->iterations = iterations;
   info->iteration_time_us = us_since(begin, Clock::now());
+}
+
+bool CmscgmresSolver::inBox(const Vec& u) const {
+  for (Eigen::Index i = 0; i < u.size(); ++i) {
+    if (u[i] < box_lo_[i] || u[i] > box_hi_[i]) return false;
+  }
+  return true;
+}
+
+// ||Fu|| over the inputs not held at a bound (an input at a bound with Fu pushing it outwards has
+// the bound's multiplier -Fu and no residual): the box-constrained problem's KKT residual.
+double CmscgmresSolver::boxResidual(const Vec& u, const Vec& fu) const {
+  double sum = 0.0;
+  for (Eigen::Index i = 0; i < u.size(); ++i) {
+    const bool held = (u[i] <= box_lo_[i] && fu[i] > 0.0) || (u[i] >= box_hi_[i] && fu[i] < 0.0);
+    if (!held) sum += fu[i] * fu[i];
+  }
+  return std::sqrt(sum);
 }
 
 double CmscgmresSolver::residualNorm(double t, ConstVecRef x0) {

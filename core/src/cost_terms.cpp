@@ -328,6 +328,13 @@ void InputBoundCost::projectInputs(VecRef u) const {
   }
 }
 
+void InputBoundCost::narrowInputBox(VecRef lo, VecRef hi) const {
+  for (int i = 0; i < static_cast<int>(bounds_.size()); ++i) {
+    lo[u_offset_ + i] = std::max(lo[u_offset_ + i], bounds_[i].center - bounds_[i].rho);
+    hi[u_offset_ + i] = std::min(hi[u_offset_ + i], bounds_[i].center + bounds_[i].rho);
+  }
+}
+
 double InputBoundCost::multiplier(int i, double u) const {
   const double e = u - bounds_[i].center;
   if (e == 0.0) return s_.r_slack / (2.0 * bounds_[i].rho);

@@ -3,6 +3,7 @@
 #include "fleetmpc/core/batch_math.hpp"
 
 #include <algorithm>
+#include <limits>
 #include <stdexcept>
 #include <string>
 
@@ -170,6 +171,14 @@ void OptimalControlProblem::terminalGradient(double t, ConstVecRef x, VecRef phi
 
 void OptimalControlProblem::projectInputs(VecRef u) const {
   for (const CostTermPtr& c : costs_) c->projectInputs(u);
+}
+
+void OptimalControlProblem::inputBox(VecRef lo, VecRef hi) const {
+  requireStackedSize("lo", lo.size(), nu_);
+  requireStackedSize("hi", hi.size(), nu_);
+  lo.setConstant(-std::numeric_limits<double>::infinity());
+  hi.setConstant(std::numeric_limits<double>::infinity());
+  for (const CostTermPtr& c : costs_) c->narrowInputBox(lo, hi);
 }
 
 double OptimalControlProblem::stageCost(double t, ConstVecRef x, ConstVecRef u) const {

@@ -217,6 +217,11 @@ class CmscgmresSolver {
   /// Converged mode: the measured and the predicted first state; the budget check's estimate of
   /// an iteration, roll-outs (the most of one iteration) times the time of one [us].
   Vec x_measured_, x_predicted_;
+  /// The hard input box per stage (OptimalControlProblem::inputBox, stacked like U), the mask of
+  /// the inputs not held at a bound and its product with a GMRES vector.
+  Vec box_lo_, box_hi_, free_, masked_;
+  bool inBox(const Vec& u) const;
+  double boxResidual(const Vec& u, const Vec& fu) const;
   double iteration_rollouts_ = 0.0, rollout_us_ = 0.0;
 };
 

@@ -60,6 +60,9 @@ class CostTerm {
   /// Projects one stage's inputs back into the region where the term is well-conditioned (a
   /// safeguard applied by the solver after each update). Default: nothing.
   virtual void projectInputs(VecRef /*u*/) const {}
+  /// Narrows one stage's input box [lo, hi] (stacked, nu entries each) to the hard bounds the term
+  /// stands for (the converged mode keeps its plans inside them). Default: none.
+  virtual void narrowInputBox(VecRef /*lo*/, VecRef /*hi*/) const {}
 };
 
 using CostTermPtr = std::shared_ptr<CostTerm>;
@@ -122,6 +125,7 @@ class InputBoundCost final : public CostTerm {
   void addGradientKernel(double t, const double* x, const double* u, double* gx,
                          double* gu) const override;
   void projectInputs(VecRef u) const override;
+  void narrowInputBox(VecRef lo, VecRef hi) const override;
   /// The eliminated dummy input v(u_i) and multiplier mu(u_i) for input i (for reports and tests).
   double dummy(int i, double u) const;
   double multiplier(int i, double u) const;

@@ -70,6 +70,8 @@ class OptimalControlProblem {
   void terminalGradient(double t, ConstVecRef x, VecRef phix) const;
   /// Applies every term's projectInputs() to one stage's inputs.
   void projectInputs(VecRef u) const;
+  /// One stage's hard input box: +-inf, narrowed by every term's narrowInputBox().
+  void inputBox(VecRef lo, VecRef hi) const;
   double stageCost(double t, ConstVecRef x, ConstVecRef u) const;
   double terminalCost(double t, ConstVecRef x) const;
   /// Dense stacked Jacobians (tests and the reference solve only; allocates nothing if sized).

@@ -61,27 +61,6 @@ double referenceNewton(const OptimalControlProblem& p, const ReferenceLayout& l,
   return F.norm();
 }
 
-double referenceNewtonDamped(const OptimalControlProblem& p, const ReferenceLayout& l, double t,
-                             const Vec& x0, Vec& z, double tol, int max_iterations) {
-  Vec F = referenceResidual(p, l, t, x0, z);
-  for (int it = 0; it < max_iterations && F.norm() > tol; ++it) {
-    const Vec dz = -referenceJacobian(p, l, t, x0, z).partialPivLu().solve(F);
-    bool accepted = false;
-    for (double alpha = 1.0; alpha > 1e-6; alpha *= 0.5) {
-      const Vec zt = z + alpha * dz;
-      const Vec Ft = referenceResidual(p, l, t, x0, zt);
-      if (Ft.allFinite() && Ft.norm() < (1.0 - 1e-4 * alpha) * F.norm()) {
-        z = zt;
-        F = Ft;
-        accepted = true;
-        break;
-      }
-    }
-    if (!accepted) break;
-  }
-  return F.norm();
-}
-
 namespace {
 
 // V(U) of the Euler roll-out from x0; with hu_all also H_u per stage (V's gradient over dtau),

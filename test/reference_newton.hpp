@@ -22,11 +22,6 @@ Mat referenceJacobian(const OptimalControlProblem& p, const ReferenceLayout& l, 
 /// Newton from z until ||F|| <= tol; returns the final ||F||.
 double referenceNewton(const OptimalControlProblem& p, const ReferenceLayout& l, double t,
                        const Vec& x0, Vec& z, double tol, int max_iterations = 50);
-/// referenceNewton with a backtracking line search on ||F|| (for the closed-loop reference, whose
-/// warm start is far after a target step). Returns the final ||F||.
-double referenceNewtonDamped(const OptimalControlProblem& p, const ReferenceLayout& l, double t,
-                             const Vec& x0, Vec& z, double tol, int max_iterations = 50);
-
 /// The OCP with the input box (OptimalControlProblem::inputBox) as hard constraints, as the
 /// converged mode poses it: the single-shooting cost V(U) of the Euler roll-out from x0 minimised
 /// from U = z's head over the box by dense projected Newton (Bertsekas): inputs at a bound whose

@@ -291,5 +291,29 @@ TEST(ConvergedMode, RunReportsTheModeIterationsAndStatus) {
   EXPECT_TRUE(r.drones[0].arrived);
 }
 
+TEST(ConvergedMode, ADivergedUpdateHoversInRunAsInServe) {
+  // Given paper_square in converged mode whose divergence threshold every step update exceeds
+  Scenario sc = loadScenario(kConfig + "/paper_square.yaml");
+  sc.solver.mode = SolverMode::kConverged;
+  sc.solver.divergence_residual = 1e-6;
+  sc.solver.time_budget = 1e-7;  // no Newton iteration brings it under
+  sc.duration = 10.0;
+  // When it runs
+  const RunResult r = runScenario(sc);
+  // Then the diverged updates are counted and flown as the hover fallback (zero commands, the
+  // plant's own hover): the drone never leaves its start for the 2 m target.
+  ASSERT_TRUE(r.status_counts.count("diverged"));
+  EXPECT_GT(r.status_counts.at("diverged"), 0);
+  double moved = 0.0;
+  const Vec3 start = sc.drones[0].initial_state.head<3>();
+  for (const TrajectoryRow& row : r.rows) {
+    moved = std::max(moved, (row.state.head<3>() - start).norm());
+    if (row.t > 8.4) {
+      EXPECT_EQ(row.u.norm(), 0.0) << "t = " << row.t;
+    }
+  }
+  EXPECT_LT(moved, 0.1);
+}
+
 }  // namespace
 }  // namespace fleetmpc

@@ -1,9 +1,15 @@
 // fleetmpc: command-line front end. This file: run (closed loop on the embedded simulator) and
 // bench (the solver update alone, timed).
+#include <spawn.h>
+#include <sys/wait.h>
 #include <CLI/CLI.hpp>
+
 #include <algorithm>
+#include <cerrno>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <iostream>
 #include <memory>
@@ -17,6 +23,9 @@
 #include "fleetmpc/fleet/scenario.hpp"
 #include "fleetmpc/version.hpp"
 #include "map_scenario.hpp"
+#include "run_output_dir.hpp"
+
+extern char** environ;
 
 #ifndef FLEETMPC_CONFIG_DIR
 #define FLEETMPC_CONFIG_DIR "config"
@@ -55,6 +64,100 @@ std::string plotScript() {
   return share.empty() ? std::string(FLEETMPC_PLOT_SCRIPT) : (share / "plot_run.py").string();
 }
 
+/// The per-drone table, one line per drone for any fleet size: arrival, the final target's error,
+/// the phases settled within 5 cm and the worst overshoot, the closest approach to another drone
+/// (fleets), to an obstacle and to the map (when the run has them), the largest command and how far
+/// the solver's first input left its bounds. Columns a run does not have are left out.
+void printDroneTable(const RunResult& r) {
+  const bool fleet = r.drones.size() > 1;
+  bool obstacles = false;
+  std::vector<std::string> probe_keys;
+  for (const DroneSummary& d : r.drones) {
+    obstacles = obstacles || d.min_obstacle_distance_m.has_value();
+    for (const DroneSummary::ProbeResult& p : d.probes) {
+      if (std::find(probe_keys.begin(), probe_keys.end(), p.key) == probe_keys.end())
+        probe_keys.push_back(p.key);
+    }
+  }
+  const bool map_dist =
+      std::find(probe_keys.begin(), probe_keys.end(), "min_map_distance_m") != probe_keys.end();
+  const bool inside =
+      std::find(probe_keys.begin(), probe_keys.end(), "inside_occupied") != probe_keys.end();
+  std::printf("\n  %5s %7s %7s %9s %7s %9s", "drone", "arrived", "at [s]", "final err", "settled",
+              "overshoot");
+  if (fleet) std::printf(" %-16s", "min sep (to)");
+  if (obstacles) std::printf(" %9s", "min obst");
+  if (map_dist) std::printf(" %9s", "min map");
+  if (inside) std::printf(" %7s", "inside");
+  std::printf(" %6s %10s\n", "max|u|", "bound viol");
+  for (const DroneSummary& d : r.drones) {
+    int settled = 0;
+    double overshoot = 0.0;
+    for (const PhaseSummary& p : d.phases) {
+      settled += p.settle_s.has_value();
+      overshoot = std::max(overshoot, p.overshoot_m);
+    }
+    char at[16] = "-", settle[16], sep[32] = "";
+    if (d.arrival_s) std::snprintf(at, sizeof at, "%.2f", *d.arrival_s);
+    std::snprintf(settle, sizeof settle, "%d/%zu", settled, d.phases.size());
+    std::printf("  %5d %7s %7s %7.3f m %7s %7.3f m", d.id, d.arrived ? "yes" : "NO", at,
+                d.phases.empty() ? 0.0 : d.phases.back().final_err_m, settle, overshoot);
+    if (fleet) {
+      if (d.min_separation_m) {
+        std::snprintf(sep, sizeof sep, "%6.3f m (%d)", *d.min_separation_m, d.nearest_drone);
+      }
+      std::printf(" %-16s", sep);
+    }
+    if (obstacles) {
+      if (d.min_obstacle_distance_m) {
+        std::printf(" %7.3f m", *d.min_obstacle_distance_m);
+      } else {
+        std::printf(" %9s", "-");
+      }
+    }
+    // The map's probes (map_scenario.cpp): a distance [m], and a count of 1 ms instants.
+    const std::pair<const char*, bool> probe_columns[] = {{"min_map_distance_m", map_dist},
+                                                          {"inside_occupied", inside}};
+    for (const auto& [key, shown] : probe_columns) {
+      if (!shown) continue;
+      const std::string k = key;
+      const auto it = std::find_if(d.probes.begin(), d.probes.end(),
+                                   [&](const DroneSummary::ProbeResult& p) { return p.key == k; });
+      const bool count = k == "inside_occupied";
+      if (it == d.probes.end()) {
+        std::printf(count ? " %7s" : " %9s", "-");
+      } else if (it->count) {
+        std::printf(" %7lld", static_cast<long long>(std::llround(it->value)));
+      } else {
+        std::printf(" %7.3f m", it->value);
+      }
+    }
+    std::printf(" %6.3f %10.2e\n", d.max_abs_u, d.max_bound_violation);
+  }
+}
+
+/// Each target phase of each drone (time, target, settling into 5 cm, overshoot, final error).
+void printPhases(const DroneSummary& d) {
+  std::printf("  drone %d phases:\n    %7s  %-28s %9s %10s %10s\n", d.id, "t [s]",
+              "target (x, y, z, psi)", "settle [s]", "overshoot", "final err");
+  for (const PhaseSummary& p : d.phases) {
+    char target[64], settle[16];
+    std::snprintf(target, sizeof target, "(%.2f, %.2f, %.2f, %.2f)", p.target[0], p.target[1],
+                  p.target[2], p.target[3]);
+    if (p.settle_s) {
+      std::snprintf(settle, sizeof settle, "%.2f", *p.settle_s);
+    } else {
+      std::snprintf(settle, sizeof settle, "never");
+    }
+    std::printf("    %7.2f  %-28s %9s %8.3f m %8.3f m\n", p.t, target, settle, p.overshoot_m,
+                p.final_err_m);
+  }
+}
+
+/// Fleets up to this size also get each drone's phase table; larger ones the per-drone line only
+/// (summary.json has every phase of every drone).
+constexpr std::size_t kMaxDronesWithPhaseTables = 4;
+
 void printTable(const RunResult& r) {
   const Percentiles t = percentiles(r.solve_us), res = percentiles(r.residual);
   std::printf("\nscenario %s: %d updates at dt = %.3g s\n", r.scenario.c_str(), r.updates, r.dt);
@@ -78,45 +181,79 @@ void printTable(const RunResult& r) {
         "%.2f m), drones %d and %d at t = %.2f s\n",
         r.drones.size(), arrived, last, r.closest_pair->distance_m, *r.keep_out_m,
         r.closest_pair->drone_a, r.closest_pair->drone_b, r.closest_pair->t);
-    // Per-drone phase tables would bury the fleet summary; summary.json has them all.
-    if (r.drones.size() > 4) return;
   }
-  for (const DroneSummary& d : r.drones) {
-    std::printf("  drone %d: max |u| %.3f, bound violation %.2e", d.id, d.max_abs_u,
-                d.max_bound_violation);
-    if (d.min_obstacle_distance_m)
-      std::printf(", min obstacle distance %.3f m", *d.min_obstacle_distance_m);
-    std::printf("\n    %7s  %-28s %9s %10s %10s\n", "t [s]", "target (x, y, z, psi)", "settle [s]",
-                "overshoot", "final err");
-    for (const PhaseSummary& p : d.phases) {
-      char target[64], settle[16];
-      std::snprintf(target, sizeof target, "(%.2f, %.2f, %.2f, %.2f)", p.target[0], p.target[1],
-                    p.target[2], p.target[3]);
-      if (p.settle_s) {
-        std::snprintf(settle, sizeof settle, "%.2f", *p.settle_s);
-      } else {
-        std::snprintf(settle, sizeof settle, "never");
-      }
-      std::printf("    %7.2f  %-28s %9s %8.3f m %8.3f m\n", p.t, target, settle, p.overshoot_m,
-                  p.final_err_m);
-    }
+  printDroneTable(r);
+  if (r.drones.size() <= kMaxDronesWithPhaseTables) {
+    for (const DroneSummary& d : r.drones) printPhases(d);
+  } else {
+    std::printf("  (each drone's target phases: summary.json, drones[].phases)\n");
   }
 }
 
-int runPlots(const std::string& dir) {
+/// Runs argv (argv[0] looked up on PATH when it has no '/') without a shell and waits for it.
+/// Returns its exit status; -1 when it could not be started (*spawn_errno set), 128 + the signal
+/// when a signal ended it.
+int runProgram(const std::vector<std::string>& args, int* spawn_errno) {
+  std::vector<char*> argv;
+  for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  pid_t pid = 0;
+  const int rc = posix_spawnp(&pid, argv[0], nullptr, nullptr, argv.data(), environ);
+  if (rc != 0) {
+    *spawn_errno = rc;
+    return -1;
+  }
+  int status = 0;
+  while (waitpid(pid, &status, 0) < 0) {
+    if (errno != EINTR) {
+      *spawn_errno = errno;
+      return -1;
+    }
+  }
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+/// tools/plot_run.py's exit status when its interpreter has no matplotlib.
+constexpr int kPlotNoMatplotlib = 3;
+
+/// Draws the plots of `dir` with tools/plot_run.py. Every failure is a warning on stderr naming
+/// what is missing (the script, python3, matplotlib) or the script's exit status; returns false.
+bool runPlots(const std::string& dir) {
   const std::string script = plotScript();
   if (script.empty() || !std::filesystem::exists(script)) {
-    std::fprintf(stderr, "fleetmpc: plot script not found (%s); plots skipped\n", script.c_str());
-    return 1;
+    std::fprintf(stderr, "fleetmpc: warning: plots skipped: the plot script %s is missing\n",
+                 script.empty() ? "tools/plot_run.py" : script.c_str());
+    return false;
   }
-  // matplotlib comes from Debian's python3-matplotlib: use the system interpreter.
-  const std::string python =
-      std::filesystem::exists("/usr/bin/python3") ? "/usr/bin/python3" : "python3";
-  const std::string cmd = python + " '" + script + "' '" + dir + "'";
-  const int rc = std::system(cmd.c_str());
-  if (rc != 0) std::fprintf(stderr, "fleetmpc: plotting failed (%s); plots skipped\n", cmd.c_str());
-  return rc;
+  // matplotlib comes from Debian's python3-matplotlib: the system interpreter first (a PATH one,
+  // e.g. a virtualenv's, may lack it); FLEETMPC_PYTHON names another.
+  const char* env = std::getenv("FLEETMPC_PYTHON");
+  const std::string python = env && *env                                   ? env
+                             : std::filesystem::exists("/usr/bin/python3") ? "/usr/bin/python3"
+                                                                           : "python3";
+  int err = 0;
+  std::fflush(stdout);  // the table before the script's own lines
+  const int rc = runProgram({python, script, dir}, &err);
+  if (rc == 0) return true;
+  if (rc < 0) {
+    std::fprintf(stderr,
+                 "fleetmpc: warning: plots skipped: cannot run the Python interpreter '%s' (%s); "
+                 "install python3 and python3-matplotlib, or set FLEETMPC_PYTHON\n",
+                 python.c_str(), std::strerror(err));
+  } else if (rc == kPlotNoMatplotlib) {
+    std::fprintf(stderr,
+                 "fleetmpc: warning: plots skipped: matplotlib is missing for '%s' (Debian: "
+                 "apt-get install python3-matplotlib)\n",
+                 python.c_str());
+  } else {
+    std::fprintf(stderr, "fleetmpc: warning: plots skipped: %s %s failed with exit status %d\n",
+                 python.c_str(), script.c_str(), rc);
+  }
+  return false;
 }
+
+/// `run`'s exit status when the run itself went through but a drone did not arrive.
+constexpr int kExitNotArrived = 3;
 
 }  // namespace
 
@@ -125,15 +262,19 @@ namespace fleetmpc {
 void addRunCommands(CLI::App& app, int& exit_code) {
   struct RunArgs {
     std::string scenario, out;
-    bool no_plots = false, quiet = false;
+    bool no_plots = false, quiet = false, force = false;
     int kmax = 0;  ///< 0: the scenario's
   };
   auto run_args = std::make_shared<RunArgs>();
   CLI::App* run =
       app.add_subcommand("run", "run a scenario in closed loop on the embedded simulator");
   run->add_option("scenario", run_args->scenario, "scenario YAML file")->required();
-  run->add_option("--out", run_args->out, "output directory (trajectory.csv, summary.json, plots)")
+  run->add_option("--out", run_args->out,
+                  "output folder (trajectory.csv, summary.json, plots): new or empty, or --force")
       ->required();
+  run->add_flag(
+      "--force", run_args->force,
+      "use a non-empty --out folder: replace the files a run writes there, keep the rest");
   run->add_flag("--no-plots", run_args->no_plots, "do not write PNG plots");
   run->add_flag("--quiet", run_args->quiet, "no progress output");
   run->add_option("--kmax", run_args->kmax,
@@ -163,6 +304,8 @@ void addRunCommands(CLI::App& app, int& exit_code) {
       };
       opt.progress_every = 1.0;
     }
+    // After the scenario loaded, before anything is simulated: a refused folder costs no run.
+    prepareOutputDir(a.out, a.force, "run");
     for (const std::string& w : sc.warnings)
       std::fprintf(stderr, "fleetmpc: warning: %s\n", w.c_str());
     const RunResult r = runScenario(sc, opt);
@@ -170,9 +313,24 @@ void addRunCommands(CLI::App& app, int& exit_code) {
     if (map) writeMapSlice(*map, r, a.out);
     printTable(r);
     std::printf("\nwrote %s/trajectory.csv and %s/summary.json\n", a.out.c_str(), a.out.c_str());
-    if (!a.no_plots && runPlots(a.out) == 0)
-      std::printf("wrote plots to %s/*.png\n", a.out.c_str());
+    if (!a.no_plots && runPlots(a.out)) std::printf("wrote plots to %s/*.png\n", a.out.c_str());
+    // A run whose drones do not reach their final targets failed its purpose, whatever the
+    // solver's status: exit non-zero (the outputs are written for the post-mortem).
+    std::string missing;
+    int not_arrived = 0;
+    for (const DroneSummary& d : r.drones) {
+      if (d.arrived) continue;
+      missing += (not_arrived++ ? ", " : "") + std::to_string(d.id);
+    }
     exit_code = 0;
+    if (not_arrived > 0) {
+      std::fprintf(
+          stderr,
+          "fleetmpc: %d of %zu drones did not arrive (within %.2f m of the final target at "
+          "the end): %s; exit status %d\n",
+          not_arrived, r.drones.size(), kArrivalRadius, missing.c_str(), kExitNotArrived);
+      exit_code = kExitNotArrived;
+    }
   });
 
   struct BenchArgs {
@@ -331,7 +489,9 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    // CLI11's own codes (105 for a bad value, 106 for a missing one, ...) would tell scripts
+    // nothing: every usage error exits 2, --help and --version 0.
+    return app.exit(e) == 0 ? 0 : 2;
   } catch (const ConfigError& e) {
     std::fprintf(stderr, "fleetmpc: configuration error: %s\n", e.what());
     return 2;

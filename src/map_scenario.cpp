@@ -117,6 +117,13 @@ std::optional<ScenarioMap> loadScenarioMap(const std::string& scenario_path) {
   std::shared_ptr<OccupancyMap> map;
   if (m["file"]) {
     out.source = resolve("file");
+    // Named with the key that points there: a map that is not shipped is the usual reason.
+    std::error_code ec;
+    if (!std::filesystem::exists(out.source, ec)) {
+      fail(f, "file",
+           "the map '" + out.source +
+               "' does not exist (the path is relative to the scenario file)");
+    }
     map = std::make_shared<OccupancyMap>(OccupancyMap::load(out.source));
   } else {
     out.source = resolve("spec");

@@ -90,6 +90,12 @@ if(FLEETMPC_BUILD_CLI)
   fleetmpc_test(fleetmpc_mapping_tests SOURCES test_mapping.cpp LIBS fleetmpc_mapping CLI)
   fleetmpc_test(fleetmpc_map_scenario_tests
     SOURCES test_map_scenarios.cpp LIBS fleetmpc_map_scenarios CLI TIMEOUT 600)
+  # The command line as a user meets it: exit codes, --out and --force, plots, the per-drone
+  # table, the spacing warning; every shipped configuration with its map.
+  fleetmpc_test(fleetmpc_cli_tests
+    SOURCES test_cli.cpp LIBS fleetmpc_map_scenarios nlohmann_json::nlohmann_json CLI TIMEOUT 300)
+  target_include_directories(fleetmpc_cli_tests PRIVATE ${PROJECT_SOURCE_DIR}/src)
+  target_compile_definitions(fleetmpc_cli_tests PRIVATE FLEETMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
 if(FLEETMPC_WITH_DDS)
   # DDS service layer: unit tests, and end-to-end tests with real processes on loopback (label e2e;

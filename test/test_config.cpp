@@ -2,8 +2,8 @@
 // writes nothing.
 #include <gtest/gtest.h>
 
-#include <cmath>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -204,13 +204,8 @@ INSTANTIATE_TEST_SUITE_P(
       return std::regex_replace(info.param.name, std::regex("[^A-Za-z0-9]"), "_");
     });
 
-TEST(GoodScenario, EveryShippedScenarioLoads) {
-  for (const auto& entry : std::filesystem::directory_iterator(kConfig)) {
-    if (entry.path().extension() != ".yaml") continue;
-    SCOPED_TRACE(entry.path().string());
-    EXPECT_NO_THROW(loadScenario(entry.path().string()));
-  }
-}
+// Every shipped scenario (config/ and its subfolders, with its map): test_cli.cpp,
+// ShippedConfigs.EveryScenarioWithItsMapAndEveryMapSpecLoads.
 
 // Given settings within every range whose OCP is still too big (100 drones, 200 stages, a GMRES
 // basis of 501 vectors for the initial solve: ~330 MiB), when the scenario is validated, then it

@@ -195,6 +195,18 @@ TEST(ServiceConfig, EveryShippedFleetConfigLoads) {
   EXPECT_GE(loaded, 4);
 }
 
+// Every shipped mission (config/missions/) loads, and names drones that a shipped fleet has.
+TEST(Mission, EveryShippedMissionLoads) {
+  int loaded = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(FLEETMPC_CONFIG_DIR "/missions")) {
+    if (entry.path().extension() != ".yaml") continue;
+    SCOPED_TRACE(entry.path().string());
+    EXPECT_FALSE(loadMission(entry.path().string()).drones.empty());
+    ++loaded;
+  }
+  EXPECT_GE(loaded, 5);
+}
+
 TEST(ServiceConfig, RejectsTimeoutBelowStaleLimit) {
   const std::string e =
       configError(scenarioWith("service:\n  stale_after: 2\n  state_timeout: 1\n"));

@@ -39,7 +39,7 @@ rm -f "$runs"
 echo
 printf '%-16s %7s %9s %9s %10s %11s %11s %10s\n' scenario drones arrived last_s min_sep_m solve_med_us solve_p99_us res_p95
 for s in arena_swap4 arena_circle8 arena_circle20 arena_factory16 arena_circle50; do
-  ./build/src/fleetmpc run "config/$s.yaml" --out "out/$s" --quiet > /dev/null
+  ./build/src/fleetmpc run "config/$s.yaml" --out "out/$s" --force --quiet > /dev/null || test $? -eq 3  # 3: not all arrived (counted below)
   /usr/bin/python3 - "out/$s/summary.json" <<'PY'
 import json, sys
 j = json.load(open(sys.argv[1]))

@@ -13,7 +13,7 @@ printf '%-16s %6s %4s %8s %9s %10s %10s %10s %10s %10s\n' scenario drones kmax a
 for s in arena_swap4 arena_circle8 arena_circle20 arena_factory16 arena_circle50; do
   for k in ${KMAX:-4 5 6 8 10}; do
     out="out/kmax/$s-k$k"
-    "$cli" run "config/$s.yaml" --kmax "$k" --out "$out" --no-plots --quiet > /dev/null
+    "$cli" run "config/$s.yaml" --kmax "$k" --out "$out" --force --no-plots --quiet > /dev/null || test $? -eq 3  # 3: not all arrived
     /usr/bin/python3 - "$out/summary.json" "$k" <<'PY'
 import json, sys
 j = json.load(open(sys.argv[1]))

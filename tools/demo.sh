@@ -6,4 +6,4 @@ cd "$(dirname "$0")/.."
 tools/setup.sh
 tools/build.sh
 scenario=${1:-paper_square}
-./build/src/fleetmpc run "config/${scenario}.yaml" --out "out/${scenario}"
+./build/src/fleetmpc run "config/${scenario}.yaml" --out "out/${scenario}" --force

@@ -10,7 +10,8 @@ Reads DIR/trajectory.csv, DIR/summary.json and, if present, DIR/obstacles.csv, a
   xy_paths.png    xy paths of all drones (only with more than one drone),
   separation.png  closest pair distance per update against d_des, and solve time per update
                   (only with DIR/separation.csv, i.e. more than one drone).
-Needs only the standard library and matplotlib (Agg backend).
+Needs only the standard library and matplotlib (Agg backend). Exit status 0, 1 on a missing or
+malformed input file, 2 on a bad command line, 3 when matplotlib cannot be imported.
 """
 import csv
 import io
@@ -19,13 +20,22 @@ import math
 import os
 import sys
 
-import matplotlib
+NO_MATPLOTLIB = 3  # exit status without matplotlib: `fleetmpc run` names the missing package
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.lines import Line2D  # noqa: E402
-from matplotlib.patches import Circle  # noqa: E402
-from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter  # noqa: E402
+try:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Circle
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+except ImportError as e:
+    print(f"plot_run.py: matplotlib is missing for {sys.executable} ({e}); "
+          "Debian: apt-get install python3-matplotlib", file=sys.stderr)
+    sys.exit(NO_MATPLOTLIB)
 
 TRAJ_COLS = ["t", "drone", "x", "y", "z", "psi", "vx", "vy", "u_f", "u_s", "u_z", "u_psi",
              "ref_x", "ref_y", "ref_z", "ref_psi", "solve_us", "residual"]
@@ -107,6 +117,20 @@ def drone_colors(n):
     return [cmap(i if n <= 10 else i / max(n - 1, 1)) for i in range(n)]
 
 
+def drone_colorbar(fig, ax, ids, colors, location="right"):
+    """For fleets too large for a legend: a discrete colour bar, one band per drone, labelled with
+    the drone ids (at most about 20 labels)."""
+    cmap = ListedColormap(colors)
+    mappable = ScalarMappable(norm=BoundaryNorm(range(len(ids) + 1), cmap.N), cmap=cmap)
+    bar = fig.colorbar(mappable, ax=ax, location=location, pad=0.01, fraction=0.05, aspect=40)
+    step = max(1, math.ceil(len(ids) / 20))
+    bar.set_ticks([k + 0.5 for k in range(0, len(ids), step)])
+    bar.set_ticklabels([str(ids[k]) for k in range(0, len(ids), step)])
+    bar.set_label("drone")
+    bar.ax.tick_params(labelsize=7, length=0)
+    return bar
+
+
 def per_update(traj, col):
     """One value per control update (solve time and residual repeat on every drone's row)."""
     by_t = {}
@@ -135,8 +159,13 @@ def plot_trajectory(path, traj, summary):
         handles = [Line2D([], [], color=c, lw=1.2) for c in colors]
         handles.append(Line2D([], [], color="0.3" if many else "k", ls="--", lw=0.9))
         labels = ([f"drone {i}" for i in ids] if many else ["state"]) + ["reference"]
-        axes[0].legend(handles, labels, loc="lower left", bbox_to_anchor=(0, 1.02),
-                       ncol=min(len(labels), 5), fontsize=8, frameon=False, borderaxespad=0)
+    else:
+        # Many drones: colour by drone in a bar beside the state panels, line styles in the legend.
+        drone_colorbar(fig, axes[:4], ids, colors)
+        handles = [Line2D([], [], color="0.3", lw=1.2), Line2D([], [], color="0.3", ls="--", lw=0.9)]
+        labels = [f"state ({len(ids)} drones, colour: drone id)", "reference"]
+    axes[0].legend(handles, labels, loc="lower left", bbox_to_anchor=(0, 1.02),
+                   ncol=min(len(labels), 5), fontsize=8, frameon=False, borderaxespad=0)
 
     # The four inputs in one panel: colour per input, line style per drone (up to 4).
     ax, styles = axes[4], ["-", "--", ":", "-."] if len(ids) <= 4 else ["-"]
@@ -231,6 +260,7 @@ def draw_obstacles(ax, traj, obstacles, keep):
 
 def plot_xy(path, traj, summary, obstacles=None, occupied=None):
     ids = sorted(traj)
+    colors = drone_colors(len(ids))
     fig, ax = plt.subplots(figsize=(9, 7), constrained_layout=True)
     handles, labels = [], []
     if occupied:
@@ -238,7 +268,7 @@ def plot_xy(path, traj, summary, obstacles=None, occupied=None):
         ax.scatter(occupied["x"], occupied["y"], s=2, marker="s", color="0.35", lw=0, zorder=1)
         handles.append(Line2D([], [], marker="s", color="0.35", ls="none", ms=5))
         labels.append("occupied (flight altitudes)")
-    for i, c in zip(ids, drone_colors(len(ids))):
+    for i, c in zip(ids, colors):
         d = traj[i]
         ax.plot(d["x"], d["y"], color=c, lw=1.2, zorder=3)
         ax.plot(d["x"][0], d["y"][0], "o", color=c, mec="k", ms=7, zorder=4)
@@ -270,6 +300,8 @@ def plot_xy(path, traj, summary, obstacles=None, occupied=None):
         i = min(maps, key=maps.get)
         title += f"\nmin map distance {maps[i]:.3f} m (drone {i}, 1 ms samples)"
     ax.set_title(title)
+    if len(ids) > MAX_LEGEND_DRONES:
+        drone_colorbar(fig, ax, ids, colors, location="bottom")  # the legend is on the right
     ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.02, 1), fontsize=8,
               borderaxespad=0)
     ax.set_aspect("equal", adjustable="datalim")

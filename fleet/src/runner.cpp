@@ -145,6 +145,9 @@ RunResult runScenario(const Scenario& scenario, const RunOptions& opt) {
       opt.updates > 0 ? opt.updates : static_cast<int>(std::lround(sc.duration / r.dt));
   r.drones.resize(m);
   std::vector<double> min_obs(m, std::numeric_limits<double>::infinity());
+  // Each drone's closest approach to any other (the per-drone rows of fleets of any size).
+  std::vector<double> min_sep(m, std::numeric_limits<double>::infinity());
+  std::vector<int> nearest(m, -1);
   for (int i = 0; i < m; ++i) r.drones[i].id = sc.drones[i].id;
 
   auto sample = [&](double t) {
@@ -166,6 +169,8 @@ RunResult runScenario(const Scenario& scenario, const RunOptions& opt) {
         const double dist = (p - plants[j].position()).norm();
         interval_min = std::min(interval_min, dist);
         if (dist < closest.distance_m) closest = {sc.drones[i].id, sc.drones[j].id, t, dist};
+        if (dist < min_sep[i]) min_sep[i] = dist, nearest[i] = sc.drones[j].id;
+        if (dist < min_sep[j]) min_sep[j] = dist, nearest[j] = sc.drones[i].id;
       }
     }
   };
@@ -249,6 +254,10 @@ RunResult runScenario(const Scenario& scenario, const RunOptions& opt) {
     }
     if (r.drones[i].arrived) r.drones[i].arrival_s = last_away[i] < 0.0 ? 0.0 : last_away[i] + step;
     if (n_obs > 0) r.drones[i].min_obstacle_distance_m = min_obs[i];
+    if (m > 1) {
+      r.drones[i].min_separation_m = min_sep[i];
+      r.drones[i].nearest_drone = nearest[i];
+    }
   }
   return r;
 }
@@ -292,6 +301,10 @@ std::string summaryJson(const RunResult& r) {
     dj["max_abs_u"] = d.max_abs_u;
     dj["max_bound_violation"] = d.max_bound_violation;
     dj["min_obstacle_distance_m"] = opt(d.min_obstacle_distance_m);
+    if (d.min_separation_m) {
+      dj["min_separation_m"] = *d.min_separation_m;
+      dj["nearest_drone"] = d.nearest_drone;
+    }
     dj["arrived"] = d.arrived;
     dj["arrival_s"] = opt(d.arrival_s);
     for (const DroneSummary::ProbeResult& p : d.probes) {

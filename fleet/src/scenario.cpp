@@ -4,10 +4,12 @@
 
 #include "fleetmpc/core/yaml_duplicates.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <set>
 #include <sstream>
 
@@ -369,6 +371,20 @@ std::string shortNumber(double v) {
 void readScenario(const Reader& rd, const YAML::Node& root, Scenario& sc);
 }  // namespace
 
+double holdingSpacing(const SigmoidParams& pair, double q) {
+  if (!(q > 0.0)) return std::numeric_limits<double>::infinity();
+  const double pull = 2.0 * q * 0.05;  // half of kArrivalRadius (runner.hpp)
+  // The push rises from 0 at r = 0 to a peak near d and then falls monotonically: march out from
+  // d to where it stays below the pull (steps of d / 1000; far enough for any valid a, b, d).
+  const double step = pair.d * 1e-3;
+  for (double r = pair.d; r < 100.0 * pair.d; r += step) {
+    double s = 0.0, one_minus = 0.0;
+    logisticOfSquaredDistance(pair.a, pair.d, r * r, &s, &one_minus);
+    if (2.0 * pair.a * pair.b * r * s * one_minus < pull) return r;
+  }
+  return 100.0 * pair.d;
+}
+
 void ArenaSettings::intersect(const Vec3& lo, const Vec3& hi, const std::string& owner) {
   for (int a = 0; a < 3; ++a) {
     if (lo[a] > min[a]) {
@@ -485,6 +501,48 @@ void Scenario::validate() {
         warnings.push_back(src + ": " + msg);
       }
     }
+  }
+  // Targets of a fleet held at the same time closer than the spacing that holds: the pair
+  // sigmoid still pushes there, and parked drones settle off their targets.
+  std::size_t close_pairs = 0;
+  // Per drone (its own weights); a pair needs the larger, that of the weaker pull.
+  std::vector<double> holding(drones.size());
+  for (std::size_t i = 0; i < drones.size() && drones.size() > 1; ++i)
+    holding[i] = holdingSpacing(pair_avoidance.sigmoid, drones[i].q.head<3>().minCoeff());
+  for (std::size_t i = 0; i < drones.size(); ++i) {
+    for (std::size_t j = i + 1; j < drones.size(); ++j) {
+      const double spacing = std::max(holding[i], holding[j]);
+      const auto& ti = drones[i].targets;
+      const auto& tj = drones[j].targets;
+      bool reported = false;
+      for (std::size_t ki = 0; ki < ti.size() && !reported; ++ki) {
+        const double ei = ki + 1 < ti.size() ? ti[ki + 1].t : duration;
+        for (std::size_t kj = 0; kj < tj.size() && !reported; ++kj) {
+          const double ej = kj + 1 < tj.size() ? tj[kj + 1].t : duration;
+          const double from = std::max(ti[ki].t, tj[kj].t);
+          if (!(from < std::min(ei, ej))) continue;  // not held at the same time
+          const double dist = (ti[ki].state.head<3>() - tj[kj].state.head<3>()).norm();
+          if (!(dist < spacing)) continue;
+          reported = true;
+          if (++close_pairs > kMaxSpacingWarnings) continue;
+          char msg[400];
+          std::snprintf(msg, sizeof msg,
+                        "drones %d and %d have targets %.3f m apart from t = %.4g s "
+                        "(drones[%zu].targets[%zu], drones[%zu].targets[%zu]), closer than the "
+                        "%.3f m at which parked drones still arrive (pair_avoidance a = %.3g, "
+                        "b = %.3g, d = %.3g m): they will likely stop short; park drones "
+                        "%.3g d = %.3g m apart",
+                        drones[i].id, drones[j].id, dist, from, i, ki, j, kj, spacing,
+                        pair_avoidance.sigmoid.a, pair_avoidance.sigmoid.b, keep_out,
+                        kFleetTargetSpacing, kFleetTargetSpacing * keep_out);
+          warnings.push_back(src + ": " + msg);
+        }
+      }
+    }
+  }
+  if (close_pairs > kMaxSpacingWarnings) {
+    warnings.push_back(src + ": " + std::to_string(close_pairs - kMaxSpacingWarnings) +
+                       " more pairs of drones have targets closer than they can park");
   }
   // The arena: a box with room inside its margin, and every start and target in that room.
   static const char* const kAxis[3] = {"x", "y", "z"};

@@ -16,6 +16,7 @@
 #include "fleet_manager.hpp"
 #include "fleetmpc/fleet/runner.hpp"
 #include "journal.hpp"
+#include "run_output_dir.hpp"
 #include "service_config.hpp"
 
 namespace fleetmpc {
@@ -390,12 +391,17 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
   struct RecordArgs {
     Where where;
     RecordOptions opt;
+    bool force = false;
   };
   auto ra = std::make_shared<RecordArgs>();
   CLI::App* record =
       app.add_subcommand("record", "record the fleet's updates as trajectory.csv and summary.json");
   addWhere(record, ra->where, false);
-  record->add_option("--out", ra->opt.out_dir, "output directory")->required();
+  record->add_option("--out", ra->opt.out_dir, "output folder: new or empty, or --force")
+      ->required();
+  record->add_flag("--force", ra->force,
+                   "use a non-empty --out folder: replace the files a run writes there, keep the "
+                   "rest");
   record->add_option("--name", ra->opt.name, "scenario name in summary.json");
   record->add_option("--duration", ra->opt.duration_s, "stop after this many seconds")
       ->check(CLI::Range(0.0, kMaxDurationS));
@@ -405,6 +411,7 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
       ->check(CLI::NonNegativeNumber);
   record->callback([ra, &exit_code] {
     const Endpoint ep = endpointOf(ra->where);
+    prepareOutputDir(ra->opt.out_dir, ra->force, "record");  // before any DDS entity
     installStopHandlers();
     const long n = runRecord(ep, ra->opt);
     std::printf("record: %ld updates written to %s\n", n, ra->opt.out_dir.c_str());

@@ -45,6 +45,9 @@ struct DroneSummary {
   double max_abs_u = 0.0;            ///< of the commands sent
   double max_bound_violation = 0.0;  ///< how far the solver's first input left its bounds
   std::optional<double> min_obstacle_distance_m;  ///< over the 1 ms plant instants
+  /// Fleets: the closest approach to any other drone over the 1 ms plant instants, and its id.
+  std::optional<double> min_separation_m;
+  int nearest_drone = -1;
   bool arrived = false;  ///< within kArrivalRadius of its final target at the end
   /// Start of the final stretch within kArrivalRadius of the final target (null: not arrived).
   std::optional<double> arrival_s;

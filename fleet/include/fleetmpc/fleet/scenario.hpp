@@ -111,7 +111,7 @@ bool insideArena(const ArenaSettings& arena, const Vec3& p, double margin, char*
 /// A closed-loop scenario: what `fleetmpc run` executes.
 struct Scenario {
   std::string name;
-  std::string source;  ///< file it was read from (for messages)
+  std::string source;     ///< file it was read from (for messages)
   double duration = 0.0;  ///< [s] (0, 86400]
   SolverSettings solver;  ///< solver.sampling_period is the control period dt
   std::vector<DroneSpec> drones;
@@ -121,13 +121,29 @@ struct Scenario {
   FailsafeSettings failsafe;  ///< the drones' own hover and the braking-safe plan check
   ArenaSettings arena;
   /// Things that are allowed but probably not meant (drones starting inside each other's
-  /// keep-out distance): printed by the runner and written to summary.json.
+  /// keep-out distance; targets held at the same time closer than holdingSpacing, at most
+  /// kMaxSpacingWarnings pairs named): printed by the CLI and written to summary.json.
   std::vector<std::string> warnings;
   /// Throws ConfigError naming the field and value on inconsistent content (also an initial
   /// state or a target outside the arena shrunk by its margin, and an OCP whose solver
   /// workspace, estimatedSolverBytes, exceeds kMaxSolverBytes); refreshes warnings.
   void validate();
 };
+
+/// The spacing fleet targets need, in pair keep-out distances d, to be safe (docs/user-guide.md,
+/// "Spacing rule"): at 2.5 d the pair sigmoid of the fleets (a = 3, b = 30) moves a parked drone
+/// off its target by less than a millimetre.
+constexpr double kFleetTargetSpacing = 2.5;
+/// Pairs of close targets named one by one in Scenario::warnings; the rest are counted.
+constexpr std::size_t kMaxSpacingWarnings = 5;
+
+/// The closest two parked drones can be and still arrive: the distance r >= d beyond which one
+/// neighbour's push, the slope 2 a b r sigma (1 - sigma) of the pair sigmoid (paper eq. (13)),
+/// stays below the tracking cost's pull 2 q e at e = half the 10 cm arrival radius (q: the
+/// drones' smallest position weight). The fleets' a = 3, b = 30, d = 1, q = 1: 1.928 m; measured:
+/// targets 1.5 m apart, 0 of 6 arrive; 2.30 m (config/fleet_circle8.yaml), 8 of 8. Infinite
+/// when q <= 0 (nothing pulls the drone to its target).
+double holdingSpacing(const SigmoidParams& pair, double q);
 
 /// Bad configuration: the message names the file, the key and the fault.
 class ConfigError : public std::runtime_error {

@@ -1,13 +1,16 @@
 # A real map: an indoor room of building 078, University of Freiburg (fr_078_tidyup.bt, 0.05 m
-# voxels). Its licence is not stated, so it is not copied into the project: this scenario reads
-# it from ../shared/maps and runs only where that exists (no test depends on it). One drone weaves
-# between the furniture at 1 m, keeping 0.3 m from everything.
+# voxels). An example that needs a download: the map's licence is not stated, so the repository
+# does not ship it (and this file is not under config/). Put fr_078_tidyup.bt (the first commit
+# of the public repository pxl-accname/octomap_editing, 410 KB) beside this file, then
+#   fleetmpc run docs/examples/map_fr078.yaml --out out/map_fr078
+# Without it the run stops at load: "map.file: the map '.../fr_078_tidyup.bt' does not exist".
+# One drone weaves between the furniture at 1 m, keeping 0.3 m from everything.
 name: map_fr078
 duration: 50.0
 solver: {horizon: 1.0, stages: 10, fd_step: 0.001, kmax: 10, zeta: 10.0, sampling_period: 0.1}
 pair_avoidance: {approach_distance: 1.0}
 map:
-  file: ../../shared/maps/fr_078_tidyup.bt
+  file: fr_078_tidyup.bt
   unknown: free
   volume: [-8, -5, 0, 1.5, 4.5, 2.5]
   max_distance: 2.0

@@ -51,7 +51,7 @@ awk -v s="$sep" 'BEGIN { exit !(s != "" && s > 0.5) }' || fail "fleet_from_code:
 echo "[examples] ABI: paper_square through the public API vs the installed fleetmpc run"
 scenario=$prefix/share/fleetmpc/config/paper_square.yaml
 "$cli" run "$scenario" --out "$tmp/cli" --quiet > "$tmp/cli.log" 2> "$tmp/cli.err" || { cat "$tmp/cli.err"; fail "fleetmpc run"; }
-grep -q "plot script not found" "$tmp/cli.err" && fail "the installed fleetmpc did not find share/fleetmpc/plot_run.py"
+grep -q "plots skipped: the plot script" "$tmp/cli.err" && fail "the installed fleetmpc did not find share/fleetmpc/plot_run.py"
 # trajectory.csv without its solve-time column (wall clock): the rest is the run.
 strip() { python3 -c '
 import csv, sys

@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -306,9 +307,13 @@ TEST(Cli, OneRowPerDroneForAnyFleetSize) {
   for (const auto& d : summary["drones"])
     smallest = std::min(smallest, d["min_separation_m"].get<double>());
   EXPECT_DOUBLE_EQ(smallest, summary["min_separation_m"].get<double>());
+  // A row fits a terminal: id, arrival, errors, separation, |u| and bounds in under 100 columns.
   std::istringstream in(r.out);
   std::string line;
-  while (std::getline(in, line)) EXPECT_LE(line.size(), 120u) << line;
+  while (std::getline(in, line)) {
+    if (std::regex_search(line, std::regex("^ +[0-9]+ +(yes|NO) ")))
+      EXPECT_LE(line.size(), 100u) << line;
+  }
   // Up to four drones the phase tables follow; here they are left to summary.json.
   EXPECT_NE(r.out.find("summary.json, drones[].phases"), std::string::npos);
   // A single drone: its row and its phase table.
@@ -377,6 +382,29 @@ TEST(Cli, CloseFleetTargetsWarnAndARunThatDoesNotArriveExitsThree) {
                                  (dir / "shipped").string(), "--quiet", "--no-plots"});
   EXPECT_EQ(shipped.status, 0) << shipped.err;
   EXPECT_EQ(shipped.err.find("still arrive"), std::string::npos) << shipped.err;
+}
+
+// The spacing of the warning: where one neighbour's push, the slope of the pair sigmoid (a
+// hand-written derivative, checked against central differences of the sigmoid itself), meets the
+// tracking pull 2 q e at e = 5 cm; beyond it the push stays below the pull. Weaker weights need
+// more room; no weight, no spacing holds.
+TEST(SpacingRule, HoldingSpacingIsWhereTheSigmoidsPushMeetsTheTrackingPull) {
+  const SigmoidParams fleet{3.0, 30.0, 1.0};
+  const double r = holdingSpacing(fleet, 1.0);
+  EXPECT_NEAR(r, 1.928, 0.001);
+  auto cost = [&](double x) { return fleet.b / (1.0 + std::exp(-fleet.a * (1.0 - x * x))); };
+  auto push = [&](double x) {
+    const double h = 1e-6;
+    return -(cost(x + h) - cost(x - h)) / (2 * h);
+  };
+  EXPECT_NEAR(push(r), 2.0 * 1.0 * 0.05, 0.002);
+  EXPECT_GT(push(r - 0.01), 0.1);
+  for (double x = r; x < 5.0; x += 0.01) EXPECT_LT(push(x), 0.1) << x;
+  EXPECT_GT(holdingSpacing(fleet, 0.1), r);
+  EXPECT_LT(holdingSpacing(fleet, 10.0), r);
+  EXPECT_TRUE(std::isinf(holdingSpacing(fleet, 0.0)));
+  // Scales with d: the same sigmoid shape at d = 2 (a / 4 keeps a d^2) needs twice the room.
+  EXPECT_NEAR(holdingSpacing({0.75, 30.0, 2.0}, 0.5), 2 * r, 0.01);
 }
 
 std::vector<fs::path> yamlFilesUnder(const fs::path& root) {

@@ -38,6 +38,21 @@ std::string readFile(const fs::path& p) {
   return ss.str();
 }
 
+/// The folders the tests made: removed at the end when every test passed (kept to look at else).
+std::vector<fs::path>& madeDirs() {
+  static std::vector<fs::path> dirs;
+  return dirs;
+}
+class RemoveMadeDirs : public ::testing::Environment {
+ public:
+  void TearDown() override {
+    if (!::testing::UnitTest::GetInstance()->Passed()) return;
+    std::error_code ec;
+    for (const fs::path& d : madeDirs()) fs::remove_all(d, ec);
+  }
+};
+const auto* const kCleanup = ::testing::AddGlobalTestEnvironment(new RemoveMadeDirs);
+
 struct CliResult {
   int status = -1;  ///< exit status; 128 + signal
   std::string out, err;
@@ -47,6 +62,7 @@ struct CliResult {
 CliResult cli(const std::vector<std::string>& args, const std::vector<std::string>& env = {}) {
   static int serial = 0;
   const fs::path dir = fs::temp_directory_path() / ("fleetmpc_cli_io_" + std::to_string(getpid()));
+  if (serial == 0) madeDirs().push_back(dir);
   fs::create_directories(dir);
   const fs::path out = dir / (std::to_string(++serial) + ".out");
   const fs::path err = dir / (std::to_string(serial) + ".err");
@@ -73,9 +89,11 @@ CliResult cli(const std::vector<std::string>& args, const std::vector<std::strin
 }
 
 fs::path freshDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("fleetmpc_cli_" + name);
+  const fs::path d =
+      fs::temp_directory_path() / ("fleetmpc_cli_" + name + "_" + std::to_string(getpid()));
   fs::remove_all(d);
   fs::create_directories(d);
+  madeDirs().push_back(d);
   return d;
 }
 
@@ -311,8 +329,9 @@ TEST(Cli, OneRowPerDroneForAnyFleetSize) {
   std::istringstream in(r.out);
   std::string line;
   while (std::getline(in, line)) {
-    if (std::regex_search(line, std::regex("^ +[0-9]+ +(yes|NO) ")))
+    if (std::regex_search(line, std::regex("^ +[0-9]+ +(yes|NO) "))) {
       EXPECT_LE(line.size(), 100u) << line;
+    }
   }
   // Up to four drones the phase tables follow; here they are left to summary.json.
   EXPECT_NE(r.out.find("summary.json, drones[].phases"), std::string::npos);

@@ -278,6 +278,17 @@ TEST(Cli, PlotsAreDrawnWithoutAShellAndTheirFailureNamesWhatIsMissing) {
       << no_matplotlib.err;
   EXPECT_NE(no_matplotlib.err.find("python3-matplotlib"), std::string::npos);
   EXPECT_FALSE(fs::exists(no_mpl / "trajectory.png"));
+  // Any other failure of the script: its exit status, named with the command.
+  const fs::path failing = dir.parent_path() / "failing";
+  const CliResult failed =
+      cli({"run", kConfig + "/paper_square.yaml", "--out", failing.string(), "--quiet"},
+          {"FLEETMPC_PYTHON=/bin/false"});
+  EXPECT_EQ(failed.status, 0) << failed.err;
+  EXPECT_NE(failed.err.find("warning: plots skipped: /bin/false "), std::string::npos)
+      << failed.err;
+  EXPECT_NE(failed.err.find("plot_run.py failed with exit status 1"), std::string::npos)
+      << failed.err;
+  EXPECT_EQ(failed.out.find("wrote plots"), std::string::npos) << failed.out;
 }
 
 struct TableRow {

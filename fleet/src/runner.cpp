@@ -169,8 +169,14 @@ RunResult runScenario(const Scenario& scenario, const RunOptions& opt) {
         const double dist = (p - plants[j].position()).norm();
         interval_min = std::min(interval_min, dist);
         if (dist < closest.distance_m) closest = {sc.drones[i].id, sc.drones[j].id, t, dist};
-        if (dist < min_sep[i]) min_sep[i] = dist, nearest[i] = sc.drones[j].id;
-        if (dist < min_sep[j]) min_sep[j] = dist, nearest[j] = sc.drones[i].id;
+        if (dist < min_sep[i]) {
+          min_sep[i] = dist;
+          nearest[i] = sc.drones[j].id;
+        }
+        if (dist < min_sep[j]) {
+          min_sep[j] = dist;
+          nearest[j] = sc.drones[i].id;
+        }
       }
     }
   };

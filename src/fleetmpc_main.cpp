@@ -165,6 +165,13 @@ void printTable(const RunResult& r) {
               t.median, t.p99, t.max, r.init_us);
   std::printf("  residual ||F||    median %8.2e   p95 %8.2e   max %8.2e\n", res.median, res.p95,
               res.max);
+  if (r.solver_mode == "converged") {
+    const Percentiles its =
+        percentiles(std::vector<double>(r.newton_iterations.begin(), r.newton_iterations.end()));
+    std::printf(
+        "  newton iterations median %6.0f   p95 %8.0f   max %8.0f   (converged, budget %.3g ms)\n",
+        its.median, its.p95, its.max, 1e3 * r.time_budget_s);
+  }
   std::printf("  status           ");
   for (const auto& [k, v] : r.status_counts) std::printf(" %s: %d", k.c_str(), v);
   std::printf("\n");
@@ -340,6 +347,7 @@ void addRunCommands(CLI::App& app, int& exit_code) {
     bool json = false, no_map = false, no_bias = false;
     double gmres_tolerance = -1.0;  ///< < 0: the scenario's
     int kmax = 0;                   ///< 0: the scenario's
+    std::string mode;               ///< empty: the scenario's solver.mode
   };
   auto bench_args = std::make_shared<BenchArgs>();
   CLI::App* bench = app.add_subcommand(
@@ -367,6 +375,11 @@ void addRunCommands(CLI::App& app, int& exit_code) {
       ->add_option("--kmax", bench_args->kmax,
                    "override solver.kmax, the GMRES iterations per update at most (the paper: 10)")
       ->check(CLI::Range(1, 1000));
+  bench
+      ->add_option("--mode", bench_args->mode,
+                   "override solver.mode: continuation (the paper's) or converged (Newton within "
+                   "solver.time_budget)")
+      ->check(CLI::IsMember({"continuation", "converged"}));
   bench->add_flag("--no-map", bench_args->no_map,
                   "leave out the scenario's map term (to measure what the map costs)");
   bench->add_flag("--no-bias", bench_args->no_bias,
@@ -388,6 +401,9 @@ void addRunCommands(CLI::App& app, int& exit_code) {
       }
       if (a.gmres_tolerance >= 0.0) sc.solver.gmres_tolerance = a.gmres_tolerance;
       if (a.kmax > 0) sc.solver.kmax = a.kmax;
+      if (!a.mode.empty()) {
+        sc.solver.mode = a.mode == "converged" ? SolverMode::kConverged : SolverMode::kContinuation;
+      }
       const RunResult r = runScenario(sc, opt);
       const Percentiles t = percentiles(r.solve_us);
       const Percentiles it =
@@ -398,6 +414,7 @@ void addRunCommands(CLI::App& app, int& exit_code) {
         j["map"] = !opt.drone_costs.empty();
         j["gmres_tolerance"] = sc.solver.gmres_tolerance;
         j["kmax"] = sc.solver.kmax;
+        j["mode"] = toString(sc.solver.mode);
         j["updates"] = r.updates;
         j["solve_us"] = {{"median", t.median}, {"p99", t.p99}, {"max", t.max}};
         j["gmres_iterations"] = {{"median", it.median}, {"max", it.max}};
@@ -429,6 +446,10 @@ void addRunCommands(CLI::App& app, int& exit_code) {
         sc.pair_avoidance.pruning = pruning;
         if (a.gmres_tolerance >= 0.0) sc.solver.gmres_tolerance = a.gmres_tolerance;
         if (a.kmax > 0) sc.solver.kmax = a.kmax;
+        if (!a.mode.empty()) {
+          sc.solver.mode =
+              a.mode == "converged" ? SolverMode::kConverged : SolverMode::kContinuation;
+        }
         if (a.no_bias) sc.pair_avoidance.lateral_bias = 0.0;
         std::fprintf(stderr, "[fleetmpc] bench: %d drones, pruning %s ...\n", m,
                      pruning ? "on" : "off");

@@ -54,6 +54,15 @@ void SolverSettings::validate() const {
   }
   requirePositive("corrector_threshold", corrector_threshold);
   requireAtLeastOne("corrector_kmax", corrector_kmax);
+  if (!(std::isfinite(time_budget) && time_budget >= 0.0)) {
+    throw std::invalid_argument("SolverSettings.time_budget must be finite and >= 0, got " +
+                                num(time_budget));
+  }
+  requirePositive("tolerance", tolerance);
+  if (mode != SolverMode::kContinuation && mode != SolverMode::kConverged) {
+    throw std::invalid_argument("SolverSettings.mode is not a SolverMode, got " +
+                                std::to_string(static_cast<int>(mode)));
+  }
   if (fd_step * zeta >= 1.0) {
     throw std::invalid_argument("SolverSettings: fd_step * zeta must be < 1, got " +
                                 num(fd_step * zeta));
@@ -72,6 +81,18 @@ const char* toString(SolveStatus s) {
       return "diverged";
     case SolveStatus::kNotInitialized:
       return "not_initialized";
+    case SolveStatus::kInaccurate:
+      return "inaccurate";
+  }
+  return "unknown";
+}
+
+const char* toString(SolverMode m) {
+  switch (m) {
+    case SolverMode::kContinuation:
+      return "continuation";
+    case SolverMode::kConverged:
+      return "converged";
   }
   return "unknown";
 }
@@ -83,7 +104,7 @@ double estimatedSolverBytes(int nx, int nu, int cache_size, const SolverSettings
     return nus * (k + 1) + (k + 1) * k + 2 * nus + 4 * k;  // basis, Hessenberg, r, w, Givens
   };
   const double doubles =
-      10 * nxs + 9 * nus + n * nx + n * cache_size + gmres(s.kmax) + gmres(s.init_kmax);
+      10 * nxs + 9 * nus + (n + 2) * nx + n * cache_size + gmres(s.kmax) + gmres(s.init_kmax);
   return doubles * sizeof(double);
 }
 
@@ -118,7 +139,7 @@ CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
   const int nxs = (n_ + 1) * nx_, nus = n_ * nu_;
   for (Vec* v : {&x_, &lambda_, &fx_, &fl_, &x1_, &l1_, &x2_, &l2_}) *v = Vec::Zero(nxs);
   for (Vec* v : {&u_, &w_, &fu_, &u_trial_, &fu1_, &fu2_, &b_}) *v = Vec::Zero(nus);
-  for (Vec* v : {&x0dot_, &x0p_, &dx_, &hx_, &stage_x0_, &zero_nx_}) {
+  for (Vec* v : {&x0dot_, &x0p_, &dx_, &hx_, &stage_x0_, &zero_nx_, &x_measured_, &x_predicted_}) {
     *v = Vec::Zero(nx_);
   }
   if (problem_->hasStageBatchedTerms()) {
@@ -128,6 +149,18 @@ CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
     }
   }
   w_corr_ = Vec::Zero(nus);
+  masked_ = Vec::Zero(nus);
+  free_ = Vec::Zero(nus);
+  box_lo_ = Vec::Zero(nus);
+  box_hi_ = Vec::Zero(nus);
+  {
+    Vec lo(nu_), hi(nu_);
+    problem_->inputBox(lo, hi);
+    for (int i = 0; i < n_; ++i) {
+      box_lo_.segment(i * nu_, nu_) = lo;
+      box_hi_.segment(i * nu_, nu_) = hi;
+    }
+  }
   u_backup_ = Vec::Zero(nus);
   x_backup_ = Vec::Zero(nxs);
   l_backup_ = Vec::Zero(nxs);
@@ -584,9 +617,194 @@ SolveInfo CmscgmresSolver::update(double t, ConstVecRef x0, ConstVecRef x0dot) {
     ++info.correctors;
     info.residual = corrected;
   }
+  // Converged mode: also where the continuation's plan left the box (it may by update_margin).
+  if (s_.mode == SolverMode::kConverged && std::isfinite(info.residual) &&
+      (info.residual > s_.tolerance || !inBox(u_))) {
+    convergeWithinBudget(t, x0dot, start, &info);
+  }
   info.residual_u = fu_.norm();
   if (!std::isfinite(info.residual)) return finish(SolveStatus::kNonFinite);
-  return finish(info.residual > s_.divergence_residual ? SolveStatus::kDiverged : SolveStatus::kOk);
+  if (info.residual > s_.divergence_residual) return finish(SolveStatus::kDiverged);
+  // Converged mode: a plan above the tolerance, or outside the box (no iteration fitted after a
+  // continuation step that left it), is not the OCP's solution.
+  const bool inaccurate =
+      s_.mode == SolverMode::kConverged && (info.residual > s_.tolerance || !inBox(u_));
+  return finish(inaccurate ? SolveStatus::kInaccurate : SolveStatus::kOk);
+}
+
+// Converged mode (docs/design.md): the OCP at the point the update is made for, (t + dt,
+// x0 + dt x0dot), with the inputs' box as hard constraints besides the dummy-input cost (whose
+// C2 continuation past the floor would let a saturated optimum lie outside the box). Newton on the
+// single-shooting residual Fu(U) = 0 (X and Lambda the exact roll-outs, so Fx = Flambda = 0)
+// projected on the box (Bertsekas' projected Newton): an input at a bound with Fu pushing it
+// outwards is held there (the bound's multiplier is -Fu), ||F|| is the norm of Fu over the others,
+// and the step solves the Newton system on those, trials projected back into the box. Globalised
+// as the initialisation: backtracking on ||F||, and where that finds no decrease or only crawls,
+// Levenberg-Marquardt steps (A + mu I) accepted by an Armijo test on the cost V(U). The Jacobian
+// products are forward differences with a step of 1e-7 (1 + |U|), near-exact, so Newton converges
+// quadratically. Before each iteration one clock read: the iteration is started only if the
+// estimate of one still fits into the budget.
+template <class TimePoint>
+void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoint start,
+                                           SolveInfo* info) {
+  using Clock = std::chrono::steady_clock;
+  const double budget_us = 1e6 * s_.timeBudget();
+  const double t1 = t + s_.sampling_period;
+  const auto us_since = [](TimePoint from, TimePoint to) {
+    return std::chrono::duration<double, std::micro>(to - from).count();
+  };
+  TimePoint now = Clock::now();
+  // The estimate of one iteration: the most roll-outs an iteration of the last iterating update
+  // took (a count: a preempted iteration does not inflate it) times the least time a roll-out
+  // took there (the single-drone roll-out is about 0.4 us, a 50-drone one 100 us).
+  if (us_since(start, now) + iteration_rollouts_ * rollout_us_ > budget_us) {
+    iteration_rollouts_ *= 0.9;  // skipped: retried after a few updates (the cost may have fallen)
+    return;
+  }
+  const TimePoint begin = now;
+  // The continuation's (multiple-shooting) point is kept if Newton ends worse than it started
+  // and that point is inside the box.
+  const double continuation_residual = info->residual;
+  const bool continuation_in_box = inBox(u_);
+  u_backup_ = u_;
+  x_backup_ = x_;
+  l_backup_ = lambda_;
+  x_measured_ = x_.head(nx_);
+  x_predicted_ = x_measured_ + s_.sampling_period * x0dot;
+  u_ = u_.cwiseMax(box_lo_).cwiseMin(box_hi_);
+  rollout(t1, x_predicted_, u_, 0.0, x_, lambda_, fu_);
+  double norm = boxResidual(u_, fu_);
+  bool on_cost = false;
+  double mu = 0.0, cost = 0.0;
+  double most_rollouts = 0.0, least_rollout_us = std::numeric_limits<double>::infinity();
+  int iterations = 0, rollouts = 0;
+  // Armijo on V along the projected path: V(P(U + alpha dU)) <= V + 1e-4 dtau Fu'(P(..) - U).
+  const auto cost_decrease = [&](double trial_cost) {
+    return trial_cost <= cost + 1e-4 * dtau_ * fu_.dot(u_trial_ - u_);
+  };
+  while (std::isfinite(norm) && norm > s_.tolerance) {
+    const TimePoint it_start = now;
+    rollouts = 0;
+    // The inputs held at their bounds, and the right-hand side -Fu on the others.
+    for (Eigen::Index i = 0; i < u_.size(); ++i) {
+      const bool held =
+          (u_[i] <= box_lo_[i] && fu_[i] > 0.0) || (u_[i] >= box_hi_[i] && fu_[i] < 0.0);
+      free_[i] = held ? 0.0 : 1.0;
+      b_[i] = held ? 0.0 : -fu_[i];
+    }
+    const double eps = 1e-7 * (1.0 + u_.norm());
+    // (P A P + mu P + (I - P)) v, P the free inputs' mask: the held ones decouple (identity).
+    auto jac = [&](ConstVecRef v, VecRef out) {
+      masked_ = free_.cwiseProduct(v);
+      u_trial_ = u_ + eps * masked_;
+      rollout(t1, x_predicted_, u_trial_, 0.0, x2_, l2_, fu2_);
+      ++rollouts;
+      out = free_.cwiseProduct((fu2_ - fu_) / eps + mu * masked_) + (v - masked_);
+    };
+    w_corr_.setZero();
+    int iters = 0;
+    double gres = 0.0;
+    // Eisenstat-Walker's forcing term ||F|| far away; close by (||F|| < 0.01, where Newton is
+    // quadratic) one that lands at a tenth of the tolerance in one step: an iteration saved
+    // costs more than the few GMRES iterations more (paper_square, 1 and 20 drones).
+    const double forcing =
+        norm < 1e-2 ? std::max(0.1 * s_.tolerance / norm, 1e-12) : std::min(0.1, norm);
+    const SolveStatus st = gmres(jac, b_, w_corr_, s_.init_kmax, forcing, init_ws_, &iters, &gres);
+    info->gmres_iterations += iters;
+    bool stop = false, accepted = false;
+    double alpha = 1.0, trial_cost = 0.0, trial_norm = 0.0;
+    if (!on_cost && st == SolveStatus::kOk) {
+      for (int ls = 0; ls < 12; ++ls, alpha *= 0.5) {
+        u_trial_ = (u_ + alpha * w_corr_).cwiseMax(box_lo_).cwiseMin(box_hi_);
+        rollout(t1, x_predicted_, u_trial_, 0.0, x2_, l2_, fu2_);
+        ++rollouts;
+        trial_norm = boxResidual(u_trial_, fu2_);
+        if (std::isfinite(trial_norm) && trial_norm < (1.0 - 1e-4 * alpha) * norm) {
+          accepted = true;
+          break;
+        }
+      }
+      if (!accepted || alpha < 1.0 / 32.0) {
+        // No decrease of ||F|| along Newton's step, or only a crawl: minimise V instead.
+        accepted = false;
+        on_cost = true;
+        mu = 1.0;
+        cost = singleShootingCost(t1, x_, u_);
+      }
+    } else {
+      if (!on_cost) {  // a breakdown of Newton's system: regularise it
+        on_cost = true;
+        mu = 1.0;
+        cost = singleShootingCost(t1, x_, u_);
+      }
+      if (st == SolveStatus::kOk && w_corr_.allFinite() && fu_.dot(w_corr_) < 0.0) {
+        for (int ls = 0; ls < 12; ++ls, alpha *= 0.5) {
+          u_trial_ = (u_ + alpha * w_corr_).cwiseMax(box_lo_).cwiseMin(box_hi_);
+          rollout(t1, x_predicted_, u_trial_, 0.0, x2_, l2_, fu2_);
+          ++rollouts;
+          trial_cost = singleShootingCost(t1, x2_, u_trial_);
+          if (std::isfinite(trial_cost) && cost_decrease(trial_cost)) {
+            accepted = true;
+            break;
+          }
+        }
+      }
+      if (accepted) {
+        if (alpha == 1.0) mu = mu < 1e-8 ? 0.0 : 0.25 * mu;
+        cost = trial_cost;
+        trial_norm = boxResidual(u_trial_, fu2_);
+      } else {
+        mu *= 4.0;
+        stop = mu > 1e12;
+      }
+    }
+    if (accepted) {
+      u_ = u_trial_;
+      x_.swap(x2_);  // the accepted trial's roll-out is the new point (O(1), no copy)
+      lambda_.swap(l2_);
+      fu_.swap(fu2_);
+      norm = trial_norm;
+    }
+    ++iterations;
+    now = Clock::now();
+    rollouts = std::max(rollouts, 1);
+    most_rollouts = std::max<double>(most_rollouts, rollouts);
+    least_rollout_us = std::min(least_rollout_us, us_since(it_start, now) / rollouts);
+    if (stop || us_since(start, now) + most_rollouts * least_rollout_us > budget_us) break;
+  }
+  iteration_rollouts_ = most_rollouts;
+  rollout_us_ = std::isfinite(least_rollout_us) ? least_rollout_us : rollout_us_;
+  x_.head(nx_) = x_measured_;  // X's head is the measurement, as after every update
+  if (!std::isfinite(norm) || (continuation_in_box && !(norm < continuation_residual))) {
+    u_ = u_backup_;
+    x_ = x_backup_;
+    lambda_ = l_backup_;
+    residualAtPrediction(t, x0dot);  // restores Fx, Flambda, Fu of the kept solution
+  } else {
+    fx_.setZero();  // a single-shooting point: no defects
+    fl_.setZero();
+    info->residual = norm;
+  }
+  info->iterations = iterations;
+  info->iteration_time_us = us_since(begin, Clock::now());
+}
+
+bool CmscgmresSolver::inBox(const Vec& u) const {
+  for (Eigen::Index i = 0; i < u.size(); ++i) {
+    if (u[i] < box_lo_[i] || u[i] > box_hi_[i]) return false;
+  }
+  return true;
+}
+
+// ||Fu|| over the inputs not held at a bound (an input at a bound with Fu pushing it outwards has
+// the bound's multiplier -Fu and no residual): the box-constrained problem's KKT residual.
+double CmscgmresSolver::boxResidual(const Vec& u, const Vec& fu) const {
+  double sum = 0.0;
+  for (Eigen::Index i = 0; i < u.size(); ++i) {
+    const bool held = (u[i] <= box_lo_[i] && fu[i] > 0.0) || (u[i] >= box_hi_[i] && fu[i] < 0.0);
+    if (!held) sum += fu[i] * fu[i];
+  }
+  return std::sqrt(sum);
 }
 
 double CmscgmresSolver::residualNorm(double t, ConstVecRef x0) {

@@ -462,7 +462,9 @@ TEST(DynamicFleet, ParkedObstacleSlotChangesNothing) {
     const ControlOutput& a = with_slot.update(0.1 * k, {x}, {});
     const ControlOutput& b = without.update(0.1 * k, {x}, {});
     ASSERT_EQ(a.info.status, SolveStatus::kOk);
-    ASSERT_EQ(a.commands[0], b.commands[0]) << "update " << k;
+    // The parked slot's stages add exact zeros; the stacked problem's other sizes let the compiler
+    // contract a few multiply-adds differently (last-bit differences), so equal to 1e-12.
+    ASSERT_LT((a.commands[0] - b.commands[0]).cwiseAbs().maxCoeff(), 1e-12) << "update " << k;
     x.head<2>() += 0.1 * a.commands[0].head<2>();
   }
 }

@@ -19,5 +19,7 @@ void addRunCommands(CLI::App& app, int& exit_code);
 void addMapCommands(CLI::App& app, int& exit_code);
 /// sim, serve, target, mission, status, record (service/service_commands.cpp).
 void addServiceCommands(CLI::App& app, int& exit_code);
+/// bridge ardrone, bridge tello, mocap (bridge/bridge_commands.cpp).
+void addBridgeCommands(CLI::App& app, int& exit_code);
 
 }  // namespace fleetmpc

@@ -327,6 +327,7 @@ int main(int argc, char** argv) {
   addMapCommands(app, exit_code);
 #ifdef FLEETMPC_HAVE_DDS
   addServiceCommands(app, exit_code);
+  addBridgeCommands(app, exit_code);
 #endif
   try {
     app.parse(argc, argv);

@@ -37,6 +37,8 @@ const char* modeName(uint8_t mode) {
       return "brake";
     case fleetmpc_msg_MODE_HOLD_DUPLICATE:
       return "hold-duplicate";
+    case fleetmpc_msg_MODE_GROUNDED:
+      return "grounded";
     default:
       return "unknown";
   }

@@ -172,6 +172,14 @@ Entity makeRosCmdVelEndpoint(dds_entity_t participant, dds_entity_t topic, Role 
   return create(participant, topic, role, q, "create ROS 2 cmd_vel endpoint");
 }
 
+Entity makeHealthEndpoint(dds_entity_t participant, dds_entity_t topic, Role role) {
+  Qos q;
+  dds_qset_reliability(q.get(), DDS_RELIABILITY_RELIABLE, seconds(0.1));
+  dds_qset_history(q.get(), DDS_HISTORY_KEEP_LAST, 8);
+  dds_qset_durability(q.get(), DDS_DURABILITY_VOLATILE);
+  return create(participant, topic, role, q, "create drone health endpoint");
+}
+
 Entity makeRosPoseEndpoint(dds_entity_t participant, dds_entity_t topic, Role role) {
   Qos q;
   dds_qset_reliability(
@@ -289,6 +297,7 @@ FleetTopics::FleetTopics(int domain_id, const TopicNames& names, const SecurityF
   status = topic(&fleetmpc_msg_FleetStatus_desc, names.status());
   plan = topic(&fleetmpc_msg_PredictedPlan_desc, names.plan());
   operator_command = topic(&fleetmpc_msg_OperatorCommand_desc, names.operatorCommand());
+  health = topic(&fleetmpc_msg_DroneHealth_desc, names.health());
 }
 
 bool waitForMatch(dds_entity_t endpoint, int count, double timeout_s) {

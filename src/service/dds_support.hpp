@@ -49,6 +49,7 @@ struct TopicNames {
   std::string status() const { return prefix + "fleet_status"; }
   std::string plan() const { return prefix + "predicted_plan"; }
   std::string operatorCommand() const { return prefix + "operator_command"; }
+  std::string health() const { return prefix + "drone_health"; }
 };
 std::string ros2CmdVelTopic(const std::string& ros_prefix, int drone_id);
 std::string ros2PoseTopic(const std::string& ros_prefix, int drone_id);
@@ -75,6 +76,9 @@ Entity makeStatusEndpoint(dds_entity_t participant, dds_entity_t topic, Role rol
                           bool keep_all = false);
 Entity makePlanEndpoint(dds_entity_t participant, dds_entity_t topic, Role role);
 Entity makeOperatorEndpoint(dds_entity_t participant, dds_entity_t topic, Role role);
+/// DroneHealth: reliable, volatile, keep last 8 per drone and source (an event sample is not
+/// replaced by the periodic one after it before a reader at 10 Hz takes it).
+Entity makeHealthEndpoint(dds_entity_t participant, dds_entity_t topic, Role role);
 /// ROS 2 cmd_vel (reliable writer: matches reliable and best-effort ROS subscribers) and pose
 /// (best-effort reader: matches the reliable and the sensor-data QoS of ROS publishers).
 Entity makeRosCmdVelEndpoint(dds_entity_t participant, dds_entity_t topic, Role role);
@@ -100,7 +104,7 @@ constexpr const char* kAllDroneStatePartitions = "drone*";
 /// endpoint made on one fails with "Not Allowed By Security".
 struct FleetTopics {
   Entity participant;
-  Entity state, target, command, status, plan, operator_command;
+  Entity state, target, command, status, plan, operator_command, health;
   bool secured = false;
   FleetTopics(int domain_id, const TopicNames& names, const SecurityFiles& security = {});
 };

@@ -82,6 +82,14 @@ struct DroneSlot {
   // there that named another drone was reported.
   Entity state_reader;
   bool reported_foreign_state = false;
+  // Its bridge's DroneHealth (source bridge): on the floor (landed, emergency) the drone is out
+  // of the plan and no obstacle; taking off or landing it is under the drone's own control:
+  // silent (hover, an obstacle). A bridge that stops reporting for state_timeout makes it silent
+  // too (its states may still come from the mocap, but nobody flies its commands).
+  bool has_health = false;
+  uint8_t health_flying = fleetmpc_msg_FLYING_UNKNOWN;
+  int64_t health_ns = 0;  // monotonic receipt
+  bool grounded = false, transit = false, bridge_silent = false;
 };
 
 // One target sample's answer, waiting for its update's status (and, when accepted and the
@@ -124,6 +132,7 @@ class FleetManager {
     member_specs_.reserve(kMaxDrones);
     member_slots_.reserve(kMaxDrones);
     stale_slots_.reserve(kMaxDrones);
+    grounded_slots_.reserve(kMaxDrones);
     states_.reserve(kMaxDrones);
     obstacles_.reserve(kMaxDrones * SilentDroneEnvelope::kChainPoints +
                        cfg_.scenario.obstacles.size());
@@ -160,6 +169,7 @@ class FleetManager {
   void acceptState(DroneSlot& slot, const fleetmpc_msg_DroneState& s, uint64_t writer);
   void takeTargets();
   void takeOperatorCommands();
+  void takeHealth(int64_t now_ns);
   /// Age of a drone's state: since it was taken, and since its source timestamp where the clocks
   /// are shared (a sample that waited in a reader while the manager was stopped is old).
   int64_t stateAgeNs(const DroneSlot& s, int64_t now_ns, int64_t wall_ns) const {
@@ -170,7 +180,9 @@ class FleetManager {
   int64_t timeoutNs() const { return static_cast<int64_t>(cfg_.service.state_timeout * 1e9); }
   int64_t staleAfterNs() const { return static_cast<int64_t>(cfg_.service.stale_after * 1e9); }
   /// Not commanded by the plan: no fresh state, no state at all, or two writers claim it.
-  static bool silent(const DroneSlot& s) { return s.stale || s.lost || s.duplicate; }
+  static bool silent(const DroneSlot& s) {
+    return s.stale || s.lost || s.duplicate || s.transit || s.bridge_silent;
+  }
   void beginSilence(DroneSlot& s);
   void ack(uint32_t drone, uint64_t seq, bool accepted, const char* code, const char* text);
   void submitJournal();
@@ -190,14 +202,14 @@ class FleetManager {
   BrakingPredictor predictor_;
   BrakingSafetyCheck braking_;
   Entity state_reader_, target_reader_, command_writer_, status_writer_, plan_writer_;
-  Entity operator_reader_;
+  Entity operator_reader_, health_reader_;
   Entity waitset_;
   dds_entity_t target_condition_ = 0;
   bool target_attached_ = true;
   int64_t period_ns_ = 0;
   std::vector<DroneSlot> slots_;
   // Reused every update (capacity reserved up front: no allocation in the loop).
-  std::vector<int> member_specs_, member_slots_, stale_slots_;
+  std::vector<int> member_specs_, member_slots_, stale_slots_, grounded_slots_;
   std::vector<Vec6> states_, obstacles_;
   std::vector<const VelocityDroneParams*> member_models_;
   std::vector<Vec4> commands_;  ///< per member: what is sent (the plan, or the drone's hover)
@@ -230,6 +242,8 @@ void FleetManager::createEndpoints() {
   if (!dds_.secured) state_reader_ = makeStateEndpoint(p, dds_.state, Role::kReader);
   target_reader_ = makeTargetEndpoint(p, dds_.target, Role::kReader);
   operator_reader_ = makeOperatorEndpoint(p, dds_.operator_command, Role::kReader);
+  // Secured participants have no grant for the health topic unless the permissions give one.
+  if (dds_.health.get() > 0) health_reader_ = makeHealthEndpoint(p, dds_.health, Role::kReader);
   QosOptions cmd_qos;
   cmd_qos.deadline_s = 2.0 * cfg_.controlPeriod();
   // The commands of one update go out together (dds_write_flush after the last; the first one
@@ -249,6 +263,7 @@ void FleetManager::createEndpoints() {
   if (!dds_.secured) attach(state_reader_);
   target_condition_ = attach(target_reader_);
   attach(operator_reader_);
+  if (health_reader_.get() > 0) attach(health_reader_);
   const Ros2Settings& ros = cfg_.service.ros2;
   for (DroneSlot& s : slots_) {
     if (dds_.secured) {
@@ -633,8 +648,65 @@ void FleetManager::checkHealth(int64_t now_ns, int64_t wall_ns) {
       s.owner_heard_ns = s.intruder_heard_ns;
       event(s.id, "writer_changed", "the first writer is silent: the second one speaks for it");
     }
+    if (s.has_health) {
+      const uint8_t f = s.health_flying;
+      const bool grounded = f == fleetmpc_msg_FLYING_LANDED || f == fleetmpc_msg_FLYING_EMERGENCY;
+      const bool transit = f == fleetmpc_msg_FLYING_TAKING_OFF || f == fleetmpc_msg_FLYING_LANDING;
+      const bool bridge_silent = now_ns - s.health_ns > timeout;
+      if (grounded != s.grounded) {
+        event(s.id, grounded ? "grounded" : "airborne",
+              grounded ? (f == fleetmpc_msg_FLYING_EMERGENCY
+                              ? "its bridge reports emergency: out of the plan, no obstacle"
+                              : "its bridge reports it landed: out of the plan, no obstacle")
+                       : "its bridge reports it airborne: back in the plan");
+        // Airborne without a client's target: hold where it is now, not where it joined on the
+        // floor.
+        if (!grounded && !s.target_from_client) s.target << s.state.head<4>(), 0.0, 0.0;
+        s.grounded = grounded;
+      }
+      if (transit != s.transit) {
+        event(s.id, transit ? "transit" : "transit_done",
+              transit ? "taking off or landing: hover, an obstacle for the others"
+                      : "take-off or landing over");
+        s.transit = transit;
+      }
+      if (bridge_silent != s.bridge_silent) {
+        std::snprintf(text, sizeof text, "%s",
+                      bridge_silent
+                          ? "no health from its bridge for state_timeout: hover, an obstacle"
+                          : "its bridge reports again");
+        event(s.id, bridge_silent ? "bridge_silent" : "bridge_heard", text);
+        s.bridge_silent = bridge_silent;
+      }
+    }
+    if (s.grounded) {
+      s.has_envelope = false;
+      continue;
+    }
     if (silent(s) && !s.has_envelope) beginSilence(s);
     if (!silent(s)) s.has_envelope = false;
+  }
+}
+
+void FleetManager::takeHealth(int64_t now_ns) {
+  if (health_reader_.get() <= 0) return;
+  void* samples[kTakeBatch] = {nullptr};
+  dds_sample_info_t infos[kTakeBatch];
+  for (;;) {
+    const int n = dds_take(health_reader_, samples, infos, kTakeBatch, kTakeBatch);
+    if (n <= 0) break;
+    for (int i = 0; i < n; ++i) {
+      if (!infos[i].valid_data) continue;
+      const auto& h = *static_cast<const fleetmpc_msg_DroneHealth*>(samples[i]);
+      if (h.source != fleetmpc_msg_HEALTH_SOURCE_BRIDGE) continue;  // mocap: events only
+      DroneSlot* slot = slotById(h.drone_id);
+      if (!slot) continue;
+      slot->has_health = true;
+      slot->health_flying = h.flying;
+      slot->health_ns = now_ns;
+    }
+    dds_return_loan(health_reader_, samples, n);
+    if (n < kTakeBatch) break;
   }
 }
 
@@ -699,6 +771,7 @@ void FleetManager::update(double t, int64_t fleet_now_ns, int64_t now_ns) {
   last_fleet_now_ns_ = fleet_now_ns;
   member_specs_.clear();
   stale_slots_.clear();
+  grounded_slots_.clear();
   for (std::size_t i = 0; i < slots_.size(); ++i) {
     DroneSlot& s = slots_[i];
     if (!s.joined) continue;
@@ -713,7 +786,9 @@ void FleetManager::update(double t, int64_t fleet_now_ns, int64_t now_ns) {
       std::move(s.pending.begin() + due, s.pending.begin() + s.n_pending, s.pending.begin());
       s.n_pending -= due;
     }
-    if (silent(s)) {
+    if (s.grounded) {
+      grounded_slots_.push_back(static_cast<int>(i));
+    } else if (silent(s)) {
       stale_slots_.push_back(static_cast<int>(i));
     } else {
       member_specs_.push_back(s.spec);
@@ -777,6 +852,8 @@ void FleetManager::update(double t, int64_t fleet_now_ns, int64_t now_ns) {
   for (std::size_t m = 0; m < member_slots_.size(); ++m)
     publishCommand(slots_[member_slots_[m]], commands_[m], modes_[m], stamp);
   for (int i : stale_slots_) publishCommand(slots_[i], Vec4::Zero(), silentMode(slots_[i]), stamp);
+  for (int i : grounded_slots_)
+    publishCommand(slots_[i], Vec4::Zero(), fleetmpc_msg_MODE_GROUNDED, stamp);
   dds_write_flush(command_writer_);  // the writer batches: this sends the update's commands
   ++updates_;
   publishStatus(t, out, stamp, now_ns);
@@ -815,6 +892,7 @@ void FleetManager::publishStatus(double t, const ControlOutput* out, int64_t sta
   for (std::size_t m = 0; m < member_slots_.size(); ++m)
     entry(slots_[member_slots_[m]], modes_[m], commands_[m]);
   for (int i : stale_slots_) entry(slots_[i], silentMode(slots_[i]), Vec4::Zero());
+  for (int i : grounded_slots_) entry(slots_[i], fleetmpc_msg_MODE_GROUNDED, Vec4::Zero());
   st.drones._buffer = status_entries_.data();
   st.drones._length = n;
   st.drones._maximum = kMaxDrones;
@@ -914,6 +992,7 @@ ManagerReport FleetManager::run() {
     takeStates();
     takeTargets();
     takeOperatorCommands();
+    takeHealth(monotonicNs());
     for (DroneSlot& s : slots_) {
       if (s.pose_reader.get() > 0) takePoses(s);
     }

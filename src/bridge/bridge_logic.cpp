@@ -139,7 +139,12 @@ void BridgeLogic::onTelemetry(const Telemetry& t, int64_t now_ns) {
   has_telemetry_ = true;
   telemetry_ns_ = now_ns;
   com_watchdog_ = com_watchdog_ || t.com_watchdog;
-  if (t.flying != flying_) {
+  const bool in_air = [](FlyingState f) {
+    return f == FlyingState::kFlying || f == FlyingState::kHovering;
+  }(t.flying) && (flying_ == FlyingState::kFlying || flying_ == FlyingState::kHovering);
+  if (t.flying != flying_ && in_air) {
+    flying_ = t.flying;  // flying <-> hovering follows every command: not an event
+  } else if (t.flying != flying_) {
     event("flying_state", std::string(toString(flying_)) + " -> " + toString(t.flying));
     if (was_airborne_ && t.flying == FlyingState::kLanded && want_ == Want::kFly) {
       // Down without being told (its own low-battery landing, a lost link, a reboot): no

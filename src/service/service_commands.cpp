@@ -22,9 +22,10 @@ namespace fleetmpc {
 namespace {
 
 // Times become int64 nanoseconds on a monotonic clock: bounded so that start + duration cannot
-// overflow (1e7 s is 115 days; a fleet-clock time up to 1e9 s, 31 years).
+// overflow (1e7 s is 115 days). The fleet clock is the wall clock (ns since 1970: 1.8e9 s in
+// 2026), so a fleet-clock time may reach 4e9 s (2096); int64 ns hold 9.2e9 s.
 constexpr double kMaxDurationS = 1e7;
-constexpr double kMaxClockS = 1e9;
+constexpr double kMaxClockS = 4e9;
 
 using namespace fleetmpc::service;
 

@@ -232,7 +232,7 @@ class FakeArdrone {
     const double bat = battery;
     uint32_t state = 0;
     if (airborne_) state |= bridge::kStateFlying;
-    if (bat < 20) state |= bridge::kStateLowBattery;
+    if (bat < 10) state |= bridge::kStateLowBattery;  // the drone's own flag: below 10 % here
     if (com_wd_) state |= bridge::kStateComWatchdog;
     uint16_t major = 2;
     if (taking_off_)

@@ -41,7 +41,8 @@ Mat referenceJacobian(const OptimalControlProblem& p, const ReferenceLayout& l, 
     Vec zp = z, zm = z;
     zp[j] += eps;
     zm[j] -= eps;
-    J.col(j) = (referenceResidual(p, l, t, x0, zp) - referenceResidual(p, l, t, x0, zm)) / (2 * eps);
+    J.col(j) =
+        (referenceResidual(p, l, t, x0, zp) - referenceResidual(p, l, t, x0, zm)) / (2 * eps);
   }
   return J;
 }

@@ -414,6 +414,23 @@ TEST(BridgeLogic, LinkLossRebootAndGarbage) {
   EXPECT_TRUE(hasEvent(ev, "bad_telemetry"));
 }
 
+// Airborne and no command for land_after (the manager is gone): land, and stay down.
+TEST(BridgeLogic, LongCommandSilenceLands) {
+  BridgeSettings s;
+  s.land_after_s = 2.0;
+  BridgeLogic b(s);
+  b.onTelemetry(flyingAt(80, 1), 0);
+  ASSERT_TRUE(b.onCommand(Vec4(0.2, 0, 0, 0), 0, 0, 1, 0, 0));
+  EXPECT_EQ(b.tick(1000 * kMs).ref, BridgeOutput::Ref::kNone);
+  EXPECT_EQ(b.mode(), BridgeMode::kHoverWatchdog);
+  b.onTelemetry(flyingAt(80, 2), 1900 * kMs);
+  EXPECT_EQ(b.tick(2000 * kMs).ref, BridgeOutput::Ref::kNone);
+  EXPECT_EQ(b.tick(2001 * kMs).ref, BridgeOutput::Ref::kLand);
+  EXPECT_TRUE(b.landRequested());
+  ASSERT_TRUE(b.onCommand(Vec4(0.2, 0, 0, 0), 0, 2010 * kMs, 1, 2010 * kMs, 2010 * kMs));
+  EXPECT_EQ(b.tick(2020 * kMs).ref, BridgeOutput::Ref::kLand);  // no take-off by itself
+}
+
 // The drone's own command-gap flag asks for AT*COMWDG once.
 TEST(BridgeLogic, ComWatchdogFlagResetOnce) {
   BridgeLogic b(BridgeSettings{});

@@ -3,7 +3,9 @@
 // 180-189, one per test.
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <filesystem>
+#include <functional>
 
 #include "e2e_support.hpp"
 #include "fake_ardrone.hpp"
@@ -55,11 +57,29 @@ class BridgeE2E : public ::testing::Test {
   std::vector<std::unique_ptr<Process>> procs_;
 };
 
-// Reads DroneHealth samples (source bridge or mocap) and keeps their events.
+// Reads DroneHealth samples (source bridge or mocap) and keeps their events; a thread takes
+// them every 10 ms (the reader keeps 8 per drone: an event must be taken before 8 more samples).
 struct HealthReader {
   explicit HealthReader(const FleetTopics& t)
-      : reader(service::makeHealthEndpoint(t.participant, t.health, service::Role::kReader)) {}
+      : reader(service::makeHealthEndpoint(t.participant, t.health, service::Role::kReader)) {
+    thread = std::thread([this] {
+      while (running) {
+        {
+          std::lock_guard<std::mutex> l(m);
+          poll();
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(10));
+      }
+    });
+  }
+  ~HealthReader() {
+    running = false;
+    thread.join();
+  }
   Entity reader;
+  std::mutex m;
+  std::atomic<bool> running{true};
+  std::thread thread;
   std::vector<std::pair<int, std::string>> events;  // (source, code)
   fleetmpc_msg_DroneHealth last{};
   bool any = false;
@@ -92,8 +112,10 @@ struct HealthReader {
   bool waitFor(Pred pred, double timeout_s) {
     const int64_t end = monotonicNs() + static_cast<int64_t>(timeout_s * 1e9);
     while (monotonicNs() < end) {
-      poll();
-      if (pred(*this)) return true;
+      {
+        std::lock_guard<std::mutex> l(m);
+        if (pred(*this)) return true;
+      }
       dds_sleepfor(DDS_MSECS(20));
     }
     return false;
@@ -168,6 +190,293 @@ TEST_F(BridgeE2E, ArdronePaperSquareMatchesRun) {
               worst_t * 1e-3, std::sqrt(sum2 / expected.size()));
   EXPECT_LT(worst, 0.10) << bridge.log();
   EXPECT_EQ(fake.ignored_seq, 0) << "every AT command had a new sequence number";
+}
+
+// Tracking commands for drone 0 at 10 Hz from this process (a stand-in manager), pausable.
+class CommandSource {
+ public:
+  explicit CommandSource(const FleetTopics& t)
+      : writer_(service::makeCommandEndpoint(t.participant, t.command, service::Role::kWriter)) {
+    thread_ = std::thread([this] {
+      uint64_t seq = 0;
+      while (running_) {
+        if (!paused_) {
+          fleetmpc_msg_VelocityCommand c{};
+          c.drone_id = 0;
+          c.seq = ++seq;
+          c.stamp_ns = service::wallNs();
+          c.u_f = 0.05;
+          c.mode = mode_;
+          dds_write(writer_, &c);
+          last_ns_ = monotonicNs();
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      }
+    });
+  }
+  ~CommandSource() {
+    running_ = false;
+    thread_.join();
+  }
+  void pause(bool p) { paused_ = p; }
+  int64_t lastNs() const { return last_ns_; }
+
+ private:
+  Entity writer_;
+  std::atomic<bool> running_{true}, paused_{false};
+  std::atomic<uint8_t> mode_{fleetmpc_msg_MODE_TRACKING};
+  std::atomic<int64_t> last_ns_{0};
+  std::thread thread_;
+};
+
+// The first PCMD of the given kind received at or after t (CLOCK_MONOTONIC); -1: none.
+int64_t firstPcmdAfter(FakeArdrone& f, int64_t t, bool progressive) {
+  for (const auto& p : f.pcmds())
+    if (p.mono_ns >= t && p.progressive == progressive) return p.mono_ns;
+  return -1;
+}
+
+bool waitUntil(const std::function<bool()>& pred, double timeout_s) {
+  const int64_t end = monotonicNs() + static_cast<int64_t>(timeout_s * 1e9);
+  while (monotonicNs() < end) {
+    if (pred()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return false;
+}
+
+int trials(int ci) {
+  const char* t = std::getenv("FLEETMPC_BRIDGE_TRIALS");
+  return t ? std::max(1, std::atoi(t)) : ci;
+}
+
+struct Figures {
+  std::vector<double> v;
+  void print(const char* what) {
+    std::sort(v.begin(), v.end());
+    std::printf("%s: %zu trials, min %.3f s, median %.3f s, max %.3f s\n", what, v.size(),
+                v.front(), v[v.size() / 2], v.back());
+  }
+};
+
+// Given a flying drone tracking commands, when the commands stop (the manager hangs), then the
+// bridge hovers (PCMD flag 0) within the watchdog (0.25 s) of the last command (it ticks at the
+// watchdog's expiry), says so (health event watchdog), and tracks again when commands return.
+// FLEETMPC_BRIDGE_TRIALS repeats it (tools/bridge_faults.sh: the README's figures).
+TEST_F(BridgeE2E, CommandSilenceHovers) {
+  FakeArdrone fake(fakeOptions(181));
+  fake.start();
+  Peer peer(181);
+  HealthReader health(peer.topics);
+  CommandSource cmds(peer.topics);
+  Process& bridge = start("bridge", bridgeArgs(fake, "181"));
+  Figures hover;
+  const int n = trials(3);
+  int64_t resumed = 0;
+  for (int k = 0; k < n; ++k) {
+    // Tracking again: a command sent after the resume, flown.
+    ASSERT_TRUE(waitUntil(
+        [&] { return cmds.lastNs() > resumed && firstPcmdAfter(fake, cmds.lastNs(), true) > 0; },
+        10))
+        << bridge.log();
+    cmds.pause(true);
+    std::this_thread::sleep_for(std::chrono::milliseconds(150));
+    const int64_t last = cmds.lastNs();
+    ASSERT_TRUE(waitUntil([&] { return firstPcmdAfter(fake, last, false) > 0; }, 2));
+    const double d = (firstPcmdAfter(fake, last, false) - last) * 1e-9;
+    hover.v.push_back(d);
+    EXPECT_GT(d, 0.25 - 0.005) << "hovered before the watchdog";
+    EXPECT_LT(d, 0.25 + 0.03 + 0.05) << "watchdog + one tick + scheduling";
+    resumed = monotonicNs();
+    cmds.pause(false);
+  }
+  hover.print("command silence -> hover");
+  EXPECT_TRUE(health.waitFor(
+      [](const HealthReader& h) {
+        return h.has(fleetmpc_msg_HEALTH_SOURCE_BRIDGE, "watchdog") &&
+               h.has(fleetmpc_msg_HEALTH_SOURCE_BRIDGE, "tracking");
+      },
+      5));
+}
+
+// Given a flying drone tracking commands, when the commands stop for --land-after (1 s here;
+// default 5 s: the manager is gone), then the bridge sends AT*REF land, the drone lands and the
+// health says landed. FLEETMPC_BRIDGE_TRIALS repeats it, each trial a new drone and bridge.
+TEST_F(BridgeE2E, CommandSilenceLands) {
+  Figures land;
+  const int n = trials(1);
+  for (int k = 0; k < n; ++k) {
+    FakeArdrone fake(fakeOptions(182));
+    fake.start();
+    Peer peer(182);
+    HealthReader health(peer.topics);
+    CommandSource cmds(peer.topics);
+    std::vector<std::string> args = bridgeArgs(fake, "182");
+    args.insert(args.end(), {"--land-after", "1"});
+    Process bridge(
+        [&] {
+          args.insert(args.begin(), kCli);
+          return args;
+        }(),
+        (dir_ / "bridge_land.log").string());
+    ASSERT_TRUE(waitUntil(
+        [&] { return cmds.lastNs() > 0 && firstPcmdAfter(fake, cmds.lastNs(), true) > 0; }, 10))
+        << bridge.log();
+    cmds.pause(true);
+    std::this_thread::sleep_for(std::chrono::milliseconds(150));
+    const int64_t last = cmds.lastNs();
+    ASSERT_TRUE(waitUntil([&] { return fake.refs_land > 0; }, 3)) << bridge.log();
+    land.v.push_back((monotonicNs() - last) * 1e-9);
+    EXPECT_GT(land.v.back(), 1.0 - 0.005);
+    EXPECT_LT(land.v.back(), 1.0 + 0.03 + 0.05);
+    EXPECT_TRUE(waitUntil([&] { return fake.landed(); }, 5));
+    EXPECT_TRUE(health.waitFor(
+        [](const HealthReader& h) {
+          return h.has(fleetmpc_msg_HEALTH_SOURCE_BRIDGE, "landing") &&
+                 h.last.flying == fleetmpc_msg_FLYING_LANDED;
+        },
+        5));
+    EXPECT_EQ(bridge.stop(), 0) << bridge.log();
+  }
+  land.print("command silence -> land (land_after 1 s)");
+}
+
+// Given a flying drone, when the bridge gets SIGINT, then it sends AT*REF land until the drone
+// reports landed, and exits 0.
+TEST_F(BridgeE2E, SigintLands) {
+  FakeArdrone fake(fakeOptions(186));
+  fake.start();
+  Process& bridge = start("bridge", bridgeArgs(fake, "186"));
+  ASSERT_TRUE(waitUntil([&] { return !fake.pcmds().empty(); }, 10)) << bridge.log();
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // navdata heard: flying
+  bridge.signal(SIGINT);
+  EXPECT_EQ(bridge.wait(8), 0) << bridge.log();
+  EXPECT_GT(fake.refs_land, 0);
+  EXPECT_TRUE(fake.landed());
+  EXPECT_NE(bridge.log().find("drone landed"), std::string::npos) << bridge.log();
+}
+
+// Given serve + mocap + bridge + fake tracking, when the battery falls to 15 % (threshold 20),
+// then the bridge lands the drone, and the manager takes it out of the plan (event grounded,
+// mode grounded) instead of holding it as a lost obstacle.
+TEST_F(BridgeE2E, LowBatteryLandsAndTheManagerGroundsTheDrone) {
+  const std::string domain = "183";
+  FakeArdrone fake(fakeOptions(183));
+  fake.start();
+  Peer peer(183);
+  Process& serve = start("serve", {"serve", "--config", kFleet, "--domain", domain, "--duration",
+                                   "30", "--no-journal"});
+  start("mocap", {"mocap", "--config", kFleet, "--domain", domain, "--duration", "30"});
+  Process& bridge = start("bridge", bridgeArgs(fake, domain));
+  ASSERT_TRUE(peer.waitForStatus(
+      [](const fleetmpc_msg_FleetStatus& st) {
+        const auto* e = entryFor(st, 0);
+        return e && e->mode == fleetmpc_msg_MODE_TRACKING;
+      },
+      20))
+      << serve.log();
+  fake.battery = 15.0;
+  bool grounded_event = false;
+  EXPECT_TRUE(peer.waitForStatus(
+      [&](const fleetmpc_msg_FleetStatus& st) {
+        grounded_event = grounded_event || hasEvent(st, "grounded", 0);
+        const auto* e = entryFor(st, 0);
+        return grounded_event && e && e->mode == fleetmpc_msg_MODE_GROUNDED;
+      },
+      10))
+      << serve.log() << bridge.log();
+  EXPECT_TRUE(fake.landed());
+  EXPECT_NE(bridge.log().find("landing: battery 15% at or below 20%"), std::string::npos)
+      << bridge.log();
+}
+
+// Protocol faults, each giving hover and a health event: garbage datagrams instead of navdata
+// (bad_telemetry, then link_lost: hover), navdata that stops (the drone stops answering:
+// link_lost, hover), and a reboot mid-flight (drone_rebooted: AT sequence numbers from 1 again,
+// navdata asked for again; the fake lands on reboot: the bridge reports landed).
+TEST_F(BridgeE2E, ProtocolFaultsHoverAndReport) {
+  FakeArdrone fake(fakeOptions(184));
+  fake.start();
+  Peer peer(184);
+  HealthReader health(peer.topics);
+  CommandSource cmds(peer.topics);
+  Process& bridge = start("bridge", bridgeArgs(fake, "184"));
+  auto tracking = [&] { return firstPcmdAfter(fake, monotonicNs() - 50'000'000, true) > 0; };
+  ASSERT_TRUE(waitUntil(tracking, 10)) << bridge.log();
+  const auto hovering = [&](int64_t since) {
+    return waitUntil([&] { return firstPcmdAfter(fake, since, false) > 0; }, 2);
+  };
+  // Garbage.
+  int64_t t = monotonicNs();
+  fake.navdata = FakeArdrone::Navdata::kGarbage;
+  EXPECT_TRUE(hovering(t)) << "garbage navdata: hover (link lost)";
+  EXPECT_LT((firstPcmdAfter(fake, t, false) - t) * 1e-9, 0.5 + 0.066 + 0.1);
+  fake.navdata = FakeArdrone::Navdata::kNormal;
+  EXPECT_TRUE(waitUntil(tracking, 3)) << "tracking again with valid navdata";
+  // Silence.
+  t = monotonicNs();
+  fake.navdata = FakeArdrone::Navdata::kMute;
+  EXPECT_TRUE(hovering(t)) << "no navdata: hover";
+  fake.navdata = FakeArdrone::Navdata::kNormal;
+  EXPECT_TRUE(waitUntil(tracking, 3));
+  // Reboot.
+  fake.reboot();
+  EXPECT_TRUE(health.waitFor(
+      [](const HealthReader& h) {
+        return h.has(fleetmpc_msg_HEALTH_SOURCE_BRIDGE, "drone_rebooted") &&
+               h.last.flying == fleetmpc_msg_FLYING_LANDED;
+      },
+      5))
+      << bridge.log();
+  EXPECT_TRUE(health.waitFor(
+      [](const HealthReader& h) {
+        return h.has(fleetmpc_msg_HEALTH_SOURCE_BRIDGE, "bad_telemetry") &&
+               h.has(fleetmpc_msg_HEALTH_SOURCE_BRIDGE, "link_lost") &&
+               h.has(fleetmpc_msg_HEALTH_SOURCE_BRIDGE, "landed_by_drone") == false;
+      },
+      2));
+  EXPECT_LE(fake.ignored_seq, 2) << "after the reboot the bridge restarted at sequence 1";
+}
+
+// Given serve + mocap + bridge + fake tracking, when the markers are lost (no poses), then the
+// mocap reports pose_lost, publishes nothing, the manager finds the state stale and commands
+// hover: the drone hovers within stale_after (0.3 s) + one control period + the bridge's tick;
+// when the poses return it tracks again. FLEETMPC_BRIDGE_TRIALS repeats it.
+TEST_F(BridgeE2E, MocapLossHovers) {
+  const std::string domain = "185";
+  FakeArdrone fake(fakeOptions(185));
+  fake.start();
+  Peer peer(185);
+  HealthReader health(peer.topics);
+  Process& serve = start("serve", {"serve", "--config", kFleet, "--domain", domain, "--duration",
+                                   "600", "--no-journal"});
+  start("mocap", {"mocap", "--config", kFleet, "--domain", domain, "--duration", "600"});
+  Process& bridge = start("bridge", bridgeArgs(fake, domain));
+  auto tracking = [&] { return firstPcmdAfter(fake, monotonicNs() - 50'000'000, true) > 0; };
+  Figures loss;
+  const int n = trials(2);
+  int64_t resumed = 0;
+  for (int k = 0; k < n; ++k) {
+    // Tracking again since the poses came back (the manager found the state fresh).
+    ASSERT_TRUE(
+        waitUntil([&] { return firstPcmdAfter(fake, resumed + 100'000'000, true) > 0; }, 20))
+        << serve.log() << bridge.log();
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    ASSERT_TRUE(tracking());
+    const int64_t t = monotonicNs();
+    fake.poses_muted = true;
+    ASSERT_TRUE(waitUntil([&] { return firstPcmdAfter(fake, t, false) > 0; }, 2));
+    const double d = (firstPcmdAfter(fake, t, false) - t) * 1e-9;
+    loss.v.push_back(d);
+    EXPECT_LT(d, 0.3 + 0.1 + 0.03 + 0.05);
+    resumed = monotonicNs();
+    fake.poses_muted = false;
+  }
+  loss.print("mocap loss -> hover");
+  EXPECT_TRUE(waitUntil(tracking, 5)) << "tracking again once the poses are back";
+  EXPECT_TRUE(health.waitFor(
+      [](const HealthReader& h) { return h.has(fleetmpc_msg_HEALTH_SOURCE_MOCAP, "pose_lost"); },
+      3));
 }
 
 }  // namespace

@@ -6,9 +6,9 @@
 // `onlyKeys(node, key, {...})` (mapping/src/map_spec.cpp). src/map_scenario.cpp checks the map:
 // section by comparisons and states its lists in its messages, "unknown key (allowed: a, b, d)".
 // A key list is documented when docs/reference.md has, for one parent path P, every key k of the
-// list as a backticked `P.k` (or `k` alone for the top level) in the first cell of a table row: `solver.kmax`, `drones[].bounds.umin`,
-// `shapes[].radius`. The keys of one list must share the parent: a key documented elsewhere only
-// does not count.
+// list as a backticked `P.k` (or `k` alone for the top level) in the first cell of a table row:
+// `solver.kmax`, `drones[].bounds.umin`, `shapes[].radius`. The keys of one list must share the
+// parent: a key documented elsewhere only does not count.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -179,8 +179,8 @@ TEST(Reference, EveryLoaderKeyIsDocumented) {
         missing += " `" + (best.empty() ? k : best + "." + k) + "`";
       }
     }
-    ADD_FAILURE() << "docs/reference.md does not document the keys allowed at " << l.where
-                  << ":" << missing
+    ADD_FAILURE() << "docs/reference.md does not document the keys allowed at " << l.where << ":"
+                  << missing
                   << (best_count == 0 ? " (none of that list's keys is documented)"
                                       : " (the other keys of the list are under `" + best + "`)");
   }

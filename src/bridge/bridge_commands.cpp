@@ -90,6 +90,9 @@ CLI::App* addBridge(CLI::App* group, const char* name, const char* help, DroneKi
   cmd->add_option("--telemetry-timeout", a->opt.logic.telemetry_timeout_s,
                   "no valid telemetry this long [s]: link lost, hover (default 0.5)")
       ->check(CLI::Range(0.01, 10.0));
+  cmd->add_option("--land-after", a->opt.logic.land_after_s,
+                  "airborne without a command this long [s]: land (default 5; 0: hover on)")
+      ->check(CLI::Range(0.0, 600.0));
   cmd->add_option("--land-timeout", a->opt.land_timeout_s,
                   "on SIGINT: wait this long [s] for the drone to report landed (default 10)")
       ->check(CLI::Range(0.0, 600.0));

@@ -198,6 +198,7 @@ void BridgeLogic::setMode(BridgeMode m, int64_t now_ns) {
 
 BridgeOutput BridgeLogic::tick(int64_t now_ns) {
   BridgeOutput out;
+  if (first_tick_ns_ == INT64_MIN) first_tick_ns_ = now_ns;
   const auto timeout = static_cast<int64_t>(s_.telemetry_timeout_s * 1e9);
   if (has_telemetry_ && link_ == LinkState::kOk && now_ns - telemetry_ns_ > timeout) {
     link_ = LinkState::kLost;
@@ -228,6 +229,14 @@ BridgeOutput BridgeLogic::tick(int64_t now_ns) {
   }
   // Airborne (or unknown without a take-off asked: fly what the manager says, hover otherwise).
   const auto watchdog = static_cast<int64_t>(s_.watchdog_s * 1e9);
+  const auto land_after = static_cast<int64_t>(s_.land_after_s * 1e9);
+  const int64_t silent_since = has_command_ ? command_ns_ : first_tick_ns_;
+  if (land_after > 0 && now_ns - silent_since > land_after && airborne(flying_)) {
+    requestLand(fmt("no command for %.1f s (land_after)", (now_ns - silent_since) * 1e-9), now_ns);
+    out.ref = BridgeOutput::Ref::kLand;
+    setMode(BridgeMode::kLanding, now_ns);
+    return out;
+  }
   if (!has_command_) {
     setMode(BridgeMode::kHoverNoCommand, now_ns);
   } else if (now_ns - command_ns_ > watchdog) {

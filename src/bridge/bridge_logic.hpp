@@ -49,6 +49,9 @@ struct BridgeSettings {
   double low_battery_pct = 20.0;     ///< [0, 100] land at or below (and on the drone's own flag)
   bool shared_clock = true;          ///< service.shared_clock: drop commands older than watchdog
   bool takeoff = false;              ///< take off once the drone reports landed
+  /// [s] [0, 600] airborne with no command this long (the manager is gone): land; 0: hover until
+  /// commands come back (the battery lands it in the end).
+  double land_after_s = 5.0;
 };
 
 /// One telemetry sample, in the bridge's terms (from navdata or the Tello state string).
@@ -101,6 +104,11 @@ class BridgeLogic {
     return has_telemetry_ ? (now_ns - telemetry_ns_) * 1e-9 : -1.0;
   }
   bool landRequested() const { return want_ == Want::kLand; }
+  /// When the watchdog of the last command runs out (monotonic ns): the process ticks then too,
+  /// so the hover starts on time, not up to a period late. INT64_MAX: no command.
+  int64_t watchdogDeadline() const {
+    return has_command_ ? command_ns_ + static_cast<int64_t>(s_.watchdog_s * 1e9) + 1 : INT64_MAX;
+  }
   uint64_t commandsTaken() const { return commands_taken_; }
   uint64_t commandsIgnored() const { return commands_ignored_; }
   uint64_t badTelemetry() const { return bad_telemetry_; }
@@ -125,6 +133,7 @@ class BridgeLogic {
   Vec4 u_ = Vec4::Zero();
   bool tracking_ = false;
   int64_t command_ns_ = 0;
+  int64_t first_tick_ns_ = INT64_MIN;
   bool has_manager_ = false;
   uint64_t manager_ = 0;
   int64_t manager_heard_ns_ = 0;

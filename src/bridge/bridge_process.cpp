@@ -251,12 +251,16 @@ class Bridge {
         break;
       }
       if (now >= end) break;
-      link_->poll(logic_, std::clamp<int64_t>(next_tick - now, 0, 5'000'000));
+      const int64_t due = std::min(
+          next_tick, logic_.watchdogDeadline() > now ? logic_.watchdogDeadline() : INT64_MAX);
+      link_->poll(logic_, std::clamp<int64_t>(due - now, 0, 5'000'000));
       now = monotonicNs();
       const bool fresh = takeCommands(now);
+      const bool watchdog_due =
+          logic_.mode() == BridgeMode::kTracking && now >= logic_.watchdogDeadline();
       // A new command goes out at once (no wait for the tick); the tick keeps the drone's
       // watchdog fed and applies the bridge's own watchdog.
-      if (fresh || now >= next_tick) {
+      if (fresh || watchdog_due || now >= next_tick) {
         link_->send(logic_.tick(now), now);
         ++report_.ticks;
         next_tick = now + period;

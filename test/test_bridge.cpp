@@ -3,6 +3,7 @@
 // string, the bridge's tick logic on a made-up clock and the mocap filter on the simulator.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <random>
@@ -507,6 +508,93 @@ TEST(MocapFilter, JumpsLossWrongBodyAreRejected) {
   EXPECT_EQ(add(330, Vec3(2, 0, 1)), MocapFilter::Verdict::kRejected);
   EXPECT_EQ(add(340, Vec3(2, 0, 1)), MocapFilter::Verdict::kRejected);
   EXPECT_EQ(add(350, Vec3(2, 0, 1)), MocapFilter::Verdict::kWarmingUp);
+}
+
+// The paper's square flown by the simulated plant (fleet/plant.hpp, the AR.Drone's parameters)
+// under a saturated proportional controller (the MPC's motion without its solver: speeds up to
+// ~1 m/s, the turns' accelerations), seen by a mocap at 100 Hz with Gaussian position noise (the
+// simulator's noise model, StateNoise). Returns, for the filter, the body-frame velocity error's
+// rms at lag 0 and the lag [s] (the shift of the true velocity that fits the estimate best).
+struct FilterScore {
+  double rms = 0, lag = 0;
+};
+FilterScore scoreFilter(const MocapSettings& s, double noise, unsigned seed) {
+  VelocityDroneParams model;  // the AR.Drone defaults (paper section II)
+  SimulatedDrone plant(model, 0.0, 0.0, (Vec6() << -1, 1, 1, 0, 0, 0).finished());
+  const Vec3 corners[] = {{-1, -1, 1}, {1, -1, 1}, {1, 1, 1}, {1, -1, 1}, {0, 0, 1}};
+  StateNoise pos_noise((Vec6() << noise, noise, noise, 0, 0, 0).finished(), seed);
+  MocapFilter f(s);
+  std::vector<Eigen::Vector2d> est, truth;
+  const double dt = 0.01;
+  for (int k = 0; k < 2500; ++k) {
+    const Vec6 x = plant.state();
+    const Vec3 goal = corners[std::min(4, k / 500)];
+    // Body-frame proportional command on the position error, saturated like the MPC's bounds.
+    const double ex = goal[0] - x[0], ey = goal[1] - x[1];
+    const double c = std::cos(x[3]), sn = std::sin(x[3]);
+    const double ef = c * ex + sn * ey, es = -sn * ex + c * ey;
+    Vec4 u(std::clamp(0.8 * ef - 0.9 * x[4], -1.0, 1.0),
+           std::clamp(0.8 * es - 0.9 * x[5], -1.0, 1.0), std::clamp(goal[2] - x[2], -1.0, 1.0),
+           std::clamp(0.3 - x[3], -1.0, 1.0));
+    const Vec6 m = pos_noise.apply(x);
+    MocapPose p = poseAt(static_cast<int64_t>(k) * 10 * kMs, m.head<3>(), x[3]);
+    Vec6 state;
+    std::string why, text;
+    if (f.add(p, &state, &why, &text) == MocapFilter::Verdict::kState && k > 50) {
+      est.emplace_back(state[4], state[5]);
+      truth.emplace_back(x[4], x[5]);
+    }
+    plant.step(u, dt);
+  }
+  FilterScore out;
+  double best = 1e9;
+  for (int shift = 0; shift <= 30; ++shift) {
+    double sum = 0;
+    int n = 0;
+    for (std::size_t i = shift; i < est.size(); ++i, ++n)
+      sum += (est[i] - truth[i - shift]).squaredNorm();
+    const double rms = std::sqrt(sum / n);
+    if (shift == 0) out.rms = rms;
+    if (rms < best) {
+      best = rms;
+      out.lag = shift * dt;
+    }
+  }
+  return out;
+}
+
+// Given 1 mm of position noise at 100 Hz (a motion-capture system's figure; the simulator's noise
+// model), when the alpha-beta gains are swept, then the defaults (alpha 0.2, beta 0.08) are among
+// the best (rms within 10 % of the grid's best), their velocity error is below 0.03 m/s rms with
+// a lag of at most 30 ms, and plain finite differences (alpha = 1, beta = 1: the raw difference)
+// are several times worse. The grid is printed (docs/driver-guide.md quotes it).
+TEST(MocapFilter, TunedGainsOnTheSquare) {
+  const double noise = 0.001;
+  double best = 1e9;
+  for (double a : {0.2, 0.35, 0.5, 0.7}) {
+    for (double b : {0.02, 0.05, 0.08, 0.12, 0.2}) {
+      MocapSettings s;
+      s.alpha = a;
+      s.beta = b;
+      const FilterScore f = scoreFilter(s, noise, 7);
+      best = std::min(best, f.rms);
+      std::printf("alpha %.2f beta %.2f: velocity error rms %.4f m/s, lag %.2f s\n", a, b, f.rms,
+                  f.lag);
+    }
+  }
+  const FilterScore d = scoreFilter(MocapSettings{}, noise, 7);
+  MocapSettings raw;
+  raw.alpha = 1.0;
+  raw.beta = 1.0;
+  const FilterScore fd = scoreFilter(raw, noise, 7);
+  std::printf("defaults: rms %.4f m/s, lag %.2f s; finite differences: rms %.4f m/s\n", d.rms,
+              d.lag, fd.rms);
+  EXPECT_LT(d.rms, 1.1 * best);
+  EXPECT_LT(d.rms, 0.03);
+  EXPECT_LE(d.lag, 0.03 + 1e-9);
+  EXPECT_GT(fd.rms, 3 * d.rms);
+  // Five times the noise: still usable (the default does not blow up with a noisier system).
+  EXPECT_LT(scoreFilter(MocapSettings{}, 5 * noise, 8).rms, 0.1);
 }
 
 }  // namespace

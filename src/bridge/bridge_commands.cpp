@@ -161,9 +161,9 @@ void addBridgeCommands(CLI::App& app, int& exit_code) {
                     "drone ids, comma-separated (default: every drone of --config)");
   mocap->add_option("--body", m->bodies,
                     "ID=NAME: drone ID's poses must carry rigid body NAME (header.frame_id)");
-  mocap->add_option("--alpha", m->opt.filter.alpha, "alpha-beta filter: position gain (0.5)")
+  mocap->add_option("--alpha", m->opt.filter.alpha, "alpha-beta filter: position gain (0.2)")
       ->check(CLI::Range(0.01, 1.0));
-  mocap->add_option("--beta", m->opt.filter.beta, "alpha-beta filter: velocity gain (0.12)")
+  mocap->add_option("--beta", m->opt.filter.beta, "alpha-beta filter: velocity gain (0.08)")
       ->check(CLI::Range(0.001, 1.99));
   mocap
       ->add_option("--max-jump", m->opt.filter.max_jump,

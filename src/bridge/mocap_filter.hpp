@@ -16,7 +16,7 @@ struct MocapSettings {
   /// alpha-beta filter gains per world axis (position correction alpha, velocity beta), (0, 1]
   /// and (0, 2): tuned on the simulator's noise (test MocapFilter.TunedGainsOnTheSquare,
   /// docs/driver-guide.md "Motion capture").
-  double alpha = 0.5, beta = 0.12;
+  double alpha = 0.2, beta = 0.08;
   /// [m] a pose farther than this from the prediction is a jump, (0, 10].
   double max_jump = 0.3;
   /// [s] no pose this long: lost (markers occluded), (0, 5].

@@ -195,7 +195,13 @@ void readService(const Keys& k, const YAML::Node& n, FleetConfig& c) {
     }
   }
   if (const YAML::Node r = n["ros2"]) {
-    k.allowed(r, p + ".ros2", {"cmd_vel", "pose_input", "prefix"});
+    k.allowed(r, p + ".ros2", {"cmd_vel", "pose_input", "prefix", "cmd_vel_units"});
+    if (r["cmd_vel_units"]) {
+      const std::string units = k.text(r["cmd_vel_units"], p + ".ros2.cmd_vel_units");
+      if (units != "normalised" && units != "si")
+        k.fail(p + ".ros2.cmd_vel_units", "must be normalised or si, got '" + units + "'");
+      s.ros2.cmd_vel_si = units == "si";
+    }
     if (r["cmd_vel"]) s.ros2.cmd_vel = k.boolean(r["cmd_vel"], p + ".ros2.cmd_vel");
     if (r["pose_input"]) s.ros2.pose_input = k.boolean(r["pose_input"], p + ".ros2.pose_input");
     if (r["prefix"]) s.ros2.prefix = k.text(r["prefix"], p + ".ros2.prefix");
@@ -266,8 +272,26 @@ FleetConfig parseFleetConfig(const std::string& yaml_text, const std::string& so
     k.fail("failsafe.command_hold", "a fleet configuration takes it from service.watchdog");
   }
   c.scenario.failsafe.command_hold = c.service.watchdog;
+  // SI cmd_vel: a horizontal velocity exists only for a model with a steady state.
+  if (c.service.ros2.cmd_vel_si) {
+    for (std::size_t i = 0; i < c.scenario.drones.size(); ++i) {
+      const VelocityDroneParams& m = c.scenario.drones[i].model;
+      if (!(m.a_f < 0.0 && m.a_s < 0.0)) {
+        k.fail("service.ros2.cmd_vel_units",
+               "si needs a_f < 0 and a_s < 0 (a steady-state "
+               "velocity) for every drone; drones[" +
+                   std::to_string(i) + "] has a_f " + std::to_string(m.a_f) + ", a_s " +
+                   std::to_string(m.a_s));
+      }
+    }
+  }
   c.scenario.validate();  // control_period may have changed the sampling period
   return c;
+}
+
+Vec4 cmdVelValues(const Vec4& u, const VelocityDroneParams& m, bool si) {
+  if (!si) return u;
+  return Vec4(-m.b_f / m.a_f * u[0], -m.b_s / m.a_s * u[1], m.b_z * u[2], m.b_psi * u[3]);
 }
 
 namespace {

@@ -20,7 +20,15 @@ struct Ros2Settings {
   bool cmd_vel = false;     ///< also publish rt/<prefix><id>/cmd_vel (geometry_msgs Twist)
   bool pose_input = false;  ///< read states from rt/<prefix><id>/pose (geometry_msgs PoseStamped)
   std::string prefix = "drone";  ///< 1 to 64 characters: letters, digits, '_' and '/'
+  /// cmd_vel carries the normalised inputs in [-1, 1] (false: what ardrone_autonomy expects) or,
+  /// true (`cmd_vel_units: si`), what the drone's model makes of them: linear.x, linear.y the
+  /// steady-state body velocities -b_f/a_f u_f, -b_s/a_s u_s [m/s] (eq. 3 holding u; a_f, a_s
+  /// must be negative), linear.z = b_z u_z [m/s], angular.z = b_psi u_psi [rad/s].
+  bool cmd_vel_si = false;
 };
+
+/// The Twist values of u for drone `model` (Ros2Settings::cmd_vel_si).
+Vec4 cmdVelValues(const Vec4& u, const VelocityDroneParams& model, bool si);
 
 /// service.security (README "Security"): DDS Security from the files tools/make-certs.sh makes.
 /// `folder` holds ca.crt (the identity and the permissions CA), governance.p7s and, per identity
@@ -41,7 +49,7 @@ struct SecuritySettings {
 
 /// Settings of the DDS layer. Ranges in comments; FLEET.yaml keys have the same names.
 struct ServiceSettings {
-  int domain_id = 0;  ///< [0, 230]: ports are 7400 + 250 * domain + ...
+  int domain_id = 0;                       ///< [0, 230]: ports are 7400 + 250 * domain + ...
   std::string topic_prefix = "fleetmpc/";  ///< 1 to 64 characters: letters, digits, '_' and '/'
   int manager_id = 0;                      ///< FleetStatus key, [0, 2^30]
   double state_rate = 100.0;               ///< [Hz] simulator state publication, [1, 1000]

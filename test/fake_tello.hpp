@@ -1,0 +1,183 @@
+#pragma once
+// A fake Tello (SDK 2.0) on loopback for the bridge tests: a UDP command endpoint that answers
+// "command", "takeoff" and "land" with "ok" and takes "rc a b c d" (no answer), flies the
+// simulated plant (fleet/plant.hpp) with rc mapped back to the model's inputs (rc 0 0 0 0: its
+// position hold, the simulator's hover), sends the state string at 10 Hz to the bridge's state
+// port and publishes the true pose plus noise as ROS 2 PoseStamped (the mocap's input).
+#include <atomic>
+#include <cmath>
+#include <mutex>
+#include <random>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "dds_support.hpp"
+#include "fleetmpc/fleet/plant.hpp"
+#include "tello.hpp"
+#include "udp.hpp"
+
+namespace fleetmpc::e2e {
+
+class FakeTello {
+ public:
+  struct Options {
+    int drone_id = 0;
+    int domain = 0;
+    VelocityDroneParams model;
+    Vec6 initial = Vec6::Zero();
+    double hover_tau = 0.5;
+    double pose_noise = 0.001;
+    int state_port = 0;  // the bridge's --state-port
+  };
+  struct TruthRow {
+    int64_t wall_ns;
+    Vec6 x;
+  };
+
+  explicit FakeTello(const Options& o)
+      : o_(o),
+        plant_(o.model, 0.0, 0.0, o.initial),
+        cmd_("127.0.0.1", 0),
+        dds_(o.domain, service::TopicNames{}),
+        state_to_(bridge::ipv4Address("127.0.0.1", o.state_port, "state port")),
+        rng_(43) {
+    const std::string name = service::ros2PoseTopic("drone", o.drone_id);
+    pose_topic_ = service::Entity(dds_create_topic(dds_.participant,
+                                                   &geometry_msgs_msg_dds__PoseStamped__desc,
+                                                   name.c_str(), nullptr, nullptr));
+    pose_writer_ =
+        service::makeRosPoseEndpoint(dds_.participant, pose_topic_, service::Role::kWriter);
+  }
+  ~FakeTello() { stop(); }
+  int commandPort() const { return cmd_.port(); }
+  void start() {
+    thread_ = std::thread([this] { loop(); });
+  }
+  void stop() {
+    running_ = false;
+    if (thread_.joinable()) thread_.join();
+  }
+  std::vector<TruthRow> truth() {
+    std::lock_guard<std::mutex> l(m_);
+    return truth_;
+  }
+  std::atomic<int> rc_count{0}, lands{0}, bad_rc{0};
+  std::atomic<bool> sdk{false}, airborne{true};
+
+ private:
+  void loop() {
+    const int64_t step = 5'000'000;
+    int64_t t = service::monotonicNs(), next_state = t, next_pose = t;
+    while (running_) {
+      receive();
+      const double dt = step * 1e-9;
+      if (landing_) {
+        Vec6 x = plant_.state();
+        x[2] = std::max(0.0, x[2] - 0.5 * dt);
+        x[4] = x[5] = 0.0;
+        plant_.setState(x);
+        if (x[2] <= 0.0) {
+          landing_ = false;
+          airborne = false;
+          std::string err;
+          cmd_.sendTo(reply_to_, "ok", &err);  // the answer to land comes once it is down
+        }
+      } else if (airborne) {
+        if (u_.isZero()) {
+          plant_.stepHover(o_.hover_tau, dt);
+        } else {
+          plant_.step(u_, dt);
+        }
+      }
+      if (t >= next_state) {
+        sendState();
+        next_state += 100'000'000;
+      }
+      if (t >= next_pose) {
+        publishPose();
+        next_pose += 10'000'000;
+      }
+      t += step;
+      service::sleepUntilMonotonic(t);
+    }
+  }
+  void receive() {
+    uint8_t buf[256];
+    sockaddr_in from{};
+    for (long n; (n = cmd_.receive(buf, sizeof buf, 0, &from)) > 0;) {
+      const std::string text(reinterpret_cast<char*>(buf), n);
+      std::string err;
+      reply_to_ = from;
+      if (text == "command") {
+        sdk = true;
+        cmd_.sendTo(from, "ok", &err);
+      } else if (text == "takeoff") {
+        airborne = true;
+        cmd_.sendTo(from, "ok", &err);
+      } else if (text == "land") {
+        ++lands;
+        if (airborne && !landing_) landing_ = true;
+      } else {
+        bridge::TelloRc rc;
+        if (!sdk || !bridge::parseTelloRc(text, &rc, &err)) {
+          ++bad_rc;
+          continue;
+        }
+        ++rc_count;
+        u_ = bridge::modelInputs(rc);
+      }
+    }
+  }
+  void sendState() {
+    const Vec6 x = plant_.state();
+    const double c = std::cos(x[3]), s = std::sin(x[3]);
+    char text[256];
+    std::snprintf(text, sizeof text,
+                  "pitch:0;roll:0;yaw:%d;vgx:%d;vgy:%d;vgz:0;templ:60;temph:62;tof:%d;h:%d;"
+                  "bat:80;baro:0.00;time:10;agx:0.00;agy:0.00;agz:-1000.00;\r\n",
+                  static_cast<int>(std::lround(-x[3] * 180 / M_PI)),
+                  static_cast<int>(std::lround((c * x[4] - s * x[5]) * 10)),
+                  static_cast<int>(std::lround((s * x[4] + c * x[5]) * 10)),
+                  static_cast<int>(std::lround(x[2] * 100 + 10)),
+                  static_cast<int>(std::lround(x[2] * 100)));
+    std::string err;
+    cmd_.sendTo(state_to_, text, &err);
+  }
+  void publishPose() {
+    const Vec6 x = plant_.state();
+    const int64_t wall = service::wallNs();
+    {
+      std::lock_guard<std::mutex> l(m_);
+      truth_.push_back({wall, x});
+    }
+    geometry_msgs_msg_dds__PoseStamped_ ps{};
+    ps.header.stamp.sec = static_cast<int32_t>(wall / 1000000000);
+    ps.header.stamp.nanosec = static_cast<uint32_t>(wall % 1000000000);
+    char frame[] = "";
+    ps.header.frame_id = frame;
+    ps.pose.position.x = x[0] + noise_(rng_) * o_.pose_noise;
+    ps.pose.position.y = x[1] + noise_(rng_) * o_.pose_noise;
+    ps.pose.position.z = x[2] + noise_(rng_) * o_.pose_noise;
+    ps.pose.orientation.w = std::cos(x[3] / 2);
+    ps.pose.orientation.z = std::sin(x[3] / 2);
+    dds_write(pose_writer_, &ps);
+  }
+
+  Options o_;
+  SimulatedDrone plant_;
+  bridge::UdpSocket cmd_;
+  service::FleetTopics dds_;
+  service::Entity pose_topic_, pose_writer_;
+  sockaddr_in state_to_, reply_to_{};
+  std::mt19937_64 rng_;
+  std::normal_distribution<double> noise_{0.0, 1.0};
+  std::thread thread_;
+  std::atomic<bool> running_{true};
+  std::mutex m_;
+  std::vector<TruthRow> truth_;
+  bool landing_ = false;
+  Vec4 u_ = Vec4::Zero();
+};
+
+}  // namespace fleetmpc::e2e

@@ -119,7 +119,7 @@ if(FLEETMPC_WITH_DDS)
     SOURCES test_security.cpp LIBS fleetmpc_service CLI DDS LABELS security TIMEOUT 180
     SERIAL "SecurityE2E.Realtime*")
 endif()
-if(FLEETMPC_WITH_FLEET)
+if(FLEETMPC_WITH_FLEET AND TARGET fleetmpc_bridge_protocol)
   # Drone bridges: protocol encoders/parsers, the bridge's tick logic, the mocap filter (no DDS).
   fleetmpc_test(fleetmpc_bridge_tests SOURCES test_bridge.cpp
     LIBS fleetmpc_bridge_protocol fleetmpc_fleet LABELS bridge)

@@ -355,9 +355,15 @@ TEST_F(BridgeE2E, CommandSilenceHovers) {
   const int n = trials(3);
   int64_t resumed = 0;
   for (int k = 0; k < n; ++k) {
-    // Tracking again: a command sent after the resume, flown.
+    // Tracking again: a command sent after the resume, flown, and the newest PCMDs progressive
+    // (2 of 100 trials once passed the weaker check of one progressive PCMD after the command
+    // while the bridge still hovered, and measured 0 s).
     ASSERT_TRUE(waitUntil(
-        [&] { return cmds.lastNs() > resumed && firstPcmdAfter(fake, cmds.lastNs(), true) > 0; },
+        [&] {
+          const auto p = fake.pcmds();
+          return cmds.lastNs() > resumed && p.size() >= 2 && p.back().progressive &&
+                 p[p.size() - 2].progressive && p[p.size() - 2].mono_ns > cmds.lastNs();
+        },
         10))
         << bridge.log();
     cmds.pause(true);
@@ -560,6 +566,40 @@ TEST_F(BridgeE2E, MocapLossHovers) {
   EXPECT_TRUE(health.waitFor(
       [](const HealthReader& h) { return h.has(fleetmpc_msg_HEALTH_SOURCE_MOCAP, "pose_lost"); },
       3));
+}
+
+// Given serve + mocap + bridge + fake tracking, when the bridge dies (SIGKILL) while the mocap
+// still publishes the drone's state, then the manager stops flying it: within state_timeout
+// (1 s) of the last health sample it is silent (event bridge_silent, hover commands, an
+// obstacle), since nobody flies its commands.
+TEST_F(BridgeE2E, DeadBridgeMakesTheDroneSilent) {
+  const std::string domain = "188";
+  FakeArdrone fake(fakeOptions(188));
+  fake.start();
+  Peer peer(188);
+  Process& serve = start("serve", {"serve", "--config", kFleet, "--domain", domain, "--duration",
+                                   "30", "--no-journal"});
+  start("mocap", {"mocap", "--config", kFleet, "--domain", domain, "--duration", "30"});
+  Process& bridge = start("bridge", bridgeArgs(fake, domain));
+  ASSERT_TRUE(peer.waitForStatus(
+      [](const fleetmpc_msg_FleetStatus& st) {
+        const auto* e = entryFor(st, 0);
+        return e && e->mode == fleetmpc_msg_MODE_TRACKING;
+      },
+      20))
+      << serve.log();
+  bridge.signal(SIGKILL);
+  const int64_t killed = monotonicNs();
+  bool event = false;
+  EXPECT_TRUE(peer.waitForStatus(
+      [&](const fleetmpc_msg_FleetStatus& st) {
+        event = event || hasEvent(st, "bridge_silent", 0);
+        const auto* e = entryFor(st, 0);
+        return event && e && e->mode != fleetmpc_msg_MODE_TRACKING;
+      },
+      5))
+      << serve.log();
+  EXPECT_LT((monotonicNs() - killed) * 1e-9, 1.0 + 0.1 + 0.3) << serve.log();
 }
 
 // service.ros2.cmd_vel_units: si sends the model's velocities (eq. 3 at steady state for the

@@ -432,6 +432,22 @@ TEST(BridgeLogic, LongCommandSilenceLands) {
   EXPECT_EQ(b.tick(2020 * kMs).ref, BridgeOutput::Ref::kLand);  // no take-off by itself
 }
 
+// A drone never heard (no navdata at all): tracking commands are not flown, and after the
+// telemetry timeout the bridge says so once.
+TEST(BridgeLogic, NoTelemetryHovers) {
+  BridgeLogic b(BridgeSettings{});
+  ASSERT_TRUE(b.onCommand(Vec4(0.5, 0, 0, 0), 0, 0, 1, 0, 0));
+  EXPECT_FALSE(b.tick(0).progressive);
+  EXPECT_FALSE(b.tick(400 * kMs).progressive);
+  EXPECT_FALSE(hasEvent(b.takeEvents(), "no_telemetry"));
+  ASSERT_TRUE(b.onCommand(Vec4(0.5, 0, 0, 0), 0, 500 * kMs, 1, 500 * kMs, 500 * kMs));
+  EXPECT_FALSE(b.tick(501 * kMs).progressive);
+  EXPECT_EQ(b.link(), LinkState::kWaiting);
+  EXPECT_TRUE(hasEvent(b.takeEvents(), "no_telemetry"));
+  b.onTelemetry(flyingAt(80, 1), 510 * kMs);
+  EXPECT_TRUE(b.tick(520 * kMs).progressive);
+}
+
 // The drone's own command-gap flag asks for AT*COMWDG once.
 TEST(BridgeLogic, ComWatchdogFlagResetOnce) {
   BridgeLogic b(BridgeSettings{});

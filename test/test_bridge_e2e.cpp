@@ -477,7 +477,8 @@ TEST_F(BridgeE2E, LowBatteryLandsAndTheManagerGroundsTheDrone) {
       << bridge.log();
 }
 
-// Protocol faults, each giving hover and a health event: garbage datagrams instead of navdata
+// Protocol faults, each giving hover and a health event: no navdata from the start
+// (no_telemetry), garbage datagrams instead of navdata
 // (bad_telemetry, then link_lost: hover), navdata that stops (the drone stops answering:
 // link_lost, hover), and a reboot mid-flight (drone_rebooted: AT sequence numbers from 1 again,
 // navdata asked for again; the fake lands on reboot: the bridge reports landed).
@@ -487,7 +488,19 @@ TEST_F(BridgeE2E, ProtocolFaultsHoverAndReport) {
   Peer peer(184);
   HealthReader health(peer.topics);
   CommandSource cmds(peer.topics);
+  // No navdata from the start: tracking commands arrive, but nothing is known of the drone:
+  // hover only, and no_telemetry.
+  fake.navdata = FakeArdrone::Navdata::kMute;
   Process& bridge = start("bridge", bridgeArgs(fake, "184"));
+  EXPECT_TRUE(health.waitFor(
+      [](const HealthReader& h) {
+        return h.has(fleetmpc_msg_HEALTH_SOURCE_BRIDGE, "no_telemetry");
+      },
+      10))
+      << bridge.log();
+  EXPECT_FALSE(fake.pcmds().empty());
+  EXPECT_EQ(firstPcmdAfter(fake, 0, true), -1) << "flew a command without telemetry";
+  fake.navdata = FakeArdrone::Navdata::kNormal;
   auto tracking = [&] { return firstPcmdAfter(fake, monotonicNs() - 50'000'000, true) > 0; };
   ASSERT_TRUE(waitUntil(tracking, 10)) << bridge.log();
   const auto hovering = [&](int64_t since) {

@@ -205,6 +205,11 @@ BridgeOutput BridgeLogic::tick(int64_t now_ns) {
     event("link_lost",
           fmt("no valid telemetry for %.3f s: hover", (now_ns - telemetry_ns_) * 1e-9));
   }
+  if (!has_telemetry_ && !reported_no_telemetry_ && now_ns - first_tick_ns_ > timeout) {
+    reported_no_telemetry_ = true;
+    event("no_telemetry", fmt("no valid telemetry in %.3f s since the start: hover",
+                              (now_ns - first_tick_ns_) * 1e-9));
+  }
   out.comwdg = com_watchdog_;
   com_watchdog_ = false;
   out.restart = restart_;
@@ -243,8 +248,9 @@ BridgeOutput BridgeLogic::tick(int64_t now_ns) {
     setMode(BridgeMode::kHoverWatchdog, now_ns);
   } else if (!tracking_) {
     setMode(BridgeMode::kHoverMode, now_ns);
-  } else if (link_ == LinkState::kLost) {
-    // The drone may not hear us either: its own failsafe acts; keep sending hover.
+  } else if (link_ != LinkState::kOk) {
+    // Never heard, or lost: its state (flying? battery?) is unknown and it may not hear us
+    // either; hover (its own failsafe acts if it does not).
     setMode(BridgeMode::kHoverWatchdog, now_ns);
   } else {
     setMode(BridgeMode::kTracking, now_ns);

@@ -126,7 +126,7 @@ class BridgeLogic {
   LinkState link_ = LinkState::kWaiting;
   double battery_ = -1.0;
   bool has_telemetry_ = false, has_sequence_ = false, com_watchdog_ = false, restart_ = false;
-  bool was_airborne_ = false;
+  bool was_airborne_ = false, reported_no_telemetry_ = false;
   int64_t telemetry_ns_ = 0;
   uint32_t last_sequence_ = 0;
   bool has_command_ = false;

@@ -317,6 +317,15 @@ int64_t firstPcmdAfter(FakeArdrone& f, int64_t t, bool progressive) {
   return -1;
 }
 
+// The first PCMD flag 0 after t that follows a progressive one: the end of tracking (a hover
+// before the last command was taken, e.g. the bridge's start before navdata, is not it).
+int64_t firstHoverAfterTracking(FakeArdrone& f, int64_t t) {
+  const auto p = f.pcmds();
+  for (std::size_t i = 1; i < p.size(); ++i)
+    if (p[i].mono_ns > t && !p[i].progressive && p[i - 1].progressive) return p[i].mono_ns;
+  return -1;
+}
+
 bool waitUntil(const std::function<bool()>& pred, double timeout_s) {
   const int64_t end = monotonicNs() + static_cast<int64_t>(timeout_s * 1e9);
   while (monotonicNs() < end) {
@@ -369,8 +378,8 @@ TEST_F(BridgeE2E, CommandSilenceHovers) {
     cmds.pause(true);
     std::this_thread::sleep_for(std::chrono::milliseconds(150));
     const int64_t last = cmds.lastNs();
-    ASSERT_TRUE(waitUntil([&] { return firstPcmdAfter(fake, last, false) > 0; }, 2));
-    const double d = (firstPcmdAfter(fake, last, false) - last) * 1e-9;
+    ASSERT_TRUE(waitUntil([&] { return firstHoverAfterTracking(fake, last) > 0; }, 2));
+    const double d = (firstHoverAfterTracking(fake, last) - last) * 1e-9;
     hover.v.push_back(d);
     EXPECT_GT(d, 0.25 - 0.005) << "hovered before the watchdog";
     EXPECT_LT(d, 0.25 + 0.03 + 0.05) << "watchdog + one tick + scheduling";

@@ -134,6 +134,10 @@ TEST(Cli, UsageErrorsExitTwoAndHelpZero) {
     wrong.push_back({"record"});
     wrong.push_back({"target", "--drone", "one", "--pos", "0,0,1"});
     wrong.push_back({"serve", "--no-such-flag"});
+    wrong.push_back({"bridge"});
+    wrong.push_back({"bridge", "ardrone", "--drone", "0"});
+    wrong.push_back({"bridge", "tello", "--drone", "0", "--ip", "300.1.1.1"});
+    wrong.push_back({"mocap", "--body", "1=a"});
   }
   for (const auto& args : wrong) {
     std::string line;

@@ -128,3 +128,14 @@ if(FLEETMPC_WITH_DDS)
     SOURCES test_security.cpp LIBS fleetmpc_service CLI DDS LABELS security TIMEOUT 180
     SERIAL "SecurityE2E.Realtime*")
 endif()
+if(FLEETMPC_WITH_FLEET AND TARGET fleetmpc_bridge_protocol)
+  # Drone bridges: protocol encoders/parsers, the bridge's tick logic, the mocap filter (no DDS).
+  fleetmpc_test(fleetmpc_bridge_tests SOURCES test_bridge.cpp
+    LIBS fleetmpc_bridge_protocol fleetmpc_fleet LABELS bridge)
+endif()
+if(FLEETMPC_WITH_DDS)
+  # Bridges end to end: serve + mocap + bridge + a fake AR.Drone on loopback, domains 180-189.
+  # The closed-loop flight compares real time with `run`: alone (SERIAL).
+  fleetmpc_test(fleetmpc_bridge_e2e_tests SOURCES test_bridge_e2e.cpp
+    LIBS fleetmpc_bridge fleetmpc_service CLI DDS LABELS bridge TIMEOUT 120 SERIAL "BridgeE2E.*")
+endif()

@@ -1,0 +1,662 @@
+// Bridges end to end on loopback (label bridge): `fleetmpc serve` + `fleetmpc mocap` +
+// `fleetmpc bridge ardrone` + a fake AR.Drone (fake_ardrone.hpp) in this process. DDS domains
+// 180-189, one per test.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <filesystem>
+#include <functional>
+
+#include "e2e_support.hpp"
+#include "fake_ardrone.hpp"
+#include "fake_tello.hpp"
+#include "service_config.hpp"
+
+namespace fleetmpc::e2e {
+namespace {
+
+namespace fs = std::filesystem;
+
+class BridgeE2E : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("fleetmpc_bridge_" +
+            std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override {
+    for (auto& p : procs_) p->stop();
+  }
+  Process& start(const std::string& name, std::vector<std::string> args) {
+    args.insert(args.begin(), kCli);
+    procs_.push_back(std::make_unique<Process>(args, (dir_ / (name + ".log")).string()));
+    return *procs_.back();
+  }
+  FakeArdrone::Options fakeOptions(int domain) {
+    const service::FleetConfig c = service::loadFleetConfig(kFleet);
+    FakeArdrone::Options o;
+    o.domain = domain;
+    o.drone_id = 0;
+    o.model = c.scenario.drones.front().model;
+    o.initial = c.scenario.drones.front().initial_state;
+    o.hover_tau = c.scenario.failsafe.hover_time_constant;
+    return o;
+  }
+  std::vector<std::string> bridgeArgs(const FakeArdrone& f, const std::string& domain) {
+    return {"bridge",         "ardrone",
+            "--drone",        "0",
+            "--ip",           "127.0.0.1",
+            "--at-port",      std::to_string(f.atPort()),
+            "--navdata-port", std::to_string(f.navdataPort()),
+            "--config",       kFleet,
+            "--domain",       domain};
+  }
+  const std::string kFleet = kConfig + "/fleet_paper_square.yaml";
+  fs::path dir_;
+  std::vector<std::unique_ptr<Process>> procs_;
+};
+
+// Reads DroneHealth samples (source bridge or mocap) and keeps their events; a thread takes
+// them every 10 ms (the reader keeps 8 per drone: an event must be taken before 8 more samples).
+struct HealthReader {
+  explicit HealthReader(const FleetTopics& t)
+      : reader(service::makeHealthEndpoint(t.participant, t.health, service::Role::kReader)) {
+    thread = std::thread([this] {
+      while (running) {
+        {
+          std::lock_guard<std::mutex> l(m);
+          poll();
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(10));
+      }
+    });
+  }
+  ~HealthReader() {
+    running = false;
+    thread.join();
+  }
+  Entity reader;
+  std::mutex m;
+  std::atomic<bool> running{true};
+  std::thread thread;
+  std::vector<std::pair<int, std::string>> events;  // (source, code)
+  fleetmpc_msg_DroneHealth last{};
+  bool any = false;
+  void poll() {
+    void* samples[8] = {nullptr};
+    dds_sample_info_t infos[8];
+    for (int n; (n = dds_take(reader, samples, infos, 8, 8)) > 0;) {
+      for (int i = 0; i < n; ++i) {
+        if (!infos[i].valid_data) continue;
+        const auto& h = *static_cast<const fleetmpc_msg_DroneHealth*>(samples[i]);
+        for (uint32_t k = 0; k < h.events._length; ++k)
+          events.push_back({h.source, h.events._buffer[k].code});
+        if (h.source == fleetmpc_msg_HEALTH_SOURCE_BRIDGE) {
+          last.flying = h.flying;
+          last.link = h.link;
+          last.bridge_mode = h.bridge_mode;
+          last.battery_pct = h.battery_pct;
+          any = true;
+        }
+      }
+      dds_return_loan(reader, samples, n);
+    }
+  }
+  bool has(int source, const std::string& code) const {
+    for (const auto& e : events)
+      if (e.first == source && e.second == code) return true;
+    return false;
+  }
+  template <class Pred>
+  bool waitFor(Pred pred, double timeout_s) {
+    const int64_t end = monotonicNs() + static_cast<int64_t>(timeout_s * 1e9);
+    while (monotonicNs() < end) {
+      {
+        std::lock_guard<std::mutex> l(m);
+        if (pred(*this)) return true;
+      }
+      dds_sleepfor(DDS_MSECS(20));
+    }
+    return false;
+  }
+};
+
+template <class Row>
+Vec6 truthAt(const std::vector<Row>& rows, int64_t wall) {
+  auto it = std::lower_bound(rows.begin(), rows.end(), wall,
+                             [](const Row& r, int64_t t) { return r.wall_ns < t; });
+  if (it == rows.begin()) return it->x;
+  if (it == rows.end()) return rows.back().x;
+  const auto& b = *it;
+  const auto& a = *(it - 1);
+  const double s = double(wall - a.wall_ns) / double(b.wall_ns - a.wall_ns);
+  return a.x + s * (b.x - a.x);
+}
+
+// The mission's t0 lies this long before a manager update's due time: a switch falls on that
+// update unless it starts more than 10 ms early (never: it starts on time or late).
+constexpr int64_t kLeadNs = 10'000'000;
+
+// With serve, mocap and a bridge running on `domain` and drone 0 tracking: schedules the paper's
+// square (config/missions/paper_square.yaml) with its t0 kLeadNs before a manager update about 2 s
+// ahead, so that the target switches fall on the same updates as in `run`, and waits until it is
+// flown. Returns t0 (wall ns), 0 if drone 0 never tracked.
+int64_t flyPaperSquare(
+    BridgeE2E* test, Peer& peer, const std::string& domain,
+    const std::function<Process&(const std::string&, std::vector<std::string>)>& start) {
+  if (!peer.waitForStatus(
+          [&](const fleetmpc_msg_FleetStatus& st) {
+            const auto* e = entryFor(st, 0);
+            return e && e->mode == fleetmpc_msg_MODE_TRACKING;
+          },
+          20))
+    return 0;
+  // The updates' schedule: an update's stamp is its due time plus how late it started (>= 0), so
+  // the earliest phase over ten updates is the schedule's.
+  const int64_t period = 100'000'000;
+  int64_t first = 0, earliest = INT64_MAX;
+  for (int i = 0; i < 10; ++i) {
+    peer.waitForStatus(
+        [&](const fleetmpc_msg_FleetStatus& st) {
+          if (first == 0) first = st.stamp_ns;
+          const int64_t d =
+              ((st.stamp_ns - first) % period + period + period / 2) % period - period / 2;
+          earliest = std::min(earliest, d);
+          return true;
+        },
+        1);
+  }
+  int64_t t0 = first + earliest - kLeadNs;
+  while (t0 < service::wallNs() + 2'000'000'000LL) t0 += period;
+  char t0s[32];
+  std::snprintf(t0s, sizeof t0s, "%.6f", t0 * 1e-9);
+  Process& mission = start("mission", {"mission", kConfig + "/missions/paper_square.yaml",
+                                       "--domain", domain, "--t0", t0s, "--duration", "40"});
+  const int64_t end = t0 + 35'500'000'000LL;
+  while (service::wallNs() < end) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  mission.stop();
+  (void)test;
+  return t0;
+}
+
+// The worst distance of the true positions from `run`'s trajectory.csv at each of its updates.
+template <class Row>
+double worstAgainstRun(const fs::path& run_csv, const std::vector<Row>& truth, int64_t t0,
+                       const char* what) {
+  const auto expected = readTrajectory(run_csv);
+  EXPECT_EQ(expected.size(), 350u);
+  double worst = 0.0, sum2 = 0.0;
+  long worst_t = 0;
+  for (const auto& [key, e] : expected) {
+    const Vec6 x = truthAt(truth, t0 + kLeadNs + key.first * 1'000'000LL);
+    const double d = std::hypot(x[0] - e.x, x[1] - e.y, x[2] - e.z);
+    sum2 += d * d;
+    if (d > worst) {
+      worst = d;
+      worst_t = key.first;
+    }
+  }
+  std::printf("%s closed loop vs run: worst %.3f m at t = %.1f s, rms %.3f m\n", what, worst,
+              worst_t * 1e-3, std::sqrt(sum2 / std::max<std::size_t>(1, expected.size())));
+  return worst;
+}
+
+// Given the paper's square flown by serve + mocap + bridge + a fake AR.Drone in real time (the
+// mission's t0 put just before a manager update, so that the target switches fall on the same
+// update as in `run`), when the flight ends, then the fake's true position is within 10 cm of
+// `fleetmpc run config/paper_square.yaml` at every update of the run. The gap is the real loop's
+// delay (mocap filter, DDS, the bridge's UDP, the drone's 5 ms step) that `run` does not have.
+TEST_F(BridgeE2E, ArdronePaperSquareMatchesRun) {
+  const std::string domain = "180";
+  Process& run = start("run", {"run", kConfig + "/paper_square.yaml", "--out",
+                               (dir_ / "run").string(), "--no-plots", "--quiet"});
+  ASSERT_EQ(run.wait(60), 0) << run.log();
+  FakeArdrone fake(fakeOptions(180));
+  fake.start();
+  Peer peer(180);
+  Process& serve = start("serve", {"serve", "--config", kFleet, "--domain", domain, "--duration",
+                                   "60", "--no-journal"});
+  start("mocap", {"mocap", "--config", kFleet, "--domain", domain, "--duration", "60"});
+  Process& bridge = start("bridge", bridgeArgs(fake, domain));
+  auto starter = [this](const std::string& n, std::vector<std::string> a) -> Process& {
+    return start(n, std::move(a));
+  };
+  const int64_t t0 = flyPaperSquare(this, peer, domain, starter);
+  ASSERT_NE(t0, 0) << serve.log() << bridge.log();
+  fake.stop();
+  EXPECT_LT(worstAgainstRun(dir_ / "run" / "trajectory.csv", fake.truth(), t0, "AR.Drone"), 0.10)
+      << bridge.log();
+  EXPECT_EQ(fake.ignored_seq, 0) << "every AT command had a new sequence number";
+}
+
+// The same with a fake Tello: rc integers (1 % steps) instead of PCMD floats, the state string
+// instead of navdata. Then SIGINT: the bridge sends land and the Tello lands.
+TEST_F(BridgeE2E, TelloPaperSquareMatchesRun) {
+  const std::string domain = "187";
+  Process& run = start("run", {"run", kConfig + "/paper_square.yaml", "--out",
+                               (dir_ / "run").string(), "--no-plots", "--quiet"});
+  ASSERT_EQ(run.wait(60), 0) << run.log();
+  const FakeArdrone::Options a = fakeOptions(187);
+  FakeTello::Options o;
+  o.domain = 187;
+  o.model = a.model;
+  o.initial = a.initial;
+  o.hover_tau = a.hover_tau;
+  {
+    bridge::UdpSocket probe("127.0.0.1", 0);  // a free port for the bridge's state socket
+    o.state_port = probe.port();
+  }
+  FakeTello fake(o);
+  fake.start();
+  Peer peer(187);
+  Process& serve = start("serve", {"serve", "--config", kFleet, "--domain", domain, "--duration",
+                                   "60", "--no-journal"});
+  start("mocap", {"mocap", "--config", kFleet, "--domain", domain, "--duration", "60"});
+  Process& bridge = start(
+      "bridge", {"bridge", "tello", "--drone", "0", "--ip", "127.0.0.1", "--command-port",
+                 std::to_string(fake.commandPort()), "--state-port", std::to_string(o.state_port),
+                 "--bind", "127.0.0.1", "--config", kFleet, "--domain", domain});
+  auto starter = [this](const std::string& n, std::vector<std::string> a) -> Process& {
+    return start(n, std::move(a));
+  };
+  const int64_t t0 = flyPaperSquare(this, peer, domain, starter);
+  ASSERT_NE(t0, 0) << serve.log() << bridge.log();
+  EXPECT_LT(worstAgainstRun(dir_ / "run" / "trajectory.csv", fake.truth(), t0, "Tello"), 0.10)
+      << bridge.log();
+  EXPECT_TRUE(fake.sdk) << "the bridge entered SDK mode (command)";
+  EXPECT_EQ(fake.bad_rc, 0) << "every rc datagram parsed";
+  bridge.signal(SIGINT);
+  EXPECT_EQ(bridge.wait(8), 0) << bridge.log();
+  EXPECT_GT(fake.lands, 0);
+  EXPECT_FALSE(fake.airborne);
+}
+
+// Tracking commands for drone 0 at 10 Hz from this process (a stand-in manager), pausable.
+class CommandSource {
+ public:
+  explicit CommandSource(const FleetTopics& t)
+      : writer_(service::makeCommandEndpoint(t.participant, t.command, service::Role::kWriter)) {
+    thread_ = std::thread([this] {
+      uint64_t seq = 0;
+      while (running_) {
+        if (!paused_) {
+          fleetmpc_msg_VelocityCommand c{};
+          c.drone_id = 0;
+          c.seq = ++seq;
+          c.stamp_ns = service::wallNs();
+          c.u_f = 0.05;
+          c.mode = mode_;
+          dds_write(writer_, &c);
+          last_ns_ = monotonicNs();
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(100));
+      }
+    });
+  }
+  ~CommandSource() {
+    running_ = false;
+    thread_.join();
+  }
+  void pause(bool p) { paused_ = p; }
+  int64_t lastNs() const { return last_ns_; }
+
+ private:
+  Entity writer_;
+  std::atomic<bool> running_{true}, paused_{false};
+  std::atomic<uint8_t> mode_{fleetmpc_msg_MODE_TRACKING};
+  std::atomic<int64_t> last_ns_{0};
+  std::thread thread_;
+};
+
+// The first PCMD of the given kind received at or after t (CLOCK_MONOTONIC); -1: none.
+int64_t firstPcmdAfter(FakeArdrone& f, int64_t t, bool progressive) {
+  for (const auto& p : f.pcmds())
+    if (p.mono_ns >= t && p.progressive == progressive) return p.mono_ns;
+  return -1;
+}
+
+// The first PCMD flag 0 after t that follows a progressive one: the end of tracking (a hover
+// before the last command was taken, e.g. the bridge's start before navdata, is not it).
+int64_t firstHoverAfterTracking(FakeArdrone& f, int64_t t) {
+  const auto p = f.pcmds();
+  for (std::size_t i = 1; i < p.size(); ++i)
+    if (p[i].mono_ns > t && !p[i].progressive && p[i - 1].progressive) return p[i].mono_ns;
+  return -1;
+}
+
+bool waitUntil(const std::function<bool()>& pred, double timeout_s) {
+  const int64_t end = monotonicNs() + static_cast<int64_t>(timeout_s * 1e9);
+  while (monotonicNs() < end) {
+    if (pred()) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  return false;
+}
+
+int trials(int ci) {
+  const char* t = std::getenv("FLEETMPC_BRIDGE_TRIALS");
+  return t ? std::max(1, std::atoi(t)) : ci;
+}
+
+struct Figures {
+  std::vector<double> v;
+  void print(const char* what) {
+    std::sort(v.begin(), v.end());
+    std::printf("%s: %zu trials, min %.3f s, median %.3f s, max %.3f s\n", what, v.size(),
+                v.front(), v[v.size() / 2], v.back());
+  }
+};
+
+// Given a flying drone tracking commands, when the commands stop (the manager hangs), then the
+// bridge hovers (PCMD flag 0) within the watchdog (0.25 s) of the last command (it ticks at the
+// watchdog's expiry), says so (health event watchdog), and tracks again when commands return.
+// FLEETMPC_BRIDGE_TRIALS repeats it (tools/bridge_faults.sh: the README's figures).
+TEST_F(BridgeE2E, CommandSilenceHovers) {
+  FakeArdrone fake(fakeOptions(181));
+  fake.start();
+  Peer peer(181);
+  HealthReader health(peer.topics);
+  CommandSource cmds(peer.topics);
+  Process& bridge = start("bridge", bridgeArgs(fake, "181"));
+  Figures hover;
+  const int n = trials(3);
+  int64_t resumed = 0;
+  for (int k = 0; k < n; ++k) {
+    // Tracking again: a command sent after the resume, flown, and the newest PCMDs progressive
+    // (2 of 100 trials once passed the weaker check of one progressive PCMD after the command
+    // while the bridge still hovered, and measured 0 s).
+    ASSERT_TRUE(waitUntil(
+        [&] {
+          const auto p = fake.pcmds();
+          return cmds.lastNs() > resumed && p.size() >= 2 && p.back().progressive &&
+                 p[p.size() - 2].progressive && p[p.size() - 2].mono_ns > cmds.lastNs();
+        },
+        10))
+        << bridge.log();
+    cmds.pause(true);
+    std::this_thread::sleep_for(std::chrono::milliseconds(150));
+    const int64_t last = cmds.lastNs();
+    ASSERT_TRUE(waitUntil([&] { return firstHoverAfterTracking(fake, last) > 0; }, 2));
+    const double d = (firstHoverAfterTracking(fake, last) - last) * 1e-9;
+    hover.v.push_back(d);
+    EXPECT_GT(d, 0.25 - 0.005) << "hovered before the watchdog";
+    EXPECT_LT(d, 0.25 + 0.03 + 0.05) << "watchdog + one tick + scheduling";
+    resumed = monotonicNs();
+    cmds.pause(false);
+  }
+  hover.print("command silence -> hover");
+  EXPECT_TRUE(health.waitFor(
+      [](const HealthReader& h) {
+        return h.has(fleetmpc_msg_HEALTH_SOURCE_BRIDGE, "watchdog") &&
+               h.has(fleetmpc_msg_HEALTH_SOURCE_BRIDGE, "tracking");
+      },
+      5));
+}
+
+// Given a flying drone tracking commands, when the commands stop for --land-after (1 s here;
+// default 5 s: the manager is gone), then the bridge sends AT*REF land, the drone lands and the
+// health says landed. FLEETMPC_BRIDGE_TRIALS repeats it, each trial a new drone and bridge.
+TEST_F(BridgeE2E, CommandSilenceLands) {
+  Figures land;
+  const int n = trials(1);
+  for (int k = 0; k < n; ++k) {
+    FakeArdrone fake(fakeOptions(182));
+    fake.start();
+    Peer peer(182);
+    HealthReader health(peer.topics);
+    CommandSource cmds(peer.topics);
+    std::vector<std::string> args = bridgeArgs(fake, "182");
+    args.insert(args.end(), {"--land-after", "1"});
+    Process bridge(
+        [&] {
+          args.insert(args.begin(), kCli);
+          return args;
+        }(),
+        (dir_ / "bridge_land.log").string());
+    ASSERT_TRUE(waitUntil(
+        [&] { return cmds.lastNs() > 0 && firstPcmdAfter(fake, cmds.lastNs(), true) > 0; }, 10))
+        << bridge.log();
+    cmds.pause(true);
+    std::this_thread::sleep_for(std::chrono::milliseconds(150));
+    const int64_t last = cmds.lastNs();
+    ASSERT_TRUE(waitUntil([&] { return fake.refs_land > 0; }, 3)) << bridge.log();
+    land.v.push_back((monotonicNs() - last) * 1e-9);
+    EXPECT_GT(land.v.back(), 1.0 - 0.005);
+    EXPECT_LT(land.v.back(), 1.0 + 0.03 + 0.05);
+    EXPECT_TRUE(waitUntil([&] { return fake.landed(); }, 5));
+    EXPECT_TRUE(health.waitFor(
+        [](const HealthReader& h) {
+          return h.has(fleetmpc_msg_HEALTH_SOURCE_BRIDGE, "landing") &&
+                 h.last.flying == fleetmpc_msg_FLYING_LANDED;
+        },
+        5));
+    EXPECT_EQ(bridge.stop(), 0) << bridge.log();
+  }
+  land.print("command silence -> land (land_after 1 s)");
+}
+
+// Given a flying drone, when the bridge gets SIGINT, then it sends AT*REF land until the drone
+// reports landed, and exits 0.
+TEST_F(BridgeE2E, SigintLands) {
+  FakeArdrone fake(fakeOptions(186));
+  fake.start();
+  Process& bridge = start("bridge", bridgeArgs(fake, "186"));
+  ASSERT_TRUE(waitUntil([&] { return !fake.pcmds().empty(); }, 10)) << bridge.log();
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // navdata heard: flying
+  bridge.signal(SIGINT);
+  EXPECT_EQ(bridge.wait(8), 0) << bridge.log();
+  EXPECT_GT(fake.refs_land, 0);
+  EXPECT_TRUE(fake.landed());
+  EXPECT_NE(bridge.log().find("drone landed"), std::string::npos) << bridge.log();
+}
+
+// Given serve + mocap + bridge + fake tracking, when the battery falls to 15 % (threshold 20),
+// then the bridge lands the drone, and the manager takes it out of the plan (event grounded,
+// mode grounded) instead of holding it as a lost obstacle.
+TEST_F(BridgeE2E, LowBatteryLandsAndTheManagerGroundsTheDrone) {
+  const std::string domain = "183";
+  FakeArdrone fake(fakeOptions(183));
+  fake.start();
+  Peer peer(183);
+  Process& serve = start("serve", {"serve", "--config", kFleet, "--domain", domain, "--duration",
+                                   "30", "--no-journal"});
+  start("mocap", {"mocap", "--config", kFleet, "--domain", domain, "--duration", "30"});
+  Process& bridge = start("bridge", bridgeArgs(fake, domain));
+  ASSERT_TRUE(peer.waitForStatus(
+      [](const fleetmpc_msg_FleetStatus& st) {
+        const auto* e = entryFor(st, 0);
+        return e && e->mode == fleetmpc_msg_MODE_TRACKING;
+      },
+      20))
+      << serve.log();
+  fake.battery = 15.0;
+  bool grounded_event = false;
+  EXPECT_TRUE(peer.waitForStatus(
+      [&](const fleetmpc_msg_FleetStatus& st) {
+        grounded_event = grounded_event || hasEvent(st, "grounded", 0);
+        const auto* e = entryFor(st, 0);
+        return grounded_event && e && e->mode == fleetmpc_msg_MODE_GROUNDED;
+      },
+      10))
+      << serve.log() << bridge.log();
+  EXPECT_TRUE(fake.landed());
+  EXPECT_NE(bridge.log().find("landing: battery 15% at or below 20%"), std::string::npos)
+      << bridge.log();
+}
+
+// Protocol faults, each giving hover and a health event: no navdata from the start
+// (no_telemetry), garbage datagrams instead of navdata
+// (bad_telemetry, then link_lost: hover), navdata that stops (the drone stops answering:
+// link_lost, hover), and a reboot mid-flight (drone_rebooted: AT sequence numbers from 1 again,
+// navdata asked for again; the fake lands on reboot: the bridge reports landed).
+TEST_F(BridgeE2E, ProtocolFaultsHoverAndReport) {
+  FakeArdrone fake(fakeOptions(184));
+  fake.start();
+  Peer peer(184);
+  HealthReader health(peer.topics);
+  CommandSource cmds(peer.topics);
+  // No navdata from the start: tracking commands arrive, but nothing is known of the drone:
+  // hover only, and no_telemetry.
+  fake.navdata = FakeArdrone::Navdata::kMute;
+  Process& bridge = start("bridge", bridgeArgs(fake, "184"));
+  EXPECT_TRUE(health.waitFor(
+      [](const HealthReader& h) {
+        return h.has(fleetmpc_msg_HEALTH_SOURCE_BRIDGE, "no_telemetry");
+      },
+      10))
+      << bridge.log();
+  EXPECT_FALSE(fake.pcmds().empty());
+  EXPECT_EQ(firstPcmdAfter(fake, 0, true), -1) << "flew a command without telemetry";
+  fake.navdata = FakeArdrone::Navdata::kNormal;
+  auto tracking = [&] { return firstPcmdAfter(fake, monotonicNs() - 50'000'000, true) > 0; };
+  ASSERT_TRUE(waitUntil(tracking, 10)) << bridge.log();
+  const auto hovering = [&](int64_t since) {
+    return waitUntil([&] { return firstPcmdAfter(fake, since, false) > 0; }, 2);
+  };
+  // Garbage.
+  int64_t t = monotonicNs();
+  fake.navdata = FakeArdrone::Navdata::kGarbage;
+  EXPECT_TRUE(hovering(t)) << "garbage navdata: hover (link lost)";
+  EXPECT_LT((firstPcmdAfter(fake, t, false) - t) * 1e-9, 0.5 + 0.066 + 0.1);
+  fake.navdata = FakeArdrone::Navdata::kNormal;
+  EXPECT_TRUE(waitUntil(tracking, 3)) << "tracking again with valid navdata";
+  // Silence.
+  t = monotonicNs();
+  fake.navdata = FakeArdrone::Navdata::kMute;
+  EXPECT_TRUE(hovering(t)) << "no navdata: hover";
+  fake.navdata = FakeArdrone::Navdata::kNormal;
+  EXPECT_TRUE(waitUntil(tracking, 3));
+  // Reboot.
+  fake.reboot();
+  EXPECT_TRUE(health.waitFor(
+      [](const HealthReader& h) {
+        return h.has(fleetmpc_msg_HEALTH_SOURCE_BRIDGE, "drone_rebooted") &&
+               h.last.flying == fleetmpc_msg_FLYING_LANDED;
+      },
+      5))
+      << bridge.log();
+  EXPECT_TRUE(health.waitFor(
+      [](const HealthReader& h) {
+        return h.has(fleetmpc_msg_HEALTH_SOURCE_BRIDGE, "bad_telemetry") &&
+               h.has(fleetmpc_msg_HEALTH_SOURCE_BRIDGE, "link_lost");
+      },
+      2));
+  EXPECT_LE(fake.ignored_seq, 2) << "after the reboot the bridge restarted at sequence 1";
+}
+
+// Given serve + mocap + bridge + fake tracking, when the markers are lost (no poses), then the
+// mocap reports pose_lost, publishes nothing, the manager finds the state stale and commands
+// hover: the drone hovers within stale_after (0.3 s) + one control period (two if an update runs
+// late);
+// when the poses return it tracks again. FLEETMPC_BRIDGE_TRIALS repeats it.
+TEST_F(BridgeE2E, MocapLossHovers) {
+  const std::string domain = "185";
+  FakeArdrone fake(fakeOptions(185));
+  fake.start();
+  Peer peer(185);
+  HealthReader health(peer.topics);
+  Process& serve = start("serve", {"serve", "--config", kFleet, "--domain", domain, "--duration",
+                                   "600", "--no-journal"});
+  start("mocap", {"mocap", "--config", kFleet, "--domain", domain, "--duration", "600"});
+  Process& bridge = start("bridge", bridgeArgs(fake, domain));
+  auto tracking = [&] { return firstPcmdAfter(fake, monotonicNs() - 50'000'000, true) > 0; };
+  Figures loss;
+  const int n = trials(2);
+  int64_t resumed = 0;
+  for (int k = 0; k < n; ++k) {
+    // Tracking again since the poses came back (the manager found the state fresh).
+    ASSERT_TRUE(
+        waitUntil([&] { return firstPcmdAfter(fake, resumed + 100'000'000, true) > 0; }, 20))
+        << serve.log() << bridge.log();
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    ASSERT_TRUE(tracking());
+    const int64_t t = monotonicNs();
+    fake.poses_muted = true;
+    ASSERT_TRUE(waitUntil([&] { return firstPcmdAfter(fake, t, false) > 0; }, 2));
+    const double d = (firstPcmdAfter(fake, t, false) - t) * 1e-9;
+    loss.v.push_back(d);
+    // stale_after, up to one control period to the next update, and one more when that update
+    // is late on a loaded machine (seen: 0.517 s once in 100 trials on 2 shared cores).
+    EXPECT_LT(d, 0.3 + 2 * 0.1 + 0.03 + 0.03);
+    resumed = monotonicNs();
+    fake.poses_muted = false;
+  }
+  loss.print("mocap loss -> hover");
+  EXPECT_TRUE(waitUntil(tracking, 5)) << "tracking again once the poses are back";
+  EXPECT_TRUE(health.waitFor(
+      [](const HealthReader& h) { return h.has(fleetmpc_msg_HEALTH_SOURCE_MOCAP, "pose_lost"); },
+      3));
+}
+
+// Given serve + mocap + bridge + fake tracking, when the bridge dies (SIGKILL) while the mocap
+// still publishes the drone's state, then the manager stops flying it: within state_timeout
+// (1 s) of the last health sample it is silent (event bridge_silent, hover commands, an
+// obstacle), since nobody flies its commands.
+TEST_F(BridgeE2E, DeadBridgeMakesTheDroneSilent) {
+  const std::string domain = "188";
+  FakeArdrone fake(fakeOptions(188));
+  fake.start();
+  Peer peer(188);
+  Process& serve = start("serve", {"serve", "--config", kFleet, "--domain", domain, "--duration",
+                                   "30", "--no-journal"});
+  start("mocap", {"mocap", "--config", kFleet, "--domain", domain, "--duration", "30"});
+  Process& bridge = start("bridge", bridgeArgs(fake, domain));
+  ASSERT_TRUE(peer.waitForStatus(
+      [](const fleetmpc_msg_FleetStatus& st) {
+        const auto* e = entryFor(st, 0);
+        return e && e->mode == fleetmpc_msg_MODE_TRACKING;
+      },
+      20))
+      << serve.log();
+  bridge.signal(SIGKILL);
+  const int64_t killed = monotonicNs();
+  bool event = false;
+  EXPECT_TRUE(peer.waitForStatus(
+      [&](const fleetmpc_msg_FleetStatus& st) {
+        event = event || hasEvent(st, "bridge_silent", 0);
+        const auto* e = entryFor(st, 0);
+        return event && e && e->mode != fleetmpc_msg_MODE_TRACKING;
+      },
+      5))
+      << serve.log();
+  EXPECT_LT((monotonicNs() - killed) * 1e-9, 1.0 + 0.1 + 0.3) << serve.log();
+}
+
+// service.ros2.cmd_vel_units: si sends the model's velocities (eq. 3 at steady state for the
+// tilts: -b/a u; the rates b u); a model without a steady state is refused at load, naming the
+// drone.
+TEST(Ros2CmdVelUnits, SiScalesByTheModelAndNeedsASteadyState) {
+  std::ifstream in(kConfig + "/fleet_paper_square.yaml");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  std::string text = ss.str();
+  const std::size_t ros = text.find("  ros2:");
+  ASSERT_NE(ros, std::string::npos);
+  text = text.substr(0, ros) + "  ros2: {cmd_vel: true, cmd_vel_units: si}\n";
+  const service::FleetConfig c = service::parseFleetConfig(text, "si.yaml");
+  ASSERT_TRUE(c.service.ros2.cmd_vel_si);
+  const Vec4 v =
+      service::cmdVelValues(Vec4(0.5, -0.25, 0.8, 1.0), c.scenario.drones[0].model, true);
+  EXPECT_NEAR(v[0], 1.458 / 0.5092 * 0.5, 1e-12);  // m/s
+  EXPECT_NEAR(v[1], -1.458 / 0.5092 * 0.25, 1e-12);
+  EXPECT_NEAR(v[2], 0.8, 1e-12);  // b_z = 1
+  EXPECT_NEAR(v[3], 1.6, 1e-12);  // b_psi = 1.6 rad/s
+  EXPECT_EQ(service::cmdVelValues(Vec4(0.5, 0, 0, 0), c.scenario.drones[0].model, false)[0], 0.5);
+  std::string bad = text;
+  bad.replace(bad.find("a_f: -0.5092"), 12, "a_f: 0.0");
+  try {
+    service::parseFleetConfig(bad, "si.yaml");
+    ADD_FAILURE() << "a model without a steady state was accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("cmd_vel_units: si needs a_f < 0"), std::string::npos)
+        << e.what();
+  }
+  std::string unknown = text;
+  unknown.replace(unknown.find("cmd_vel_units: si"), 17, "cmd_vel_units: mps");
+  EXPECT_THROW(service::parseFleetConfig(unknown, "si.yaml"), ConfigError);
+}
+
+}  // namespace
+}  // namespace fleetmpc::e2e

@@ -1,6 +1,7 @@
 # core: model interface, velocity-drone model, cost terms, CMSCGMRES solver. Eigen only.
 add_library(fleetmpc_core
   src/dynamics.cpp
+  src/drone_model.cpp
   src/velocity_drone_model.cpp
   src/cost_terms.cpp
   src/ocp.cpp

@@ -73,7 +73,7 @@ endfunction()
 # FLEETMPC_WITH_MAPPING=OFF, FLEETMPC_WITH_DDS=OFF) builds and runs the core tests only; the tests
 # that start the fleetmpc CLI need it (fleet and mapping), the service tests need DDS.
 fleetmpc_test(fleetmpc_core_tests
-  SOURCES test_derivatives.cpp test_solver.cpp reference_newton.cpp
+  SOURCES test_derivatives.cpp test_solver.cpp test_drone_models.cpp reference_newton.cpp
   LIBS fleetmpc_core $<BUILD_INTERFACE:fleetmpc_core_internal>)
 if(FLEETMPC_WITH_FLEET)
   # Allocation counting interposes malloc (allocation_counter.hpp): own executables.
@@ -87,7 +87,8 @@ endif()
 if(FLEETMPC_BUILD_CLI)
   fleetmpc_test(fleetmpc_scenario_tests
     SOURCES test_scenarios.cpp test_config.cpp LIBS fleetmpc_fleet CLI TIMEOUT 600)
-  fleetmpc_test(fleetmpc_mapping_tests SOURCES test_mapping.cpp LIBS fleetmpc_mapping CLI)
+  fleetmpc_test(fleetmpc_mapping_tests SOURCES test_mapping.cpp
+    LIBS fleetmpc_mapping $<BUILD_INTERFACE:fleetmpc_core_internal> CLI)
   fleetmpc_test(fleetmpc_map_scenario_tests
     SOURCES test_map_scenarios.cpp LIBS fleetmpc_map_scenarios CLI TIMEOUT 600)
 endif()

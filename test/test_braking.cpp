@@ -66,7 +66,7 @@ TEST(Hover, BodyVelocitiesDecayWithTheTimeConstantAndAltitudeAndYawAreHeld) {
 
 TEST(BrakingPredictor, PathIsThePlantsHoldingItsCommandThenHovering) {
   const BrakingPredictor b(failsafe());
-  const VelocityDroneParams p;
+  const VelocityDroneModel p;
   struct Case {
     Vec6 x;
     Vec4 u;
@@ -99,7 +99,7 @@ TEST(SilentDroneEnvelope, ContainsThePathOfEveryMomentTheDroneMayStartToHover) {
   const Vec4 u(0.8, -0.4, 0.1, 0.6);
   const double hold = 0.65;
   SilentDroneEnvelope e;
-  e.compute(b, VelocityDroneParams{}, x, u, hold);
+  e.compute(b, VelocityDroneModel{}, x, u, hold);
   // Then wherever between "hovers at once" and "holds the whole time" it switches, its true path
   // stays within 0.15 m of the envelope's points and within 0.45 m of a chain point (the chain's
   // balls of radius d = 1 m cover it with room to spare).
@@ -123,8 +123,8 @@ TEST(SilentDroneEnvelope, ContainsThePathOfEveryMomentTheDroneMayStartToHover) {
 struct HeadOn {
   std::vector<Vec6> states{state(-1.1, 0, 0.0, 1.0, 0), state(1.1, 0, M_PI, 1.0, 0)};
   std::vector<Vec4> commands{Vec4(1, 0, 0, 0), Vec4(1, 0, 0, 0)};
-  VelocityDroneParams p;
-  std::vector<const VelocityDroneParams*> models{&p, &p};
+  VelocityDroneModel p;
+  std::vector<const DroneModel*> models{&p, &p};
 };
 
 // Closest approach of the plants when the manager dies now: every drone holds `commands` for the
@@ -184,13 +184,13 @@ TEST(BrakingSafetyCheck, LeavesDronesAloneThatADeathWouldNotBringTogether) {
 TEST(BrakingSafetyCheck, BrakesADroneWhoseBrakingPathEntersASilentDronesEnvelope) {
   // Given a silent drone that was hovering at the origin, and a drone 1.2 m away flying at it
   const BrakingPredictor b(failsafe());
-  const VelocityDroneParams p;
+  const VelocityDroneModel p;
   SilentDroneEnvelope silent;
   silent.compute(b, p, state(0, 0, 0, 0, 0), Vec4::Zero(), 0.0);
   const SilentDroneEnvelope* envelopes[] = {&silent};
   std::vector<Vec6> states{state(-1.2, 0, 0.0, 1.2, 0)};
   std::vector<Vec4> commands{Vec4(1, 0, 0, 0)};
-  std::vector<const VelocityDroneParams*> models{&p};
+  std::vector<const DroneModel*> models{&p};
   std::vector<char> brake;
   BrakingSafetyCheck check(failsafe());
   // When the check runs, the drone brakes; moved 3 m away it does not.
@@ -211,10 +211,10 @@ double worstDeath(const Scenario& sc, bool check_on, int* brakes) {
   f.braking_check = check_on;
   BrakingSafetyCheck check(f);
   std::vector<SimulatedDrone> plants;
-  std::vector<const VelocityDroneParams*> models;
-  for (const DroneSpec& d : sc.drones) {
-    plants.emplace_back(d.model, 0.0, 0.0, d.initial_state);
-    models.push_back(&d.model);
+  std::vector<const DroneModel*> models;
+  for (int i = 0; i < m; ++i) {
+    plants.emplace_back(sc.drones[i].model.velocity(), 0.0, 0.0, sc.drones[i].initial_state);
+    models.push_back(&c.droneModel(i));
   }
   const double dt = sc.solver.sampling_period;
   const int updates = static_cast<int>(std::lround(sc.duration / dt));

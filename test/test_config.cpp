@@ -2,8 +2,8 @@
 // writes nothing.
 #include <gtest/gtest.h>
 
-#include <cmath>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -182,6 +182,20 @@ INSTANTIATE_TEST_SUITE_P(
                 "a_f: -0.5092",
                 "a_f: -100",
                 {"drones[0].model.a_f: must be in [-50, 50] 1/s, got '-100'"}},
+        BadCase{"model type unknown",
+                "model: {a_z",
+                "model: {type: quad9, a_z",
+                {"drones[0].model.type: unknown drone model type 'quad9' (registered: velocity"}},
+        BadCase{"model parameter of another type",
+                "model: {a_z",
+                "model: {tau_z: 0.5, a_z",
+                {"drones[0].model.tau_z: unknown key (allowed: a_f, a_psi, a_s, a_z, b_f, b_psi, "
+                 "b_s, b_z, type)"}},
+        BadCase{"plant model type",
+                "duration: 35.0\n",
+                "duration: 35.0\nplant: {model: {type: velocity}}\n",
+                {"plant.model.type: unknown key (allowed: a_f, a_psi, a_s, a_z, b_f, b_psi, b_s, "
+                 "b_z)"}},
         BadCase{"weight 1e9",
                 "q: [1, 1, 1, 1, 0, 0]",
                 "q: [1, 1e9, 1, 1, 0, 0]",
@@ -293,7 +307,8 @@ TEST(GoodScenario, DefaultsAreThePaperValues) {
   EXPECT_DOUBLE_EQ(sc.solver.fd_step, 1e-3);
   EXPECT_EQ(sc.solver.kmax, 10);
   EXPECT_DOUBLE_EQ(sc.solver.zeta, 10.0);
-  EXPECT_DOUBLE_EQ(sc.drones[0].model.a_f, -0.5092);
+  EXPECT_EQ(sc.drones[0].model.type, "velocity");
+  EXPECT_DOUBLE_EQ(sc.drones[0].model.parameters.at("a_f"), -0.5092);
   EXPECT_DOUBLE_EQ(sc.drones[0].targetAt(13.4)[0], 1.0);
   EXPECT_DOUBLE_EQ(sc.drones[0].targetAt(13.39)[0], -1.0);
 }

@@ -200,12 +200,12 @@ TEST(Fleet, OneDroneThroughTheFleetIsTheSingleDroneController) {
   // ... against the core alone: model, tracking and bound costs, solver, plant.
   const DroneSpec& d = sc.drones[0];
   OptimalControlProblem ocp;
-  ocp.addBlock(std::make_shared<VelocityDroneModel>(d.model));
+  ocp.addBlock(std::make_shared<VelocityDroneModel>(d.model.velocity()));
   auto tracking = std::make_shared<QuadraticTrackingCost>(0, 0, d.q, d.r, d.qf, 3);
   ocp.addCost(tracking);
   ocp.addCost(std::make_shared<InputBoundCost>(0, d.umin, d.umax, d.bounds));
   CmscgmresSolver solver(&ocp, sc.solver);
-  SimulatedDrone plant(d.model, 0.0, 0.0, d.initial_state);
+  SimulatedDrone plant(d.model.velocity(), 0.0, 0.0, d.initial_state);
   const double dt = sc.solver.sampling_period;
   ASSERT_EQ(fleet.rows.size(), 200u);
   for (int k = 0; k < 200; ++k) {
@@ -475,7 +475,8 @@ WallFlight flyWalls(double wall_weight) {
   sc.arena.wall_weight = wall_weight;
   FleetController c(sc.drones, {}, sc.pair_avoidance, sc.solver, {}, sc.arena);
   std::vector<SimulatedDrone> plants;
-  for (const DroneSpec& d : sc.drones) plants.emplace_back(d.model, 0.0, 0.0, d.initial_state);
+  for (const DroneSpec& d : sc.drones)
+    plants.emplace_back(d.model.velocity(), 0.0, 0.0, d.initial_state);
   const Vec3 lo = sc.arena.innerMin(), hi = sc.arena.innerMax();
   const int m = static_cast<int>(sc.drones.size());
   WallFlight f;

@@ -22,6 +22,7 @@
 
 #include "fleetmpc/core/cmscgmres.hpp"
 #include "fleetmpc/core/ocp.hpp"
+#include "fleetmpc/core/solver_test_access.hpp"
 #include "fleetmpc/core/velocity_drone_model.hpp"
 #include "fleetmpc/mapping/distance_field.hpp"
 #include "fleetmpc/mapping/map_avoidance_cost.hpp"
@@ -978,7 +979,7 @@ TEST(MapAvoidanceCost, LinearizedProductsApproximateTheSameDerivativeAsForwardDi
       }
       solver.initialize(0.0, x0);
       out[lin] = Vec::Zero(40);
-      solver.condensedProduct(0.0, x0, Vec6::Zero(), w, out[lin]);
+      SolverTestAccess::condensedProduct(solver, 0.0, x0, Vec6::Zero(), w, out[lin]);
     }
     gaps.push_back((out[1] - out[0]).norm() / out[0].norm());
   }

@@ -6,9 +6,9 @@
 // `onlyKeys(node, key, {...})` (mapping/src/map_spec.cpp). src/map_scenario.cpp checks the map:
 // section by comparisons and states its lists in its messages, "unknown key (allowed: a, b, d)".
 // A key list is documented when docs/reference.md has, for one parent path P, every key k of the
-// list as a backticked `P.k` (or `k` alone for the top level) in the first cell of a table row: `solver.kmax`, `drones[].bounds.umin`,
-// `shapes[].radius`. The keys of one list must share the parent: a key documented elsewhere only
-// does not count.
+// list as a backticked `P.k` (or `k` alone for the top level) in the first cell of a table row:
+// `solver.kmax`, `drones[].bounds.umin`, `shapes[].radius`. The keys of one list must share the
+// parent: a key documented elsewhere only does not count.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -19,6 +19,8 @@
 #include <sstream>
 #include <string>
 #include <vector>
+
+#include "fleetmpc/core/drone_model.hpp"
 
 namespace {
 
@@ -179,10 +181,28 @@ TEST(Reference, EveryLoaderKeyIsDocumented) {
         missing += " `" + (best.empty() ? k : best + "." + k) + "`";
       }
     }
-    ADD_FAILURE() << "docs/reference.md does not document the keys allowed at " << l.where
-                  << ":" << missing
+    ADD_FAILURE() << "docs/reference.md does not document the keys allowed at " << l.where << ":"
+                  << missing
                   << (best_count == 0 ? " (none of that list's keys is documented)"
                                       : " (the other keys of the list are under `" + best + "`)");
+  }
+}
+
+// drones[].model's keys come from the drone model registry (fleet/src/scenario.cpp reads each
+// type's parameters from it), not from a literal list: every registered type's parameters.
+TEST(Reference, EveryRegisteredDroneModelParameterIsDocumented) {
+  const auto docs = documented(readText(kSource + "/docs/reference.md"));
+  const auto it = docs.find("drones[].model");
+  ASSERT_NE(it, docs.end()) << "docs/reference.md documents no drones[].model key";
+  EXPECT_TRUE(it->second.count("type")) << "`drones[].model.type` is not documented";
+  const fleetmpc::DroneModelRegistry& r = fleetmpc::DroneModelRegistry::instance();
+  EXPECT_GE(r.types().size(), 1u);
+  for (const std::string& type : r.types()) {
+    for (const fleetmpc::ModelParameter& p : r.find(type)->parameters) {
+      EXPECT_TRUE(it->second.count(p.name))
+          << "docs/reference.md does not document `drones[].model." << p.name
+          << "`, a parameter of the drone model type '" << type << "'";
+    }
   }
 }
 

@@ -103,7 +103,7 @@ TEST(PaperSquareRobustness, ModelMismatchOfTwentyPercent) {
       // Given a plant whose a_f and b_f differ by 20 % from the controller's model
       Scenario sc = base;
       sc.plant.has_model = true;
-      sc.plant.model = sc.drones[0].model;
+      sc.plant.model = sc.drones[0].model.velocity();
       sc.plant.model.a_f *= fa;
       sc.plant.model.b_f *= fb;
       const RunResult r = runScenario(sc);

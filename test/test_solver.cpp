@@ -4,8 +4,11 @@
 #include <Eigen/LU>
 #include <limits>
 #include <random>
+#include <stdexcept>
+#include <string>
 
 #include "fleetmpc/core/cmscgmres.hpp"
+#include "fleetmpc/core/solver_test_access.hpp"
 #include "fleetmpc/core/velocity_drone_model.hpp"
 #include "reference_newton.hpp"
 
@@ -67,10 +70,10 @@ TEST_P(SolverVsReference, ContinuationConvergesToTheNewtonSolution) {
   ASSERT_EQ(solver.initialize(0.0, x0).status, SolveStatus::kOk);
   std::mt19937 rng(7);
   std::normal_distribution<double> noise(0.0, 0.05);
-  for (Eigen::Index i = 0; i < solver.mutableInputs().size(); ++i)
-    solver.mutableInputs()[i] += noise(rng);
-  for (Eigen::Index i = d.problem.nx(); i < solver.mutableStates().size(); ++i) {
-    solver.mutableStates()[i] += noise(rng);
+  for (Eigen::Index i = 0; i < SolverTestAccess::inputs(solver).size(); ++i)
+    SolverTestAccess::inputs(solver)[i] += noise(rng);
+  for (Eigen::Index i = d.problem.nx(); i < SolverTestAccess::states(solver).size(); ++i) {
+    SolverTestAccess::states(solver)[i] += noise(rng);
   }
   const Vec zero = Vec::Zero(d.problem.nx());
   SolveInfo info;
@@ -99,8 +102,8 @@ TEST(Solver, GmresToleranceStopsEarlyWithNearlyTheSameStep) {
     EXPECT_EQ(solver.initialize(0.0, x0).status, SolveStatus::kOk);
     std::mt19937 rng(7);
     std::normal_distribution<double> noise(0.0, 0.05);
-    for (Eigen::Index i = 0; i < solver.mutableInputs().size(); ++i)
-      solver.mutableInputs()[i] += noise(rng);
+    for (Eigen::Index i = 0; i < SolverTestAccess::inputs(solver).size(); ++i)
+      SolverTestAccess::inputs(solver)[i] += noise(rng);
     *iterations = 0;
     for (int k = 0; k < updates; ++k) {
       const SolveInfo info = solver.update(0.0, x0, zero);
@@ -170,7 +173,7 @@ TEST(Solver, InitializeSolvesTheOcpFromZeros) {
   const SolveInfo info = solver.initialize(0.0, x0);
   EXPECT_EQ(info.status, SolveStatus::kOk);
   // Newton converged: the full residual (with exact single-shooting states) is at the tolerance.
-  EXPECT_LE(solver.residualNorm(0.0, x0), 1e-8);
+  EXPECT_LE(SolverTestAccess::residualNorm(solver, 0.0, x0), 1e-8);
   const ReferenceLayout layout{6, 4, 10, solver.dtau()};
   Vec z = packSolver(solver);
   EXPECT_LE(testing::referenceResidual(d.problem, layout, 0.0, x0, z).norm(), 1e-8);
@@ -186,12 +189,12 @@ TEST(Solver, CondensedProductEqualsTheReducedDenseJacobian) {
   ASSERT_EQ(solver.initialize(0.0, x0).status, SolveStatus::kOk);
   std::mt19937 rng(11);
   std::normal_distribution<double> noise(0.0, 0.1);
-  for (Eigen::Index i = 0; i < solver.mutableInputs().size(); ++i)
-    solver.mutableInputs()[i] += noise(rng);
-  for (Eigen::Index i = 12; i < solver.mutableStates().size(); ++i)
-    solver.mutableStates()[i] += noise(rng);
-  for (Eigen::Index i = 12; i < solver.mutableCostates().size(); ++i)
-    solver.mutableCostates()[i] += noise(rng);
+  for (Eigen::Index i = 0; i < SolverTestAccess::inputs(solver).size(); ++i)
+    SolverTestAccess::inputs(solver)[i] += noise(rng);
+  for (Eigen::Index i = 12; i < SolverTestAccess::states(solver).size(); ++i)
+    SolverTestAccess::states(solver)[i] += noise(rng);
+  for (Eigen::Index i = 12; i < SolverTestAccess::costates(solver).size(); ++i)
+    SolverTestAccess::costates(solver)[i] += noise(rng);
 
   // When the dense Jacobian's Schur complement onto U is formed (states, costates eliminated)
   const int nx = 12, nu = 4, n = 10;
@@ -209,7 +212,7 @@ TEST(Solver, CondensedProductEqualsTheReducedDenseJacobian) {
   std::uniform_real_distribution<double> uni(-1, 1);
   for (int trial = 0; trial < 3; ++trial) {
     for (int i = 0; i < nU; ++i) w[i] = uni(rng);
-    solver.condensedProduct(0.0, x0, Vec::Zero(nx), w, out);
+    SolverTestAccess::condensedProduct(solver, 0.0, x0, Vec::Zero(nx), w, out);
     const Vec expected = S * w;
     EXPECT_LE((out - expected).norm(), 1e-4 * expected.norm()) << "trial " << trial;
   }
@@ -316,6 +319,92 @@ TEST(Solver, UpdateBeforeInitializeIsReported) {
   SingleDrone d;
   CmscgmresSolver solver(&d.problem, SolverSettings{});
   EXPECT_EQ(solver.update(0.0, testState(false)).status, SolveStatus::kNotInitialized);
+}
+
+// The message of the std::invalid_argument that f throws ("" if it throws none).
+template <class F>
+std::string invalidArgument(F&& f) {
+  try {
+    f();
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(SolverInterface, WrongSizedArgumentsAreNamedErrorsAndLeaveTheSolutionAlone) {
+  // Given an initialised solver of one drone and an obstacle (nx 12, nu 4, N 10)
+  SingleDrone d(true);
+  CmscgmresSolver solver(&d.problem, SolverSettings{});
+  const Vec x0 = testState(true);
+  ASSERT_EQ(solver.initialize(0.0, x0).status, SolveStatus::kOk);
+  ASSERT_EQ(solver.update(0.1, x0).status, SolveStatus::kOk);
+  const Vec u = solver.inputs(), x = solver.states();
+  // When x0, x0dot or the initial guess have the wrong size (short and long)
+  // Then each is a std::invalid_argument naming the call, the argument, the expected and the
+  // given size, and the solution is unchanged (no write past a buffer: the ASan build runs this)
+  EXPECT_EQ(invalidArgument([&] { solver.update(0.2, Vec::Zero(6)); }),
+            "CmscgmresSolver::update: x0 must have 12 entries (the problem's nx), got 6");
+  EXPECT_EQ(invalidArgument([&] { solver.update(0.2, x0, Vec::Zero(6)); }),
+            "CmscgmresSolver::update: x0dot must have 12 entries (the problem's nx), got 6");
+  EXPECT_EQ(invalidArgument([&] { solver.update(0.2, x0, Vec::Zero(100)); }),
+            "CmscgmresSolver::update: x0dot must have 12 entries (the problem's nx), got 100");
+  EXPECT_EQ(invalidArgument([&] { solver.update(0.2, Vec::Zero(13), Vec::Zero(12)); }),
+            "CmscgmresSolver::update: x0 must have 12 entries (the problem's nx), got 13");
+  EXPECT_EQ(invalidArgument([&] { solver.initialize(0.2, Vec::Zero(0)); }),
+            "CmscgmresSolver::initialize: x0 must have 12 entries (the problem's nx), got 0");
+  EXPECT_EQ(invalidArgument([&] { solver.setInitialGuess(Vec::Zero(4)); }),
+            "CmscgmresSolver::setInitialGuess: inputs must have 40 entries (stages * nu), got 4");
+  EXPECT_EQ(invalidArgument([&] { solver.setInitialGuess(Vec::Zero(400)); }),
+            "CmscgmresSolver::setInitialGuess: inputs must have 40 entries (stages * nu), got 400");
+  EXPECT_EQ(solver.inputs(), u);
+  EXPECT_EQ(solver.states(), x);
+  EXPECT_TRUE(solver.initialized());
+  EXPECT_EQ(solver.status(), SolveStatus::kOk);
+}
+
+TEST(SolverInterface, AProblemThatGrewAfterSetupIsRefused) {
+  // Given a solver set up for one drone, whose problem then gets a second block
+  SingleDrone d;
+  CmscgmresSolver solver(&d.problem, SolverSettings{});
+  ASSERT_EQ(solver.initialize(0.0, testState(false)).status, SolveStatus::kOk);
+  d.problem.addBlock(std::make_shared<ConstantVelocityPoint>());
+  // When it is updated, Then it refuses with a logic_error saying what changed (its workspace
+  // is sized for nx 6: running would read and write past it)
+  try {
+    solver.update(0.1, testState(true));
+    FAIL() << "no error";
+  } catch (const std::logic_error& e) {
+    EXPECT_STREQ(e.what(),
+                 "CmscgmresSolver::update: the problem changed size after setup (nx 6 -> 12, nu 4 "
+                 "-> 4); build a new solver");
+  }
+}
+
+TEST(SolverInterface, InitialGuessIsWhereInitializeStartsAndStatusReportsTheLastCall) {
+  // Given two solvers of one problem and a target far away
+  SingleDrone d;
+  SolverSettings s;
+  s.init_max_iterations = 1;  // one Newton step: where it ends depends on where it starts
+  CmscgmresSolver a(&d.problem, s), b(&d.problem, s);
+  const Vec x0 = testState(false);
+  EXPECT_EQ(a.status(), SolveStatus::kNotInitialized);
+  ASSERT_EQ(a.initialize(0.0, x0).status, SolveStatus::kOk);
+  EXPECT_EQ(a.status(), SolveStatus::kOk);
+  // When b starts from a's one-step result as its guess
+  b.setInitialGuess(a.inputs());
+  EXPECT_FALSE(b.initialized());
+  b.initialize(0.0, x0);
+  // Then b's single step goes on from there: closer to the optimum than a's step from zeros
+  SolverSettings full;
+  CmscgmresSolver c(&d.problem, full);
+  ASSERT_EQ(c.initialize(0.0, x0).status, SolveStatus::kOk);
+  EXPECT_LT((b.inputs() - c.inputs()).norm(), 0.5 * (a.inputs() - c.inputs()).norm());
+  // And a guess drops a running continuation: the next update is not applied
+  ASSERT_EQ(a.update(0.1, x0).status, SolveStatus::kOk);
+  a.setInitialGuess(Vec::Zero(a.inputs().size()));
+  EXPECT_EQ(a.update(0.2, x0).status, SolveStatus::kNotInitialized);
+  EXPECT_EQ(a.info().status, SolveStatus::kNotInitialized);
 }
 
 TEST(SolverSettings, ValidationNamesTheFieldAndAcceptsDefaults) {

@@ -139,7 +139,34 @@ CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
   init_ws_.resize(nus, std::min(s_.init_kmax, nus));
 }
 
+void CmscgmresSolver::checkProblemSizes(const char* where) const {
+  if (problem_->nx() != nx_ || problem_->nu() != nu_) {
+    throw std::logic_error(std::string("CmscgmresSolver::") + where +
+                           ": the problem changed size after setup (nx " + std::to_string(nx_) +
+                           " -> " + std::to_string(problem_->nx()) + ", nu " + std::to_string(nu_) +
+                           " -> " + std::to_string(problem_->nu()) + "); build a new solver");
+  }
+}
+
+void CmscgmresSolver::checkSize(const char* where, const char* what, Eigen::Index got, int want,
+                                const char* why) const {
+  if (got != want) {
+    throw std::invalid_argument(std::string("CmscgmresSolver::") + where + ": " + what +
+                                " must have " + std::to_string(want) + " entries (" + why +
+                                "), got " + std::to_string(got));
+  }
+}
+
+void CmscgmresSolver::setInitialGuess(ConstVecRef inputs) {
+  checkProblemSizes("setInitialGuess");
+  checkSize("setInitialGuess", "inputs", inputs.size(), n_ * nu_, "stages * nu");
+  u_ = inputs;
+  w_.setZero();
+  initialized_ = false;
+}
+
 void CmscgmresSolver::reset() {
+  last_info_ = SolveInfo{};
   u_.setZero();
   w_.setZero();
   x_.setZero();
@@ -366,6 +393,8 @@ double CmscgmresSolver::singleShootingCost(double t, const Vec& x, const Vec& u)
 }
 
 SolveInfo CmscgmresSolver::initialize(double t, ConstVecRef x0) {
+  checkProblemSizes("initialize");
+  checkSize("initialize", "x0", x0.size(), nx_, "the problem's nx");
   const auto start = std::chrono::steady_clock::now();
   SolveInfo info;
   x0p_ = x0;
@@ -469,10 +498,13 @@ SolveInfo CmscgmresSolver::initialize(double t, ConstVecRef x0) {
   initialized_ = info.status == SolveStatus::kOk;
   info.solve_time_us =
       std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count();
+  last_info_ = info;
   return info;
 }
 
 SolveInfo CmscgmresSolver::update(double t, ConstVecRef x0) {
+  checkProblemSizes("update");
+  checkSize("update", "x0", x0.size(), nx_, "the problem's nx");
   problem_->dynamics(x0, u_.head(nu_), x0dot_);
   return update(t, x0, x0dot_);
 }
@@ -528,12 +560,16 @@ double CmscgmresSolver::residualAtPrediction(double t, ConstVecRef x0dot) {
 }
 
 SolveInfo CmscgmresSolver::update(double t, ConstVecRef x0, ConstVecRef x0dot) {
+  checkProblemSizes("update");
+  checkSize("update", "x0", x0.size(), nx_, "the problem's nx");
+  checkSize("update", "x0dot", x0dot.size(), nx_, "the problem's nx");
   const auto start = std::chrono::steady_clock::now();
   SolveInfo info;
   auto finish = [&](SolveStatus st) {
     info.status = st;
     info.solve_time_us =
         std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count();
+    last_info_ = info;
     return info;
   };
   if (!initialized_) return finish(SolveStatus::kNotInitialized);

@@ -1,5 +1,6 @@
 #include "fleetmpc/core/velocity_drone_model.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -19,6 +20,66 @@ void VelocityDroneParams::validate() const {
 
 VelocityDroneModel::VelocityDroneModel(const VelocityDroneParams& params) : p_(params) {
   p_.validate();
+}
+
+std::vector<ModelParameter> VelocityDroneModel::parameterList() {
+  // a_*: the velocity's decay rate, |a| <= 50 1/s (a 20 ms time constant; the AR.Drone's is 2 s);
+  // b_*: the input's gain, (0, 50] (1.458 m/s^2 per unit command for the AR.Drone).
+  const VelocityDroneParams d;
+  const char* rate = "1/s";
+  const char* gain = "per unit command";
+  return {{"a_z", d.a_z, -50.0, 50.0, false, rate, "vertical: z' = a_z z + b_z u_z"},
+          {"b_z", d.b_z, 0.0, 50.0, true, gain, "vertical rate per unit u_z [m/s]"},
+          {"a_psi", d.a_psi, -50.0, 50.0, false, rate, "yaw: psi' = a_psi psi + b_psi u_psi"},
+          {"b_psi", d.b_psi, 0.0, 50.0, true, gain, "yaw rate per unit u_psi [rad/s]"},
+          {"a_f", d.a_f, -50.0, 50.0, false, rate, "forward velocity: v_x' = a_f v_x + b_f u_f"},
+          {"b_f", d.b_f, 0.0, 50.0, true, gain, "forward gain [m/s^2]"},
+          {"a_s", d.a_s, -50.0, 50.0, false, rate, "side velocity: v_y' = a_s v_y + b_s u_s"},
+          {"b_s", d.b_s, 0.0, 50.0, true, gain, "side gain [m/s^2]"}};
+}
+
+VelocityDroneParams VelocityDroneModel::paramsFrom(const ModelParameters& p) {
+  VelocityDroneParams v;
+  const std::pair<const char*, double*> fields[] = {
+      {"a_z", &v.a_z}, {"b_z", &v.b_z}, {"a_psi", &v.a_psi}, {"b_psi", &v.b_psi},
+      {"a_f", &v.a_f}, {"b_f", &v.b_f}, {"a_s", &v.a_s},     {"b_s", &v.b_s}};
+  for (const auto& [key, dst] : fields) {
+    const auto it = p.find(key);
+    if (it != p.end()) *dst = it->second;
+  }
+  return v;
+}
+
+DroneModelRegistry::Entry VelocityDroneModel::registryEntry() {
+  return {"velocity", "the velocity-command model of paper eq. (3) (AR.Drone 2.0 defaults)",
+          parameterList(), [](const ModelParameters& p) -> DroneModelPtr {
+            return std::make_shared<VelocityDroneModel>(paramsFrom(p));
+          }};
+}
+
+ModelParameters VelocityDroneModel::parameters() const {
+  return {{"a_z", p_.a_z}, {"b_z", p_.b_z}, {"a_psi", p_.a_psi}, {"b_psi", p_.b_psi},
+          {"a_f", p_.a_f}, {"b_f", p_.b_f}, {"a_s", p_.a_s},     {"b_s", p_.b_s}};
+}
+
+namespace {
+// Input that makes rate a x + b u equal `want`, clamped to [-1, 1]; 0 where the input does not
+// act.
+double inputFor(double a, double b, double x, double want) {
+  return b != 0.0 ? std::min(1.0, std::max(-1.0, (want - a * x) / b)) : 0.0;
+}
+}  // namespace
+
+Vec4 VelocityDroneModel::hoverInputFor(const VelocityDroneParams& p, const double* x, double tau) {
+  // v' = a v + b u = -v / tau for the body velocities; z' = 0, psi' = 0 where a_z, a_psi allow.
+  const double k = -1.0 / tau;
+  return Vec4(inputFor(p.a_f, p.b_f, x[kVx], k * x[kVx]),
+              inputFor(p.a_s, p.b_s, x[kVy], k * x[kVy]), inputFor(p.a_z, p.b_z, x[kZ], 0.0),
+              inputFor(p.a_psi, p.b_psi, x[kPsi], 0.0));
+}
+
+Vec4 VelocityDroneModel::hoverInput(ConstVecRef x, double tau) const {
+  return hoverInputFor(p_, x.data(), tau);
 }
 
 void VelocityDroneModel::fKernel(const double* x, const double* u, double* dx,

@@ -14,15 +14,6 @@ constexpr double kSubstep = 0.005;  // [s] integration step inside a sample
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kPredictionMargin = 0.05;  // [m] added to min_separation
 
-double clampUnit(double v) {
-  return std::min(1.0, std::max(-1.0, v));
-}
-
-// Input that makes rate a x + b u equal `want` (clamped); 0 where the input does not act.
-double inputFor(double a, double b, double x, double want) {
-  return b != 0.0 ? clampUnit((want - a * x) / b) : 0.0;
-}
-
 // Closest approach of two points moving linearly over one sample step: d(s) = d0 + s (d1 - d0),
 // s in [0, 1].
 double segmentMin(const Vec3& d0, const Vec3& d1) {
@@ -65,9 +56,14 @@ void FailsafeSettings::validate() const {
 }
 
 Vec4 hoverInput(const VelocityDroneParams& p, const Vec6& x, double tau) {
-  const double k = -1.0 / tau;
-  return Vec4(inputFor(p.a_f, p.b_f, x[4], k * x[4]), inputFor(p.a_s, p.b_s, x[5], k * x[5]),
-              inputFor(p.a_z, p.b_z, x[2], 0.0), inputFor(p.a_psi, p.b_psi, x[3], 0.0));
+  return VelocityDroneModel::hoverInputFor(p, x.data(), tau);
+}
+
+Vec4 hoverInput(const DroneModel& m, const Vec6& measured, double tau) {
+  std::array<double, DroneModel::kMaxStates> buf;
+  Eigen::Map<Vec> x(buf.data(), m.nx());
+  m.initialEstimate(measured, x);
+  return m.hoverInput(x, tau);
 }
 
 BrakingPredictor::BrakingPredictor(const FailsafeSettings& s) : s_(s) {
@@ -78,45 +74,50 @@ double BrakingPredictor::sampleStep(double hold) const {
   return std::max(kMinStep, horizon(hold) / (kMaxSamples - 1));
 }
 
-int BrakingPredictor::path(const VelocityDroneParams& p, const Vec6& x0, const Vec4& u_held,
-                           double hold, double step, Vec3* out) const {
+int BrakingPredictor::path(const DroneModel& m, const Vec6& x0, const Vec4& u_held, double hold,
+                           double step, Vec3* out) const {
   const double end = horizon(hold);
   const int substeps = std::max(1, static_cast<int>(std::ceil(step / kSubstep - 1e-9)));
   const double h = step / substeps;
-  double px = x0[0], py = x0[1], pz = x0[2], psi = x0[3], vx = x0[4], vy = x0[5];
-  double c = std::cos(psi), s = std::sin(psi);
+  const int nx = m.nx();
+  // The model's full state from the measurement (internal states at rest), in fixed scratch:
+  // the check runs every update for every drone and allocates nothing.
+  std::array<double, DroneModel::kMaxStates> xb, dxb, cache;
+  Eigen::Map<Vec> x(xb.data(), nx);
+  m.initialEstimate(x0, x);
+  const bool trig = m.yawTrigInCache() && m.cacheSize() <= DroneModel::kMaxStates;
+  double psi_trig = x[DroneModel::kPsi];
+  if (trig) {
+    cache[0] = std::cos(psi_trig);
+    cache[1] = std::sin(psi_trig);
+  }
   int n = 0;
-  out[n++] = Vec3(px, py, pz);
+  out[n++] = x.head<3>();
   double t = 0.0;
   while (n < kMaxSamples && t < end - 1e-12) {
     for (int k = 0; k < substeps; ++k, t += h) {
-      Vec4 u = u_held;
-      if (t >= hold) {
-        Vec6 x;
-        x << px, py, pz, psi, vx, vy;
-        u = hoverInput(p, x, s_.hover_time_constant);
+      const Vec4 u = t >= hold ? m.hoverInput(x, s_.hover_time_constant) : u_held;
+      // Explicit Euler at 5 ms: the path is a prediction for a distance check, not a trajectory
+      // to follow (its error is far below the check's margin). The yaw's cos and sin only when
+      // the yaw moved (a hover holds it).
+      if (trig) {
+        if (x[DroneModel::kPsi] != psi_trig) {
+          psi_trig = x[DroneModel::kPsi];
+          cache[0] = std::cos(psi_trig);
+          cache[1] = std::sin(psi_trig);
+        }
+        m.fKernelWithYawTrig(xb.data(), u.data(), dxb.data(), cache.data());
+      } else {
+        m.fKernel(xb.data(), u.data(), dxb.data(), nullptr);
       }
-      // Explicit Euler on eq. (3) at 5 ms: the path is a prediction for a distance check, not a
-      // trajectory to follow (its error is far below the check's margin).
-      const double dpx = vx * c - vy * s, dpy = vx * s + vy * c;
-      const double dpsi = p.a_psi * psi + p.b_psi * u[3];
-      pz += h * (p.a_z * pz + p.b_z * u[2]);
-      vx += h * (p.a_f * vx + p.b_f * u[0]);
-      vy += h * (p.a_s * vy + p.b_s * u[1]);
-      px += h * dpx;
-      py += h * dpy;
-      if (dpsi != 0.0) {
-        psi += h * dpsi;
-        c = std::cos(psi);
-        s = std::sin(psi);
-      }
+      for (int i = 0; i < nx; ++i) xb[i] += h * dxb[i];
     }
-    out[n++] = Vec3(px, py, pz);
+    out[n++] = x.head<3>();
   }
   return n;
 }
 
-void SilentDroneEnvelope::compute(const BrakingPredictor& b, const VelocityDroneParams& p,
+void SilentDroneEnvelope::compute(const BrakingPredictor& b, const DroneModel& p,
                                   const Vec6& last_state, const Vec4& last_command, double hold) {
   const double step = b.sampleStep(hold);
   const int n_held = b.path(p, last_state, last_command, hold, step, points.data());
@@ -163,7 +164,7 @@ void BrakingSafetyCheck::reserve(int drones) {
   hi_.resize(m);
 }
 
-void BrakingSafetyCheck::predict(int i, const VelocityDroneParams& p, const Vec6& x, const Vec4& u,
+void BrakingSafetyCheck::predict(int i, const DroneModel& p, const Vec6& x, const Vec4& u,
                                  double hold) {
   counts_[i] = predictor_.path(p, x, u, hold, step_, paths_[i].data());
   bounds(paths_[i].data(), counts_[i], &lo_[i], &hi_[i]);
@@ -188,7 +189,7 @@ double BrakingSafetyCheck::silentClearance(int i, const SilentDroneEnvelope& e) 
   return best;
 }
 
-int BrakingSafetyCheck::apply(const std::vector<const VelocityDroneParams*>& models,
+int BrakingSafetyCheck::apply(const std::vector<const DroneModel*>& models,
                               const std::vector<Vec6>& states, std::vector<Vec4>* commands,
                               std::vector<char>* brake, const SilentDroneEnvelope* const* silent,
                               int n_silent) {

@@ -1,5 +1,6 @@
 #include "fleetmpc/fleet/controller.hpp"
 
+#include <algorithm>
 #include <stdexcept>
 #include <string>
 
@@ -83,8 +84,11 @@ void FleetController::build() {
   saturated_.clear();
   built_ids_.clear();
   pair_set_ = std::make_shared<PairSet>();
+  drone_models_.clear();
   for (const DroneSpec& d : specs_) {
-    DynamicsModelPtr model = std::make_shared<VelocityDroneModel>(d.model);
+    DroneModelPtr drone_model = d.model.create();  // the registry's (DroneModelRegistry)
+    drone_models_.push_back(drone_model);
+    DynamicsModelPtr model = drone_model;
     std::shared_ptr<const SaturatedInputModel> sat;
     if (d.bound_method == "saturation") {
       sat = std::make_shared<SaturatedInputModel>(model, d.umin, d.umax, d.saturation_knee);
@@ -105,8 +109,9 @@ void FleetController::build() {
     const DroneSpec& d = specs_[i];
     const auto& b = blocks[drone_blocks_[i]];
     pair_set_->x_offsets.push_back(b.x_offset);
+    // The weights are on the measured six states; a model's internal ones are not tracked.
     auto tracking = std::make_shared<QuadraticTrackingCost>(b.x_offset, b.u_offset, d.q, d.r, d.qf,
-                                                            VelocityDroneModel::kPsi);
+                                                            DroneModel::kPsi);
     tracking->setTarget(targets_[i]);
     tracking_.push_back(tracking);
     problem_->addCost(tracking);
@@ -146,16 +151,23 @@ void FleetController::build() {
   pruner_ = std::make_unique<PairPruner>(
       droneCount(), sigmoidCutoffDistance(pair_settings_.sigmoid), pair_settings_.pruning_slack);
   x0_ = Vec::Zero(problem_->nx());
+  // The estimates of the models' internal states start anew (at the next measurement).
+  has_estimate_.assign(specs_.size(), 0);
+  applied_.assign(specs_.size(), Vec4::Zero());
+  rollout_x_ = Vec::Zero(DroneModel::kMaxStates);
+  rollout_dx_ = Vec::Zero(DroneModel::kMaxStates);
   out_.commands.assign(specs_.size(), Vec4::Zero());
   out_.raw_inputs.assign(specs_.size(), Vec4::Zero());
   warm_.assign(specs_.size(), 0);
   if (specs_.empty()) return;  // nothing to solve until a drone joins
   solver_ = std::make_unique<CmscgmresSolver>(problem_.get(), settings_);
+  guess_ = Vec::Zero(settings_.stages * problem_->nu());
   if (previous) {
     // Warm start: the kept drones' planned inputs, hover for the new ones; initialize() at the
     // next update polishes this guess by Newton iterations instead of starting from zeros. The
     // previous solver need not have run: two resizes between updates keep the plans too.
-    Vec& u = solver_->mutableInputs();
+    guess_.setZero();
+    Vec& u = guess_;
     const int nu_old = previous->nu(), nu_new = problem_->nu();
     for (std::size_t i = 0; i < specs_.size(); ++i) {
       for (std::size_t k = 0; k < previous_ids.size(); ++k) {
@@ -167,33 +179,45 @@ void FleetController::build() {
         }
       }
     }
+    solver_->setInitialGuess(guess_);
   }
 }
 
-void FleetController::guessBraking(const std::vector<Vec6>& drone_states) {
+void FleetController::guessBraking() {
   // A drone without a plan of its own (a first solve, a restart, a joining drone) starts from its
   // braking: the inputs of its own hover along the horizon. Newton starts where a manager death
   // would leave the drone, not from inputs that let it coast (zero input keeps its speed for
   // seconds), so a first solve that stops early is a braking plan.
-  Vec& u = solver_->mutableInputs();
+  guess_ = solver_->inputs();  // same size: no allocation
+  Vec& u = guess_;
   const auto& blocks = problem_->blocks();
   const double dtau = solver_->dtau();
   for (std::size_t i = 0; i < specs_.size(); ++i) {
     if (warm_[i] || saturated_[i]) continue;  // saturation: inputs are not in u's space
-    const VelocityDroneParams& p = specs_[i].model;
-    Vec6 x = drone_states[i];
+    const DroneModel& m = *drone_models_[i];
+    const auto& b = blocks[drone_blocks_[i]];
+    const int nx = m.nx();
+    // Explicit Euler over the horizon's stages on the drone's own model, from its estimate.
+    double* x = rollout_x_.data();
+    double* dx = rollout_dx_.data();
+    std::copy(x0_.data() + b.x_offset, x0_.data() + b.x_offset + nx, x);
     for (int stage = 0; stage < settings_.stages; ++stage) {
-      const Vec4 h = hoverInput(p, x, hover_time_constant_);
-      u.segment<4>(stage * problem_->nu() + blocks[drone_blocks_[i]].u_offset) = h;
-      const double c = std::cos(x[3]), sn = std::sin(x[3]);
-      x[0] += dtau * (x[4] * c - x[5] * sn);
-      x[1] += dtau * (x[4] * sn + x[5] * c);
-      x[2] += dtau * (p.a_z * x[2] + p.b_z * h[2]);
-      x[3] += dtau * (p.a_psi * x[3] + p.b_psi * h[3]);
-      x[4] += dtau * (p.a_f * x[4] + p.b_f * h[0]);
-      x[5] += dtau * (p.a_s * x[5] + p.b_s * h[1]);
+      const Vec4 h = m.hoverInput(rollout_x_.head(nx), hover_time_constant_);
+      u.segment<4>(stage * problem_->nu() + b.u_offset) = h;
+      m.fKernel(x, h.data(), dx, nullptr);
+      for (int k = 0; k < nx; ++k) x[k] += dtau * dx[k];
     }
   }
+  solver_->setInitialGuess(guess_);
+}
+
+void FleetController::setAppliedCommands(const std::vector<Vec4>& commands) {
+  if (commands.size() != applied_.size()) {
+    throw std::invalid_argument(
+        "FleetController::setAppliedCommands: " + std::to_string(commands.size()) +
+        " commands for a fleet of " + std::to_string(applied_.size()) + " drones");
+  }
+  std::copy(commands.begin(), commands.end(), applied_.begin());
 }
 
 void FleetController::setTarget(int drone, const Vec6& target) {
@@ -220,9 +244,20 @@ const ControlOutput& FleetController::update(double t, const std::vector<Vec6>& 
     out_ = ControlOutput{};
     return out_;
   }
+  // Each model's state from the measurement: the measured six, and the internal states
+  // estimated by the model's observer from its previous estimate and the command applied since.
+  const double dt_meas = t - last_t_;
   for (std::size_t i = 0; i < drone_blocks_.size(); ++i) {
-    x0_.segment<6>(blocks[drone_blocks_[i]].x_offset) = drone_states[i];
+    const auto& b = blocks[drone_blocks_[i]];
+    auto xi = x0_.segment(b.x_offset, b.model->nx());
+    if (has_estimate_[i] && dt_meas > 0.0) {
+      drone_models_[i]->estimate(drone_states[i], xi, applied_[i], dt_meas, xi);
+    } else {
+      drone_models_[i]->initialEstimate(drone_states[i], xi);
+    }
+    has_estimate_[i] = 1;
   }
+  last_t_ = t;
   for (std::size_t j = 0; j < obstacle_blocks_.size(); ++j) {
     x0_.segment<6>(blocks[obstacle_blocks_[j]].x_offset) = obstacle_states[j];
   }
@@ -236,7 +271,7 @@ const ControlOutput& FleetController::update(double t, const std::vector<Vec6>& 
     tracking_[i]->setTarget(tracked);
   }
   if (!solver_->initialized()) {
-    guessBraking(drone_states);
+    guessBraking();
     // Newton from far away can move the plans anywhere: every pair takes part.
     pair_set_->setAllPairs();
     init_info_ = solver_->initialize(t, x0_);
@@ -261,6 +296,15 @@ const ControlOutput& FleetController::update(double t, const std::vector<Vec6>& 
     out_.commands[i] = out_.hover_failsafe
                            ? Vec4::Zero()
                            : Vec4(out_.raw_inputs[i].cwiseMax(d.umin).cwiseMin(d.umax));
+  }
+  // What the drones fly until the next update, for the observers (setAppliedCommands replaces
+  // it where the caller changed a command): the command, or their own hover on a failure.
+  for (std::size_t i = 0; i < drone_blocks_.size(); ++i) {
+    const auto& b = blocks[drone_blocks_[i]];
+    applied_[i] = out_.hover_failsafe
+                      ? drone_models_[i]->hoverInput(x0_.segment(b.x_offset, b.model->nx()),
+                                                     hover_time_constant_)
+                      : out_.commands[i];
   }
   // A failed solve drops the warm start; the next update starts again from a Newton solve.
   if (out_.hover_failsafe) {

@@ -118,7 +118,7 @@ RunResult runScenario(const Scenario& scenario, const RunOptions& opt) {
   std::vector<SimulatedDrone> plants;
   std::vector<PhaseTracker> trackers;
   for (const DroneSpec& d : sc.drones) {
-    plants.emplace_back(sc.plant.has_model ? sc.plant.model : d.model, sc.plant.lag_z,
+    plants.emplace_back(sc.plant.has_model ? sc.plant.model : d.model.velocity(), sc.plant.lag_z,
                         sc.plant.lag_psi, d.initial_state);
     trackers.emplace_back(d);
   }
@@ -176,8 +176,8 @@ RunResult runScenario(const Scenario& scenario, const RunOptions& opt) {
   // manager commands them; the plant then runs the drone's own hover.
   BrakingSafetyCheck braking(sc.failsafe);
   braking.reserve(m);
-  std::vector<const VelocityDroneParams*> models;
-  for (const DroneSpec& d : sc.drones) models.push_back(&d.model);
+  std::vector<const DroneModel*> models;
+  for (int i = 0; i < m; ++i) models.push_back(&controller.droneModel(i));
   std::vector<Vec4> commands(m);
   std::vector<char> brake(m, 0);
   const bool check_braking = m > 1 && sc.failsafe.braking_check;
@@ -205,6 +205,7 @@ RunResult runScenario(const Scenario& scenario, const RunOptions& opt) {
       r.braking_commands += n;
       r.updates_with_braking += n > 0;
       r.braking_min_clearance_m = std::min(r.braking_min_clearance_m, braking.minClearance());
+      if (n > 0) controller.setAppliedCommands(commands);  // the braked drones hover
     }
     for (int i = 0; i < m; ++i) {
       DroneSummary& ds = r.drones[i];

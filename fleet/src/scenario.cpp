@@ -188,21 +188,43 @@ class Reader {
   std::string source_;
 };
 
-VelocityDroneParams readModel(const Reader& rd, const YAML::Node& n, const std::string& path) {
-  rd.keys(n, path, {"a_z", "b_z", "a_psi", "b_psi", "a_f", "b_f", "a_s", "b_s"}, {});
-  VelocityDroneParams p;
-  const std::pair<const char*, double*> fields[] = {
-      {"a_z", &p.a_z}, {"b_z", &p.b_z}, {"a_psi", &p.a_psi}, {"b_psi", &p.b_psi},
-      {"a_f", &p.a_f}, {"b_f", &p.b_f}, {"a_s", &p.a_s},     {"b_s", &p.b_s}};
-  // a_*: the velocity's decay rate, |a| <= 50 1/s (a 20 ms time constant; the AR.Drone's is 2 s);
-  // b_*: the input's gain, (0, 50] (1.458 m/s^2 per unit command for the AR.Drone).
-  for (const auto& [key, dst] : fields) {
-    if (!n[key]) continue;
-    const bool gain = key[0] == 'b';
-    *dst = rd.range(n[key], Reader::join(path, key), gain ? 0.0 : -50.0, 50.0,
-                    gain ? "per unit command" : "1/s", gain);
+/// The parameters of a model type from the registry's ranges (docs/reference.md lists them).
+ModelParameters readModelParameters(const Reader& rd, const YAML::Node& n, const std::string& path,
+                                    const DroneModelRegistry::Entry& e,
+                                    std::vector<std::string> allowed) {
+  for (const ModelParameter& p : e.parameters) allowed.push_back(p.name);
+  rd.keys(n, path, std::set<std::string>(allowed.begin(), allowed.end()), {});
+  ModelParameters out;
+  for (const ModelParameter& p : e.parameters) {
+    out[p.name] = n[p.name] ? rd.range(n[p.name], Reader::join(path, p.name), p.min, p.max,
+                                       p.unit.c_str(), p.min_open)
+                            : p.default_value;
   }
-  return p;
+  return out;
+}
+
+/// drones[].model: `type` (a DroneModelRegistry type, default velocity) and its parameters.
+DroneModelSpec readDroneModel(const Reader& rd, const YAML::Node& n, const std::string& path) {
+  if (!n.IsMap()) rd.fail(path, "must be a map, got " + Reader::describe(n));
+  DroneModelSpec m;
+  if (n["type"]) m.type = rd.text(n["type"], Reader::join(path, "type"));
+  const DroneModelRegistry& registry = DroneModelRegistry::instance();
+  const DroneModelRegistry::Entry* e = registry.find(m.type);
+  if (!e) {
+    std::string names;
+    for (const std::string& t : registry.types()) names += (names.empty() ? "" : ", ") + t;
+    rd.fail(Reader::join(path, "type"),
+            "unknown drone model type '" + m.type + "' (registered: " + names + ")");
+  }
+  m.parameters = readModelParameters(rd, n, path, *e, {"type"});
+  return m;
+}
+
+/// plant.model: the simulated plant is the velocity model (fleet/src/plant.cpp).
+VelocityDroneParams readPlantModel(const Reader& rd, const YAML::Node& n, const std::string& path) {
+  if (!n.IsMap()) rd.fail(path, "must be a map, got " + Reader::describe(n));
+  const DroneModelRegistry::Entry* e = DroneModelRegistry::instance().find("velocity");
+  return VelocityDroneModel::paramsFrom(readModelParameters(rd, n, path, *e, {}));
 }
 
 /// a, b, d of a map whose keys the caller has checked.
@@ -288,7 +310,11 @@ DroneSpec readDrone(const Reader& rd, const YAML::Node& n, const std::string& p)
           {"id", "initial_state", "targets"});
   DroneSpec d;
   d.id = rd.integerIn(n["id"], p + ".id", 0, 1000000);
-  if (n["model"]) d.model = readModel(rd, n["model"], p + ".model");
+  if (n["model"]) {
+    d.model = readDroneModel(rd, n["model"], p + ".model");
+  } else {
+    d.model.parameters = DroneModelRegistry::instance().complete(d.model.type, {});
+  }
   d.initial_state = readState(rd, n["initial_state"], p + ".initial_state", {6});
   if (const YAML::Node w = n["weights"]) {
     rd.keys(w, p + ".weights", {"q", "r", "qf"}, {});
@@ -416,6 +442,10 @@ bool insideArena(const ArenaSettings& arena, const Vec3& p, double margin, char*
   return true;
 }
 
+DroneModelPtr DroneModelSpec::create() const {
+  return DroneModelRegistry::instance().create(type, parameters);
+}
+
 const Vec6& DroneSpec::targetAt(double t) const {
   std::size_t k = 0;
   while (k + 1 < targets.size() && targets[k + 1].t <= t + 1e-9) ++k;
@@ -430,19 +460,34 @@ void Scenario::validate() {
     throw ConfigError(src + ": solver: " + e.what());
   }
   if (drones.empty()) throw ConfigError(src + ": drones: at least one drone is required");
-  // The OCP's size, before anything is built: drones x (6 states + 4 inputs) and 6 states per
-  // obstacle, x stages, x the solver's per-stage vectors and GMRES bases.
-  const int nx = 6 * static_cast<int>(drones.size() + obstacles.size());
+  // The OCP's size, before anything is built: drones x (their model's states + 4 inputs) and 6
+  // states per obstacle, x stages, x the solver's per-stage vectors and GMRES bases.
+  int nx = 6 * static_cast<int>(obstacles.size()), cache = 0, nx_min = 1 << 30, nx_max = 0;
+  for (std::size_t i = 0; i < drones.size(); ++i) {
+    DroneModelPtr m;
+    try {
+      m = drones[i].model.create();
+    } catch (const std::invalid_argument& e) {
+      throw ConfigError(src + ": drones[" + std::to_string(i) + "].model: " + e.what());
+    }
+    nx += m->nx();
+    cache += m->cacheSize();
+    nx_min = std::min(nx_min, m->nx());
+    nx_max = std::max(nx_max, m->nx());
+  }
   const int nu = 4 * static_cast<int>(drones.size());
-  const double bytes = estimatedSolverBytes(nx, nu, 2 * static_cast<int>(drones.size()), solver);
+  const double bytes = estimatedSolverBytes(nx, nu, cache, solver);
   if (bytes > kMaxSolverBytes) {
+    const std::string states = nx_min == nx_max
+                                   ? std::to_string(nx_min)
+                                   : std::to_string(nx_min) + "-" + std::to_string(nx_max);
     char msg[320];
     std::snprintf(msg, sizeof msg,
-                  ": solver: the OCP would need about %.0f MiB (%zu drones x (6 states + 4 "
+                  ": solver: the OCP would need about %.0f MiB (%zu drones x (%s states + 4 "
                   "inputs), %zu obstacles, %d stages, kmax %d, init_kmax %d), more than the "
                   "limit of %.0f MiB",
-                  bytes / 1048576.0, drones.size(), obstacles.size(), solver.stages, solver.kmax,
-                  solver.init_kmax, kMaxSolverBytes / 1048576.0);
+                  bytes / 1048576.0, drones.size(), states.c_str(), obstacles.size(), solver.stages,
+                  solver.kmax, solver.init_kmax, kMaxSolverBytes / 1048576.0);
     throw ConfigError(src + msg);
   }
   std::set<int> ids;
@@ -614,7 +659,7 @@ void readScenario(const Reader& rd, const YAML::Node& root, Scenario& sc) {
     rd.keys(pl, "plant", {"model", "lag_z", "lag_psi", "noise_std", "seed", "step"}, {});
     if (pl["model"]) {
       sc.plant.has_model = true;
-      sc.plant.model = readModel(rd, pl["model"], "plant.model");
+      sc.plant.model = readPlantModel(rd, pl["model"], "plant.model");
     }
     if (pl["lag_z"]) sc.plant.lag_z = rd.range(pl["lag_z"], "plant.lag_z", 0.0, 10.0, "s");
     if (pl["lag_psi"]) sc.plant.lag_psi = rd.range(pl["lag_psi"], "plant.lag_psi", 0.0, 10.0, "s");

@@ -79,8 +79,8 @@ class DroneSimulator {
           std::find(opt_.drones.begin(), opt_.drones.end(), d.id) == opt_.drones.end()) {
         continue;
       }
-      SimDrone s(d.id, SimulatedDrone(pl.has_model ? pl.model : d.model, pl.lag_z, pl.lag_psi,
-                                      d.initial_state));
+      SimDrone s(d.id, SimulatedDrone(pl.has_model ? pl.model : d.model.velocity(), pl.lag_z,
+                                      pl.lag_psi, d.initial_state));
       s.delay_line.assign(static_cast<std::size_t>(delay_ticks) + 1, d.initial_state);
       drones_.push_back(std::move(s));
     }

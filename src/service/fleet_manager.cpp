@@ -128,6 +128,7 @@ class FleetManager {
     obstacles_.reserve(kMaxDrones * SilentDroneEnvelope::kChainPoints +
                        cfg_.scenario.obstacles.size());
     member_models_.reserve(kMaxDrones);
+    for (const DroneSpec& d : cfg_.scenario.drones) spec_models_.push_back(d.model.create());
     commands_.reserve(kMaxDrones);
     modes_.reserve(kMaxDrones);
     brake_.reserve(kMaxDrones);
@@ -199,7 +200,8 @@ class FleetManager {
   // Reused every update (capacity reserved up front: no allocation in the loop).
   std::vector<int> member_specs_, member_slots_, stale_slots_;
   std::vector<Vec6> states_, obstacles_;
-  std::vector<const VelocityDroneParams*> member_models_;
+  std::vector<const DroneModel*> member_models_;
+  std::vector<DroneModelPtr> spec_models_;  ///< per scenario drone, from the registry
   std::vector<Vec4> commands_;  ///< per member: what is sent (the plan, or the drone's hover)
   std::vector<uint8_t> modes_;  ///< per member
   std::vector<char> brake_;
@@ -580,7 +582,7 @@ void FleetManager::beginSilence(DroneSlot& s) {
   // last state until the first update that found it stale (stale_after + one period), and the
   // drone holds the last one for its watchdog; then it hovers by itself.
   const FailsafeSettings& f = cfg_.scenario.failsafe;
-  const VelocityDroneParams& model = cfg_.scenario.drones[s.spec].model;
+  const DroneModel& model = *spec_models_[s.spec];
   const bool tracking = s.last_mode == fleetmpc_msg_MODE_TRACKING;
   const Vec4 u = tracking ? s.last_cmd : hoverInput(model, s.state, f.hover_time_constant);
   const double hold =
@@ -761,7 +763,7 @@ void FleetManager::update(double t, int64_t fleet_now_ns, int64_t now_ns) {
                                                             : fleetmpc_msg_MODE_TRACKING);
     if (!out->hover_failsafe && cfg_.scenario.failsafe.braking_check) {
       member_models_.clear();
-      for (int i : member_slots_) member_models_.push_back(&cfg_.scenario.drones[i].model);
+      for (int i : member_slots_) member_models_.push_back(spec_models_[i].get());
       const int braked =
           braking_.apply(member_models_, states_, &commands_, &brake_, silent_envelopes_.data(),
                          static_cast<int>(silent_envelopes_.size()));

@@ -3,5 +3,6 @@ target_link_libraries(fleetmpc_bench_solver PRIVATE fleetmpc_fleet benchmark::be
 target_compile_definitions(fleetmpc_bench_solver PRIVATE FLEETMPC_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
 
 add_executable(fleetmpc_bench_map_term bench_map_term.cpp)
-target_link_libraries(fleetmpc_bench_map_term PRIVATE fleetmpc_map_scenarios benchmark::benchmark)
+target_link_libraries(fleetmpc_bench_map_term PRIVATE fleetmpc_map_scenarios fleetmpc_core_internal
+  benchmark::benchmark)
 target_compile_definitions(fleetmpc_bench_map_term PRIVATE FLEETMPC_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")

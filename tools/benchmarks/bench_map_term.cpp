@@ -22,6 +22,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "fleetmpc/core/solver_test_access.hpp"
 #include "fleetmpc/fleet/controller.hpp"
 #include "fleetmpc/fleet/plant.hpp"
 #include "fleetmpc/fleet/scenario.hpp"
@@ -73,7 +74,7 @@ struct ScenarioAfter {
     std::vector<SimulatedDrone> plants;
     std::vector<Vec6> states;
     for (const DroneSpec& d : sc.drones) {
-      plants.emplace_back(d.model, 0.0, 0.0, d.initial_state);
+      plants.emplace_back(d.model.velocity(), 0.0, 0.0, d.initial_state);
       states.push_back(d.initial_state);
     }
     const double dt = sc.solver.sampling_period;
@@ -100,11 +101,11 @@ void horizonPass(benchmark::State& state, const char* file, bool with_map) {
   // Hamiltonian gradient backward) at the controller's solution; it changes nothing it reads.
   CmscgmresSolver solver(problem, run.scenario.solver);
   const CmscgmresSolver& solved = run.controller->solver();
-  solver.mutableInputs() = solved.inputs();
-  solver.mutableStates() = solved.states();
-  solver.mutableCostates() = solved.costates();
+  SolverTestAccess::inputs(solver) = solved.inputs();
+  SolverTestAccess::states(solver) = solved.states();
+  SolverTestAccess::costates(solver) = solved.costates();
   const Vec x0 = solved.states().head(problem->nx());
-  for (auto _ : state) benchmark::DoNotOptimize(solver.residualNorm(run.t, x0));
+  for (auto _ : state) benchmark::DoNotOptimize(SolverTestAccess::residualNorm(solver, run.t, x0));
   state.counters["drones"] = run.controller->droneCount();
 }
 
@@ -153,7 +154,7 @@ void solverUpdatePaired(benchmark::State& state, const char* file) {
     settings.gmres_tolerance = 0.0;  // kmax iterations in all three
     settings.linearized_products = i != 1;
     v[i].solver = std::make_unique<CmscgmresSolver>(run.problem(i != 2), settings);
-    v[i].solver->mutableInputs() = run.controller->solver().inputs();
+    SolverTestAccess::inputs(*v[i].solver) = run.controller->solver().inputs();
     v[i].solver->initialize(run.t, x0);
     v[i].u = v[i].solver->inputs();
     v[i].x = v[i].solver->states();
@@ -168,9 +169,9 @@ void solverUpdatePaired(benchmark::State& state, const char* file) {
     double us[3];
     for (int i = 0; i < 3; ++i) {
       state.PauseTiming();
-      v[i].solver->mutableInputs() = v[i].u;
-      v[i].solver->mutableStates() = v[i].x;
-      v[i].solver->mutableCostates() = v[i].lambda;
+      SolverTestAccess::inputs(*v[i].solver) = v[i].u;
+      SolverTestAccess::states(*v[i].solver) = v[i].x;
+      SolverTestAccess::costates(*v[i].solver) = v[i].lambda;
       state.ResumeTiming();
       const auto start = std::chrono::steady_clock::now();
       const SolveInfo info = v[i].solver->update(run.t, x0);

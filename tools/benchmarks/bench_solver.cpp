@@ -15,7 +15,7 @@ using namespace fleetmpc;
 void closedLoopUpdate(benchmark::State& state, const char* file) {
   const Scenario sc = loadScenario(std::string(FLEETMPC_CONFIG_DIR) + "/" + file);
   FleetController controller(sc.drones, sc.obstacles, sc.pair_avoidance, sc.solver);
-  SimulatedDrone plant(sc.drones[0].model, 0.0, 0.0, sc.drones[0].initial_state);
+  SimulatedDrone plant(sc.drones[0].model.velocity(), 0.0, 0.0, sc.drones[0].initial_state);
   std::vector<Vec6> obstacles;
   for (const ObstacleSpec& o : sc.obstacles)
     obstacles.push_back((Vec6() << o.position, o.velocity).finished());

@@ -94,26 +94,41 @@ struct GmresWorkspace {
 /// stage by InputBoundCost), states X and costates Lambda (multiple shooting). GMRES runs on dU/dt
 /// only; dX/dt and dLambda/dt follow from the forward and backward recursions.
 /// update() allocates nothing: all scratch lives in the workspace sized by the constructor/resize.
+///
+/// The public interface in the OSQP/acados manner (docs/library.md):
+///   setup      CmscgmresSolver(&problem, settings): validates the settings, freezes the sizes
+///              (nx, nu, N) and sizes the workspace; the problem must outlive the solver and keep
+///              its blocks (update() throws std::logic_error if its sizes changed).
+///   warm start setInitialGuess(U), optional, before initialize().
+///   solve      initialize(t, x0) once, then update(t, x0[, x0dot]) every sampling period.
+///   result     status(), info(), firstInput(), inputs(), states(), costates().
+/// Every vector argument's size is checked: a wrong one throws std::invalid_argument naming the
+/// argument, the expected and the given size (never a read or write past a buffer).
 class CmscgmresSolver {
  public:
   CmscgmresSolver(const OptimalControlProblem* problem, const SolverSettings& settings);
 
+  /// The initial guess of the inputs U (N nu entries, stage i at i nu) that the next
+  /// initialize() starts its Newton iterations from (zeros after construction and reset()).
+  /// Drops the warm start of the continuation: the next call must be initialize().
+  void setInitialGuess(ConstVecRef inputs);
   /// Solves the OCP at (t, x0) by Newton iterations (single shooting, matrix-free GMRES) from the
-  /// current input guess (zeros after construction). Returns the final ||F||.
+  /// current input guess. x0: nx entries.
   SolveInfo initialize(double t, ConstVecRef x0);
-  /// One continuation update at measured state x0 and time t, x0's rate taken as f(x0, u_0).
+  /// One continuation update at measured state x0 (nx entries) and time t, x0's rate taken as
+  /// f(x0, u_0).
   SolveInfo update(double t, ConstVecRef x0);
-  /// As update(), with the measured state's rate given (zero for a state held fixed).
+  /// As update(), with the measured state's rate given (nx entries; zero for a state held fixed).
   SolveInfo update(double t, ConstVecRef x0, ConstVecRef x0dot);
 
+  /// What the last initialize() or update() reported (kNotInitialized before any).
+  const SolveInfo& info() const { return last_info_; }
+  SolveStatus status() const { return last_info_.status; }
   /// First input of the horizon: the command to apply (may lie slightly outside the bounds; clamp).
   Eigen::Map<const Vec> firstInput() const { return {u_.data(), nu_}; }
   const Vec& inputs() const { return u_; }         ///< N*nu, stage i at i*nu
   const Vec& states() const { return x_; }         ///< (N+1)*nx, x_0 (measured) at 0
   const Vec& costates() const { return lambda_; }  ///< (N+1)*nx, lambda_i at i*nx, i >= 1
-  Vec& mutableInputs() { return u_; }
-  Vec& mutableStates() { return x_; }
-  Vec& mutableCostates() { return lambda_; }
   /// Drops the warm start: zero inputs and input rate. The next call must be initialize().
   void reset();
   bool initialized() const { return initialized_; }
@@ -125,14 +140,21 @@ class CmscgmresSolver {
   int stages() const { return n_; }
   double dtau() const { return dtau_; }
 
+ private:
+  /// Test and benchmark hooks, reached through SolverTestAccess (core/src/include, private).
+  friend struct SolverTestAccess;
   /// Residual pieces of the current (t, x0, U, X, Lambda); fills the internal F buffers.
   double residualNorm(double t, ConstVecRef x0);
   /// Condensed operator A(W) at the current point (after residualNorm/update set it up): for tests.
   void condensedProduct(double t, ConstVecRef x0, ConstVecRef x0dot, ConstVecRef w, VecRef out);
   /// Fu of a single-shooting roll-out from x0 with inputs `u` (X, Lambda exact): for tests/Newton.
   void singleShootingFu(double t, ConstVecRef x0, ConstVecRef u, VecRef fu);
-
- private:
+  /// Throws std::invalid_argument "CmscgmresSolver::<where>: <what> must have <want> entries
+  /// (<why>), got <got>", and std::logic_error if the problem's sizes changed since setup.
+  void checkSize(const char* where, const char* what, Eigen::Index got, int want,
+                 const char* why) const;
+  void checkProblemSizes(const char* where) const;
+  SolveInfo last_info_;
   void computeResiduals(double t);
   /// The single-shooting cost sum_i L(x_i, u_i) dtau + phi(x_N) of the trajectory (x, u) from t.
   double singleShootingCost(double t, const Vec& x, const Vec& u) const;

@@ -1,5 +1,5 @@
 #pragma once
-#include "fleetmpc/core/dynamics.hpp"
+#include "fleetmpc/core/drone_model.hpp"
 
 namespace fleetmpc {
 
@@ -17,22 +17,30 @@ struct VelocityDroneParams {
 };
 
 /// Velocity-command quadrotor, paper eq. (3), with the sign of eq. (3) for u_s (positive = left).
-/// State  x = [x_W, y_W, z_W, psi, vx_V, vy_V], input u = [u_f, u_s, u_z, u_psi].
-class VelocityDroneModel final : public DynamicsModel {
+/// State  x = [x_W, y_W, z_W, psi, vx_V, vy_V] (the measured six), input u = [u_f, u_s, u_z,
+/// u_psi]. Registry type "velocity", the fleet's default.
+class VelocityDroneModel final : public DroneModel {
  public:
   static constexpr int kNx = 6;
   static constexpr int kNu = 4;
-  enum State { kX = 0, kY, kZ, kPsi, kVx, kVy };
-  enum Input { kUf = 0, kUs, kUz, kUpsi };
 
   explicit VelocityDroneModel(const VelocityDroneParams& params = {});
   const VelocityDroneParams& params() const { return p_; }
+  /// The registry's entry: type "velocity", the eight parameters of VelocityDroneParams with the
+  /// scenario loader's ranges.
+  static DroneModelRegistry::Entry registryEntry();
+  /// The a_*, b_* of a parameter set (the velocity model's names; defaults where absent).
+  static VelocityDroneParams paramsFrom(const ModelParameters& p);
+  /// The velocity parameters as a registry parameter list (the models that extend this one).
+  static std::vector<ModelParameter> parameterList();
+  /// hoverInput of these parameters at the measured six states (the simulator's own hover too).
+  static Vec4 hoverInputFor(const VelocityDroneParams& p, const double* x, double time_constant);
 
   std::string name() const override { return "VelocityDroneModel"; }
+  std::string type() const override { return "velocity"; }
+  ModelParameters parameters() const override;
+  Vec4 hoverInput(ConstVecRef x, double time_constant) const override;
   int nx() const override { return kNx; }
-  int nu() const override { return kNu; }
-  int positionIndex() const override { return kX; }
-  int yawIndex() const override { return kPsi; }
   int cacheSize() const override { return 2; }  // cos(psi), sin(psi)
   void fKernel(const double* x, const double* u, double* dx, double* cache) const override;
   bool yawTrigInCache() const override { return true; }

@@ -35,6 +35,8 @@ struct FailsafeSettings {
 /// decay with time constant tau (v' = a v + b u = -v / tau), altitude and yaw are held (z' = 0,
 /// psi' = 0 where the model's a_z, a_psi allow), every component clamped to [-1, 1].
 Vec4 hoverInput(const VelocityDroneParams& p, const Vec6& x, double time_constant);
+/// The same for any drone model (DroneModel::hoverInput at its estimate of a first measurement).
+Vec4 hoverInput(const DroneModel& m, const Vec6& measured, double time_constant);
 
 /// Where a drone goes when commands stop: its command u held for `hold` seconds, then its own
 /// hover, until it has (nearly) stopped.
@@ -45,7 +47,8 @@ class BrakingPredictor {
   /// Writes up to kMaxSamples positions into `out` (out[k] at t = k * step, from the state's time)
   /// and returns their count; the path ends at horizon(hold), where the hover has taken the speed
   /// to e^-4 (2 %) of what it was.
-  int path(const VelocityDroneParams& p, const Vec6& x, const Vec4& u, double hold, double step,
+  /// The drone's model m from the measured x (its internal states at rest, initialEstimate).
+  int path(const DroneModel& m, const Vec6& x, const Vec4& u, double hold, double step,
            Vec3* out) const;
   /// hold + 4 tau.
   double horizon(double hold) const { return hold + 4.0 * s_.hover_time_constant; }
@@ -72,7 +75,7 @@ struct SilentDroneEnvelope {
   /// each an obstacle with the pair sigmoid: a chain of balls over the envelope, gaps below d.
   std::array<Vec3, kChainPoints> chain;
 
-  void compute(const BrakingPredictor& b, const VelocityDroneParams& p, const Vec6& last_state,
+  void compute(const BrakingPredictor& b, const DroneModel& p, const Vec6& last_state,
                const Vec4& last_command, double hold);
   /// Smallest distance from q to the envelope's points.
   double distance(const Vec3& q) const;
@@ -92,7 +95,7 @@ class BrakingSafetyCheck {
   /// models/states/commands: per controlled drone; `brake` (out): 1 where the drone must hover
   /// now. commands of braking drones become their hover input. silent: envelopes of the drones
   /// that are not commanded (may be null with n_silent 0). Returns the number of drones braked.
-  int apply(const std::vector<const VelocityDroneParams*>& models, const std::vector<Vec6>& states,
+  int apply(const std::vector<const DroneModel*>& models, const std::vector<Vec6>& states,
             std::vector<Vec4>* commands, std::vector<char>* brake,
             const SilentDroneEnvelope* const* silent, int n_silent);
   /// After apply(): the smallest clearance between the final paths (any pair, or to a silent
@@ -104,7 +107,7 @@ class BrakingSafetyCheck {
   const FailsafeSettings& settings() const { return s_; }
 
  private:
-  void predict(int i, const VelocityDroneParams& p, const Vec6& x, const Vec4& u, double hold);
+  void predict(int i, const DroneModel& p, const Vec6& x, const Vec4& u, double hold);
   double pathClearance(int i, int j) const;
   double silentClearance(int i, const SilentDroneEnvelope& e) const;
 

@@ -58,6 +58,12 @@ class FleetController {
   void removeDrone(int id);
 
   void setTarget(int drone, const Vec6& target);
+  /// The commands the drones fly since the last update, where the caller changed them (braking,
+  /// a hover): the models' observers (DroneModel::estimate) integrate them at the next update.
+  /// Without a call, the last update's commands (their own hover after a failure). One per drone.
+  void setAppliedCommands(const std::vector<Vec4>& commands);
+  /// Drone i's prediction model (the registry's, DroneSpec::model).
+  const DroneModel& droneModel(int i) const { return *drone_models_.at(i); }
   /// One control update at time t. drone_states: measured state per drone index;
   /// obstacle_states: [position, velocity] per obstacle. The first call (and any call after a
   /// failure or a resize) initialises the solver by Newton iterations at the current state, from
@@ -81,7 +87,7 @@ class FleetController {
   /// Builds problem, cost terms and solver for specs_. With a previous build, the inputs of the
   /// drones that stay (matched by id) become the new solver's initial guess.
   void build();
-  void guessBraking(const std::vector<Vec6>& drone_states);
+  void guessBraking();
 
   std::vector<DroneSpec> specs_;
   std::vector<ObstacleSpec> obstacles_;
@@ -92,7 +98,8 @@ class FleetController {
 
   std::unique_ptr<OptimalControlProblem> problem_;
   std::vector<int> drone_blocks_, obstacle_blocks_;
-  std::vector<int> built_ids_;  ///< drone ids in the current problem, by index
+  std::vector<DroneModelPtr> drone_models_;  ///< per drone, from DroneModelRegistry
+  std::vector<int> built_ids_;               ///< drone ids in the current problem, by index
   std::vector<std::shared_ptr<QuadraticTrackingCost>> tracking_;
   std::vector<Vec6> targets_;
   /// Per drone: the saturating model when the bounds are a saturation, else null.
@@ -101,6 +108,11 @@ class FleetController {
   std::unique_ptr<PairPruner> pruner_;
   std::unique_ptr<CmscgmresSolver> solver_;
   Vec x0_;
+  Vec guess_;                       ///< the solver's initial guess of the inputs (sized at build)
+  std::vector<char> has_estimate_;  ///< per drone: x0_ holds its model's last estimate
+  std::vector<Vec4> applied_;       ///< per drone: the command flown since the last update
+  double last_t_ = 0.0;
+  Vec rollout_x_, rollout_dx_;  ///< guessBraking's scratch (DroneModel::kMaxStates)
   ControlOutput out_;
   SolveInfo init_info_;
   std::vector<char> warm_;  ///< per drone: its inputs are a plan (kept or solved), not a guess

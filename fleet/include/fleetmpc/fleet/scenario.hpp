@@ -19,10 +19,22 @@ struct TargetChange {
   Vec6 state = Vec6::Zero();
 };
 
+/// A drone's prediction model by name (`drones[].model`): a DroneModelRegistry type and its
+/// parameters (the loader fills in every default).
+struct DroneModelSpec {
+  std::string type = "velocity";  ///< a registered type (DroneModelRegistry::types())
+  ModelParameters parameters;     ///< by name; absent ones take the type's defaults
+  /// The model from the registry; throws std::invalid_argument on an unknown type or parameter.
+  DroneModelPtr create() const;
+  /// The velocity model's a_*, b_* among the parameters (defaults where absent): what the
+  /// simulated plant flies when the scenario gives no plant.model.
+  VelocityDroneParams velocity() const { return VelocityDroneModel::paramsFrom(parameters); }
+};
+
 /// One drone: its controller model, weights, bounds and targets.
 struct DroneSpec {
   int id = 0;                         ///< [0, 1e6]
-  VelocityDroneParams model;          ///< the controller's prediction model
+  DroneModelSpec model;               ///< the controller's prediction model
   Vec6 initial_state = Vec6::Zero();  ///< the ranges of TargetChange::state
   /// Weights, each entry in [0, 1e6] (cost per unit^2): a larger ratio between two weights only
   /// makes the OCP stiffer, not the flight better.
@@ -111,7 +123,7 @@ bool insideArena(const ArenaSettings& arena, const Vec3& p, double margin, char*
 /// A closed-loop scenario: what `fleetmpc run` executes.
 struct Scenario {
   std::string name;
-  std::string source;  ///< file it was read from (for messages)
+  std::string source;     ///< file it was read from (for messages)
   double duration = 0.0;  ///< [s] (0, 86400]
   SolverSettings solver;  ///< solver.sampling_period is the control period dt
   std::vector<DroneSpec> drones;

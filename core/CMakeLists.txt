@@ -3,6 +3,7 @@ add_library(fleetmpc_core
   src/dynamics.cpp
   src/drone_model.cpp
   src/velocity_drone_model.cpp
+  src/velocity_lag_drone_model.cpp
   src/cost_terms.cpp
   src/ocp.cpp
   src/cmscgmres.cpp

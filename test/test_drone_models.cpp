@@ -2,6 +2,7 @@
 // registered model's derivatives against central differences.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <limits>
 #include <random>
 #include <stdexcept>
@@ -9,6 +10,7 @@
 
 #include "fleetmpc/core/drone_model.hpp"
 #include "fleetmpc/core/velocity_drone_model.hpp"
+#include "fleetmpc/core/velocity_lag_drone_model.hpp"
 
 namespace fleetmpc {
 namespace {
@@ -190,6 +192,88 @@ TEST(DroneModelRegistry, EveryRegisteredModelsDerivativesMatchCentralDifferences
     }
     expectDerivativesMatchCentralDifferences(*r.create(type), 11);
     expectDerivativesMatchCentralDifferences(*r.create(type, moved), 12);
+  }
+}
+
+TEST(VelocityLagDroneModel, IsRegisteredWithTheVelocityParametersAndItsLag) {
+  const DroneModelPtr m =
+      DroneModelRegistry::instance().create("velocity_lag", {{"tau_z", 0.5}, {"b_z", 0.8}});
+  ASSERT_EQ(m->type(), "velocity_lag");
+  EXPECT_EQ(m->nx(), 7);
+  const ModelParameters p = m->parameters();
+  EXPECT_DOUBLE_EQ(p.at("tau_z"), 0.5);
+  EXPECT_DOUBLE_EQ(p.at("b_z"), 0.8);
+  EXPECT_DOUBLE_EQ(p.at("observer_gain"), 0.3);
+  EXPECT_DOUBLE_EQ(p.at("b_f"), 1.458);
+  EXPECT_EQ(invalidArgument([] {
+              DroneModelRegistry::instance().create("velocity_lag", {{"tau_z", 0.0}});
+            }),
+            "drone model 'velocity_lag': tau_z must be in (0, 10] s, got 0");
+  // z' is the lagged rate, which moves toward b_z u_z at 1 / tau_z
+  Vec x = Vec::Zero(7), u = Vec::Zero(4), dx(7);
+  x[VelocityLagDroneModel::kVz] = 0.2;
+  u[DroneModel::kUz] = 1.0;
+  m->f(x, u, dx);
+  EXPECT_DOUBLE_EQ(dx[DroneModel::kZ], 0.2);
+  EXPECT_DOUBLE_EQ(dx[VelocityLagDroneModel::kVz], (0.8 - 0.2) / 0.5);
+}
+
+TEST(VelocityLagDroneModel, DerivativesMatchCentralDifferences) {
+  // Every coefficient exercised: a_z and a_psi nonzero, a lag far from 1 s.
+  VelocityDroneParams p;
+  p.a_z = -0.3;
+  p.a_psi = -0.1;
+  p.b_z = 0.7;
+  expectDerivativesMatchCentralDifferences(VelocityLagDroneModel(p, 0.37, 0.3), 5);
+}
+
+// The true 7-state lag model integrated by RK4 at 1 ms over one period with the command held.
+Vec flyLag(const VelocityLagDroneModel& m, Vec x, const Vec4& u, double dt) {
+  const int steps = static_cast<int>(std::lround(dt / 1e-3));
+  const double h = dt / steps;
+  Vec k1(7), k2(7), k3(7), k4(7);
+  const Vec uu = u;
+  for (int i = 0; i < steps; ++i) {
+    m.f(x, uu, k1);
+    m.f(x + 0.5 * h * k1, uu, k2);
+    m.f(x + 0.5 * h * k2, uu, k3);
+    m.f(x + h * k3, uu, k4);
+    x += h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+  }
+  return x;
+}
+
+TEST(VelocityLagDroneModel, ObserverFindsTheUnmeasuredClimbRate) {
+  // Given a drone climbing at 0.4 m/s that the observer first sees at rest (v_z unknown), flying
+  // random vertical commands held for 0.1 s each
+  for (double gain : {0.0, 0.3, 1.0}) {
+    const VelocityLagDroneModel m(VelocityDroneParams{}, 0.5, gain);
+    Vec truth = Vec::Zero(7);
+    truth[DroneModel::kZ] = 1.0;
+    truth[VelocityLagDroneModel::kVz] = 0.4;
+    Vec est(7);
+    m.initialEstimate(Vec6(truth.head<6>()), est);
+    EXPECT_EQ(est[VelocityLagDroneModel::kVz], 0.0);
+    std::mt19937 rng(4);
+    std::uniform_real_distribution<double> uni(-1.0, 1.0);
+    std::vector<double> errors;
+    for (int k = 0; k < 20; ++k) {
+      const Vec4 u(uni(rng), uni(rng), uni(rng), uni(rng));
+      truth = flyLag(m, truth, u, 0.1);
+      m.estimate(Vec6(truth.head<6>()), est, u, 0.1, est);
+      errors.push_back(
+          std::abs(est[VelocityLagDroneModel::kVz] - truth[VelocityLagDroneModel::kVz]));
+      EXPECT_EQ(Vec6(est.head<6>()), Vec6(truth.head<6>()));
+    }
+    // Then the error shrinks by (1 - gain) e^(-dt / tau) per update: deadbeat at gain 1, the
+    // lag's own decay at 0 (0.4 e^(-0.2) after one update), below 1e-6 m/s after 20 at 0.3
+    const double e = std::exp(-0.1 / 0.5);
+    EXPECT_NEAR(errors[0], (1.0 - gain) * e * 0.4, 1e-6) << "gain " << gain;
+    if (gain == 1.0) {
+      EXPECT_LT(errors.back(), 1e-9);
+    } else if (gain == 0.3) {
+      EXPECT_LT(errors.back(), 1e-5);
+    }
   }
 }
 

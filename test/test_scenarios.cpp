@@ -1,6 +1,9 @@
 // Closed-loop scenarios of the paper on the embedded simulator.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <random>
 
 #include "fleetmpc/fleet/runner.hpp"
@@ -94,6 +97,86 @@ TEST(PaperSquareRobustness, RandomInitialPerturbationsNeverDiverge) {
   // Then none diverges and the last phase always ends within 5 cm
   EXPECT_EQ(divergences, 0);
   EXPECT_LE(worst_final, 0.05);
+}
+
+// The vertical tracking of a run (rows at the updates): the largest overshoot of z past each
+// altitude step's target (along the step), and the RMS of z - z*.
+struct VerticalTracking {
+  double overshoot_m = 0.0, rms_m = 0.0;
+};
+VerticalTracking verticalTracking(const Scenario& sc, const RunResult& r) {
+  VerticalTracking v;
+  double sum2 = 0.0;
+  for (const TrajectoryRow& row : r.rows) {
+    const double e = row.state[2] - row.ref[2];
+    sum2 += e * e;
+    // The phase's step: from the previous target's altitude to this one's.
+    const auto& targets = sc.drones[0].targets;
+    std::size_t k = 0;
+    while (k + 1 < targets.size() && targets[k + 1].t <= row.t) ++k;
+    if (k == 0) continue;
+    const double step = targets[k].state[2] - targets[k - 1].state[2];
+    if (step != 0.0) v.overshoot_m = std::max(v.overshoot_m, step > 0 ? e : -e);
+  }
+  v.rms_m = std::sqrt(sum2 / r.rows.size());
+  return v;
+}
+
+// config/paper_square_lag.yaml with the plant's and the lag model's tau_z set to `tau`, flown by
+// the lag model and by the plain velocity model (same parameters, no lag) on the same plant.
+struct LagComparison {
+  RunResult lag, plain;
+  VerticalTracking v_lag, v_plain;
+};
+LagComparison compareLagModels(double tau) {
+  Scenario lag = loadScenario(kConfig + "/paper_square_lag.yaml");
+  EXPECT_EQ(lag.drones[0].model.type, "velocity_lag");
+  lag.plant.lag_z = tau;
+  lag.drones[0].model.parameters["tau_z"] = tau;
+  Scenario plain = lag;
+  plain.drones[0].model.type = "velocity";
+  plain.drones[0].model.parameters.erase("tau_z");
+  plain.drones[0].model.parameters.erase("observer_gain");
+  LagComparison c{runScenario(lag), runScenario(plain), {}, {}};
+  c.v_lag = verticalTracking(lag, c.lag);
+  c.v_plain = verticalTracking(plain, c.plain);
+  std::printf(
+      "paper_square_lag, lag %.1f s: z overshoot %.3f m (lag model) vs %.3f m (plain), z "
+      "RMS error %.3f vs %.3f m, last-phase error %.3f vs %.3f m\n",
+      tau, c.v_lag.overshoot_m, c.v_plain.overshoot_m, c.v_lag.rms_m, c.v_plain.rms_m,
+      c.lag.drones[0].phases.back().final_err_m, c.plain.drones[0].phases.back().final_err_m);
+  return c;
+}
+
+TEST(PaperSquareLag, TheLagModelArrivesWithoutTheVerticalOvershootOfThePlainModel) {
+  // Given the square with 1 m altitude steps on a plant whose climb rate lags the command by
+  // 0.5 s (the scenario file), flown by the 7-state lag model and by the plain velocity model
+  const LagComparison c = compareLagModels(0.5);
+  // Then the lag model arrives at every corner (within 6 cm, as the paper's square), every update
+  // succeeds, and its altitude does not overshoot (measured 0.000 m) where the plain model's does
+  // (0.034 m). It is not faster: knowing the lag, it climbs more gently within its 1 s horizon,
+  // and its z RMS error (the steps included) is 6 % above the plain model's (0.345 vs 0.325 m).
+  ASSERT_EQ(c.lag.drones[0].phases.size(), 5u);
+  for (const PhaseSummary& p : c.lag.drones[0].phases) {
+    EXPECT_LE(p.final_err_m, 0.06) << "phase at t = " << p.t;
+  }
+  EXPECT_EQ(c.lag.status_counts.count("ok") ? c.lag.status_counts.at("ok") : 0, c.lag.updates);
+  EXPECT_LT(c.v_lag.overshoot_m, 0.01);
+  EXPECT_GT(c.v_plain.overshoot_m, 0.02);
+  EXPECT_LT(c.v_lag.rms_m, 1.1 * c.v_plain.rms_m);
+}
+
+TEST(PaperSquareLag, WithALongerLagThePlainModelOvershootsAndTheLagModelDoesNot) {
+  // Given the same flight with a 1 s lag on the plant (and in the lag model)
+  const LagComparison c = compareLagModels(1.0);
+  // Then the plain model overshoots every altitude step by more than 10 cm (measured 0.165 m)
+  // while the lag model stays within 2 cm (0.003 m) and still arrives at every corner
+  EXPECT_GT(c.v_plain.overshoot_m, 0.1);
+  EXPECT_LT(c.v_lag.overshoot_m, 0.02);
+  for (const PhaseSummary& p : c.lag.drones[0].phases) {
+    EXPECT_LE(p.final_err_m, 0.06) << "phase at t = " << p.t;
+  }
+  EXPECT_EQ(c.lag.status_counts.count("ok") ? c.lag.status_counts.at("ok") : 0, c.lag.updates);
 }
 
 TEST(PaperSquareRobustness, ModelMismatchOfTwentyPercent) {

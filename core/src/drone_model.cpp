@@ -5,6 +5,7 @@
 #include <stdexcept>
 
 #include "fleetmpc/core/velocity_drone_model.hpp"
+#include "fleetmpc/core/velocity_lag_drone_model.hpp"
 
 namespace fleetmpc {
 namespace {
@@ -24,6 +25,7 @@ std::string joined(const std::vector<std::string>& names) {
 // The built-in drone models: one line per model type.
 void registerBuiltinDroneModels(DroneModelRegistry& r) {
   r.add(VelocityDroneModel::registryEntry());
+  r.add(VelocityLagDroneModel::registryEntry());
 }
 
 }  // namespace

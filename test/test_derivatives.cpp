@@ -126,7 +126,7 @@ TEST(DynamicsModel, CachedPathEqualsPlainPath) {
   for (const DynamicsModel* m : {static_cast<const DynamicsModel*>(drone.get()),
                                  static_cast<const DynamicsModel*>(&saturated)}) {
     SCOPED_TRACE(m->name());
-    std::vector<double> cache(m->cacheSize());
+    std::vector<double> cache(m->dataSize());
     Vec dx(6), dx_cached(6), hx = Vec::Zero(6), hu = Vec::Zero(4), hx_c = Vec::Zero(6),
                              hu_c = Vec::Zero(4);
     m->f(x, u, dx);
@@ -453,7 +453,7 @@ TEST(OptimalControlProblem, BatchedYawTrigOfSeveralDronesEqualsEachModelAlone) {
   Vec x(problem.nx()), u(problem.nu());
   for (Eigen::Index i = 0; i < x.size(); ++i) x[i] = uni(rng);
   for (Eigen::Index i = 0; i < u.size(); ++i) u[i] = 0.3 * uni(rng);
-  std::vector<double> cache(problem.cacheSize(), kNaN);
+  std::vector<double> cache(problem.dataSize(), kNaN);
   Vec dx(problem.nx());
   // When the stacked dynamics run with a cache
   problem.dynamics(x, u, dx, cache.data());
@@ -467,8 +467,8 @@ TEST(OptimalControlProblem, BatchedYawTrigOfSeveralDronesEqualsEachModelAlone) {
     for (int k = 0; k < nx; ++k) EXPECT_NEAR(dx[b.x_offset + k], alone[k], 1e-14);
     if (b.model->yawTrigInCache()) {
       const double yaw = x[b.x_offset + b.model->yawIndex()];
-      EXPECT_NEAR(cache[b.cache_offset], std::cos(yaw), 1e-15);
-      EXPECT_NEAR(cache[b.cache_offset + 1], std::sin(yaw), 1e-15);
+      EXPECT_NEAR(cache[b.data_offset], std::cos(yaw), 1e-15);
+      EXPECT_NEAR(cache[b.data_offset + 1], std::sin(yaw), 1e-15);
     }
   }
 }

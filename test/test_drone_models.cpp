@@ -167,7 +167,7 @@ void expectDerivativesMatchCentralDifferences(const DynamicsModel& m, unsigned s
     m.vjp(x, u, lambda, hx, hu);
     expectClose(hx, fx.transpose() * lambda, "f_x' lambda");
     expectClose(hu, fu.transpose() * lambda, "f_u' lambda");
-    std::vector<double> data(m.cacheSize(), kNaN);
+    std::vector<double> data(m.dataSize(), kNaN);
     Vec dx(nx), dx_data(nx), hx_data = Vec::Constant(nx, kNaN), hu_data = Vec::Constant(nu, kNaN);
     m.f(x, u, dx);
     m.fKernel(x.data(), u.data(), dx_data.data(), data.empty() ? nullptr : data.data());

@@ -407,6 +407,32 @@ TEST(SolverInterface, InitialGuessIsWhereInitializeStartsAndStatusReportsTheLast
   EXPECT_EQ(a.info().status, SolveStatus::kNotInitialized);
 }
 
+TEST(ModelData, SolversSharingOneProblemAndItsModelsKeepTheirOwnData) {
+  // Given one problem (its models and cost terms) set up twice, and a third copy of its own
+  SingleDrone shared(true), alone(true);
+  CmscgmresSolver a(&shared.problem, SolverSettings{}), b(&shared.problem, SolverSettings{});
+  CmscgmresSolver c(&alone.problem, SolverSettings{});
+  EXPECT_EQ(shared.problem.createData(10).size(), 10u * shared.problem.dataSize());
+  Vec xa = testState(true), xb = testState(true);
+  xb.head<3>() += Vec3(0.4, -0.3, 0.2);
+  ASSERT_EQ(a.initialize(0.0, xa).status, SolveStatus::kOk);
+  ASSERT_EQ(b.initialize(0.0, xb).status, SolveStatus::kOk);
+  ASSERT_EQ(c.initialize(0.0, xa).status, SolveStatus::kOk);
+  // When a and b update in turn at different states (each roll-out's forward pass leaves the
+  // yaw's trigonometry for its backward pass), and c follows a alone
+  for (int k = 1; k <= 10; ++k) {
+    xa[3] += 0.05;
+    xb[3] -= 0.07;
+    ASSERT_EQ(a.update(0.1 * k, xa).status, SolveStatus::kOk);
+    ASSERT_EQ(b.update(0.1 * k, xb).status, SolveStatus::kOk);
+    ASSERT_EQ(c.update(0.1 * k, xa).status, SolveStatus::kOk);
+  }
+  // Then a is c to the bit: the per-stage data lives in each solver, not in the shared models
+  EXPECT_EQ(a.inputs(), c.inputs());
+  EXPECT_EQ(a.states(), c.states());
+  EXPECT_NE(a.inputs(), b.inputs());
+}
+
 TEST(SolverSettings, ValidationNamesTheFieldAndAcceptsDefaults) {
   EXPECT_NO_THROW(SolverSettings{}.validate());
   SolverSettings s;

@@ -77,7 +77,8 @@ echo "  trajectory.csv identical to fleetmpc run's (default flags$([ -e "$tmp/ab
 if [ -x "$tmp/build/minimal_driver" ]; then
   echo "[examples] minimal_driver against the installed fleetmpc serve"
   export CYCLONEDDS_URI=file://$prefix/share/fleetmpc/config/cyclonedds-loopback.xml
-  domain=$((100 + RANDOM % 100))
+  # FLEETMPC_TEST_DOMAIN: a fixed DDS domain (machines shared by several runs), else 100-199.
+  domain=${FLEETMPC_TEST_DOMAIN:-$((100 + RANDOM % 100))}
   "$cli" serve --config "$prefix/share/fleetmpc/config/fleet_paper_square.yaml" --domain "$domain" \
     --duration 4 > "$tmp/serve.log" 2>&1 &
   serve=$!

@@ -76,14 +76,14 @@ const char* toString(SolveStatus s) {
   return "unknown";
 }
 
-double estimatedSolverBytes(int nx, int nu, int cache_size, const SolverSettings& s) {
+double estimatedSolverBytes(int nx, int nu, int data_size, const SolverSettings& s) {
   const double n = s.stages, nxs = (n + 1) * nx, nus = n * nu;
   const auto gmres = [&](int kmax) {
     const double k = std::min<double>(kmax, nus);
     return nus * (k + 1) + (k + 1) * k + 2 * nus + 4 * k;  // basis, Hessenberg, r, w, Givens
   };
   const double doubles =
-      10 * nxs + 9 * nus + n * nx + n * cache_size + gmres(s.kmax) + gmres(s.init_kmax);
+      10 * nxs + 9 * nus + n * nx + n * data_size + gmres(s.kmax) + gmres(s.init_kmax);
   return doubles * sizeof(double);
 }
 
@@ -108,7 +108,7 @@ CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
   n_ = s_.stages;
   if (nu_ < 1) throw std::invalid_argument("CmscgmresSolver: the problem has no inputs");
   for (const CostTermPtr& c : problem_->costs()) c->checkSizes(nx_, nu_);
-  const double bytes = estimatedSolverBytes(nx_, nu_, problem_->cacheSize(), s_);
+  const double bytes = estimatedSolverBytes(nx_, nu_, problem_->dataSize(), s_);
   if (bytes > kMaxSolverBytes) {
     throw std::invalid_argument("CmscgmresSolver: the workspace would need " +
                                 num(bytes / (1024.0 * 1024.0)) + " MiB, more than the limit of " +
@@ -134,7 +134,7 @@ CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
   for (const auto& b : problem_->blocks()) {
     if (b.model->yawIndex() >= 0) angle_indices_.push_back(b.x_offset + b.model->yawIndex());
   }
-  cache_.assign(static_cast<std::size_t>(n_) * problem_->cacheSize(), 0.0);
+  data_ = problem_->createData(n_);
   gmres_ws_.resize(nus, std::min(s_.kmax, nus));
   init_ws_.resize(nus, std::min(s_.init_kmax, nus));
 }

@@ -10,17 +10,20 @@ namespace fleetmpc {
 
 int OptimalControlProblem::addBlock(DynamicsModelPtr model) {
   if (!model) throw std::invalid_argument("OptimalControlProblem::addBlock: null model");
-  const bool yaw_trig =
-      model->yawTrigInCache() && model->yawIndex() >= 0 && model->cacheSize() >= 2;
+  const bool yaw_trig = model->yawTrigInCache() && model->yawIndex() >= 0 && model->dataSize() >= 2;
   if (yaw_trig) {
     trig_x_.push_back(nx_ + model->yawIndex());
-    trig_cache_.push_back(cache_size_);
+    trig_cache_.push_back(data_size_);
   }
-  blocks_.push_back({model, nx_, nu_, cache_size_, yaw_trig});
+  blocks_.push_back({model, nx_, nu_, data_size_, yaw_trig});
   nx_ += model->nx();
   nu_ += model->nu();
-  cache_size_ += model->cacheSize();
+  data_size_ += model->dataSize();
   return static_cast<int>(blocks_.size()) - 1;
+}
+
+ProblemData OptimalControlProblem::createData(int stages) const {
+  return ProblemData(stages, data_size_);
 }
 
 void OptimalControlProblem::addCost(CostTermPtr cost) {
@@ -41,7 +44,7 @@ void OptimalControlProblem::dynamicsKernel(const double* x, const double* u, dou
   }
   for (const Block& b : blocks_) {
     b.model->fKernel(x + b.x_offset, u + b.u_offset, dx + b.x_offset,
-                     cache ? cache + b.cache_offset : nullptr);
+                     cache ? cache + b.data_offset : nullptr);
   }
 }
 
@@ -64,7 +67,7 @@ __attribute__((noinline)) void OptimalControlProblem::dynamicsWithBatchedYawTrig
     }
   }
   for (const Block& b : blocks_) {
-    double* bc = cache + b.cache_offset;
+    double* bc = cache + b.data_offset;
     if (b.yaw_trig) {
       b.model->fKernelWithYawTrig(x + b.x_offset, u + b.u_offset, dx + b.x_offset, bc);
     } else {
@@ -80,7 +83,7 @@ void OptimalControlProblem::hamiltonianGradientKernel(double t, const double* x,
   // The blocks tile x and u: their products write all of hx and hu, the cost terms add to them.
   for (const Block& b : blocks_) {
     b.model->vjpKernel(x + b.x_offset, u + b.u_offset, lambda + b.x_offset, hx + b.x_offset,
-                       hu + b.u_offset, cache ? cache + b.cache_offset : nullptr);
+                       hu + b.u_offset, cache ? cache + b.data_offset : nullptr);
   }
   const bool skip_state_only = state_gradient == StateGradient::kNone;
   for (const CostTermPtr& c : per_stage_) {

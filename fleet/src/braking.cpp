@@ -85,7 +85,7 @@ int BrakingPredictor::path(const DroneModel& m, const Vec6& x0, const Vec4& u_he
   std::array<double, DroneModel::kMaxStates> xb, dxb, cache;
   Eigen::Map<Vec> x(xb.data(), nx);
   m.initialEstimate(x0, x);
-  const bool trig = m.yawTrigInCache() && m.cacheSize() <= DroneModel::kMaxStates;
+  const bool trig = m.yawTrigInCache() && m.dataSize() <= DroneModel::kMaxStates;
   double psi_trig = x[DroneModel::kPsi];
   if (trig) {
     cache[0] = std::cos(psi_trig);

@@ -471,7 +471,7 @@ void Scenario::validate() {
       throw ConfigError(src + ": drones[" + std::to_string(i) + "].model: " + e.what());
     }
     nx += m->nx();
-    cache += m->cacheSize();
+    cache += m->dataSize();
     nx_min = std::min(nx_min, m->nx());
     nx_max = std::max(nx_max, m->nx());
   }

@@ -52,9 +52,9 @@ constexpr double kMaxSolverBytes = 256.0 * 1024.0 * 1024.0;
 
 /// Bytes CmscgmresSolver allocates for a problem of nx stacked states and nu stacked inputs
 /// (drones x (states + inputs) plus obstacle states): the 10 state-sized and 9 input-sized vectors
-/// per stage, the model caches (cache_size doubles per stage) and both GMRES workspaces (an
+/// per stage, the models' data (data_size doubles per stage) and both GMRES workspaces (an
 /// N nu x (k + 1) basis each, k = kmax and init_kmax). Computed in double: no overflow.
-double estimatedSolverBytes(int nx, int nu, int cache_size, const SolverSettings& s);
+double estimatedSolverBytes(int nx, int nu, int data_size, const SolverSettings& s);
 
 enum class SolveStatus {
   kOk,              ///< update applied
@@ -154,7 +154,6 @@ class CmscgmresSolver {
   void checkSize(const char* where, const char* what, Eigen::Index got, int want,
                  const char* why) const;
   void checkProblemSizes(const char* where) const;
-  SolveInfo last_info_;
   void computeResiduals(double t);
   /// The single-shooting cost sum_i L(x_i, u_i) dtau + phi(x_N) of the trajectory (x, u) from t.
   double singleShootingCost(double t, const Vec& x, const Vec& u) const;
@@ -183,10 +182,10 @@ class CmscgmresSolver {
   double dtau_;
   bool initialized_ = false;
   std::vector<int> angle_indices_;  ///< yaw states of all blocks in the stacked state
-  std::vector<double> cache_;  ///< model cache per stage, filled by the forward pass of a roll-out
-  double* stageCache(int i) {
-    return cache_.empty() ? nullptr : cache_.data() + i * problem_->cacheSize();
-  }
+  /// The models' data per stage (ProblemData), filled by the forward pass of a roll-out for
+  /// its backward pass.
+  ProblemData data_;
+  double* stageCache(int i) { return data_.stage(i); }
   // Solution: U, X, Lambda and the input rate W (GMRES warm start).
   Vec u_, x_, lambda_, w_;
   // Residuals at the current point.
@@ -211,6 +210,7 @@ class CmscgmresSolver {
   void hamiltonianGradientAt(int i, double t, const double* x, const double* u, const double* l,
                              double* hx, double* hu, const double* gb);
   GmresWorkspace gmres_ws_, init_ws_;
+  SolveInfo last_info_;  ///< what the last initialize() or update() returned
 };
 
 }  // namespace fleetmpc

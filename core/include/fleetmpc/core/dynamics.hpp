@@ -1,13 +1,21 @@
 #pragma once
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "fleetmpc/core/types.hpp"
 
 namespace fleetmpc {
 
 /// Continuous-time dynamics x' = f(x, u) of one block of the stacked state (a drone, an obstacle).
-/// A model is const during solves; it holds only parameters and sizes.
+///
+/// Model and data (Crocoddyl's split): a model holds parameters and sizes only and is const
+/// during solves (one model may serve many blocks, solvers and threads). What one evaluation at a
+/// stage leaves for the next evaluation at that stage (cos and sin of the yaw, from f for the
+/// costate's vjp) is that stage's data: dataSize() doubles that createData() makes and whoever
+/// evaluates owns; the solver's workspace holds one per stage and block
+/// (OptimalControlProblem::createData). The kernels take it as a raw pointer so that a
+/// stage's evaluation costs no indirection.
 ///
 /// The solver calls the two kernels, on raw pointers into one stage of the stacked vectors: a
 /// roll-out calls them N times per GMRES product, and building an Eigen::Ref per argument cost
@@ -24,13 +32,15 @@ class DynamicsModel {
   /// Index of the yaw angle inside the block (its tracking error is wrapped), or -1.
   virtual int yawIndex() const { return -1; }
 
-  /// Doubles of per-stage scratch that fKernel() leaves for vjpKernel() at the same (x, u),
-  /// e.g. cos/sin of the yaw, so that a roll-out's backward pass does not recompute them.
-  virtual int cacheSize() const { return 0; }
-  /// dx = f(x, u): x and dx nx doubles, u nu doubles. `cache`: cacheSize() doubles to fill, or
-  /// null.
+  /// Doubles of per-stage data that fKernel() leaves for vjpKernel() at the same (x, u), e.g.
+  /// cos/sin of the yaw, so that a roll-out's backward pass does not recompute them.
+  virtual int dataSize() const { return 0; }
+  /// One stage's data, dataSize() doubles (for callers of the kernels outside a solver).
+  std::vector<double> createData() const { return std::vector<double>(dataSize(), 0.0); }
+  /// dx = f(x, u): x and dx nx doubles, u nu doubles. `cache`: the stage's data to fill
+  /// (dataSize() doubles), or null.
   virtual void fKernel(const double* x, const double* u, double* dx, double* cache) const = 0;
-  /// True if the model's cache starts with cos and sin of its yaw (x[yawIndex()]) and
+  /// True if the model's data starts with cos and sin of its yaw (x[yawIndex()]) and
   /// fKernelWithYawTrig() reads them from there: a problem with several such blocks then
   /// computes the trigonometry of a whole stage at once (sinCosBatch).
   virtual bool yawTrigInCache() const { return false; }
@@ -42,7 +52,7 @@ class DynamicsModel {
   /// hx = f_x(x, u)' lambda and hu = f_u(x, u)' lambda (vector-Jacobian products for the
   /// costate): every entry of the block's hx and hu is written, so that the Hamiltonian's
   /// gradient starts from them and the cost terms add to it (no zero fill per stage).
-  /// `cache`: what fKernel() left at the same (x, u), or null (recompute).
+  /// `cache`: the data fKernel() left at the same (x, u), or null (recompute).
   virtual void vjpKernel(const double* x, const double* u, const double* lambda, double* hx,
                          double* hu, const double* cache) const = 0;
   /// Dense Jacobians fx (nx x nx) and fu (nx x nu); for tests, the reference solve and tools.

@@ -6,6 +6,24 @@
 
 namespace fleetmpc {
 
+/// Evaluation data of a problem's models for every stage of a horizon (DynamicsModel, model and
+/// data): stage i's dataSize() doubles at stage(i), block b's at b.data_offset within them. Made
+/// by OptimalControlProblem::createData, owned by the solver's workspace; sized once.
+class ProblemData {
+ public:
+  ProblemData() = default;
+  ProblemData(int stages, int stride)
+      : stride_(stride), values_(static_cast<std::size_t>(stages) * stride, 0.0) {}
+  /// Stage i's data, or null when the models keep none.
+  double* stage(int i) { return values_.empty() ? nullptr : values_.data() + i * stride_; }
+  int stride() const { return stride_; }
+  std::size_t size() const { return values_.size(); }
+
+ private:
+  int stride_ = 0;
+  std::vector<double> values_;
+};
+
 /// The optimal control problem of paper eq. (4)-(8) on a stacked state: dynamics blocks (drones,
 /// obstacles carried as states) placed one after the other in x and u, and a sum of cost terms.
 /// The solver sees only the Hamiltonian H = L + lambda' f and its derivatives; it knows nothing of
@@ -16,8 +34,8 @@ class OptimalControlProblem {
     DynamicsModelPtr model;
     int x_offset;
     int u_offset;
-    int cache_offset;  ///< into a stage's model cache (DynamicsModel::cacheSize)
-    bool yaw_trig;     ///< DynamicsModel::yawTrigInCache()
+    int data_offset;  ///< into a stage's data (DynamicsModel::dataSize)
+    bool yaw_trig;    ///< DynamicsModel::yawTrigInCache()
   };
 
   /// Appends a block; returns its index. Its offsets are the current nx(), nu().
@@ -29,9 +47,12 @@ class OptimalControlProblem {
   const std::vector<Block>& blocks() const { return blocks_; }
   const std::vector<CostTermPtr>& costs() const { return costs_; }
 
-  /// Doubles of model cache per stage (sum over blocks).
-  int cacheSize() const { return cache_size_; }
-  /// dx = f(x, u) for the stacked state. With `cache` (cacheSize() doubles) the models leave what
+  /// Doubles of model data per stage (sum over blocks).
+  int dataSize() const { return data_size_; }
+  /// The per-stage data of every block for `stages` stages (the model/data split: the problem
+  /// and its models stay const, the solver's workspace owns this).
+  ProblemData createData(int stages) const;
+  /// dx = f(x, u) for the stacked state. With `cache` (a stage's data) the models leave what
   /// hamiltonianGradient() at the same (x, u) can reuse.
   void dynamics(ConstVecRef x, ConstVecRef u, VecRef dx, double* cache = nullptr) const;
   /// hx = H_x, hu = H_u at (t, x, u, lambda): cost gradients plus f_x' lambda, f_u' lambda.
@@ -88,7 +109,7 @@ class OptimalControlProblem {
   std::vector<CostTermPtr> per_stage_, stage_batched_;
   int nx_ = 0;
   int nu_ = 0;
-  int cache_size_ = 0;
+  int data_size_ = 0;
   /// Blocks whose yaw trigonometry the problem computes for them when a stage has several:
   /// the yaw's index in the stacked x and where its (cos, sin) go in a stage's cache.
   std::vector<int> trig_x_, trig_cache_;

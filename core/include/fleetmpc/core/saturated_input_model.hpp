@@ -27,7 +27,7 @@ class SaturatedInputModel final : public DynamicsModel {
   int nu() const override { return inner_->nu(); }
   int positionIndex() const override { return inner_->positionIndex(); }
   int yawIndex() const override { return inner_->yawIndex(); }
-  int cacheSize() const override { return inner_->cacheSize(); }
+  int dataSize() const override { return inner_->dataSize(); }
   void fKernel(const double* x, const double* w, double* dx, double* cache) const override;
   bool yawTrigInCache() const override { return inner_->yawTrigInCache(); }
   void fKernelWithYawTrig(const double* x, const double* w, double* dx,

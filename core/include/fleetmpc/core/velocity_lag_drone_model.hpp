@@ -35,7 +35,7 @@ class VelocityLagDroneModel final : public DroneModel {
                 VecRef estimate) const override;
 
   int nx() const override { return kNx; }
-  int cacheSize() const override { return 2; }  // cos(psi), sin(psi)
+  int dataSize() const override { return 2; }  // cos(psi), sin(psi)
   void fKernel(const double* x, const double* u, double* dx, double* cache) const override;
   bool yawTrigInCache() const override { return true; }
   void fKernelWithYawTrig(const double* x, const double* u, double* dx,

@@ -2,6 +2,7 @@
 // registered model's derivatives against central differences.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <random>
@@ -105,6 +106,26 @@ TEST(VelocityDroneModel, HoverInputHoldsAltitudeAndYawAndDampsTheBodyVelocities)
   EXPECT_NEAR(dx[DroneModel::kPsi], 0.0, 1e-15);
   EXPECT_NEAR(dx[DroneModel::kVx], -x[DroneModel::kVx] / 0.5, 1e-12);
   EXPECT_NEAR(dx[DroneModel::kVy], -x[DroneModel::kVy] / 0.5, 1e-12);
+}
+
+TEST(VelocityDroneModel, ItsInlinedEulerStepsAreTheGenericOnes) {
+  // The braking check's integration: the override (kernel and hover inlined, the yaw's trig
+  // kept while the yaw holds) against DroneModel's default (fKernel and hoverInput per step)
+  const VelocityDroneModel m;
+  double a[6] = {0.3, -0.2, 1.5, 0.7, 1.2, -0.4}, b[6];
+  std::copy(a, a + 6, b);
+  const Vec4 u(0.8, -0.5, 0.3, 0.6);
+  std::vector<double> data = m.createData();
+  m.fKernel(a, u.data(), b, data.data());  // a's data (b as scratch)
+  std::copy(a, a + 6, b);
+  // In two calls along one path, the data carried from the first to the second
+  m.eulerSteps(a, data.data(), u, 30, 0.5, 150, 0.005);
+  m.eulerSteps(a, data.data(), u, 0, 0.5, 250, 0.005);
+  m.DroneModel::eulerSteps(b, nullptr, u, 30, 0.5, 400, 0.005);
+  for (int i = 0; i < 6; ++i) EXPECT_NEAR(a[i], b[i], 1e-12) << "state " << i;
+  EXPECT_NEAR(data[0], std::cos(a[3]), 1e-15);
+  EXPECT_NEAR(data[1], std::sin(a[3]), 1e-15);
+  EXPECT_LT(std::hypot(a[4], a[5]), 0.05);  // 2 s of hover: the body velocities decayed
 }
 
 TEST(DroneModel, TheVelocityModelsObserverIsTheMeasurement) {

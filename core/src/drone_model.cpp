@@ -40,6 +40,18 @@ void DroneModel::estimate(const Vec6& measured, ConstVecRef /*previous*/, const 
   estimate.head<kMeasured>() = measured;
 }
 
+void DroneModel::eulerSteps(double* x, double* data, const Vec4& u, int held, double tau, int hover,
+                            double h) const {
+  const int n = nx();
+  double dx[kMaxStates];
+  for (int k = 0; k < held + hover; ++k) {
+    const Vec4 uk = k < held ? u : hoverInput(Eigen::Map<const Vec>(x, n), tau);
+    fKernel(x, uk.data(), dx, nullptr);
+    for (int i = 0; i < n; ++i) x[i] += h * dx[i];
+  }
+  if (data) fKernel(x, u.data(), dx, data);  // x's data for the next call
+}
+
 void checkModelParameter(const std::string& type, const ModelParameter& p, double value) {
   const bool below = p.min_open ? !(value > p.min) : !(value >= p.min);
   if (!std::isfinite(value) || below || !(value <= p.max)) {

@@ -107,6 +107,54 @@ inline void VelocityDroneModel::evaluate(const double* x, const double* u, doubl
   dx[kVy] = p_.a_s * x[kVy] + p_.b_s * u[kUs];
 }
 
+void VelocityDroneModel::eulerSteps(double* x, double* data, const Vec4& u, int held, double tau,
+                                    int hover, double h) const {
+  // hoverInputFor's inputs as gains per channel, once per call: (want - a v) / b with want =
+  // -v / tau for the body velocities and 0 for altitude and yaw is clamp(g v).
+  const auto gain = [](double a, double b, double k) { return b != 0.0 ? (k - a) / b : 0.0; };
+  const double k = -1.0 / tau;
+  const double gf = gain(p_.a_f, p_.b_f, k), gs = gain(p_.a_s, p_.b_s, k);
+  const double gz = gain(p_.a_z, p_.b_z, 0.0), gpsi = gain(p_.a_psi, p_.b_psi, 0.0);
+  const auto unit = [](double v) { return std::min(1.0, std::max(-1.0, v)); };
+  // Locals: stores through x could alias the parameters, which would be reloaded every step.
+  const VelocityDroneParams p = p_;
+  double px = x[kX], py = x[kY], pz = x[kZ], psi = x[kPsi], vx = x[kVx], vy = x[kVy];
+  double uf = u[kUf], us = u[kUs], uz = u[kUz], upsi = u[kUpsi];
+  // The data is cos and sin of the yaw (fKernel's): the path's trigonometry once, not per call.
+  double c = data ? data[0] : std::cos(psi), s = data ? data[1] : std::sin(psi);
+  for (int step = 0; step < held + hover; ++step) {
+    if (step >= held) {
+      uf = unit(gf * vx);
+      us = unit(gs * vy);
+      uz = unit(gz * pz);
+      upsi = unit(gpsi * psi);
+    }
+    // x += h f(x, u), every rate from the step's start (eq. 3)
+    const double dpx = vx * c - vy * s, dpy = vx * s + vy * c;
+    const double dpsi = p.a_psi * psi + p.b_psi * upsi;
+    px += h * dpx;
+    py += h * dpy;
+    pz += h * (p.a_z * pz + p.b_z * uz);
+    vx += h * (p.a_f * vx + p.b_f * uf);
+    vy += h * (p.a_s * vy + p.b_s * us);
+    if (dpsi != 0.0) {  // a hover holds the yaw: its trigonometry stays
+      psi += h * dpsi;
+      c = std::cos(psi);
+      s = std::sin(psi);
+    }
+  }
+  x[kX] = px;
+  x[kY] = py;
+  x[kZ] = pz;
+  x[kPsi] = psi;
+  x[kVx] = vx;
+  x[kVy] = vy;
+  if (data) {
+    data[0] = c;
+    data[1] = s;
+  }
+}
+
 void VelocityDroneModel::vjpKernel(const double* x, const double* /*u*/, const double* l,
                                    double* hx, double* hu, const double* cache) const {
   const double c = cache ? cache[0] : std::cos(x[kPsi]);

@@ -79,39 +79,23 @@ int BrakingPredictor::path(const DroneModel& m, const Vec6& x0, const Vec4& u_he
   const double end = horizon(hold);
   const int substeps = std::max(1, static_cast<int>(std::ceil(step / kSubstep - 1e-9)));
   const double h = step / substeps;
-  const int nx = m.nx();
   // The model's full state from the measurement (internal states at rest), in fixed scratch:
   // the check runs every update for every drone and allocates nothing.
-  std::array<double, DroneModel::kMaxStates> xb, dxb, cache;
-  Eigen::Map<Vec> x(xb.data(), nx);
+  std::array<double, DroneModel::kMaxStates> xb, dxb, data;
+  Eigen::Map<Vec> x(xb.data(), m.nx());
   m.initialEstimate(x0, x);
-  const bool trig = m.yawTrigInCache() && m.dataSize() <= DroneModel::kMaxStates;
-  double psi_trig = x[DroneModel::kPsi];
-  if (trig) {
-    cache[0] = std::cos(psi_trig);
-    cache[1] = std::sin(psi_trig);
-  }
+  double* d = m.dataSize() <= DroneModel::kMaxStates ? data.data() : nullptr;
+  if (d) m.fKernel(xb.data(), u_held.data(), dxb.data(), d);  // x's data (the yaw's trig)
   int n = 0;
   out[n++] = x.head<3>();
   double t = 0.0;
   while (n < kMaxSamples && t < end - 1e-12) {
-    for (int k = 0; k < substeps; ++k, t += h) {
-      const Vec4 u = t >= hold ? m.hoverInput(x, s_.hover_time_constant) : u_held;
-      // Explicit Euler at 5 ms: the path is a prediction for a distance check, not a trajectory
-      // to follow (its error is far below the check's margin). The yaw's cos and sin only when
-      // the yaw moved (a hover holds it).
-      if (trig) {
-        if (x[DroneModel::kPsi] != psi_trig) {
-          psi_trig = x[DroneModel::kPsi];
-          cache[0] = std::cos(psi_trig);
-          cache[1] = std::sin(psi_trig);
-        }
-        m.fKernelWithYawTrig(xb.data(), u.data(), dxb.data(), cache.data());
-      } else {
-        m.fKernel(xb.data(), u.data(), dxb.data(), nullptr);
-      }
-      for (int i = 0; i < nx; ++i) xb[i] += h * dxb[i];
-    }
+    // Explicit Euler at 5 ms (DroneModel::eulerSteps): the path is a prediction for a distance
+    // check, not a trajectory to follow (its error is far below the check's margin). The
+    // command until `hold`, the drone's hover after.
+    int held = 0;
+    for (int k = 0; k < substeps; ++k, t += h) held += t < hold;
+    m.eulerSteps(xb.data(), d, u_held, held, s_.hover_time_constant, substeps - held, h);
     out[n++] = x.head<3>();
   }
   return n;

@@ -56,6 +56,14 @@ class DroneModel : public DynamicsModel {
   /// model whose internal states need no observer): the measurement, internal states kept.
   virtual void estimate(const Vec6& measured, ConstVecRef previous, const Vec4& command, double dt,
                         VecRef estimate) const;
+  /// Explicit Euler from x (nx doubles, in place) with step h: `held` steps of the command u,
+  /// then `hover` steps of the drone's own hover (hoverInput with time constant tau, at each
+  /// step's state): what a drone does when commands stop (the fleet's braking check, every
+  /// update for every drone). `data`: x's data (dataSize() doubles, as fKernel(x) leaves it),
+  /// kept current for the next call on the same path; or null. Default: fKernel and hoverInput
+  /// per step; a model may override it with its kernels inlined.
+  virtual void eulerSteps(double* x, double* data, const Vec4& u, int held, double tau, int hover,
+                          double h) const;
 };
 
 using DroneModelPtr = std::shared_ptr<const DroneModel>;

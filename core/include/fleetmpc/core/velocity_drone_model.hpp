@@ -49,6 +49,10 @@ class VelocityDroneModel final : public DroneModel {
   void vjpKernel(const double* x, const double* u, const double* lambda, double* hx, double* hu,
                  const double* cache) const override;
   void jacobians(ConstVecRef x, ConstVecRef u, MatRef fx, MatRef fu) const override;
+  /// DroneModel::eulerSteps with the kernel and the hover inlined, the yaw's cos and sin only
+  /// when the yaw moved (a hover holds it).
+  void eulerSteps(double* x, double* data, const Vec4& u, int held, double tau, int hover,
+                  double h) const override;
 
  private:
   void evaluate(const double* x, const double* u, double c, double s, double* dx) const;

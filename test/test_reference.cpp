@@ -20,6 +20,8 @@
 #include <string>
 #include <vector>
 
+#include "fleetmpc/core/drone_model.hpp"
+
 namespace {
 
 std::string readText(const std::string& path) {
@@ -183,6 +185,24 @@ TEST(Reference, EveryLoaderKeyIsDocumented) {
                   << missing
                   << (best_count == 0 ? " (none of that list's keys is documented)"
                                       : " (the other keys of the list are under `" + best + "`)");
+  }
+}
+
+// drones[].model's keys come from the drone model registry (fleet/src/scenario.cpp reads each
+// type's parameters from it), not from a literal list: every registered type's parameters.
+TEST(Reference, EveryRegisteredDroneModelParameterIsDocumented) {
+  const auto docs = documented(readText(kSource + "/docs/reference.md"));
+  const auto it = docs.find("drones[].model");
+  ASSERT_NE(it, docs.end()) << "docs/reference.md documents no drones[].model key";
+  EXPECT_TRUE(it->second.count("type")) << "`drones[].model.type` is not documented";
+  const fleetmpc::DroneModelRegistry& r = fleetmpc::DroneModelRegistry::instance();
+  EXPECT_GE(r.types().size(), 1u);
+  for (const std::string& type : r.types()) {
+    for (const fleetmpc::ModelParameter& p : r.find(type)->parameters) {
+      EXPECT_TRUE(it->second.count(p.name))
+          << "docs/reference.md does not document `drones[].model." << p.name
+          << "`, a parameter of the drone model type '" << type << "'";
+    }
   }
 }
 

@@ -97,14 +97,14 @@ const char* toString(SolverMode m) {
   return "unknown";
 }
 
-double estimatedSolverBytes(int nx, int nu, int cache_size, const SolverSettings& s) {
+double estimatedSolverBytes(int nx, int nu, int data_size, const SolverSettings& s) {
   const double n = s.stages, nxs = (n + 1) * nx, nus = n * nu;
   const auto gmres = [&](int kmax) {
     const double k = std::min<double>(kmax, nus);
     return nus * (k + 1) + (k + 1) * k + 2 * nus + 4 * k;  // basis, Hessenberg, r, w, Givens
   };
   const double doubles =
-      10 * nxs + 9 * nus + (n + 2) * nx + n * cache_size + gmres(s.kmax) + gmres(s.init_kmax);
+      10 * nxs + 9 * nus + (n + 2) * nx + n * data_size + gmres(s.kmax) + gmres(s.init_kmax);
   return doubles * sizeof(double);
 }
 
@@ -129,7 +129,7 @@ CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
   n_ = s_.stages;
   if (nu_ < 1) throw std::invalid_argument("CmscgmresSolver: the problem has no inputs");
   for (const CostTermPtr& c : problem_->costs()) c->checkSizes(nx_, nu_);
-  const double bytes = estimatedSolverBytes(nx_, nu_, problem_->cacheSize(), s_);
+  const double bytes = estimatedSolverBytes(nx_, nu_, problem_->dataSize(), s_);
   if (bytes > kMaxSolverBytes) {
     throw std::invalid_argument("CmscgmresSolver: the workspace would need " +
                                 num(bytes / (1024.0 * 1024.0)) + " MiB, more than the limit of " +
@@ -167,12 +167,39 @@ CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
   for (const auto& b : problem_->blocks()) {
     if (b.model->yawIndex() >= 0) angle_indices_.push_back(b.x_offset + b.model->yawIndex());
   }
-  cache_.assign(static_cast<std::size_t>(n_) * problem_->cacheSize(), 0.0);
+  data_ = problem_->createData(n_);
   gmres_ws_.resize(nus, std::min(s_.kmax, nus));
   init_ws_.resize(nus, std::min(s_.init_kmax, nus));
 }
 
+void CmscgmresSolver::checkProblemSizes(const char* where) const {
+  if (problem_->nx() != nx_ || problem_->nu() != nu_) {
+    throw std::logic_error(std::string("CmscgmresSolver::") + where +
+                           ": the problem changed size after setup (nx " + std::to_string(nx_) +
+                           " -> " + std::to_string(problem_->nx()) + ", nu " + std::to_string(nu_) +
+                           " -> " + std::to_string(problem_->nu()) + "); build a new solver");
+  }
+}
+
+void CmscgmresSolver::checkSize(const char* where, const char* what, Eigen::Index got, int want,
+                                const char* why) const {
+  if (got != want) {
+    throw std::invalid_argument(std::string("CmscgmresSolver::") + where + ": " + what +
+                                " must have " + std::to_string(want) + " entries (" + why +
+                                "), got " + std::to_string(got));
+  }
+}
+
+void CmscgmresSolver::setInitialGuess(ConstVecRef inputs) {
+  checkProblemSizes("setInitialGuess");
+  checkSize("setInitialGuess", "inputs", inputs.size(), n_ * nu_, "stages * nu");
+  u_ = inputs;
+  w_.setZero();
+  initialized_ = false;
+}
+
 void CmscgmresSolver::reset() {
+  last_info_ = SolveInfo{};
   u_.setZero();
   w_.setZero();
   x_.setZero();
@@ -399,6 +426,8 @@ double CmscgmresSolver::singleShootingCost(double t, const Vec& x, const Vec& u)
 }
 
 SolveInfo CmscgmresSolver::initialize(double t, ConstVecRef x0) {
+  checkProblemSizes("initialize");
+  checkSize("initialize", "x0", x0.size(), nx_, "the problem's nx");
   const auto start = std::chrono::steady_clock::now();
   SolveInfo info;
   x0p_ = x0;
@@ -502,10 +531,13 @@ SolveInfo CmscgmresSolver::initialize(double t, ConstVecRef x0) {
   initialized_ = info.status == SolveStatus::kOk;
   info.solve_time_us =
       std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count();
+  last_info_ = info;
   return info;
 }
 
 SolveInfo CmscgmresSolver::update(double t, ConstVecRef x0) {
+  checkProblemSizes("update");
+  checkSize("update", "x0", x0.size(), nx_, "the problem's nx");
   problem_->dynamics(x0, u_.head(nu_), x0dot_);
   return update(t, x0, x0dot_);
 }
@@ -561,12 +593,16 @@ double CmscgmresSolver::residualAtPrediction(double t, ConstVecRef x0dot) {
 }
 
 SolveInfo CmscgmresSolver::update(double t, ConstVecRef x0, ConstVecRef x0dot) {
+  checkProblemSizes("update");
+  checkSize("update", "x0", x0.size(), nx_, "the problem's nx");
+  checkSize("update", "x0dot", x0dot.size(), nx_, "the problem's nx");
   const auto start = std::chrono::steady_clock::now();
   SolveInfo info;
   auto finish = [&](SolveStatus st) {
     info.status = st;
     info.solve_time_us =
         std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count();
+    last_info_ = info;
     return info;
   };
   if (!initialized_) return finish(SolveStatus::kNotInitialized);

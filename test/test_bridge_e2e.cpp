@@ -39,7 +39,7 @@ class BridgeE2E : public ::testing::Test {
     FakeArdrone::Options o;
     o.domain = domain;
     o.drone_id = 0;
-    o.model = c.scenario.drones.front().model;
+    o.model = c.scenario.drones.front().model.velocity();
     o.initial = c.scenario.drones.front().initial_state;
     o.hover_tau = c.scenario.failsafe.hover_time_constant;
     return o;
@@ -637,13 +637,15 @@ TEST(Ros2CmdVelUnits, SiScalesByTheModelAndNeedsASteadyState) {
   text = text.substr(0, ros) + "  ros2: {cmd_vel: true, cmd_vel_units: si}\n";
   const service::FleetConfig c = service::parseFleetConfig(text, "si.yaml");
   ASSERT_TRUE(c.service.ros2.cmd_vel_si);
-  const Vec4 v =
-      service::cmdVelValues(Vec4(0.5, -0.25, 0.8, 1.0), c.scenario.drones[0].model, true);
+  const Vec4 v = service::cmdVelValues(Vec4(0.5, -0.25, 0.8, 1.0),
+                                       c.scenario.drones[0].model.velocity(), true);
   EXPECT_NEAR(v[0], 1.458 / 0.5092 * 0.5, 1e-12);  // m/s
   EXPECT_NEAR(v[1], -1.458 / 0.5092 * 0.25, 1e-12);
   EXPECT_NEAR(v[2], 0.8, 1e-12);  // b_z = 1
   EXPECT_NEAR(v[3], 1.6, 1e-12);  // b_psi = 1.6 rad/s
-  EXPECT_EQ(service::cmdVelValues(Vec4(0.5, 0, 0, 0), c.scenario.drones[0].model, false)[0], 0.5);
+  EXPECT_EQ(
+      service::cmdVelValues(Vec4(0.5, 0, 0, 0), c.scenario.drones[0].model.velocity(), false)[0],
+      0.5);
   std::string bad = text;
   bad.replace(bad.find("a_f: -0.5092"), 12, "a_f: 0.0");
   try {

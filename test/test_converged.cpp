@@ -40,7 +40,7 @@ Loop closedLoop(const Scenario& sc, int updates, Control&& control) {
   const int m = static_cast<int>(sc.drones.size());
   std::vector<SimulatedDrone> plants;
   for (const DroneSpec& d : sc.drones) {
-    plants.emplace_back(sc.plant.has_model ? sc.plant.model : d.model, sc.plant.lag_z,
+    plants.emplace_back(sc.plant.has_model ? sc.plant.model : d.model.velocity(), sc.plant.lag_z,
                         sc.plant.lag_psi, d.initial_state);
   }
   StateNoise noise(sc.plant.noise_std, sc.plant.seed);

@@ -759,10 +759,10 @@ void FleetManager::publishCommand(DroneSlot& slot, const Vec4& u, uint8_t mode, 
   if (slot.cmd_vel_writer.get() > 0) {
     // A ROS driver knows no modes: an all-zero Twist is its hover (ardrone_autonomy sends the
     // AR.Drone's hover flag for it), so every mode but tracking is sent as zero.
-    const Vec4 v =
-        mode == fleetmpc_msg_MODE_TRACKING
-            ? cmdVelValues(u, cfg_.scenario.drones[slot.spec].model, cfg_.service.ros2.cmd_vel_si)
-            : Vec4::Zero();
+    const Vec4 v = mode == fleetmpc_msg_MODE_TRACKING
+                       ? cmdVelValues(u, cfg_.scenario.drones[slot.spec].model.velocity(),
+                                      cfg_.service.ros2.cmd_vel_si)
+                       : Vec4::Zero();
     geometry_msgs_msg_dds__Twist_ tw{};
     tw.linear.x = v[0];
     tw.linear.y = v[1];

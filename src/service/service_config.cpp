@@ -275,7 +275,7 @@ FleetConfig parseFleetConfig(const std::string& yaml_text, const std::string& so
   // SI cmd_vel: a horizontal velocity exists only for a model with a steady state.
   if (c.service.ros2.cmd_vel_si) {
     for (std::size_t i = 0; i < c.scenario.drones.size(); ++i) {
-      const VelocityDroneParams& m = c.scenario.drones[i].model;
+      const VelocityDroneParams m = c.scenario.drones[i].model.velocity();
       if (!(m.a_f < 0.0 && m.a_s < 0.0)) {
         k.fail("service.ros2.cmd_vel_units",
                "si needs a_f < 0 and a_s < 0 (a steady-state "

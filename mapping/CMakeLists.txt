@@ -4,7 +4,8 @@ add_library(fleetmpc_mapping
   src/occupancy_map.cpp
   src/distance_field.cpp
   src/map_avoidance_cost.cpp
-  src/map_spec.cpp)
+  src/map_spec.cpp
+  src/path_planner.cpp)
 target_include_directories(fleetmpc_mapping PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(fleetmpc_mapping PUBLIC fleetmpc_core octomap octomath PRIVATE dynamicedt3d

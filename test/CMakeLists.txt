@@ -87,7 +87,7 @@ endif()
 if(FLEETMPC_BUILD_CLI)
   fleetmpc_test(fleetmpc_scenario_tests
     SOURCES test_scenarios.cpp test_config.cpp LIBS fleetmpc_fleet CLI TIMEOUT 600)
-  fleetmpc_test(fleetmpc_mapping_tests SOURCES test_mapping.cpp LIBS fleetmpc_mapping CLI)
+  fleetmpc_test(fleetmpc_mapping_tests SOURCES test_mapping.cpp test_path_planner.cpp LIBS fleetmpc_mapping CLI)
   fleetmpc_test(fleetmpc_map_scenario_tests
     SOURCES test_map_scenarios.cpp LIBS fleetmpc_map_scenarios CLI TIMEOUT 600)
 endif()

@@ -1,0 +1,159 @@
+#pragma once
+/// Global paths on the distance field: which points a drone may start at or be sent to (free,
+/// outside the keep-out, inside the flight volume, connected through free space), the shortest
+/// path between two such points whose clearance is at least the keep-out plus a margin (A* on a
+/// grid of the field's nodes, coarsened when the margin allows), shortened by line of sight, and
+/// a carrot that moves along it for the local MPC. No fleet, no DDS: the layers above wire it.
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "fleetmpc/core/types.hpp"
+#include "fleetmpc/mapping/distance_field.hpp"
+#include "fleetmpc/mapping/occupancy_map.hpp"
+
+namespace fleetmpc {
+
+struct PathPlannerSettings {
+  /// [m] The map's keep-out (the map sigmoid's d): no point of a path is nearer to an occupied
+  /// voxel centre than this, > 0.
+  double keep_out = 0.5;
+  /// [m] Grid cells a path may use keep at least keep_out + margin, (0, 10]. A grid edge between
+  /// two such cells dips by at most sqrt(3)/2 cell (the field is 1-Lipschitz), so the default cell
+  /// keeps every grid path at >= keep_out + margin / 2.
+  double margin = 0.1;
+  /// [m] Grid cell; 0: the field's resolution times the largest k >= 1 with sqrt(3) k h <= margin.
+  /// Else in [resolution, 10].
+  double cell = 0.0;
+  /// Refuse a grid of more cells than this, >= 8 (12 bytes per cell while searching, 5 held).
+  std::size_t max_cells = 50'000'000;
+  void validate() const;
+};
+
+/// Why a point cannot be a start or a target.
+enum class PointFault {
+  kNone,
+  kOutsideVolume,  ///< outside the flight volume the planner covers
+  kOccupied,       ///< inside an occupied voxel (or unknown space counted as occupied)
+  kKeepOut,        ///< free, but nearer to an occupied voxel than the keep-out
+  kNotConnected,   ///< no path through free space (with the margin) to the drone
+};
+const char* toString(PointFault f);
+
+struct PointCheck {
+  PointFault fault = PointFault::kNone;
+  double clearance = 0.0;  ///< field distance at the point [m]
+  bool has_nearest = false;
+  Vec3 nearest_free = Vec3::Zero();  ///< the nearest grid cell a path may use (see checkPoint)
+  double nearest_distance = 0.0;     ///< from the point to nearest_free [m]
+  bool ok() const { return fault == PointFault::kNone; }
+};
+
+struct PlanStats {
+  double seconds = 0.0;
+  int expansions = 0;        ///< A* cells closed
+  double grid_length = 0.0;  ///< of the A* path [m]
+  double length = 0.0;       ///< of the returned path [m]
+  double min_clearance = 0.0;  ///< field distance along the returned path (sampled at h / 2) [m]
+};
+
+/// Scratch of one A* search (12 bytes per grid cell, sized at first use): one per thread.
+struct PathSearchScratch {
+  std::vector<float> g;
+  std::vector<int32_t> parent;
+  std::vector<uint32_t> stamp;  ///< 2 gen: open, 2 gen + 1: closed
+  std::vector<std::pair<float, int32_t>> heap;
+  uint32_t gen = 0;
+};
+
+/// The free space of a flight volume on a grid, its connected components and A* on it.
+/// Immutable after construction: checkPoint and plan may run on several threads (each plan with
+/// its own scratch).
+class PathPlanner {
+ public:
+  /// flight_box: where drones may be (the arena shrunk by its margin, within the field's volume).
+  /// Throws std::invalid_argument for bad settings, MapError when the box misses the field or the
+  /// grid would exceed max_cells.
+  PathPlanner(std::shared_ptr<const OccupancyMap> map, std::shared_ptr<const DistanceField> field,
+              const Box3& flight_box, const PathPlannerSettings& settings);
+
+  /// Can p be a start (from == nullptr) or a target of a drone at *from? On a fault,
+  /// nearest_free is the nearest usable grid cell centre, in the component of *from when from is
+  /// given and usable. No allocation.
+  PointCheck checkPoint(const Vec3& p, const Vec3* from = nullptr) const;
+  /// "(x, y, z) is inside an occupied voxel; nearest free point (x, y, z), 0.42 m away" into
+  /// buf (snprintf: no allocation).
+  static void describe(const Vec3& p, const PointCheck& c, char* buf, std::size_t size);
+
+  /// Shortest grid path from `from` to `to` (both must pass checkPoint), shortened by line of
+  /// sight (segments keep >= keep_out + margin / 2). Returns false, path empty, when either point
+  /// fails (why: its check) or the search finds no path. path: from, corners..., to.
+  bool plan(const Vec3& from, const Vec3& to, PathSearchScratch* scratch, std::vector<Vec3>* path,
+            PlanStats* stats = nullptr, PointCheck* why = nullptr) const;
+
+  /// Smallest field distance along the segment, sampled every half field resolution.
+  double segmentClearance(const Vec3& a, const Vec3& b) const;
+
+  const PathPlannerSettings& settings() const { return s_; }
+  double cell() const { return cell_; }
+  const std::array<int, 3>& dims() const { return n_; }
+  std::size_t cellCount() const { return free_.size(); }
+  std::size_t freeCellCount() const { return free_count_; }
+  int componentCount() const { return components_; }
+  const Box3& box() const { return box_; }
+  const DistanceField& field() const { return *field_; }
+  double buildSeconds() const { return build_seconds_; }
+
+ private:
+  int index(int i, int j, int k) const { return i + n_[0] * (j + n_[1] * k); }
+  Vec3 centre(int idx) const;
+  /// The nearest usable cell the point reaches in a straight line keeping the keep-out, among the
+  /// cells within margin + 2 cells; -1: none.
+  int attach(const Vec3& p) const;
+  /// Nearest usable cell centre to p in `component` (-1: any); -1: none.
+  int nearestCell(const Vec3& p, int component) const;
+  bool occupiedAt(const Vec3& p) const;
+
+  std::shared_ptr<const OccupancyMap> map_;
+  std::shared_ptr<const DistanceField> field_;
+  PathPlannerSettings s_;
+  Box3 box_;
+  double cell_ = 0.0;
+  std::array<int, 3> n_{0, 0, 0};
+  std::vector<uint8_t> free_;     ///< cell usable: clearance >= keep_out + margin
+  std::vector<int32_t> label_;    ///< connected component (26-neighbours), -1 where not free
+  std::size_t free_count_ = 0;
+  int components_ = 0;
+  double build_seconds_ = 0.0;
+};
+
+/// Follows a path: a carrot `lookahead` ahead of the drone's progress along it, pulled back while
+/// the straight line from the drone to it would come nearer than `clearance` to an occupied voxel
+/// (the MPC flies towards the carrot). Reports the carrot blocked when even the drone's own
+/// projection on the path is not in clear sight.
+class PathTracker {
+ public:
+  void setPath(std::vector<Vec3> path);
+  void clear() { path_.clear(); }
+  bool active() const { return !path_.empty(); }
+  const std::vector<Vec3>& path() const { return path_; }
+  /// The carrot for a drone at p. No allocation.
+  Vec3 carrot(const Vec3& p, double lookahead, const PathPlanner& planner, double clearance);
+  bool blocked() const { return blocked_; }
+  /// Arc length of the drone's progress and of the whole path [m].
+  double progress() const { return s_; }
+  double length() const { return cum_.empty() ? 0.0 : cum_.back(); }
+
+ private:
+  Vec3 at(double s) const;
+  std::vector<Vec3> path_;
+  std::vector<double> cum_;  ///< arc length at each vertex
+  double s_ = 0.0;
+  bool blocked_ = false;
+};
+
+}  // namespace fleetmpc

@@ -12,6 +12,7 @@ map:
   unknown: free                  # the pillar alone, no walls at the spec's bounds
   max_distance: 3.5              # >= requiredFieldDistance(a = 3, b = 30, d = 0.9) + a voxel diagonal
   sigmoid: {a: 3.0, b: 30.0, d: 0.9}
+  planner: {enabled: false}      # the paper's avoidance by the sigmoid alone, no global path
 drones:
   - id: 0
     initial_state: [0, -2, 1, 0, 0, 0]

@@ -125,7 +125,7 @@ namespace fleetmpc {
 void addRunCommands(CLI::App& app, int& exit_code) {
   struct RunArgs {
     std::string scenario, out;
-    bool no_plots = false, quiet = false;
+    bool no_plots = false, quiet = false, allow_fail = false;
     int kmax = 0;  ///< 0: the scenario's
   };
   auto run_args = std::make_shared<RunArgs>();
@@ -136,6 +136,8 @@ void addRunCommands(CLI::App& app, int& exit_code) {
       ->required();
   run->add_flag("--no-plots", run_args->no_plots, "do not write PNG plots");
   run->add_flag("--quiet", run_args->quiet, "no progress output");
+  run->add_flag("--allow-fail", run_args->allow_fail,
+                "exit 0 even when a drone entered an occupied voxel or did not arrive (map runs)");
   run->add_option("--kmax", run_args->kmax,
                   "override solver.kmax, the GMRES iterations per update at most (the paper: 10)")
       ->check(CLI::Range(1, 1000));
@@ -144,10 +146,14 @@ void addRunCommands(CLI::App& app, int& exit_code) {
     Scenario sc = loadScenario(a.scenario);  // before anything is written
     if (a.kmax > 0) sc.solver.kmax = a.kmax;
     RunOptions opt;
-    const std::optional<ScenarioMap> map = loadScenarioMap(a.scenario);
+    std::optional<ScenarioMap> map = loadScenarioMap(a.scenario);
+    std::shared_ptr<PlanningLog> planning;
     if (map) {
       restrictArenaToMap(*map, &sc);
+      buildPlanner(&*map, sc);
+      checkScenarioPoints(*map, sc);  // exit 2 before any output
       addMapToRun(*map, &opt);
+      planning = addPlanningToRun(*map, sc, &opt);
       if (!a.quiet) {
         std::fprintf(stderr,
                      "[fleetmpc] map %s: %.3g m voxels, distance field %zu nodes (%.1f MB) in "
@@ -169,10 +175,11 @@ void addRunCommands(CLI::App& app, int& exit_code) {
     writeRunOutputs(r, a.out);
     if (map) writeMapSlice(*map, r, a.out);
     printTable(r);
+    const int map_code = map ? reportMapRun(*map, sc, r, planning.get(), a.allow_fail) : 0;
     std::printf("\nwrote %s/trajectory.csv and %s/summary.json\n", a.out.c_str(), a.out.c_str());
     if (!a.no_plots && runPlots(a.out) == 0)
       std::printf("wrote plots to %s/*.png\n", a.out.c_str());
-    exit_code = 0;
+    exit_code = map_code;
   });
 
   struct BenchArgs {

@@ -9,6 +9,7 @@
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
+#include <vector>
 
 #include "fleetmpc/mapping/map_avoidance_cost.hpp"
 #include "fleetmpc/mapping/map_spec.hpp"
@@ -66,8 +67,10 @@ std::optional<ScenarioMap> loadScenarioMap(const std::string& scenario_path) {
   for (const auto& kv : m) {
     const std::string k = kv.first.Scalar();
     if (k != "file" && k != "spec" && k != "unknown" && k != "volume" && k != "max_distance" &&
-        k != "sigmoid") {
-      fail(f, k, "unknown key (allowed: file, spec, unknown, volume, max_distance, sigmoid)");
+        k != "sigmoid" && k != "planner" && k != "plan_check_tolerance") {
+      fail(f, k,
+           "unknown key (allowed: file, spec, unknown, volume, max_distance, sigmoid, planner, "
+           "plan_check_tolerance)");
     }
   }
   if (!!m["file"] == !!m["spec"]) fail(f, "file", "give exactly one of map.file and map.spec");
@@ -114,6 +117,32 @@ std::optional<ScenarioMap> loadScenarioMap(const std::string& scenario_path) {
     if (s["b"]) out.sigmoid.b = inRange(f, s["b"], "sigmoid.b", 1e4, "(0, 10000]");
     if (s["d"]) out.sigmoid.d = inRange(f, s["d"], "sigmoid.d", 50.0, "(0, 50] m");
   }
+  if (const YAML::Node p = m["planner"]) {
+    if (!p.IsMap())
+      fail(f, "planner", "must be {enabled, margin, cell, lookahead}, got " + describe(p));
+    for (const auto& kv : p) {
+      const std::string k = kv.first.Scalar();
+      if (k != "enabled" && k != "margin" && k != "cell" && k != "lookahead")
+        fail(f, "planner." + k, "unknown key (allowed: enabled, margin, cell, lookahead)");
+    }
+    if (const YAML::Node e = p["enabled"]) {
+      if (!e.IsScalar() || !YAML::convert<bool>::decode(e, out.plan_paths))
+        fail(f, "planner.enabled", "must be true or false, got " + describe(e));
+    }
+    if (p["margin"])
+      out.planner_settings.margin = inRange(f, p["margin"], "planner.margin", 10.0, "(0, 10] m");
+    if (p["cell"])
+      out.planner_settings.cell = inRange(f, p["cell"], "planner.cell", 10.0, "(0, 10] m");
+    if (p["lookahead"]) out.lookahead = number(f, p["lookahead"], "planner.lookahead");
+    if (!(out.lookahead >= 0.0 && out.lookahead <= 100.0))
+      fail(f, "planner.lookahead", "must be in [0, 100] m, got " + describe(p["lookahead"]));
+  }
+  if (const YAML::Node t = m["plan_check_tolerance"]) {
+    out.plan_check_tolerance = number(f, t, "plan_check_tolerance");
+    if (!(out.plan_check_tolerance >= 0.0 && out.plan_check_tolerance <= 10.0))
+      fail(f, "plan_check_tolerance", "must be in [0, 10] m, got " + describe(t));
+  }
+  out.planner_settings.keep_out = out.sigmoid.d;
   std::shared_ptr<OccupancyMap> map;
   if (m["file"]) {
     out.source = resolve("file");
@@ -191,6 +220,154 @@ void addMapToRun(const ScenarioMap& m, RunOptions* options) {
       {"inside_occupied",
        [map](const Vec3& p) { return map->occupancyAt(p) == Occupancy::kOccupied ? 1.0 : 0.0; },
        PositionProbe::Reduce::kSum});
+}
+
+void buildPlanner(ScenarioMap* map, const Scenario& scenario) {
+  Box3 box;
+  box.min = scenario.arena.innerMin();
+  box.max = scenario.arena.innerMax();
+  try {
+    map->planner = std::make_shared<PathPlanner>(map->map, map->field, box, map->planner_settings);
+  } catch (const std::invalid_argument& e) {
+    fail(scenario.source, "planner", e.what());
+  }
+}
+
+void checkScenarioPoints(const ScenarioMap& map, const Scenario& sc) {
+  const PathPlanner& planner = *map.planner;
+  char text[320];
+  for (const DroneSpec& d : sc.drones) {
+    const Vec3 start = d.initial_state.head<3>();
+    const PointCheck c = planner.checkPoint(start);
+    if (!c.ok()) {
+      PathPlanner::describe(start, c, text, sizeof text);
+      throw ConfigError(sc.source + ": drone " + std::to_string(d.id) + ": start " + text);
+    }
+    for (std::size_t k = 0; k < d.targets.size(); ++k) {
+      const Vec3 p = d.targets[k].state.head<3>();
+      const PointCheck t = planner.checkPoint(p, &start);
+      if (t.ok()) continue;
+      PathPlanner::describe(p, t, text, sizeof text);
+      char where[64];
+      std::snprintf(where, sizeof where, "target %zu (t = %g s) ", k, d.targets[k].t);
+      throw ConfigError(sc.source + ": drone " + std::to_string(d.id) + ": " + where + text);
+    }
+  }
+}
+
+namespace {
+
+// Per drone: the path it follows to its current target.
+struct DronePath {
+  bool has_goal = false;
+  Vec3 goal = Vec3::Zero();
+  PathTracker tracker;
+  int blocked_updates = 0;
+  double last_plan_t = -1e9;
+};
+
+}  // namespace
+
+std::shared_ptr<PlanningLog> addPlanningToRun(const ScenarioMap& m, const Scenario& sc,
+                                              RunOptions* options) {
+  auto log = std::make_shared<PlanningLog>();
+  log->path_length.assign(sc.drones.size(), 0.0);
+  const auto planner = m.planner;
+  const auto field = m.field;
+  const double keep_out = m.sigmoid.d;
+  const double unsafe_below = keep_out - m.plan_check_tolerance;
+  const int stages = sc.solver.stages;
+  // The plan check (issue 18): every predicted point of every drone outside the keep-out minus
+  // the tolerance, and an update that converged; else that drone brakes to hover.
+  options->plan_check = [field, unsafe_below, stages](double, const FleetController& c,
+                                                      const ControlOutput& out,
+                                                      std::vector<char>* unsafe) {
+    const bool failed = out.info.status != SolveStatus::kOk;
+    for (int i = 0; i < c.droneCount(); ++i) {
+      bool bad = failed;
+      for (int k = 1; k <= stages && !bad; ++k)
+        bad = field->distance(c.predictedPosition(i, k)) < unsafe_below;
+      (*unsafe)[i] = bad;
+    }
+  };
+  if (!m.plan_paths) return log;
+  auto paths = std::make_shared<std::vector<DronePath>>(sc.drones.size());
+  auto scratch = std::make_shared<PathSearchScratch>();
+  const double lookahead = m.lookahead > 0.0 ? m.lookahead
+                           : sc.pair_avoidance.approach_distance > 0.0
+                               ? sc.pair_avoidance.approach_distance
+                               : 1.5;
+  // Re-plan after this many updates with the carrot blocked, at most once a second (hysteresis:
+  // a drone brushed aside for an update does not throw its path away).
+  constexpr int kBlockedUpdates = 3;
+  constexpr double kReplanEvery = 1.0;
+  options->track = [=](int i, double t, const Vec6& x, const Vec6& target) -> Vec6 {
+    DronePath& d = (*paths)[i];
+    const Vec3 goal = target.head<3>();
+    const Vec3 p = x.head<3>();
+    const bool new_goal = !d.has_goal || (goal - d.goal).norm() > 1e-9;
+    const bool replan = !new_goal && d.tracker.active() && d.blocked_updates >= kBlockedUpdates &&
+                        t - d.last_plan_t >= kReplanEvery;
+    if (new_goal || replan) {
+      d.has_goal = true;
+      d.goal = goal;
+      d.blocked_updates = 0;
+      d.last_plan_t = t;
+      std::vector<Vec3> path;
+      PlanStats st;
+      if (planner->plan(p, goal, scratch.get(), &path, &st)) {
+        log->plan_seconds.push_back(st.seconds);
+        log->replans += replan;
+        log->path_length[i] = st.length;
+        d.tracker.setPath(std::move(path));
+      } else {
+        // Mid-flight the drone may be inside the keep-out (pushed by another): it tracks the
+        // target itself, as without a planner, and tries again after kReplanEvery.
+        ++log->failures;
+        d.tracker.clear();
+        d.has_goal = false;
+        d.last_plan_t = t;
+      }
+    }
+    if (!d.tracker.active()) return target;
+    Vec6 tracked = target;
+    tracked.head<3>() = d.tracker.carrot(p, lookahead, *planner, keep_out);
+    d.blocked_updates = d.tracker.blocked() ? d.blocked_updates + 1 : 0;
+    if ((tracked.head<3>() - goal).norm() > 1e-9) tracked.tail<2>().setZero();  // en route
+    return tracked;
+  };
+  return log;
+}
+
+int reportMapRun(const ScenarioMap& m, const Scenario& sc, const RunResult& r,
+                 const PlanningLog* log, bool allow_fail) {
+  int failed = 0;
+  std::printf("  map %s: keep-out %.2f m\n", m.source.c_str(), m.sigmoid.d);
+  for (const DroneSummary& d : r.drones) {
+    double min_dist = 0.0, inside = 0.0;
+    for (const auto& p : d.probes) {
+      if (p.key == "min_map_distance_m") min_dist = p.value;
+      if (p.key == "inside_occupied") inside = p.value;
+    }
+    const bool bad = inside > 0.0 || !d.arrived;
+    failed += bad;
+    std::printf(
+        "    drone %d: min map distance %.3f m, inside occupied %.0f ms, %s, plan unsafe on %d "
+        "updates%s\n",
+        d.id, min_dist, inside * sc.plant.step * 1e3, d.arrived ? "arrived" : "did not arrive",
+        d.plan_unsafe_updates, bad ? "  FAILED" : "");
+  }
+  if (log && !log->plan_seconds.empty()) {
+    const Percentiles p = percentiles(log->plan_seconds);
+    std::printf(
+        "  paths: %zu planned (%d re-planned, %d refused mid-flight), planning median %.1f "
+        "ms, max %.1f ms\n",
+        log->plan_seconds.size(), log->replans, log->failures, p.median * 1e3, p.max * 1e3);
+  }
+  if (failed == 0) return 0;
+  std::printf("  %d drone%s entered an occupied voxel or did not arrive%s\n", failed,
+              failed == 1 ? "" : "s", allow_fail ? " (--allow-fail: exit 0)" : "");
+  return allow_fail ? 0 : 1;
 }
 
 }  // namespace fleetmpc

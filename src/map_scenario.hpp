@@ -5,10 +5,12 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "fleetmpc/fleet/runner.hpp"
 #include "fleetmpc/mapping/distance_field.hpp"
 #include "fleetmpc/mapping/occupancy_map.hpp"
+#include "fleetmpc/mapping/path_planner.hpp"
 
 namespace fleetmpc {
 
@@ -18,6 +20,25 @@ struct ScenarioMap {
   std::shared_ptr<const OccupancyMap> map;
   std::shared_ptr<const DistanceField> field;
   SigmoidParams sigmoid;  ///< the map term; sigmoid.d is the keep-out from the nearest voxel
+  /// map.planner: global paths on the field (keep_out is sigmoid.d), and how drones follow them.
+  PathPlannerSettings planner_settings;
+  bool plan_paths = true;  ///< map.planner.enabled
+  /// [m] map.planner.lookahead: the carrot's distance along the path; 0: the fleet's
+  /// approach_distance (the controller's own carrot on the straight line), 1.5 m without one.
+  double lookahead = 0.0;
+  /// [m] map.plan_check_tolerance: a predicted point nearer than sigmoid.d minus this to an
+  /// occupied voxel makes the plan unsafe (the drone brakes to hover).
+  double plan_check_tolerance = 0.05;
+  /// Built by buildPlanner over the run's arena (shrunk by its margin); null before.
+  std::shared_ptr<const PathPlanner> planner;
+};
+
+/// What the planning of a run did (addPlanningToRun fills it while the run goes).
+struct PlanningLog {
+  std::vector<double> plan_seconds;  ///< per path planned
+  int replans = 0;                   ///< of those, after the carrot was blocked
+  int failures = 0;                  ///< planning refused mid-flight (the drone tracked its target)
+  std::vector<double> path_length;   ///< per drone, of its last path [m]
 };
 
 /// Reads the `map:` section of the scenario file, if it has one:
@@ -37,6 +58,28 @@ std::optional<ScenarioMap> loadScenarioMap(const std::string& scenario_path);
 /// and the scenario validated again in it. Throws ConfigError naming the drone, the point and the
 /// face when a start or a target lies outside (by the margin), or when the two do not overlap.
 void restrictArenaToMap(const ScenarioMap& map, Scenario* scenario);
+
+/// Builds map.planner over the scenario's arena shrunk by its margin (after restrictArenaToMap).
+/// Throws MapError when the grid is too large.
+void buildPlanner(ScenarioMap* map, const Scenario& scenario);
+
+/// The start and goal checks of `fleetmpc run`: every drone's initial position and targets must lie
+/// in the flight volume, outside occupied voxels and the keep-out, and (targets) be connected to
+/// the start through free space. Throws ConfigError "FILE: drone ID: target K (t = T s): (x, y, z)
+/// is ...; nearest free point (x, y, z), D m away" for the first that is not.
+void checkScenarioPoints(const ScenarioMap& map, const Scenario& scenario);
+
+/// With map.planner.enabled: each drone tracks a carrot along a global path to its target (planned
+/// when the target changes, again when the carrot stays blocked), and every plan is checked before
+/// its command (plan_check). Without planning only the plan check. Returns the log it fills.
+std::shared_ptr<PlanningLog> addPlanningToRun(const ScenarioMap& map, const Scenario& scenario,
+                                              RunOptions* options);
+
+/// Prints per drone the min map distance, the time inside occupied voxels, arrival and unsafe
+/// plans; returns 0, or 1 when a drone entered an occupied voxel or did not arrive (allow_fail:
+/// always 0, the failures still printed).
+int reportMapRun(const ScenarioMap& map, const Scenario& scenario, const RunResult& run,
+                 const PlanningLog* log, bool allow_fail);
 
 /// Adds the map term for every drone and the probes "min_map_distance_m" (the field, minimum over
 /// the 1 ms plant instants) and "inside_occupied" (the raw octree: plant instants inside an

@@ -1,11 +1,14 @@
 // Map scenarios: OctoMap obstacles (mapping/) in fleet runs (fleet/), wired by src/map_scenario.
 #include <gtest/gtest.h>
 
+#include <sys/wait.h>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <string>
+#include <vector>
 
 #include "fleetmpc/fleet/runner.hpp"
 #include "fleetmpc/fleet/scenario.hpp"
@@ -193,6 +196,159 @@ TEST(MapScenario, ArenaIsIntersectedWithTheMapVolume) {
   EXPECT_EQ(sc.arena.face_owner[0], "map volume");
   EXPECT_EQ(sc.arena.face_owner[3], "arena");
   EXPECT_EQ(sc.arena.face_owner[5], "map volume");
+}
+
+// A hall 10 x 6 x 3 m (unknown outside: occupied) with a wall across it from y = 0 to y = 4 at
+// x = 5, a closed 2 x 2 m room in the corner beyond it, and a box. Keep-out 0.5 m.
+std::string hallScenario(const std::string& name, const std::string& drones,
+                         const std::string& extra_map = "", double duration = 30.0) {
+  const std::string spec = writeTemp(name + "_spec.yaml",
+                                     "resolution: 0.1\nbounds: {min: [0, 0, 0], max: [10, 6, 3]}\n"
+                                     "shapes:\n"
+                                     "  - {type: wall, from: [5, 0], to: [5, 4], thickness: 0.2}\n"
+                                     "  - {type: wall, from: [8, 4], to: [10, 4], thickness: 0.2}\n"
+                                     "  - {type: wall, from: [8, 4], to: [8, 6], thickness: 0.2}\n"
+                                     "  - {type: box, min: [1.5, 1.5, 0], max: [2.5, 2.5, 2]}\n");
+  return writeTemp(name + ".yaml",
+                   "name: " + name + "\nduration: " + std::to_string(duration) +
+                       "\nsolver: {horizon: 1.0, stages: 10, fd_step: 0.001, kmax: 10, zeta: 10.0, "
+                       "sampling_period: 0.1}\npair_avoidance: {approach_distance: 1.5}\n"
+                       "map: {spec: " +
+                       spec +
+                       ", unknown: occupied, max_distance: 3.0, sigmoid: {a: 20, b: 30, d: 0.5}" +
+                       extra_map + "}\ndrones:\n" + drones);
+}
+
+std::string oneDrone(const std::string& start, const std::string& goal) {
+  return "  - {id: 7, initial_state: [" + start + ", 0, 0, 0], targets: [{t: 0, state: [" + goal +
+         ", 0, 0, 0]}]}\n";
+}
+
+struct CliResult {
+  int code = 0;
+  std::string out, err;
+};
+
+CliResult runCli(const std::string& args) {
+  const auto dir = std::filesystem::temp_directory_path() / "fleetmpc_map_cli";
+  std::filesystem::create_directories(dir);
+  const std::string out = (dir / "stdout").string(), err = (dir / "stderr").string();
+  const std::string cmd = std::string(FLEETMPC_CLI) + " " + args + " > " + out + " 2> " + err;
+  const int rc = std::system(cmd.c_str());
+  auto slurp = [](const std::string& p) {
+    std::ifstream in(p);
+    return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  };
+  return {WIFEXITED(rc) ? WEXITSTATUS(rc) : -1, slurp(out), slurp(err)};
+}
+
+void expectRefused(const std::string& scenario, const std::vector<std::string>& needles) {
+  const auto out = std::filesystem::temp_directory_path() / "fleetmpc_map_refused";
+  std::filesystem::remove_all(out);
+  const CliResult r = runCli("run " + scenario + " --out " + out.string() + " --no-plots");
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_EQ(r.out, "");  // before any output
+  EXPECT_FALSE(std::filesystem::exists(out / "summary.json"));
+  for (const std::string& n : needles)
+    EXPECT_NE(r.err.find(n), std::string::npos) << r.err << " lacks " << n;
+}
+
+TEST(MapChecks, GoalInsideAWallIsRefusedBeforeAnyOutput) {
+  expectRefused(hallScenario("goal_in_wall", oneDrone("2, 4.5, 1.5", "5, 2, 1.5")),
+                {"drone 7: target 0 (t = 0 s) (5.000, 2.000, 1.500) is inside an occupied voxel",
+                 "nearest free point (", "m away"});
+}
+
+TEST(MapChecks, StartInsideABoxIsRefused) {
+  expectRefused(
+      hallScenario("start_in_box", oneDrone("2, 2, 1", "3.5, 4.5, 1.5")),
+      {"drone 7: start (2.000, 2.000, 1.000) is inside an occupied voxel", "nearest free point"});
+}
+
+TEST(MapChecks, GoalInsideTheKeepOutIsRefused) {
+  expectRefused(hallScenario("goal_keep_out", oneDrone("2, 4.5, 1.5", "4.6, 2, 1.5")),
+                {"drone 7: target 0", "(4.600, 2.000, 1.500) is inside the map keep-out"});
+}
+
+TEST(MapChecks, GoalInAClosedRoomIsRefused) {
+  expectRefused(hallScenario("goal_in_room", oneDrone("2, 4.5, 1.5", "9, 5, 1.5")),
+                {"(9.000, 5.000, 1.500) is not connected to the drone through free space",
+                 "nearest free point"});
+}
+
+TEST(MapChecks, GoalOutsideTheFlightVolumeIsRefused) {
+  // Outside the map (the arena check of the fleet layer would name the face; the map check runs
+  // first where the point is inside the arena but the grid does not reach it).
+  const CliResult r =
+      runCli("run " + hallScenario("goal_outside", oneDrone("2, 4.5, 1.5", "2, 4.5, 2.9")) +
+             " --out /tmp/fleetmpc_map_outside --no-plots");
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_EQ(r.out, "");
+  EXPECT_NE(r.err.find("z = 2.9"), std::string::npos) << r.err;
+}
+
+// The detour: behind the wall, reached round its free end, never inside it. The run
+// prints the map metrics and exits 0.
+TEST(MapChecks, DetourAroundAWallArrivesWithoutEnteringIt) {
+  const auto out = std::filesystem::temp_directory_path() / "fleetmpc_map_detour";
+  const CliResult r =
+      runCli("run " + hallScenario("detour", oneDrone("3.5, 1.5, 1.5", "6.5, 1.5, 1.5")) +
+             " --out " + out.string() + " --no-plots --quiet");
+  EXPECT_EQ(r.code, 0) << r.out << r.err;
+  EXPECT_NE(r.out.find("drone 7: min map distance"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("inside occupied 0 ms, arrived"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("paths: 1 planned"), std::string::npos) << r.out;
+}
+
+TEST(MapChecks, RunThatDoesNotArriveExitsNonZeroUnlessAllowed) {
+  // 3 s cannot cover the 8 m detour.
+  const std::string sc = hallScenario("short", oneDrone("3.5, 1.5, 1.5", "6.5, 1.5, 1.5"), "", 3.0);
+  const auto out = std::filesystem::temp_directory_path() / "fleetmpc_map_short";
+  const CliResult r = runCli("run " + sc + " --out " + out.string() + " --no-plots --quiet");
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.out.find("drone 7: min map distance"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("did not arrive, plan unsafe on 0 updates  FAILED"), std::string::npos)
+      << r.out;
+  const CliResult allowed =
+      runCli("run " + sc + " --out " + out.string() + " --no-plots --quiet --allow-fail");
+  EXPECT_EQ(allowed.code, 0);
+  EXPECT_NE(allowed.out.find("(--allow-fail: exit 0)"), std::string::npos) << allowed.out;
+}
+
+// The plan check: from t = 2 s every update starts from a warm start poisoned to fly at full
+// forward command into the wall 0.8 m ahead (psi = 0: +x). With the check the drone brakes to
+// hover on those updates and never gets nearer than the keep-out; without it the same poison
+// flies it into the wall.
+TEST(MapChecks, PoisonedWarmStartIntoAWallBrakesInstead) {
+  const std::string path = hallScenario("poison", oneDrone("4.1, 2, 1.5", "4.1, 2, 1.5"),
+                                        ", planner: {enabled: false}", 6.0);
+  // Twice the forward bound: a warm start can hold anything (the commands are clamped to 1).
+  constexpr double kPoison = 2.0;
+  auto run = [&](bool check) {
+    Scenario sc = loadScenario(path);
+    ScenarioMap map = *loadScenarioMap(path);
+    restrictArenaToMap(map, &sc);
+    buildPlanner(&map, sc);
+    checkScenarioPoints(map, sc);
+    RunOptions opt;
+    addMapToRun(map, &opt);
+    addPlanningToRun(map, sc, &opt);
+    if (!check) opt.plan_check = nullptr;
+    opt.before_update = [](int k, FleetController& c) {
+      if (k < 20) return;
+      Vec& u = c.mutableSolver().mutableInputs();
+      const int nu = c.problem().nu();
+      for (int i = 0; i < c.solver().stages(); ++i) u[i * nu] = kPoison;
+    };
+    return runScenario(sc, opt);
+  };
+  const RunResult braked = run(true);
+  EXPECT_GT(braked.drones[0].plan_unsafe_updates, 30);
+  EXPECT_EQ(probe(braked.drones[0], "inside_occupied"), 0.0);
+  EXPECT_GE(probe(braked.drones[0], "min_map_distance_m"), 0.5 - 0.02);
+  const RunResult flown = run(false);
+  EXPECT_EQ(flown.drones[0].plan_unsafe_updates, 0);
+  EXPECT_LT(probe(flown.drones[0], "min_map_distance_m"), 0.5 - 0.1);
 }
 
 }  // namespace

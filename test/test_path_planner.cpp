@@ -71,9 +71,8 @@ void expectSafePath(const World& w, const std::vector<Vec3>& path, const Vec3& a
   const double keep_out = w.planner->settings().keep_out;
   for (std::size_t k = 1; k < path.size(); ++k) {
     // The first and last legs join the points to the grid at the keep-out itself.
-    const double need = (k == 1 || k + 1 == path.size())
-                            ? keep_out
-                            : keep_out + 0.5 * w.planner->settings().margin;
+    const double need =
+        (k == 1 || k + 1 == path.size()) ? keep_out : keep_out + 0.5 * w.planner->settings().margin;
     EXPECT_GE(w.planner->segmentClearance(path[k - 1], path[k]), need - 1e-9) << "segment " << k;
   }
 }

@@ -179,16 +179,18 @@ RunResult runScenario(const Scenario& scenario, const RunOptions& opt) {
   std::vector<const VelocityDroneParams*> models;
   for (const DroneSpec& d : sc.drones) models.push_back(&d.model);
   std::vector<Vec4> commands(m);
-  std::vector<char> brake(m, 0);
+  std::vector<char> brake(m, 0), unsafe(m, 0);
   const bool check_braking = m > 1 && sc.failsafe.braking_check;
   r.braking_min_clearance_m = std::numeric_limits<double>::infinity();
   double next_progress = opt.progress_every;
   for (int k = 0; k < updates; ++k) {
     const double t = k * r.dt;
     for (int i = 0; i < m; ++i) {
-      controller.setTarget(i, sc.drones[i].targetAt(t));
       measured[i] = noise.apply(plants[i].state());
+      const Vec6& target = sc.drones[i].targetAt(t);
+      controller.setTarget(i, opt.track ? opt.track(i, t, measured[i], target) : target);
     }
+    if (opt.before_update) opt.before_update(k, controller);
     const ControlOutput& out = controller.update(t, measured, obstacles);
     if (k == 0) {
       r.init_us = controller.initInfo().solve_time_us;
@@ -200,11 +202,23 @@ RunResult runScenario(const Scenario& scenario, const RunOptions& opt) {
     r.gmres_iterations.push_back(out.info.gmres_iterations);
     ++r.status_counts[toString(out.info.status)];
     commands = out.commands;
+    std::fill(brake.begin(), brake.end(), 0);
     if (check_braking) {
       const int n = braking.apply(models, measured, &commands, &brake, nullptr, 0);
       r.braking_commands += n;
       r.updates_with_braking += n > 0;
       r.braking_min_clearance_m = std::min(r.braking_min_clearance_m, braking.minClearance());
+    }
+    if (opt.plan_check) {
+      std::fill(unsafe.begin(), unsafe.end(), 0);
+      opt.plan_check(t, controller, out, &unsafe);
+      for (int i = 0; i < m; ++i) {
+        if (!unsafe[i]) continue;
+        // The drone's own hover, as the braking check and the service's brake mode command it.
+        brake[i] = 1;
+        commands[i].setZero();
+        ++r.drones[i].plan_unsafe_updates;
+      }
     }
     for (int i = 0; i < m; ++i) {
       DroneSummary& ds = r.drones[i];
@@ -294,6 +308,7 @@ std::string summaryJson(const RunResult& r) {
     dj["min_obstacle_distance_m"] = opt(d.min_obstacle_distance_m);
     dj["arrived"] = d.arrived;
     dj["arrival_s"] = opt(d.arrival_s);
+    dj["plan_unsafe_updates"] = d.plan_unsafe_updates;
     for (const DroneSummary::ProbeResult& p : d.probes) {
       if (p.count) {
         dj[p.key] = static_cast<long long>(std::llround(p.value));

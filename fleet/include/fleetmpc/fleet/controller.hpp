@@ -67,6 +67,8 @@ class FleetController {
   const ControlOutput& output() const { return out_; }
   const SolveInfo& initInfo() const { return init_info_; }
   const CmscgmresSolver& solver() const { return *solver_; }
+  /// The solver itself, between updates: fault injection in tests (a poisoned warm start).
+  CmscgmresSolver& mutableSolver() { return *solver_; }
   const OptimalControlProblem& problem() const { return *problem_; }
   const PairSet& pairSet() const { return *pair_set_; }
   const PairAvoidanceSettings& pairSettings() const { return pair_settings_; }

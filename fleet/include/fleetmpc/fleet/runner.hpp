@@ -56,6 +56,9 @@ struct DroneSummary {
   };
   std::vector<ProbeResult> probes;
   std::vector<PhaseSummary> phases;
+  /// Updates whose plan the run's plan check (RunOptions::plan_check) found unsafe: the drone
+  /// braked to hover instead of flying the plan.
+  int plan_unsafe_updates = 0;
 };
 
 /// A drone has arrived when it ends within this distance of its final target [m].
@@ -112,6 +115,17 @@ struct RunOptions {
   /// Extra stage-cost terms per drone (map costs), see FleetController.
   std::vector<DroneCostFactory> drone_costs;
   std::vector<PositionProbe> probes;
+  /// The point each drone tracks at time t instead of its scenario target (the map layer's
+  /// carrot along a global path); empty: the target. (drone index, t, measured state, target).
+  std::function<Vec6(int, double, const Vec6&, const Vec6&)> track;
+  /// Checks the plan of every drone after each update, before its command is sent: sets
+  /// unsafe[i] for a drone that must brake to hover instead (the map layer: a predicted point
+  /// inside the keep-out, or an update that is not ok). Empty: no check.
+  std::function<void(double t, const FleetController&, const ControlOutput&,
+                     std::vector<char>* unsafe)>
+      plan_check;
+  /// Called before update k (fault injection in tests: a poisoned warm start). Empty: nothing.
+  std::function<void(int k, FleetController&)> before_update;
 };
 
 /// Runs the scenario in closed loop on the embedded simulator (plant integrated with RK4 at

@@ -55,9 +55,9 @@ struct PointCheck {
 
 struct PlanStats {
   double seconds = 0.0;
-  int expansions = 0;        ///< A* cells closed
-  double grid_length = 0.0;  ///< of the A* path [m]
-  double length = 0.0;       ///< of the returned path [m]
+  int expansions = 0;          ///< A* cells closed
+  double grid_length = 0.0;    ///< of the A* path [m]
+  double length = 0.0;         ///< of the returned path [m]
   double min_clearance = 0.0;  ///< field distance along the returned path (sampled at h / 2) [m]
 };
 
@@ -124,8 +124,8 @@ class PathPlanner {
   Box3 box_;
   double cell_ = 0.0;
   std::array<int, 3> n_{0, 0, 0};
-  std::vector<uint8_t> free_;     ///< cell usable: clearance >= keep_out + margin
-  std::vector<int32_t> label_;    ///< connected component (26-neighbours), -1 where not free
+  std::vector<uint8_t> free_;   ///< cell usable: clearance >= keep_out + margin
+  std::vector<int32_t> label_;  ///< connected component (26-neighbours), -1 where not free
   std::size_t free_count_ = 0;
   int components_ = 0;
   double build_seconds_ = 0.0;

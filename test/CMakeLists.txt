@@ -104,6 +104,9 @@ if(FLEETMPC_WITH_DDS)
     # safety issue that live here (restart, unconfirmed targets, arena, frozen drone, 50 drones).
     MATCH_LABELS "SecondStateWriter|ReplayedOldState|RogueCommands=security"
       "RestartKeepsConfirmedTarget|TargetWithoutManager|TargetsOutsideTheArena|StatesOutsideTheArena|FrozenDrone|FiftyDrones=faults")
+  # Maps over DDS (issue 18): target checks, a detour, the plan check; domains 190-197.
+  fleetmpc_test(fleetmpc_map_service_tests
+    SOURCES test_map_service.cpp LIBS fleetmpc_service CLI DDS LABELS e2e TIMEOUT 180)
   fleetmpc_test(fleetmpc_service_alloc_tests
     SOURCES test_service_alloc.cpp LIBS fleetmpc_service CLI DDS LABELS e2e TIMEOUT 120)
   # Fault suite (test_faults.cpp): real-time flights with one process per drone and one fault

@@ -256,6 +256,17 @@ bool PathPlanner::plan(const Vec3& from, const Vec3& to, PathSearchScratch* scra
   if (chk.ok()) chk = checkPoint(to, &from);
   if (why) *why = chk;
   if (!chk.ok()) return false;
+  const double need = s_.keep_out + 0.5 * s_.margin;
+  if (field_->distance(from) >= need && segmentClearance(from, to) >= need) {
+    // In clear sight (also a target where the drone already is): the straight line.
+    path->push_back(from);
+    path->push_back(to);
+    st.length = st.grid_length = (to - from).norm();
+    st.min_clearance = segmentClearance(from, to);
+    st.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (stats) *stats = st;
+    return true;
+  }
   const int start = attach(from), goal = attach(to);
   PathSearchScratch& sc = *scratch;
   const std::size_t total = free_.size();
@@ -324,7 +335,6 @@ bool PathPlanner::plan(const Vec3& from, const Vec3& to, PathSearchScratch* scra
   for (std::size_t k = 1; k < raw.size(); ++k) st.grid_length += (raw[k] - raw[k - 1]).norm();
   // Line of sight: from each kept corner, the farthest grid vertex still seen with the margin's
   // half (a grid edge keeps at least that with the default cell, so each step is no worse).
-  const double need = s_.keep_out + 0.5 * s_.margin;
   path->push_back(raw.front());
   std::size_t i = 0;
   while (i + 1 < raw.size()) {

@@ -19,6 +19,7 @@ add_library(fleetmpc_service STATIC
   dynamic_fleet.cpp
   journal.cpp
   fleet_manager.cpp
+  path_worker.cpp
   drone_simulator.cpp
   clients.cpp
   service_commands.cpp)

@@ -50,6 +50,8 @@ class DynamicFleet {
   const ControlOutput& update(double t, const std::vector<Vec6>& drone_states,
                               const std::vector<Vec6>& obstacles);
   const FleetController& controller() const { return *controller_; }
+  /// Between updates, for fault injection in tests (ManagerOptions::before_update).
+  FleetController& mutableController() { return *controller_; }
   int fixedObstacles() const { return static_cast<int>(scenario_.obstacles.size()); }
 
   /// Where a free obstacle slot is parked: far beyond any accepted state (StateLimits), so the

@@ -15,6 +15,7 @@
 #include "fleetmpc/fleet/runner.hpp"
 #include "journal.hpp"
 #include "log_limiter.hpp"
+#include "path_worker.hpp"
 #include "sample_validation.hpp"
 
 namespace fleetmpc::service {
@@ -82,6 +83,16 @@ struct DroneSlot {
   // there that named another drone was reported.
   Entity state_reader;
   bool reported_foreign_state = false;
+  // Map (issue 18): the global path to `target`, planned on the worker thread; until it exists
+  // the drone holds where it was when the target came.
+  bool has_planned_goal = false, path_wanted = false, path_failed = false;
+  Vec3 planned_goal = Vec3::Zero(), hold = Vec3::Zero();
+  uint64_t path_gen = 0;
+  PathTracker tracker;
+  std::vector<Vec3> path_buf;
+  int blocked_updates = 0;
+  double last_plan_t = -1e9;
+  bool plan_unsafe = false;  // its last plan entered the keep-out (events on the changes)
 };
 
 // One target sample's answer, waiting for its update's status (and, when accepted and the
@@ -134,6 +145,15 @@ class FleetManager {
     silent_envelopes_.reserve(kMaxDrones);
     braking_.reserve(kMaxDrones);
     solve_us_.reserve(1 << 16);
+    if (cfg_.map) {
+      map_ = cfg_.map.get();
+      if (map_->plan_paths)
+        paths_ = std::make_unique<PathWorker>(map_->planner, static_cast<int>(slots_.size()));
+      lookahead_ = map_->lookahead > 0.0 ? map_->lookahead
+                   : cfg_.scenario.pair_avoidance.approach_distance > 0.0
+                       ? cfg_.scenario.pair_avoidance.approach_distance
+                       : 1.5;
+    }
     createEndpoints();
   }
 
@@ -181,6 +201,12 @@ class FleetManager {
     return s.lost ? fleetmpc_msg_MODE_LOST : fleetmpc_msg_MODE_HOVER_STALE;
   }
   void publishStatus(double t, const ControlOutput* out, int64_t stamp, int64_t now_ns);
+  /// What the drone of slot i tracks: the carrot on its path, or where it holds until the path
+  /// exists, or (no map planning) its target.
+  Vec6 trackedTarget(DroneSlot& s, int i, double t);
+  /// The plan check: brakes the members whose predicted points enter the keep-out minus the
+  /// tolerance (mode brake, a plan_unsafe event when it begins).
+  void checkPlans();
 
   FleetConfig cfg_;
   ManagerOptions opt_;
@@ -221,6 +247,11 @@ class FleetManager {
   uint64_t updates_ = 0, deadline_misses_ = 0, status_seq_ = 0, plan_seq_ = 0;
   uint64_t brake_commands_ = 0;  ///< commands replaced by the drone's hover (braking check)
   double max_start_late_ms_ = 0.0, max_update_ms_ = 0.0;  ///< real-time mode, see ManagerReport
+  const ScenarioMap* map_ = nullptr;                      ///< cfg_.map
+  std::unique_ptr<PathWorker> paths_;  ///< null: no map or map.planner.enabled false
+  double lookahead_ = 0.0;
+  uint64_t plan_unsafe_commands_ = 0, paths_planned_ = 0;
+  double max_plan_s_ = 0.0;
 };
 
 void FleetManager::createEndpoints() {
@@ -511,6 +542,42 @@ void FleetManager::takeTargets() {
         event(slot->id, "target_rejected", why);
         continue;
       }
+      // In a map: free, outside the keep-out and connected to the drone through free space;
+      // else refused with the nearest free point (the previous target is kept).
+      if (map_) {
+        const Vec3 p(s.x, s.y, s.z);
+        const Vec3 from = slot->joined
+                              ? Vec3(slot->state.head<3>())
+                              : Vec3(cfg_.scenario.drones[slot->spec].initial_state.head<3>());
+        const PointCheck c = map_->planner->checkPoint(p, &from);
+        if (!c.ok()) {
+          ++slot->rejected;
+          const char* fault = c.fault == PointFault::kOccupied        ? "occupied"
+                              : c.fault == PointFault::kKeepOut       ? "in the keep-out"
+                              : c.fault == PointFault::kOutsideVolume ? "outside the volume"
+                                                                      : "not connected";
+          if (c.has_nearest) {
+            std::snprintf(why, sizeof why,
+                          "(%.2f, %.2f, %.2f) %s; nearest free (%.2f, %.2f, %.2f) %.2f m", p.x(),
+                          p.y(), p.z(), fault, c.nearest_free.x(), c.nearest_free.y(),
+                          c.nearest_free.z(), c.nearest_distance);
+          } else {
+            std::snprintf(why, sizeof why, "(%.2f, %.2f, %.2f) %s; no free point", p.x(), p.y(),
+                          p.z(), fault);
+          }
+          event(slot->id, "target_rejected", why);
+          char short_why[72];
+          if (c.has_nearest) {
+            std::snprintf(short_why, sizeof short_why, "%s; nearest free (%.2f, %.2f, %.2f) %.2f m",
+                          fault, c.nearest_free.x(), c.nearest_free.y(), c.nearest_free.z(),
+                          c.nearest_distance);
+          } else {
+            std::snprintf(short_why, sizeof short_why, "%s; no free point", fault);
+          }
+          ack(s.drone_id, s.seq, false, "map", short_why);
+          continue;
+        }
+      }
       if (slot->target_filter.check(s.seq, infos[i].publication_handle) ==
           SequenceFilter::Verdict::kOld) {
         ack(s.drone_id, s.seq, false, "old_seq",
@@ -733,9 +800,9 @@ void FleetManager::update(double t, int64_t fleet_now_ns, int64_t now_ns) {
   if (!fleet_.empty()) {
     states_.resize(member_slots_.size());
     for (std::size_t m = 0; m < member_slots_.size(); ++m) {
-      const DroneSlot& s = slots_[member_slots_[m]];
+      DroneSlot& s = slots_[member_slots_[m]];
       states_[m] = s.state;
-      fleet_.setTarget(static_cast<int>(m), s.target);
+      fleet_.setTarget(static_cast<int>(m), trackedTarget(s, member_slots_[m], t));
     }
     obstacles_.clear();
     for (const ObstacleSpec& o : cfg_.scenario.obstacles) {
@@ -753,12 +820,14 @@ void FleetManager::update(double t, int64_t fleet_now_ns, int64_t now_ns) {
         obstacles_.push_back(ob);
       }
     }
+    if (opt_.before_update) opt_.before_update(updates_, fleet_.mutableController());
     out = &fleet_.update(t, states_, obstacles_);
     if (solve_us_.size() < solve_us_.capacity()) solve_us_.push_back(out->info.solve_time_us);
     if (out->hover_failsafe) event(-1, "hover_failsafe", toString(out->info.status));
     commands_.assign(out->commands.begin(), out->commands.end());
     modes_.assign(member_slots_.size(), out->hover_failsafe ? fleetmpc_msg_MODE_HOVER_FAILSAFE
                                                             : fleetmpc_msg_MODE_TRACKING);
+    if (map_ && !out->hover_failsafe) checkPlans();
     if (!out->hover_failsafe && cfg_.scenario.failsafe.braking_check) {
       member_models_.clear();
       for (int i : member_slots_) member_models_.push_back(&cfg_.scenario.drones[i].model);
@@ -880,6 +949,104 @@ void FleetManager::publishStatus(double t, const ControlOutput* out, int64_t sta
   }
 }
 
+Vec6 FleetManager::trackedTarget(DroneSlot& s, int i, double t) {
+  if (!paths_) return s.target;
+  // Re-plan after this many updates with the carrot blocked, at most once a second (hysteresis),
+  // and a second after a refusal (the drone was inside the keep-out, pushed by another).
+  constexpr int kBlockedUpdates = 3;
+  constexpr double kReplanEvery = 1.0;
+  const Vec3 goal = s.target.head<3>(), p = s.state.head<3>();
+  const bool new_goal = !s.has_planned_goal || (goal - s.planned_goal).norm() > 1e-9;
+  const bool again =
+      !new_goal && !s.path_wanted && t - s.last_plan_t >= kReplanEvery &&
+      (s.path_failed || (s.tracker.active() && s.blocked_updates >= kBlockedUpdates));
+  if (new_goal || again) {
+    if (new_goal) {
+      s.tracker.clear();
+      s.hold = p;
+    }
+    s.has_planned_goal = true;
+    s.planned_goal = goal;
+    s.path_gen = paths_->request(i, p, goal);
+    s.path_wanted = true;
+    s.path_failed = false;
+    s.blocked_updates = 0;
+    s.last_plan_t = t;
+  }
+  if (s.path_wanted) {
+    bool ok = false;
+    double seconds = 0.0;
+    if (paths_->take(i, s.path_gen, &s.path_buf, &ok, &seconds)) {
+      s.path_wanted = false;
+      ++paths_planned_;
+      max_plan_s_ = std::max(max_plan_s_, seconds);
+      if (ok) {
+        s.tracker.setPath(std::move(s.path_buf));
+        s.path_buf.clear();
+      } else {
+        s.tracker.clear();
+        s.path_failed = true;
+        char text[96];
+        std::snprintf(text, sizeof text, "no path from (%.2f, %.2f, %.2f): tracks its target",
+                      p.x(), p.y(), p.z());
+        event(s.id, "path_refused", text);
+      }
+    }
+  }
+  if (!s.tracker.active()) {
+    if (!s.path_wanted) return s.target;
+    Vec6 h = s.target;  // holds until its path exists
+    h.head<3>() = s.hold;
+    h.tail<2>().setZero();
+    return h;
+  }
+  Vec6 tracked = s.target;
+  tracked.head<3>() = s.tracker.carrot(p, lookahead_, *map_->planner, map_->sigmoid.d);
+  s.blocked_updates = s.tracker.blocked() ? s.blocked_updates + 1 : 0;
+  if ((tracked.head<3>() - goal).norm() > 1e-9) tracked.tail<2>().setZero();  // en route
+  return tracked;
+}
+
+void FleetManager::checkPlans() {
+  const FleetController& c = fleet_.controller();
+  const DistanceField& field = *map_->field;
+  const double below = map_->sigmoid.d - map_->plan_check_tolerance;
+  const int stages = cfg_.scenario.solver.stages;
+  for (std::size_t m = 0; m < member_slots_.size(); ++m) {
+    DroneSlot& s = slots_[member_slots_[m]];
+    int bad_stage = 0;
+    double bad_dist = 0.0;
+    Vec3 bad_at = Vec3::Zero();
+    for (int k = 1; k <= stages && bad_stage == 0; ++k) {
+      const Vec3 q = c.predictedPosition(static_cast<int>(m), k);
+      const double d = field.distance(q);
+      if (d < below) {
+        bad_stage = k;
+        bad_dist = d;
+        bad_at = q;
+      }
+    }
+    const bool bad = bad_stage > 0;
+    if (bad) {
+      commands_[m].setZero();  // the drone's own hover
+      modes_[m] = fleetmpc_msg_MODE_BRAKE;
+      ++plan_unsafe_commands_;
+    }
+    if (bad != s.plan_unsafe) {
+      s.plan_unsafe = bad;
+      char text[96];
+      if (bad) {
+        std::snprintf(text, sizeof text,
+                      "stage %d at (%.2f, %.2f, %.2f) %.2f m from the map: brake", bad_stage,
+                      bad_at.x(), bad_at.y(), bad_at.z(), bad_dist);
+      } else {
+        std::snprintf(text, sizeof text, "plan clear of the keep-out again");
+      }
+      event(s.id, bad ? "plan_unsafe" : "plan_safe", text);
+    }
+  }
+}
+
 ManagerReport FleetManager::run() {
   const int64_t start = monotonicNs();
   const int64_t end =
@@ -976,6 +1143,9 @@ ManagerReport FleetManager::run() {
   r.max_start_late_ms = max_start_late_ms_;
   r.max_update_ms = max_update_ms_;
   r.brake_commands = brake_commands_;
+  r.plan_unsafe_commands = plan_unsafe_commands_;
+  r.paths_planned = paths_planned_;
+  r.max_plan_s = max_plan_s_;
   return r;
 }
 

@@ -4,6 +4,7 @@
 #include <functional>
 #include <string>
 
+#include "fleetmpc/fleet/controller.hpp"
 #include "service_config.hpp"
 
 namespace fleetmpc::service {
@@ -21,6 +22,9 @@ struct ManagerOptions {
   /// Called on the manager's thread after every update with the number of updates so far (tests:
   /// e.g. the allocation check of the steady-state loop). Empty: nothing is called.
   std::function<void(uint64_t)> after_update;
+  /// Called on the manager's thread before every solve with the number of updates so far and the
+  /// controller (tests: fault injection, e.g. a poisoned warm start). Empty: nothing is called.
+  std::function<void(uint64_t, FleetController&)> before_update;
 };
 
 struct ManagerReport {
@@ -30,6 +34,11 @@ struct ManagerReport {
   /// scheduler) and the longest update, start to end (solve, takes and writes).
   double max_start_late_ms = 0, max_update_ms = 0;
   uint64_t brake_commands = 0;  ///< commands replaced by the drone's own hover (braking check)
+  /// Commands replaced by the drone's hover because its plan entered the map's keep-out.
+  uint64_t plan_unsafe_commands = 0;
+  /// Paths planned (map), and the longest planning time [s] (on the worker thread).
+  uint64_t paths_planned = 0;
+  double max_plan_s = 0.0;
 };
 
 /// Runs the manager until the duration ends or a stop is requested.

@@ -311,12 +311,15 @@ FleetConfig loadFleetConfigAsGiven(const std::string& path) {
   YAML::Emitter out;
   out << without;
   FleetConfig c = parseFleetConfig(out.c_str(), path);
-  if (const auto map = loadScenarioMap(path)) {
+  if (auto map = loadScenarioMap(path)) {
     restrictArenaToMap(*map, &c.scenario);  // the manager's targets are checked in it too
+    buildPlanner(&*map, c.scenario);
+    checkScenarioPoints(*map, c.scenario);  // as `run`: a bad start or target exits 2
     RunOptions opt;
     addMapToRun(*map, &opt);
     c.drone_costs = opt.drone_costs;
     c.map_source = map->source;
+    c.map = std::make_shared<const ScenarioMap>(std::move(*map));
   }
   return c;
 }

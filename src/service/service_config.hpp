@@ -1,11 +1,13 @@
 #pragma once
 // The `service:` section of a FLEET.yaml (the rest is an ordinary scenario) and the mission format.
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "dds_support.hpp"
 #include "fleetmpc/fleet/controller.hpp"
 #include "fleetmpc/fleet/scenario.hpp"
+#include "map_scenario.hpp"
 
 namespace fleetmpc::service {
 
@@ -41,7 +43,7 @@ struct SecuritySettings {
 
 /// Settings of the DDS layer. Ranges in comments; FLEET.yaml keys have the same names.
 struct ServiceSettings {
-  int domain_id = 0;  ///< [0, 230]: ports are 7400 + 250 * domain + ...
+  int domain_id = 0;                       ///< [0, 230]: ports are 7400 + 250 * domain + ...
   std::string topic_prefix = "fleetmpc/";  ///< 1 to 64 characters: letters, digits, '_' and '/'
   int manager_id = 0;                      ///< FleetStatus key, [0, 2^30]
   double state_rate = 100.0;               ///< [Hz] simulator state publication, [1, 1000]
@@ -81,6 +83,9 @@ struct FleetConfig {
   /// to its controller, as `fleetmpc run` does. Empty without a map.
   std::vector<DroneCostFactory> drone_costs;
   std::string map_source;  ///< the map file or spec, for messages; empty without a map
+  /// The map with its path planner (buildPlanner over the arena): the manager's target checks,
+  /// global paths and plan check. Null without a map.
+  std::shared_ptr<const ScenarioMap> map;
   double controlPeriod() const { return scenario.solver.sampling_period; }
 };
 

@@ -1,0 +1,79 @@
+#include "path_worker.hpp"
+
+#include <utility>
+
+namespace fleetmpc::service {
+
+PathWorker::PathWorker(std::shared_ptr<const PathPlanner> planner, int slots)
+    : planner_(std::move(planner)), slots_(static_cast<std::size_t>(slots)) {
+  for (Slot& s : slots_) s.path.reserve(256);
+  thread_ = std::thread([this] { loop(); });
+}
+
+PathWorker::~PathWorker() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stop_ = true;
+  }
+  wake_.notify_all();
+  thread_.join();
+}
+
+uint64_t PathWorker::request(int slot, const Vec3& from, const Vec3& to) {
+  uint64_t gen;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    Slot& s = slots_[slot];
+    gen = ++s.gen;
+    s.pending = true;
+    s.ready = false;
+    s.from = from;
+    s.to = to;
+  }
+  wake_.notify_one();
+  return gen;
+}
+
+bool PathWorker::take(int slot, uint64_t gen, std::vector<Vec3>* path, bool* ok, double* seconds) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  Slot& s = slots_[slot];
+  if (!s.ready || s.done_gen != gen) return false;
+  s.ready = false;
+  std::swap(s.path, *path);
+  *ok = s.ok;
+  *seconds = s.seconds;
+  return true;
+}
+
+void PathWorker::loop() {
+  PathSearchScratch scratch;
+  std::vector<Vec3> path;
+  std::unique_lock<std::mutex> lock(mutex_);
+  for (;;) {
+    int next = -1;
+    for (std::size_t i = 0; i < slots_.size() && next < 0; ++i) {
+      if (slots_[i].pending) next = static_cast<int>(i);
+    }
+    if (stop_) return;
+    if (next < 0) {
+      wake_.wait(lock);
+      continue;
+    }
+    Slot& s = slots_[next];
+    s.pending = false;
+    const uint64_t gen = s.gen;
+    const Vec3 from = s.from, to = s.to;
+    lock.unlock();
+    PlanStats stats;
+    const bool ok = planner_->plan(from, to, &scratch, &path, &stats);
+    lock.lock();
+    if (s.gen != gen) continue;  // a newer request replaced it while it was planned
+    std::swap(s.path, path);
+    s.ok = ok;
+    s.seconds = stats.seconds;
+    s.done_gen = gen;
+    s.ready = true;
+  }
+}
+
+}  // namespace fleetmpc::service

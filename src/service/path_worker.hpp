@@ -1,0 +1,48 @@
+#pragma once
+// `serve`'s global paths (issue 18): planned on a worker thread so that a new target never
+// delays a control update; the manager posts a request per drone slot and collects the path at a
+// later update (the drone holds meanwhile).
+#include <condition_variable>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+#include "fleetmpc/mapping/path_planner.hpp"
+
+namespace fleetmpc::service {
+
+class PathWorker {
+ public:
+  /// One request and one result per slot; the thread starts here and stops in the destructor.
+  PathWorker(std::shared_ptr<const PathPlanner> planner, int slots);
+  ~PathWorker();
+  PathWorker(const PathWorker&) = delete;
+  PathWorker& operator=(const PathWorker&) = delete;
+
+  /// Asks for a path of slot from `from` to `to`, replacing a request of that slot not yet
+  /// started; returns its generation. No allocation.
+  uint64_t request(int slot, const Vec3& from, const Vec3& to);
+  /// The path of slot's latest request when it is ready: swaps it into *path (no allocation on
+  /// this side when *path has the capacity), sets *ok (false: refused mid-flight) and *seconds.
+  bool take(int slot, uint64_t gen, std::vector<Vec3>* path, bool* ok, double* seconds);
+
+ private:
+  void loop();
+  struct Slot {
+    bool pending = false, ready = false, ok = false;
+    uint64_t gen = 0, done_gen = 0;
+    Vec3 from = Vec3::Zero(), to = Vec3::Zero();
+    std::vector<Vec3> path;
+    double seconds = 0.0;
+  };
+  std::shared_ptr<const PathPlanner> planner_;
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  std::vector<Slot> slots_;
+  bool stop_ = false;
+  std::thread thread_;  // last: starts after everything it uses
+};
+
+}  // namespace fleetmpc::service

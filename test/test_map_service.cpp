@@ -1,0 +1,202 @@
+// Maps over DDS (issue 18): `serve` refuses targets in walls, in the keep-out and in closed rooms
+// with the nearest free point (the previous target kept), flies a detour along its global path,
+// and brakes a drone whose plan is forced into a wall. Real `fleetmpc` processes on loopback,
+// DDS domains 190-197.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "dds_support.hpp"
+#include "e2e_support.hpp"
+#include "fleet_manager.hpp"
+#include "map_scenario.hpp"
+#include "service_config.hpp"
+
+namespace fs = std::filesystem;
+using namespace fleetmpc;
+using namespace fleetmpc::service;
+using namespace fleetmpc::e2e;
+
+namespace {
+
+class MapService : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = fs::temp_directory_path() /
+           ("fleetmpc_map_e2e_" + std::string(info->name()) + "_" + std::to_string(getpid()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+    setenv("XDG_STATE_HOME", dir_.c_str(), 1);
+  }
+  void TearDown() override {
+    procs_.clear();
+    if (!HasFailure()) fs::remove_all(dir_);
+  }
+  Process& start(const std::string& name, std::vector<std::string> args) {
+    args.insert(args.begin(), kCli);
+    procs_.push_back(std::make_unique<Process>(args, (dir_ / (name + ".log")).string()));
+    return *procs_.back();
+  }
+  /// The hall of test_map_scenarios.cpp (a wall across it at x = 5 up to y = 4, a closed room in
+  /// the corner beyond it, keep-out 0.5 m) with one drone, as a fleet configuration.
+  std::string hallFleet(const std::string& start) {
+    const fs::path spec = dir_ / "hall_spec.yaml";
+    std::ofstream(spec) << "resolution: 0.1\nbounds: {min: [0, 0, 0], max: [10, 6, 3]}\nshapes:\n"
+                           "  - {type: wall, from: [5, 0], to: [5, 4], thickness: 0.2}\n"
+                           "  - {type: wall, from: [8, 4], to: [10, 4], thickness: 0.2}\n"
+                           "  - {type: wall, from: [8, 4], to: [8, 6], thickness: 0.2}\n";
+    const fs::path p = dir_ / "hall_fleet.yaml";
+    std::ofstream(p) << "name: hall_fleet\nduration: 60\n"
+                        "solver: {horizon: 1.0, stages: 10, fd_step: 0.001, kmax: 10, zeta: 10.0, "
+                        "sampling_period: 0.1}\npair_avoidance: {approach_distance: 1.5}\n"
+                        "map: {spec: hall_spec.yaml, unknown: occupied, max_distance: 3.0, "
+                        "sigmoid: {a: 20, b: 30, d: 0.5}}\n"
+                        "drones:\n  - {id: 1, initial_state: ["
+                     << start << ", 0, 0, 0], targets: [{t: 0, state: [" << start
+                     << ", 0, 0, 0]}]}\n"
+                        "service: {state_rate: 100.0, stale_after: 0.3, state_timeout: 1.0, "
+                        "watchdog: 0.25}\n";
+    return p.string();
+  }
+  fs::path dir_;
+  std::vector<std::unique_ptr<Process>> procs_;
+};
+
+bool rejectedWith(const fleetmpc_msg_FleetStatus& st, const std::string& needle) {
+  for (uint32_t i = 0; i < st.events._length; ++i) {
+    const auto& e = st.events._buffer[i];
+    if (std::string(e.code) == "target_rejected" && e.drone_id == 1 &&
+        std::string(e.text).find(needle) != std::string::npos)
+      return true;
+  }
+  return false;
+}
+
+}  // namespace
+
+// Given one drone in the hall served over DDS, when targets inside the wall, inside its keep-out
+// and in the closed room are sent, then each is refused (the client exits 1 naming the fault and
+// the nearest free point; a target_rejected event with the point) and the reference stays where
+// the drone joined; when a target behind the wall is sent, the drone flies round the wall's end
+// on its path and arrives, never nearer the map than the keep-out minus 2 cm.
+TEST_F(MapService, TargetChecksAndADetourOverDds) {
+  const std::string fleet = hallFleet("3.5, 1.5, 1.5");
+  const std::string domain = "190";
+  Process& serve =
+      start("serve", {"serve", "--config", fleet, "--domain", domain, "--duration", "60"});
+  Process& sim = start("sim", {"sim", "--config", fleet, "--domain", domain, "--duration", "60"});
+  Peer peer(190);
+  ASSERT_TRUE(peer.waitForStatus([&](const auto& st) { return entryFor(st, 1) != nullptr; }, 15))
+      << serve.log();
+  struct Refusal {
+    std::string pos, client, event;
+  };
+  const std::vector<Refusal> refusals = {
+      {"5,2,1.5,0", "rejected: map: occupied; nearest free (", "(5.00, 2.00, 1.50) occupied"},
+      {"4.6,2,1.5,0", "rejected: map: in the keep-out; nearest free (",
+       "(4.60, 2.00, 1.50) in the keep-out"},
+      {"9,5,1.5,0", "rejected: map: not connected; nearest free (",
+       "(9.00, 5.00, 1.50) not connected"}};
+  for (std::size_t k = 0; k < refusals.size(); ++k) {
+    Process& t = start("target" + std::to_string(k),
+                       {"target", "--drone", "1", "--pos", refusals[k].pos, "--domain", domain});
+    EXPECT_EQ(t.wait(20), 1) << t.log();
+    EXPECT_NE(t.log().find(refusals[k].client), std::string::npos) << t.log();
+    EXPECT_TRUE(
+        peer.waitForStatus([&](const auto& st) { return rejectedWith(st, refusals[k].event); }, 5))
+        << refusals[k].event;
+  }
+  // The reference is still where the drone joined.
+  ASSERT_TRUE(peer.waitForStatus(
+      [&](const auto& st) {
+        const auto* e = entryFor(st, 1);
+        return e && (Vec3(e->ref[0], e->ref[1], e->ref[2]) - Vec3(3.5, 1.5, 1.5)).norm() < 0.05;
+      },
+      5));
+  Process& go =
+      start("target_go", {"target", "--drone", "1", "--pos", "6.5,1.5,1.5,0", "--domain", domain});
+  EXPECT_EQ(go.wait(20), 0) << go.log();
+  const ScenarioMap map = *loadScenarioMap(fleet);
+  double min_dist = std::numeric_limits<double>::infinity(), max_y = 0.0;
+  bool arrived = false;
+  const int64_t end = monotonicNs() + 40'000'000'000LL;
+  while (!arrived && monotonicNs() < end) {
+    peer.waitForStatus(
+        [&](const auto& st) {
+          const auto* e = entryFor(st, 1);
+          if (!e) return false;
+          const Vec3 p(e->state[0], e->state[1], e->state[2]);
+          min_dist = std::min(min_dist, map.field->distance(p));
+          max_y = std::max(max_y, p.y());
+          arrived = (p - Vec3(6.5, 1.5, 1.5)).norm() < 0.1;
+          return true;
+        },
+        0.5);
+  }
+  EXPECT_TRUE(arrived) << serve.log();
+  EXPECT_GE(min_dist, 0.5 - 0.02);
+  EXPECT_GT(max_y, 4.0);  // round the wall's end
+  EXPECT_EQ(sim.wait(0.1), -1) << "sim died";
+  EXPECT_EQ(serve.stop(), 0) << serve.log();
+}
+
+// Given one drone 0.8 m in front of the wall (facing it) and the manager in this process, when
+// from update 30 every solve starts from a warm start poisoned to fly at twice the forward bound
+// into the wall, then the manager brakes the drone (mode brake, a plan_unsafe event naming the
+// stage and the distance) and the drone, flown by `fleetmpc sim`, keeps the keep-out minus 2 cm.
+TEST_F(MapService, PoisonedWarmStartBrakesOverDds) {
+  const std::string fleet = hallFleet("4.1, 2, 1.5");
+  Process& sim = start("sim", {"sim", "--config", fleet, "--domain", "191", "--duration", "30"});
+  FleetConfig c = loadFleetConfig(fleet);
+  c.service.domain_id = 191;
+  Peer peer(191);
+  std::atomic<bool> saw_event{false}, saw_brake{false};
+  double min_dist = std::numeric_limits<double>::infinity();
+  std::atomic<bool> done{false};
+  std::thread watch([&] {
+    while (!done) {
+      peer.waitForStatus(
+          [&](const auto& st) {
+            const auto* e = entryFor(st, 1);
+            if (e && e->mode == fleetmpc_msg_MODE_BRAKE) saw_brake = true;
+            for (uint32_t i = 0; i < st.events._length; ++i) {
+              const auto& ev = st.events._buffer[i];
+              if (std::string(ev.code) == "plan_unsafe" && ev.drone_id == 1 &&
+                  std::string(ev.text).find("from the map: brake") != std::string::npos)
+                saw_event = true;
+            }
+            if (e) {
+              min_dist = std::min(
+                  min_dist, c.map->field->distance(Vec3(e->state[0], e->state[1], e->state[2])));
+            }
+            return true;
+          },
+          0.2);
+    }
+  });
+  ManagerOptions o;
+  o.duration_s = 12.0;
+  o.quiet = true;
+  o.before_update = [](uint64_t n, FleetController& fc) {
+    if (n < 30 || fc.droneCount() == 0) return;
+    Vec& u = fc.mutableSolver().mutableInputs();
+    const int nu = fc.problem().nu();
+    for (int i = 0; i < fc.solver().stages(); ++i) u[i * nu] = 2.0;
+  };
+  const ManagerReport r = runFleetManager(c, o);
+  done = true;
+  watch.join();
+  EXPECT_GT(r.plan_unsafe_commands, 20u);
+  EXPECT_TRUE(saw_event.load());
+  EXPECT_TRUE(saw_brake.load());
+  EXPECT_GE(min_dist, 0.5 - 0.02);
+  EXPECT_EQ(sim.wait(0.1), -1) << "sim died";
+}

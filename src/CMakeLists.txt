@@ -1,6 +1,6 @@
 # src: executables and the DDS service layer (service/).
 # Scenario maps: wires mapping/ into fleet/ runs (the executable, the service and the tests use it).
-add_library(fleetmpc_map_scenarios map_scenario.cpp)
+add_library(fleetmpc_map_scenarios map_scenario.cpp random_goals.cpp)
 target_include_directories(fleetmpc_map_scenarios PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/fleetmpc>)
 target_link_libraries(fleetmpc_map_scenarios PUBLIC fleetmpc_mapping fleetmpc_fleet PRIVATE yaml-cpp)

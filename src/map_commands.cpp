@@ -12,9 +12,11 @@
 #include <vector>
 
 #include "commands.hpp"
+#include "fleetmpc/fleet/runner.hpp"
 #include "fleetmpc/mapping/distance_field.hpp"
 #include "fleetmpc/mapping/map_spec.hpp"
 #include "fleetmpc/mapping/occupancy_map.hpp"
+#include "random_goals.hpp"
 
 namespace {
 
@@ -137,6 +139,83 @@ void addMapCommands(CLI::App& app, int& exit_code) {
       throw InputError(e.what());
     }
     exit_code = 0;
+  });
+
+  struct GoalsArgs {
+    std::string scenario;
+    int pairs = 50;
+    unsigned seed = 1;
+    bool plan_only = false, allow_fail = false, any_start = false;
+  };
+  auto goals_args = std::make_shared<GoalsArgs>();
+  CLI::App* goals = map->add_subcommand(
+      "goals",
+      "random start/goal pairs in a scenario's map, seeded: refused when not connected, else "
+      "planned and flown by one drone (arrival, time inside occupied voxels, min map distance)");
+  goals->add_option("scenario", goals_args->scenario, "scenario YAML with a map: section")
+      ->required();
+  goals->add_option("--pairs", goals_args->pairs, "pairs to draw")->check(CLI::Range(1, 100000));
+  goals->add_option("--seed", goals_args->seed, "random seed");
+  goals->add_flag("--plan-only", goals_args->plan_only, "plan, do not fly");
+  goals->add_flag("--any-start", goals_args->any_start,
+                  "starts anywhere outside the keep-out (default: at the targets' hold clearance)");
+  goals->add_flag("--allow-fail", goals_args->allow_fail,
+                  "exit 0 even when a pair did not arrive or entered an occupied voxel");
+  goals->callback([goals_args, &exit_code] {
+    const GoalsArgs& a = *goals_args;
+    RandomGoalSettings s;
+    s.pairs = a.pairs;
+    s.seed = a.seed;
+    s.closed_loop = !a.plan_only;
+    s.start_hold = !a.any_start;
+    const RandomGoalReport r = runRandomGoals(a.scenario, s);
+    std::printf("%s: %d random pairs (seed %u), keep-out %.2f m\n", r.scenario.c_str(), a.pairs,
+                a.seed, r.keep_out);
+    std::printf("%4s %-24s %-24s %7s %7s %6s %8s %8s %8s %9s %8s %6s %7s %6s\n", "pair", "start",
+                "goal", "line m", "path m", "detour", "plan ms", "arrived", "time s", "bound s",
+                "min d m", "in ms", "end err", "unsafe");
+    int refused = 0, arrived = 0, inside = 0, flown = 0, detours = 0;
+    double min_d = 1e300;
+    std::vector<double> plan_s;
+    for (std::size_t k = 0; k < r.runs.size(); ++k) {
+      const RandomGoalRun& g = r.runs[k];
+      char st[40], gl[40];
+      std::snprintf(st, sizeof st, "(%.2f, %.2f, %.2f)", g.start.x(), g.start.y(), g.start.z());
+      std::snprintf(gl, sizeof gl, "(%.2f, %.2f, %.2f)", g.goal.x(), g.goal.y(), g.goal.z());
+      if (g.refused) {
+        ++refused;
+        std::printf("%4zu %-24s %-24s refused: %s\n", k, st, gl, g.refusal.c_str());
+        continue;
+      }
+      plan_s.push_back(g.plan_s);
+      detours += g.detour;
+      if (a.plan_only) {
+        std::printf("%4zu %-24s %-24s %7.2f %7.2f %6s %8.2f\n", k, st, gl, g.straight_m, g.path_m,
+                    g.detour ? "yes" : "no", g.plan_s * 1e3);
+        continue;
+      }
+      ++flown;
+      arrived += g.arrived;
+      inside += g.inside_occupied > 0;
+      min_d = std::min(min_d, g.min_map_distance_m);
+      std::printf("%4zu %-24s %-24s %7.2f %7.2f %6s %8.2f %8s %8.1f %9.1f %8.3f %6ld %7.3f %6d\n",
+                  k, st, gl, g.straight_m, g.path_m, g.detour ? "yes" : "no", g.plan_s * 1e3,
+                  g.arrived ? "yes" : "NO", g.arrival_s, g.lower_bound_s, g.min_map_distance_m,
+                  g.inside_occupied, g.final_error_m, g.plan_unsafe_updates);
+    }
+    const Percentiles p = percentiles(plan_s);
+    std::printf(
+        "refused %d (not connected), planned %zu (%d need a detour): planning median %.2f "
+        "ms, p99 %.2f ms, max %.2f ms\n",
+        refused, plan_s.size(), detours, p.median * 1e3, p.p99 * 1e3, p.max * 1e3);
+    if (!a.plan_only) {
+      std::printf(
+          "flown %d: arrived %d, entered occupied voxels %d, min map distance %.3f m "
+          "(keep-out %.2f m)\n",
+          flown, arrived, inside, flown ? min_d : 0.0, r.keep_out);
+    }
+    const bool ok = a.plan_only || (arrived == flown && inside == 0);
+    exit_code = ok || a.allow_fail ? 0 : 1;
   });
 
   struct MakeArgs {

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 #include <vector>
@@ -222,7 +223,28 @@ void addMapToRun(const ScenarioMap& m, RunOptions* options) {
        PositionProbe::Reduce::kSum});
 }
 
+double holdClearance(const SigmoidParams& sg, const Scenario& sc) {
+  // At rest at the target x* the horizon's cost is T (q e^2 + S(r)) + qf e^2 for an offset e; it
+  // settles where T 2 q e + 2 qf e = T S'(r) (S the map sigmoid, eq. 13, of the clearance r). The
+  // target is held within half the arrival radius where S'(r) <= (2 q + 2 qf / T) r_arrival / 2.
+  double k = std::numeric_limits<double>::infinity();
+  for (const DroneSpec& d : sc.drones) {
+    for (int a = 0; a < 3; ++a) k = std::min(k, 2.0 * d.q[a] + 2.0 * d.qf[a] / sc.solver.horizon);
+  }
+  if (!std::isfinite(k) || k <= 0.0) return sg.d;
+  const double allowed = k * 0.5 * kArrivalRadius;
+  auto slope = [&](double r) {
+    const double e = std::exp(-sg.a * (sg.d * sg.d - r * r));
+    const double s = 1.0 / (1.0 + e);
+    return 2.0 * r * sg.a * sg.b * s * (1.0 - s);
+  };
+  double r = sg.d;
+  while (slope(r) > allowed && r < sg.d + 50.0) r += 0.005;
+  return r;
+}
+
 void buildPlanner(ScenarioMap* map, const Scenario& scenario) {
+  map->planner_settings.hold_clearance = holdClearance(map->sigmoid, scenario);
   Box3 box;
   box.min = scenario.arena.innerMin();
   box.max = scenario.arena.innerMax();

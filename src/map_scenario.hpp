@@ -59,6 +59,10 @@ std::optional<ScenarioMap> loadScenarioMap(const std::string& scenario_path);
 /// face when a start or a target lies outside (by the margin), or when the two do not overlap.
 void restrictArenaToMap(const ScenarioMap& map, Scenario* scenario);
 
+/// The clearance a target needs to be held within half the arrival radius against the map term's
+/// push (the smallest over the scenario's position weights q, qf and its horizon).
+double holdClearance(const SigmoidParams& sigmoid, const Scenario& scenario);
+
 /// Builds map.planner over the scenario's arena shrunk by its margin (after restrictArenaToMap).
 /// Throws MapError when the grid is too large.
 void buildPlanner(ScenarioMap* map, const Scenario& scenario);

@@ -13,6 +13,7 @@
 #include "fleetmpc/fleet/runner.hpp"
 #include "fleetmpc/fleet/scenario.hpp"
 #include "map_scenario.hpp"
+#include "random_goals.hpp"
 
 namespace fleetmpc {
 namespace {
@@ -343,12 +344,39 @@ TEST(MapChecks, PoisonedWarmStartIntoAWallBrakesInstead) {
     return runScenario(sc, opt);
   };
   const RunResult braked = run(true);
-  EXPECT_GT(braked.drones[0].plan_unsafe_updates, 30);
+  EXPECT_GE(braked.drones[0].plan_unsafe_updates, 20);  // of the 40 poisoned updates
   EXPECT_EQ(probe(braked.drones[0], "inside_occupied"), 0.0);
   EXPECT_GE(probe(braked.drones[0], "min_map_distance_m"), 0.5 - 0.02);
   const RunResult flown = run(false);
   EXPECT_EQ(flown.drones[0].plan_unsafe_updates, 0);
   EXPECT_LT(probe(flown.drones[0], "min_map_distance_m"), 0.5 - 0.1);
+}
+
+// The short version of tools/random_goals.sh: seeded random start/goal pairs in two real maps and
+// the factory, each flown by one drone on its global path. Every connected pair arrives, never
+// inside an occupied voxel, at least the keep-out minus 2 cm from the map; an unconnected goal is
+// refused with the check's message. (The full runs: docs/user-guide.md#random-goals.)
+TEST(MapRandomGoals, ShortVersionEveryConnectedPairArrivesClear) {
+  for (const char* name : {"map_geb079", "factory_map", "map_power_plant"}) {
+    RandomGoalSettings s;
+    s.pairs = 6;
+    s.seed = 7;
+    const RandomGoalReport r = runRandomGoals(kConfig + "/" + name + ".yaml", s);
+    ASSERT_EQ(r.runs.size(), 6u);
+    int flown = 0;
+    for (const RandomGoalRun& g : r.runs) {
+      if (g.refused) {
+        EXPECT_NE(g.refusal.find("not connected"), std::string::npos) << name << ": " << g.refusal;
+        continue;
+      }
+      ++flown;
+      EXPECT_TRUE(g.arrived) << name << " pair " << g.start.transpose() << " -> "
+                             << g.goal.transpose() << ", " << g.final_error_m << " m short";
+      EXPECT_EQ(g.inside_occupied, 0) << name;
+      EXPECT_GE(g.min_map_distance_m, r.keep_out - 0.02) << name;
+    }
+    EXPECT_GE(flown, 4) << name;
+  }
 }
 
 }  // namespace

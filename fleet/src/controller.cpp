@@ -196,6 +196,12 @@ void FleetController::guessBraking(const std::vector<Vec6>& drone_states) {
   }
 }
 
+void FleetController::dropWarmStart() {
+  if (!solver_) return;
+  solver_->reset();
+  warm_.assign(specs_.size(), 0);
+}
+
 void FleetController::setTarget(int drone, const Vec6& target) {
   targets_.at(drone) = target;  // the tracked point (target or carrot) is set at the next update
 }

@@ -180,6 +180,7 @@ RunResult runScenario(const Scenario& scenario, const RunOptions& opt) {
   for (const DroneSpec& d : sc.drones) models.push_back(&d.model);
   std::vector<Vec4> commands(m);
   std::vector<char> brake(m, 0), unsafe(m, 0);
+  int unsafe_run = 0;  ///< updates in a row with an unsafe plan
   const bool check_braking = m > 1 && sc.failsafe.braking_check;
   r.braking_min_clearance_m = std::numeric_limits<double>::infinity();
   double next_progress = opt.progress_every;
@@ -212,6 +213,15 @@ RunResult runScenario(const Scenario& scenario, const RunOptions& opt) {
     if (opt.plan_check) {
       std::fill(unsafe.begin(), unsafe.end(), 0);
       opt.plan_check(t, controller, out, &unsafe);
+      // A plan that stays unsafe is a bad local solution the continuation keeps following:
+      // after kUnsafeUpdates in a row the next update starts again from the braking guess.
+      constexpr int kUnsafeUpdates = 3;
+      const bool any = std::find(unsafe.begin(), unsafe.end(), 1) != unsafe.end();
+      unsafe_run = any ? unsafe_run + 1 : 0;
+      if (unsafe_run >= kUnsafeUpdates) {
+        controller.dropWarmStart();
+        unsafe_run = 0;
+      }
       for (int i = 0; i < m; ++i) {
         if (!unsafe[i]) continue;
         // The drone's own hover, as the braking check and the service's brake mode command it.

@@ -59,6 +59,8 @@ const char* toString(PointFault f) {
       return "inside the map keep-out";
     case PointFault::kNotConnected:
       return "not connected to the drone through free space";
+    case PointFault::kTooNearToHold:
+      return "too near the map to hold (the map term would push the drone off it)";
   }
   return "?";
 }
@@ -71,6 +73,10 @@ void PathPlannerSettings::validate() const {
   if (!(margin > 0.0 && margin <= 10.0)) bad("margin must be in (0, 10] m");
   if (!(cell == 0.0 || (cell > 0.0 && cell <= 10.0))) bad("cell must be 0 or in (0, 10] m");
   if (max_cells < 8) bad("max_cells must be >= 8");
+  if (!(hold_clearance >= 0.0 && hold_clearance <= 50.0))
+    bad("hold_clearance must be in [0, 50] m");
+  if (!(clearance_weight >= 0.0 && clearance_weight <= 1e3))
+    bad("clearance_weight must be in [0, 1e3]");
 }
 
 PathPlanner::PathPlanner(std::shared_ptr<const OccupancyMap> map,
@@ -108,11 +114,18 @@ PathPlanner::PathPlanner(std::shared_ptr<const OccupancyMap> map,
   }
   free_.assign(total, 0);
   label_.assign(total, -1);
+  penalty_.assign(total, 0.0f);
   const double need = s_.keep_out + s_.margin;
+  const double comfort = std::max(s_.hold_clearance, need);
   for (std::size_t idx = 0; idx < total; ++idx) {
-    if (field_->distance(centre(static_cast<int>(idx))) >= need) {
+    const double r = field_->distance(centre(static_cast<int>(idx)));
+    if (r >= need) {
       free_[idx] = 1;
       ++free_count_;
+      if (r < comfort) {
+        const double x = (comfort - r) / (comfort - s_.keep_out);
+        penalty_[idx] = static_cast<float>(s_.clearance_weight * x * x);
+      }
     }
   }
   // Connected components by flood fill: a target in another component is refused at once,
@@ -187,13 +200,14 @@ int PathPlanner::attach(const Vec3& p) const {
   return best;
 }
 
-int PathPlanner::nearestCell(const Vec3& p, int component) const {
+int PathPlanner::nearestCell(const Vec3& p, int component, double clearance) const {
   int best = -1;
   double best_d2 = std::numeric_limits<double>::infinity();
   for (std::size_t idx = 0; idx < free_.size(); ++idx) {
     if (!free_[idx] || (component >= 0 && label_[idx] != component)) continue;
     const double d2 = (centre(static_cast<int>(idx)) - p).squaredNorm();
-    if (d2 < best_d2) {
+    if (d2 < best_d2 && (clearance <= s_.keep_out + s_.margin ||
+                         field_->distance(centre(static_cast<int>(idx))) >= clearance)) {
       best_d2 = d2;
       best = static_cast<int>(idx);
     }
@@ -223,9 +237,11 @@ PointCheck PathPlanner::checkPoint(const Vec3& p, const Vec3* from) const {
   } else if ((cell = attach(p)) < 0 || (from && from_comp >= 0 && label_[cell] != from_comp) ||
              (from && from_comp < 0)) {
     c.fault = PointFault::kNotConnected;
+  } else if (from && c.clearance < s_.hold_clearance) {
+    c.fault = PointFault::kTooNearToHold;
   }
   if (c.ok()) return c;
-  const int n = nearestCell(p, from_comp);
+  const int n = nearestCell(p, from_comp, from ? s_.hold_clearance : 0.0);
   if (n >= 0) {
     c.has_nearest = true;
     c.nearest_free = centre(n);
@@ -257,7 +273,9 @@ bool PathPlanner::plan(const Vec3& from, const Vec3& to, PathSearchScratch* scra
   if (why) *why = chk;
   if (!chk.ok()) return false;
   const double need = s_.keep_out + 0.5 * s_.margin;
-  if (field_->distance(from) >= need && segmentClearance(from, to) >= need) {
+  if (segmentClearance(from, to) >=
+      std::max(need, std::min({std::max(s_.hold_clearance, s_.keep_out + s_.margin),
+                               field_->distance(from), field_->distance(to)}))) {
     // In clear sight (also a target where the drone already is): the straight line.
     path->push_back(from);
     path->push_back(to);
@@ -313,7 +331,7 @@ bool PathPlanner::plan(const Vec3& from, const Vec3& to, PathSearchScratch* scra
       if (i < 0 || j < 0 || k < 0 || i >= n_[0] || j >= n_[1] || k >= n_[2]) continue;
       const int nb = index(i, j, k);
       if (!free_[nb] || sc.stamp[nb] == closed) continue;
-      const float g = gc + kNeighbours.len[e];
+      const float g = gc + kNeighbours.len[e] * (1.0f + penalty_[nb]);
       if (sc.stamp[nb] == open && g >= sc.g[nb]) continue;
       sc.stamp[nb] = open;
       sc.g[nb] = g;
@@ -333,13 +351,21 @@ bool PathPlanner::plan(const Vec3& from, const Vec3& to, PathSearchScratch* scra
   raw.push_back(from);
   std::reverse(raw.begin(), raw.end());
   for (std::size_t k = 1; k < raw.size(); ++k) st.grid_length += (raw[k] - raw[k - 1]).norm();
-  // Line of sight: from each kept corner, the farthest grid vertex still seen with the margin's
-  // half (a grid edge keeps at least that with the default cell, so each step is no worse).
+  // Line of sight: from each kept corner, the farthest grid vertex still seen at the clearance
+  // the grid path kept on that stretch (capped at the comfortable one and at least the margin's
+  // half: a grid edge keeps that with the default cell), so shortening never skims nearer.
+  const double comfort = std::max(s_.hold_clearance, s_.keep_out + s_.margin);
   path->push_back(raw.front());
   std::size_t i = 0;
   while (i + 1 < raw.size()) {
     std::size_t j = i + 1;
-    while (j + 1 < raw.size() && segmentClearance(raw[i], raw[j + 1]) >= need) ++j;
+    double kept = std::min(comfort, field_->distance(raw[j]));
+    while (j + 1 < raw.size()) {
+      const double next_kept = std::min(kept, field_->distance(raw[j + 1]));
+      if (segmentClearance(raw[i], raw[j + 1]) < std::max(need, next_kept)) break;
+      kept = next_kept;
+      ++j;
+    }
     path->push_back(raw[j]);
     i = j;
   }

@@ -251,6 +251,7 @@ class FleetManager {
   std::unique_ptr<PathWorker> paths_;  ///< null: no map or map.planner.enabled false
   double lookahead_ = 0.0;
   uint64_t plan_unsafe_commands_ = 0, paths_planned_ = 0;
+  int unsafe_run_ = 0;  ///< updates in a row with an unsafe plan
   double max_plan_s_ = 0.0;
 };
 
@@ -555,6 +556,7 @@ void FleetManager::takeTargets() {
           const char* fault = c.fault == PointFault::kOccupied        ? "occupied"
                               : c.fault == PointFault::kKeepOut       ? "in the keep-out"
                               : c.fault == PointFault::kOutsideVolume ? "outside the volume"
+                              : c.fault == PointFault::kTooNearToHold ? "too near to hold"
                                                                       : "not connected";
           if (c.has_nearest) {
             std::snprintf(why, sizeof why,
@@ -1012,6 +1014,7 @@ void FleetManager::checkPlans() {
   const DistanceField& field = *map_->field;
   const double below = map_->sigmoid.d - map_->plan_check_tolerance;
   const int stages = cfg_.scenario.solver.stages;
+  bool any = false;
   for (std::size_t m = 0; m < member_slots_.size(); ++m) {
     DroneSlot& s = slots_[member_slots_[m]];
     int bad_stage = 0;
@@ -1027,6 +1030,7 @@ void FleetManager::checkPlans() {
       }
     }
     const bool bad = bad_stage > 0;
+    any = any || bad;
     if (bad) {
       commands_[m].setZero();  // the drone's own hover
       modes_[m] = fleetmpc_msg_MODE_BRAKE;
@@ -1044,6 +1048,14 @@ void FleetManager::checkPlans() {
       }
       event(s.id, bad ? "plan_unsafe" : "plan_safe", text);
     }
+  }
+  // As `run`: a plan unsafe for kUnsafeUpdates in a row is a bad local solution; the next update
+  // starts again from the braking guess.
+  constexpr int kUnsafeUpdates = 3;
+  unsafe_run_ = any ? unsafe_run_ + 1 : 0;
+  if (unsafe_run_ >= kUnsafeUpdates) {
+    fleet_.mutableController().dropWarmStart();
+    unsafe_run_ = 0;
   }
 }
 

@@ -69,6 +69,9 @@ class FleetController {
   const CmscgmresSolver& solver() const { return *solver_; }
   /// The solver itself, between updates: fault injection in tests (a poisoned warm start).
   CmscgmresSolver& mutableSolver() { return *solver_; }
+  /// Drops every drone's plan: the next update initialises again from the braking guess (as after
+  /// a failed solve). The plan check calls it when a drone's plan stays unsafe.
+  void dropWarmStart();
   const OptimalControlProblem& problem() const { return *problem_; }
   const PairSet& pairSet() const { return *pair_set_; }
   const PairAvoidanceSettings& pairSettings() const { return pair_settings_; }

@@ -29,6 +29,15 @@ struct PathPlannerSettings {
   /// [m] Grid cell; 0: the field's resolution times the largest k >= 1 with sqrt(3) k h <= margin.
   /// Else in [resolution, 10].
   double cell = 0.0;
+  /// [m] A target needs at least this clearance (0: keep_out): nearer, the map term's push at the
+  /// target outweighs the tracking cost's pull by more than the arrival tolerance, and the drone
+  /// would settle off it (map_scenario computes it from the sigmoid and the weights).
+  double hold_clearance = 0.0;
+  /// Weight of the clearance penalty in the search: a step into a cell of clearance r costs its
+  /// length times 1 + w ((c - r) / (c - keep_out))^2 for r < c = max(hold_clearance, keep_out +
+  /// margin), [0, 1e3]. Paths then pass through the middle of doors and round corners at a
+  /// distance instead of skimming them, where the map term's barrier would stop the drone.
+  double clearance_weight = 5.0;
   /// Refuse a grid of more cells than this, >= 8 (12 bytes per cell while searching, 5 held).
   std::size_t max_cells = 50'000'000;
   void validate() const;
@@ -41,6 +50,7 @@ enum class PointFault {
   kOccupied,       ///< inside an occupied voxel (or unknown space counted as occupied)
   kKeepOut,        ///< free, but nearer to an occupied voxel than the keep-out
   kNotConnected,   ///< no path through free space (with the margin) to the drone
+  kTooNearToHold,  ///< a target nearer than hold_clearance: the map term would push the drone off
 };
 const char* toString(PointFault f);
 
@@ -114,8 +124,8 @@ class PathPlanner {
   /// The nearest usable cell the point reaches in a straight line keeping the keep-out, among the
   /// cells within margin + 2 cells; -1: none.
   int attach(const Vec3& p) const;
-  /// Nearest usable cell centre to p in `component` (-1: any); -1: none.
-  int nearestCell(const Vec3& p, int component) const;
+  /// Nearest usable cell centre to p in `component` (-1: any) with at least `clearance`; -1: none.
+  int nearestCell(const Vec3& p, int component, double clearance) const;
   bool occupiedAt(const Vec3& p) const;
 
   std::shared_ptr<const OccupancyMap> map_;
@@ -126,6 +136,7 @@ class PathPlanner {
   std::array<int, 3> n_{0, 0, 0};
   std::vector<uint8_t> free_;   ///< cell usable: clearance >= keep_out + margin
   std::vector<int32_t> label_;  ///< connected component (26-neighbours), -1 where not free
+  std::vector<float> penalty_;  ///< per free cell: the extra cost factor of a step into it
   std::size_t free_count_ = 0;
   int components_ = 0;
   double build_seconds_ = 0.0;

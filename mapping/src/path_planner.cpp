@@ -300,7 +300,10 @@ bool PathPlanner::plan(const Vec3& from, const Vec3& to, PathSearchScratch* scra
   }
   const uint32_t open = 2 * (++sc.gen), closed = open + 1;
   const int gi = goal % n_[0], gj = (goal / n_[0]) % n_[1], gk = goal / (n_[0] * n_[1]);
-  auto heuristic = [&](int i, int j, int k) { return octile(i - gi, j - gj, k - gk); };
+  // Weighted A* (heuristic times kGreed): at most kGreed times the shortest grid cost, and far
+  // fewer cells expanded on large 3D grids; the line-of-sight pass shortens the path anyway.
+  constexpr float kGreed = 1.5f;
+  auto heuristic = [&](int i, int j, int k) { return kGreed * octile(i - gi, j - gj, k - gk); };
   auto cmp = [](const std::pair<float, int32_t>& a, const std::pair<float, int32_t>& b) {
     return a.first > b.first;
   };

@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Planning time per target on the real maps (issue 18): PAIRS seeded random start/goal pairs,
+# planned only (`fleetmpc map goals --plan-only`), median / p99 / max of the planner's time. The
+# acceptance figure: geb079 p99 <= 50 ms. Usage: tools/bench_planning.sh [PAIRS] [SEED]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+pairs="${1:-200}"
+seed="${2:-1}"
+cli=$(tools/ensure_built.sh "${BUILD:-build}")
+maps=(config/map_geb079.yaml config/factory_map.yaml config/map_power_plant.yaml)
+[ -f ../shared/maps/fr_078_tidyup.bt ] && maps+=(config/map_fr078.yaml)
+for m in "${maps[@]}"; do
+  printf '%-32s ' "$m"
+  "$cli" map goals "$m" --pairs "$pairs" --seed "$seed" --plan-only | grep '^refused'
+done

@@ -1,0 +1,22 @@
+#!/usr/bin/env bash
+# Random start/goal pairs in the real maps (issue 18): for each map scenario, PAIRS seeded pairs
+# drawn in free space, unconnected goals refused, the others flown by one drone on its global path
+# (`fleetmpc map goals`). Prints each map's table and a summary line; exits 1 if a connected pair
+# did not arrive or entered an occupied voxel. Usage: tools/random_goals.sh [PAIRS] [SEED] [ARGS...]
+# (ARGS go to every `fleetmpc map goals`, e.g. --any-start). The short version runs in CI as
+# MapRandomGoals.ShortVersionEveryConnectedPairArrivesClear.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+pairs="${1:-50}"
+seed="${2:-1}"
+shift $(( $# > 2 ? 2 : $# ))
+cli=$(tools/ensure_built.sh "${BUILD:-build}")
+maps=(config/map_geb079.yaml config/factory_map.yaml config/map_power_plant.yaml)
+# fr_078's licence is not stated: read from ../shared/maps where it exists, never copied here.
+[ -f ../shared/maps/fr_078_tidyup.bt ] && maps+=(config/map_fr078.yaml)
+status=0
+for m in "${maps[@]}"; do
+  echo "== $m"
+  "$cli" map goals "$m" --pairs "$pairs" --seed "$seed" "$@" || status=1
+done
+exit $status

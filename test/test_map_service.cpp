@@ -146,6 +146,9 @@ TEST_F(MapService, TargetChecksAndADetourOverDds) {
   EXPECT_GT(max_y, 4.0);  // round the wall's end
   EXPECT_EQ(sim.wait(0.1), -1) << "sim died";
   EXPECT_EQ(serve.stop(), 0) << serve.log();
+  // The paths were planned on the worker (the join's hold, the detour), reported at the end.
+  EXPECT_NE(serve.log().find("paths planned"), std::string::npos) << serve.log();
+  std::printf("%s", serve.log().substr(serve.log().rfind("serve: ")).c_str());
 }
 
 // Given one drone 0.8 m in front of the wall (facing it) and the manager in this process, when

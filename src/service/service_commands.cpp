@@ -203,13 +203,16 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
     std::printf(
         "serve: %llu updates, %llu deadline misses, %llu controller rebuilds, %llu in-place "
         "resizes, solve us p50 %.0f p99 %.0f max %.0f, latest start %.1f ms, longest update "
-        "%.1f ms, %llu braking commands\n",
+        "%.1f ms, %llu braking commands, %llu plan-unsafe commands, %llu paths planned (longest "
+        "%.1f ms)\n",
         static_cast<unsigned long long>(r.updates),
         static_cast<unsigned long long>(r.deadline_misses),
         static_cast<unsigned long long>(r.rebuilds),
         static_cast<unsigned long long>(r.in_place_resizes), r.solve_us_p50, r.solve_us_p99,
         r.solve_us_max, r.max_start_late_ms, r.max_update_ms,
-        static_cast<unsigned long long>(r.brake_commands));
+        static_cast<unsigned long long>(r.brake_commands),
+        static_cast<unsigned long long>(r.plan_unsafe_commands),
+        static_cast<unsigned long long>(r.paths_planned), r.max_plan_s * 1e3);
     exit_code = 0;
   });
 

@@ -3,6 +3,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -353,7 +354,11 @@ std::shared_ptr<PlanningLog> addPlanningToRun(const ScenarioMap& m, const Scenar
     }
     if (!d.tracker.active()) return target;
     Vec6 tracked = target;
+    const auto t0 = std::chrono::steady_clock::now();
     tracked.head<3>() = d.tracker.carrot(p, lookahead, *planner, keep_out);
+    log->track_seconds +=
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    ++log->track_calls;
     d.blocked_updates = d.tracker.blocked() ? d.blocked_updates + 1 : 0;
     if ((tracked.head<3>() - goal).norm() > 1e-9) tracked.tail<2>().setZero();  // en route
     return tracked;
@@ -385,6 +390,10 @@ int reportMapRun(const ScenarioMap& m, const Scenario& sc, const RunResult& r,
         "  paths: %zu planned (%d re-planned, %d refused mid-flight), planning median %.1f "
         "ms, max %.1f ms\n",
         log->plan_seconds.size(), log->replans, log->failures, p.median * 1e3, p.max * 1e3);
+  }
+  if (log && log->track_calls > 0) {
+    std::printf("  carrot: %.2f us per drone and update (mean of %ld)\n",
+                log->track_seconds / log->track_calls * 1e6, log->track_calls);
   }
   if (failed == 0) return 0;
   std::printf("  %d drone%s entered an occupied voxel or did not arrive%s\n", failed,

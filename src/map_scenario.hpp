@@ -39,6 +39,8 @@ struct PlanningLog {
   int replans = 0;                   ///< of those, after the carrot was blocked
   int failures = 0;                  ///< planning refused mid-flight (the drone tracked its target)
   std::vector<double> path_length;   ///< per drone, of its last path [m]
+  double track_seconds = 0.0;  ///< spent choosing carrots (planning excluded), over all updates
+  long track_calls = 0;
 };
 
 /// Reads the `map:` section of the scenario file, if it has one:

@@ -282,7 +282,7 @@ TEST(MapChecks, GoalOutsideTheFlightVolumeIsRefused) {
   // first where the point is inside the arena but the grid does not reach it).
   const CliResult r =
       runCli("run " + hallScenario("goal_outside", oneDrone("2, 4.5, 1.5", "2, 4.5, 2.9")) +
-             " --out /tmp/fleetmpc_map_outside --no-plots");
+             " --out /tmp/fleetmpc_map_outside --no-plots --force");
   EXPECT_EQ(r.code, 2) << r.err;
   EXPECT_EQ(r.out, "");
   EXPECT_NE(r.err.find("z = 2.9"), std::string::npos) << r.err;
@@ -294,7 +294,7 @@ TEST(MapChecks, DetourAroundAWallArrivesWithoutEnteringIt) {
   const auto out = std::filesystem::temp_directory_path() / "fleetmpc_map_detour";
   const CliResult r =
       runCli("run " + hallScenario("detour", oneDrone("3.5, 1.5, 1.5", "6.5, 1.5, 1.5")) +
-             " --out " + out.string() + " --no-plots --quiet");
+             " --out " + out.string() + " --no-plots --quiet --force");
   EXPECT_EQ(r.code, 0) << r.out << r.err;
   EXPECT_NE(r.out.find("drone 7: min map distance"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("inside occupied 0 ms, arrived"), std::string::npos) << r.out;
@@ -305,15 +305,17 @@ TEST(MapChecks, RunThatDoesNotArriveExitsNonZeroUnlessAllowed) {
   // 3 s cannot cover the 8 m detour.
   const std::string sc = hallScenario("short", oneDrone("3.5, 1.5, 1.5", "6.5, 1.5, 1.5"), "", 3.0);
   const auto out = std::filesystem::temp_directory_path() / "fleetmpc_map_short";
-  const CliResult r = runCli("run " + sc + " --out " + out.string() + " --no-plots --quiet");
-  EXPECT_EQ(r.code, 1);
+  const CliResult r =
+      runCli("run " + sc + " --out " + out.string() + " --no-plots --quiet --force");
+  EXPECT_EQ(r.code, 3);
   EXPECT_NE(r.out.find("drone 7: min map distance"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("did not arrive, plan unsafe on 0 updates  FAILED"), std::string::npos)
       << r.out;
   const CliResult allowed =
-      runCli("run " + sc + " --out " + out.string() + " --no-plots --quiet --allow-fail");
+      runCli("run " + sc + " --out " + out.string() + " --no-plots --quiet --force --allow-fail");
   EXPECT_EQ(allowed.code, 0);
-  EXPECT_NE(allowed.out.find("(--allow-fail: exit 0)"), std::string::npos) << allowed.out;
+  EXPECT_NE(allowed.err.find("--allow-fail: exit status 0 instead of 3"), std::string::npos)
+      << allowed.err;
 }
 
 // The plan check: from t = 2 s every update starts from a warm start poisoned to fly at full

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <sys/wait.h>
+#include <unistd.h>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -231,7 +232,9 @@ struct CliResult {
 };
 
 CliResult runCli(const std::string& args) {
-  const auto dir = std::filesystem::temp_directory_path() / "fleetmpc_map_cli";
+  // One folder per process: ctest runs the tests of this file in parallel.
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("fleetmpc_map_cli_" + std::to_string(getpid()));
   std::filesystem::create_directories(dir);
   const std::string out = (dir / "stdout").string(), err = (dir / "stderr").string();
   const std::string cmd = std::string(FLEETMPC_CLI) + " " + args + " > " + out + " 2> " + err;
@@ -244,7 +247,8 @@ CliResult runCli(const std::string& args) {
 }
 
 void expectRefused(const std::string& scenario, const std::vector<std::string>& needles) {
-  const auto out = std::filesystem::temp_directory_path() / "fleetmpc_map_refused";
+  const auto out =
+      std::filesystem::temp_directory_path() / ("fleetmpc_map_refused_" + std::to_string(getpid()));
   std::filesystem::remove_all(out);
   const CliResult r = runCli("run " + scenario + " --out " + out.string() + " --no-plots");
   EXPECT_EQ(r.code, 2) << r.err;

@@ -38,7 +38,9 @@ World makeWorld(std::shared_ptr<const OccupancyMap> map, DistanceFieldSettings f
 World fromSpec(const std::string& yaml, const Box3& box, double keep_out) {
   const fs::path dir = fs::path(testing::TempDir()) / "fleetmpc_path_planner";
   fs::create_directories(dir);
-  const fs::path spec = dir / "spec.yaml";
+  // One file per test: ctest runs them in parallel.
+  const fs::path spec =
+      dir / (std::string(testing::UnitTest::GetInstance()->current_test_info()->name()) + ".yaml");
   std::ofstream(spec) << yaml;
   auto map = std::make_shared<OccupancyMap>(makeMap(loadMapSpec(spec.string()), spec.string()));
   DistanceFieldSettings s;

@@ -269,7 +269,7 @@ namespace fleetmpc {
 void addRunCommands(CLI::App& app, int& exit_code) {
   struct RunArgs {
     std::string scenario, out;
-    bool no_plots = false, quiet = false, force = false;
+    bool no_plots = false, quiet = false, force = false, allow_fail = false;
     int kmax = 0;  ///< 0: the scenario's
   };
   auto run_args = std::make_shared<RunArgs>();
@@ -284,6 +284,8 @@ void addRunCommands(CLI::App& app, int& exit_code) {
       "use a non-empty --out folder: replace the files a run writes there, keep the rest");
   run->add_flag("--no-plots", run_args->no_plots, "do not write PNG plots");
   run->add_flag("--quiet", run_args->quiet, "no progress output");
+  run->add_flag("--allow-fail", run_args->allow_fail,
+                "exit 0 even when a drone entered an occupied voxel or did not arrive (map runs)");
   run->add_option("--kmax", run_args->kmax,
                   "override solver.kmax, the GMRES iterations per update at most (the paper: 10)")
       ->check(CLI::Range(1, 1000));
@@ -292,10 +294,14 @@ void addRunCommands(CLI::App& app, int& exit_code) {
     Scenario sc = loadScenario(a.scenario);  // before anything is written
     if (a.kmax > 0) sc.solver.kmax = a.kmax;
     RunOptions opt;
-    const std::optional<ScenarioMap> map = loadScenarioMap(a.scenario);
+    std::optional<ScenarioMap> map = loadScenarioMap(a.scenario);
+    std::shared_ptr<PlanningLog> planning;
     if (map) {
       restrictArenaToMap(*map, &sc);
+      buildPlanner(&*map, sc);
+      checkScenarioPoints(*map, sc);  // exit 2 before any output
       addMapToRun(*map, &opt);
+      planning = addPlanningToRun(*map, sc, &opt);
       if (!a.quiet) {
         std::fprintf(stderr,
                      "[fleetmpc] map %s: %.3g m voxels, distance field %zu nodes (%.1f MB) in "
@@ -319,6 +325,7 @@ void addRunCommands(CLI::App& app, int& exit_code) {
     writeRunOutputs(r, a.out);
     if (map) writeMapSlice(*map, r, a.out);
     printTable(r);
+    const int map_code = map ? reportMapRun(*map, sc, r, planning.get(), false) : 0;
     std::printf("\nwrote %s/trajectory.csv and %s/summary.json\n", a.out.c_str(), a.out.c_str());
     if (!a.no_plots && runPlots(a.out)) std::printf("wrote plots to %s/*.png\n", a.out.c_str());
     // A run whose drones do not reach their final targets failed its purpose, whatever the
@@ -337,6 +344,12 @@ void addRunCommands(CLI::App& app, int& exit_code) {
           "the end): %s; exit status %d\n",
           not_arrived, r.drones.size(), kArrivalRadius, missing.c_str(), kExitNotArrived);
       exit_code = kExitNotArrived;
+    }
+    // With a map, also a drone that entered an occupied voxel (reportMapRun lists them).
+    if (map_code != 0) exit_code = kExitNotArrived;
+    if (a.allow_fail && exit_code != 0) {
+      std::fprintf(stderr, "fleetmpc: --allow-fail: exit status 0 instead of %d\n", exit_code);
+      exit_code = 0;
     }
   });
 

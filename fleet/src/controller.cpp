@@ -220,6 +220,12 @@ void FleetController::setAppliedCommands(const std::vector<Vec4>& commands) {
   std::copy(commands.begin(), commands.end(), applied_.begin());
 }
 
+void FleetController::dropWarmStart() {
+  if (!solver_) return;
+  solver_->reset();
+  warm_.assign(specs_.size(), 0);
+}
+
 void FleetController::setTarget(int drone, const Vec6& target) {
   targets_.at(drone) = target;  // the tracked point (target or carrot) is set at the next update
 }

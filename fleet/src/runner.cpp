@@ -192,16 +192,19 @@ RunResult runScenario(const Scenario& scenario, const RunOptions& opt) {
   std::vector<const DroneModel*> models;
   for (int i = 0; i < m; ++i) models.push_back(&controller.droneModel(i));
   std::vector<Vec4> commands(m);
-  std::vector<char> brake(m, 0);
+  std::vector<char> brake(m, 0), unsafe(m, 0);
+  int unsafe_run = 0;  ///< updates in a row with an unsafe plan
   const bool check_braking = m > 1 && sc.failsafe.braking_check;
   r.braking_min_clearance_m = std::numeric_limits<double>::infinity();
   double next_progress = opt.progress_every;
   for (int k = 0; k < updates; ++k) {
     const double t = k * r.dt;
     for (int i = 0; i < m; ++i) {
-      controller.setTarget(i, sc.drones[i].targetAt(t));
       measured[i] = noise.apply(plants[i].state());
+      const Vec6& target = sc.drones[i].targetAt(t);
+      controller.setTarget(i, opt.track ? opt.track(i, t, measured[i], target) : target);
     }
+    if (opt.before_update) opt.before_update(k, controller);
     const ControlOutput& out = controller.update(t, measured, obstacles);
     if (k == 0) {
       r.init_us = controller.initInfo().solve_time_us;
@@ -214,12 +217,33 @@ RunResult runScenario(const Scenario& scenario, const RunOptions& opt) {
     r.newton_iterations.push_back(out.info.iterations);
     ++r.status_counts[toString(out.info.status)];
     commands = out.commands;
+    std::fill(brake.begin(), brake.end(), 0);
     if (check_braking) {
       const int n = braking.apply(models, measured, &commands, &brake, nullptr, 0);
       r.braking_commands += n;
       r.updates_with_braking += n > 0;
       r.braking_min_clearance_m = std::min(r.braking_min_clearance_m, braking.minClearance());
       if (n > 0) controller.setAppliedCommands(commands);  // the braked drones hover
+    }
+    if (opt.plan_check) {
+      std::fill(unsafe.begin(), unsafe.end(), 0);
+      opt.plan_check(t, controller, out, &unsafe);
+      // A plan that stays unsafe is a bad local solution the continuation keeps following:
+      // after kUnsafeUpdates in a row the next update starts again from the braking guess.
+      constexpr int kUnsafeUpdates = 3;
+      const bool any = std::find(unsafe.begin(), unsafe.end(), 1) != unsafe.end();
+      unsafe_run = any ? unsafe_run + 1 : 0;
+      if (unsafe_run >= kUnsafeUpdates) {
+        controller.dropWarmStart();
+        unsafe_run = 0;
+      }
+      for (int i = 0; i < m; ++i) {
+        if (!unsafe[i]) continue;
+        // The drone's own hover, as the braking check and the service's brake mode command it.
+        brake[i] = 1;
+        commands[i].setZero();
+        ++r.drones[i].plan_unsafe_updates;
+      }
     }
     for (int i = 0; i < m; ++i) {
       DroneSummary& ds = r.drones[i];
@@ -324,6 +348,7 @@ std::string summaryJson(const RunResult& r) {
     }
     dj["arrived"] = d.arrived;
     dj["arrival_s"] = opt(d.arrival_s);
+    dj["plan_unsafe_updates"] = d.plan_unsafe_updates;
     for (const DroneSummary::ProbeResult& p : d.probes) {
       if (p.count) {
         dj[p.key] = static_cast<long long>(std::llround(p.value));

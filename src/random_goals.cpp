@@ -41,7 +41,8 @@ RandomGoalReport runRandomGoals(const std::string& path, const RandomGoalSetting
   };
   PathSearchScratch scratch;
   const DroneSpec& proto = base.drones.front();
-  const double top_speed = proto.model.a_f < 0.0 ? proto.model.b_f / -proto.model.a_f : 1.0;
+  const VelocityDroneParams proto_model = proto.model.velocity();
+  const double top_speed = proto_model.a_f < 0.0 ? proto_model.b_f / -proto_model.a_f : 1.0;
   for (int k = 0; k < rs.pairs; ++k) {
     RandomGoalRun run;
     run.start = drawFree(rs.start_hold);

@@ -93,7 +93,8 @@ if(FLEETMPC_BUILD_CLI)
   fleetmpc_test(fleetmpc_mapping_tests SOURCES test_mapping.cpp test_path_planner.cpp
     LIBS fleetmpc_mapping $<BUILD_INTERFACE:fleetmpc_core_internal> CLI)
   fleetmpc_test(fleetmpc_map_scenario_tests
-    SOURCES test_map_scenarios.cpp LIBS fleetmpc_map_scenarios CLI TIMEOUT 600)
+    SOURCES test_map_scenarios.cpp
+    LIBS fleetmpc_map_scenarios $<BUILD_INTERFACE:fleetmpc_core_internal> CLI TIMEOUT 600)
   # The command line as a user meets it: exit codes, --out and --force, plots, the per-drone
   # table, the spacing warning; every shipped configuration with its map.
   fleetmpc_test(fleetmpc_cli_tests
@@ -116,7 +117,8 @@ if(FLEETMPC_WITH_DDS)
       "RestartKeepsConfirmedTarget|TargetWithoutManager|TargetsOutsideTheArena|StatesOutsideTheArena|FrozenDrone|FiftyDrones=faults")
   # Maps over DDS (issue 18): target checks, a detour, the plan check; domains 190-197.
   fleetmpc_test(fleetmpc_map_service_tests
-    SOURCES test_map_service.cpp LIBS fleetmpc_service CLI DDS LABELS e2e TIMEOUT 180)
+    SOURCES test_map_service.cpp LIBS fleetmpc_service $<BUILD_INTERFACE:fleetmpc_core_internal>
+    CLI DDS LABELS e2e TIMEOUT 180)
   fleetmpc_test(fleetmpc_service_alloc_tests
     SOURCES test_service_alloc.cpp LIBS fleetmpc_service CLI DDS LABELS e2e TIMEOUT 120)
   # Fault suite (test_faults.cpp): real-time flights with one process per drone and one fault

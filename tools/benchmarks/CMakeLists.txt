@@ -11,7 +11,7 @@ target_compile_definitions(fleetmpc_bench_map_term PRIVATE FLEETMPC_CONFIG_DIR="
 find_package(ompl QUIET)
 if(ompl_FOUND OR OMPL_FOUND)
   add_executable(fleetmpc_bench_ompl_planning bench_ompl_planning.cpp)
-  target_include_directories(fleetmpc_bench_ompl_planning PRIVATE ${OMPL_INCLUDE_DIRS})
+  target_include_directories(fleetmpc_bench_ompl_planning SYSTEM PRIVATE ${OMPL_INCLUDE_DIRS})
   # OMPL_LIBRARIES lists Boost libraries the Debian package does not pull in; libompl itself is
   # enough for the geometric planners.
   find_library(FLEETMPC_OMPL_LIBRARY ompl)

@@ -2,7 +2,8 @@
 # Set-up, Release build and every test through ctest (unit, scenario, map, the DDS end-to-end
 # tests, label e2e, the fault suite, label faults, and the DDS Security tests, label security:
 # certificates made with openssl by tools/make-certs.sh), the installed package with the examples
-# built against it (tools/test_examples.sh: default compiler flags, the ABI check), then the map
+# built against it (tools/test_examples.sh: default compiler flags, the ABI check), the core alone
+# (build-core: Eigen and GoogleTest, every other package hidden from CMake), then the map
 # tests again under AddressSanitizer + UBSan: they parse untrusted files; then 30 s of libFuzzer on
 # each loader (tools/fuzz.sh, build-fuzz/). This is the command CI
 # runs.
@@ -12,6 +13,17 @@ tools/setup.sh
 tools/build.sh
 (cd build && ctest --output-on-failure -j"$(nproc)")
 tools/test_examples.sh build
+echo "[test] the core alone: Eigen and GoogleTest, every other package hidden (build-core)"
+hidden=""
+for p in yaml-cpp nlohmann_json CLI11 octomap dynamicEDT3D CycloneDDS benchmark ompl; do
+  hidden="$hidden -DCMAKE_DISABLE_FIND_PACKAGE_$p=ON"
+done
+# shellcheck disable=SC2086  # one -D argument per hidden package
+cmake -S . -B build-core -DCMAKE_BUILD_TYPE=Release -DFLEETMPC_WITH_FLEET=OFF \
+  -DFLEETMPC_WITH_MAPPING=OFF -DFLEETMPC_WITH_DDS=OFF -DFLEETMPC_BUILD_BENCHMARKS=OFF $hidden \
+  > /dev/null
+cmake --build build-core -j"$(nproc)" > /dev/null
+(cd build-core && ctest --output-on-failure -j"$(nproc)")
 echo "[test] map tests under AddressSanitizer + UBSan (build-asan)"
 cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=Release -DFLEETMPC_SANITIZE=ON \
   -DFLEETMPC_BUILD_BENCHMARKS=OFF > /dev/null

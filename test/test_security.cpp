@@ -212,7 +212,7 @@ TEST_F(SecurityE2E, UnsecuredStatesNeverReachTheManager) {
   Process& status = start("status", {"status", "--config", fleet, "--domain",
                                      std::to_string(domain), "--once", "--wait", "5"});
   EXPECT_EQ(status.wait(20), 0) << status.log();
-  EXPECT_NE(status.log().find("(no_drones)"), std::string::npos) << status.log();
+  EXPECT_NE(status.log().find("(no_drones, "), std::string::npos) << status.log();
   EXPECT_NE(status.log().find(", 0 drones"), std::string::npos) << status.log();
   EXPECT_EQ(serve.wait(20), 0) << serve.log();
   EXPECT_EQ(serve.log().find(": join:"), std::string::npos) << serve.log();

@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "fleetmpc/core/solver_test_access.hpp"
+#include "fleet_test_access.hpp"
 #include "fleetmpc/fleet/runner.hpp"
 #include "fleetmpc/fleet/scenario.hpp"
 #include "map_scenario.hpp"
@@ -344,7 +344,7 @@ TEST(MapChecks, PoisonedWarmStartIntoAWallBrakesInstead) {
     if (!check) opt.plan_check = nullptr;
     opt.before_update = [](int k, FleetController& c) {
       if (k < 20) return;
-      Vec& u = SolverTestAccess::inputs(c.mutableSolver());
+      Vec& u = FleetControllerTestAccess::plannedInputs(c);
       const int nu = c.problem().nu();
       for (int i = 0; i < c.solver().stages(); ++i) u[i * nu] = kPoison;
     };

@@ -16,7 +16,7 @@
 #include "dds_support.hpp"
 #include "e2e_support.hpp"
 #include "fleet_manager.hpp"
-#include "fleetmpc/core/solver_test_access.hpp"
+#include "fleet_test_access.hpp"
 #include "map_scenario.hpp"
 #include "service_config.hpp"
 
@@ -191,7 +191,7 @@ TEST_F(MapService, PoisonedWarmStartBrakesOverDds) {
   o.quiet = true;
   o.before_update = [](uint64_t n, FleetController& fc) {
     if (n < 30 || fc.droneCount() == 0) return;
-    Vec& u = SolverTestAccess::inputs(fc.mutableSolver());
+    Vec& u = FleetControllerTestAccess::plannedInputs(fc);
     const int nu = fc.problem().nu();
     for (int i = 0; i < fc.solver().stages(); ++i) u[i * nu] = 2.0;
   };

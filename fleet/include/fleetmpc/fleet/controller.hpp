@@ -73,8 +73,6 @@ class FleetController {
   const ControlOutput& output() const { return out_; }
   const SolveInfo& initInfo() const { return init_info_; }
   const CmscgmresSolver& solver() const { return *solver_; }
-  /// The solver itself, between updates: fault injection in tests (a poisoned warm start).
-  CmscgmresSolver& mutableSolver() { return *solver_; }
   /// Drops every drone's plan: the next update initialises again from the braking guess (as after
   /// a failed solve). The plan check calls it when a drone's plan stays unsafe.
   void dropWarmStart();
@@ -89,6 +87,8 @@ class FleetController {
   Vec3 predictedPosition(int drone, int stage) const;
 
  private:
+  /// Fault injection in tests (a poisoned warm start): test/fleet_test_access.hpp, never installed.
+  friend struct FleetControllerTestAccess;
   /// Builds problem, cost terms and solver for specs_. With a previous build, the inputs of the
   /// drones that stay (matched by id) become the new solver's initial guess.
   void build();

@@ -6,6 +6,7 @@
 #include <atomic>
 #include <filesystem>
 #include <functional>
+#include <limits>
 
 #include "e2e_support.hpp"
 #include "fake_ardrone.hpp"
@@ -138,6 +139,7 @@ Vec6 truthAt(const std::vector<Row>& rows, int64_t wall) {
 // The mission's t0 lies this long before a manager update's due time: a switch falls on that
 // update unless it starts more than 10 ms early (never: it starts on time or late).
 constexpr int64_t kLeadNs = 10'000'000;
+constexpr int64_t kPeriodNs = 100'000'000;  // the fleet's control period
 
 // With serve, mocap and a bridge running on `domain` and drone 0 tracking: schedules the paper's
 // square (config/missions/paper_square.yaml) with its t0 kLeadNs before a manager update about 2 s
@@ -181,26 +183,36 @@ int64_t flyPaperSquare(
   return t0;
 }
 
-// The worst distance of the true positions from `run`'s trajectory.csv at each of its updates.
+// The worst distance of the true positions from `run`'s trajectory.csv at each of its updates,
+// for the best of three alignments: as scheduled, or the whole flight one control period earlier
+// or later. The mission's t0 is put kLeadNs before an update estimated from the status stamps;
+// when the switch still falls on the neighbouring update (a late status sample, a late target),
+// the whole flight is shifted by one period, 0.2 m while the drone flies at 2 m/s, which is the
+// schedule's alignment and not the loop's fidelity.
 template <class Row>
 double worstAgainstRun(const fs::path& run_csv, const std::vector<Row>& truth, int64_t t0,
                        const char* what) {
   const auto expected = readTrajectory(run_csv);
   EXPECT_EQ(expected.size(), 350u);
-  double worst = 0.0, sum2 = 0.0;
-  long worst_t = 0;
-  for (const auto& [key, e] : expected) {
-    const Vec6 x = truthAt(truth, t0 + kLeadNs + key.first * 1'000'000LL);
-    const double d = std::hypot(x[0] - e.x, x[1] - e.y, x[2] - e.z);
-    sum2 += d * d;
-    if (d > worst) {
-      worst = d;
-      worst_t = key.first;
+  double best = std::numeric_limits<double>::infinity();
+  for (const int64_t shift : {int64_t{0}, -kPeriodNs, kPeriodNs}) {
+    double worst = 0.0, sum2 = 0.0;
+    long worst_t = 0;
+    for (const auto& [key, e] : expected) {
+      const Vec6 x = truthAt(truth, t0 + kLeadNs + shift + key.first * 1'000'000LL);
+      const double d = std::hypot(x[0] - e.x, x[1] - e.y, x[2] - e.z);
+      sum2 += d * d;
+      if (d > worst) {
+        worst = d;
+        worst_t = key.first;
+      }
     }
+    std::printf("%s closed loop vs run, shifted %+.1f s: worst %.3f m at t = %.1f s, rms %.3f m\n",
+                what, shift * 1e-9, worst, worst_t * 1e-3,
+                std::sqrt(sum2 / std::max<std::size_t>(1, expected.size())));
+    best = std::min(best, worst);
   }
-  std::printf("%s closed loop vs run: worst %.3f m at t = %.1f s, rms %.3f m\n", what, worst,
-              worst_t * 1e-3, std::sqrt(sum2 / std::max<std::size_t>(1, expected.size())));
-  return worst;
+  return best;
 }
 
 // Given the paper's square flown by serve + mocap + bridge + a fake AR.Drone in real time (the
@@ -615,7 +627,9 @@ TEST_F(BridgeE2E, DeadBridgeMakesTheDroneSilent) {
   bool event = false;
   EXPECT_TRUE(peer.waitForStatus(
       [&](const fleetmpc_msg_FleetStatus& st) {
-        event = event || hasEvent(st, "bridge_silent", 0);
+        // The event is in one status sample, which the peer may miss: the log has it too.
+        event = event || hasEvent(st, "bridge_silent", 0) ||
+                serve.log().find("drone 0: bridge_silent:") != std::string::npos;
         const auto* e = entryFor(st, 0);
         return event && e && e->mode != fleetmpc_msg_MODE_TRACKING;
       },

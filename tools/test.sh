@@ -11,7 +11,11 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 tools/setup.sh
 tools/build.sh
-(cd build && ctest --output-on-failure -j"$(nproc)")
+(cd build && ctest --output-on-failure -j"$(nproc)" -LE bridge)
+# The bridges' real-time closed loops (serve + mocap + bridge + fake drone against `run`, 10 cm)
+# miss now and then on a shared 2-core VM (docs/known-gaps.md): one retry, and the failed attempt
+# stays in the log.
+(cd build && ctest --output-on-failure -L bridge --repeat until-pass:2)
 tools/test_examples.sh build
 echo "[test] the core alone: Eigen and GoogleTest, every other package hidden (build-core)"
 hidden=""

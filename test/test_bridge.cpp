@@ -398,16 +398,32 @@ TEST(BridgeLogic, LinkLossRebootAndGarbage) {
   b.onTelemetry(flyingAt(80, 5000), 0);
   ASSERT_TRUE(b.onCommand(Vec4(0.5, 0, 0, 0), 0, 0, 1, 0, 0));
   EXPECT_TRUE(b.tick(10 * kMs).progressive);
+  b.takeEvents();  // link_ok, flying_state
   ASSERT_TRUE(b.onCommand(Vec4(0.5, 0, 0, 0), 0, 500 * kMs, 1, 500 * kMs, 500 * kMs));
   EXPECT_FALSE(b.tick(501 * kMs).progressive);
   EXPECT_EQ(b.link(), LinkState::kLost);
-  EXPECT_TRUE(hasEvent(b.takeEvents(), "link_lost"));
+  EXPECT_EQ(b.mode(), BridgeMode::kHoverWatchdog);
+  {
+    // Commands keep coming: the event is the lost link and since when, not a command watchdog.
+    const auto ev = b.takeEvents();
+    ASSERT_EQ(ev.size(), 1u);
+    EXPECT_EQ(ev[0].code, "link_lost");
+    EXPECT_EQ(ev[0].text, "no valid telemetry for 0.501 s: hover");
+  }
   b.onTelemetry(flyingAt(80, 3), 510 * kMs);
   EXPECT_EQ(b.link(), LinkState::kOk);
   const BridgeOutput o = b.tick(520 * kMs);
   EXPECT_TRUE(o.restart);
   EXPECT_TRUE(o.progressive);
-  EXPECT_TRUE(hasEvent(b.takeEvents(), "drone_rebooted"));
+  {
+    const auto ev = b.takeEvents();
+    EXPECT_TRUE(hasEvent(ev, "drone_rebooted"));
+    EXPECT_TRUE(hasEvent(ev, "tracking"));
+    for (const BridgeEvent& e : ev)
+      if (e.code == "tracking") {
+        EXPECT_EQ(e.text, "telemetry link ok: tracking");
+      }
+  }
   for (int i = 0; i < 50; ++i) b.onBadTelemetry("navdata: garbage", (600 + i) * kMs);
   EXPECT_EQ(b.badTelemetry(), 50u);
   const auto ev = b.takeEvents();

@@ -562,7 +562,8 @@ TEST_F(BridgeE2E, ProtocolFaultsHoverAndReport) {
 // mocap reports pose_lost, publishes nothing, the manager finds the state stale and commands
 // hover: the drone hovers within stale_after (0.3 s) + one control period (two if an update runs
 // late);
-// when the poses return it tracks again. FLEETMPC_BRIDGE_TRIALS repeats it.
+// when the poses return it tracks again; `fleetmpc status` shows the mocap's pose_lost.
+// FLEETMPC_BRIDGE_TRIALS repeats it.
 TEST_F(BridgeE2E, MocapLossHovers) {
   const std::string domain = "185";
   FakeArdrone fake(fakeOptions(185));
@@ -573,6 +574,7 @@ TEST_F(BridgeE2E, MocapLossHovers) {
                                    "600", "--no-journal"});
   start("mocap", {"mocap", "--config", kFleet, "--domain", domain, "--duration", "600"});
   Process& bridge = start("bridge", bridgeArgs(fake, domain));
+  Process& status = start("status", {"status", "--domain", domain, "--refresh", "0.2"});
   auto tracking = [&] { return firstPcmdAfter(fake, monotonicNs() - 50'000'000, true) > 0; };
   Figures loss;
   const int n = trials(2);
@@ -600,6 +602,9 @@ TEST_F(BridgeE2E, MocapLossHovers) {
   EXPECT_TRUE(health.waitFor(
       [](const HealthReader& h) { return h.has(fleetmpc_msg_HEALTH_SOURCE_MOCAP, "pose_lost"); },
       3));
+  EXPECT_TRUE(waitUntil(
+      [&] { return status.log().find("event mocap/pose_lost (drone 0)") != std::string::npos; }, 3))
+      << status.log();
 }
 
 // Given serve + mocap + bridge + fake tracking, when the bridge dies (SIGKILL) while the mocap
@@ -615,10 +620,20 @@ TEST_F(BridgeE2E, DeadBridgeMakesTheDroneSilent) {
                                    "30", "--no-journal"});
   start("mocap", {"mocap", "--config", kFleet, "--domain", domain, "--duration", "30"});
   Process& bridge = start("bridge", bridgeArgs(fake, domain));
+  // The manager plans a drone from its mocap states alone until its bridge's first health sample
+  // arrives (it cannot know that the drone has a bridge): killed before that, the bridge was
+  // never heard and no bridge_silent can follow (seen 1 of 8 runs on a loaded machine, the fake
+  // on the floor: the bridge started more than 2 s after it). Killed once its health, link ok,
+  // has reached this peer and the manager tracks the drone after that.
+  HealthReader health(peer.topics);
+  ASSERT_TRUE(health.waitFor(
+      [](const HealthReader& h) { return h.any && h.last.link == fleetmpc_msg_LINK_OK; }, 20))
+      << bridge.log();
+  const int64_t heard = service::wallNs();
   ASSERT_TRUE(peer.waitForStatus(
-      [](const fleetmpc_msg_FleetStatus& st) {
+      [&](const fleetmpc_msg_FleetStatus& st) {
         const auto* e = entryFor(st, 0);
-        return e && e->mode == fleetmpc_msg_MODE_TRACKING;
+        return st.stamp_ns > heard + 200'000'000 && e && e->mode == fleetmpc_msg_MODE_TRACKING;
       },
       20))
       << serve.log();
@@ -636,6 +651,88 @@ TEST_F(BridgeE2E, DeadBridgeMakesTheDroneSilent) {
       5))
       << serve.log();
   EXPECT_LT((monotonicNs() - killed) * 1e-9, 1.0 + 0.1 + 0.3) << serve.log();
+}
+
+// Given serve + mocap + bridge + fake tracking, when the navdata stops (the drone's Wi-Fi link
+// is lost while the mocap still sees it), then the bridge hovers its drone (link lost after the
+// telemetry timeout, 0.5 s) and the manager plans it as silent: event bridge_link_down, hover
+// commands (MODE_HOVER_STALE: an obstacle for the others) within the telemetry timeout + one
+// health period + two control periods; when the navdata returns it is back in the plan
+// (bridge_link_ok, tracking). While the link was down the bridge's event is link_lost, not
+// watchdog: commands kept coming.
+TEST_F(BridgeE2E, LinkLossMakesTheDroneSilentAndReadmitsIt) {
+  const std::string domain = "189";
+  FakeArdrone fake(fakeOptions(189));
+  fake.start();
+  Peer peer(189);
+  HealthReader health(peer.topics);
+  Process& serve = start("serve", {"serve", "--config", kFleet, "--domain", domain, "--duration",
+                                   "60", "--no-journal"});
+  start("mocap", {"mocap", "--config", kFleet, "--domain", domain, "--duration", "60"});
+  Process& bridge = start("bridge", bridgeArgs(fake, domain));
+  Process& status = start("status", {"status", "--domain", domain, "--refresh", "0.2"});
+  // The event is in one status sample, which the peer may miss: serve's log has it too (a new
+  // line since `before`; the bridge's start, link waiting, gave one already).
+  const auto count = [&](const std::string& code) {
+    const std::string log = serve.log(), line = "drone 0: " + code + ":";
+    int n = 0;
+    for (auto p = log.find(line); p != std::string::npos; p = log.find(line, p + 1)) ++n;
+    return n;
+  };
+  const auto mode = [&](uint8_t want, bool* event, const char* code) {
+    const int before = count(code);
+    return [&, want, event, code, before](const fleetmpc_msg_FleetStatus& st) {
+      *event = *event || hasEvent(st, code, 0) || count(code) > before;
+      const auto* e = entryFor(st, 0);
+      return *event && e && e->mode == want;
+    };
+  };
+  ASSERT_TRUE(health.waitFor(
+      [](const HealthReader& h) { return h.any && h.last.link == fleetmpc_msg_LINK_OK; }, 20))
+      << bridge.log();
+  bool joined = true;
+  ASSERT_TRUE(peer.waitForStatus(mode(fleetmpc_msg_MODE_TRACKING, &joined, ""), 20)) << serve.log();
+  for (int k = 0; k < 2; ++k) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));  // status samples drained
+    const int64_t muted = monotonicNs();
+    fake.navdata = FakeArdrone::Navdata::kMute;
+    bool down = false;
+    EXPECT_TRUE(
+        peer.waitForStatus(mode(fleetmpc_msg_MODE_HOVER_STALE, &down, "bridge_link_down"), 5))
+        << serve.log() << bridge.log();
+    const double d = (monotonicNs() - muted) * 1e-9;
+    std::printf("link loss -> planned silent: %.3f s\n", d);
+    EXPECT_LT(d, 0.5 + 0.1 + 2 * 0.1 + 0.2) << serve.log();
+    // The timeout runs from the last navdata, up to one navdata period (66 ms) before the mute.
+    EXPECT_GT(d, 0.5 - 0.066 - 0.005) << "silent before the bridge's telemetry timeout";
+    EXPECT_TRUE(fake.pcmds().back().progressive == false) << "the bridge hovers";
+    const int64_t back = monotonicNs();
+    fake.navdata = FakeArdrone::Navdata::kNormal;
+    bool ok = false;
+    EXPECT_TRUE(peer.waitForStatus(mode(fleetmpc_msg_MODE_TRACKING, &ok, "bridge_link_ok"), 5))
+        << serve.log() << bridge.log();
+    const double r = (monotonicNs() - back) * 1e-9;
+    std::printf("link back -> planned tracking: %.3f s\n", r);
+    EXPECT_LT(r, 0.066 + 0.1 + 2 * 0.1 + 0.2);
+    EXPECT_TRUE(waitUntil([&] { return firstPcmdAfter(fake, back, true) > 0; }, 2))
+        << "the bridge tracks again";
+  }
+  EXPECT_TRUE(health.waitFor(
+      [](const HealthReader& h) { return h.has(fleetmpc_msg_HEALTH_SOURCE_BRIDGE, "link_lost"); },
+      2));
+  EXPECT_EQ(bridge.log().find("watchdog: no command"), std::string::npos)
+      << "link loss reported as a command watchdog\n"
+      << bridge.log();
+  // `fleetmpc status` shows the bridge's own events beside the manager's.
+  EXPECT_TRUE(waitUntil(
+      [&] {
+        const std::string l = status.log();
+        return l.find("event bridge/link_lost (drone 0): no valid telemetry for 0.") !=
+                   std::string::npos &&
+               l.find("event bridge_link_down (drone 0)") != std::string::npos;
+      },
+      3))
+      << status.log();
 }
 
 // service.ros2.cmd_vel_units: si sends the model's velocities (eq. 3 at steady state for the

@@ -186,13 +186,16 @@ void BridgeLogic::requestLand(const std::string& reason, int64_t /*now_ns*/) {
   event("landing", "landing: " + reason);
 }
 
-void BridgeLogic::setMode(BridgeMode m, int64_t now_ns) {
-  if (m == mode_) return;
-  if (m == BridgeMode::kHoverWatchdog) {
+void BridgeLogic::setMode(BridgeMode m, int64_t now_ns, bool link_cause) {
+  if (m == mode_ && link_cause == hover_for_link_) return;
+  if (m == BridgeMode::kHoverWatchdog && link_cause) {
+    // Commands still arrive: the link_lost / no_telemetry event said why and since when.
+  } else if (m == BridgeMode::kHoverWatchdog) {
     event("watchdog", fmt("no command for %.3f s: hover", (now_ns - command_ns_) * 1e-9));
   } else if (mode_ == BridgeMode::kHoverWatchdog && m == BridgeMode::kTracking) {
-    event("tracking", "commands again: tracking");
+    event("tracking", hover_for_link_ ? "telemetry link ok: tracking" : "commands again: tracking");
   }
+  hover_for_link_ = m == BridgeMode::kHoverWatchdog && link_cause;
   mode_ = m;
 }
 
@@ -251,7 +254,7 @@ BridgeOutput BridgeLogic::tick(int64_t now_ns) {
   } else if (link_ != LinkState::kOk) {
     // Never heard, or lost: its state (flying? battery?) is unknown and it may not hear us
     // either; hover (its own failsafe acts if it does not).
-    setMode(BridgeMode::kHoverWatchdog, now_ns);
+    setMode(BridgeMode::kHoverWatchdog, now_ns, true);
   } else {
     setMode(BridgeMode::kTracking, now_ns);
     out.progressive = true;

@@ -32,7 +32,7 @@ enum class LinkState : uint8_t {
 enum class BridgeMode : uint8_t {
   kHoverNoCommand = 0,  ///< flying, no command heard yet: hover
   kTracking = 1,        ///< the manager's tracking command
-  kHoverWatchdog = 2,   ///< no command for the watchdog time: hover
+  kHoverWatchdog = 2,   ///< no command for the watchdog time, or the link not ok: hover
   kHoverMode = 3,       ///< the command's mode is not tracking: hover
   kTakingOff = 4,
   kLanding = 5,
@@ -118,7 +118,7 @@ class BridgeLogic {
  private:
   enum class Want { kNothing, kFly, kLand };
   void event(const std::string& code, const std::string& text);
-  void setMode(BridgeMode m, int64_t now_ns);
+  void setMode(BridgeMode m, int64_t now_ns, bool link_cause = false);
   BridgeSettings s_;
   Want want_ = Want::kNothing;
   BridgeMode mode_ = BridgeMode::kGrounded;
@@ -127,6 +127,7 @@ class BridgeLogic {
   double battery_ = -1.0;
   bool has_telemetry_ = false, has_sequence_ = false, com_watchdog_ = false, restart_ = false;
   bool was_airborne_ = false, reported_no_telemetry_ = false;
+  bool hover_for_link_ = false;  // mode_ kHoverWatchdog because the link is not ok
   int64_t telemetry_ns_ = 0;
   uint32_t last_sequence_ = 0;
   bool has_command_ = false;

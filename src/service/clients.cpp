@@ -334,9 +334,62 @@ std::vector<TargetConfirmation> runMission(const Endpoint& ep, const Mission& m,
   return confirmations;
 }
 
+namespace {
+
+// The events of the bridges' and mocap's DroneHealth samples (link lost, watchdog, pose lost, ...),
+// which the manager does not relay: kept until the next status print. The reader keeps 8 samples
+// a drone and source (0.8 s at 10 Hz): taken every 50 ms at most.
+class HealthEvents {
+ public:
+  explicit HealthEvents(const FleetTopics& dds) {
+    // Secured participants have no health topic unless the permissions grant it.
+    if (dds.health.get() > 0)
+      reader_ = makeHealthEndpoint(dds.participant, dds.health, Role::kReader);
+  }
+  void take() {
+    if (reader_.get() <= 0) return;
+    void* samples[8] = {nullptr};
+    dds_sample_info_t infos[8];
+    for (int n; (n = dds_take(reader_, samples, infos, 8, 8)) > 0;) {
+      for (int i = 0; i < n; ++i) {
+        if (!infos[i].valid_data) continue;
+        const auto& h = *static_cast<const fleetmpc_msg_DroneHealth*>(samples[i]);
+        const char* src = h.source == fleetmpc_msg_HEALTH_SOURCE_MOCAP ? "mocap" : "bridge";
+        for (uint32_t k = 0; k < h.events._length; ++k) {
+          char line[192];
+          std::snprintf(line, sizeof line, "  event %s/%s (drone %u): %s\n", src,
+                        h.events._buffer[k].code, h.drone_id, h.events._buffer[k].text);
+          if (lines_.size() < kMaxLines) {
+            lines_.emplace_back(line);
+          } else {
+            ++dropped_;
+          }
+        }
+      }
+      dds_return_loan(reader_, samples, n);
+      if (n < 8) break;
+    }
+  }
+  void print() {
+    for (const std::string& l : lines_) std::fputs(l.c_str(), stdout);
+    if (dropped_ > 0) std::printf("  %ld more bridge/mocap events dropped\n", dropped_);
+    lines_.clear();
+    dropped_ = 0;
+  }
+
+ private:
+  static constexpr std::size_t kMaxLines = 64;
+  Entity reader_;
+  std::vector<std::string> lines_;
+  long dropped_ = 0;
+};
+
+}  // namespace
+
 bool runStatus(const Endpoint& ep, double refresh_s, double duration_s, bool once, double wait_s) {
   FleetTopics dds(ep.domain_id, names(ep), ep.security);
   Entity reader = makeStatusEndpoint(dds.participant, dds.status, Role::kReader);
+  HealthEvents health(dds);
   const int64_t start = monotonicNs();
   const int64_t end = duration_s > 0 ? start + static_cast<int64_t>(duration_s * 1e9) : INT64_MAX;
   const int64_t first_deadline = start + static_cast<int64_t>(wait_s * 1e9);
@@ -369,14 +422,20 @@ bool runStatus(const Endpoint& ep, double refresh_s, double duration_s, bool onc
         std::printf("  event %s (drone %lld): %s\n", e.code, static_cast<long long>(e.drone_id),
                     e.text);
       }
+      health.take();
+      health.print();
       std::fflush(stdout);
       any = true;
     }
     if (n > 0) dds_return_loan(reader, samples, n);
     if (once && any) return true;
     if (once && monotonicNs() > first_deadline) return false;
-    sleepUntilMonotonic(monotonicNs() +
-                        static_cast<int64_t>((any && !once ? refresh_s : 0.02) * 1e9));
+    const int64_t next =
+        monotonicNs() + static_cast<int64_t>((any && !once ? refresh_s : 0.02) * 1e9);
+    for (int64_t now = monotonicNs(); now < next && !stopRequested(); now = monotonicNs()) {
+      health.take();
+      sleepUntilMonotonic(std::min(next, now + 50'000'000));
+    }
   }
   return any;
 }

@@ -87,10 +87,14 @@ struct DroneSlot {
   // of the plan and no obstacle; taking off or landing it is under the drone's own control:
   // silent (hover, an obstacle). A bridge that stops reporting for state_timeout makes it silent
   // too (its states may still come from the mocap, but nobody flies its commands).
+  // A bridge without a telemetry link (link waiting or lost) hovers its drone whatever it is
+  // sent (BridgeLogic::tick): planned as silent too, until the link is ok again.
   bool has_health = false;
   uint8_t health_flying = fleetmpc_msg_FLYING_UNKNOWN;
+  uint8_t health_link = fleetmpc_msg_LINK_WAITING;
+  double health_telemetry_age_s = -1.0;
   int64_t health_ns = 0;  // monotonic receipt
-  bool grounded = false, transit = false, bridge_silent = false;
+  bool grounded = false, transit = false, bridge_silent = false, link_down = false;
   // Map (issue 18): the global path to `target`, planned on the worker thread; until it exists
   // the drone holds where it was when the target came.
   bool has_planned_goal = false, path_wanted = false, path_failed = false;
@@ -202,7 +206,7 @@ class FleetManager {
   int64_t staleAfterNs() const { return static_cast<int64_t>(cfg_.service.stale_after * 1e9); }
   /// Not commanded by the plan: no fresh state, no state at all, or two writers claim it.
   static bool silent(const DroneSlot& s) {
-    return s.stale || s.lost || s.duplicate || s.transit || s.bridge_silent;
+    return s.stale || s.lost || s.duplicate || s.transit || s.bridge_silent || s.link_down;
   }
   void beginSilence(DroneSlot& s);
   void ack(uint32_t drone, uint64_t seq, bool accepted, const char* code, const char* text);
@@ -749,6 +753,22 @@ void FleetManager::checkHealth(int64_t now_ns, int64_t wall_ns) {
         event(s.id, bridge_silent ? "bridge_silent" : "bridge_heard", text);
         s.bridge_silent = bridge_silent;
       }
+      // Judged on the last sample even when the bridge is silent: its link was down then, and
+      // bridge_silent covers the rest.
+      const bool link_down = s.health_link != fleetmpc_msg_LINK_OK;
+      if (link_down != s.link_down) {
+        if (link_down) {
+          std::snprintf(text, sizeof text,
+                        "its bridge has no telemetry link (%s, telemetry age %.3f s): hover, an "
+                        "obstacle",
+                        s.health_link == fleetmpc_msg_LINK_LOST ? "lost" : "waiting",
+                        s.health_telemetry_age_s);
+        } else {
+          std::snprintf(text, sizeof text, "its bridge hears the drone again: back in the plan");
+        }
+        event(s.id, link_down ? "bridge_link_down" : "bridge_link_ok", text);
+        s.link_down = link_down;
+      }
     }
     if (s.grounded) {
       s.has_envelope = false;
@@ -774,6 +794,8 @@ void FleetManager::takeHealth(int64_t now_ns) {
       if (!slot) continue;
       slot->has_health = true;
       slot->health_flying = h.flying;
+      slot->health_link = h.link;
+      slot->health_telemetry_age_s = h.telemetry_age_s;
       slot->health_ns = now_ns;
     }
     dds_return_loan(health_reader_, samples, n);

@@ -279,6 +279,43 @@ TEST(Tello, StateStringParsedAndFaultsNamed) {
   EXPECT_EQ(err, "tello state: 'garbage' is not key:value");
 }
 
+// A Tello's motors from its state strings at 10 Hz: `time` (motor seconds) ticking and h > 0:
+// running; `time` still for 2 s and h 0: stopped (it landed by itself); a hover at the take-off
+// height (h 0) with `time` ticking, or `time` still in the air, is neither.
+TEST(Tello, MotorWatchTellsALandingByItself) {
+  constexpr int64_t kMs = 1'000'000;
+  TelloMotorWatch w;
+  TelloState s;
+  s.h_cm = 80;
+  s.motor_time_s = 30;
+  using V = TelloMotorWatch::Verdict;
+  EXPECT_EQ(w.update(s, 0), V::kUnsure);  // one sample tells nothing
+  int64_t t = 0;
+  for (; t <= 3000; t += 100) {
+    s.motor_time_s = 30 + static_cast<int>(t / 1000);
+    const V v = w.update(s, t * kMs);
+    if (t >= 1000) {
+      EXPECT_EQ(v, V::kRunning) << t;  // from the first tick of `time`
+    }
+  }
+  // Touch-down at 3 s: h 0, the counter stops at 33.
+  s.h_cm = 0;
+  for (; t < 5000; t += 100) EXPECT_EQ(w.update(s, t * kMs), V::kUnsure) << t;
+  EXPECT_EQ(w.update(s, 5000 * kMs), V::kStopped);
+  // At the take-off height (h 0) with the motors running: not stopped.
+  TelloMotorWatch low;
+  s.h_cm = 0;
+  for (int64_t u = 0; u <= 4000; u += 100) {
+    s.motor_time_s = 50 + static_cast<int>(u / 1000);
+    EXPECT_NE(low.update(s, u * kMs), V::kStopped) << u;
+  }
+  // A counter that stands still in the air (h > 0): not stopped either.
+  TelloMotorWatch air;
+  s.h_cm = 60;
+  s.motor_time_s = 7;
+  for (int64_t u = 0; u <= 4000; u += 100) EXPECT_EQ(air.update(s, u * kMs), V::kUnsure) << u;
+}
+
 // --- Bridge logic on a made-up clock (ms).
 
 constexpr int64_t kMs = 1'000'000;

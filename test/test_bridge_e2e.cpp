@@ -12,6 +12,7 @@
 #include "fake_ardrone.hpp"
 #include "fake_tello.hpp"
 #include "service_config.hpp"
+#include "tello.hpp"
 
 namespace fleetmpc::e2e {
 namespace {
@@ -733,6 +734,76 @@ TEST_F(BridgeE2E, LinkLossMakesTheDroneSilentAndReadmitsIt) {
       },
       3))
       << status.log();
+}
+
+// Given serve + mocap + a Tello bridge + a fake Tello tracking (domain 187, shared with the
+// Tello square: the BridgeE2E tests run alone), when its state strings stop (link lost towards
+// the bridge), then the bridge keeps sending rc 0 0 0 0 (all it can do: the Tello has no hover
+// flag) and reports link_lost, and the manager plans it silent until the states return. When the
+// Tello stops hearing the bridge (its Wi-Fi lost one way), it lands by itself after its command
+// timeout (the SDK's 15 s, 2 s in this fake); the bridge sees it from the state string (`time`,
+// the motor seconds, still for 2 s at h 0: landed) and the manager takes it out of the plan
+// (grounded) within TelloMotorWatch::kStillS + 1 s (the counter's resolution) + 0.5 s.
+TEST_F(BridgeE2E, TelloLinkLossAndLandingByItself) {
+  const std::string domain = "187";
+  const FakeArdrone::Options a = fakeOptions(187);
+  FakeTello::Options o;
+  o.domain = 187;
+  o.model = a.model;
+  o.initial = a.initial;
+  o.hover_tau = a.hover_tau;
+  o.command_timeout_s = 2.0;
+  {
+    bridge::UdpSocket probe("127.0.0.1", 0);
+    o.state_port = probe.port();
+  }
+  FakeTello fake(o);
+  fake.start();
+  Peer peer(187);
+  HealthReader health(peer.topics);
+  Process& serve = start("serve", {"serve", "--config", kFleet, "--domain", domain, "--duration",
+                                   "60", "--no-journal"});
+  start("mocap", {"mocap", "--config", kFleet, "--domain", domain, "--duration", "60"});
+  Process& bridge = start(
+      "bridge", {"bridge", "tello", "--drone", "0", "--ip", "127.0.0.1", "--command-port",
+                 std::to_string(fake.commandPort()), "--state-port", std::to_string(o.state_port),
+                 "--bind", "127.0.0.1", "--config", kFleet, "--domain", domain});
+  const auto modeIs = [&](uint8_t want) {
+    return [want](const fleetmpc_msg_FleetStatus& st) {
+      const auto* e = entryFor(st, 0);
+      return e && e->mode == want;
+    };
+  };
+  ASSERT_TRUE(health.waitFor(
+      [](const HealthReader& h) { return h.any && h.last.link == fleetmpc_msg_LINK_OK; }, 20))
+      << bridge.log();
+  ASSERT_TRUE(peer.waitForStatus(modeIs(fleetmpc_msg_MODE_TRACKING), 20)) << serve.log();
+  // State strings lost: rc 0 0 0 0 on, link_lost, planned silent; back: tracking.
+  fake.mute = true;
+  EXPECT_TRUE(peer.waitForStatus(modeIs(fleetmpc_msg_MODE_HOVER_STALE), 3))
+      << serve.log() << bridge.log();
+  const int rc0 = fake.rc_count, zero0 = fake.zero_rc;
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  EXPECT_GE(fake.rc_count - rc0, 5) << "rc keeps going while the link is lost";
+  EXPECT_EQ(fake.rc_count - rc0, fake.zero_rc - zero0) << "only rc 0 0 0 0 without telemetry";
+  fake.mute = false;
+  EXPECT_TRUE(peer.waitForStatus(modeIs(fleetmpc_msg_MODE_TRACKING), 3)) << serve.log();
+  EXPECT_TRUE(health.waitFor(
+      [](const HealthReader& h) { return h.has(fleetmpc_msg_HEALTH_SOURCE_BRIDGE, "link_lost"); },
+      2));
+  // The Tello no longer hears the bridge: its own landing, seen by the bridge, grounded.
+  fake.deaf = true;
+  ASSERT_TRUE(waitUntil([&] { return !fake.airborne; }, 10)) << "the fake's command timeout";
+  const int64_t down = monotonicNs();
+  EXPECT_EQ(fake.self_landings, 1);
+  EXPECT_TRUE(peer.waitForStatus(modeIs(fleetmpc_msg_MODE_GROUNDED), 6))
+      << serve.log() << bridge.log();
+  const double d = (monotonicNs() - down) * 1e-9;
+  std::printf("tello landed by itself -> grounded: %.3f s\n", d);
+  EXPECT_LT(d, bridge::TelloMotorWatch::kStillS + 1.0 + 0.5);
+  EXPECT_TRUE(health.waitFor(
+      [](const HealthReader& h) { return h.last.flying == fleetmpc_msg_FLYING_LANDED; }, 1));
+  EXPECT_NE(bridge.log().find("tello: motor time"), std::string::npos) << bridge.log();
 }
 
 // service.ros2.cmd_vel_units: si sends the model's velocities (eq. 3 at steady state for the

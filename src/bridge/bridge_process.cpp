@@ -126,7 +126,7 @@ class ArdroneLink : public DroneLink {
 // the drone answers ok; "takeoff", "land"; "rc a b c d" every tick, no answer), state strings to
 // the local UDP 8890. The Tello has no hover flag: rc 0 0 0 0 is its hover (it holds position on
 // its downward camera). Its flying state is not in the state string: taken from the answers to
-// takeoff/land and the height (h > 0 cm: airborne).
+// takeoff/land, the height (h > 0 cm: airborne) and the motor time (TelloMotorWatch).
 class TelloLink : public DroneLink {
  public:
   TelloLink(const BridgeOptions& o)
@@ -184,6 +184,20 @@ class TelloLink : public DroneLink {
       }
       if (flying_ == FlyingState::kUnknown)
         flying_ = s.h_cm > 0 ? FlyingState::kFlying : FlyingState::kLanded;
+      // No take-off or landing asked: the motors tell whether it came down (or went up) by
+      // itself, e.g. its 15 s command timeout after a one-way link loss.
+      const TelloMotorWatch::Verdict v = motors_.update(s, now);
+      if (pending_ == FlyingState::kUnknown) {
+        if (flying_ == FlyingState::kFlying && v == TelloMotorWatch::Verdict::kStopped) {
+          flying_ = FlyingState::kLanded;
+          if (!quiet_)
+            std::fprintf(stderr,
+                         "[bridge] tello: motor time %d s still for %.0f s, h %d cm: landed\n",
+                         s.motor_time_s, TelloMotorWatch::kStillS, s.h_cm);
+        } else if (flying_ == FlyingState::kLanded && v == TelloMotorWatch::Verdict::kRunning) {
+          flying_ = FlyingState::kFlying;
+        }
+      }
       Telemetry t;
       t.flying = flying_;
       t.battery_pct = s.battery_pct;
@@ -202,6 +216,7 @@ class TelloLink : public DroneLink {
   bool quiet_;
   bool sdk_mode_ = false;
   FlyingState flying_ = FlyingState::kUnknown, pending_ = FlyingState::kUnknown;
+  TelloMotorWatch motors_;
   int64_t command_sent_ns_ = INT64_MIN / 2, ref_sent_ns_ = INT64_MIN / 2;
   long send_errors_ = 0;
 };

@@ -117,4 +117,23 @@ bool parseTelloState(const std::string& text, TelloState* out, std::string* erro
   return true;
 }
 
+TelloMotorWatch::Verdict TelloMotorWatch::update(const TelloState& s, int64_t now_ns) {
+  if (!has_) {
+    // Standing still is judged from the first sample on; running needs a tick seen.
+    has_ = true;
+    motor_time_s_ = s.motor_time_s;
+    changed_ns_ = now_ns;
+    return Verdict::kUnsure;
+  }
+  if (s.motor_time_s != motor_time_s_) {
+    motor_time_s_ = s.motor_time_s;
+    changed_ns_ = now_ns;
+    ticked_ = true;
+  }
+  const bool still = now_ns - changed_ns_ >= static_cast<int64_t>(kStillS * 1e9);
+  if (still && s.h_cm <= 0) return Verdict::kStopped;
+  if (!still && ticked_ && s.h_cm > 0) return Verdict::kRunning;
+  return Verdict::kUnsure;
+}
+
 }  // namespace fleetmpc::bridge

@@ -2,6 +2,7 @@
 // The Ryze/DJI Tello SDK 2.0 text protocol, without sockets: commands to UDP 8889 ("command"
 // enters SDK mode; "takeoff", "land", "rc a b c d"), the state string it sends to UDP 8890
 // ("key:value;" pairs, e.g. "pitch:0;roll:0;yaw:-12;vgx:0;...;h:80;bat:87;...;\r\n").
+#include <cstdint>
 #include <map>
 #include <string>
 
@@ -39,5 +40,24 @@ struct TelloState {
 /// time must be there with an integer value; unknown keys are kept out of the result. False with
 /// *error naming the key and fault ("tello state: bat: 'x' is not an integer").
 bool parseTelloState(const std::string& text, TelloState* out, std::string* error);
+
+/// Whether a Tello's motors run, from its state strings alone (the state has no flying flag):
+/// `time` counts the seconds its motors have run (SDK 2.0 user guide), so it stands still on the
+/// ground; `h` is the height above the take-off point. A Tello that landed by itself (its 15 s
+/// command timeout, its own low-battery landing) shows `time` unchanged for kStillS and h <= 0.
+class TelloMotorWatch {
+ public:
+  static constexpr double kStillS = 2.0;  ///< whole-second counter: 1 s could be one tick
+  enum class Verdict { kUnsure, kRunning, kStopped };
+  /// One valid state string at now_ns (monotonic). kStopped: `time` unchanged for kStillS and
+  /// h <= 0; kRunning: `time` advanced within kStillS and h > 0; kUnsure otherwise (the first
+  /// kStillS after the first sample, or the two disagree).
+  Verdict update(const TelloState& s, int64_t now_ns);
+
+ private:
+  bool has_ = false, ticked_ = false;
+  int motor_time_s_ = 0;
+  int64_t changed_ns_ = 0;
+};
 
 }  // namespace fleetmpc::bridge

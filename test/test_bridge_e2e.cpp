@@ -806,6 +806,34 @@ TEST_F(BridgeE2E, TelloLinkLossAndLandingByItself) {
   EXPECT_NE(bridge.log().find("tello: motor time"), std::string::npos) << bridge.log();
 }
 
+// Id lists share one parser (parseIdList): a bad item names the option it came from (mocap's
+// --body once said --drones), exit 2 before any DDS traffic.
+TEST(BridgeCli, BadIdListsNameTheirOption) {
+  const std::string fleet = kConfig + "/fleet_paper_square.yaml";
+  struct Case {
+    std::vector<std::string> args;
+    std::string message;
+  };
+  const std::vector<Case> cases = {
+      {{"mocap", "--config", fleet, "--body", "x=rb"},
+       "--body: 'x' is not a drone id (expected e.g. 1,3)"},
+      {{"mocap", "--config", fleet, "--drones", "0,-1"},
+       "--drones: '-1' is not a drone id (expected e.g. 1,3)"},
+      {{"sim", "--config", fleet, "--drones", "0,a"},
+       "--drones: 'a' is not a drone id (expected e.g. 1,3)"},
+      {{"sim", "--config", fleet, "--drones", "7"},
+       "--drones: drone 7 is not in the configuration"},
+  };
+  const fs::path log = fs::temp_directory_path() / "fleetmpc_bridge_cli.log";
+  for (const Case& c : cases) {
+    std::vector<std::string> args = c.args;
+    args.insert(args.begin(), kCli);
+    Process p(args, log.string());
+    EXPECT_EQ(p.wait(20), 2) << p.log();
+    EXPECT_NE(p.log().find(c.message), std::string::npos) << p.log();
+  }
+}
+
 // service.ros2.cmd_vel_units: si sends the model's velocities (eq. 3 at steady state for the
 // tilts: -b/a u; the rates b u); a model without a steady state is refused at load, naming the
 // drone.

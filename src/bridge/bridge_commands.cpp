@@ -45,25 +45,6 @@ FleetConfig load(const Common& c) {
   return f;
 }
 
-std::vector<int> parseIds(const std::string& text) {
-  std::vector<int> ids;
-  std::stringstream ss(text);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    std::size_t used = 0;
-    int id = -1;
-    try {
-      id = std::stoi(item, &used);
-    } catch (const std::exception&) {
-      used = 0;
-    }
-    if (used == 0 || used != item.size() || id < 0)
-      throw InputError("--drones: '" + item + "' is not a drone id (expected e.g. 1,3)");
-    ids.push_back(id);
-  }
-  return ids;
-}
-
 struct BridgeArgs {
   Common common;
   BridgeOptions opt;
@@ -176,13 +157,13 @@ void addBridgeCommands(CLI::App& app, int& exit_code) {
   mocap->callback([m, &exit_code] {
     const FleetConfig c = load(m->common);
     MocapOptions o = m->opt;
-    o.drones = parseIds(m->drones);
+    o.drones = parseIdList(m->drones, "--drones");
     if (o.drones.empty() && c.scenario.drones.empty())
       throw InputError("mocap: give --drones or a --config with drones");
     for (const std::string& b : m->bodies) {
       const std::size_t eq = b.find('=');
       const std::vector<int> id =
-          eq == std::string::npos ? std::vector<int>{} : parseIds(b.substr(0, eq));
+          eq == std::string::npos ? std::vector<int>{} : parseIdList(b.substr(0, eq), "--body");
       if (id.size() != 1 || eq + 1 >= b.size())
         throw InputError("--body: '" + b + "' is not ID=NAME");
       o.bodies[id[0]] = b.substr(eq + 1);

@@ -124,27 +124,13 @@ void applyRealtime(const Realtime& rt) {
 
 // `sim --drones 1,3`: ids of the configuration (empty text: all drones).
 std::vector<int> parseDroneIds(const std::string& text, const FleetConfig& c) {
-  std::vector<int> ids;
-  if (text.empty()) return ids;
-  std::stringstream ss(text);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    std::size_t used = 0;
-    int id = -1;
-    try {
-      id = std::stoi(item, &used);
-    } catch (const std::exception&) {
-      used = 0;
-    }
-    if (used == 0 || used != item.size() || id < 0) {
-      throw InputError("--drones: '" + item + "' is not a drone id (expected e.g. 1,3)");
-    }
+  const std::vector<int> ids = parseIdList(text, "--drones");
+  for (const int id : ids) {
     bool configured = false;
     for (const DroneSpec& d : c.scenario.drones) configured = configured || d.id == id;
     if (!configured) {
       throw InputError("--drones: drone " + std::to_string(id) + " is not in the configuration");
     }
-    ids.push_back(id);
   }
   return ids;
 }

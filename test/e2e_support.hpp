@@ -105,6 +105,30 @@ class Process {
   int code_ = -1;
 };
 
+// `fleetmpc serve` + `fleetmpc mocap` + one `fleetmpc bridge ...` (bridge_args: from "bridge" on,
+// with its --config and --domain) on `domain` with `fleet`: the bridge tests' closed loop, started
+// in the order a user starts it (the manager and the state source before the bridge, whose
+// --land-after counts from its start). Logs serve.log, mocap.log and bridge.log in `dir`; the
+// processes stop with it.
+struct BridgedFleet {
+  BridgedFleet(const std::string& fleet, const std::string& domain,
+               std::vector<std::string> bridge_args, const std::string& dir, int duration_s)
+      : serve({kCli, "serve", "--config", fleet, "--domain", domain, "--duration",
+               std::to_string(duration_s), "--no-journal"},
+              dir + "/serve.log"),
+        mocap({kCli, "mocap", "--config", fleet, "--domain", domain, "--duration",
+               std::to_string(duration_s)},
+              dir + "/mocap.log"),
+        bridge(withCli(std::move(bridge_args)), dir + "/bridge.log") {}
+  Process serve, mocap, bridge;
+
+ private:
+  static std::vector<std::string> withCli(std::vector<std::string> a) {
+    a.insert(a.begin(), kCli);
+    return a;
+  }
+};
+
 // A participant of the test itself on the test's domain.
 struct Peer {
   // The status reader exists from the start: status is volatile, so a reader created later would

@@ -3,7 +3,8 @@
 // sends (AT*PCMD, AT*REF, AT*COMWDG, AT*CONFIG with the drone's sequence rules), fly the
 // simulated plant (fleet/plant.hpp) with the commands mapped back to the model's inputs, answer
 // navdata (demo + checksum, the developer guide's layout) and publish the true pose plus noise as
-// a ROS 2 PoseStamped (what a mocap node would). Fault knobs for the protocol fault tests.
+// a ROS 2 PoseStamped (what a mocap node would; fake_drone.hpp). Fault knobs for the protocol
+// fault tests.
 #include <netinet/in.h>
 
 #include <atomic>
@@ -17,14 +18,13 @@
 #include <vector>
 
 #include "at_protocol.hpp"
-#include "dds_support.hpp"
-#include "fleetmpc/fleet/plant.hpp"
+#include "fake_drone.hpp"
 #include "navdata.hpp"
 #include "udp.hpp"
 
 namespace fleetmpc::e2e {
 
-class FakeArdrone {
+class FakeArdrone : public FakePlant {
  public:
   struct Options {
     int drone_id = 0;
@@ -38,11 +38,6 @@ class FakeArdrone {
     std::string ros_prefix = "drone";
     std::string body;  // PoseStamped frame_id
   };
-  struct TruthRow {
-    int64_t wall_ns, mono_ns;
-    Vec6 x;
-    bool hovering;
-  };
   struct PcmdRow {
     int64_t mono_ns;
     bool progressive;
@@ -50,41 +45,18 @@ class FakeArdrone {
   enum class Navdata { kNormal, kMute, kGarbage };
 
   explicit FakeArdrone(const Options& o)
-      : o_(o),
-        plant_(o.model, 0.0, 0.0, o.initial),
-        at_("127.0.0.1", 0),
-        nav_("127.0.0.1", 0),
-        dds_(o.domain, service::TopicNames{}),
-        rng_(42) {
+      : FakePlant(setup(o)), o_(o), at_("127.0.0.1", 0), nav_("127.0.0.1", 0) {
     airborne_ = o.flying;
-    const std::string name = service::ros2PoseTopic(o.ros_prefix, o.drone_id);
-    pose_topic_ = service::Entity(dds_create_topic(dds_.participant,
-                                                   &geometry_msgs_msg_dds__PoseStamped__desc,
-                                                   name.c_str(), nullptr, nullptr));
-    pose_writer_ =
-        service::makeRosPoseEndpoint(dds_.participant, pose_topic_, service::Role::kWriter);
   }
-  ~FakeArdrone() { stop(); }
+  ~FakeArdrone() override { stop(); }
   int atPort() const { return at_.port(); }
   int navdataPort() const { return nav_.port(); }
-  void start() {
-    thread_ = std::thread([this] { loop(); });
-  }
-  void stop() {
-    running_ = false;
-    if (thread_.joinable()) thread_.join();
-  }
   // Fault knobs.
   std::atomic<Navdata> navdata{Navdata::kNormal};
-  std::atomic<bool> deaf{false};         // ignores every AT datagram (stopped answering)
-  std::atomic<bool> poses_muted{false};  // markers occluded
+  std::atomic<bool> deaf{false};  // ignores every AT datagram (stopped answering)
   std::atomic<double> battery{80.0};
   void reboot() { reboot_ = true; }
 
-  std::vector<TruthRow> truth() {
-    std::lock_guard<std::mutex> l(m_);
-    return truth_;
-  }
   std::vector<PcmdRow> pcmds() {
     std::lock_guard<std::mutex> l(m_);
     return pcmds_;
@@ -93,59 +65,59 @@ class FakeArdrone {
   bool landed() const { return !airborne_; }
 
  private:
-  void loop() {
-    const int64_t step = 5'000'000;
-    int64_t t = service::monotonicNs(), next_nav = t, next_pose = t;
-    int64_t last_pcmd = t;
-    while (running_) {
-      receiveAt(t, &last_pcmd);
-      receiveNavTrigger();
-      if (reboot_) {
-        reboot_ = false;  // down it goes; counters and set-up forgotten
-        airborne_ = false;
-        Vec6 x = plant_.state();
-        x[2] = 0.0;
-        x[4] = x[5] = 0.0;
-        plant_.setState(x);
-        nav_seq_ = 0;
-        last_seq_ = 0;
-        has_client_ = false;
-      }
-      // Integrate one step with what the drone does now.
-      const double dt = step * 1e-9;
-      com_wd_ = t - last_pcmd > 50'000'000;  // 50 ms without a command (NOTES.md)
-      if (t - last_pcmd > 2'000'000'000LL && airborne_) landing_ = true;  // link lost: it lands
+  static Setup setup(const Options& o) {
+    Setup s;
+    s.domain = o.domain;
+    s.drone_id = o.drone_id;
+    s.model = o.model;
+    s.initial = o.initial;
+    s.pose_noise = o.pose_noise;
+    s.ros_prefix = o.ros_prefix;
+    s.frame_id = o.body;
+    s.seed = 42;
+    return s;
+  }
+  void begin(int64_t t) override { next_nav_ = last_pcmd_ = t; }
+  void step(int64_t t, double dt) override {
+    receiveAt(t, &last_pcmd_);
+    receiveNavTrigger();
+    if (reboot_) {
+      reboot_ = false;  // down it goes; counters and set-up forgotten
+      airborne_ = false;
       Vec6 x = plant_.state();
-      if (taking_off_) {
-        x[2] += 0.5 * dt;
-        plant_.setState(x);
-        if (x[2] >= 1.0) taking_off_ = false;
-      } else if (landing_) {
-        x[2] = std::max(0.0, x[2] - 0.5 * dt);
-        x[4] = x[5] = 0.0;
-        plant_.setState(x);
-        if (x[2] <= 0.0) landing_ = airborne_ = false;
-      } else if (airborne_) {
-        hovering_ = !progressive_ || com_wd_;
-        if (hovering_) {
-          plant_.stepHover(o_.hover_tau, dt);
-        } else {
-          plant_.step(u_, dt);
-        }
+      x[2] = 0.0;
+      x[4] = x[5] = 0.0;
+      plant_.setState(x);
+      nav_seq_ = 0;
+      last_seq_ = 0;
+      has_client_ = false;
+    }
+    // Integrate one step with what the drone does now.
+    com_wd_ = t - last_pcmd_ > 50'000'000;  // 50 ms without a command (NOTES.md)
+    if (t - last_pcmd_ > 2'000'000'000LL && airborne_) landing_ = true;  // link lost: it lands
+    Vec6 x = plant_.state();
+    if (taking_off_) {
+      x[2] += 0.5 * dt;
+      plant_.setState(x);
+      if (x[2] >= 1.0) taking_off_ = false;
+    } else if (landing_) {
+      x[2] = std::max(0.0, x[2] - 0.5 * dt);
+      x[4] = x[5] = 0.0;
+      plant_.setState(x);
+      if (x[2] <= 0.0) landing_ = airborne_ = false;
+    } else if (airborne_) {
+      hovering_ = !progressive_ || com_wd_;
+      if (hovering_) {
+        plant_.stepHover(o_.hover_tau, dt);
+      } else {
+        plant_.step(u_, dt);
       }
-      if (t >= next_nav) {
-        sendNavdata();
-        next_nav += 66'000'000;  // demo navdata at ~15 Hz
-      }
-      if (t >= next_pose) {
-        publishPose(t);
-        next_pose += 10'000'000;  // mocap at 100 Hz
-      }
-      t += step;
-      service::sleepUntilMonotonic(t);
+    }
+    if (t >= next_nav_) {
+      sendNavdata();
+      next_nav_ += 66'000'000;  // demo navdata at ~15 Hz
     }
   }
-
   void receiveAt(int64_t now, int64_t* last_pcmd) {
     uint8_t buf[2048];
     for (long n; (n = at_.receive(buf, sizeof buf - 1, 0, nullptr)) > 0;) {
@@ -269,43 +241,16 @@ class FakeArdrone {
     nav_.sendTo(client_, b.data(), b.size(), &err);
   }
 
-  void publishPose(int64_t mono) {
-    const Vec6 x = plant_.state();
-    const int64_t wall = service::wallNs();
-    {
-      std::lock_guard<std::mutex> l(m_);
-      truth_.push_back({wall, mono, x, hovering_});
-    }
-    if (poses_muted) return;
-    geometry_msgs_msg_dds__PoseStamped_ ps{};
-    ps.header.stamp.sec = static_cast<int32_t>(wall / 1000000000);
-    ps.header.stamp.nanosec = static_cast<uint32_t>(wall % 1000000000);
-    ps.header.frame_id = const_cast<char*>(o_.body.c_str());
-    ps.pose.position.x = x[0] + noise_(rng_) * o_.pose_noise;
-    ps.pose.position.y = x[1] + noise_(rng_) * o_.pose_noise;
-    ps.pose.position.z = x[2] + noise_(rng_) * o_.pose_noise;
-    ps.pose.orientation.w = std::cos(x[3] / 2);
-    ps.pose.orientation.z = std::sin(x[3] / 2);
-    dds_write(pose_writer_, &ps);
-  }
-
   Options o_;
-  SimulatedDrone plant_;
   bridge::UdpSocket at_, nav_;
-  service::FleetTopics dds_;
-  service::Entity pose_topic_, pose_writer_;
-  std::mt19937_64 rng_;
-  std::normal_distribution<double> noise_{0.0, 1.0};
-  std::thread thread_;
-  std::atomic<bool> running_{true}, reboot_{false};
-  std::mutex m_;
-  std::vector<TruthRow> truth_;
+  std::atomic<bool> reboot_{false};
   std::vector<PcmdRow> pcmds_;
+  int64_t next_nav_ = 0, last_pcmd_ = 0;
   unsigned long last_seq_ = 0;
   uint32_t nav_seq_ = 5000;
   bool has_client_ = false;
   sockaddr_in client_{};
-  bool airborne_ = false, taking_off_ = false, landing_ = false, hovering_ = true;
+  bool airborne_ = false, taking_off_ = false, landing_ = false;
   bool progressive_ = false, com_wd_ = false;
   Vec4 u_ = Vec4::Zero();
 };

@@ -3,25 +3,21 @@
 // "command", "takeoff" and "land" with "ok" and takes "rc a b c d" (no answer), flies the
 // simulated plant (fleet/plant.hpp) with rc mapped back to the model's inputs (rc 0 0 0 0: its
 // position hold, the simulator's hover), sends the state string at 10 Hz to the bridge's state
-// port and publishes the true pose plus noise as ROS 2 PoseStamped (the mocap's input). Without
+// port and publishes the true pose plus noise as ROS 2 PoseStamped (the mocap's input;
+// fake_drone.hpp). Without
 // a command for command_timeout_s (15 s, the SDK's) it lands by itself; `time` in the state
 // string counts its motors' seconds, h is 0 on the floor.
 #include <atomic>
 #include <cmath>
-#include <mutex>
-#include <random>
 #include <string>
-#include <thread>
-#include <vector>
 
-#include "dds_support.hpp"
-#include "fleetmpc/fleet/plant.hpp"
+#include "fake_drone.hpp"
 #include "tello.hpp"
 #include "udp.hpp"
 
 namespace fleetmpc::e2e {
 
-class FakeTello {
+class FakeTello : public FakePlant {
  public:
   struct Options {
     int drone_id = 0;
@@ -34,38 +30,13 @@ class FakeTello {
     // The Tello lands after 15 s without a command (NOTES.md); a test may shorten it.
     double command_timeout_s = 15.0;
   };
-  struct TruthRow {
-    int64_t wall_ns;
-    Vec6 x;
-  };
-
   explicit FakeTello(const Options& o)
-      : o_(o),
-        plant_(o.model, 0.0, 0.0, o.initial),
+      : FakePlant(setup(o)),
+        o_(o),
         cmd_("127.0.0.1", 0),
-        dds_(o.domain, service::TopicNames{}),
-        state_to_(bridge::ipv4Address("127.0.0.1", o.state_port, "state port")),
-        rng_(43) {
-    const std::string name = service::ros2PoseTopic("drone", o.drone_id);
-    pose_topic_ = service::Entity(dds_create_topic(dds_.participant,
-                                                   &geometry_msgs_msg_dds__PoseStamped__desc,
-                                                   name.c_str(), nullptr, nullptr));
-    pose_writer_ =
-        service::makeRosPoseEndpoint(dds_.participant, pose_topic_, service::Role::kWriter);
-  }
-  ~FakeTello() { stop(); }
+        state_to_(bridge::ipv4Address("127.0.0.1", o.state_port, "state port")) {}
+  ~FakeTello() override { stop(); }
   int commandPort() const { return cmd_.port(); }
-  void start() {
-    thread_ = std::thread([this] { loop(); });
-  }
-  void stop() {
-    running_ = false;
-    if (thread_.joinable()) thread_.join();
-  }
-  std::vector<TruthRow> truth() {
-    std::lock_guard<std::mutex> l(m_);
-    return truth_;
-  }
   std::atomic<int> rc_count{0}, zero_rc{0}, lands{0}, bad_rc{0};
   std::atomic<bool> sdk{false}, airborne{true};
   // Fault knobs: deaf ignores every command (the link towards the Tello lost, its state still
@@ -74,47 +45,47 @@ class FakeTello {
   std::atomic<int> self_landings{0};
 
  private:
-  void loop() {
-    const int64_t step = 5'000'000;
-    int64_t t = service::monotonicNs(), next_state = t, next_pose = t;
-    last_command_ns_ = t;
-    while (running_) {
-      receive(t);
-      const double dt = step * 1e-9;
-      if (airborne && !landing_ && t - last_command_ns_ > o_.command_timeout_s * 1e9) {
-        landing_ = self_landing_ = true;  // its own failsafe: down, no answer to anyone
-        ++self_landings;
+  static Setup setup(const Options& o) {
+    Setup s;
+    s.domain = o.domain;
+    s.drone_id = o.drone_id;
+    s.model = o.model;
+    s.initial = o.initial;
+    s.pose_noise = o.pose_noise;
+    s.seed = 43;
+    return s;
+  }
+  void begin(int64_t t) override { next_state_ = last_command_ns_ = t; }
+  void step(int64_t t, double dt) override {
+    receive(t);
+    if (airborne && !landing_ && t - last_command_ns_ > o_.command_timeout_s * 1e9) {
+      landing_ = self_landing_ = true;  // its own failsafe: down, no answer to anyone
+      ++self_landings;
+    }
+    if (airborne) motor_time_s_ += dt;  // the state's `time`: seconds the motors ran
+    if (landing_) {
+      Vec6 x = plant_.state();
+      x[2] = std::max(0.0, x[2] - 0.5 * dt);
+      x[4] = x[5] = 0.0;
+      plant_.setState(x);
+      if (x[2] <= 0.0) {
+        landing_ = false;
+        airborne = false;
+        std::string err;
+        if (!self_landing_) cmd_.sendTo(reply_to_, "ok", &err);  // the answer to land, once down
+        self_landing_ = false;
       }
-      if (airborne) motor_time_s_ += dt;  // the state's `time`: seconds the motors ran
-      if (landing_) {
-        Vec6 x = plant_.state();
-        x[2] = std::max(0.0, x[2] - 0.5 * dt);
-        x[4] = x[5] = 0.0;
-        plant_.setState(x);
-        if (x[2] <= 0.0) {
-          landing_ = false;
-          airborne = false;
-          std::string err;
-          if (!self_landing_) cmd_.sendTo(reply_to_, "ok", &err);  // the answer to land, once down
-          self_landing_ = false;
-        }
-      } else if (airborne) {
-        if (u_.isZero()) {
-          plant_.stepHover(o_.hover_tau, dt);
-        } else {
-          plant_.step(u_, dt);
-        }
+    } else if (airborne) {
+      hovering_ = u_.isZero();
+      if (hovering_) {
+        plant_.stepHover(o_.hover_tau, dt);
+      } else {
+        plant_.step(u_, dt);
       }
-      if (t >= next_state) {
-        sendState();
-        next_state += 100'000'000;
-      }
-      if (t >= next_pose) {
-        publishPose();
-        next_pose += 10'000'000;
-      }
-      t += step;
-      service::sleepUntilMonotonic(t);
+    }
+    if (t >= next_state_) {
+      sendState();
+      next_state_ += 100'000'000;
     }
   }
   void receive(int64_t now) {
@@ -163,38 +134,10 @@ class FakeTello {
     std::string err;
     cmd_.sendTo(state_to_, text, &err);
   }
-  void publishPose() {
-    const Vec6 x = plant_.state();
-    const int64_t wall = service::wallNs();
-    {
-      std::lock_guard<std::mutex> l(m_);
-      truth_.push_back({wall, x});
-    }
-    geometry_msgs_msg_dds__PoseStamped_ ps{};
-    ps.header.stamp.sec = static_cast<int32_t>(wall / 1000000000);
-    ps.header.stamp.nanosec = static_cast<uint32_t>(wall % 1000000000);
-    char frame[] = "";
-    ps.header.frame_id = frame;
-    ps.pose.position.x = x[0] + noise_(rng_) * o_.pose_noise;
-    ps.pose.position.y = x[1] + noise_(rng_) * o_.pose_noise;
-    ps.pose.position.z = x[2] + noise_(rng_) * o_.pose_noise;
-    ps.pose.orientation.w = std::cos(x[3] / 2);
-    ps.pose.orientation.z = std::sin(x[3] / 2);
-    dds_write(pose_writer_, &ps);
-  }
-
   Options o_;
-  SimulatedDrone plant_;
   bridge::UdpSocket cmd_;
-  service::FleetTopics dds_;
-  service::Entity pose_topic_, pose_writer_;
   sockaddr_in state_to_, reply_to_{};
-  std::mt19937_64 rng_;
-  std::normal_distribution<double> noise_{0.0, 1.0};
-  std::thread thread_;
-  std::atomic<bool> running_{true};
-  std::mutex m_;
-  std::vector<TruthRow> truth_;
+  int64_t next_state_ = 0;
   bool landing_ = false, self_landing_ = false;
   int64_t last_command_ns_ = 0;
   double motor_time_s_ = 10.0;

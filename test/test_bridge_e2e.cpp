@@ -46,6 +46,29 @@ class BridgeE2E : public ::testing::Test {
     o.hover_tau = c.scenario.failsafe.hover_time_constant;
     return o;
   }
+  // The fake Tello with the same plant, and a free port for the bridge's state socket.
+  FakeTello::Options telloOptions(int domain) {
+    const FakeArdrone::Options a = fakeOptions(domain);
+    FakeTello::Options o;
+    o.domain = domain;
+    o.model = a.model;
+    o.initial = a.initial;
+    o.hover_tau = a.hover_tau;
+    bridge::UdpSocket probe("127.0.0.1", 0);
+    o.state_port = probe.port();
+    return o;
+  }
+  std::vector<std::string> telloBridgeArgs(FakeTello& f, const FakeTello::Options& o,
+                                           const std::string& domain) {
+    return {"bridge",         "tello",
+            "--drone",        "0",
+            "--ip",           "127.0.0.1",
+            "--command-port", std::to_string(f.commandPort()),
+            "--state-port",   std::to_string(o.state_port),
+            "--bind",         "127.0.0.1",
+            "--config",       kFleet,
+            "--domain",       domain};
+  }
   std::vector<std::string> bridgeArgs(const FakeArdrone& f, const std::string& domain) {
     return {"bridge",         "ardrone",
             "--drone",        "0",
@@ -55,8 +78,15 @@ class BridgeE2E : public ::testing::Test {
             "--config",       kFleet,
             "--domain",       domain};
   }
+  BridgedFleet& startFleet(const std::string& domain, std::vector<std::string> bridge_args,
+                           int duration_s) {
+    fleets_.push_back(std::make_unique<BridgedFleet>(kFleet, domain, std::move(bridge_args),
+                                                     dir_.string(), duration_s));
+    return *fleets_.back();
+  }
   const std::string kFleet = kConfig + "/fleet_paper_square.yaml";
   fs::path dir_;
+  std::vector<std::unique_ptr<BridgedFleet>> fleets_;
   std::vector<std::unique_ptr<Process>> procs_;
 };
 
@@ -216,6 +246,40 @@ double worstAgainstRun(const fs::path& run_csv, const std::vector<Row>& truth, i
   return best;
 }
 
+// What may explain a closed loop's miss (known-gaps: a 0.138 m miss once, not reproduced): the
+// manager's deadline misses and latest start, the fake's stalls (its 5 ms steps run late, the
+// truth rows 10 ms apart), and (AR.Drone) the longest gap between PCMDs in the flight (dropped
+// or late commands). Printed with every flight.
+std::string loopDiagnostics(const std::string& serve_log,
+                            const std::vector<FakePlant::TruthRow>& truth, int64_t t0,
+                            const std::vector<FakeArdrone::PcmdRow>* pcmds) {
+  int misses = 0;
+  for (auto p = serve_log.find("deadline miss"); p != std::string::npos;
+       p = serve_log.find("deadline miss", p + 1))
+    ++misses;
+  const int64_t end = t0 + 35'000'000'000LL;
+  int64_t worst_truth = 0, worst_pcmd = 0, first_mono = 0;
+  for (std::size_t i = 1; i < truth.size(); ++i) {
+    if (truth[i].wall_ns < t0 || truth[i].wall_ns > end) continue;
+    if (first_mono == 0) first_mono = truth[i].mono_ns;
+    worst_truth = std::max(worst_truth, truth[i].mono_ns - truth[i - 1].mono_ns);
+  }
+  if (pcmds && first_mono != 0) {
+    const int64_t last_mono = first_mono + (end - t0);
+    for (std::size_t i = 1; i < pcmds->size(); ++i) {
+      if ((*pcmds)[i].mono_ns < first_mono || (*pcmds)[i].mono_ns > last_mono) continue;
+      worst_pcmd = std::max(worst_pcmd, (*pcmds)[i].mono_ns - (*pcmds)[i - 1].mono_ns);
+    }
+  }
+  char text[200];
+  std::snprintf(text, sizeof text,
+                "loop: %d manager deadline misses, fake's longest truth gap %.1f ms (10 expected), "
+                "longest PCMD gap %.1f ms (30 expected; 0: not an AR.Drone)",
+                misses, worst_truth * 1e-6, worst_pcmd * 1e-6);
+  std::printf("%s\n", text);
+  return text;
+}
+
 // Given the paper's square flown by serve + mocap + bridge + a fake AR.Drone in real time (the
 // mission's t0 put just before a manager update, so that the target switches fall on the same
 // update as in `run`), when the flight ends, then the fake's true position is within 10 cm of
@@ -229,17 +293,19 @@ TEST_F(BridgeE2E, ArdronePaperSquareMatchesRun) {
   FakeArdrone fake(fakeOptions(180));
   fake.start();
   Peer peer(180);
-  Process& serve = start("serve", {"serve", "--config", kFleet, "--domain", domain, "--duration",
-                                   "60", "--no-journal"});
-  start("mocap", {"mocap", "--config", kFleet, "--domain", domain, "--duration", "60"});
-  Process& bridge = start("bridge", bridgeArgs(fake, domain));
+  BridgedFleet& fleet = startFleet(domain, bridgeArgs(fake, domain), 60);
+  Process& serve = fleet.serve;
+  Process& bridge = fleet.bridge;
   auto starter = [this](const std::string& n, std::vector<std::string> a) -> Process& {
     return start(n, std::move(a));
   };
   const int64_t t0 = flyPaperSquare(this, peer, domain, starter);
   ASSERT_NE(t0, 0) << serve.log() << bridge.log();
   fake.stop();
+  const auto pcmds = fake.pcmds();
+  const std::string why = loopDiagnostics(serve.log(), fake.truth(), t0, &pcmds);
   EXPECT_LT(worstAgainstRun(dir_ / "run" / "trajectory.csv", fake.truth(), t0, "AR.Drone"), 0.10)
+      << why << "\n"
       << bridge.log();
   EXPECT_EQ(fake.ignored_seq, 0) << "every AT command had a new sequence number";
 }
@@ -251,32 +317,21 @@ TEST_F(BridgeE2E, TelloPaperSquareMatchesRun) {
   Process& run = start("run", {"run", kConfig + "/paper_square.yaml", "--out",
                                (dir_ / "run").string(), "--no-plots", "--quiet"});
   ASSERT_EQ(run.wait(60), 0) << run.log();
-  const FakeArdrone::Options a = fakeOptions(187);
-  FakeTello::Options o;
-  o.domain = 187;
-  o.model = a.model;
-  o.initial = a.initial;
-  o.hover_tau = a.hover_tau;
-  {
-    bridge::UdpSocket probe("127.0.0.1", 0);  // a free port for the bridge's state socket
-    o.state_port = probe.port();
-  }
+  FakeTello::Options o = telloOptions(187);
   FakeTello fake(o);
   fake.start();
   Peer peer(187);
-  Process& serve = start("serve", {"serve", "--config", kFleet, "--domain", domain, "--duration",
-                                   "60", "--no-journal"});
-  start("mocap", {"mocap", "--config", kFleet, "--domain", domain, "--duration", "60"});
-  Process& bridge = start(
-      "bridge", {"bridge", "tello", "--drone", "0", "--ip", "127.0.0.1", "--command-port",
-                 std::to_string(fake.commandPort()), "--state-port", std::to_string(o.state_port),
-                 "--bind", "127.0.0.1", "--config", kFleet, "--domain", domain});
+  BridgedFleet& fleet = startFleet(domain, telloBridgeArgs(fake, o, domain), 60);
+  Process& serve = fleet.serve;
+  Process& bridge = fleet.bridge;
   auto starter = [this](const std::string& n, std::vector<std::string> a) -> Process& {
     return start(n, std::move(a));
   };
   const int64_t t0 = flyPaperSquare(this, peer, domain, starter);
   ASSERT_NE(t0, 0) << serve.log() << bridge.log();
+  const std::string why = loopDiagnostics(serve.log(), fake.truth(), t0, nullptr);
   EXPECT_LT(worstAgainstRun(dir_ / "run" / "trajectory.csv", fake.truth(), t0, "Tello"), 0.10)
+      << why << "\n"
       << bridge.log();
   EXPECT_TRUE(fake.sdk) << "the bridge entered SDK mode (command)";
   EXPECT_EQ(fake.bad_rc, 0) << "every rc datagram parsed";
@@ -473,10 +528,9 @@ TEST_F(BridgeE2E, LowBatteryLandsAndTheManagerGroundsTheDrone) {
   FakeArdrone fake(fakeOptions(183));
   fake.start();
   Peer peer(183);
-  Process& serve = start("serve", {"serve", "--config", kFleet, "--domain", domain, "--duration",
-                                   "30", "--no-journal"});
-  start("mocap", {"mocap", "--config", kFleet, "--domain", domain, "--duration", "30"});
-  Process& bridge = start("bridge", bridgeArgs(fake, domain));
+  BridgedFleet& fleet = startFleet(domain, bridgeArgs(fake, domain), 30);
+  Process& serve = fleet.serve;
+  Process& bridge = fleet.bridge;
   ASSERT_TRUE(peer.waitForStatus(
       [](const fleetmpc_msg_FleetStatus& st) {
         const auto* e = entryFor(st, 0);
@@ -571,10 +625,9 @@ TEST_F(BridgeE2E, MocapLossHovers) {
   fake.start();
   Peer peer(185);
   HealthReader health(peer.topics);
-  Process& serve = start("serve", {"serve", "--config", kFleet, "--domain", domain, "--duration",
-                                   "600", "--no-journal"});
-  start("mocap", {"mocap", "--config", kFleet, "--domain", domain, "--duration", "600"});
-  Process& bridge = start("bridge", bridgeArgs(fake, domain));
+  BridgedFleet& fleet = startFleet(domain, bridgeArgs(fake, domain), 600);
+  Process& serve = fleet.serve;
+  Process& bridge = fleet.bridge;
   Process& status = start("status", {"status", "--domain", domain, "--refresh", "0.2"});
   auto tracking = [&] { return firstPcmdAfter(fake, monotonicNs() - 50'000'000, true) > 0; };
   Figures loss;
@@ -617,10 +670,9 @@ TEST_F(BridgeE2E, DeadBridgeMakesTheDroneSilent) {
   FakeArdrone fake(fakeOptions(188));
   fake.start();
   Peer peer(188);
-  Process& serve = start("serve", {"serve", "--config", kFleet, "--domain", domain, "--duration",
-                                   "30", "--no-journal"});
-  start("mocap", {"mocap", "--config", kFleet, "--domain", domain, "--duration", "30"});
-  Process& bridge = start("bridge", bridgeArgs(fake, domain));
+  BridgedFleet& fleet = startFleet(domain, bridgeArgs(fake, domain), 30);
+  Process& serve = fleet.serve;
+  Process& bridge = fleet.bridge;
   // The manager plans a drone from its mocap states alone until its bridge's first health sample
   // arrives (it cannot know that the drone has a bridge): killed before that, the bridge was
   // never heard and no bridge_silent can follow (seen 1 of 8 runs on a loaded machine, the fake
@@ -667,10 +719,9 @@ TEST_F(BridgeE2E, LinkLossMakesTheDroneSilentAndReadmitsIt) {
   fake.start();
   Peer peer(189);
   HealthReader health(peer.topics);
-  Process& serve = start("serve", {"serve", "--config", kFleet, "--domain", domain, "--duration",
-                                   "60", "--no-journal"});
-  start("mocap", {"mocap", "--config", kFleet, "--domain", domain, "--duration", "60"});
-  Process& bridge = start("bridge", bridgeArgs(fake, domain));
+  BridgedFleet& fleet = startFleet(domain, bridgeArgs(fake, domain), 60);
+  Process& serve = fleet.serve;
+  Process& bridge = fleet.bridge;
   Process& status = start("status", {"status", "--domain", domain, "--refresh", "0.2"});
   // The event is in one status sample, which the peer may miss: serve's log has it too (a new
   // line since `before`; the bridge's start, link waiting, gave one already).
@@ -746,28 +797,15 @@ TEST_F(BridgeE2E, LinkLossMakesTheDroneSilentAndReadmitsIt) {
 // (grounded) within TelloMotorWatch::kStillS + 1 s (the counter's resolution) + 0.5 s.
 TEST_F(BridgeE2E, TelloLinkLossAndLandingByItself) {
   const std::string domain = "187";
-  const FakeArdrone::Options a = fakeOptions(187);
-  FakeTello::Options o;
-  o.domain = 187;
-  o.model = a.model;
-  o.initial = a.initial;
-  o.hover_tau = a.hover_tau;
+  FakeTello::Options o = telloOptions(187);
   o.command_timeout_s = 2.0;
-  {
-    bridge::UdpSocket probe("127.0.0.1", 0);
-    o.state_port = probe.port();
-  }
   FakeTello fake(o);
   fake.start();
   Peer peer(187);
   HealthReader health(peer.topics);
-  Process& serve = start("serve", {"serve", "--config", kFleet, "--domain", domain, "--duration",
-                                   "60", "--no-journal"});
-  start("mocap", {"mocap", "--config", kFleet, "--domain", domain, "--duration", "60"});
-  Process& bridge = start(
-      "bridge", {"bridge", "tello", "--drone", "0", "--ip", "127.0.0.1", "--command-port",
-                 std::to_string(fake.commandPort()), "--state-port", std::to_string(o.state_port),
-                 "--bind", "127.0.0.1", "--config", kFleet, "--domain", domain});
+  BridgedFleet& fleet = startFleet(domain, telloBridgeArgs(fake, o, domain), 60);
+  Process& serve = fleet.serve;
+  Process& bridge = fleet.bridge;
   const auto modeIs = [&](uint8_t want) {
     return [want](const fleetmpc_msg_FleetStatus& st) {
       const auto* e = entryFor(st, 0);

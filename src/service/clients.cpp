@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdarg>
 #include <cstdio>
 #include <cstdlib>
 #include <limits>
@@ -386,58 +387,123 @@ class HealthEvents {
 
 }  // namespace
 
+namespace {
+
+void appendf(std::string* out, const char* fmt, ...) __attribute__((format(printf, 2, 3)));
+void appendf(std::string* out, const char* fmt, ...) {
+  char line[512];
+  va_list ap;
+  va_start(ap, fmt);
+  std::vsnprintf(line, sizeof line, fmt, ap);
+  va_end(ap);
+  *out += line;
+}
+
+// The manager's statuses between two refreshes: the newest one shown, the events of every one
+// (an event is in one status only: a display that kept only the newest lost the others').
+class StatusView {
+ public:
+  explicit StatusView(const FleetTopics& dds)
+      : reader_(makeStatusEndpoint(dds.participant, dds.status, Role::kReader, true)) {}
+  /// Takes every status that arrived; true if any.
+  bool take() {
+    bool got = false;
+    void* samples[8] = {nullptr};
+    dds_sample_info_t infos[8];
+    for (int n; (n = dds_take(reader_, samples, infos, 8, 8)) > 0;) {
+      for (int i = 0; i < n; ++i) {
+        if (!infos[i].valid_data) continue;
+        got = true;
+        format(*static_cast<const fleetmpc_msg_FleetStatus*>(samples[i]));
+      }
+      dds_return_loan(reader_, samples, n);
+      if (n < 8) break;
+    }
+    has_ = has_ || got;
+    fresh_ = fresh_ || got;
+    return got;
+  }
+  bool has() const { return has_; }
+  /// A status arrived since the last print (none: the manager is silent, nothing is reprinted).
+  bool fresh() const { return fresh_; }
+  void print() {
+    fresh_ = false;
+    std::fputs(newest_.c_str(), stdout);
+    for (const std::string& e : events_) std::fputs(e.c_str(), stdout);
+    if (dropped_ > 0) std::printf("  %ld more manager events dropped\n", dropped_);
+    events_.clear();
+    dropped_ = 0;
+  }
+
+ private:
+  void format(const fleetmpc_msg_FleetStatus& st) {
+    newest_.clear();
+    appendf(&newest_,
+            "fleet manager %u: update %llu, t %.2f s, solve %.0f us (%s, %u Newton iterations), "
+            "residual %.2e, deadline misses %llu, %u drones\n",
+            st.manager_id, static_cast<unsigned long long>(st.updates), st.t, st.solve_us,
+            st.solve_status, st.solve_iterations, st.residual,
+            static_cast<unsigned long long>(st.deadline_misses), st.drones._length);
+    for (uint32_t i = 0; i < st.drones._length; ++i) {
+      const auto& d = st.drones._buffer[i];
+      appendf(&newest_,
+              "  drone %3u %-14s pos (%6.2f, %6.2f, %6.2f) psi %5.2f  ref (%6.2f, %6.2f, %6.2f) "
+              "u (%5.2f, %5.2f, %5.2f, %5.2f)  age %.3f s  rejected %u  old %u  gaps %u\n",
+              d.drone_id, modeName(d.mode), d.state[0], d.state[1], d.state[2], d.state[3],
+              d.ref[0], d.ref[1], d.ref[2], d.command[0], d.command[1], d.command[2], d.command[3],
+              d.state_age_s, d.rejected_samples, d.discarded_old_seq, d.seq_gaps);
+    }
+    for (uint32_t i = 0; i < st.events._length; ++i) {
+      const auto& e = st.events._buffer[i];
+      if (events_.size() == kMaxEvents) {
+        ++dropped_;
+        continue;
+      }
+      std::string line;
+      appendf(&line, "  event %s (drone %lld): %s\n", e.code, static_cast<long long>(e.drone_id),
+              e.text);
+      events_.push_back(line);
+    }
+  }
+  static constexpr std::size_t kMaxEvents = 256;
+  Entity reader_;
+  bool has_ = false, fresh_ = false;
+  std::string newest_;
+  std::vector<std::string> events_;
+  long dropped_ = 0;
+};
+
+}  // namespace
+
 bool runStatus(const Endpoint& ep, double refresh_s, double duration_s, bool once, double wait_s) {
   FleetTopics dds(ep.domain_id, names(ep), ep.security);
-  Entity reader = makeStatusEndpoint(dds.participant, dds.status, Role::kReader);
+  StatusView status(dds);
   HealthEvents health(dds);
   const int64_t start = monotonicNs();
   const int64_t end = duration_s > 0 ? start + static_cast<int64_t>(duration_s * 1e9) : INT64_MAX;
   const int64_t first_deadline = start + static_cast<int64_t>(wait_s * 1e9);
-  bool any = false;
   const bool tty = !once && isatty(fileno(stdout));
   while (!stopRequested() && monotonicNs() < end) {
-    void* samples[1] = {nullptr};
-    dds_sample_info_t info;
-    const int n = dds_take(reader, samples, &info, 1, 1);
-    if (n > 0 && info.valid_data) {
-      const auto& st = *static_cast<const fleetmpc_msg_FleetStatus*>(samples[0]);
+    status.take();
+    if (status.fresh()) {
       if (tty) std::printf("\033[H\033[2J");
-      std::printf(
-          "fleet manager %u: update %llu, t %.2f s, solve %.0f us (%s, %u Newton iterations), "
-          "residual %.2e, deadline misses %llu, %u drones\n",
-          st.manager_id, static_cast<unsigned long long>(st.updates), st.t, st.solve_us,
-          st.solve_status, st.solve_iterations, st.residual,
-          static_cast<unsigned long long>(st.deadline_misses), st.drones._length);
-      for (uint32_t i = 0; i < st.drones._length; ++i) {
-        const auto& d = st.drones._buffer[i];
-        std::printf(
-            "  drone %3u %-14s pos (%6.2f, %6.2f, %6.2f) psi %5.2f  ref (%6.2f, %6.2f, %6.2f) "
-            "u (%5.2f, %5.2f, %5.2f, %5.2f)  age %.3f s  rejected %u  old %u  gaps %u\n",
-            d.drone_id, modeName(d.mode), d.state[0], d.state[1], d.state[2], d.state[3], d.ref[0],
-            d.ref[1], d.ref[2], d.command[0], d.command[1], d.command[2], d.command[3],
-            d.state_age_s, d.rejected_samples, d.discarded_old_seq, d.seq_gaps);
-      }
-      for (uint32_t i = 0; i < st.events._length; ++i) {
-        const auto& e = st.events._buffer[i];
-        std::printf("  event %s (drone %lld): %s\n", e.code, static_cast<long long>(e.drone_id),
-                    e.text);
-      }
       health.take();
+      status.print();
       health.print();
       std::fflush(stdout);
-      any = true;
+      if (once) return true;
     }
-    if (n > 0) dds_return_loan(reader, samples, n);
-    if (once && any) return true;
     if (once && monotonicNs() > first_deadline) return false;
+    // Between refreshes both readers are drained every 50 ms (each keeps a bounded history).
     const int64_t next =
-        monotonicNs() + static_cast<int64_t>((any && !once ? refresh_s : 0.02) * 1e9);
+        monotonicNs() + static_cast<int64_t>((status.has() ? refresh_s : 0.02) * 1e9);
     for (int64_t now = monotonicNs(); now < next && !stopRequested(); now = monotonicNs()) {
       health.take();
+      status.take();
       sleepUntilMonotonic(std::min(next, now + 50'000'000));
     }
   }
-  return any;
+  return status.has();
 }
 
 long runRecord(const Endpoint& ep, const RecordOptions& opt) {

@@ -2,6 +2,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
+#include <algorithm>
 #include <cmath>
 #include <vector>
 
@@ -98,8 +99,9 @@ double singleShooting(const OptimalControlProblem& p, const ReferenceLayout& l, 
 
 }  // namespace
 
-double referenceBoxMinimize(const OptimalControlProblem& p, const ReferenceLayout& l, double t,
-                            const Vec& x0, Vec& z, double tol, int max_iterations) {
+double referenceBoxStationaryPoint(const OptimalControlProblem& p, const ReferenceLayout& l,
+                                   double t, const Vec& x0, Vec& z, double tol, int max_iterations,
+                                   bool descent_only) {
   const int m = l.n * l.nu;
   Vec lo1(l.nu), hi1(l.nu);
   p.inputBox(lo1, hi1);
@@ -145,7 +147,7 @@ double referenceBoxMinimize(const OptimalControlProblem& p, const ReferenceLayou
     const double norm = freeNorm();
     bool accepted = false;
     const Vec dn = -H.partialPivLu().solve(gf);
-    for (double alpha = 1.0; alpha >= 1.0 / 32.0 && dn.allFinite(); alpha *= 0.5) {
+    for (double alpha = 1.0; !descent_only && alpha >= 1.0 / 32.0 && dn.allFinite(); alpha *= 0.5) {
       Vec d = Vec::Zero(m);
       for (int r = 0; r < f; ++r) d[free[r]] = dn[r];
       const Vec ut = (U + alpha * d).cwiseMax(lo).cwiseMin(hi);
@@ -190,6 +192,90 @@ double referenceBoxMinimize(const OptimalControlProblem& p, const ReferenceLayou
   freeSet();
   z << U, xs, ls;
   return freeNorm();
+}
+
+double referenceBoxMinimize(const OptimalControlProblem& p, const ReferenceLayout& l, double t,
+                            const Vec& x0, Vec& z, double tol, int max_iterations) {
+  const int m = l.n * l.nu;
+  Vec lo1(l.nu), hi1(l.nu);
+  p.inputBox(lo1, hi1);
+  auto project = [&](Vec& u) {
+    for (int j = 0; j < m; ++j) u[j] = std::clamp(u[j], lo1[j % l.nu], hi1[j % l.nu]);
+  };
+  double r = referenceBoxStationaryPoint(p, l, t, x0, z, tol, max_iterations);
+  // Newton on the gradient's norm may end on a saddle of V (a plan straight at a symmetric
+  // obstacle): leave it along the Hessian's negative-curvature direction, both ways, and keep
+  // the lower minimum.
+  for (int escape = 0; escape < 8 && std::isfinite(r); ++escape) {
+    Vec d;
+    const double lambda = referenceFreeCurvature(p, l, t, x0, z, &d);
+    if (lambda >= -1e-6) break;
+    const double v = referenceCost(p, l, t, x0, z);
+    Vec best;
+    double best_v = v, best_r = r;
+    for (double side : {1.0, -1.0}) {
+      for (double alpha = 1.0; alpha > 1e-3; alpha *= 0.5) {
+        Vec zt = z;
+        Vec u = z.head(m) + side * alpha * d;
+        project(u);
+        zt.head(m) = u;
+        if (!(referenceCost(p, l, t, x0, zt) < v)) continue;
+        // Downhill only from there: Newton on the gradient's norm would return to the saddle.
+        const double rt = referenceBoxStationaryPoint(p, l, t, x0, zt, tol, max_iterations, true);
+        const double vt = referenceCost(p, l, t, x0, zt);
+        if (rt <= std::max(r, tol) && vt < best_v) {
+          best = zt;
+          best_v = vt;
+          best_r = rt;
+        }
+        break;
+      }
+    }
+    if (best.size() == 0) break;
+    z = best;
+    r = best_r;
+  }
+  return r;
+}
+
+double referenceCost(const OptimalControlProblem& p, const ReferenceLayout& l, double t,
+                     const Vec& x0, const Vec& z) {
+  return singleShooting(p, l, t, x0, z.head(l.n * l.nu), nullptr);
+}
+
+double referenceFreeCurvature(const OptimalControlProblem& p, const ReferenceLayout& l, double t,
+                              const Vec& x0, const Vec& z, Vec* direction) {
+  const int m = l.n * l.nu;
+  Vec lo1(l.nu), hi1(l.nu);
+  p.inputBox(lo1, hi1);
+  const Vec U = z.head(m);
+  Vec g;
+  singleShooting(p, l, t, x0, U, &g);
+  std::vector<int> free;
+  for (int j = 0; j < m; ++j) {
+    const double lo = lo1[j % l.nu], hi = hi1[j % l.nu];
+    const bool held = (U[j] <= lo && g[j] > 0.0) || (U[j] >= hi && g[j] < 0.0);
+    if (!held) free.push_back(j);
+  }
+  const int f = static_cast<int>(free.size());
+  if (f == 0) return 0.0;
+  Mat H(f, f);
+  Vec gp, gm;
+  const double eps = 1e-6;
+  for (int c = 0; c < f; ++c) {
+    Vec up = U, um = U;
+    up[free[c]] += eps;
+    um[free[c]] -= eps;
+    singleShooting(p, l, t, x0, up, &gp);
+    singleShooting(p, l, t, x0, um, &gm);
+    for (int r = 0; r < f; ++r) H(r, c) = (gp[free[r]] - gm[free[r]]) / (2 * eps);
+  }
+  Eigen::SelfAdjointEigenSolver<Mat> eig(0.5 * (H + H.transpose()));
+  if (direction) {
+    *direction = Vec::Zero(m);
+    for (int r = 0; r < f; ++r) (*direction)[free[r]] = eig.eigenvectors()(r, 0);
+  }
+  return eig.eigenvalues()[0];
 }
 
 }  // namespace fleetmpc::testing

@@ -5,6 +5,7 @@
 
 #include "fleetmpc/core/cmscgmres.hpp"
 #include "fleetmpc/fleet/controller.hpp"
+#include "fleetmpc/fleet/scenario.hpp"
 
 #include "allocation_counter.hpp"
 
@@ -65,6 +66,32 @@ INSTANTIATE_TEST_SUITE_P(BothModes, SolverUpdateAllocations,
                          [](const ::testing::TestParamInfo<SolverMode>& i) {
                            return std::string(toString(i.param));
                          });
+
+TEST(Allocations, ConvergedSaddleEscapeAllocatesNothing) {
+  // Given paper_avoidance in converged mode: its first updates stop at a saddle of the cost (the
+  // plan straight at the obstacle) and leave it by the Lanczos curvature test and a descent
+  Scenario sc = loadScenario(std::string(FLEETMPC_CONFIG_DIR) + "/paper_avoidance.yaml");
+  sc.solver.mode = SolverMode::kConverged;
+  sc.solver.time_budget = 1.0;
+  FleetController controller(sc.drones, sc.obstacles, sc.pair_avoidance, sc.solver, {}, sc.arena);
+  controller.setTarget(0, sc.drones[0].targetAt(0.0));
+  Vec6 obs;
+  obs << sc.obstacles[0].position, sc.obstacles[0].velocity;
+  Vec6 x = sc.drones[0].initial_state;
+  std::vector<Vec6> states{x}, obstacles{obs};
+  controller.update(0.0, states, obstacles);  // first call initialises (allowed to allocate)
+  // When the next updates run (the drone moved along the plan's first input)
+  const long before = g_allocations.load();
+  int iterations = 0;
+  for (int k = 1; k <= 5; ++k) {
+    states[0].head<3>() += 0.1 * states[0].segment<3>(3);
+    states[0].segment<2>(3) += 0.1 * 1.458 * controller.output().commands[0].head<2>();
+    iterations += controller.update(0.1 * k, states, obstacles).info.iterations;
+  }
+  // Then none of them allocated
+  EXPECT_EQ(g_allocations.load() - before, 0);
+  EXPECT_GT(iterations, 0);
+}
 
 TEST(Allocations, ControllerUpdateAllocatesNothing) {
   Vec6 start, target;

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <fstream>
+#include <functional>
 #include <iterator>
 #include <limits>
 
@@ -110,7 +111,20 @@ Loop convergedLoop(const Scenario& sc, int updates, const SolverSettings& s) {
 // for, (t + dt, x0 + dt f(x0, u_0 of the previous plan)); the command is that plan's first input
 // clamped to the bounds, as the controller's. Only the very first warm start comes from the
 // controller's initial solve.
-Loop referenceLoop(const Scenario& sc, int updates) {
+// With `global`, each update also minimises from detour starts (the warm start with every
+// stage's u_f at +1 and at -1: around the obstacle on either side) and keeps the lowest cost V;
+// `record` sees each update's point and solution.
+struct ReferenceUpdate {
+  double t1;
+  Vec x0, z;
+};
+struct ReferenceOptions {
+  bool global = false;
+  bool stationary_only = false;  // Newton to a stationary point without the saddle test
+  std::function<void(const OptimalControlProblem&, const ReferenceLayout&, const ReferenceUpdate&)>
+      record;
+};
+Loop referenceLoop(const Scenario& sc, int updates, ReferenceOptions opt = {}) {
   SolverSettings s = sc.solver;
   s.mode = SolverMode::kContinuation;
   FleetController c(sc.drones, sc.obstacles, sc.pair_avoidance, s, {}, sc.arena);
@@ -136,14 +150,41 @@ Loop referenceLoop(const Scenario& sc, int updates) {
           z.resize(layout.size());
           z << cs.inputs(), cs.states().tail(n * nx), cs.costates().tail(n * nx);
           // The initial solve's point, (0, x0): its first input predicts x0.
-          EXPECT_LE(testing::referenceBoxMinimize(p, layout, t, x0, z, 1e-10), 1e-8);
+          EXPECT_LE(opt.stationary_only
+                        ? testing::referenceBoxStationaryPoint(p, layout, t, x0, z, 1e-10)
+                        : testing::referenceBoxMinimize(p, layout, t, x0, z, 1e-10),
+                    1e-8);
           u_prev = z.head(p.nu());
         }
         p.dynamics(x0, u_prev, x0dot);
         const Vec xp = x0 + s.sampling_period * x0dot;
-        const double r =
-            testing::referenceBoxMinimize(p, layout, t + s.sampling_period, xp, z, 1e-10);
+        const double t1 = t + s.sampling_period;
+        double r = opt.stationary_only
+                       ? testing::referenceBoxStationaryPoint(p, layout, t1, xp, z, 1e-10)
+                       : testing::referenceBoxMinimize(p, layout, t1, xp, z, 1e-10);
         EXPECT_LE(r, 1e-8) << "reference at t = " << t;
+        if (opt.global) {
+          double v = testing::referenceCost(p, layout, t1, xp, z);
+          for (double side : {1.0, -1.0, 0.5, -0.5, 0.25, -0.25, 2.0, -2.0, 3.0, -3.0}) {
+            Vec zd = z;
+            for (int i = 0; i < layout.n; ++i) {
+              for (int off : u_offsets) {
+                if (std::abs(side) <= 1.0) zd[i * layout.nu + off + DroneModel::kUf] = side;
+                if (std::abs(side) > 1.0 && i < layout.n / 2)
+                  zd[i * layout.nu + off + DroneModel::kUf] = side / std::abs(side);
+                if (std::abs(side) > 2.0) zd[i * layout.nu + off + DroneModel::kUs] *= 0.5;
+              }
+            }
+            const double rd = testing::referenceBoxMinimize(p, layout, t1, xp, zd, 1e-10);
+            const double vd = testing::referenceCost(p, layout, t1, xp, zd);
+            if (rd <= 1e-8 && vd < v - 1e-12) {
+              z = zd;
+              v = vd;
+              r = rd;
+            }
+          }
+        }
+        if (opt.record) opt.record(p, layout, {t1, xp, z});
         loop->status.push_back(SolveStatus::kOk);
         loop->residual.push_back(r);
         loop->iterations.push_back(0);
@@ -225,12 +266,74 @@ TEST_P(ConvergedVsExact, FollowsTheExactNmpc) {
 INSTANTIATE_TEST_SUITE_P(PaperAndSwap, ConvergedVsExact,
                          ::testing::Values(Case{"paper_square.yaml", -1.0},
                                            Case{"arena_swap4.yaml", -1.0},
-                                           Case{"paper_avoidance.yaml", 0.0},
-                                           Case{"safe_avoidance.yaml", 22.0}),
+                                           Case{"paper_avoidance.yaml", -1.0},
+                                           Case{"safe_avoidance.yaml", -1.0}),
                          [](const ::testing::TestParamInfo<Case>& info) {
                            std::string n = info.param.file;
                            return n.substr(0, n.find('.'));
                          });
+
+// The closest a plan z (stages 1..N) comes to the obstacle at o.
+double planClearance(const ReferenceLayout& l, const Vec& z, const Vec3& o) {
+  double d = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < l.n; ++i) {
+    d = std::min(d, (z.segment<3>(l.n * l.nu + i * l.nx) - o).norm());
+  }
+  return d;
+}
+
+// Issue 17 quoted 0.81 m for paper_avoidance's exact NMPC; the solver and the reference passed at
+// 0.17 m. Settled: the straight pass was a saddle of the single-shooting cost V, not a minimum.
+TEST(ExactNmpc, PaperAvoidanceStraightPassIsASaddleTheMinimumDetours) {
+  const Scenario sc = loadScenario(kConfig + "/paper_avoidance.yaml");
+  const Vec3 o = sc.obstacles[0].position;
+  const int updates = 30;  // the first pass, to t = 3 s
+  // Given the reference as it was, Newton to a stationary point at every update: at its first
+  // updates the plan straight at the obstacle is a saddle (negative curvature), and minimising V
+  // downhill from it (referenceBoxMinimize) reaches a lower cost (a detour sideways)
+  int saddles = 0;
+  auto at_stationary = [&](const OptimalControlProblem& p, const ReferenceLayout& l,
+                           const ReferenceUpdate& u) {
+    const double curvature = testing::referenceFreeCurvature(p, l, u.t1, u.x0, u.z);
+    if (curvature >= 0.0) return;
+    ++saddles;
+    Vec zm = u.z;
+    ASSERT_LE(testing::referenceBoxMinimize(p, l, u.t1, u.x0, zm, 1e-10), 1e-8);
+    const double vs = testing::referenceCost(p, l, u.t1, u.x0, u.z);
+    const double vm = testing::referenceCost(p, l, u.t1, u.x0, zm);
+    std::printf(
+        "t = %.1f s: saddle V %.4f curvature %.3f clearance %.3f m; minimum V %.4f "
+        "curvature %.3f clearance %.3f m\n",
+        u.t1, vs, curvature, planClearance(l, u.z, o), vm,
+        testing::referenceFreeCurvature(p, l, u.t1, u.x0, zm), planClearance(l, zm, o));
+    EXPECT_LT(curvature, -0.1);
+    EXPECT_LT(vm, vs - 0.1);
+  };
+  const Loop stationary = referenceLoop(sc, updates, {false, true, at_stationary});
+  // and the exact NMPC, a minimiser at every update,
+  double worst_curvature = std::numeric_limits<double>::infinity();
+  auto at_minimum = [&](const OptimalControlProblem& p, const ReferenceLayout& l,
+                        const ReferenceUpdate& u) {
+    worst_curvature =
+        std::min(worst_curvature, testing::referenceFreeCurvature(p, l, u.t1, u.x0, u.z));
+  };
+  const Loop exact = referenceLoop(sc, updates, {false, false, at_minimum});
+  // and the exact NMPC taking the lowest of eleven starts per update (ten detours: every stage's,
+  // or the first half's, u_f at +-1/4 .. +-1)
+  const Loop multi = referenceLoop(sc, updates, {true, false, nullptr});
+  std::printf(
+      "first pass: stationary points %.4f m, exact NMPC %.4f m, best of eleven starts "
+      "%.4f m\n",
+      stationary.min_obstacle, exact.min_obstacle, multi.min_obstacle);
+  EXPECT_GE(saddles, 1);
+  EXPECT_NEAR(stationary.min_obstacle, 0.167, 0.01);
+  // Then every plan the exact NMPC flies is a minimum, the first pass clears the obstacle centre
+  // by 0.42 m (not 0.17 m, nor the issue's 0.81 m), and no detour start finds a lower minimum
+  // that passes elsewhere.
+  EXPECT_GT(worst_curvature, 0.0);
+  EXPECT_NEAR(exact.min_obstacle, 0.42, 0.01);
+  EXPECT_NEAR(multi.min_obstacle, exact.min_obstacle, 1e-3);
+}
 
 TEST(ConvergedMode, TheScenarioKeysAreReadAndTheBudgetDefaultsTo20PercentOfThePeriod) {
   std::ifstream in(kConfig + "/paper_avoidance.yaml");

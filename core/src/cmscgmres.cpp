@@ -104,7 +104,7 @@ double estimatedSolverBytes(int nx, int nu, int data_size, const SolverSettings&
     return nus * (k + 1) + (k + 1) * k + 2 * nus + 4 * k;  // basis, Hessenberg, r, w, Givens
   };
   const double doubles =
-      10 * nxs + 9 * nus + (n + 2) * nx + n * data_size + gmres(s.kmax) + gmres(s.init_kmax);
+      12 * nxs + 12 * nus + (n + 2) * nx + n * data_size + gmres(s.kmax) + gmres(s.init_kmax);
   return doubles * sizeof(double);
 }
 
@@ -164,6 +164,8 @@ CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
   u_backup_ = Vec::Zero(nus);
   x_backup_ = Vec::Zero(nxs);
   l_backup_ = Vec::Zero(nxs);
+  for (Vec* v : {&u_saddle_, &fu_saddle_, &curvature_dir_}) *v = Vec::Zero(nus);
+  for (Vec* v : {&x_saddle_, &l_saddle_}) *v = Vec::Zero(nxs);
   for (const auto& b : problem_->blocks()) {
     if (b.model->yawIndex() >= 0) angle_indices_.push_back(b.x_offset + b.model->yawIndex());
   }
@@ -718,95 +720,156 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
   const auto cost_decrease = [&](double trial_cost) {
     return trial_cost <= cost + 1e-4 * dtau_ * fu_.dot(u_trial_ - u_);
   };
-  while (std::isfinite(norm) && norm > s_.tolerance) {
-    const TimePoint it_start = now;
-    rollouts = 0;
-    // The inputs held at their bounds, and the right-hand side -Fu on the others.
-    for (Eigen::Index i = 0; i < u_.size(); ++i) {
-      const bool held =
-          (u_[i] <= box_lo_[i] && fu_[i] > 0.0) || (u_[i] >= box_hi_[i] && fu_[i] < 0.0);
-      free_[i] = held ? 0.0 : 1.0;
-      b_[i] = held ? 0.0 : -fu_[i];
-    }
-    const double eps = 1e-7 * (1.0 + u_.norm());
-    // (P A P + mu P + (I - P)) v, P the free inputs' mask: the held ones decouple (identity).
-    auto jac = [&](ConstVecRef v, VecRef out) {
-      masked_ = free_.cwiseProduct(v);
-      u_trial_ = u_ + eps * masked_;
-      rollout(t1, x_predicted_, u_trial_, 0.0, x2_, l2_, fu2_);
-      ++rollouts;
-      out = free_.cwiseProduct((fu2_ - fu_) / eps + mu * masked_) + (v - masked_);
-    };
-    w_corr_.setZero();
-    int iters = 0;
-    double gres = 0.0;
-    // Eisenstat-Walker's forcing term ||F|| far away; close by (||F|| < 0.01, where Newton is
-    // quadratic) one that lands at a tenth of the tolerance in one step: an iteration saved
-    // costs more than the few GMRES iterations more (paper_square, 1 and 20 drones).
-    const double forcing =
-        norm < 1e-2 ? std::max(0.1 * s_.tolerance / norm, 1e-12) : std::min(0.1, norm);
-    const SolveStatus st = gmres(jac, b_, w_corr_, s_.init_kmax, forcing, init_ws_, &iters, &gres);
-    info->gmres_iterations += iters;
-    bool stop = false, accepted = false;
-    double alpha = 1.0, trial_cost = 0.0, trial_norm = 0.0;
-    if (!on_cost && st == SolveStatus::kOk) {
-      for (int ls = 0; ls < 12; ++ls, alpha *= 0.5) {
-        u_trial_ = (u_ + alpha * w_corr_).cwiseMax(box_lo_).cwiseMin(box_hi_);
+  // Newton on ||F|| converges to any stationary point of V, also a saddle (a plan straight at an
+  // obstacle the target lies behind: paper_avoidance's first updates, curvature -0.57). Once
+  // converged, Lanczos estimates the least curvature on the free inputs; if negative, the point
+  // is left downhill along its direction and V minimised from there (Levenberg-Marquardt, which
+  // only descends), at most twice per update and only within the budget.
+  bool out_of_time = false, have_saddle = false;
+  double saddle_norm = 0.0;
+  for (int escapes = 0;; ++escapes) {
+    while (std::isfinite(norm) && norm > s_.tolerance) {
+      const TimePoint it_start = now;
+      rollouts = 0;
+      // The inputs held at their bounds, and the right-hand side -Fu on the others.
+      for (Eigen::Index i = 0; i < u_.size(); ++i) {
+        const bool held =
+            (u_[i] <= box_lo_[i] && fu_[i] > 0.0) || (u_[i] >= box_hi_[i] && fu_[i] < 0.0);
+        free_[i] = held ? 0.0 : 1.0;
+        b_[i] = held ? 0.0 : -fu_[i];
+      }
+      const double eps = 1e-7 * (1.0 + u_.norm());
+      // (P A P + mu P + (I - P)) v, P the free inputs' mask: the held ones decouple (identity).
+      auto jac = [&](ConstVecRef v, VecRef out) {
+        masked_ = free_.cwiseProduct(v);
+        u_trial_ = u_ + eps * masked_;
         rollout(t1, x_predicted_, u_trial_, 0.0, x2_, l2_, fu2_);
         ++rollouts;
-        trial_norm = boxResidual(u_trial_, fu2_);
-        if (std::isfinite(trial_norm) && trial_norm < (1.0 - 1e-4 * alpha) * norm) {
-          accepted = true;
-          break;
-        }
-      }
-      if (!accepted || alpha < 1.0 / 32.0) {
-        // No decrease of ||F|| along Newton's step, or only a crawl: minimise V instead.
-        accepted = false;
-        on_cost = true;
-        mu = 1.0;
-        cost = singleShootingCost(t1, x_, u_);
-      }
-    } else {
-      if (!on_cost) {  // a breakdown of Newton's system: regularise it
-        on_cost = true;
-        mu = 1.0;
-        cost = singleShootingCost(t1, x_, u_);
-      }
-      if (st == SolveStatus::kOk && w_corr_.allFinite() && fu_.dot(w_corr_) < 0.0) {
+        out = free_.cwiseProduct((fu2_ - fu_) / eps + mu * masked_) + (v - masked_);
+      };
+      w_corr_.setZero();
+      int iters = 0;
+      double gres = 0.0;
+      // Eisenstat-Walker's forcing term ||F|| far away; close by (||F|| < 0.01, where Newton is
+      // quadratic) one that lands at a tenth of the tolerance in one step: an iteration saved
+      // costs more than the few GMRES iterations more (paper_square, 1 and 20 drones).
+      const double forcing =
+          norm < 1e-2 ? std::max(0.1 * s_.tolerance / norm, 1e-12) : std::min(0.1, norm);
+      const SolveStatus st =
+          gmres(jac, b_, w_corr_, s_.init_kmax, forcing, init_ws_, &iters, &gres);
+      info->gmres_iterations += iters;
+      bool stop = false, accepted = false;
+      double alpha = 1.0, trial_cost = 0.0, trial_norm = 0.0;
+      if (!on_cost && st == SolveStatus::kOk) {
         for (int ls = 0; ls < 12; ++ls, alpha *= 0.5) {
           u_trial_ = (u_ + alpha * w_corr_).cwiseMax(box_lo_).cwiseMin(box_hi_);
           rollout(t1, x_predicted_, u_trial_, 0.0, x2_, l2_, fu2_);
           ++rollouts;
-          trial_cost = singleShootingCost(t1, x2_, u_trial_);
-          if (std::isfinite(trial_cost) && cost_decrease(trial_cost)) {
+          trial_norm = boxResidual(u_trial_, fu2_);
+          if (std::isfinite(trial_norm) && trial_norm < (1.0 - 1e-4 * alpha) * norm) {
             accepted = true;
             break;
           }
         }
+        if (!accepted || alpha < 1.0 / 32.0) {
+          // No decrease of ||F|| along Newton's step, or only a crawl: minimise V instead.
+          accepted = false;
+          on_cost = true;
+          mu = 1.0;
+          cost = singleShootingCost(t1, x_, u_);
+        }
+      } else {
+        if (!on_cost) {  // a breakdown of Newton's system: regularise it
+          on_cost = true;
+          mu = 1.0;
+          cost = singleShootingCost(t1, x_, u_);
+        }
+        if (st == SolveStatus::kOk && w_corr_.allFinite() && fu_.dot(w_corr_) < 0.0) {
+          for (int ls = 0; ls < 12; ++ls, alpha *= 0.5) {
+            u_trial_ = (u_ + alpha * w_corr_).cwiseMax(box_lo_).cwiseMin(box_hi_);
+            rollout(t1, x_predicted_, u_trial_, 0.0, x2_, l2_, fu2_);
+            ++rollouts;
+            trial_cost = singleShootingCost(t1, x2_, u_trial_);
+            if (std::isfinite(trial_cost) && cost_decrease(trial_cost)) {
+              accepted = true;
+              break;
+            }
+          }
+        }
+        if (accepted) {
+          if (alpha == 1.0) mu = mu < 1e-8 ? 0.0 : 0.25 * mu;
+          cost = trial_cost;
+          trial_norm = boxResidual(u_trial_, fu2_);
+        } else {
+          mu *= 4.0;
+          stop = mu > 1e12;
+        }
       }
       if (accepted) {
-        if (alpha == 1.0) mu = mu < 1e-8 ? 0.0 : 0.25 * mu;
-        cost = trial_cost;
-        trial_norm = boxResidual(u_trial_, fu2_);
-      } else {
-        mu *= 4.0;
-        stop = mu > 1e12;
+        u_ = u_trial_;
+        x_.swap(x2_);  // the accepted trial's roll-out is the new point (O(1), no copy)
+        lambda_.swap(l2_);
+        fu_.swap(fu2_);
+        norm = trial_norm;
+      }
+      ++iterations;
+      now = Clock::now();
+      rollouts = std::max(rollouts, 1);
+      most_rollouts = std::max<double>(most_rollouts, rollouts);
+      least_rollout_us = std::min(least_rollout_us, us_since(it_start, now) / rollouts);
+      if (stop || us_since(start, now) + most_rollouts * least_rollout_us > budget_us) {
+        out_of_time = true;
+        break;
       }
     }
-    if (accepted) {
-      u_ = u_trial_;
-      x_.swap(x2_);  // the accepted trial's roll-out is the new point (O(1), no copy)
-      lambda_.swap(l2_);
-      fu_.swap(fu2_);
-      norm = trial_norm;
-    }
-    ++iterations;
+    if (out_of_time || !(norm <= s_.tolerance) || escapes >= 2) break;
+    const int k = std::min<int>(static_cast<int>(init_ws_.hessenberg.cols()), 12);
+    const double per_rollout = std::isfinite(least_rollout_us) ? least_rollout_us : rollout_us_;
     now = Clock::now();
-    rollouts = std::max(rollouts, 1);
-    most_rollouts = std::max<double>(most_rollouts, rollouts);
-    least_rollout_us = std::min(least_rollout_us, us_since(it_start, now) / rollouts);
-    if (stop || us_since(start, now) + most_rollouts * least_rollout_us > budget_us) break;
+    if (us_since(start, now) + (k + 4 + most_rollouts) * per_rollout > budget_us) break;
+    int lanczos_rollouts = 0;
+    const double theta = leastFreeCurvature(t1, k, curvature_dir_, &lanczos_rollouts);
+    if (!(theta < -1e-5)) break;
+    const double v0 = singleShootingCost(t1, x_, u_);
+    double best_v = v0, best_step = 0.0;
+    for (double side : {1.0, -1.0}) {  // the first halving that lowers V, the lower side kept
+      for (double alpha = 1.0; alpha > 1e-3; alpha *= 0.5) {
+        u_trial_ = (u_ + side * alpha * curvature_dir_).cwiseMax(box_lo_).cwiseMin(box_hi_);
+        rollout(t1, x_predicted_, u_trial_, 0.0, x2_, l2_, fu2_);
+        const double v = singleShootingCost(t1, x2_, u_trial_);
+        if (v < v0) {
+          if (v < best_v) {
+            best_v = v;
+            best_step = side * alpha;
+          }
+          break;
+        }
+      }
+    }
+    if (best_step == 0.0) break;
+    if (!have_saddle) {
+      u_saddle_ = u_;
+      x_saddle_ = x_;
+      l_saddle_ = lambda_;
+      fu_saddle_ = fu_;
+      saddle_norm = norm;
+      have_saddle = true;
+    }
+    u_ = (u_ + best_step * curvature_dir_).cwiseMax(box_lo_).cwiseMin(box_hi_);
+    rollout(t1, x_predicted_, u_, 0.0, x_, lambda_, fu_);
+    norm = boxResidual(u_, fu_);
+    on_cost = true;
+    mu = 1.0;
+    cost = best_v;
+  }
+  // A minimum not reached within the budget: the stationary point stays (it is the OCP's KKT
+  // point, converged; the next update tries again).
+  if (have_saddle && !(norm <= s_.tolerance)) {
+    u_ = u_saddle_;
+    x_ = x_saddle_;
+    lambda_ = l_saddle_;
+    fu_ = fu_saddle_;
+    norm = saddle_norm;
   }
   iteration_rollouts_ = most_rollouts;
   rollout_us_ = std::isfinite(least_rollout_us) ? least_rollout_us : rollout_us_;
@@ -823,6 +886,85 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
   }
   info->iterations = iterations;
   info->iteration_time_us = us_since(begin, Clock::now());
+}
+
+// Lanczos on P A P (A = dFu/dU by forward differences of Fu at u_, P the free inputs' mask) from
+// a fixed quasi-random start (a gradient start would stay in the symmetric subspace that misses
+// a symmetric saddle's descent direction), fully reorthogonalised; the least eigenvalue of the
+// tridiagonal matrix by bisection on its Sturm sequence, its eigenvector by inverse iteration.
+double CmscgmresSolver::leastFreeCurvature(double t1, int k, VecRef d, int* rollouts) {
+  for (Eigen::Index i = 0; i < u_.size(); ++i) {
+    const bool held =
+        (u_[i] <= box_lo_[i] && fu_[i] > 0.0) || (u_[i] >= box_hi_[i] && fu_[i] < 0.0);
+    free_[i] = held ? 0.0 : 1.0;
+  }
+  auto& V = init_ws_.basis;
+  auto& a = init_ws_.givens_c;
+  auto& b = init_ws_.givens_s;
+  k = std::min<int>({k, static_cast<int>(V.cols()) - 1, static_cast<int>(free_.sum())});
+  if (k < 1) return std::numeric_limits<double>::infinity();
+  for (Eigen::Index i = 0; i < u_.size(); ++i) {
+    const double phi = 0.6180339887498949 * static_cast<double>(i + 1);
+    V(i, 0) = free_[i] * (phi - std::floor(phi) - 0.5);
+  }
+  V.col(0).normalize();
+  const double eps = 1e-7 * (1.0 + u_.norm());
+  int m = 0;
+  for (int j = 0; j < k; ++j) {
+    u_trial_ = u_ + eps * V.col(j);
+    rollout(t1, x_predicted_, u_trial_, 0.0, x2_, l2_, fu2_);
+    ++*rollouts;
+    init_ws_.w = free_.cwiseProduct(fu2_ - fu_) / eps;
+    a[j] = init_ws_.w.dot(V.col(j));
+    for (int i = 0; i <= j; ++i) init_ws_.w -= init_ws_.w.dot(V.col(i)) * V.col(i);
+    b[j] = init_ws_.w.norm();
+    m = j + 1;
+    if (!std::isfinite(b[j])) return std::numeric_limits<double>::infinity();
+    if (b[j] <= 1e-10 * std::abs(a[j]) || j + 1 == k) break;
+    V.col(j + 1) = init_ws_.w / b[j];
+  }
+  // Eigenvalues below x: the negative pivots of T - x I.
+  const auto below = [&](double x) {
+    int count = 0;
+    double q = 1.0;
+    for (int i = 0; i < m; ++i) {
+      q = a[i] - x - (i > 0 ? b[i - 1] * b[i - 1] / q : 0.0);
+      if (q == 0.0) q = 1e-300;
+      count += q < 0.0;
+    }
+    return count;
+  };
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  for (int i = 0; i < m; ++i) {
+    const double r = (i > 0 ? std::abs(b[i - 1]) : 0.0) + (i + 1 < m ? std::abs(b[i]) : 0.0);
+    lo = std::min(lo, a[i] - r);
+    hi = std::max(hi, a[i] + r);
+  }
+  for (int it = 0; it < 100 && hi - lo > 1e-12 * (1.0 + std::abs(lo)); ++it) {
+    const double mid = 0.5 * (lo + hi);
+    (below(mid) >= 1 ? hi : lo) = mid;
+  }
+  const double theta = hi;
+  // Inverse iteration (two Thomas solves) at a shift just below theta.
+  auto& c = init_ws_.g;
+  auto& s = init_ws_.y;
+  const double shift = theta - 1e-8 * (1.0 + std::abs(theta));
+  for (int i = 0; i < m; ++i) s[i] = 1.0;
+  for (int pass = 0; pass < 2; ++pass) {
+    for (int i = 0; i < m; ++i) {
+      const double off = i > 0 ? b[i - 1] : 0.0;
+      const double den = a[i] - shift - (i > 0 ? off * c[i - 1] : 0.0);
+      c[i] = i + 1 < m ? b[i] / den : 0.0;
+      s[i] = (s[i] - (i > 0 ? off * s[i - 1] : 0.0)) / den;
+    }
+    for (int i = m - 2; i >= 0; --i) s[i] -= c[i] * s[i + 1];
+    s.head(m).normalize();
+  }
+  d.setZero();
+  for (int j = 0; j < m; ++j) d += s[j] * V.col(j);
+  d = free_.cwiseProduct(d);
+  d.normalize();
+  return d.allFinite() ? theta : std::numeric_limits<double>::infinity();
 }
 
 bool CmscgmresSolver::inBox(const Vec& u) const {

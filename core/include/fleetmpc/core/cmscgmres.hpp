@@ -244,6 +244,12 @@ class CmscgmresSolver {
   bool inBox(const Vec& u) const;
   double boxResidual(const Vec& u, const Vec& fu) const;
   double iteration_rollouts_ = 0.0, rollout_us_ = 0.0;
+  /// Converged mode's saddle test: the least eigenvalue of dFu/dU on the free inputs at (u_, fu_)
+  /// by at most k Lanczos steps (init_ws_ as the basis), its Ritz vector (unit, free inputs only)
+  /// in d; counts the roll-outs. +inf when no input is free.
+  double leastFreeCurvature(double t1, int k, VecRef d, int* rollouts);
+  /// The stationary point left along negative curvature, kept if no minimum was reached.
+  Vec u_saddle_, x_saddle_, l_saddle_, fu_saddle_, curvature_dir_;
   SolveInfo last_info_;  ///< what the last initialize() or update() returned
 };
 

@@ -682,6 +682,8 @@ SolveInfo CmscgmresSolver::update(double t, ConstVecRef x0, ConstVecRef x0dot) {
 // products are forward differences with a step of 1e-7 (1 + |U|), near-exact, so Newton converges
 // quadratically. Before each iteration one clock read: the iteration is started only if the
 // estimate of one still fits into the budget.
+constexpr int kLanczosSteps = 12;  // the saddle test's products
+
 template <class TimePoint>
 void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoint start,
                                            SolveInfo* info) {
@@ -823,12 +825,21 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
       }
     }
     if (out_of_time || !(norm <= s_.tolerance) || escapes >= 2) break;
-    const int k = std::min<int>(static_cast<int>(init_ws_.hessenberg.cols()), 12);
+    // Skipped after a single full Newton step from a point tested a minimum with clear curvature
+    // within the last 10 updates: the warm start then continues that minimum (a saddle is reached
+    // where the minimum it followed vanishes or after a jump: more iterations, or flat curvature).
+    ++updates_since_test_;
+    if (iterations <= 1 && escapes == 0 && last_curvature_ > 0.5 && updates_since_test_ <= 10) {
+      break;
+    }
+    updates_since_test_ = 0;
+    const int k = std::min<int>(static_cast<int>(init_ws_.hessenberg.cols()), kLanczosSteps);
     const double per_rollout = std::isfinite(least_rollout_us) ? least_rollout_us : rollout_us_;
     now = Clock::now();
     if (us_since(start, now) + (k + 4 + most_rollouts) * per_rollout > budget_us) break;
     int lanczos_rollouts = 0;
     const double theta = leastFreeCurvature(t1, k, curvature_dir_, &lanczos_rollouts);
+    last_curvature_ = theta;
     if (!(theta < -1e-5)) break;
     const double v0 = singleShootingCost(t1, x_, u_);
     double best_v = v0, best_step = 0.0;

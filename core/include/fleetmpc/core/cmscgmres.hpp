@@ -250,6 +250,10 @@ class CmscgmresSolver {
   double leastFreeCurvature(double t1, int k, VecRef d, int* rollouts);
   /// The stationary point left along negative curvature, kept if no minimum was reached.
   Vec u_saddle_, x_saddle_, l_saddle_, fu_saddle_, curvature_dir_;
+  /// The last saddle test's least curvature and the updates since (it is skipped while the point
+  /// continues a tested minimum).
+  double last_curvature_ = -std::numeric_limits<double>::infinity();
+  int updates_since_test_ = 0;
   SolveInfo last_info_;  ///< what the last initialize() or update() returned
 };
 

@@ -726,7 +726,8 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
   // obstacle the target lies behind: paper_avoidance's first updates, curvature -0.57). Once
   // converged, Lanczos estimates the least curvature on the free inputs; if negative, the point
   // is left downhill along its direction and V minimised from there (Levenberg-Marquardt, which
-  // only descends), at most twice per update and only within the budget.
+  // only descends), once per update, only where the test, the line search and four iterations fit
+  // the budget.
   bool out_of_time = false, have_saddle = false;
   double saddle_norm = 0.0;
   for (int escapes = 0;; ++escapes) {
@@ -824,7 +825,7 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
         break;
       }
     }
-    if (out_of_time || !(norm <= s_.tolerance) || escapes >= 2) break;
+    if (out_of_time || !(norm <= s_.tolerance) || escapes >= 1) break;
     // Skipped after a single full Newton step from a point tested a minimum with clear curvature
     // within the last 10 updates: the warm start then continues that minimum (a saddle is reached
     // where the minimum it followed vanishes or after a jump: more iterations, or flat curvature).
@@ -836,7 +837,7 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
     const int k = std::min<int>(static_cast<int>(init_ws_.hessenberg.cols()), kLanczosSteps);
     const double per_rollout = std::isfinite(least_rollout_us) ? least_rollout_us : rollout_us_;
     now = Clock::now();
-    if (us_since(start, now) + (k + 4 + most_rollouts) * per_rollout > budget_us) break;
+    if (us_since(start, now) + (k + 20 + 4 * most_rollouts) * per_rollout > budget_us) break;
     int lanczos_rollouts = 0;
     const double theta = leastFreeCurvature(t1, k, curvature_dir_, &lanczos_rollouts);
     last_curvature_ = theta;

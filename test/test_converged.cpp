@@ -257,12 +257,10 @@ TEST_P(ConvergedVsExact, FollowsTheExactNmpc) {
       ref.min_obstacle, conv.min_pair, ref.min_pair, inaccurate, updates);
 }
 
-// Positions are compared at every update on paper_square and the 4-drone swap, on safe_avoidance
-// until t = 22 s (after its third target step the two reach different stationary points of the
-// non-convex OCP, 0.10 m apart), on paper_avoidance not at all (2.9 cm apart at t = 1.8 s while
-// passing the obstacle, 0.55 m after the target step at 10 s): their globalisations differ and
-// the paper's sigmoid makes the OCP non-convex (docs/known-gaps.md). The closest approach and the
-// status are compared on all four.
+// Positions are compared at every update of the whole run on all four: both solvers now leave
+// saddles of the cost and reach the same minima (measured: paper_avoidance 1.3 mm, safe_avoidance
+// 0.5 mm, paper_square and the swap under 0.1 mm). While both stopped at any stationary point,
+// paper_avoidance parted by 0.55 m after its target step and safe_avoidance by 0.10 m after 22 s.
 INSTANTIATE_TEST_SUITE_P(PaperAndSwap, ConvergedVsExact,
                          ::testing::Values(Case{"paper_square.yaml", -1.0},
                                            Case{"arena_swap4.yaml", -1.0},

@@ -294,6 +294,15 @@ struct DronePath {
   PathTracker tracker;
   int blocked_updates = 0;
   double last_plan_t = -1e9;
+  int stalled_updates = 0;       ///< in a row: slow, short of the goal, another drone ahead
+  int drone_replans = 0;         ///< around other drones, for the current target
+  Vec3 position = Vec3::Zero();  ///< last measured (the other drones' blockers)
+  double speed = 0.0;
+  Vec3 carrot = Vec3::Zero();  ///< the last one given (the way ahead)
+  bool seen = false;
+  bool waiting = false;       ///< slow with another drone ahead, this update
+  double yield_until = -1.0;  ///< backing off along its path until then
+  Vec3 yield_point = Vec3::Zero();
 };
 
 }  // namespace
@@ -331,23 +340,112 @@ std::shared_ptr<PlanningLog> addPlanningToRun(const ScenarioMap& m, const Scenar
   // a drone brushed aside for an update does not throw its path away).
   constexpr int kBlockedUpdates = 3;
   constexpr double kReplanEvery = 1.0;
+  // Around other drones (a drone parked on the path, two meeting head-on in a corridor): after
+  // kStalledUpdates in a row slower than kStalledSpeed, short of the goal, with another drone
+  // within kAheadSpacings pair keep-outs on the way to the carrot, the path is planned again
+  // keeping the slow drones near it out by the pair keep-out plus the planner's margin. At most
+  // kMaxDroneReplans per target and one every kDroneReplanEvery (no flapping between sides).
+  constexpr int kStalledUpdates = 10;
+  constexpr double kStalledSpeed = 0.1;
+  constexpr double kAheadSpacings = 2.5;
+  constexpr int kMaxDroneReplans = 4;
+  constexpr double kDroneReplanEvery = 3.0;
+  constexpr double kYieldSeconds = 4.0;
+  constexpr double kYieldBack = 5.0;  ///< pair keep-outs back along the path
+  const double pair_d = sc.drones.size() > 1 ? sc.pair_avoidance.sigmoid.d : 0.0;
+  const double blocker_radius = pair_d + m.planner_settings.margin;
+  std::vector<int> ids;
+  for (const DroneSpec& d : sc.drones) ids.push_back(d.id);
   options->track = [=](int i, double t, const Vec6& x, const Vec6& target) -> Vec6 {
-    DronePath& d = (*paths)[i];
+    std::vector<DronePath>& all = *paths;
+    DronePath& d = all[i];
     const Vec3 goal = target.head<3>();
     const Vec3 p = x.head<3>();
+    d.position = p;
+    d.speed = x.segment<2>(3).norm();
+    d.seen = true;
     const bool new_goal = !d.has_goal || (goal - d.goal).norm() > 1e-9;
+    // Another drone ahead of a stalled one (others' positions: this update's for the drones
+    // before i, the previous update's after it).
+    bool other_ahead = false;
+    if (pair_d > 0.0 && d.tracker.active() && !new_goal) {
+      const bool short_of_goal = (goal - p).norm() > 2.0 * kArrivalRadius;
+      if (short_of_goal && d.speed < kStalledSpeed) {
+        const Vec3 heading = (d.carrot - p).norm() > 1e-6 ? Vec3(d.carrot - p) : Vec3(goal - p);
+        for (std::size_t j = 0; j < all.size() && !other_ahead; ++j) {
+          if (static_cast<int>(j) == i || !all[j].seen) continue;
+          const Vec3 r = all[j].position - p;
+          other_ahead = r.norm() < kAheadSpacings * pair_d && r.dot(heading) > 0.0;
+        }
+      }
+    }
+    d.stalled_updates = other_ahead ? d.stalled_updates + 1 : 0;
+    d.waiting = other_ahead;
     const bool replan = !new_goal && d.tracker.active() && d.blocked_updates >= kBlockedUpdates &&
                         t - d.last_plan_t >= kReplanEvery;
-    if (new_goal || replan) {
+    // A parked drone (at its goal) on the way is planned round. Two en route that stall on each
+    // other (a door or a corridor too narrow to pass in) would both plan round the other and meet
+    // again: the one with the larger id yields instead, backing off along its own path for
+    // kYieldSeconds so that the other passes (the right of way goes by id: no symmetric tie).
+    std::vector<PathBlocker> blockers;
+    bool yield = false;
+    if (!new_goal && !replan && d.stalled_updates >= kStalledUpdates &&
+        d.drone_replans < kMaxDroneReplans && t - d.last_plan_t >= kDroneReplanEvery &&
+        t >= d.yield_until) {
+      for (std::size_t j = 0; j < all.size(); ++j) {
+        const DronePath& o = all[j];
+        if (static_cast<int>(j) == i || !o.seen || o.speed >= kStalledSpeed) continue;
+        if ((o.position - p).norm() > 2.0 * kAheadSpacings * pair_d) continue;
+        const bool parked =
+            !o.tracker.active() || (o.goal - o.position).norm() <= 2.0 * kArrivalRadius;
+        if (parked) {
+          blockers.push_back({o.position, blocker_radius});
+        } else if (o.waiting && ids[j] < ids[i]) {
+          yield = true;
+        }
+      }
+      if (yield) {
+        blockers.clear();
+        ++d.drone_replans;
+        ++log->yields;
+        d.last_plan_t = t;
+        d.stalled_updates = 0;
+        d.yield_until = t + kYieldSeconds;
+        d.yield_point = d.tracker.at(std::max(0.0, d.tracker.progress() - kYieldBack * pair_d));
+      }
+    }
+    if (t < d.yield_until && !new_goal) {
+      Vec6 held = target;
+      held.head<3>() = d.yield_point;
+      held.tail<2>().setZero();
+      d.carrot = d.yield_point;
+      return held;
+    }
+    if (new_goal) d.yield_until = -1.0;
+    if (new_goal || replan || !blockers.empty()) {
+      const bool around_drones = !blockers.empty();
+      if (new_goal) d.drone_replans = 0;
       d.has_goal = true;
       d.goal = goal;
       d.blocked_updates = 0;
+      d.stalled_updates = 0;
       d.last_plan_t = t;
       std::vector<Vec3> path;
       PlanStats st;
-      if (planner->plan(p, goal, scratch.get(), &path, &st)) {
+      bool ok = planner->plan(p, goal, blockers, scratch.get(), &path, &st);
+      if (!ok && around_drones) {
+        // The others close every way for now: keep the path and wait (counted as a re-plan, so
+        // that a closed way is not searched on every update).
+        ++d.drone_replans;
+        ++log->drone_replans;
         log->plan_seconds.push_back(st.seconds);
-        log->replans += replan;
+      } else if (ok) {
+        log->plan_seconds.push_back(st.seconds);
+        log->replans += replan || around_drones;
+        if (around_drones) {
+          ++d.drone_replans;
+          ++log->drone_replans;
+        }
         log->path_length[i] = st.length;
         d.tracker.setPath(std::move(path));
       } else {
@@ -363,6 +461,7 @@ std::shared_ptr<PlanningLog> addPlanningToRun(const ScenarioMap& m, const Scenar
     Vec6 tracked = target;
     const auto t0 = std::chrono::steady_clock::now();
     tracked.head<3>() = d.tracker.carrot(p, lookahead, *planner, keep_out);
+    d.carrot = tracked.head<3>();
     log->track_seconds +=
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     ++log->track_calls;
@@ -394,9 +493,10 @@ int reportMapRun(const ScenarioMap& m, const Scenario& sc, const RunResult& r,
   if (log && !log->plan_seconds.empty()) {
     const Percentiles p = percentiles(log->plan_seconds);
     std::printf(
-        "  paths: %zu planned (%d re-planned, %d refused mid-flight), planning median %.1f "
-        "ms, max %.1f ms\n",
-        log->plan_seconds.size(), log->replans, log->failures, p.median * 1e3, p.max * 1e3);
+        "  paths: %zu planned (%d re-planned, %d of them round parked drones; %d refused "
+        "mid-flight), planning median %.1f ms, max %.1f ms; %d yields to another drone\n",
+        log->plan_seconds.size(), log->replans, log->drone_replans, log->failures, p.median * 1e3,
+        p.max * 1e3, log->yields);
   }
   if (log && log->track_calls > 0) {
     std::printf("  carrot: %.2f us per drone and update (mean of %ld)\n",

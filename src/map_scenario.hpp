@@ -37,8 +37,13 @@ struct ScenarioMap {
 struct PlanningLog {
   std::vector<double> plan_seconds;  ///< per path planned
   int replans = 0;                   ///< of those, after the carrot was blocked
-  int failures = 0;                  ///< planning refused mid-flight (the drone tracked its target)
-  std::vector<double> path_length;   ///< per drone, of its last path [m]
+  /// Re-plans round other drones (stalled behind a parked or stuck one), tries that found the
+  /// way closed included.
+  int drone_replans = 0;
+  /// Times a drone backed off along its path to let another through (mutual stalls).
+  int yields = 0;
+  int failures = 0;                 ///< planning refused mid-flight (the drone tracked its target)
+  std::vector<double> path_length;  ///< per drone, of its last path [m]
   double track_seconds = 0.0;  ///< spent choosing carrots (planning excluded), over all updates
   long track_calls = 0;
 };

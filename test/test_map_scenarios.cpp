@@ -8,6 +8,8 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -357,6 +359,97 @@ TEST(MapChecks, PoisonedWarmStartIntoAWallBrakesInstead) {
   const RunResult flown = run(false);
   EXPECT_EQ(flown.drones[0].plan_unsafe_updates, 0);
   EXPECT_LT(probe(flown.drones[0], "min_map_distance_m"), 0.5 - 0.1);
+}
+
+// Fleets in maps (issue 18, item 5): as `fleetmpc run` does, every drone on its own global path
+// and carrot, the plan check on. No deadlock (every drone arrives before the end), the pair
+// keep-out and the map's held at every 1 ms instant (2 cm tolerance), never inside a voxel.
+struct PlannedRun {
+  MapRun run;
+  std::shared_ptr<PlanningLog> log;
+};
+
+PlannedRun runPlanned(const std::string& path, const std::function<void(RunOptions*)>& edit = {}) {
+  PlannedRun r{{loadScenario(path), *loadScenarioMap(path), {}}, nullptr};
+  RunOptions opt;
+  restrictArenaToMap(r.run.map, &r.run.scenario);
+  buildPlanner(&r.run.map, r.run.scenario);
+  checkScenarioPoints(r.run.map, r.run.scenario);
+  addMapToRun(r.run.map, &opt);
+  r.log = addPlanningToRun(r.run.map, r.run.scenario, &opt);
+  if (edit) edit(&opt);
+  r.run.result = runScenario(r.run.scenario, opt);
+  return r;
+}
+
+void expectFleetInMapHolds(const PlannedRun& r, double arrive_by) {
+  expectMapScenarioHolds(r.run);
+  ASSERT_TRUE(r.run.result.keep_out_m.has_value());
+  for (const DroneSummary& d : r.run.result.drones) {
+    ASSERT_TRUE(d.arrival_s.has_value()) << "drone " << d.id;
+    EXPECT_LE(*d.arrival_s, arrive_by) << "drone " << d.id;
+  }
+  EXPECT_EQ(r.log->failures, 0);
+}
+
+TEST(MapFleet, Factory16RandomStationsAmongShelvesEveryDroneArrives) {
+  const PlannedRun r = runPlanned(kConfig + "/map_factory16.yaml");
+  ASSERT_EQ(r.run.result.drones.size(), 16u);
+  expectFleetInMapHolds(r, 40.0);
+  EXPECT_EQ(r.log->plan_seconds.size() - r.log->replans, 16u);  // one path per drone and target
+}
+
+TEST(MapFleet, Geb079EightDronesSwapEndsInTheRealCorridor) {
+  const PlannedRun r = runPlanned(kConfig + "/map_geb079_swap8.yaml");
+  ASSERT_EQ(r.run.result.drones.size(), 8u);
+  expectFleetInMapHolds(r, 30.0);
+}
+
+// Re-planning round a parked drone (issue 18, item 3): a hall whose cross wall at x = 5 m has a
+// window (2 m square, y 1.5 .. 3.5, z 0.5 .. 2.5) on the straight line and a full-height gap at
+// its end (y 4.2 .. 6). Drone 2 holds in the middle of the window and flies none of its commands
+// (it hovers where it is, as a drone that no longer follows the fleet: a cooperating one simply
+// makes room, the MPC moves it aside); drone 1 is sent through the window. Its first path
+// (planned on the map alone) runs through it; the pair keep-out 1 m and the map's 0.5 m leave no
+// way past the parked drone there, so once drone 1 has stalled in front of it, it is planned
+// again round it, through the gap, and arrives. The re-plans are counted and bounded (at most 4
+// per target, one every 3 s: no flapping).
+TEST(MapFleet, ParkedDroneOnThePathIsPlannedRound) {
+  const std::string spec =
+      writeTemp("window_spec.yaml",
+                "resolution: 0.1\nbounds: {min: [0, 0, 0], max: [10, 6, 3]}\nshapes:\n"
+                "  - {type: wall, from: [5, 0], to: [5, 1.5], thickness: 0.2}\n"
+                "  - {type: box, min: [4.9, 1.5, 0], max: [5.1, 3.5, 0.5]}\n"
+                "  - {type: box, min: [4.9, 1.5, 2.5], max: [5.1, 3.5, 3]}\n"
+                "  - {type: wall, from: [5, 3.5], to: [5, 4.2], thickness: 0.2}\n");
+  const std::string path =
+      writeTemp("parked.yaml",
+                "name: parked\nduration: 40\n"
+                "solver: {horizon: 1.0, stages: 10, fd_step: 0.001, kmax: 10, zeta: 10.0, "
+                "sampling_period: 0.1}\n"
+                "pair_avoidance: {a: 3, b: 30, d: 1, lateral_bias: 2, approach_distance: 1.5}\n"
+                "map: {spec: " +
+                    spec +
+                    ", unknown: occupied, max_distance: 3.0, sigmoid: {a: 20, b: 30, d: 0.5}}\n"
+                    "drones:\n"
+                    "  - {id: 1, initial_state: [2, 2.5, 1.5, 0, 0, 0], targets: [{t: 0, state: "
+                    "[8, 2.5, 1.5, "
+                    "0, 0, 0]}]}\n"
+                    "  - {id: 2, initial_state: [5, 2.5, 1.5, 0, 0, 0], targets: [{t: 0, state: "
+                    "[5, 2.5, 1.5, "
+                    "0, 0, 0]}]}\n");
+  const PlannedRun r = runPlanned(path, [](RunOptions* opt) {
+    const auto check = opt->plan_check;
+    opt->plan_check = [check](double t, const FleetController& c, const ControlOutput& out,
+                              std::vector<char>* unsafe) {
+      check(t, c, out, unsafe);
+      (*unsafe)[1] = 1;  // drone 2 hovers in place, whatever its plan
+    };
+  });
+  expectFleetInMapHolds(r, 40.0);
+  EXPECT_GE(r.log->drone_replans, 1);
+  EXPECT_LE(r.log->drone_replans, 4);
+  EXPECT_EQ(r.log->yields, 0);  // the parked drone is planned round, nobody backs off
 }
 
 // The short version of tools/random_goals.sh: seeded random start/goal pairs in two real maps and

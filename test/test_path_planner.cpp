@@ -2,6 +2,7 @@
 // nearest free point, connectivity, A* paths that keep the keep-out plus margin, the carrot.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <memory>
@@ -145,6 +146,47 @@ TEST(PathPlanner, DetourAroundTheShelvesKeepsTheMargin) {
   // The row's height is 2.2 m and the hall 3 m: no way over it keeps 0.6 m on both sides, so the
   // path goes round through a cross gap (0.6 m) or an end; the gaps are too narrow (0.3 < 0.6).
   for (const Vec3& p : path) EXPECT_LT(p.z(), 2.2);
+}
+
+// Blockers (another drone parked on the way): the path along the aisle keeps every segment out
+// of the sphere, goes round it (longer than the straight line), and still keeps the map's margin.
+// A blocker holding an end is ignored; blockers that close the aisle's every way refuse the plan.
+double segmentPointDistance(const Vec3& a, const Vec3& b, const Vec3& p) {
+  const Vec3 ab = b - a;
+  const double t = std::clamp((p - a).dot(ab) / ab.squaredNorm(), 0.0, 1.0);
+  return (a + t * ab - p).norm();
+}
+
+TEST(PathPlanner, BlockersArePlannedRound) {
+  const World w = factory();
+  const Vec3 a(4.0, 3.5, 1.5), b(14.0, 3.5, 1.5);
+  PathSearchScratch scratch;
+  std::vector<Vec3> path;
+  PlanStats st;
+  const std::vector<PathBlocker> one{{Vec3(9.0, 3.5, 1.5), 0.6}};
+  ASSERT_TRUE(w.planner->plan(a, b, one, &scratch, &path, &st));
+  expectSafePath(w, path, a, b);
+  ASSERT_GT(path.size(), 2u);
+  for (std::size_t k = 1; k < path.size(); ++k)
+    EXPECT_GE(segmentPointDistance(path[k - 1], path[k], one[0].centre), 0.6) << "segment " << k;
+  EXPECT_GT(st.length, 10.0 + 0.05);
+  // At the goal: ignored (the straight line).
+  ASSERT_TRUE(w.planner->plan(a, b, {{b, 0.6}}, &scratch, &path, &st));
+  EXPECT_EQ(path.size(), 2u);
+  // A wall of blockers across the aisle, from shelf to shelf and floor to ceiling: the way round
+  // the row's end remains (longer), and with both aisles and the ends closed no way is left.
+  std::vector<PathBlocker> wall;
+  for (double z = 0.5; z <= 2.5; z += 0.25)
+    for (double y = 2.4; y <= 4.6; y += 0.25) wall.push_back({Vec3(9.0, y, z), 0.3});
+  ASSERT_TRUE(w.planner->plan(a, b, wall, &scratch, &path, &st));
+  EXPECT_GT(st.length, 14.0);
+  std::vector<PathBlocker> closed;
+  for (double z = 0.0; z <= 3.0; z += 0.25)
+    for (double y = 0.0; y <= 10.0; y += 0.25) closed.push_back({Vec3(9.0, y, z), 0.3});
+  PointCheck why;
+  EXPECT_FALSE(w.planner->plan(a, b, closed, &scratch, &path, &st, &why));
+  EXPECT_TRUE(path.empty());
+  EXPECT_EQ(why.fault, PointFault::kNotConnected);
 }
 
 TEST(PathPlanner, GoesOverAWallWhereTheVolumeAllows) {

@@ -265,6 +265,24 @@ void PathPlanner::describe(const Vec3& p, const PointCheck& c, char* buf, std::s
 
 bool PathPlanner::plan(const Vec3& from, const Vec3& to, PathSearchScratch* scratch,
                        std::vector<Vec3>* path, PlanStats* stats, PointCheck* why) const {
+  static const std::vector<PathBlocker> kNone;
+  return plan(from, to, kNone, scratch, path, stats, why);
+}
+
+namespace {
+
+double segmentPointDistance(const Vec3& a, const Vec3& b, const Vec3& p) {
+  const Vec3 ab = b - a;
+  const double l2 = ab.squaredNorm();
+  const double t = l2 > 0.0 ? std::clamp((p - a).dot(ab) / l2, 0.0, 1.0) : 0.0;
+  return (a + t * ab - p).norm();
+}
+
+}  // namespace
+
+bool PathPlanner::plan(const Vec3& from, const Vec3& to, const std::vector<PathBlocker>& all,
+                       PathSearchScratch* scratch, std::vector<Vec3>* path, PlanStats* stats,
+                       PointCheck* why) const {
   const auto t0 = std::chrono::steady_clock::now();
   path->clear();
   PlanStats st;
@@ -272,10 +290,31 @@ bool PathPlanner::plan(const Vec3& from, const Vec3& to, PathSearchScratch* scra
   if (chk.ok()) chk = checkPoint(to, &from);
   if (why) *why = chk;
   if (!chk.ok()) return false;
+  // Blockers holding an end cannot be avoided; the others are (few: a linear scan per cell).
+  std::vector<PathBlocker> blockers;
+  for (const PathBlocker& b : all) {
+    if ((b.centre - from).norm() > b.radius && (b.centre - to).norm() > b.radius)
+      blockers.push_back(b);
+  }
+  auto blockedSegment = [&](const Vec3& a, const Vec3& b) {
+    for (const PathBlocker& k : blockers) {
+      if (segmentPointDistance(a, b, k.centre) < k.radius) return true;
+    }
+    return false;
+  };
+  auto blockedCell = [&](int idx) {
+    if (blockers.empty()) return false;
+    const Vec3 c = centre(idx);
+    for (const PathBlocker& k : blockers) {
+      if ((c - k.centre).squaredNorm() < k.radius * k.radius) return true;
+    }
+    return false;
+  };
   const double need = s_.keep_out + 0.5 * s_.margin;
-  if (segmentClearance(from, to) >=
-      std::max(need, std::min({std::max(s_.hold_clearance, s_.keep_out + s_.margin),
-                               field_->distance(from), field_->distance(to)}))) {
+  if (!blockedSegment(from, to) &&
+      segmentClearance(from, to) >=
+          std::max(need, std::min({std::max(s_.hold_clearance, s_.keep_out + s_.margin),
+                                   field_->distance(from), field_->distance(to)}))) {
     // In clear sight (also a target where the drone already is): the straight line.
     path->push_back(from);
     path->push_back(to);
@@ -333,7 +372,7 @@ bool PathPlanner::plan(const Vec3& from, const Vec3& to, PathSearchScratch* scra
       const int i = ci + kNeighbours.di[e], j = cj + kNeighbours.dj[e], k = ck + kNeighbours.dk[e];
       if (i < 0 || j < 0 || k < 0 || i >= n_[0] || j >= n_[1] || k >= n_[2]) continue;
       const int nb = index(i, j, k);
-      if (!free_[nb] || sc.stamp[nb] == closed) continue;
+      if (!free_[nb] || sc.stamp[nb] == closed || blockedCell(nb)) continue;
       const float g = gc + kNeighbours.len[e] * (1.0f + penalty_[nb]);
       if (sc.stamp[nb] == open && g >= sc.g[nb]) continue;
       sc.stamp[nb] = open;
@@ -365,7 +404,9 @@ bool PathPlanner::plan(const Vec3& from, const Vec3& to, PathSearchScratch* scra
     double kept = std::min(comfort, field_->distance(raw[j]));
     while (j + 1 < raw.size()) {
       const double next_kept = std::min(kept, field_->distance(raw[j + 1]));
-      if (segmentClearance(raw[i], raw[j + 1]) < std::max(need, next_kept)) break;
+      if (segmentClearance(raw[i], raw[j + 1]) < std::max(need, next_kept) ||
+          blockedSegment(raw[i], raw[j + 1]))
+        break;
       kept = next_kept;
       ++j;
     }

@@ -71,6 +71,13 @@ struct PlanStats {
   double min_clearance = 0.0;  ///< field distance along the returned path (sampled at h / 2) [m]
 };
 
+/// A sphere a path must stay out of besides the map: another drone parked or stuck on the way
+/// (the layer above gives its position and the pair spacing as the radius).
+struct PathBlocker {
+  Vec3 centre = Vec3::Zero();
+  double radius = 0.0;
+};
+
 /// Scratch of one A* search (12 bytes per grid cell, sized at first use): one per thread.
 struct PathSearchScratch {
   std::vector<float> g;
@@ -104,6 +111,12 @@ class PathPlanner {
   /// fails (why: its check) or the search finds no path. path: from, corners..., to.
   bool plan(const Vec3& from, const Vec3& to, PathSearchScratch* scratch, std::vector<Vec3>* path,
             PlanStats* stats = nullptr, PointCheck* why = nullptr) const;
+  /// The same, keeping every grid cell and every segment of the path out of the blockers too (a
+  /// blocker that holds `from` or `to` is ignored: the drone is leaving it, or it parks at the
+  /// goal). False, path empty, when the blockers close every way (why: kNotConnected).
+  bool plan(const Vec3& from, const Vec3& to, const std::vector<PathBlocker>& blockers,
+            PathSearchScratch* scratch, std::vector<Vec3>* path, PlanStats* stats = nullptr,
+            PointCheck* why = nullptr) const;
 
   /// Smallest field distance along the segment, sampled every half field resolution.
   double segmentClearance(const Vec3& a, const Vec3& b) const;
@@ -158,9 +171,10 @@ class PathTracker {
   /// Arc length of the drone's progress and of the whole path [m].
   double progress() const { return s_; }
   double length() const { return cum_.empty() ? 0.0 : cum_.back(); }
+  /// The point at arc length s (clamped to the path); the path must not be empty.
+  Vec3 at(double s) const;
 
  private:
-  Vec3 at(double s) const;
   std::vector<Vec3> path_;
   std::vector<double> cum_;  ///< arc length at each vertex
   double s_ = 0.0;

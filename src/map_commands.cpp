@@ -145,7 +145,7 @@ void addMapCommands(CLI::App& app, int& exit_code) {
     std::string scenario;
     int pairs = 50;
     unsigned seed = 1;
-    bool plan_only = false, allow_fail = false, any_start = false;
+    bool plan_only = false, allow_fail = false, any_start = false, fleet = false;
   };
   auto goals_args = std::make_shared<GoalsArgs>();
   CLI::App* goals = map->add_subcommand(
@@ -159,6 +159,9 @@ void addMapCommands(CLI::App& app, int& exit_code) {
   goals->add_flag("--plan-only", goals_args->plan_only, "plan, do not fly");
   goals->add_flag("--any-start", goals_args->any_start,
                   "starts anywhere outside the keep-out (default: at the targets' hold clearance)");
+  goals->add_flag("--fleet", goals_args->fleet,
+                  "rounds (--pairs of them) of the scenario's whole fleet: every drone from its "
+                  "start to a random goal, all at once");
   goals->add_flag("--allow-fail", goals_args->allow_fail,
                   "exit 0 even when a pair did not arrive or entered an occupied voxel");
   goals->callback([goals_args, &exit_code] {
@@ -168,6 +171,46 @@ void addMapCommands(CLI::App& app, int& exit_code) {
     s.seed = a.seed;
     s.closed_loop = !a.plan_only;
     s.start_hold = !a.any_start;
+    if (a.fleet) {
+      if (a.plan_only || a.any_start)
+        throw InputError(
+            "map goals: --fleet flies the scenario's starts: no --plan-only, --any-start");
+      const RandomFleetReport f = runRandomFleet(a.scenario, s);
+      std::printf(
+          "%s: %d rounds of the fleet to random goals (seed %u), keep-out %.2f m, pair "
+          "keep-out %.2f m\n",
+          f.scenario.c_str(), a.pairs, a.seed, f.keep_out, f.pair_keep_out);
+      std::printf("%5s %7s %8s %8s %10s %9s %9s %8s %8s %7s\n", "round", "drones", "arrived",
+                  "last s", "t/bound", "min d m", "min sep", "in ms", "plan p99", "replans");
+      int drones = 0, arrived = 0;
+      long inside = 0;
+      double min_d = 1e300, min_sep = 1e300;
+      std::vector<double> plan_s, ratio;
+      for (std::size_t k = 0; k < f.rounds.size(); ++k) {
+        const RandomFleetRound& g = f.rounds[k];
+        drones += g.drones;
+        arrived += g.arrived;
+        inside += g.inside_occupied;
+        min_d = std::min(min_d, g.min_map_distance_m);
+        min_sep = std::min(min_sep, g.min_separation_m);
+        plan_s.insert(plan_s.end(), g.plan_s.begin(), g.plan_s.end());
+        ratio.insert(ratio.end(), g.time_over_bound.begin(), g.time_over_bound.end());
+        std::printf("%5zu %7d %8d %8.1f %10.2f %9.3f %9.3f %8ld %8.2f %7d\n", k, g.drones,
+                    g.arrived, g.last_arrival_s, percentiles(g.time_over_bound).median,
+                    g.min_map_distance_m, g.min_separation_m, g.inside_occupied,
+                    percentiles(g.plan_s).p99 * 1e3, g.drone_replans);
+      }
+      const Percentiles p = percentiles(plan_s), t = percentiles(ratio);
+      std::printf(
+          "fleet: %d of %d drones arrived (%.1f %%), time to goal / (path length / max speed) "
+          "median %.2f, p95 %.2f; planning median %.2f ms, p99 %.2f ms (%zu paths); min map "
+          "distance %.3f m (keep-out %.2f m), inside occupied %ld ms, min separation %.3f m "
+          "(pair keep-out %.2f m)\n",
+          arrived, drones, drones ? 100.0 * arrived / drones : 0.0, t.median, t.p95, p.median * 1e3,
+          p.p99 * 1e3, plan_s.size(), min_d, f.keep_out, inside, min_sep, f.pair_keep_out);
+      exit_code = (arrived == drones && inside == 0) || a.allow_fail ? 0 : 1;
+      return;
+    }
     const RandomGoalReport r = runRandomGoals(a.scenario, s);
     std::printf("%s: %d random pairs (seed %u), keep-out %.2f m\n", r.scenario.c_str(), a.pairs,
                 a.seed, r.keep_out);

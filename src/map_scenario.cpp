@@ -300,9 +300,6 @@ struct DronePath {
   double speed = 0.0;
   Vec3 carrot = Vec3::Zero();  ///< the last one given (the way ahead)
   bool seen = false;
-  bool waiting = false;       ///< slow with another drone ahead, this update
-  double yield_until = -1.0;  ///< backing off along its path until then
-  Vec3 yield_point = Vec3::Zero();
 };
 
 }  // namespace
@@ -317,16 +314,33 @@ std::shared_ptr<PlanningLog> addPlanningToRun(const ScenarioMap& m, const Scenar
   const double unsafe_below = keep_out - m.plan_check_tolerance;
   const int stages = sc.solver.stages;
   // The plan check (issue 18): every predicted point of every drone outside the keep-out minus
-  // the tolerance, and an update that converged; else that drone brakes to hover.
-  options->plan_check = [field, unsafe_below, stages](double, const FleetController& c,
-                                                      const ControlOutput& out,
-                                                      std::vector<char>* unsafe) {
+  // the tolerance, and an update that converged; else that drone brakes to hover. With a fleet
+  // the pairs too: two drones whose predictions at the same stage come nearer than the pair
+  // keep-out minus the tolerance both brake (the plan that would take them there is not flown).
+  const double pair_unsafe_below =
+      sc.drones.size() > 1 ? sc.pair_avoidance.sigmoid.d - m.plan_check_tolerance : 0.0;
+  options->plan_check = [field, unsafe_below, pair_unsafe_below, stages](
+                            double, const FleetController& c, const ControlOutput& out,
+                            std::vector<char>* unsafe) {
     const bool failed = out.info.status != SolveStatus::kOk;
-    for (int i = 0; i < c.droneCount(); ++i) {
+    const int n = c.droneCount();
+    for (int i = 0; i < n; ++i) {
       bool bad = failed;
       for (int k = 1; k <= stages && !bad; ++k)
         bad = field->distance(c.predictedPosition(i, k)) < unsafe_below;
       (*unsafe)[i] = bad;
+    }
+    if (pair_unsafe_below <= 0.0) return;
+    const double below2 = pair_unsafe_below * pair_unsafe_below;
+    for (int i = 0; i < n; ++i) {
+      for (int j = i + 1; j < n; ++j) {
+        for (int k = 1; k <= stages; ++k) {
+          if ((c.predictedPosition(i, k) - c.predictedPosition(j, k)).squaredNorm() < below2) {
+            (*unsafe)[i] = (*unsafe)[j] = 1;
+            break;
+          }
+        }
+      }
     }
   };
   if (!m.plan_paths) return log;
@@ -350,8 +364,6 @@ std::shared_ptr<PlanningLog> addPlanningToRun(const ScenarioMap& m, const Scenar
   constexpr double kAheadSpacings = 2.5;
   constexpr int kMaxDroneReplans = 4;
   constexpr double kDroneReplanEvery = 3.0;
-  constexpr double kYieldSeconds = 4.0;
-  constexpr double kYieldBack = 5.0;  ///< pair keep-outs back along the path
   const double pair_d = sc.drones.size() > 1 ? sc.pair_avoidance.sigmoid.d : 0.0;
   const double blocker_radius = pair_d + m.planner_settings.margin;
   std::vector<int> ids;
@@ -380,48 +392,25 @@ std::shared_ptr<PlanningLog> addPlanningToRun(const ScenarioMap& m, const Scenar
       }
     }
     d.stalled_updates = other_ahead ? d.stalled_updates + 1 : 0;
-    d.waiting = other_ahead;
     const bool replan = !new_goal && d.tracker.active() && d.blocked_updates >= kBlockedUpdates &&
                         t - d.last_plan_t >= kReplanEvery;
-    // A parked drone (at its goal) on the way is planned round. Two en route that stall on each
-    // other (a door or a corridor too narrow to pass in) would both plan round the other and meet
-    // again: the one with the larger id yields instead, backing off along its own path for
-    // kYieldSeconds so that the other passes (the right of way goes by id: no symmetric tie).
+    // A parked drone (at its goal, or without a path) on the way is planned round. Two drones
+    // en route that stall on each other are left to the MPC and the pair plan check: planning
+    // each round the other only sent them to meet again, and backing one off (tried: the drone
+    // with the larger id retreating along its path) cut the pair spacing to 0.41 of 0.5 m on the
+    // factory's random rounds.
     std::vector<PathBlocker> blockers;
-    bool yield = false;
     if (!new_goal && !replan && d.stalled_updates >= kStalledUpdates &&
-        d.drone_replans < kMaxDroneReplans && t - d.last_plan_t >= kDroneReplanEvery &&
-        t >= d.yield_until) {
+        d.drone_replans < kMaxDroneReplans && t - d.last_plan_t >= kDroneReplanEvery) {
       for (std::size_t j = 0; j < all.size(); ++j) {
         const DronePath& o = all[j];
         if (static_cast<int>(j) == i || !o.seen || o.speed >= kStalledSpeed) continue;
         if ((o.position - p).norm() > 2.0 * kAheadSpacings * pair_d) continue;
         const bool parked =
             !o.tracker.active() || (o.goal - o.position).norm() <= 2.0 * kArrivalRadius;
-        if (parked) {
-          blockers.push_back({o.position, blocker_radius});
-        } else if (o.waiting && ids[j] < ids[i]) {
-          yield = true;
-        }
-      }
-      if (yield) {
-        blockers.clear();
-        ++d.drone_replans;
-        ++log->yields;
-        d.last_plan_t = t;
-        d.stalled_updates = 0;
-        d.yield_until = t + kYieldSeconds;
-        d.yield_point = d.tracker.at(std::max(0.0, d.tracker.progress() - kYieldBack * pair_d));
+        if (parked) blockers.push_back({o.position, blocker_radius});
       }
     }
-    if (t < d.yield_until && !new_goal) {
-      Vec6 held = target;
-      held.head<3>() = d.yield_point;
-      held.tail<2>().setZero();
-      d.carrot = d.yield_point;
-      return held;
-    }
-    if (new_goal) d.yield_until = -1.0;
     if (new_goal || replan || !blockers.empty()) {
       const bool around_drones = !blockers.empty();
       if (new_goal) d.drone_replans = 0;
@@ -494,9 +483,9 @@ int reportMapRun(const ScenarioMap& m, const Scenario& sc, const RunResult& r,
     const Percentiles p = percentiles(log->plan_seconds);
     std::printf(
         "  paths: %zu planned (%d re-planned, %d of them round parked drones; %d refused "
-        "mid-flight), planning median %.1f ms, max %.1f ms; %d yields to another drone\n",
+        "mid-flight), planning median %.1f ms, max %.1f ms\n",
         log->plan_seconds.size(), log->replans, log->drone_replans, log->failures, p.median * 1e3,
-        p.max * 1e3, log->yields);
+        p.max * 1e3);
   }
   if (log && log->track_calls > 0) {
     std::printf("  carrot: %.2f us per drone and update (mean of %ld)\n",

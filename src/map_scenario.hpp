@@ -40,8 +40,6 @@ struct PlanningLog {
   /// Re-plans round other drones (stalled behind a parked or stuck one), tries that found the
   /// way closed included.
   int drone_replans = 0;
-  /// Times a drone backed off along its path to let another through (mutual stalls).
-  int yields = 0;
   int failures = 0;                 ///< planning refused mid-flight (the drone tracked its target)
   std::vector<double> path_length;  ///< per drone, of its last path [m]
   double track_seconds = 0.0;  ///< spent choosing carrots (planning excluded), over all updates

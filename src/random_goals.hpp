@@ -47,6 +47,33 @@ struct RandomGoalReport {
   std::vector<RandomGoalRun> runs;
 };
 
+/// One round of the fleet version: every drone of the scenario from its start to a goal drawn in
+/// free space, all flying at once, each on its own global path.
+struct RandomFleetRound {
+  int drones = 0, arrived = 0;
+  int refused = 0;           ///< goals not connected to their drone's start (drawn again, counted)
+  long inside_occupied = 0;  ///< plant instants, over all drones
+  double min_map_distance_m = 0.0;  ///< over all drones
+  double min_separation_m = 0.0;    ///< closest pair
+  double last_arrival_s = 0.0;      ///< of the drones that arrived
+  /// Per drone that arrived: arrival time / (path length / top speed).
+  std::vector<double> time_over_bound;
+  std::vector<double> plan_s;  ///< every path planned in the round (re-plans included)
+  int drone_replans = 0;
+};
+
+struct RandomFleetReport {
+  std::string scenario;
+  double keep_out = 0.0, pair_keep_out = 0.0;
+  std::vector<RandomFleetRound> rounds;
+};
+
+/// The fleet version (`fleetmpc map goals --fleet`): `settings.pairs` rounds; in each, every
+/// drone of the scenario starts where the scenario puts it and gets a goal drawn at its hold
+/// clearance, at least min_distance from its start and 2.5 pair keep-outs from the other goals
+/// (the fleets' spacing rule), seeded. Throws ConfigError / MapError as `run`.
+RandomFleetReport runRandomFleet(const std::string& path, const RandomGoalSettings& settings);
+
 /// Draws and runs the pairs in the map of the scenario at `path` (its first drone's model and
 /// weights, the scenario's solver and map settings). Throws ConfigError / MapError as `run`.
 RandomGoalReport runRandomGoals(const std::string& path, const RandomGoalSettings& settings);

@@ -449,7 +449,46 @@ TEST(MapFleet, ParkedDroneOnThePathIsPlannedRound) {
   expectFleetInMapHolds(r, 40.0);
   EXPECT_GE(r.log->drone_replans, 1);
   EXPECT_LE(r.log->drone_replans, 4);
-  EXPECT_EQ(r.log->yields, 0);  // the parked drone is planned round, nobody backs off
+}
+
+// The plan check covers the pairs: in the hall, drone 1 holds 1.6 m ahead (+x) of drone 7; from
+// t = 2 s every update of the fleet starts from a warm start poisoned to fly drone 7 forward at
+// twice the bound, into drone 1. With the check both brake on the updates whose predictions come
+// nearer than the pair keep-out minus the tolerance, and the pair keeps its keep-out; without
+// it the same poison flies drone 7 into drone 1's keep-out.
+TEST(MapChecks, PoisonedWarmStartIntoAnotherDroneBrakesBoth) {
+  const std::string path = hallScenario(
+      "poison_pair",
+      oneDrone("2, 4.5, 1.5", "2, 4.5, 1.5") +
+          "  - {id: 1, initial_state: [3.6, 4.5, 1.5, 0, 0, 0], targets: [{t: 0, state: [3.6, 4.5, "
+          "1.5, 0, 0, 0]}]}\n",
+      ", planner: {enabled: false}", 6.0);
+  auto run = [&](bool check) {
+    Scenario sc = loadScenario(path);
+    ScenarioMap map = *loadScenarioMap(path);
+    restrictArenaToMap(map, &sc);
+    buildPlanner(&map, sc);
+    checkScenarioPoints(map, sc);
+    RunOptions opt;
+    addMapToRun(map, &opt);
+    addPlanningToRun(map, sc, &opt);
+    if (!check) opt.plan_check = nullptr;
+    opt.before_update = [](int k, FleetController& c) {
+      if (k < 20) return;
+      Vec& u = FleetControllerTestAccess::plannedInputs(c);
+      const int nu = c.problem().nu();  // the inputs of all drones per stage, drone 7 first
+      for (int i = 0; i < c.solver().stages(); ++i) u[i * nu] = 2.0;
+    };
+    return runScenario(sc, opt);
+  };
+  const RunResult braked = run(true);
+  EXPECT_GE(braked.drones[0].plan_unsafe_updates, 1);
+  EXPECT_GE(braked.drones[1].plan_unsafe_updates, 1);
+  ASSERT_TRUE(braked.keep_out_m.has_value());
+  const double keep_out = *braked.keep_out_m;
+  EXPECT_GE(braked.closest_pair->distance_m, keep_out - 0.02);
+  const RunResult flown = run(false);
+  EXPECT_LT(flown.closest_pair->distance_m, keep_out - 0.1);
 }
 
 // The short version of tools/random_goals.sh: seeded random start/goal pairs in two real maps and

@@ -3,8 +3,10 @@
 # drawn in free space, unconnected goals refused, the others flown by one drone on its global path
 # (`fleetmpc map goals`). Prints each map's table and a summary line; exits 1 if a connected pair
 # did not arrive or entered an occupied voxel. Usage: tools/random_goals.sh [PAIRS] [SEED] [ARGS...]
-# (ARGS go to every `fleetmpc map goals`, e.g. --any-start). The short version runs in CI as
-# MapRandomGoals.ShortVersionEveryConnectedPairArrivesClear.
+# (ARGS go to every `fleetmpc map goals`, e.g. --any-start). Then the fleets in maps: PAIRS / 5
+# rounds of the factory's 16 drones to random goals (`--fleet`) and the geb079 swap of 8. The
+# short versions run in CI as MapRandomGoals.ShortVersionEveryConnectedPairArrivesClear and
+# MapFleet.*.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 pairs="${1:-50}"
@@ -26,4 +28,11 @@ for m in "${maps[@]}"; do
   echo "== $m"
   "$cli" map goals "$m" --pairs "$pairs" --seed "$seed" "$@" || status=1
 done
+echo "== config/map_factory16.yaml --fleet"
+"$cli" map goals config/map_factory16.yaml --fleet --pairs $(( pairs / 5 > 0 ? pairs / 5 : 1 )) \
+  --seed "$seed" || status=1
+echo "== config/map_geb079_swap8.yaml"
+out=$(mktemp -d)
+"$cli" run config/map_geb079_swap8.yaml --out "$out" --force --no-plots --quiet || status=1
+rm -rf "$out"
 exit $status

@@ -491,6 +491,20 @@ TEST(MapChecks, PoisonedWarmStartIntoAnotherDroneBrakesBoth) {
   EXPECT_LT(flown.closest_pair->distance_m, keep_out - 0.1);
 }
 
+// `fleetmpc map goals --fleet`: one round of the factory's 16 drones to random goals, all
+// arriving clear of the map and of each other; --plan-only is refused (the fleet flies).
+TEST(MapFleet, CliRandomFleetRoundArrives) {
+  const CliResult r =
+      runCli("map goals " + kConfig + "/map_factory16.yaml --fleet --pairs 1 --seed 5");
+  EXPECT_EQ(r.code, 0) << r.out << r.err;
+  EXPECT_NE(r.out.find("fleet: 16 of 16 drones arrived (100.0 %)"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("inside occupied 0 ms"), std::string::npos) << r.out;
+  const CliResult bad =
+      runCli("map goals " + kConfig + "/map_factory16.yaml --fleet --plan-only --pairs 1");
+  EXPECT_NE(bad.code, 0);
+  EXPECT_NE(bad.err.find("--fleet flies the scenario's starts"), std::string::npos) << bad.err;
+}
+
 // The short version of tools/random_goals.sh: seeded random start/goal pairs in two real maps and
 // the factory, each flown by one drone on its global path. Every connected pair arrives, never
 // inside an occupied voxel, at least the keep-out minus 2 cm from the map; an unconnected goal is

@@ -15,6 +15,10 @@ map:
   volume: [-8, -5, 0, 1.5, 4.5, 2.5]
   max_distance: 2.0
   sigmoid: {a: 20.0, b: 30.0, d: 0.3}
+  # Paths keep 0.3 + 0.2 m on the grid (the default margin 0.1 left them 0.36-0.44 m from the
+  # clutter, where the plans dipped into the keep-out and the plan check braked: 18 of 20 random
+  # pairs arrived, 20 of 20 with 0.2; docs/known-gaps.md).
+  planner: {margin: 0.2}
 drones:
   - id: 0
     initial_state: [-5.5, -3.2, 1, 0, 0, 0]

@@ -354,11 +354,11 @@ std::shared_ptr<PlanningLog> addPlanningToRun(const ScenarioMap& m, const Scenar
   // a drone brushed aside for an update does not throw its path away).
   constexpr int kBlockedUpdates = 3;
   constexpr double kReplanEvery = 1.0;
-  // Around other drones (a drone parked on the path, two meeting head-on in a corridor): after
-  // kStalledUpdates in a row slower than kStalledSpeed, short of the goal, with another drone
-  // within kAheadSpacings pair keep-outs on the way to the carrot, the path is planned again
-  // keeping the slow drones near it out by the pair keep-out plus the planner's margin. At most
-  // kMaxDroneReplans per target and one every kDroneReplanEvery (no flapping between sides).
+  // Round parked drones (issue 18, item 3): after kStalledUpdates in a row slower than
+  // kStalledSpeed, short of the goal, with another drone within kAheadSpacings pair keep-outs on
+  // the way to the carrot, the path is planned again keeping the parked drones near it out by
+  // the pair keep-out plus the planner's margin. At most kMaxDroneReplans tries per target and
+  // one every kDroneReplanEvery (hysteresis: no flapping between ways).
   constexpr int kStalledUpdates = 10;
   constexpr double kStalledSpeed = 0.1;
   constexpr double kAheadSpacings = 2.5;
@@ -423,7 +423,7 @@ std::shared_ptr<PlanningLog> addPlanningToRun(const ScenarioMap& m, const Scenar
       PlanStats st;
       bool ok = planner->plan(p, goal, blockers, scratch.get(), &path, &st);
       if (!ok && around_drones) {
-        // The others close every way for now: keep the path and wait (counted as a re-plan, so
+        // The parked drones close every way for now: keep the path and wait (counted as a try, so
         // that a closed way is not searched on every update).
         ++d.drone_replans;
         ++log->drone_replans;
@@ -482,7 +482,7 @@ int reportMapRun(const ScenarioMap& m, const Scenario& sc, const RunResult& r,
   if (log && !log->plan_seconds.empty()) {
     const Percentiles p = percentiles(log->plan_seconds);
     std::printf(
-        "  paths: %zu planned (%d re-planned, %d of them round parked drones; %d refused "
+        "  paths: %zu planned (%d re-planned; %d tries round parked drones; %d refused "
         "mid-flight), planning median %.1f ms, max %.1f ms\n",
         log->plan_seconds.size(), log->replans, log->drone_replans, log->failures, p.median * 1e3,
         p.max * 1e3);

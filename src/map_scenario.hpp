@@ -37,8 +37,8 @@ struct ScenarioMap {
 struct PlanningLog {
   std::vector<double> plan_seconds;  ///< per path planned
   int replans = 0;                   ///< of those, after the carrot was blocked
-  /// Re-plans round other drones (stalled behind a parked or stuck one), tries that found the
-  /// way closed included.
+  /// Re-plans round parked drones (stalled behind one), tries that found the way closed
+  /// included.
   int drone_replans = 0;
   int failures = 0;                 ///< planning refused mid-flight (the drone tracked its target)
   std::vector<double> path_length;  ///< per drone, of its last path [m]

@@ -294,6 +294,12 @@ struct DronePath {
   PathTracker tracker;
   int blocked_updates = 0;
   double last_plan_t = -1e9;
+  int stalled_updates = 0;       ///< in a row: slow, short of the goal, another drone ahead
+  int drone_replans = 0;         ///< around other drones, for the current target
+  Vec3 position = Vec3::Zero();  ///< last measured (the other drones' blockers)
+  double speed = 0.0;
+  Vec3 carrot = Vec3::Zero();  ///< the last one given (the way ahead)
+  bool seen = false;
 };
 
 }  // namespace
@@ -308,16 +314,33 @@ std::shared_ptr<PlanningLog> addPlanningToRun(const ScenarioMap& m, const Scenar
   const double unsafe_below = keep_out - m.plan_check_tolerance;
   const int stages = sc.solver.stages;
   // The plan check (issue 18): every predicted point of every drone outside the keep-out minus
-  // the tolerance, and an update that converged; else that drone brakes to hover.
-  options->plan_check = [field, unsafe_below, stages](double, const FleetController& c,
-                                                      const ControlOutput& out,
-                                                      std::vector<char>* unsafe) {
+  // the tolerance, and an update that converged; else that drone brakes to hover. With a fleet
+  // the pairs too: two drones whose predictions at the same stage come nearer than the pair
+  // keep-out minus the tolerance both brake (the plan that would take them there is not flown).
+  const double pair_unsafe_below =
+      sc.drones.size() > 1 ? sc.pair_avoidance.sigmoid.d - m.plan_check_tolerance : 0.0;
+  options->plan_check = [field, unsafe_below, pair_unsafe_below, stages](
+                            double, const FleetController& c, const ControlOutput& out,
+                            std::vector<char>* unsafe) {
     const bool failed = out.info.status != SolveStatus::kOk;
-    for (int i = 0; i < c.droneCount(); ++i) {
+    const int n = c.droneCount();
+    for (int i = 0; i < n; ++i) {
       bool bad = failed;
       for (int k = 1; k <= stages && !bad; ++k)
         bad = field->distance(c.predictedPosition(i, k)) < unsafe_below;
       (*unsafe)[i] = bad;
+    }
+    if (pair_unsafe_below <= 0.0) return;
+    const double below2 = pair_unsafe_below * pair_unsafe_below;
+    for (int i = 0; i < n; ++i) {
+      for (int j = i + 1; j < n; ++j) {
+        for (int k = 1; k <= stages; ++k) {
+          if ((c.predictedPosition(i, k) - c.predictedPosition(j, k)).squaredNorm() < below2) {
+            (*unsafe)[i] = (*unsafe)[j] = 1;
+            break;
+          }
+        }
+      }
     }
   };
   if (!m.plan_paths) return log;
@@ -331,23 +354,87 @@ std::shared_ptr<PlanningLog> addPlanningToRun(const ScenarioMap& m, const Scenar
   // a drone brushed aside for an update does not throw its path away).
   constexpr int kBlockedUpdates = 3;
   constexpr double kReplanEvery = 1.0;
+  // Round parked drones (issue 18, item 3): after kStalledUpdates in a row slower than
+  // kStalledSpeed, short of the goal, with another drone within kAheadSpacings pair keep-outs on
+  // the way to the carrot, the path is planned again keeping the parked drones near it out by
+  // the pair keep-out plus the planner's margin. At most kMaxDroneReplans tries per target and
+  // one every kDroneReplanEvery (hysteresis: no flapping between ways).
+  constexpr int kStalledUpdates = 10;
+  constexpr double kStalledSpeed = 0.1;
+  constexpr double kAheadSpacings = 2.5;
+  constexpr int kMaxDroneReplans = 4;
+  constexpr double kDroneReplanEvery = 3.0;
+  const double pair_d = sc.drones.size() > 1 ? sc.pair_avoidance.sigmoid.d : 0.0;
+  const double blocker_radius = pair_d + m.planner_settings.margin;
+  std::vector<int> ids;
+  for (const DroneSpec& d : sc.drones) ids.push_back(d.id);
   options->track = [=](int i, double t, const Vec6& x, const Vec6& target) -> Vec6 {
-    DronePath& d = (*paths)[i];
+    std::vector<DronePath>& all = *paths;
+    DronePath& d = all[i];
     const Vec3 goal = target.head<3>();
     const Vec3 p = x.head<3>();
+    d.position = p;
+    d.speed = x.segment<2>(3).norm();
+    d.seen = true;
     const bool new_goal = !d.has_goal || (goal - d.goal).norm() > 1e-9;
+    // Another drone ahead of a stalled one (others' positions: this update's for the drones
+    // before i, the previous update's after it).
+    bool other_ahead = false;
+    if (pair_d > 0.0 && d.tracker.active() && !new_goal) {
+      const bool short_of_goal = (goal - p).norm() > 2.0 * kArrivalRadius;
+      if (short_of_goal && d.speed < kStalledSpeed) {
+        const Vec3 heading = (d.carrot - p).norm() > 1e-6 ? Vec3(d.carrot - p) : Vec3(goal - p);
+        for (std::size_t j = 0; j < all.size() && !other_ahead; ++j) {
+          if (static_cast<int>(j) == i || !all[j].seen) continue;
+          const Vec3 r = all[j].position - p;
+          other_ahead = r.norm() < kAheadSpacings * pair_d && r.dot(heading) > 0.0;
+        }
+      }
+    }
+    d.stalled_updates = other_ahead ? d.stalled_updates + 1 : 0;
     const bool replan = !new_goal && d.tracker.active() && d.blocked_updates >= kBlockedUpdates &&
                         t - d.last_plan_t >= kReplanEvery;
-    if (new_goal || replan) {
+    // A parked drone (at its goal, or without a path) on the way is planned round. Two drones
+    // en route that stall on each other are left to the MPC and the pair plan check: planning
+    // each round the other only sent them to meet again, and backing one off (tried: the drone
+    // with the larger id retreating along its path) cut the pair spacing to 0.41 of 0.5 m on the
+    // factory's random rounds.
+    std::vector<PathBlocker> blockers;
+    if (!new_goal && !replan && d.stalled_updates >= kStalledUpdates &&
+        d.drone_replans < kMaxDroneReplans && t - d.last_plan_t >= kDroneReplanEvery) {
+      for (std::size_t j = 0; j < all.size(); ++j) {
+        const DronePath& o = all[j];
+        if (static_cast<int>(j) == i || !o.seen || o.speed >= kStalledSpeed) continue;
+        if ((o.position - p).norm() > 2.0 * kAheadSpacings * pair_d) continue;
+        const bool parked =
+            !o.tracker.active() || (o.goal - o.position).norm() <= 2.0 * kArrivalRadius;
+        if (parked) blockers.push_back({o.position, blocker_radius});
+      }
+    }
+    if (new_goal || replan || !blockers.empty()) {
+      const bool around_drones = !blockers.empty();
+      if (new_goal) d.drone_replans = 0;
       d.has_goal = true;
       d.goal = goal;
       d.blocked_updates = 0;
+      d.stalled_updates = 0;
       d.last_plan_t = t;
       std::vector<Vec3> path;
       PlanStats st;
-      if (planner->plan(p, goal, scratch.get(), &path, &st)) {
+      bool ok = planner->plan(p, goal, blockers, scratch.get(), &path, &st);
+      if (!ok && around_drones) {
+        // The parked drones close every way for now: keep the path and wait (counted as a try, so
+        // that a closed way is not searched on every update).
+        ++d.drone_replans;
+        ++log->drone_replans;
         log->plan_seconds.push_back(st.seconds);
-        log->replans += replan;
+      } else if (ok) {
+        log->plan_seconds.push_back(st.seconds);
+        log->replans += replan || around_drones;
+        if (around_drones) {
+          ++d.drone_replans;
+          ++log->drone_replans;
+        }
         log->path_length[i] = st.length;
         d.tracker.setPath(std::move(path));
       } else {
@@ -363,6 +450,7 @@ std::shared_ptr<PlanningLog> addPlanningToRun(const ScenarioMap& m, const Scenar
     Vec6 tracked = target;
     const auto t0 = std::chrono::steady_clock::now();
     tracked.head<3>() = d.tracker.carrot(p, lookahead, *planner, keep_out);
+    d.carrot = tracked.head<3>();
     log->track_seconds +=
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     ++log->track_calls;
@@ -394,9 +482,10 @@ int reportMapRun(const ScenarioMap& m, const Scenario& sc, const RunResult& r,
   if (log && !log->plan_seconds.empty()) {
     const Percentiles p = percentiles(log->plan_seconds);
     std::printf(
-        "  paths: %zu planned (%d re-planned, %d refused mid-flight), planning median %.1f "
-        "ms, max %.1f ms\n",
-        log->plan_seconds.size(), log->replans, log->failures, p.median * 1e3, p.max * 1e3);
+        "  paths: %zu planned (%d re-planned; %d tries round parked drones; %d refused "
+        "mid-flight), planning median %.1f ms, max %.1f ms\n",
+        log->plan_seconds.size(), log->replans, log->drone_replans, log->failures, p.median * 1e3,
+        p.max * 1e3);
   }
   if (log && log->track_calls > 0) {
     std::printf("  carrot: %.2f us per drone and update (mean of %ld)\n",

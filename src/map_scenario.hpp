@@ -37,8 +37,11 @@ struct ScenarioMap {
 struct PlanningLog {
   std::vector<double> plan_seconds;  ///< per path planned
   int replans = 0;                   ///< of those, after the carrot was blocked
-  int failures = 0;                  ///< planning refused mid-flight (the drone tracked its target)
-  std::vector<double> path_length;   ///< per drone, of its last path [m]
+  /// Re-plans round parked drones (stalled behind one), tries that found the way closed
+  /// included.
+  int drone_replans = 0;
+  int failures = 0;                 ///< planning refused mid-flight (the drone tracked its target)
+  std::vector<double> path_length;  ///< per drone, of its last path [m]
   double track_seconds = 0.0;  ///< spent choosing carrots (planning excluded), over all updates
   long track_calls = 0;
 };

@@ -438,6 +438,37 @@ TEST(SinCosBatch, EqualsTheScalarFunctionsAndDoesNotDependOnTheLane) {
   }
 }
 
+TEST(SinCos, WithinOneUlpOfTheLibraryOverTurnsAndAtTheQuadrantEdges) {
+  // Given angles over many turns, every multiple of pi/4 up to 1e4 and its neighbours, values
+  // past the reduction's range and non-finite ones
+  std::vector<double> a;
+  for (double v = -100.0; v <= 100.0; v += 0.001237) a.push_back(v);
+  for (int k = -12732; k <= 12732; ++k) {
+    const double edge = k * 0.78539816339744830962;
+    a.insert(a.end(), {edge, std::nextafter(edge, 1e9), std::nextafter(edge, -1e9)});
+  }
+  a.insert(a.end(), {0.0, -0.0, 1e-300, -1e-300, 99999.9, -99999.9, 1e5, 2e5, 1e300});
+  // When sinCos computes them
+  int checked = 0;
+  for (const double x : a) {
+    double s = 0.0, c = 0.0;
+    sinCos(x, &s, &c);
+    // Then each is within one ulp of glibc's (correctly rounded in this range: 0.5 ulp)
+    const double ls = std::sin(x), lc = std::cos(x);
+    ASSERT_LE(std::abs(s - ls), std::abs(std::nextafter(ls, 2.0) - ls)) << x;
+    ASSERT_LE(std::abs(c - lc), std::abs(std::nextafter(lc, 2.0) - lc)) << x;
+    ++checked;
+  }
+  EXPECT_GT(checked, 200000);
+  // And NaN and infinities give NaN, as the library's
+  for (const double x : {std::nan(""), std::numeric_limits<double>::infinity(),
+                         -std::numeric_limits<double>::infinity()}) {
+    double s = 0.0, c = 0.0;
+    sinCos(x, &s, &c);
+    EXPECT_TRUE(std::isnan(s) && std::isnan(c)) << x;
+  }
+}
+
 TEST(OptimalControlProblem, BatchedYawTrigOfSeveralDronesEqualsEachModelAlone) {
   // Given three drones (one with saturated inputs) and an obstacle block between them: the
   // problem computes the drones' yaw trigonometry for the stage at once

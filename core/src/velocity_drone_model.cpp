@@ -1,5 +1,7 @@
 #include "fleetmpc/core/velocity_drone_model.hpp"
 
+#include "fleetmpc/core/batch_math.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -84,7 +86,8 @@ Vec4 VelocityDroneModel::hoverInput(ConstVecRef x, double tau) const {
 
 void VelocityDroneModel::fKernel(const double* x, const double* u, double* dx,
                                  double* cache) const {
-  const double c = std::cos(x[kPsi]), s = std::sin(x[kPsi]);
+  double c, s;
+  sinCos(x[kPsi], &s, &c);
   if (cache) {
     cache[0] = c;
     cache[1] = s;
@@ -121,7 +124,13 @@ void VelocityDroneModel::eulerSteps(double* x, double* data, const Vec4& u, int 
   double px = x[kX], py = x[kY], pz = x[kZ], psi = x[kPsi], vx = x[kVx], vy = x[kVy];
   double uf = u[kUf], us = u[kUs], uz = u[kUz], upsi = u[kUpsi];
   // The data is cos and sin of the yaw (fKernel's): the path's trigonometry once, not per call.
-  double c = data ? data[0] : std::cos(psi), s = data ? data[1] : std::sin(psi);
+  double c, s;
+  if (data) {
+    c = data[0];
+    s = data[1];
+  } else {
+    sinCos(psi, &s, &c);
+  }
   for (int step = 0; step < held + hover; ++step) {
     if (step >= held) {
       uf = unit(gf * vx);
@@ -139,8 +148,7 @@ void VelocityDroneModel::eulerSteps(double* x, double* data, const Vec4& u, int 
     vy += h * (p.a_s * vy + p.b_s * us);
     if (dpsi != 0.0) {  // a hover holds the yaw: its trigonometry stays
       psi += h * dpsi;
-      c = std::cos(psi);
-      s = std::sin(psi);
+      sinCos(psi, &s, &c);
     }
   }
   x[kX] = px;
@@ -157,8 +165,13 @@ void VelocityDroneModel::eulerSteps(double* x, double* data, const Vec4& u, int 
 
 void VelocityDroneModel::vjpKernel(const double* x, const double* /*u*/, const double* l,
                                    double* hx, double* hu, const double* cache) const {
-  const double c = cache ? cache[0] : std::cos(x[kPsi]);
-  const double s = cache ? cache[1] : std::sin(x[kPsi]);
+  double c, s;
+  if (cache) {
+    c = cache[0];
+    s = cache[1];
+  } else {
+    sinCos(x[kPsi], &s, &c);
+  }
   const double vx = x[kVx], vy = x[kVy];
   hx[kX] = 0.0;  // f does not depend on the position in the plane
   hx[kY] = 0.0;
@@ -173,7 +186,8 @@ void VelocityDroneModel::vjpKernel(const double* x, const double* /*u*/, const d
 }
 
 void VelocityDroneModel::jacobians(ConstVecRef x, ConstVecRef /*u*/, MatRef fx, MatRef fu) const {
-  const double c = std::cos(x[kPsi]), s = std::sin(x[kPsi]);
+  double c, s;
+  sinCos(x[kPsi], &s, &c);
   const double vx = x[kVx], vy = x[kVy];
   fx.setZero();
   fu.setZero();

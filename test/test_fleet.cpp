@@ -71,6 +71,60 @@ TEST(PairTerms, GradientsWithRespectToBothDronesMatchCentralDifferences) {
   }
 }
 
+TEST(PairTerms, SigmoidExpansionIsTheGradientAndItsJacobianAboutTheBase) {
+  // Given the pair sigmoid over two stages of three drones (a stage-batched term with an
+  // expansion), the second stage shifted
+  const SigmoidParams sp{3.0, 30.0, 1.0};
+  const auto set = allPairsOfThree();
+  const PairwiseSigmoidCost term(set, sp);
+  ASSERT_TRUE(term.batchesStages());
+  const int count = 2, nx = 18;
+  ASSERT_EQ(term.linearizationSize(count), count * (1 + 11 * 3));
+  Vec xs(count * nx);
+  xs << threeDroneState(), threeDroneState() + Vec::Constant(nx, 0.05);
+  const Vec u = Vec::Zero(12);
+  // When it is linearised about xs
+  std::vector<double> data(term.linearizationSize(count), std::nan(""));
+  Vec g_base = Vec::Zero(count * nx), g_exact = Vec::Zero(count * nx);
+  term.linearizeOverStages(0.0, 0.1, xs.data(), nx, count, g_base.data(), data.data());
+  term.addStateGradientOverStages(0.0, 0.1, xs.data(), nx, count, g_exact.data());
+  // Then the gradient it returns there is the exact one, bit for bit
+  EXPECT_EQ(g_base, g_exact);
+  // And the expansion at xs is that gradient, and its slope along any direction is the
+  // gradient's (central differences): the error at xs + s v falls as s^2
+  Vec g_lin = Vec::Zero(count * nx);
+  term.addLinearizedGradientOverStages(xs.data(), nx, count, data.data(), g_lin.data());
+  EXPECT_LT((g_lin - g_exact).norm(), 1e-12 * g_exact.norm());
+  std::mt19937 rng(7);
+  std::normal_distribution<double> normal;
+  Vec v(count * nx);
+  for (Eigen::Index i = 0; i < v.size(); ++i) v[i] = normal(rng);
+  double previous = 0.0;
+  for (const double step : {1e-3, 1e-4}) {
+    const Vec xp = xs + step * v;
+    Vec lin = Vec::Zero(count * nx), exact = Vec::Zero(count * nx);
+    term.addLinearizedGradientOverStages(xp.data(), nx, count, data.data(), lin.data());
+    term.addStateGradientOverStages(0.0, 0.1, xp.data(), nx, count, exact.data());
+    const double err = (lin - exact).norm();
+    EXPECT_GT((exact - g_exact).norm(), 20.0 * err) << step;  // the first order is captured
+    if (previous > 0.0) {
+      EXPECT_NEAR(err / previous, 1e-2, 3e-3);  // a second-order remainder
+    }
+    previous = err;
+  }
+  // And the slope: (g(xs + h v) - g(xs - h v)) / 2h against J v from the expansion
+  constexpr double h = 1e-6;
+  const Vec xp = xs + h * v, xm = xs - h * v;
+  Vec gp = Vec::Zero(count * nx), gm = Vec::Zero(count * nx), lp = Vec::Zero(count * nx);
+  term.addStateGradientOverStages(0.0, 0.1, xp.data(), nx, count, gp.data());
+  term.addStateGradientOverStages(0.0, 0.1, xm.data(), nx, count, gm.data());
+  term.addLinearizedGradientOverStages(xp.data(), nx, count, data.data(), lp.data());
+  const Vec central = (gp - gm) / (2 * h), jv = (lp - g_exact) / h;
+  for (Eigen::Index i = 0; i < jv.size(); ++i) {
+    EXPECT_NEAR(jv[i], central[i], 1e-6 * std::max(1.0, std::abs(central[i]))) << "entry " << i;
+  }
+}
+
 TEST(PairTerms, FusedPairAvoidanceEqualsTheSumOfItsTwoTerms) {
   // One pass with one exponential per pair must give what the two terms give apart, also for a
   // pair beyond the cut-off (drone 2 is moved 5 m away from the others in the second state).

@@ -118,6 +118,85 @@ void PairwiseSigmoidCost::addGradientKernel(double, const double* xs, const doub
   }
 }
 
+int PairwiseSigmoidCost::linearizationSize(int count) const {
+  const long long m = static_cast<long long>(pairs_->x_offsets.size());
+  const long long size = static_cast<long long>(count) * (1 + 11 * (m * (m - 1) / 2));
+  return size <= kMaxLinearizationDoubles ? static_cast<int>(size) : 0;
+}
+
+// Per stage: the count n of pairs in reach, then per pair its two offsets, c (3) and J (6: xx,
+// xy, xz, yy, yz, zz). g = 2 dv e with dv = d(b sigma)/d r2, so J = 2 dv I + 4 dv' e e' with
+// dv' = d dv / d r2 = -a (1 - 2 sigma) dv (sigma' = -a sigma (1 - sigma), eq. 13).
+void PairwiseSigmoidCost::linearizeOverStages(double, double, const double* xs, int stride,
+                                              int count, double* gxs, double* data) const {
+  const int* offs = pairs_->x_offsets.data();
+  const DronePair* const end = pairs_->pairs.data() + pairs_->pairs.size();
+  const SigmoidParams params = params_;
+  const double slope = -params.a * params.b;
+  const long long m = static_cast<long long>(pairs_->x_offsets.size());
+  const long long per_stage = 1 + 11 * (m * (m - 1) / 2);
+  PairBatch batch;
+  for (int st = 0; st < count; ++st) {
+    const double* x = xs + static_cast<long long>(st) * stride;
+    double* g = gxs + static_cast<long long>(st) * stride;
+    double* head = data + st * per_stage;
+    double* e = head + 1;
+    int n = 0;
+    for (const DronePair* q = pairs_->pairs.data(); q != end;) {
+      q = batch.gather(q, end, offs, x, cutoff2_, params);
+      for (int k = 0; k < batch.n; ++k) {
+        const double sig = batch.sigma[k], om = batch.one_minus[k];
+        const double dv = slope * sig * om;
+        const double ex = batch.ex[k], ey = batch.ey[k], ez = batch.ez[k];
+        addPairGradient(dv, ex, ey, ez, batch.oi[k], batch.oj[k], g);
+        const double d = 2.0 * dv, w = 4.0 * (-params.a * (om - sig) * dv);
+        const double jxx = d + w * ex * ex, jxy = w * ex * ey, jxz = w * ex * ez;
+        const double jyy = d + w * ey * ey, jyz = w * ey * ez, jzz = d + w * ez * ez;
+        e[0] = batch.oi[k];
+        e[1] = batch.oj[k];
+        e[2] = d * ex - (jxx * ex + jxy * ey + jxz * ez);  // c = g(e1) - J e1
+        e[3] = d * ey - (jxy * ex + jyy * ey + jyz * ez);
+        e[4] = d * ez - (jxz * ex + jyz * ey + jzz * ez);
+        e[5] = jxx;
+        e[6] = jxy;
+        e[7] = jxz;
+        e[8] = jyy;
+        e[9] = jyz;
+        e[10] = jzz;
+        e += 11;
+        ++n;
+      }
+    }
+    head[0] = n;
+  }
+}
+
+void PairwiseSigmoidCost::addLinearizedGradientOverStages(const double* xs, int stride, int count,
+                                                          const double* data, double* gxs) const {
+  const long long m = static_cast<long long>(pairs_->x_offsets.size());
+  const long long per_stage = 1 + 11 * (m * (m - 1) / 2);
+  for (int st = 0; st < count; ++st) {
+    const double* __restrict x = xs + static_cast<long long>(st) * stride;
+    double* __restrict g = gxs + static_cast<long long>(st) * stride;
+    const double* head = data + st * per_stage;
+    const int n = static_cast<int>(head[0]);
+    const double* e = head + 1;
+    for (int k = 0; k < n; ++k, e += 11) {
+      const int i = static_cast<int>(e[0]), j = static_cast<int>(e[1]);
+      const double ex = x[i] - x[j], ey = x[i + 1] - x[j + 1], ez = x[i + 2] - x[j + 2];
+      const double gx = e[2] + e[5] * ex + e[6] * ey + e[7] * ez;
+      const double gy = e[3] + e[6] * ex + e[8] * ey + e[9] * ez;
+      const double gz = e[4] + e[7] * ex + e[9] * ey + e[10] * ez;
+      g[i] += gx;
+      g[i + 1] += gy;
+      g[i + 2] += gz;
+      g[j] -= gx;
+      g[j + 1] -= gy;
+      g[j + 2] -= gz;
+    }
+  }
+}
+
 namespace {
 
 // Indices inside a VelocityDroneModel block.

@@ -34,6 +34,20 @@ class PairwiseSigmoidCost final : public CostTerm {
   double value(double t, ConstVecRef x, ConstVecRef u) const override;
   void addGradientKernel(double t, const double* x, const double* u, double* gx,
                          double* gu) const override;
+  /// Stage-batched (CostTerm::batchesStages), so that the continuation's directional products
+  /// take the pairs' first-order expansion about the base roll-out (state-only and smooth, as the
+  /// map term): per pair in reach at the base, g(e) = c + J e with J = dg/de there (symmetric
+  /// 3 x 3) and c = g(e1) - J e1, nine multiply-adds instead of a distance and an exponential.
+  bool batchesStages() const override { return true; }
+  /// (1 + 11 P) doubles per stage, P = M (M - 1) / 2 (every pair may be in reach); 0 (products
+  /// evaluated anew) past kMaxLinearizationDoubles.
+  int linearizationSize(int count) const override;
+  void linearizeOverStages(double t0, double dtau, const double* xs, int stride, int count,
+                           double* gxs, double* data) const override;
+  void addLinearizedGradientOverStages(const double* xs, int stride, int count, const double* data,
+                                       double* gxs) const override;
+  /// 4 M doubles (32 MB): past it (about M = 280 at N = 10) the products evaluate the pairs anew.
+  static constexpr long long kMaxLinearizationDoubles = 4LL * 1024 * 1024;
   const SigmoidParams& params() const { return params_; }
 
  private:

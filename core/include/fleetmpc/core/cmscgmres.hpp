@@ -47,9 +47,10 @@ struct SolverSettings {
   /// instead of 14, and paper_square's residual p95 is 4.8e-4 against 3.7e-4 with 10.
   int corrector_kmax = 4;
   /// The continuation's directional products take the stage-batched terms that linearise
-  /// (CostTerm::linearizationSize: the map term) by their first-order expansion about the
-  /// roll-out of U rather than anew: O(h^2) apart, where the forward difference is O(h). The map
-  /// term is then evaluated in full 3 times per update instead of kmax + 5.
+  /// (CostTerm::linearizationSize: the map term, the fleet's pair sigmoid) by their first-order
+  /// expansion about the roll-out of U rather than anew: O(h^2) apart, where the forward
+  /// difference is O(h). Such a term is then evaluated in full 3 times per update instead of
+  /// kmax + 5.
   bool linearized_products = true;
   SolverMode mode = SolverMode::kContinuation;
   /// Converged mode: wall time an update may take, continuation step included [s]; 0 means

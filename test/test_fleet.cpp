@@ -112,6 +112,19 @@ TEST(PairTerms, SigmoidExpansionIsTheGradientAndItsJacobianAboutTheBase) {
     }
     previous = err;
   }
+  // And a pair set with a duplicate (more pairs than its drones have) is refused, not written
+  // past the expansion's room
+  auto twice = allPairsOfThree();
+  twice->pairs.push_back(twice->pairs.front());
+  const PairwiseSigmoidCost duplicated(twice, sp);
+  try {
+    duplicated.linearizeOverStages(0.0, 0.1, xs.data(), nx, count, g_base.data(), data.data());
+    ADD_FAILURE() << "no error";
+  } catch (const std::logic_error& e) {
+    EXPECT_NE(std::string(e.what()).find("4 pairs, more than the 3 distinct pairs of its 3"),
+              std::string::npos)
+        << e.what();
+  }
   // And the slope: (g(xs + h v) - g(xs - h v)) / 2h against J v from the expansion
   constexpr double h = 1e-6;
   const Vec xp = xs + h * v, xm = xs - h * v;

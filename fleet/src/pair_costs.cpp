@@ -6,6 +6,7 @@
 #include <cmath>
 #include <limits>
 #include <stdexcept>
+#include <string>
 
 namespace fleetmpc {
 
@@ -135,6 +136,14 @@ void PairwiseSigmoidCost::linearizeOverStages(double, double, const double* xs, 
   const double slope = -params.a * params.b;
   const long long m = static_cast<long long>(pairs_->x_offsets.size());
   const long long per_stage = 1 + 11 * (m * (m - 1) / 2);
+  // The expansion has room for each distinct pair once (linearizationSize): a set with more
+  // (duplicates) would write past it.
+  if (static_cast<long long>(pairs_->pairs.size()) > m * (m - 1) / 2) {
+    throw std::logic_error("PairwiseSigmoidCost: the pair set has " +
+                           std::to_string(pairs_->pairs.size()) + " pairs, more than the " +
+                           std::to_string(m * (m - 1) / 2) + " distinct pairs of its " +
+                           std::to_string(m) + " drones");
+  }
   PairBatch batch;
   for (int st = 0; st < count; ++st) {
     const double* x = xs + static_cast<long long>(st) * stride;

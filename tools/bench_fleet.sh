@@ -5,18 +5,20 @@
 # log-log; M = 10 and 20 without the lateral bias at kmax 6 and 10; then every arena scenario in
 # full with its separation, arrivals and residual (tools/bench_fleet_kmax.sh: at several kmax).
 # Release build. Output: out/bench_fleet.json, docs/fleet_scaling.png, a table on stdout.
-#   DRONES=1,2,5,10,20,50,100 UPDATES=100 REPEAT=5 tools/bench_fleet.sh
+#   DRONES=1,2,5,10,20,50,100 UPDATES=100 REPEAT=5 KMAX=6,10 tools/bench_fleet.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
 tools/build.sh >/dev/null
 drones=${DRONES:-1,2,5,10,20,50,100}
 updates=${UPDATES:-100}
+kmaxes=${KMAX:-6,10}  # the fleets' kmax and the paper's, one run of each per size
 mkdir -p out docs
 echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), $(uname -r)"
 # REPEAT runs, merged into medians per fleet size (tools/median_runs.py).
 repeat=${REPEAT:-5}
 for i in $(seq "$repeat"); do
-  ./build/src/fleetmpc bench --drones "$drones" --updates "$updates" --json > "out/bench_fleet.$i.json"
+  ./build/src/fleetmpc bench --drones "$drones" --kmax "$kmaxes" --updates "$updates" --json \
+    > "out/bench_fleet.$i.json"
 done
 /usr/bin/python3 tools/median_runs.py out/bench_fleet.json $(seq -f "out/bench_fleet.%g.json" "$repeat")
 /usr/bin/python3 tools/plot_bench_fleet.py out/bench_fleet.json docs/fleet_scaling.png

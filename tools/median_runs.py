@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Merges repeated `fleetmpc bench --drones ... --json` runs into one result of the same shape:
-per (drones, pruning), the median over runs of each run's median, p99 and residual median, the
+per (drones, pruning, kmax), the median over runs of each run's median, p99 and residual median, the
 largest max, and the median of the other numbers. Timings here are noisy; one run is not a
 measurement.
 
@@ -19,9 +19,9 @@ def main(argv):
     groups = {}
     for res in results:
         for r in res["runs"]:
-            groups.setdefault((r["drones"], r["pruning"]), []).append(r)
+            groups.setdefault((r["drones"], r["pruning"], r.get("kmax")), []).append(r)
     runs = []
-    for key in sorted(groups, key=lambda k: (k[0], not k[1])):
+    for key in sorted(groups, key=lambda k: (k[0], not k[1], k[2] or 0)):
         rs = groups[key]
         out = dict(rs[0])
         out["solve_us"] = {

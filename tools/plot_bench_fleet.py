@@ -23,6 +23,9 @@ def main(argv):
     except (OSError, ValueError, KeyError) as e:
         print(f"plot_bench_fleet.py: {argv[1]}: {e}", file=sys.stderr)
         return 1
+    # Several kmax (bench --kmax 6,10): the plot shows the smallest (the fleets' 6).
+    kmin = min(r.get("kmax", 0) for r in runs)
+    runs = [r for r in runs if r.get("kmax", 0) == kmin]
     fig, ax = plt.subplots(figsize=(7.5, 5.5), constrained_layout=True)
     for pruning, color in ((True, "C0"), (False, "C3")):
         rs = sorted((r for r in runs if r["pruning"] == pruning or r["drones"] == 1),

@@ -124,6 +124,8 @@ TEST(Cli, UsageErrorsExitTwoAndHelpZero) {
       {"run", square, "--out", out, "--kmax", "0"},
       {"run", square, "--out", out, "--colour", "red"},
       {"bench", "--drones", "0"},
+      {"bench", "--drones", "2", "--kmax", "6,0"},
+      {"bench", "--drones", "2", "--kmax", "6,ten"},
       {"bench", "--updates", "-3"},
       {"map"},
       {"map", "info"},

@@ -12,6 +12,7 @@
 #include "fake_ardrone.hpp"
 #include "fake_tello.hpp"
 #include "service_config.hpp"
+#include "tello.hpp"
 
 namespace fleetmpc::e2e {
 namespace {
@@ -45,6 +46,29 @@ class BridgeE2E : public ::testing::Test {
     o.hover_tau = c.scenario.failsafe.hover_time_constant;
     return o;
   }
+  // The fake Tello with the same plant, and a free port for the bridge's state socket.
+  FakeTello::Options telloOptions(int domain) {
+    const FakeArdrone::Options a = fakeOptions(domain);
+    FakeTello::Options o;
+    o.domain = domain;
+    o.model = a.model;
+    o.initial = a.initial;
+    o.hover_tau = a.hover_tau;
+    bridge::UdpSocket probe("127.0.0.1", 0);
+    o.state_port = probe.port();
+    return o;
+  }
+  std::vector<std::string> telloBridgeArgs(FakeTello& f, const FakeTello::Options& o,
+                                           const std::string& domain) {
+    return {"bridge",         "tello",
+            "--drone",        "0",
+            "--ip",           "127.0.0.1",
+            "--command-port", std::to_string(f.commandPort()),
+            "--state-port",   std::to_string(o.state_port),
+            "--bind",         "127.0.0.1",
+            "--config",       kFleet,
+            "--domain",       domain};
+  }
   std::vector<std::string> bridgeArgs(const FakeArdrone& f, const std::string& domain) {
     return {"bridge",         "ardrone",
             "--drone",        "0",
@@ -54,8 +78,15 @@ class BridgeE2E : public ::testing::Test {
             "--config",       kFleet,
             "--domain",       domain};
   }
+  BridgedFleet& startFleet(const std::string& domain, std::vector<std::string> bridge_args,
+                           int duration_s) {
+    fleets_.push_back(std::make_unique<BridgedFleet>(kFleet, domain, std::move(bridge_args),
+                                                     dir_.string(), duration_s));
+    return *fleets_.back();
+  }
   const std::string kFleet = kConfig + "/fleet_paper_square.yaml";
   fs::path dir_;
+  std::vector<std::unique_ptr<BridgedFleet>> fleets_;
   std::vector<std::unique_ptr<Process>> procs_;
 };
 
@@ -215,6 +246,40 @@ double worstAgainstRun(const fs::path& run_csv, const std::vector<Row>& truth, i
   return best;
 }
 
+// What may explain a closed loop's miss (known-gaps: a 0.138 m miss once, not reproduced): the
+// manager's deadline misses and latest start, the fake's stalls (its 5 ms steps run late, the
+// truth rows 10 ms apart), and (AR.Drone) the longest gap between PCMDs in the flight (dropped
+// or late commands). Printed with every flight.
+std::string loopDiagnostics(const std::string& serve_log,
+                            const std::vector<FakePlant::TruthRow>& truth, int64_t t0,
+                            const std::vector<FakeArdrone::PcmdRow>* pcmds) {
+  int misses = 0;
+  for (auto p = serve_log.find("deadline miss"); p != std::string::npos;
+       p = serve_log.find("deadline miss", p + 1))
+    ++misses;
+  const int64_t end = t0 + 35'000'000'000LL;
+  int64_t worst_truth = 0, worst_pcmd = 0, first_mono = 0;
+  for (std::size_t i = 1; i < truth.size(); ++i) {
+    if (truth[i].wall_ns < t0 || truth[i].wall_ns > end) continue;
+    if (first_mono == 0) first_mono = truth[i].mono_ns;
+    worst_truth = std::max(worst_truth, truth[i].mono_ns - truth[i - 1].mono_ns);
+  }
+  if (pcmds && first_mono != 0) {
+    const int64_t last_mono = first_mono + (end - t0);
+    for (std::size_t i = 1; i < pcmds->size(); ++i) {
+      if ((*pcmds)[i].mono_ns < first_mono || (*pcmds)[i].mono_ns > last_mono) continue;
+      worst_pcmd = std::max(worst_pcmd, (*pcmds)[i].mono_ns - (*pcmds)[i - 1].mono_ns);
+    }
+  }
+  char text[200];
+  std::snprintf(text, sizeof text,
+                "loop: %d manager deadline misses, fake's longest truth gap %.1f ms (10 expected), "
+                "longest PCMD gap %.1f ms (30 expected; 0: not an AR.Drone)",
+                misses, worst_truth * 1e-6, worst_pcmd * 1e-6);
+  std::printf("%s\n", text);
+  return text;
+}
+
 // Given the paper's square flown by serve + mocap + bridge + a fake AR.Drone in real time (the
 // mission's t0 put just before a manager update, so that the target switches fall on the same
 // update as in `run`), when the flight ends, then the fake's true position is within 10 cm of
@@ -228,17 +293,19 @@ TEST_F(BridgeE2E, ArdronePaperSquareMatchesRun) {
   FakeArdrone fake(fakeOptions(180));
   fake.start();
   Peer peer(180);
-  Process& serve = start("serve", {"serve", "--config", kFleet, "--domain", domain, "--duration",
-                                   "60", "--no-journal"});
-  start("mocap", {"mocap", "--config", kFleet, "--domain", domain, "--duration", "60"});
-  Process& bridge = start("bridge", bridgeArgs(fake, domain));
+  BridgedFleet& fleet = startFleet(domain, bridgeArgs(fake, domain), 60);
+  Process& serve = fleet.serve;
+  Process& bridge = fleet.bridge;
   auto starter = [this](const std::string& n, std::vector<std::string> a) -> Process& {
     return start(n, std::move(a));
   };
   const int64_t t0 = flyPaperSquare(this, peer, domain, starter);
   ASSERT_NE(t0, 0) << serve.log() << bridge.log();
   fake.stop();
+  const auto pcmds = fake.pcmds();
+  const std::string why = loopDiagnostics(serve.log(), fake.truth(), t0, &pcmds);
   EXPECT_LT(worstAgainstRun(dir_ / "run" / "trajectory.csv", fake.truth(), t0, "AR.Drone"), 0.10)
+      << why << "\n"
       << bridge.log();
   EXPECT_EQ(fake.ignored_seq, 0) << "every AT command had a new sequence number";
 }
@@ -250,32 +317,21 @@ TEST_F(BridgeE2E, TelloPaperSquareMatchesRun) {
   Process& run = start("run", {"run", kConfig + "/paper_square.yaml", "--out",
                                (dir_ / "run").string(), "--no-plots", "--quiet"});
   ASSERT_EQ(run.wait(60), 0) << run.log();
-  const FakeArdrone::Options a = fakeOptions(187);
-  FakeTello::Options o;
-  o.domain = 187;
-  o.model = a.model;
-  o.initial = a.initial;
-  o.hover_tau = a.hover_tau;
-  {
-    bridge::UdpSocket probe("127.0.0.1", 0);  // a free port for the bridge's state socket
-    o.state_port = probe.port();
-  }
+  FakeTello::Options o = telloOptions(187);
   FakeTello fake(o);
   fake.start();
   Peer peer(187);
-  Process& serve = start("serve", {"serve", "--config", kFleet, "--domain", domain, "--duration",
-                                   "60", "--no-journal"});
-  start("mocap", {"mocap", "--config", kFleet, "--domain", domain, "--duration", "60"});
-  Process& bridge = start(
-      "bridge", {"bridge", "tello", "--drone", "0", "--ip", "127.0.0.1", "--command-port",
-                 std::to_string(fake.commandPort()), "--state-port", std::to_string(o.state_port),
-                 "--bind", "127.0.0.1", "--config", kFleet, "--domain", domain});
+  BridgedFleet& fleet = startFleet(domain, telloBridgeArgs(fake, o, domain), 60);
+  Process& serve = fleet.serve;
+  Process& bridge = fleet.bridge;
   auto starter = [this](const std::string& n, std::vector<std::string> a) -> Process& {
     return start(n, std::move(a));
   };
   const int64_t t0 = flyPaperSquare(this, peer, domain, starter);
   ASSERT_NE(t0, 0) << serve.log() << bridge.log();
+  const std::string why = loopDiagnostics(serve.log(), fake.truth(), t0, nullptr);
   EXPECT_LT(worstAgainstRun(dir_ / "run" / "trajectory.csv", fake.truth(), t0, "Tello"), 0.10)
+      << why << "\n"
       << bridge.log();
   EXPECT_TRUE(fake.sdk) << "the bridge entered SDK mode (command)";
   EXPECT_EQ(fake.bad_rc, 0) << "every rc datagram parsed";
@@ -472,10 +528,9 @@ TEST_F(BridgeE2E, LowBatteryLandsAndTheManagerGroundsTheDrone) {
   FakeArdrone fake(fakeOptions(183));
   fake.start();
   Peer peer(183);
-  Process& serve = start("serve", {"serve", "--config", kFleet, "--domain", domain, "--duration",
-                                   "30", "--no-journal"});
-  start("mocap", {"mocap", "--config", kFleet, "--domain", domain, "--duration", "30"});
-  Process& bridge = start("bridge", bridgeArgs(fake, domain));
+  BridgedFleet& fleet = startFleet(domain, bridgeArgs(fake, domain), 30);
+  Process& serve = fleet.serve;
+  Process& bridge = fleet.bridge;
   ASSERT_TRUE(peer.waitForStatus(
       [](const fleetmpc_msg_FleetStatus& st) {
         const auto* e = entryFor(st, 0);
@@ -562,17 +617,18 @@ TEST_F(BridgeE2E, ProtocolFaultsHoverAndReport) {
 // mocap reports pose_lost, publishes nothing, the manager finds the state stale and commands
 // hover: the drone hovers within stale_after (0.3 s) + one control period (two if an update runs
 // late);
-// when the poses return it tracks again. FLEETMPC_BRIDGE_TRIALS repeats it.
+// when the poses return it tracks again; `fleetmpc status` shows the mocap's pose_lost.
+// FLEETMPC_BRIDGE_TRIALS repeats it.
 TEST_F(BridgeE2E, MocapLossHovers) {
   const std::string domain = "185";
   FakeArdrone fake(fakeOptions(185));
   fake.start();
   Peer peer(185);
   HealthReader health(peer.topics);
-  Process& serve = start("serve", {"serve", "--config", kFleet, "--domain", domain, "--duration",
-                                   "600", "--no-journal"});
-  start("mocap", {"mocap", "--config", kFleet, "--domain", domain, "--duration", "600"});
-  Process& bridge = start("bridge", bridgeArgs(fake, domain));
+  BridgedFleet& fleet = startFleet(domain, bridgeArgs(fake, domain), 600);
+  Process& serve = fleet.serve;
+  Process& bridge = fleet.bridge;
+  Process& status = start("status", {"status", "--domain", domain, "--refresh", "0.2"});
   auto tracking = [&] { return firstPcmdAfter(fake, monotonicNs() - 50'000'000, true) > 0; };
   Figures loss;
   const int n = trials(2);
@@ -600,6 +656,9 @@ TEST_F(BridgeE2E, MocapLossHovers) {
   EXPECT_TRUE(health.waitFor(
       [](const HealthReader& h) { return h.has(fleetmpc_msg_HEALTH_SOURCE_MOCAP, "pose_lost"); },
       3));
+  EXPECT_TRUE(waitUntil(
+      [&] { return status.log().find("event mocap/pose_lost (drone 0)") != std::string::npos; }, 3))
+      << status.log();
 }
 
 // Given serve + mocap + bridge + fake tracking, when the bridge dies (SIGKILL) while the mocap
@@ -611,14 +670,23 @@ TEST_F(BridgeE2E, DeadBridgeMakesTheDroneSilent) {
   FakeArdrone fake(fakeOptions(188));
   fake.start();
   Peer peer(188);
-  Process& serve = start("serve", {"serve", "--config", kFleet, "--domain", domain, "--duration",
-                                   "30", "--no-journal"});
-  start("mocap", {"mocap", "--config", kFleet, "--domain", domain, "--duration", "30"});
-  Process& bridge = start("bridge", bridgeArgs(fake, domain));
+  BridgedFleet& fleet = startFleet(domain, bridgeArgs(fake, domain), 30);
+  Process& serve = fleet.serve;
+  Process& bridge = fleet.bridge;
+  // The manager plans a drone from its mocap states alone until its bridge's first health sample
+  // arrives (it cannot know that the drone has a bridge): killed before that, the bridge was
+  // never heard and no bridge_silent can follow (seen 1 of 8 runs on a loaded machine, the fake
+  // on the floor: the bridge started more than 2 s after it). Killed once its health, link ok,
+  // has reached this peer and the manager tracks the drone after that.
+  HealthReader health(peer.topics);
+  ASSERT_TRUE(health.waitFor(
+      [](const HealthReader& h) { return h.any && h.last.link == fleetmpc_msg_LINK_OK; }, 20))
+      << bridge.log();
+  const int64_t heard = service::wallNs();
   ASSERT_TRUE(peer.waitForStatus(
-      [](const fleetmpc_msg_FleetStatus& st) {
+      [&](const fleetmpc_msg_FleetStatus& st) {
         const auto* e = entryFor(st, 0);
-        return e && e->mode == fleetmpc_msg_MODE_TRACKING;
+        return st.stamp_ns > heard + 200'000'000 && e && e->mode == fleetmpc_msg_MODE_TRACKING;
       },
       20))
       << serve.log();
@@ -636,6 +704,172 @@ TEST_F(BridgeE2E, DeadBridgeMakesTheDroneSilent) {
       5))
       << serve.log();
   EXPECT_LT((monotonicNs() - killed) * 1e-9, 1.0 + 0.1 + 0.3) << serve.log();
+}
+
+// Given serve + mocap + bridge + fake tracking, when the navdata stops (the drone's Wi-Fi link
+// is lost while the mocap still sees it), then the bridge hovers its drone (link lost after the
+// telemetry timeout, 0.5 s) and the manager plans it as silent: event bridge_link_down, hover
+// commands (MODE_HOVER_STALE: an obstacle for the others) within the telemetry timeout + one
+// health period + two control periods; when the navdata returns it is back in the plan
+// (bridge_link_ok, tracking). While the link was down the bridge's event is link_lost, not
+// watchdog: commands kept coming.
+TEST_F(BridgeE2E, LinkLossMakesTheDroneSilentAndReadmitsIt) {
+  const std::string domain = "189";
+  FakeArdrone fake(fakeOptions(189));
+  fake.start();
+  Peer peer(189);
+  HealthReader health(peer.topics);
+  BridgedFleet& fleet = startFleet(domain, bridgeArgs(fake, domain), 60);
+  Process& serve = fleet.serve;
+  Process& bridge = fleet.bridge;
+  Process& status = start("status", {"status", "--domain", domain, "--refresh", "0.2"});
+  // The event is in one status sample, which the peer may miss: serve's log has it too (a new
+  // line since `before`; the bridge's start, link waiting, gave one already).
+  const auto count = [&](const std::string& code) {
+    const std::string log = serve.log(), line = "drone 0: " + code + ":";
+    int n = 0;
+    for (auto p = log.find(line); p != std::string::npos; p = log.find(line, p + 1)) ++n;
+    return n;
+  };
+  const auto mode = [&](uint8_t want, bool* event, const char* code) {
+    const int before = count(code);
+    return [&, want, event, code, before](const fleetmpc_msg_FleetStatus& st) {
+      *event = *event || hasEvent(st, code, 0) || count(code) > before;
+      const auto* e = entryFor(st, 0);
+      return *event && e && e->mode == want;
+    };
+  };
+  ASSERT_TRUE(health.waitFor(
+      [](const HealthReader& h) { return h.any && h.last.link == fleetmpc_msg_LINK_OK; }, 20))
+      << bridge.log();
+  bool joined = true;
+  ASSERT_TRUE(peer.waitForStatus(mode(fleetmpc_msg_MODE_TRACKING, &joined, ""), 20)) << serve.log();
+  for (int k = 0; k < 2; ++k) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));  // status samples drained
+    const int64_t muted = monotonicNs();
+    fake.navdata = FakeArdrone::Navdata::kMute;
+    bool down = false;
+    EXPECT_TRUE(
+        peer.waitForStatus(mode(fleetmpc_msg_MODE_HOVER_STALE, &down, "bridge_link_down"), 5))
+        << serve.log() << bridge.log();
+    const double d = (monotonicNs() - muted) * 1e-9;
+    std::printf("link loss -> planned silent: %.3f s\n", d);
+    EXPECT_LT(d, 0.5 + 0.1 + 2 * 0.1 + 0.2) << serve.log();
+    // The timeout runs from the last navdata, up to one navdata period (66 ms) before the mute.
+    EXPECT_GT(d, 0.5 - 0.066 - 0.005) << "silent before the bridge's telemetry timeout";
+    EXPECT_TRUE(fake.pcmds().back().progressive == false) << "the bridge hovers";
+    const int64_t back = monotonicNs();
+    fake.navdata = FakeArdrone::Navdata::kNormal;
+    bool ok = false;
+    EXPECT_TRUE(peer.waitForStatus(mode(fleetmpc_msg_MODE_TRACKING, &ok, "bridge_link_ok"), 5))
+        << serve.log() << bridge.log();
+    const double r = (monotonicNs() - back) * 1e-9;
+    std::printf("link back -> planned tracking: %.3f s\n", r);
+    EXPECT_LT(r, 0.066 + 0.1 + 2 * 0.1 + 0.2);
+    EXPECT_TRUE(waitUntil([&] { return firstPcmdAfter(fake, back, true) > 0; }, 2))
+        << "the bridge tracks again";
+  }
+  EXPECT_TRUE(health.waitFor(
+      [](const HealthReader& h) { return h.has(fleetmpc_msg_HEALTH_SOURCE_BRIDGE, "link_lost"); },
+      2));
+  EXPECT_EQ(bridge.log().find("watchdog: no command"), std::string::npos)
+      << "link loss reported as a command watchdog\n"
+      << bridge.log();
+  // `fleetmpc status` shows the bridge's own events beside the manager's.
+  EXPECT_TRUE(waitUntil(
+      [&] {
+        const std::string l = status.log();
+        return l.find("event bridge/link_lost (drone 0): no valid telemetry for 0.") !=
+                   std::string::npos &&
+               l.find("event bridge_link_down (drone 0)") != std::string::npos;
+      },
+      3))
+      << status.log();
+}
+
+// Given serve + mocap + a Tello bridge + a fake Tello tracking (domain 187, shared with the
+// Tello square: the BridgeE2E tests run alone), when its state strings stop (link lost towards
+// the bridge), then the bridge keeps sending rc 0 0 0 0 (all it can do: the Tello has no hover
+// flag) and reports link_lost, and the manager plans it silent until the states return. When the
+// Tello stops hearing the bridge (its Wi-Fi lost one way), it lands by itself after its command
+// timeout (the SDK's 15 s, 2 s in this fake); the bridge sees it from the state string (`time`,
+// the motor seconds, still for 2 s at h 0: landed) and the manager takes it out of the plan
+// (grounded) within TelloMotorWatch::kStillS + 1 s (the counter's resolution) + 0.5 s.
+TEST_F(BridgeE2E, TelloLinkLossAndLandingByItself) {
+  const std::string domain = "187";
+  FakeTello::Options o = telloOptions(187);
+  o.command_timeout_s = 2.0;
+  FakeTello fake(o);
+  fake.start();
+  Peer peer(187);
+  HealthReader health(peer.topics);
+  BridgedFleet& fleet = startFleet(domain, telloBridgeArgs(fake, o, domain), 60);
+  Process& serve = fleet.serve;
+  Process& bridge = fleet.bridge;
+  const auto modeIs = [&](uint8_t want) {
+    return [want](const fleetmpc_msg_FleetStatus& st) {
+      const auto* e = entryFor(st, 0);
+      return e && e->mode == want;
+    };
+  };
+  ASSERT_TRUE(health.waitFor(
+      [](const HealthReader& h) { return h.any && h.last.link == fleetmpc_msg_LINK_OK; }, 20))
+      << bridge.log();
+  ASSERT_TRUE(peer.waitForStatus(modeIs(fleetmpc_msg_MODE_TRACKING), 20)) << serve.log();
+  // State strings lost: rc 0 0 0 0 on, link_lost, planned silent; back: tracking.
+  fake.mute = true;
+  EXPECT_TRUE(peer.waitForStatus(modeIs(fleetmpc_msg_MODE_HOVER_STALE), 3))
+      << serve.log() << bridge.log();
+  const int rc0 = fake.rc_count, zero0 = fake.zero_rc;
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  EXPECT_GE(fake.rc_count - rc0, 5) << "rc keeps going while the link is lost";
+  EXPECT_EQ(fake.rc_count - rc0, fake.zero_rc - zero0) << "only rc 0 0 0 0 without telemetry";
+  fake.mute = false;
+  EXPECT_TRUE(peer.waitForStatus(modeIs(fleetmpc_msg_MODE_TRACKING), 3)) << serve.log();
+  EXPECT_TRUE(health.waitFor(
+      [](const HealthReader& h) { return h.has(fleetmpc_msg_HEALTH_SOURCE_BRIDGE, "link_lost"); },
+      2));
+  // The Tello no longer hears the bridge: its own landing, seen by the bridge, grounded.
+  fake.deaf = true;
+  ASSERT_TRUE(waitUntil([&] { return !fake.airborne; }, 10)) << "the fake's command timeout";
+  const int64_t down = monotonicNs();
+  EXPECT_EQ(fake.self_landings, 1);
+  EXPECT_TRUE(peer.waitForStatus(modeIs(fleetmpc_msg_MODE_GROUNDED), 6))
+      << serve.log() << bridge.log();
+  const double d = (monotonicNs() - down) * 1e-9;
+  std::printf("tello landed by itself -> grounded: %.3f s\n", d);
+  EXPECT_LT(d, bridge::TelloMotorWatch::kStillS + 1.0 + 0.5);
+  EXPECT_TRUE(health.waitFor(
+      [](const HealthReader& h) { return h.last.flying == fleetmpc_msg_FLYING_LANDED; }, 1));
+  EXPECT_NE(bridge.log().find("tello: motor time"), std::string::npos) << bridge.log();
+}
+
+// Id lists share one parser (parseIdList): a bad item names the option it came from (mocap's
+// --body once said --drones), exit 2 before any DDS traffic.
+TEST(BridgeCli, BadIdListsNameTheirOption) {
+  const std::string fleet = kConfig + "/fleet_paper_square.yaml";
+  struct Case {
+    std::vector<std::string> args;
+    std::string message;
+  };
+  const std::vector<Case> cases = {
+      {{"mocap", "--config", fleet, "--body", "x=rb"},
+       "--body: 'x' is not a drone id (expected e.g. 1,3)"},
+      {{"mocap", "--config", fleet, "--drones", "0,-1"},
+       "--drones: '-1' is not a drone id (expected e.g. 1,3)"},
+      {{"sim", "--config", fleet, "--drones", "0,a"},
+       "--drones: 'a' is not a drone id (expected e.g. 1,3)"},
+      {{"sim", "--config", fleet, "--drones", "7"},
+       "--drones: drone 7 is not in the configuration"},
+  };
+  const fs::path log = fs::temp_directory_path() / "fleetmpc_bridge_cli.log";
+  for (const Case& c : cases) {
+    std::vector<std::string> args = c.args;
+    args.insert(args.begin(), kCli);
+    Process p(args, log.string());
+    EXPECT_EQ(p.wait(20), 2) << p.log();
+    EXPECT_NE(p.log().find(c.message), std::string::npos) << p.log();
+  }
 }
 
 // service.ros2.cmd_vel_units: si sends the model's velocities (eq. 3 at steady state for the

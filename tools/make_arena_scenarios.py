@@ -194,7 +194,8 @@ def main():
     drones = [((*s, ALTITUDE), [(0.0, (*g, ALTITUDE))]) for s, g in zip(starts, goals)]
     write("map_factory16", "16 drones among the factory's shelves (config/maps/factory_shelves.yaml), each to a\n"
           "station drawn at random (seed %d) in the aisles or at the ends of the hall, on its own\n"
-          "global path (issue 18: fleets in maps)." % FACTORY_FLEET_SEED,
+          "global path (issue 18: fleets in maps). The pair keep-out of 0.5 m is a distance between\n"
+          "centres, about an AR.Drone 2.0's span: for drones of a Tello's size (docs/safety.md)." % FACTORY_FLEET_SEED,
           FACTORY_FLEET_DURATION, drones, kmax=10, extra=map_section,
           pair=(FLEET_MAP_A_FACTORY, SIGMOID_B, 0.5))
 
@@ -216,7 +217,9 @@ def main():
   sigmoid: {a: 20.0, b: 30.0, d: 0.3}
 """
     write("map_geb079_swap8", "8 drones swap ends in the 2 m corridor of building 079 (geb079.bt, a real map),\n"
-          "four from each end, each on its own global path (issue 18: fleets in maps).",
+          "four from each end, each on its own global path (issue 18: fleets in maps). The pair\n"
+          "keep-out of 0.3 m (between centres) is below an AR.Drone 2.0's span of about 0.52 m:\n"
+          "for drones of a Tello's size, not AR.Drones (docs/safety.md).",
           GEB_SWAP_DURATION, drones, kmax=10, extra=geb_map, pair=(FLEET_MAP_A_GEB, SIGMOID_B, 0.3))
 
 

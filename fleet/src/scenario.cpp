@@ -282,6 +282,12 @@ SolverSettings readSolver(const Reader& rd, const YAML::Node& n) {
   }
   if (n["corrector_kmax"]) {
     s.corrector_kmax = rd.integerIn(n["corrector_kmax"], p + ".corrector_kmax", 1, 100);
+    // The corrector's GMRES runs in the update's workspace of kmax Krylov vectors, which would
+    // cut a larger value to kmax without a word.
+    if (s.corrector_kmax > s.kmax) {
+      rd.fail(p + ".corrector_kmax", "must be <= solver.kmax (" + std::to_string(s.kmax) +
+                                         "), got " + std::to_string(s.corrector_kmax));
+    }
   }
   if (n["linearized_products"]) {
     s.linearized_products = rd.boolean(n["linearized_products"], p + ".linearized_products");

@@ -3,7 +3,7 @@
      CYCLONEDDS_URI=file:///path/to/config/cyclonedds-loopback.xml
      No multicast, so discovery goes to the unicast peer localhost; in 0.10.2 that needs
      ParticipantIndex auto, or nothing matches. 32 participants per domain and host
-     (ports 7400 + 250 * domain + 10 + 2 * index: keep domain ids below ~230).
+     (ports 7400 + 250 * domain + 10 + 2 * index: domain ids 0-230, as service.domain_id allows).
      The domain id comes from the fleet configuration or the command line (Id any).
      Latency (README "Service (DDS)"): no setting here is needed, and none measured better.
      User data is already delivered synchronously on the receive thread: the defaults

@@ -224,7 +224,7 @@ TEST_F(ServiceE2E, TargetForUnknownDroneIsAStatusEntry) {
 // 0.3), when targets under the floor and beyond a wall arrive for drone 1 (the safety issue's
 // (-2, -2, -50) and (99, 99, 99)), then the status carries target_rejected events naming the floor
 // and the arena face, drone 1 keeps its previous reference (where it joined) and stays above
-// z = 0.5. (`target`'s exit code is not asserted: it is about to report rejections itself.)
+// z = 0.5; `fleetmpc target` exits 1 naming the arena as the reason (not "no fleet manager").
 TEST_F(ServiceE2E, TargetsOutsideTheArenaAreRejected) {
   const std::string domain = "90";
   const std::string fleet = kConfig + "/fleet_swap4.yaml";
@@ -252,18 +252,26 @@ TEST_F(ServiceE2E, TargetsOutsideTheArenaAreRejected) {
     }
     return false;
   };
-  start("target_floor", {"target", "--drone", "1", "--pos", "-2,-2,-50", "--domain", domain});
+  Process& floor =
+      start("target_floor", {"target", "--drone", "1", "--pos", "-2,-2,-50", "--domain", domain});
   EXPECT_TRUE(peer.waitForStatus(
       [&](const auto& st) {
         return rejected(st, "z = -50 below the arena floor 0.3 (arena.min z 0 + margin 0.3)");
       },
       15));
-  start("target_far", {"target", "--drone", "1", "--pos", "99,99,99", "--domain", domain});
+  EXPECT_EQ(floor.wait(15), 1) << floor.log();
+  EXPECT_NE(floor.log().find("rejected: arena: z = -50 below the arena floor"), std::string::npos)
+      << floor.log();
+  Process& far =
+      start("target_far", {"target", "--drone", "1", "--pos", "99,99,99", "--domain", domain});
   EXPECT_TRUE(peer.waitForStatus(
       [&](const auto& st) {
         return rejected(st, "x = 99 beyond arena max x 3.2 (arena.max x 3.5 - margin 0.3)");
       },
       15));
+  EXPECT_EQ(far.wait(15), 1) << far.log();
+  EXPECT_NE(far.log().find("rejected: arena: x = 99 beyond arena max x"), std::string::npos)
+      << far.log();
   // For 3 s: the reference is still where drone 1 joined, and it flies well above the floor.
   const int64_t end = monotonicNs() + 3'000'000'000LL;
   int statuses = 0;

@@ -562,6 +562,7 @@ void FleetManager::takeTargets() {
       if (!insideArena(arena, Vec3(s.x, s.y, s.z), arena.margin, why, sizeof why)) {
         ++slot->rejected;
         event(slot->id, "target_rejected", why);
+        ack(s.drone_id, s.seq, false, "arena", why);
         continue;
       }
       // In a map: free, outside the keep-out and connected to the drone through free space;

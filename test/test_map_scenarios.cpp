@@ -325,45 +325,6 @@ TEST(MapChecks, RunThatDoesNotArriveExitsNonZeroUnlessAllowed) {
       << allowed.err;
 }
 
-// The plan check: from t = 2 s every update starts from a warm start poisoned to fly at full
-// forward command into the wall 0.8 m ahead (psi = 0: +x). With the check the drone brakes to
-// hover on those updates and never gets nearer than the keep-out; without it the same poison
-// flies it into the wall.
-TEST(MapChecks, PoisonedWarmStartIntoAWallBrakesInstead) {
-  const std::string path = hallScenario("poison", oneDrone("4.1, 2, 1.5", "4.1, 2, 1.5"),
-                                        ", planner: {enabled: false}", 6.0);
-  // Twice the forward bound: a warm start can hold anything (the commands are clamped to 1).
-  constexpr double kPoison = 2.0;
-  auto run = [&](bool check) {
-    Scenario sc = loadScenario(path);
-    ScenarioMap map = *loadScenarioMap(path);
-    restrictArenaToMap(map, &sc);
-    buildPlanner(&map, sc);
-    checkScenarioPoints(map, sc);
-    RunOptions opt;
-    addMapToRun(map, &opt);
-    addPlanningToRun(map, sc, &opt);
-    if (!check) opt.plan_check = nullptr;
-    opt.before_update = [](int k, FleetController& c) {
-      if (k < 20) return;
-      Vec& u = FleetControllerTestAccess::plannedInputs(c);
-      const int nu = c.problem().nu();
-      for (int i = 0; i < c.solver().stages(); ++i) u[i * nu] = kPoison;
-    };
-    return runScenario(sc, opt);
-  };
-  const RunResult braked = run(true);
-  EXPECT_GE(braked.drones[0].plan_unsafe_updates, 20);  // of the 40 poisoned updates
-  EXPECT_EQ(probe(braked.drones[0], "inside_occupied"), 0.0);
-  EXPECT_GE(probe(braked.drones[0], "min_map_distance_m"), 0.5 - 0.02);
-  const RunResult flown = run(false);
-  EXPECT_EQ(flown.drones[0].plan_unsafe_updates, 0);
-  EXPECT_LT(probe(flown.drones[0], "min_map_distance_m"), 0.5 - 0.1);
-}
-
-// Fleets in maps (issue 18, item 5): as `fleetmpc run` does, every drone on its own global path
-// and carrot, the plan check on. No deadlock (every drone arrives before the end), the pair
-// keep-out and the map's held at every 1 ms instant (2 cm tolerance), never inside a voxel.
 struct PlannedRun {
   MapRun run;
   std::shared_ptr<PlanningLog> log;
@@ -382,6 +343,46 @@ PlannedRun runPlanned(const std::string& path, const std::function<void(RunOptio
   return r;
 }
 
+// From update 20 on, the warm start's forward input of the first drone at every stage is set to
+// `value` (a warm start can hold anything; the commands are clamped to the bounds).
+std::function<void(int, FleetController&)> poisonForwardInput(double value) {
+  return [value](int k, FleetController& c) {
+    if (k < 20) return;
+    Vec& u = FleetControllerTestAccess::plannedInputs(c);
+    const int nu = c.problem().nu();  // the inputs of all drones per stage, the first drone first
+    for (int i = 0; i < c.solver().stages(); ++i) u[i * nu] = value;
+  };
+}
+
+// The plan check: from t = 2 s every update starts from a warm start poisoned to fly at full
+// forward command into the wall 0.8 m ahead (psi = 0: +x). With the check the drone brakes to
+// hover on those updates and never gets nearer than the keep-out; without it the same poison
+// flies it into the wall.
+TEST(MapChecks, PoisonedWarmStartIntoAWallBrakesInstead) {
+  const std::string path = hallScenario("poison", oneDrone("4.1, 2, 1.5", "4.1, 2, 1.5"),
+                                        ", planner: {enabled: false}", 6.0);
+  // Twice the forward bound: a warm start can hold anything (the commands are clamped to 1).
+  constexpr double kPoison = 2.0;
+  auto run = [&](bool check) {
+    return runPlanned(path,
+                      [&](RunOptions* opt) {
+                        if (!check) opt->plan_check = nullptr;
+                        opt->before_update = poisonForwardInput(kPoison);
+                      })
+        .run.result;
+  };
+  const RunResult braked = run(true);
+  EXPECT_GE(braked.drones[0].plan_unsafe_updates, 20);  // of the 40 poisoned updates
+  EXPECT_EQ(probe(braked.drones[0], "inside_occupied"), 0.0);
+  EXPECT_GE(probe(braked.drones[0], "min_map_distance_m"), 0.5 - 0.02);
+  const RunResult flown = run(false);
+  EXPECT_EQ(flown.drones[0].plan_unsafe_updates, 0);
+  EXPECT_LT(probe(flown.drones[0], "min_map_distance_m"), 0.5 - 0.1);
+}
+
+// Fleets in maps (issue 18, item 5): as `fleetmpc run` does, every drone on its own global path
+// and carrot, the plan check on. No deadlock (every drone arrives before the end), the pair
+// keep-out and the map's held at every 1 ms instant (2 cm tolerance), never inside a voxel.
 void expectFleetInMapHolds(const PlannedRun& r, double arrive_by) {
   expectMapScenarioHolds(r.run);
   ASSERT_TRUE(r.run.result.keep_out_m.has_value());
@@ -464,22 +465,12 @@ TEST(MapChecks, PoisonedWarmStartIntoAnotherDroneBrakesBoth) {
           "1.5, 0, 0, 0]}]}\n",
       ", planner: {enabled: false}", 6.0);
   auto run = [&](bool check) {
-    Scenario sc = loadScenario(path);
-    ScenarioMap map = *loadScenarioMap(path);
-    restrictArenaToMap(map, &sc);
-    buildPlanner(&map, sc);
-    checkScenarioPoints(map, sc);
-    RunOptions opt;
-    addMapToRun(map, &opt);
-    addPlanningToRun(map, sc, &opt);
-    if (!check) opt.plan_check = nullptr;
-    opt.before_update = [](int k, FleetController& c) {
-      if (k < 20) return;
-      Vec& u = FleetControllerTestAccess::plannedInputs(c);
-      const int nu = c.problem().nu();  // the inputs of all drones per stage, drone 7 first
-      for (int i = 0; i < c.solver().stages(); ++i) u[i * nu] = 2.0;
-    };
-    return runScenario(sc, opt);
+    return runPlanned(path,
+                      [&](RunOptions* opt) {
+                        if (!check) opt->plan_check = nullptr;
+                        opt->before_update = poisonForwardInput(2.0);
+                      })
+        .run.result;
   };
   const RunResult braked = run(true);
   EXPECT_GE(braked.drones[0].plan_unsafe_updates, 1);

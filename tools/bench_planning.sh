@@ -12,16 +12,7 @@ pairs="${1:-200}"
 seed="${2:-1}"
 rounds="${3:-10}"
 cli=$(tools/ensure_built.sh "${BUILD:-build}")
-maps=(config/map_geb079.yaml config/factory_map.yaml config/map_power_plant.yaml)
-# fr_078's licence is not stated: the map is read from ../shared/maps where it exists (never
-# copied here), through a copy of docs/examples/map_fr078.yaml that names it.
-if [ -f ../shared/maps/fr_078_tidyup.bt ]; then
-  fr=$(mktemp --suffix=.yaml)
-  trap 'rm -f "$fr"' EXIT
-  sed "s#file: fr_078_tidyup.bt#file: $(cd ../shared/maps && pwd)/fr_078_tidyup.bt#" \
-    docs/examples/map_fr078.yaml > "$fr"
-  maps+=("$fr")
-fi
+source tools/real_map_configs.sh
 for m in "${maps[@]}"; do
   printf '%-32s ' "$m"
   "$cli" map goals "$m" --pairs "$pairs" --seed "$seed" --plan-only | grep '^refused'

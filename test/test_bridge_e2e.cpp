@@ -5,8 +5,10 @@
 
 #include <atomic>
 #include <filesystem>
+#include <fstream>
 #include <functional>
 #include <limits>
+#include <sstream>
 
 #include "e2e_support.hpp"
 #include "fake_ardrone.hpp"
@@ -704,6 +706,102 @@ TEST_F(BridgeE2E, DeadBridgeMakesTheDroneSilent) {
       5))
       << serve.log();
   EXPECT_LT((monotonicNs() - killed) * 1e-9, 1.0 + 0.1 + 0.3) << serve.log();
+  // Removed by the operator while the mocap still sees it, it rejoins at once from the mocap's
+  // states: its bridge is still dead, so it is silent again (the event said again), never
+  // tracking.
+  Process& rm = start("remove", {"remove", "--drone", "0", "--domain", domain});
+  EXPECT_EQ(rm.wait(10), 0) << rm.log();
+  const auto count = [&](const char* line) {
+    const std::string log = serve.log();
+    int n = 0;
+    for (auto p = log.find(line); p != std::string::npos; p = log.find(line, p + 1)) ++n;
+    return n;
+  };
+  EXPECT_TRUE(waitUntil([&] { return count("drone 0: bridge_silent:") >= 2; }, 5)) << serve.log();
+  int rejoined = 0, tracking = 0;
+  const int64_t watch_end = monotonicNs() + 2'000'000'000LL;
+  peer.waitForStatus(
+      [&](const fleetmpc_msg_FleetStatus& st) {
+        if (const auto* e = entryFor(st, 0)) {
+          ++rejoined;
+          tracking += e->mode == fleetmpc_msg_MODE_TRACKING;
+        }
+        return monotonicNs() > watch_end;
+      },
+      10);
+  EXPECT_GT(rejoined, 5) << serve.log();
+  EXPECT_EQ(tracking, 0) << "a rejoined drone with a dead bridge was planned as tracking\n"
+                         << serve.log();
+}
+
+// Given a FLEET.yaml listing the drone in service.bridged_drones, serve + mocap + a fake AR.Drone
+// on the floor whose poses the mocap publishes, when no bridge runs yet, then the manager never
+// plans the drone as tracking (nobody would fly its commands): it is silent from its first state
+// (event bridge_waiting, hover commands, an obstacle); once the bridge reports and has taken it
+// off (--takeoff), it is in the plan (bridge_heard, then tracking). Without the key the same states
+// are planned as tracking (DeadBridgeMakesTheDroneSilent's start).
+TEST_F(BridgeE2E, ListedDroneWaitsForItsBridge) {
+  const std::string domain = "198";
+  // On the floor, as a real drone before its bridge starts (airborne, the fake would land after
+  // 2 s without a PCMD, as an AR.Drone does).
+  FakeArdrone::Options o = fakeOptions(198);
+  o.flying = false;
+  o.initial[2] = 0.0;
+  FakeArdrone fake(o);
+  fake.start();
+  Peer peer(198);
+  HealthReader health(peer.topics);
+  const std::string fleet = (dir_ / "fleet.yaml").string();
+  {
+    std::ifstream in(kFleet);
+    std::ostringstream text;
+    text << in.rdbuf();
+    std::string yaml = text.str();
+    const auto at = yaml.find("\nservice:\n");
+    ASSERT_NE(at, std::string::npos);
+    yaml.insert(at + 10, "  bridged_drones: all\n");
+    std::ofstream(fleet) << yaml;
+  }
+  Process& serve = start("serve", {"serve", "--config", fleet, "--domain", domain, "--duration",
+                                   "40", "--no-journal"});
+  start("mocap", {"mocap", "--config", fleet, "--domain", domain, "--duration", "40"});
+  const auto logged = [&](const char* code) {
+    return serve.log().find(std::string("drone 0: ") + code + ":") != std::string::npos;
+  };
+  // Joined (the mocap's states arrive) and silent, for 3 s of statuses: never tracking.
+  int entries = 0, tracking = 0;
+  const int64_t watch_end = monotonicNs() + 3'000'000'000LL;
+  bool waiting_event = false;
+  peer.waitForStatus(
+      [&](const fleetmpc_msg_FleetStatus& st) {
+        waiting_event = waiting_event || hasEvent(st, "bridge_waiting", 0);
+        if (const auto* e = entryFor(st, 0)) {
+          ++entries;
+          tracking += e->mode == fleetmpc_msg_MODE_TRACKING;
+        }
+        return entries > 0 && monotonicNs() > watch_end;
+      },
+      20);
+  ASSERT_GT(entries, 10) << "the drone joined from the mocap's states\n" << serve.log();
+  EXPECT_EQ(tracking, 0) << "planned as tracking before its bridge was heard\n" << serve.log();
+  EXPECT_TRUE(waiting_event || logged("bridge_waiting")) << serve.log();
+  EXPECT_NE(serve.log().find("no health from its bridge yet (service.bridged_drones)"),
+            std::string::npos)
+      << serve.log();
+  std::vector<std::string> args = bridgeArgs(fake, domain);
+  args.push_back("--takeoff");
+  Process& bridge = start("bridge", args);
+  ASSERT_TRUE(health.waitFor(
+      [](const HealthReader& h) { return h.any && h.last.link == fleetmpc_msg_LINK_OK; }, 20))
+      << bridge.log();
+  EXPECT_TRUE(peer.waitForStatus(
+      [&](const fleetmpc_msg_FleetStatus& st) {
+        const auto* e = entryFor(st, 0);
+        return e && e->mode == fleetmpc_msg_MODE_TRACKING;
+      },
+      15))
+      << serve.log() << bridge.log();
+  EXPECT_TRUE(logged("bridge_heard")) << serve.log();
 }
 
 // Given serve + mocap + bridge + fake tracking, when the navdata stops (the drone's Wi-Fi link

@@ -147,6 +147,32 @@ TEST(ServiceConfig, RejectsValuesOutsideTheDocumentedRanges) {
   }
 }
 
+// service.bridged_drones: 'all' or a list of configured drone ids; anything else names the key.
+TEST(ServiceConfig, BridgedDronesAreAllOrConfiguredIds) {
+  const FleetConfig none = parseFleetConfig(scenarioWith(""), "fleet.yaml");
+  EXPECT_FALSE(none.service.bridged(0));
+  const FleetConfig all =
+      parseFleetConfig(scenarioWith("service:\n  bridged_drones: all\n"), "fleet.yaml");
+  EXPECT_TRUE(all.service.bridged(0));
+  const FleetConfig listed =
+      parseFleetConfig(scenarioWith("service:\n  bridged_drones: [0]\n"), "fleet.yaml");
+  EXPECT_TRUE(listed.service.bridged(0));
+  EXPECT_FALSE(listed.service.bridged(1));
+  const std::pair<const char*, const char*> cases[] = {
+      {"  bridged_drones: [7]\n",
+       "fleet.yaml: service.bridged_drones: drone 7 is not a configured drone"},
+      {"  bridged_drones: [0, 0]\n", "fleet.yaml: service.bridged_drones: drone 0 is listed twice"},
+      {"  bridged_drones: some\n",
+       "fleet.yaml: service.bridged_drones: must be 'all' or a list of drone ids, got 'some'"},
+      {"  bridged_drones: [x]\n",
+       "fleet.yaml: service.bridged_drones[0]: must be an integer, got 'x'"},
+  };
+  for (const auto& [yaml, expected] : cases) {
+    const std::string e = configError(scenarioWith(std::string("service:\n") + yaml));
+    EXPECT_NE(e.find(expected), std::string::npos) << "for " << yaml << "got: " << e;
+  }
+}
+
 // Given 64 drones with 200 stages, kmax 100 and init_kmax 500 (the members' OCP alone fits), when
 // the service reads it, then it is refused: with silent drones carried as obstacles the OCP could
 // outgrow the limit while serve runs.

@@ -27,7 +27,8 @@ constexpr int kMaxPlanPoints = 201;                // PredictedPlan.points bound
 constexpr int kMaxAcks = 64;                       // FleetStatus.target_acks bound
 constexpr uint64_t kAckAwaitsSubmit = UINT64_MAX;  // accepted, its journal write not yet submitted
 constexpr int kTakeBatch = 64;
-constexpr int64_t kTargetStartSlackNs = 1000;  // start times equal to an update time count as due
+constexpr int64_t kTargetStartSlackNs = 1000;
+constexpr double kArenaEventToleranceM = 0.05;  // start times equal to an update time count as due
 
 struct PendingTarget {
   int64_t start_ns = 0;
@@ -95,6 +96,10 @@ struct DroneSlot {
   double health_telemetry_age_s = -1.0;
   int64_t health_ns = 0;  // monotonic receipt
   bool grounded = false, transit = false, bridge_silent = false, link_down = false;
+  // service.bridged_drones lists it and its bridge was never heard: its commands may have no one
+  // to fly them, so it is planned silent until the first health sample.
+  bool bridge_waiting = false;
+  bool reported_unlisted = false;  // has a bridge, not in service.bridged_drones (said once)
   // Map (issue 18): the global path to `target`, planned on the worker thread; until it exists
   // the drone holds where it was when the target came.
   bool has_planned_goal = false, path_wanted = false, path_failed = false;
@@ -206,7 +211,8 @@ class FleetManager {
   int64_t staleAfterNs() const { return static_cast<int64_t>(cfg_.service.stale_after * 1e9); }
   /// Not commanded by the plan: no fresh state, no state at all, or two writers claim it.
   static bool silent(const DroneSlot& s) {
-    return s.stale || s.lost || s.duplicate || s.transit || s.bridge_silent || s.link_down;
+    return s.stale || s.lost || s.duplicate || s.transit || s.bridge_silent || s.link_down ||
+           s.bridge_waiting;
   }
   void beginSilence(DroneSlot& s);
   void ack(uint32_t drone, uint64_t seq, bool accepted, const char* code, const char* text);
@@ -416,11 +422,18 @@ void FleetManager::acceptState(DroneSlot& slot, const fleetmpc_msg_DroneState& s
   }
   // Outside the walls (not shrunk by the margin) the drone stays controlled (its wall term pulls
   // it back); one event when it leaves the box and one when it is back, not one per sample.
-  const bool inside = insideArena(cfg_.scenario.arena, slot.state.head<3>(), 0.0, why, sizeof why);
-  if (inside == slot.outside_arena) {
-    slot.outside_arena = !inside;
-    event(slot.id, inside ? "inside_arena" : "outside_arena",
-          inside ? "back inside the arena" : why);
+  // Leaving counts from kArenaEventToleranceM beyond the walls: a drone on the floor sits at
+  // z ~ -1 mm under mocap noise and would otherwise flap between the two events.
+  const Vec3 p = slot.state.head<3>();
+  const bool inside = insideArena(cfg_.scenario.arena, p, 0.0, why, sizeof why);
+  char unused[8];
+  if (!slot.outside_arena &&
+      !insideArena(cfg_.scenario.arena, p, -kArenaEventToleranceM, unused, sizeof unused)) {
+    slot.outside_arena = true;
+    event(slot.id, "outside_arena", why);
+  } else if (slot.outside_arena && inside) {
+    slot.outside_arena = false;
+    event(slot.id, "inside_arena", "back inside the arena");
   }
 }
 
@@ -724,6 +737,20 @@ void FleetManager::checkHealth(int64_t now_ns, int64_t wall_ns) {
       s.owner_heard_ns = s.intruder_heard_ns;
       event(s.id, "writer_changed", "the first writer is silent: the second one speaks for it");
     }
+    const bool waiting = !s.has_health && cfg_.service.bridged(s.id);
+    if (waiting != s.bridge_waiting) {
+      event(s.id, waiting ? "bridge_waiting" : "bridge_heard",
+            waiting ? "no health from its bridge yet (service.bridged_drones): hover, an obstacle"
+                    : "its bridge reports for the first time");
+      s.bridge_waiting = waiting;
+    }
+    // A bridge the configuration does not list: after a manager restart its drone would be
+    // planned from its states alone until the bridge is heard again.
+    if (s.has_health && !cfg_.service.bridged(s.id) && !s.reported_unlisted) {
+      event(s.id, "bridge_unlisted",
+            "its bridge reports but service.bridged_drones does not list it (driver guide)");
+      s.reported_unlisted = true;
+    }
     if (s.has_health) {
       const uint8_t f = s.health_flying;
       const bool grounded = f == fleetmpc_msg_FLYING_LANDED || f == fleetmpc_msg_FLYING_EMERGENCY;
@@ -826,6 +853,10 @@ void FleetManager::takeOperatorCommands() {
     } else {
       slot->joined = false;
       slot->stale = slot->lost = slot->has_envelope = slot->duplicate = false;
+      // What its bridge said is kept (a rejoining drone whose bridge died is silent again), but
+      // the flags derived from it are cleared so that a rejoin reports them again.
+      slot->grounded = slot->transit = slot->bridge_silent = slot->link_down = false;
+      slot->bridge_waiting = false;
       slot->has_owner = false;
       slot->fresh = false;
       event(c.drone_id, "removed", "removed by the operator: no longer an obstacle");

@@ -6,6 +6,7 @@
 
 #include "fleetmpc/core/yaml_duplicates.hpp"
 
+#include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <filesystem>
@@ -118,7 +119,7 @@ void readService(const Keys& k, const YAML::Node& n, FleetConfig& c) {
   k.allowed(n, p,
             {"domain_id", "topic_prefix", "manager_id", "control_period", "state_rate",
              "stale_after", "state_timeout", "watchdog", "liveliness_lease", "sim_latency",
-             "shared_clock", "limits", "ros2", "journal", "security"});
+             "shared_clock", "bridged_drones", "limits", "ros2", "journal", "security"});
   ServiceSettings& s = c.service;
   if (n["domain_id"]) s.domain_id = k.integer(n["domain_id"], p + ".domain_id", 0, 230);
   if (n["topic_prefix"]) s.topic_prefix = k.text(n["topic_prefix"], p + ".topic_prefix");
@@ -146,6 +147,20 @@ void readService(const Keys& k, const YAML::Node& n, FleetConfig& c) {
   if (n["sim_latency"])
     s.sim_latency = k.number(n["sim_latency"], p + ".sim_latency", 0.0, 1.0, false, "s");
   if (n["shared_clock"]) s.shared_clock = k.boolean(n["shared_clock"], p + ".shared_clock");
+  if (const YAML::Node b = n["bridged_drones"]) {
+    const std::string bp = p + ".bridged_drones";
+    if (b.IsScalar() && b.Scalar() == "all") {
+      s.all_bridged = true;
+    } else if (b.IsSequence()) {
+      for (std::size_t i = 0; i < b.size(); ++i) {
+        const int id = k.integer(b[i], bp + "[" + std::to_string(i) + "]", 0, 1000000);
+        if (s.bridged(id)) k.fail(bp, "drone " + std::to_string(id) + " is listed twice");
+        s.bridged_drones.push_back(id);
+      }
+    } else {
+      k.fail(bp, "must be 'all' or a list of drone ids, got " + k.describe(b));
+    }
+  }
   if (n["journal"]) {
     s.journal = k.text(n["journal"], p + ".journal");
     if (s.journal.empty()) k.fail(p + ".journal", "must be a path, got ''");
@@ -246,6 +261,12 @@ FleetConfig parseFleetConfig(const std::string& yaml_text, const std::string& so
   // resolve it against (loadFleetConfig loads it).
   if (root["map"]) {
     k.fail("map", "a fleet configuration with a map must be read from its file (loadFleetConfig)");
+  }
+  for (const int id : c.service.bridged_drones) {
+    const auto& d = c.scenario.drones;
+    if (std::none_of(d.begin(), d.end(), [&](const DroneSpec& x) { return x.id == id; }))
+      k.fail("service.bridged_drones",
+             "drone " + std::to_string(id) + " is not a configured drone");
   }
   if (c.scenario.drones.size() > 64) {
     k.fail("drones", "the service handles at most 64 drones, got " +

@@ -1,5 +1,6 @@
 #pragma once
 // The `service:` section of a FLEET.yaml (the rest is an ordinary scenario) and the mission format.
+#include <algorithm>
 #include <memory>
 #include <string>
 #include <vector>
@@ -66,6 +67,16 @@ struct ServiceSettings {
   /// stamp, not from when the manager took it (a sample that waited in a reader is old). false:
   /// from the take time only.
   bool shared_clock = true;
+  /// service.bridged_drones: the drones flown through a bridge (`fleetmpc bridge`, or a driver
+  /// that publishes DroneHealth). Until its bridge's first health sample arrives such a drone is
+  /// planned silent (hover commands, an obstacle at its braking envelope): nobody may be flying
+  /// its commands yet. all_bridged: every drone; else the ids listed (configured drones only).
+  bool all_bridged = false;
+  std::vector<int> bridged_drones;
+  bool bridged(int id) const {
+    return all_bridged ||
+           std::find(bridged_drones.begin(), bridged_drones.end(), id) != bridged_drones.end();
+  }
   StateLimits limits;
   Ros2Settings ros2;
   /// Target journal of `serve` (journal.hpp); relative paths are resolved against the FLEET.yaml's

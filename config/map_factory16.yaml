@@ -2,7 +2,8 @@
 # 16 drones among the factory's shelves (config/maps/factory_shelves.yaml), each to a
 # station drawn at random (seed 18) in the aisles or at the ends of the hall, on its own
 # global path (issue 18: fleets in maps). The pair keep-out of 0.5 m is a distance between
-# centres, about an AR.Drone 2.0's span: for drones of a Tello's size (docs/safety.md).
+# centres, below two AR.Drone 2.0s (0.52 m): for drones of a Tello's size, radius 0.1 m
+# (docs/safety.md).
 name: map_factory16
 duration: 60
 solver: {horizon: 1.0, stages: 10, fd_step: 0.001, kmax: 10, zeta: 10.0, sampling_period: 0.1}
@@ -15,66 +16,82 @@ map:
   sigmoid: {a: 20.0, b: 30.0, d: 0.5}  # keep 0.5 m from shelves, walls, floor, ceiling
 drones:
   - id: 0
+    radius: 0.1
     initial_state: [1, 1, 1.5, 0, 0, 0]
     targets:
       - {t: 0, state: [18, 6.5, 1.5, 0, 0, 0]}
   - id: 1
+    radius: 0.1
     initial_state: [1, 3.5, 1.5, 0, 0, 0]
     targets:
       - {t: 0, state: [1, 9, 1.5, 0, 0, 0]}
   - id: 2
+    radius: 0.1
     initial_state: [1, 6.5, 1.5, 0, 0, 0]
     targets:
       - {t: 0, state: [11.5, 3.5, 1.5, 0, 0, 0]}
   - id: 3
+    radius: 0.1
     initial_state: [1, 9, 1.5, 0, 0, 0]
     targets:
       - {t: 0, state: [4, 3.5, 1.5, 0, 0, 0]}
   - id: 4
+    radius: 0.1
     initial_state: [18, 4, 1.5, 0, 0, 0]
     targets:
       - {t: 0, state: [14, 6.5, 1.5, 0, 0, 0]}
   - id: 5
+    radius: 0.1
     initial_state: [18, 6.5, 1.5, 0, 0, 0]
     targets:
       - {t: 0, state: [11.5, 6.5, 1.5, 0, 0, 0]}
   - id: 6
+    radius: 0.1
     initial_state: [18.5, 9, 1.5, 0, 0, 0]
     targets:
       - {t: 0, state: [14, 3.5, 1.5, 0, 0, 0]}
   - id: 7
+    radius: 0.1
     initial_state: [4, 3.5, 1.5, 0, 0, 0]
     targets:
       - {t: 0, state: [6.5, 6.5, 1.5, 0, 0, 0]}
   - id: 8
+    radius: 0.1
     initial_state: [6.5, 3.5, 1.5, 0, 0, 0]
     targets:
       - {t: 0, state: [9, 3.5, 1.5, 0, 0, 0]}
   - id: 9
+    radius: 0.1
     initial_state: [9, 3.5, 1.5, 0, 0, 0]
     targets:
       - {t: 0, state: [1, 6.5, 1.5, 0, 0, 0]}
   - id: 10
+    radius: 0.1
     initial_state: [11.5, 3.5, 1.5, 0, 0, 0]
     targets:
       - {t: 0, state: [9, 6.5, 1.5, 0, 0, 0]}
   - id: 11
+    radius: 0.1
     initial_state: [14, 3.5, 1.5, 0, 0, 0]
     targets:
       - {t: 0, state: [6.5, 3.5, 1.5, 0, 0, 0]}
   - id: 12
+    radius: 0.1
     initial_state: [4, 6.5, 1.5, 0, 0, 0]
     targets:
       - {t: 0, state: [18.5, 9, 1.5, 0, 0, 0]}
   - id: 13
+    radius: 0.1
     initial_state: [6.5, 6.5, 1.5, 0, 0, 0]
     targets:
       - {t: 0, state: [4, 6.5, 1.5, 0, 0, 0]}
   - id: 14
+    radius: 0.1
     initial_state: [9, 6.5, 1.5, 0, 0, 0]
     targets:
       - {t: 0, state: [1, 1, 1.5, 0, 0, 0]}
   - id: 15
+    radius: 0.1
     initial_state: [11.5, 6.5, 1.5, 0, 0, 0]
     targets:
       - {t: 0, state: [1, 3.5, 1.5, 0, 0, 0]}

@@ -5,6 +5,8 @@
 # lose the solution on the way back). The scan leaves unobserved holes inside the corridor, so
 # unknown space is free here (with unknown: occupied no point of the corridor is 0.5 m clear);
 # the corridor is closed at x = 11 m (a door in the scan), so the far waypoint is x = 9 m.
+# The 0.3 m keep-out is for a drone of a Tello's size (radius 0.1 m): an AR.Drone 2.0's frame
+# (0.26 m from its centre) would touch within it (docs/safety.md).
 name: map_geb079
 duration: 40.0
 solver: {horizon: 1.0, stages: 10, fd_step: 0.001, kmax: 10, zeta: 10.0, sampling_period: 0.1}
@@ -17,6 +19,7 @@ map:
   sigmoid: {a: 20.0, b: 30.0, d: 0.3}
 drones:
   - id: 0
+    radius: 0.1
     initial_state: [-5, 0, 1, 0, 0, 0]
     targets:
       - {t: 0.0,  state: [9, 0, 1, 0, 0, 0]}

@@ -2,7 +2,7 @@
 # 8 drones swap ends in the 2 m corridor of building 079 (geb079.bt, a real map),
 # four from each end, each on its own global path (issue 18: fleets in maps). The pair
 # keep-out of 0.3 m (between centres) is below an AR.Drone 2.0's span of about 0.52 m:
-# for drones of a Tello's size, not AR.Drones (docs/safety.md).
+# for drones of a Tello's size, radius 0.1 m, not AR.Drones (docs/safety.md).
 name: map_geb079_swap8
 duration: 40
 solver: {horizon: 1.0, stages: 10, fd_step: 0.001, kmax: 10, zeta: 10.0, sampling_period: 0.1}
@@ -16,34 +16,42 @@ map:
   sigmoid: {a: 20.0, b: 30.0, d: 0.3}
 drones:
   - id: 0
+    radius: 0.1
     initial_state: [-4.5, 0, 0.75, 0, 0, 0]
     targets:
       - {t: 0, state: [0.5, 0, 0.75, 0, 0, 0]}
   - id: 1
+    radius: 0.1
     initial_state: [-4.5, 0, 1.5, 0, 0, 0]
     targets:
       - {t: 0, state: [0.5, 0, 1.5, 0, 0, 0]}
   - id: 2
+    radius: 0.1
     initial_state: [-2, 0, 0.75, 0, 0, 0]
     targets:
       - {t: 0, state: [-0.5, 0, 0.75, 0, 0, 0]}
   - id: 3
+    radius: 0.1
     initial_state: [-2, 0, 1.5, 0, 0, 0]
     targets:
       - {t: 0, state: [-0.5, 0, 1.5, 0, 0, 0]}
   - id: 4
+    radius: 0.1
     initial_state: [0.5, 0, 0.75, 0, 0, 0]
     targets:
       - {t: 0, state: [-4.5, 0, 0.75, 0, 0, 0]}
   - id: 5
+    radius: 0.1
     initial_state: [0.5, 0, 1.5, 0, 0, 0]
     targets:
       - {t: 0, state: [-4.5, 0, 1.5, 0, 0, 0]}
   - id: 6
+    radius: 0.1
     initial_state: [-0.5, 0, 0.75, 0, 0, 0]
     targets:
       - {t: 0, state: [-2, 0, 0.75, 0, 0, 0]}
   - id: 7
+    radius: 0.1
     initial_state: [-0.5, 0, 1.5, 0, 0, 0]
     targets:
       - {t: 0, state: [-2, 0, 1.5, 0, 0, 0]}

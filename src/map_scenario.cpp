@@ -252,6 +252,18 @@ double holdClearance(const SigmoidParams& sg, const Scenario& sc) {
 }
 
 void buildPlanner(ScenarioMap* map, const Scenario& scenario) {
+  // The plan check lets a prediction dip plan_check_tolerance into the keep-out: the frame must
+  // still clear the map there.
+  for (const DroneSpec& d : scenario.drones) {
+    if (map->sigmoid.d - map->plan_check_tolerance < d.radius) {
+      char why[240];
+      std::snprintf(why, sizeof why,
+                    "%g m less plan_check_tolerance %g m is less than drone %d's radius %g m: its "
+                    "frame touches the map within the keep-out (smaller frames: drones[].radius)",
+                    map->sigmoid.d, map->plan_check_tolerance, d.id, d.radius);
+      fail(scenario.source, "sigmoid.d", why);
+    }
+  }
   map->planner_settings.hold_clearance = holdClearance(map->sigmoid, scenario);
   Box3 box;
   box.min = scenario.arena.innerMin();

@@ -324,6 +324,49 @@ TEST(GoodScenario, DefaultsAreThePaperValues) {
   EXPECT_DOUBLE_EQ(sc.drones[0].targetAt(13.39)[0], -1.0);
 }
 
+// Keep-outs against the frames (drones[].radius, default an AR.Drone 2.0's 0.26 m): a keep-out
+// the frames touch within is refused, naming the key, the drones and the sum; smaller frames
+// given by radius make the same keep-out valid; the braking separation's default is raised to
+// two frames.
+TEST(ScenarioFrames, KeepOutsTheFramesTouchWithinAreRefused) {
+  const std::string swap = readFile(kConfig + "/arena_swap4.yaml");
+  const auto error = [](const std::string& text) {
+    try {
+      parseScenario(text, "frames.yaml");
+    } catch (const ConfigError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  const std::string tight = replaceOnce(swap, "b: 30, d: 1,", "b: 30, d: 0.5,");
+  EXPECT_EQ(error(tight),
+            "frames.yaml: pair_avoidance.d: 0.5 m is less than drones 0 and 1 (radius 0.26 + "
+            "0.26 = 0.52 m): their frames touch before the keep-out (smaller frames: "
+            "drones[].radius)");
+  // One large frame among small ones: the two largest count.
+  std::string mixed = tight;
+  for (const char* id : {"  - id: 0\n", "  - id: 1\n", "  - id: 2\n", "  - id: 3\n"})
+    mixed = replaceOnce(mixed, id, std::string(id) + "    radius: 0.1\n");
+  EXPECT_EQ(error(mixed), "");
+  EXPECT_EQ(error(replaceOnce(mixed, "    radius: 0.1\n", "    radius: 0.45\n")),
+            "frames.yaml: pair_avoidance.d: 0.5 m is less than drones 0 and 1 (radius 0.45 + "
+            "0.1 = 0.55 m): their frames touch before the keep-out (smaller frames: "
+            "drones[].radius)");
+  EXPECT_NE(error(replaceOnce(swap, "\ndrones:", "\nfailsafe: {min_separation: 0.4}\ndrones:"))
+                .find("frames.yaml: failsafe.min_separation: 0.4 m is less than drones 0 and 1 "
+                      "(radius 0.26 + 0.26 = 0.52 m): braking paths that far apart touch"),
+            std::string::npos);
+  EXPECT_DOUBLE_EQ(parseScenario(swap, "s.yaml").failsafe.min_separation, 0.52);
+  EXPECT_DOUBLE_EQ(parseScenario(mixed, "s.yaml").failsafe.min_separation, 0.25);
+  const std::string avoid = readFile(kConfig + "/paper_avoidance.yaml");
+  EXPECT_EQ(error(replaceOnce(avoid, "b: 3.0, d: 1.0}", "b: 3.0, d: 0.2}")),
+            "frames.yaml: obstacles[0].sigmoid.d: 0.2 m is less than drone 0's radius 0.26 m: "
+            "its frame reaches the obstacle before the keep-out");
+  EXPECT_NE(error(replaceOnce(square(), "  - id: 0\n", "  - id: 0\n    radius: 0\n"))
+                .find("frames.yaml: drones[0].radius: must be in (0, 5] m"),
+            std::string::npos);
+}
+
 TEST(GoodScenario, ArenaKeysAndTheDefaultFloor) {
   // Without `arena:` the arena is the floor alone (the other faces at the state limits' 100 m).
   const Scenario plain = loadScenario(kConfig + "/paper_square.yaml");

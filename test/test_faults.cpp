@@ -4,7 +4,7 @@
 // truth logs (the plant's true state at every 10 ms tick, CLOCK_MONOTONIC) and command logs (the
 // age of the state each command was computed from) the test computes what the product must hold
 // in every fault, at any moment of the flight:
-//   - the minimum distance between any two drones' TRUE positions >= 0.5 m;
+//   - the minimum distance between any two drones' TRUE positions >= 0.52 m (two AR.Drone frames);
 //   - no tracking command (mode 0) computed from a state older than stale_after + one period;
 // plus the fault's own reaction where one is specified. Every test prints one line
 //   FAULTROW fault=... fleet=... expected=... reaction_s=... min_sep=... min_sep_faulted=...
@@ -46,7 +46,9 @@ using namespace fleetmpc::e2e;
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr double kMinSeparation = 0.5;  // required of the product [m], any two true positions
+// Required of the product [m], any two true positions: two frames of the fleets' drones
+// (drones[].radius, an AR.Drone 2.0's 0.26 m) never touch.
+const double kMinSeparation = 2.0 * DroneSpec{}.radius;
 
 struct FleetCase {
   std::string name;
@@ -711,7 +713,7 @@ class Faults : public ::testing::TestWithParam<FleetCase> {
 
 }  // namespace
 
-// --- A drone falls silent mid-swap: it must stay an obstacle the others keep 0.5 m from. ---
+// --- A drone falls silent mid-swap: it must stay an obstacle the others keep clear of. ---
 
 TEST_P(Faults, SimSigstopResumedAfter3s) {
   runDroneSilent(Fault::kSimStopResume);

@@ -278,6 +278,28 @@ TEST(MapChecks, GoalInsideTheKeepOutIsRefused) {
                 {"drone 7: target 0", "(4.600, 2.000, 1.500) is inside the map keep-out"});
 }
 
+// A map keep-out an AR.Drone's frame (radius 0.26 m) would touch within, once the plan check's
+// tolerance is taken off, is refused before any output; the same map with a Tello-size frame
+// (radius 0.1 m) is accepted.
+TEST(MapChecks, MapKeepOutTheFrameTouchesWithinIsRefused) {
+  const std::string tight =
+      hallScenario("frame_tight",
+                   "  - {id: 7, initial_state: [2, 4.5, 1.5, 0, 0, 0], targets: [{t: 0, state: "
+                   "[3.5, 4.5, 1.5, 0, 0, 0]}]}\n",
+                   ", plan_check_tolerance: 0.3");
+  expectRefused(tight, {"map.sigmoid.d: 0.5 m less plan_check_tolerance 0.3 m is less than drone "
+                        "7's radius 0.26 m: its frame touches the map within the keep-out"});
+  const std::string small =
+      hallScenario("frame_small",
+                   "  - {id: 7, radius: 0.1, initial_state: [2, 4.5, 1.5, 0, 0, 0], targets: "
+                   "[{t: 0, state: [3.5, 4.5, 1.5, 0, 0, 0]}]}\n",
+                   ", plan_check_tolerance: 0.3", 5.0);
+  const CliResult r =
+      runCli("run " + small + " --out /tmp/fleetmpc_map_frame_small --no-plots --force");
+  EXPECT_EQ(r.err.find("radius"), std::string::npos) << r.err;
+  EXPECT_NE(r.code, 2) << r.err;
+}
+
 TEST(MapChecks, GoalInAClosedRoomIsRefused) {
   expectRefused(hallScenario("goal_in_room", oneDrone("2, 4.5, 1.5", "9, 5, 1.5")),
                 {"(9.000, 5.000, 1.500) is not connected to the drone through free space",

@@ -4,7 +4,8 @@
 # of the public repository pxl-accname/octomap_editing, 410 KB) beside this file, then
 #   fleetmpc run docs/examples/map_fr078.yaml --out out/map_fr078
 # Without it the run stops at load: "map.file: the map '.../fr_078_tidyup.bt' does not exist".
-# One drone weaves between the furniture at 1 m, keeping 0.3 m from everything.
+# One drone weaves between the furniture at 1 m, keeping 0.3 m from everything: a drone of a
+# Tello's size (radius 0.1 m; an AR.Drone 2.0's frame would touch within that keep-out).
 name: map_fr078
 duration: 50.0
 solver: {horizon: 1.0, stages: 10, fd_step: 0.001, kmax: 10, zeta: 10.0, sampling_period: 0.1}
@@ -21,6 +22,7 @@ map:
   planner: {margin: 0.2}
 drones:
   - id: 0
+    radius: 0.1
     initial_state: [-5.5, -3.2, 1, 0, 0, 0]
     targets:
       - {t: 0.0,  state: [-1.0, -3.0, 1, 0, 0, 0]}

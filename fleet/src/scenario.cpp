@@ -330,10 +330,11 @@ Vec6 readState(const Reader& rd, const YAML::Node& n, const std::string& path,
 }
 
 DroneSpec readDrone(const Reader& rd, const YAML::Node& n, const std::string& p) {
-  rd.keys(n, p, {"id", "model", "initial_state", "weights", "bounds", "targets"},
+  rd.keys(n, p, {"id", "radius", "model", "initial_state", "weights", "bounds", "targets"},
           {"id", "initial_state", "targets"});
   DroneSpec d;
   d.id = rd.integerIn(n["id"], p + ".id", 0, 1000000);
+  if (n["radius"]) d.radius = rd.range(n["radius"], p + ".radius", 0.0, 5.0, "m", true);
   if (n["model"]) {
     d.model = readDroneModel(rd, n["model"], p + ".model");
   } else {
@@ -544,6 +545,50 @@ void Scenario::validate() {
       !(pair_avoidance.approach_distance >= 0.0)) {
     throw ConfigError(
         src + ": pair_avoidance: lateral_bias, pruning_slack and approach_distance must be >= 0");
+  }
+  // Keep-outs against the frames (DroneSpec::radius): a keep-out the frames would touch within
+  // is a collision the controller was told is fine.
+  std::size_t big = 0, second = drones.size();
+  for (std::size_t i = 1; i < drones.size(); ++i) {
+    if (drones[i].radius > drones[big].radius) big = i;
+  }
+  for (std::size_t i = 0; i < drones.size(); ++i) {
+    if (i != big && (second == drones.size() || drones[i].radius > drones[second].radius))
+      second = i;
+  }
+  char msg[320];
+  if (second < drones.size()) {
+    const double reach = drones[big].radius + drones[second].radius;
+    const auto frames = [&] {
+      char f[160];
+      std::snprintf(f, sizeof f, "drones %d and %d (radius %g + %g = %g m)", drones[big].id,
+                    drones[second].id, drones[big].radius, drones[second].radius, reach);
+      return std::string(f);
+    };
+    if (pair_avoidance.sigmoid.d < reach) {
+      std::snprintf(msg, sizeof msg,
+                    "%g m is less than %s: their frames touch before the "
+                    "keep-out (smaller frames: drones[].radius)",
+                    pair_avoidance.sigmoid.d, frames().c_str());
+      throw ConfigError(src + ": pair_avoidance.d: " + msg);
+    }
+    if (failsafe.min_separation >= 0.0 && failsafe.min_separation < reach) {
+      std::snprintf(msg, sizeof msg, "%g m is less than %s: braking paths that far apart touch",
+                    failsafe.min_separation, frames().c_str());
+      throw ConfigError(src + ": failsafe.min_separation: " + msg);
+    }
+    // Half the pair keep-out, but never closer than two frames.
+    if (failsafe.min_separation < 0.0)
+      failsafe.min_separation = std::max(0.5 * pair_avoidance.sigmoid.d, reach);
+  }
+  for (std::size_t k = 0; k < obstacles.size(); ++k) {
+    if (obstacles[k].sigmoid.d < drones[big].radius) {
+      std::snprintf(msg, sizeof msg,
+                    "%g m is less than drone %d's radius %g m: its frame reaches the obstacle "
+                    "before the keep-out",
+                    obstacles[k].sigmoid.d, drones[big].id, drones[big].radius);
+      throw ConfigError(src + ": obstacles[" + std::to_string(k) + "].sigmoid.d: " + msg);
+    }
   }
   if (failsafe.min_separation < 0.0) failsafe.min_separation = 0.5 * pair_avoidance.sigmoid.d;
   try {

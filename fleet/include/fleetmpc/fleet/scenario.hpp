@@ -33,7 +33,11 @@ struct DroneModelSpec {
 
 /// One drone: its controller model, weights, bounds and targets.
 struct DroneSpec {
-  int id = 0;                         ///< [0, 1e6]
+  int id = 0;  ///< [0, 1e6]
+  /// [m] (0, 5]: from the centre to the frame's farthest point (rotor tips, hull). Every
+  /// keep-out is a centre distance: Scenario::validate refuses those the frames would touch
+  /// within. Default: an AR.Drone 2.0 with its indoor hull (about 0.52 m across, Parrot's figure).
+  double radius = 0.26;
   DroneModelSpec model;               ///< the controller's prediction model
   Vec6 initial_state = Vec6::Zero();  ///< the ranges of TargetChange::state
   /// Weights, each entry in [0, 1e6] (cost per unit^2): a larger ratio between two weights only

@@ -36,7 +36,8 @@ class FakeArdrone : public FakePlant {
     double battery = 80.0;
     double pose_noise = 0.001;  // [m] mocap position noise (std)
     std::string ros_prefix = "drone";
-    std::string body;  // PoseStamped frame_id
+    std::string body;                 // PoseStamped frame_id
+    service::SecurityFiles security;  // the pose publisher's identity (secured fleets)
   };
   struct PcmdRow {
     int64_t mono_ns;
@@ -75,6 +76,7 @@ class FakeArdrone : public FakePlant {
     s.ros_prefix = o.ros_prefix;
     s.frame_id = o.body;
     s.seed = 42;
+    s.security = o.security;
     return s;
   }
   void begin(int64_t t) override { next_nav_ = last_pcmd_ = t; }

@@ -31,10 +31,11 @@ class FakePlant {
     std::string ros_prefix = "drone";
     std::string frame_id;  // PoseStamped frame_id
     uint64_t seed = 42;
+    service::SecurityFiles security;  // secured: the pose publisher's identity (pose-source)
   };
   explicit FakePlant(const Setup& s)
       : plant_(s.model, 0.0, 0.0, s.initial),
-        dds_(s.domain, service::TopicNames{}),
+        dds_(s.domain, service::TopicNames{}, s.security),
         noise_std_(s.pose_noise),
         frame_id_(s.frame_id),
         rng_(s.seed) {

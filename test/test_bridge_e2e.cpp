@@ -804,6 +804,81 @@ TEST_F(BridgeE2E, ListedDroneWaitsForItsBridge) {
   EXPECT_TRUE(logged("bridge_heard")) << serve.log();
 }
 
+// Given a secured fleet (tools/make-certs.sh --drones 0,1: the manager, mocap, drone-0 and
+// client identities) and a fake AR.Drone whose poses come from the pose-source identity, when
+// serve, mocap and the bridge run with their default identities, then the bridge's health
+// reaches the manager in drone 0's partition (its take-off: transit, transit_done), the drone is
+// tracked and flies a target sent by `fleetmpc target` (client-operator) to within 10 cm. A
+// bridge for drone 0 started with drone-1's identity cannot publish drone 0's health: it exits 1
+// naming the refusal.
+TEST_F(BridgeE2E, SecuredBridgeAndMocapFly) {
+  const std::string domain = "199";
+  const fs::path certs = dir_ / "certs";
+  const std::string make = kConfig + "/../tools/make-certs.sh " + certs.string() +
+                           " --drones 0,1 --clients operator > " + (dir_ / "certs.log").string() +
+                           " 2>&1";
+  ASSERT_EQ(std::system(make.c_str()), 0);
+  const std::string fleet = (dir_ / "fleet.yaml").string();
+  {
+    std::ifstream in(kFleet);
+    std::ostringstream text;
+    text << in.rdbuf();
+    std::string yaml = text.str();
+    const auto at = yaml.find("\nservice:\n");
+    ASSERT_NE(at, std::string::npos);
+    yaml.insert(at + 10, "  bridged_drones: all\n  security: {folder: " + certs.string() + "}\n");
+    std::ofstream(fleet) << yaml;
+  }
+  service::ServiceSettings s;
+  s.security.folder = certs.string();
+  s.identity = "pose-source";
+  FakeArdrone::Options o = fakeOptions(199);
+  o.security = service::resolveSecurity(s, "");
+  o.flying = false;  // on the floor until the bridge takes it off (--takeoff)
+  o.initial[2] = 0.0;
+  FakeArdrone fake(o);
+  fake.start();
+  Process& serve = start("serve", {"serve", "--config", fleet, "--domain", domain, "--duration",
+                                   "60", "--no-journal"});
+  Process& mocap =
+      start("mocap", {"mocap", "--config", fleet, "--domain", domain, "--duration", "60"});
+  std::vector<std::string> args = bridgeArgs(fake, domain);
+  args[args.size() - 3] = fleet;  // --config: the secured file
+  std::vector<std::string> takeoff = args;
+  takeoff.push_back("--takeoff");
+  Process& bridge = start("bridge", takeoff);
+  const auto logged = [&](const std::string& line) {
+    return serve.log().find(line) != std::string::npos;
+  };
+  // Heard: its take-off reported (transit, then transit_done), whether before its first state
+  // (no bridge_waiting then) or after it (bridge_waiting, bridge_heard).
+  EXPECT_TRUE(waitUntil([&] { return logged("drone 0: transit_done:"); }, 30))
+      << serve.log() << mocap.log() << bridge.log();
+  EXPECT_TRUE(logged("drone 0: join:")) << serve.log();
+  const int64_t heard = monotonicNs();
+  EXPECT_TRUE(waitUntil([&] { return firstPcmdAfter(fake, heard, true) > 0; }, 10))
+      << "the bridge never flew a tracking command\n"
+      << serve.log() << bridge.log();
+  Process& target = start("target", {"target", "--config", fleet, "--domain", domain, "--drone",
+                                     "0", "--pos", "0.5,1.0,1.2"});
+  EXPECT_EQ(target.wait(20), 0) << target.log() << serve.log();
+  const auto near = [&] {
+    const auto t = fake.truth();
+    if (t.empty()) return false;
+    const Vec6& x = t.back().x;
+    return std::hypot(x[0] - 0.5, x[1] - 1.0, x[2] - 1.2) < 0.10;
+  };
+  EXPECT_TRUE(waitUntil(near, 20)) << serve.log() << bridge.log();
+  std::vector<std::string> rogue = args;
+  rogue.push_back("--identity");
+  rogue.push_back("drone-1");
+  rogue.push_back("--duration");
+  rogue.push_back("5");
+  Process& wrong = start("rogue_bridge", rogue);
+  EXPECT_EQ(wrong.wait(20), 1) << wrong.log();
+  EXPECT_NE(wrong.log().find("Not Allowed By Security"), std::string::npos) << wrong.log();
+}
+
 // Given serve + mocap + bridge + fake tracking, when the navdata stops (the drone's Wi-Fi link
 // is lost while the mocap still sees it), then the bridge hovers its drone (link lost after the
 // telemetry timeout, 0.5 s) and the manager plans it as silent: event bridge_link_down, hover

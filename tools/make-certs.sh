@@ -8,10 +8,14 @@
 #   governance.xml/.p7s      encryption on everywhere, join access control, no unauthenticated peer
 #   NAME.crt NAME.key NAME-permissions.xml/.p7s for every identity:
 #     manager         publishes velocity_command, fleet_status, predicted_plan (and the ROS 2
-#                     rt/*/cmd_vel); subscribes drone_state in every drone partition (drone*),
-#                     drone_target, operator_command (and rt/*/pose)
-#     drone-D         publishes drone_state in partition droneD only; subscribes velocity_command
+#                     rt/*/cmd_vel); subscribes drone_state and drone_health in every drone
+#                     partition (drone*), drone_target, operator_command (and rt/*/pose)
+#     drone-D         publishes drone_state and drone_health in partition droneD only; subscribes
+#                     velocity_command (a drone's driver or `fleetmpc bridge --drone D`)
 #     sim             a simulator of all the --drones: drone_state in each of their partitions
+#     mocap           `fleetmpc mocap`: drone_state and drone_health in each --drones partition;
+#                     subscribes the ROS 2 poses rt/*/pose
+#     pose-source     the motion-capture system's ROS 2 node: publishes rt/*/pose
 #     client-NAME     (--clients) publishes drone_target, operator_command; subscribes
 #                     fleet_status, predicted_plan
 #     client-NAME     (--viewers) subscribes fleet_status, predicted_plan only
@@ -146,7 +150,7 @@ sign governance
 manager_rules="      <allow_rule>$domains
         <publish>$(topics velocity_command fleet_status predicted_plan)</publish>
         <publish><topics><topic>rt/*/cmd_vel</topic></topics></publish>
-        <subscribe>$(topics drone_state)$(partitions 'drone*')</subscribe>
+        <subscribe>$(topics drone_state drone_health)$(partitions 'drone*')</subscribe>
         <subscribe>$(topics drone_target operator_command)</subscribe>
         <subscribe><topics><topic>rt/*/pose</topic></topics></subscribe>
       </allow_rule>"
@@ -157,7 +161,8 @@ drone_rules() {  # ID...: state in the drones' partitions, commands read
   local parts=()
   for d in "$@"; do parts+=("drone$d"); done
   printf '      <allow_rule>%s\n' "$domains"
-  printf '        <publish>%s%s</publish>\n' "$(topics drone_state)" "$(partitions "${parts[@]}")"
+  printf '        <publish>%s%s</publish>\n' "$(topics drone_state drone_health)" \
+    "$(partitions "${parts[@]}")"
   printf '        <subscribe>%s</subscribe>\n' "$(topics velocity_command)"
   printf '      </allow_rule>'
 }
@@ -167,6 +172,17 @@ for d in "${drone_ids[@]}"; do
 done
 identity sim
 permissions sim "$(drone_rules "${drone_ids[@]}")"
+mocap_parts=()
+for d in "${drone_ids[@]}"; do mocap_parts+=("drone$d"); done
+identity mocap
+permissions mocap "      <allow_rule>$domains
+        <publish>$(topics drone_state drone_health)$(partitions "${mocap_parts[@]}")</publish>
+        <subscribe><topics><topic>rt/*/pose</topic></topics></subscribe>
+      </allow_rule>"
+identity pose-source
+permissions pose-source "      <allow_rule>$domains
+        <publish><topics><topic>rt/*/pose</topic></topics></publish>
+      </allow_rule>"
 
 for n in "${client_names[@]}"; do
   identity "client-$n"

@@ -23,6 +23,7 @@ struct Common {
   std::string prefix;
   double duration = 0.0;
   bool quiet = false;
+  std::string identity;
 };
 
 void addCommon(CLI::App* cmd, Common& c) {
@@ -35,6 +36,9 @@ void addCommon(CLI::App* cmd, Common& c) {
   cmd->add_option("--duration", c.duration, "stop after this many seconds (0: on SIGINT/SIGTERM)")
       ->check(CLI::Range(0.0, 1e7));
   cmd->add_flag("--quiet", c.quiet, "no event lines on stderr");
+  cmd->add_option("--identity", c.identity,
+                  "DDS Security identity NAME: NAME.crt, NAME.key, NAME-permissions.p7s in "
+                  "service.security.folder (default: drone-ID for a bridge, mocap for the mocap)");
 }
 
 FleetConfig load(const Common& c) {
@@ -42,6 +46,7 @@ FleetConfig load(const Common& c) {
   if (!c.config.empty()) f = service::loadFleetConfig(c.config);
   if (c.domain >= 0) f.service.domain_id = c.domain;
   if (!c.prefix.empty()) f.service.topic_prefix = c.prefix;
+  f.service.identity = c.identity;
   return f;
 }
 

@@ -224,7 +224,10 @@ class TelloLink : public DroneLink {
 class Bridge {
  public:
   Bridge(const service::FleetConfig& c, const BridgeOptions& o)
-      : o_(o), logic_(o.logic), dds_(c.service.domain_id, names(c), {}) {
+      : o_(o),
+        logic_(o.logic),
+        dds_(c.service.domain_id, names(c),
+             service::resolveSecurity(c.service, "drone-" + std::to_string(o.drone_id))) {
     if (o.kind == DroneKind::kArdrone) {
       link_ = std::make_unique<ArdroneLink>(o);
     } else {
@@ -232,7 +235,11 @@ class Bridge {
     }
     commands_ =
         service::makeCommandEndpoint(dds_.participant, dds_.command, service::Role::kReader);
-    health_ = service::makeHealthEndpoint(dds_.participant, dds_.health, service::Role::kWriter);
+    // Secured: its health in its drone's partition, where the manager reads it (a drone's
+    // identity may write there only; tools/make-certs.sh).
+    service::QosOptions h;
+    if (dds_.secured) h.partition = service::droneStatePartition(o.drone_id);
+    health_ = service::makeHealthEndpoint(dds_.participant, dds_.health, service::Role::kWriter, h);
     domain_ = c.service.domain_id;
   }
 

@@ -28,19 +28,27 @@ struct Body {
   std::string last_code;
   long unreported = 0;
   int64_t reported_ns = INT64_MIN / 2;
+  // Its writers: the shared ones, or (secured) its own in its drone's partition.
+  dds_entity_t state_writer = 0, health_writer = 0;
 };
 
 class Mocap {
  public:
   Mocap(const service::FleetConfig& c, const MocapOptions& o)
-      : cfg_(c), o_(o), dds_(c.service.domain_id, names(c), {}) {
+      : cfg_(c),
+        o_(o),
+        dds_(c.service.domain_id, names(c), service::resolveSecurity(c.service, "mocap")) {
     service::QosOptions q;
     q.liveliness_lease_s = c.service.liveliness_lease;
     q.deadline_s = 0.1;  // offered: mocap runs at 100 Hz or more
-    state_writer_ =
-        service::makeStateEndpoint(dds_.participant, dds_.state, service::Role::kWriter, q);
-    health_writer_ =
-        service::makeHealthEndpoint(dds_.participant, dds_.health, service::Role::kWriter);
+    // Secured, each drone's states and health go out in its own partition (the manager reads
+    // them there; tools/make-certs.sh grants the mocap identity every drone's partition).
+    if (!dds_.secured) {
+      state_writer_ =
+          service::makeStateEndpoint(dds_.participant, dds_.state, service::Role::kWriter, q);
+      health_writer_ =
+          service::makeHealthEndpoint(dds_.participant, dds_.health, service::Role::kWriter);
+    }
     waitset_ = Entity(service::ddsCheck(dds_create_waitset(dds_.participant), "create waitset"));
     std::vector<int> ids = o.drones;
     if (ids.empty())
@@ -50,8 +58,23 @@ class Mocap {
       MocapSettings s = o.filter;
       const auto it = o.bodies.find(id);
       if (it != o.bodies.end()) s.body = it->second;
-      bodies_.push_back(Body{id, MocapFilter(s), {}, {}, 0, 0, 0, {}, {}, 0, INT64_MIN / 2});
+      bodies_.push_back(Body{id, MocapFilter(s), {}, {}, 0, 0, 0, {}, {}, 0, INT64_MIN / 2, 0, 0});
       Body& b = bodies_.back();
+      if (dds_.secured) {
+        service::QosOptions own = q;
+        own.partition = service::droneStatePartition(id);
+        owned_.push_back(
+            service::makeStateEndpoint(dds_.participant, dds_.state, service::Role::kWriter, own));
+        b.state_writer = owned_.back();
+        service::QosOptions health;
+        health.partition = own.partition;
+        owned_.push_back(service::makeHealthEndpoint(dds_.participant, dds_.health,
+                                                     service::Role::kWriter, health));
+        b.health_writer = owned_.back();
+      } else {
+        b.state_writer = state_writer_;
+        b.health_writer = health_writer_;
+      }
       const std::string name = service::ros2PoseTopic(c.service.ros2.prefix, id);
       b.topic = Entity(service::ddsCheck(
           dds_create_topic(dds_.participant, &geometry_msgs_msg_dds__PoseStamped__desc,
@@ -76,7 +99,7 @@ class Mocap {
     while (!service::stopRequested() && monotonicNs() < end) {
       dds_waitset_wait(waitset_, triggered.data(), triggered.size(), DDS_MSECS(10));
       for (Body& b : bodies_) take(b);
-      dds_write_flush(state_writer_);
+      for (const Body& b : bodies_) dds_write_flush(b.state_writer);
       const int64_t wall = wallNs();
       for (Body& b : bodies_) {
         std::string text;
@@ -135,7 +158,7 @@ class Mocap {
       s.seq = ++b.seq;
       s.stamp_ns = p.stamp_ns;  // measured then (the fleet clock)
       service::setStateFields(s, x);
-      dds_write(state_writer_, &s);
+      dds_write(b.state_writer, &s);
       ++report_.states;
     }
     if (n > 0) dds_return_loan(b.reader, samples, n);
@@ -183,13 +206,14 @@ class Mocap {
     h.events._length = n;
     h.events._maximum = static_cast<uint32_t>(ev.size());
     h.events._release = false;
-    dds_write(health_writer_, &h);
+    dds_write(b.health_writer, &h);
   }
 
   service::FleetConfig cfg_;
   MocapOptions o_;
   service::FleetTopics dds_;
   Entity state_writer_, health_writer_, waitset_;
+  std::vector<Entity> owned_;  // secured: the bodies' own writers
   std::vector<Body> bodies_;
   uint64_t health_seq_ = 0;
   MocapReport report_;

@@ -172,12 +172,13 @@ Entity makeRosCmdVelEndpoint(dds_entity_t participant, dds_entity_t topic, Role 
   return create(participant, topic, role, q, "create ROS 2 cmd_vel endpoint");
 }
 
-Entity makeHealthEndpoint(dds_entity_t participant, dds_entity_t topic, Role role) {
+Entity makeHealthEndpoint(dds_entity_t participant, dds_entity_t topic, Role role,
+                          const QosOptions& opt) {
   Qos q;
   dds_qset_reliability(q.get(), DDS_RELIABILITY_RELIABLE, seconds(0.1));
   dds_qset_history(q.get(), DDS_HISTORY_KEEP_LAST, 8);
   dds_qset_durability(q.get(), DDS_DURABILITY_VOLATILE);
-  return create(participant, topic, role, q, "create drone health endpoint");
+  return create(participant, topic, role, q, "create drone health endpoint", false, opt.partition);
 }
 
 Entity makeRosPoseEndpoint(dds_entity_t participant, dds_entity_t topic, Role role) {

@@ -78,7 +78,9 @@ Entity makePlanEndpoint(dds_entity_t participant, dds_entity_t topic, Role role)
 Entity makeOperatorEndpoint(dds_entity_t participant, dds_entity_t topic, Role role);
 /// DroneHealth: reliable, volatile, keep last 8 per drone and source (an event sample is not
 /// replaced by the periodic one after it before a reader at 10 Hz takes it).
-Entity makeHealthEndpoint(dds_entity_t participant, dds_entity_t topic, Role role);
+/// opt.partition: with security, drone d's health goes in droneStatePartition(d), as its states.
+Entity makeHealthEndpoint(dds_entity_t participant, dds_entity_t topic, Role role,
+                          const QosOptions& opt = {});
 /// ROS 2 cmd_vel (reliable writer: matches reliable and best-effort ROS subscribers) and pose
 /// (best-effort reader: matches the reliable and the sensor-data QoS of ROS publishers).
 Entity makeRosCmdVelEndpoint(dds_entity_t participant, dds_entity_t topic, Role role);

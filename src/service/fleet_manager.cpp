@@ -82,8 +82,8 @@ struct DroneSlot {
   Entity pose_reader, cmd_vel_writer;
   // Secured: the states of this drone's partition only (README "Security"), and whether a sample
   // there that named another drone was reported.
-  Entity state_reader;
-  bool reported_foreign_state = false;
+  Entity state_reader, health_reader;
+  bool reported_foreign_state = false, reported_foreign_health = false;
   // Its bridge's DroneHealth (source bridge): on the floor (landed, emergency) the drone is out
   // of the plan and no obstacle; taking off or landing it is under the drone's own control:
   // silent (hover, an obstacle). A bridge that stops reporting for state_timeout makes it silent
@@ -200,6 +200,8 @@ class FleetManager {
   void takeTargets();
   void takeOperatorCommands();
   void takeHealth(int64_t now_ns);
+  /// own: the slot whose partition `reader` reads (secured), null: any drone's health.
+  void takeHealth(dds_entity_t reader, DroneSlot* own, int64_t now_ns);
   /// Age of a drone's state: since it was taken, and since its source timestamp where the clocks
   /// are shared (a sample that waited in a reader while the manager was stopped is old).
   int64_t stateAgeNs(const DroneSlot& s, int64_t now_ns, int64_t wall_ns) const {
@@ -286,8 +288,10 @@ void FleetManager::createEndpoints() {
   if (!dds_.secured) state_reader_ = makeStateEndpoint(p, dds_.state, Role::kReader);
   target_reader_ = makeTargetEndpoint(p, dds_.target, Role::kReader);
   operator_reader_ = makeOperatorEndpoint(p, dds_.operator_command, Role::kReader);
-  // Secured participants have no grant for the health topic unless the permissions give one.
-  if (dds_.health.get() > 0) health_reader_ = makeHealthEndpoint(p, dds_.health, Role::kReader);
+  // Secured: the bridges' health comes in each drone's partition, as its states (below); a
+  // grant without the health topic leaves no topic (a fleet without bridges).
+  if (!dds_.secured && dds_.health.get() > 0)
+    health_reader_ = makeHealthEndpoint(p, dds_.health, Role::kReader);
   QosOptions cmd_qos;
   cmd_qos.deadline_s = 2.0 * cfg_.controlPeriod();
   // The commands of one update go out together (dds_write_flush after the last; the first one
@@ -315,6 +319,10 @@ void FleetManager::createEndpoints() {
       own.partition = droneStatePartition(s.id);
       s.state_reader = makeStateEndpoint(p, dds_.state, Role::kReader, own);
       attach(s.state_reader);
+      if (dds_.health.get() > 0) {
+        s.health_reader = makeHealthEndpoint(p, dds_.health, Role::kReader, own);
+        attach(s.health_reader);
+      }
     }
     if (ros.pose_input) {
       const std::string name = ros2PoseTopic(ros.prefix, s.id);
@@ -808,17 +816,34 @@ void FleetManager::checkHealth(int64_t now_ns, int64_t wall_ns) {
 }
 
 void FleetManager::takeHealth(int64_t now_ns) {
-  if (health_reader_.get() <= 0) return;
+  if (!dds_.secured) return takeHealth(health_reader_, nullptr, now_ns);
+  for (DroneSlot& s : slots_) takeHealth(s.health_reader, &s, now_ns);
+}
+
+void FleetManager::takeHealth(dds_entity_t reader, DroneSlot* own, int64_t now_ns) {
+  if (reader <= 0) return;
   void* samples[kTakeBatch] = {nullptr};
   dds_sample_info_t infos[kTakeBatch];
   for (;;) {
-    const int n = dds_take(health_reader_, samples, infos, kTakeBatch, kTakeBatch);
+    const int n = dds_take(reader, samples, infos, kTakeBatch, kTakeBatch);
     if (n <= 0) break;
     for (int i = 0; i < n; ++i) {
       if (!infos[i].valid_data) continue;
       const auto& h = *static_cast<const fleetmpc_msg_DroneHealth*>(samples[i]);
       if (h.source != fleetmpc_msg_HEALTH_SOURCE_BRIDGE) continue;  // mocap: events only
       DroneSlot* slot = slotById(h.drone_id);
+      // Secured: only the health of the partition's own drone (a drone's identity may write in
+      // its partition only, so another drone's bridge cannot ground this one).
+      if (own && slot != own) {
+        if (!own->reported_foreign_health) {
+          char text[96];
+          std::snprintf(text, sizeof text, "a health sample in its partition names drone %u",
+                        h.drone_id);
+          event(own->id, "health_rejected", text);
+          own->reported_foreign_health = true;
+        }
+        continue;
+      }
       if (!slot) continue;
       slot->has_health = true;
       slot->health_flying = h.flying;
@@ -826,7 +851,7 @@ void FleetManager::takeHealth(int64_t now_ns) {
       slot->health_telemetry_age_s = h.telemetry_age_s;
       slot->health_ns = now_ns;
     }
-    dds_return_loan(health_reader_, samples, n);
+    dds_return_loan(reader, samples, n);
     if (n < kTakeBatch) break;
   }
 }

@@ -87,6 +87,20 @@ class BridgeE2E : public ::testing::Test {
     return *fleets_.back();
   }
   const std::string kFleet = kConfig + "/fleet_paper_square.yaml";
+  /// kFleet with `service_keys` (indented lines) added to its service section, in the test's
+  /// folder.
+  std::string fleetWith(const std::string& service_keys) {
+    std::ifstream in(kFleet);
+    std::ostringstream text;
+    text << in.rdbuf();
+    std::string yaml = text.str();
+    const auto at = yaml.find("\nservice:\n");
+    EXPECT_NE(at, std::string::npos) << kFleet << " has no service section";
+    if (at != std::string::npos) yaml.insert(at + 10, service_keys);
+    const std::string path = (dir_ / "fleet.yaml").string();
+    std::ofstream(path) << yaml;
+    return path;
+  }
   fs::path dir_;
   std::vector<std::unique_ptr<BridgedFleet>> fleets_;
   std::vector<std::unique_ptr<Process>> procs_;
@@ -751,17 +765,7 @@ TEST_F(BridgeE2E, ListedDroneWaitsForItsBridge) {
   fake.start();
   Peer peer(198);
   HealthReader health(peer.topics);
-  const std::string fleet = (dir_ / "fleet.yaml").string();
-  {
-    std::ifstream in(kFleet);
-    std::ostringstream text;
-    text << in.rdbuf();
-    std::string yaml = text.str();
-    const auto at = yaml.find("\nservice:\n");
-    ASSERT_NE(at, std::string::npos);
-    yaml.insert(at + 10, "  bridged_drones: all\n");
-    std::ofstream(fleet) << yaml;
-  }
+  const std::string fleet = fleetWith("  bridged_drones: all\n");
   Process& serve = start("serve", {"serve", "--config", fleet, "--domain", domain, "--duration",
                                    "40", "--no-journal"});
   start("mocap", {"mocap", "--config", fleet, "--domain", domain, "--duration", "40"});
@@ -818,17 +822,8 @@ TEST_F(BridgeE2E, SecuredBridgeAndMocapFly) {
                            " --drones 0,1 --clients operator > " + (dir_ / "certs.log").string() +
                            " 2>&1";
   ASSERT_EQ(std::system(make.c_str()), 0);
-  const std::string fleet = (dir_ / "fleet.yaml").string();
-  {
-    std::ifstream in(kFleet);
-    std::ostringstream text;
-    text << in.rdbuf();
-    std::string yaml = text.str();
-    const auto at = yaml.find("\nservice:\n");
-    ASSERT_NE(at, std::string::npos);
-    yaml.insert(at + 10, "  bridged_drones: all\n  security: {folder: " + certs.string() + "}\n");
-    std::ofstream(fleet) << yaml;
-  }
+  const std::string fleet =
+      fleetWith("  bridged_drones: all\n  security: {folder: " + certs.string() + "}\n");
   service::ServiceSettings s;
   s.security.folder = certs.string();
   s.identity = "pose-source";

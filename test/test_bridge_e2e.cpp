@@ -837,6 +837,8 @@ TEST_F(BridgeE2E, SecuredBridgeAndMocapFly) {
                                    "60", "--no-journal"});
   Process& mocap =
       start("mocap", {"mocap", "--config", fleet, "--domain", domain, "--duration", "60"});
+  Process& status =
+      start("status", {"status", "--config", fleet, "--domain", domain, "--refresh", "0.2"});
   std::vector<std::string> args = bridgeArgs(fake, domain);
   args[args.size() - 3] = fleet;  // --config: the secured file
   std::vector<std::string> takeoff = args;
@@ -850,6 +852,11 @@ TEST_F(BridgeE2E, SecuredBridgeAndMocapFly) {
   EXPECT_TRUE(waitUntil([&] { return logged("drone 0: transit_done:"); }, 30))
       << serve.log() << mocap.log() << bridge.log();
   EXPECT_TRUE(logged("drone 0: join:")) << serve.log();
+  // `fleetmpc status` (client-operator) reads the bridge's own events in drone 0's partition.
+  EXPECT_TRUE(waitUntil(
+      [&] { return status.log().find("event bridge/flying_state (drone 0)") != std::string::npos; },
+      10))
+      << status.log();
   const int64_t heard = monotonicNs();
   EXPECT_TRUE(waitUntil([&] { return firstPcmdAfter(fake, heard, true) > 0; }, 10))
       << "the bridge never flew a tracking command\n"

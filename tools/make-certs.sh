@@ -17,8 +17,8 @@
 #                     subscribes the ROS 2 poses rt/*/pose
 #     pose-source     the motion-capture system's ROS 2 node: publishes rt/*/pose
 #     client-NAME     (--clients) publishes drone_target, operator_command; subscribes
-#                     fleet_status, predicted_plan
-#     client-NAME     (--viewers) subscribes fleet_status, predicted_plan only
+#                     fleet_status, predicted_plan, drone_health (partitions drone*)
+#     client-NAME     (--viewers) subscribes fleet_status, predicted_plan, drone_health only
 # Subject names are O=ORG,CN=NAME in the certificate and in the permissions grant alike. Keys are
 # EC prime256v1 (the DDS Security builtin plugins accept RSA-2048 and EC prime256v1). The private
 # keys are not encrypted: protect OUT_DIR (mode 700). An existing OUT_DIR's files are replaced.
@@ -189,12 +189,14 @@ for n in "${client_names[@]}"; do
   permissions "client-$n" "      <allow_rule>$domains
         <publish>$(topics drone_target operator_command)</publish>
         <subscribe>$(topics fleet_status predicted_plan)</subscribe>
+        <subscribe>$(topics drone_health)$(partitions 'drone*')</subscribe>
       </allow_rule>"
 done
 for n in "${viewer_names[@]}"; do
   identity "client-$n"
   permissions "client-$n" "      <allow_rule>$domains
         <subscribe>$(topics fleet_status predicted_plan)</subscribe>
+        <subscribe>$(topics drone_health)$(partitions 'drone*')</subscribe>
       </allow_rule>"
 done
 chmod 600 ./*.key

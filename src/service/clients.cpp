@@ -343,9 +343,12 @@ namespace {
 class HealthEvents {
  public:
   explicit HealthEvents(const FleetTopics& dds) {
-    // Secured participants have no health topic unless the permissions grant it.
+    // Secured, the drones' health is in their partitions (a viewer's grant: drone*); a grant
+    // without the health topic leaves no topic.
+    QosOptions all;
+    if (dds.secured) all.partition = kAllDroneStatePartitions;
     if (dds.health.get() > 0)
-      reader_ = makeHealthEndpoint(dds.participant, dds.health, Role::kReader);
+      reader_ = makeHealthEndpoint(dds.participant, dds.health, Role::kReader, all);
   }
   void take() {
     if (reader_.get() <= 0) return;

@@ -140,7 +140,8 @@ if(FLEETMPC_WITH_FLEET AND TARGET fleetmpc_bridge_protocol)
     LIBS fleetmpc_bridge_protocol fleetmpc_fleet LABELS bridge)
 endif()
 if(FLEETMPC_WITH_DDS)
-  # Bridges end to end: serve + mocap + bridge + a fake AR.Drone on loopback, domains 180-189.
+  # Bridges end to end: serve + mocap + bridge + a fake AR.Drone on loopback, domains 180-189,
+  # 198, 199, 201.
   # The closed-loop flight compares real time with `run`: alone (SERIAL).
   fleetmpc_test(fleetmpc_bridge_e2e_tests SOURCES test_bridge_e2e.cpp
     LIBS fleetmpc_bridge fleetmpc_service CLI DDS LABELS bridge TIMEOUT 120 SERIAL "BridgeE2E.*")

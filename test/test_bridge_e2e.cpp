@@ -1,6 +1,6 @@
 // Bridges end to end on loopback (label bridge): `fleetmpc serve` + `fleetmpc mocap` +
 // `fleetmpc bridge ardrone` + a fake AR.Drone (fake_ardrone.hpp) in this process. DDS domains
-// 180-189, one per test.
+// 180-189, 198, 199 and 201, one per test.
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -879,6 +879,57 @@ TEST_F(BridgeE2E, SecuredBridgeAndMocapFly) {
   Process& wrong = start("rogue_bridge", rogue);
   EXPECT_EQ(wrong.wait(20), 1) << wrong.log();
   EXPECT_NE(wrong.log().find("Not Allowed By Security"), std::string::npos) << wrong.log();
+}
+
+// Given serve + mocap + bridge A + fake tracking, when a second bridge B for the same drone
+// starts (an operator's slip: two bridges fly one drone), then the manager plans the drone
+// silent (event bridge_duplicate, never tracking while both report) instead of following either
+// bridge's health; when A dies, B speaks for the drone after state_timeout (bridge_unique) and
+// the drone is tracked again.
+TEST_F(BridgeE2E, SecondBridgeForOneDroneHoldsIt) {
+  const std::string domain = "201";
+  FakeArdrone fake(fakeOptions(201));
+  fake.start();
+  Peer peer(201);
+  HealthReader health(peer.topics);
+  BridgedFleet& fleet = startFleet(domain, bridgeArgs(fake, domain), 40);
+  Process& serve = fleet.serve;
+  ASSERT_TRUE(health.waitFor(
+      [](const HealthReader& h) { return h.any && h.last.link == fleetmpc_msg_LINK_OK; }, 20))
+      << fleet.bridge.log();
+  const auto tracking = [](const fleetmpc_msg_FleetStatus& st) {
+    const auto* e = entryFor(st, 0);
+    return e && e->mode == fleetmpc_msg_MODE_TRACKING;
+  };
+  ASSERT_TRUE(peer.waitForStatus(tracking, 20)) << serve.log();
+  const auto logged = [&](const std::string& line) {
+    return serve.log().find(line) != std::string::npos;
+  };
+  Process& second = start("bridge_b", bridgeArgs(fake, domain));
+  ASSERT_TRUE(waitUntil([&] { return logged("drone 0: bridge_duplicate:"); }, 10))
+      << serve.log() << second.log();
+  int entries = 0, tracked = 0;
+  // The statuses of the updates after the event (those before it may still wait in the reader).
+  const int64_t seen = service::wallNs();
+  const int64_t watch_end = monotonicNs() + 2'000'000'000LL;
+  peer.waitForStatus(
+      [&](const fleetmpc_msg_FleetStatus& st) {
+        if (st.stamp_ns < seen) return false;
+        if (const auto* e = entryFor(st, 0)) {
+          ++entries;
+          tracked += e->mode == fleetmpc_msg_MODE_TRACKING;
+        }
+        return monotonicNs() > watch_end;
+      },
+      10);
+  EXPECT_GT(entries, 5) << serve.log();
+  EXPECT_EQ(tracked, 0) << "tracked while two bridges reported\n" << serve.log();
+  fleet.bridge.signal(SIGKILL);
+  const int64_t killed = monotonicNs();
+  EXPECT_TRUE(waitUntil([&] { return logged("drone 0: bridge_unique:"); }, 5)) << serve.log();
+  EXPECT_TRUE(peer.waitForStatus(tracking, 5)) << serve.log() << second.log();
+  std::printf("first bridge killed -> tracked on the second: %.3f s\n",
+              (monotonicNs() - killed) * 1e-9);
 }
 
 // Given serve + mocap + bridge + fake tracking, when the navdata stops (the drone's Wi-Fi link

@@ -99,6 +99,12 @@ struct DroneSlot {
   // service.bridged_drones lists it and its bridge was never heard: its commands may have no one
   // to fly them, so it is planned silent until the first health sample.
   bool bridge_waiting = false;
+  // One bridge speaks for the drone (the first heard, until it is silent for state_timeout); a
+  // second one meanwhile (two bridges flying one drone: an operator's slip) makes it silent until
+  // one of them is gone. Its samples are not used.
+  uint64_t health_owner = 0, health_intruder = 0;
+  int64_t health_owner_ns = 0, health_intruder_ns = 0;
+  bool bridge_duplicate = false;
   bool reported_unlisted = false;  // has a bridge, not in service.bridged_drones (said once)
   // Map (issue 18): the global path to `target`, planned on the worker thread; until it exists
   // the drone holds where it was when the target came.
@@ -214,7 +220,7 @@ class FleetManager {
   /// Not commanded by the plan: no fresh state, no state at all, or two writers claim it.
   static bool silent(const DroneSlot& s) {
     return s.stale || s.lost || s.duplicate || s.transit || s.bridge_silent || s.link_down ||
-           s.bridge_waiting;
+           s.bridge_waiting || s.bridge_duplicate;
   }
   void beginSilence(DroneSlot& s);
   void ack(uint32_t drone, uint64_t seq, bool accepted, const char* code, const char* text);
@@ -752,6 +758,14 @@ void FleetManager::checkHealth(int64_t now_ns, int64_t wall_ns) {
                     : "its bridge reports for the first time");
       s.bridge_waiting = waiting;
     }
+    const bool two_bridges = s.health_intruder != 0 && now_ns - s.health_intruder_ns <= timeout;
+    if (two_bridges != s.bridge_duplicate) {
+      event(s.id, two_bridges ? "bridge_duplicate" : "bridge_unique",
+            two_bridges
+                ? "a second bridge reports this drone: hover, an obstacle, until one is gone"
+                : "one bridge reports this drone again");
+      s.bridge_duplicate = two_bridges;
+    }
     // A bridge the configuration does not list: after a manager restart its drone would be
     // planned from its states alone until the bridge is heard again.
     if (s.has_health && !cfg_.service.bridged(s.id) && !s.reported_unlisted) {
@@ -845,6 +859,17 @@ void FleetManager::takeHealth(dds_entity_t reader, DroneSlot* own, int64_t now_n
         continue;
       }
       if (!slot) continue;
+      const uint64_t writer = infos[i].publication_handle;
+      if (!slot->has_health || writer == slot->health_owner ||
+          now_ns - slot->health_owner_ns > timeoutNs()) {
+        if (writer != slot->health_owner) slot->health_intruder = 0;  // a new owner
+        slot->health_owner = writer;
+        slot->health_owner_ns = now_ns;
+      } else {
+        slot->health_intruder = writer;
+        slot->health_intruder_ns = now_ns;
+        continue;
+      }
       slot->has_health = true;
       slot->health_flying = h.flying;
       slot->health_link = h.link;
@@ -881,7 +906,7 @@ void FleetManager::takeOperatorCommands() {
       // What its bridge said is kept (a rejoining drone whose bridge died is silent again), but
       // the flags derived from it are cleared so that a rejoin reports them again.
       slot->grounded = slot->transit = slot->bridge_silent = slot->link_down = false;
-      slot->bridge_waiting = false;
+      slot->bridge_waiting = slot->bridge_duplicate = false;
       slot->has_owner = false;
       slot->fresh = false;
       event(c.drone_id, "removed", "removed by the operator: no longer an obstacle");

@@ -581,6 +581,38 @@ TEST_F(ServiceE2E, FrozenDroneHoversIsLostAndIsFound) {
   EXPECT_EQ(serve.stop(), 0) << serve.log();
 }
 
+// Given serve and sim flying drone 0, when the manager itself is stopped (SIGSTOP) for 1.5 s,
+// longer than the drivers' liveliness lease, then on SIGCONT it says so once (event
+// manager_stalled with the stall's length), before the lost/found its own stall causes, and the
+// drone is tracked again.
+TEST_F(ServiceE2E, StoppedManagerSaysItStalled) {
+  const std::string domain = "74";
+  const std::string fleet = kConfig + "/fleet_paper_square.yaml";
+  Process& serve =
+      start("serve", {"serve", "--config", fleet, "--domain", domain, "--duration", "30"});
+  Process& sim = start("sim", {"sim", "--config", fleet, "--domain", domain, "--duration", "30"});
+  Peer peer(74);
+  ASSERT_TRUE(peer.waitForStatus([](const auto& st) { return entryFor(st, 0) != nullptr; }, 15));
+  serve.signal(SIGSTOP);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  serve.signal(SIGCONT);
+  const auto tracking = [](const auto& st) {
+    const auto* e = entryFor(st, 0);
+    return e && e->mode == fleetmpc_msg_MODE_TRACKING && st.stamp_ns > 0;
+  };
+  EXPECT_TRUE(peer.waitForStatus(tracking, 10)) << serve.log();
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  const std::string log = serve.log();
+  const auto at = log.find("manager_stalled: its loop stalled 1.");
+  EXPECT_NE(at, std::string::npos) << log;
+  EXPECT_EQ(log.find("manager_stalled", at + 1), std::string::npos) << "said once\n" << log;
+  const auto lost = log.find("drone 0: lost:");
+  if (lost != std::string::npos) {
+    EXPECT_LT(at, lost) << log;
+  }
+  EXPECT_EQ(sim.wait(0.1), -1) << "sim died";
+}
+
 // Given twenty simulated drones on a circle in real time (100 Hz states, 10 Hz control), when
 // every drone flies to its antipodal point (config/missions/circle20.yaml, all paths through the
 // centre), then over 60 s of flight the manager misses no deadline, every drone arrives (0.1 m)

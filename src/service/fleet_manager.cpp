@@ -1261,6 +1261,7 @@ ManagerReport FleetManager::run() {
                  opt_.lockstep ? ", lock-step" : "", cfg_.map_source.empty() ? "" : ", map ",
                  cfg_.map_source.c_str());
   }
+  int64_t last_woke = start;
   while (!stopRequested()) {
     int64_t now = monotonicNs();
     if (now >= end) break;
@@ -1278,6 +1279,21 @@ ManagerReport FleetManager::run() {
       }
     }
     dds_waitset_wait(waitset_, triggered.data(), triggered.size(), wait);
+    // The wait is at most 50 ms and an update a few: a much longer time since the last wake-up
+    // is the manager's own stall (SIGSTOP, a starved machine). The drivers' leases ran out
+    // meanwhile in the manager's DDS threads and its readers dropped samples, so the lost, found
+    // and gaps that follow are its own: said first.
+    const int64_t woke = monotonicNs();
+    if (!opt_.lockstep &&
+        woke - last_woke - wait > static_cast<int64_t>(cfg_.service.liveliness_lease * 1e9)) {
+      char text[96];
+      std::snprintf(text, sizeof text,
+                    "its loop stalled %.3f s (stopped, starved, a long update): lost/found/gaps "
+                    "may be its own",
+                    (woke - last_woke) * 1e-9);
+      event(-1, "manager_stalled", text);
+    }
+    last_woke = woke;
     takeStates();
     takeTargets();
     takeOperatorCommands();

@@ -4,6 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdio>
+#include <ctime>
 #include <fstream>
 #include <functional>
 #include <iterator>
@@ -372,6 +374,64 @@ TEST(ConvergedMode, ATooSmallBudgetIsInaccurateNeverOk) {
     inaccurate += conv.status[k] == SolveStatus::kInaccurate;
   }
   EXPECT_GE(inaccurate, 20);  // measured: 33 of 150
+}
+
+double threadCpuUs() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return 1e6 * static_cast<double>(ts.tv_sec) + 1e-3 * static_cast<double>(ts.tv_nsec);
+}
+
+TEST(ConvergedMode, TheBudgetBoundsEveryUpdateNotJustTheIterationsItPredicts) {
+  // Given twenty drones through the crowded centre (arena_circle20) in converged mode with a 1 ms
+  // budget: the Newton iterations an update needs often do not fit, and their GMRES solves grow
+  // as ||F|| falls (10 to 30 products), so the budget must cut an iteration, not only predict it
+  Scenario sc = loadScenario(kConfig + "/arena_circle20.yaml");
+  SolverSettings s = sc.solver;
+  s.mode = SolverMode::kConverged;
+  s.time_budget = 1e-3;
+  const int updates = static_cast<int>(std::lround(sc.duration / sc.solver.sampling_period));
+  // When it flies, each update's time measured in the thread's CPU time (a wall-clock bound
+  // cannot be asserted on a shared machine: a preempted update overruns by the preemption; the
+  // solver reads the wall clock, so it stops early then and uses less CPU)
+  FleetController c(sc.drones, sc.obstacles, sc.pair_avoidance, s, {}, sc.arena);
+  c.setHoverTimeConstant(sc.failsafe.hover_time_constant);
+  std::vector<double> cpu_us;
+  const Loop loop = closedLoop(sc, updates,
+                               [&](double t, const std::vector<Vec6>& x,
+                                   const std::vector<Vec6>& obs, Loop* l, bool* hover) {
+                                 for (int i = 0; i < c.droneCount(); ++i) {
+                                   c.setTarget(i, sc.drones[i].targetAt(t));
+                                 }
+                                 const double before = threadCpuUs();
+                                 const ControlOutput& out = c.update(t, x, obs);
+                                 cpu_us.push_back(threadCpuUs() - before);
+                                 l->status.push_back(out.info.status);
+                                 l->residual.push_back(out.info.residual);
+                                 l->iterations.push_back(out.info.iterations);
+                                 *hover = out.hover_failsafe;
+                                 return out.commands;
+                               });
+  // Then the budget binds (updates stopped inaccurate; measured 19-72 of 400), and the updates
+  // over the budget by more than 10 % (the controller's own work around the solver, the roll-out
+  // that may straddle the end: tens of microseconds) are at most 1 %. Measured: 8-12 over 1.1 ms
+  // (max 1.30 ms) with the estimate of a whole iteration from the last update's, none after (max
+  // 1.01 ms).
+  int inaccurate = 0, over = 0;
+  cpu_us.erase(cpu_us.begin());  // the first update's is the initial solve's (no budget)
+  for (int k = 1; k < updates; ++k) {
+    inaccurate += loop.status[k] == SolveStatus::kInaccurate;
+    over += cpu_us[k - 1] > 1.1e6 * s.time_budget;
+  }
+  std::vector<double> sorted = cpu_us;
+  std::sort(sorted.begin(), sorted.end());
+  std::printf(
+      "budget 1 ms: CPU median %.0f us, p99 %.0f us, max %.0f us; %d over 1.1 ms, %d "
+      "inaccurate of %d\n",
+      sorted[sorted.size() / 2], sorted[sorted.size() * 99 / 100], sorted.back(), over, inaccurate,
+      updates);
+  EXPECT_GE(inaccurate, 5);
+  EXPECT_LE(over, updates / 100);
 }
 
 TEST(ConvergedMode, RunReportsTheModeIterationsAndStatus) {

@@ -680,27 +680,71 @@ SolveInfo CmscgmresSolver::update(double t, ConstVecRef x0, ConstVecRef x0dot) {
 // as the initialisation: backtracking on ||F||, and where that finds no decrease or only crawls,
 // Levenberg-Marquardt steps (A + mu I) accepted by an Armijo test on the cost V(U). The Jacobian
 // products are forward differences with a step of 1e-7 (1 + |U|), near-exact, so Newton converges
-// quadratically. Before each iteration one clock read: the iteration is started only if the
-// estimate of one still fits into the budget.
+// quadratically. The budget bounds every roll-out (RolloutBudget): a GMRES solve is cut where
+// its next product would not fit (the products so far give the step), a line search where its
+// next trial would not.
 constexpr int kLanczosSteps = 12;  // the saddle test's products
+
+namespace {
+
+// The converged mode's budget as a bound on its roll-outs (GMRES products, line-search trials,
+// Lanczos products, each with its share of the work around it, e.g. Gram-Schmidt): take() is
+// whether one more, `reserve` more after it and the update's closing one fit before the budget
+// ends. The time of one is the last iteration's per roll-out; the clock is read once a quarter of
+// what fitted at the last reading is used, so a single drone (0.4 us a roll-out against 20 ms)
+// reads it about once an iteration, and an estimate up to 4x too low overruns by about one
+// roll-out. (The estimate it replaced, a whole iteration from the last update's, missed
+// iterations that grew: Eisenstat-Walker's forcing term tightens as ||F|| falls, circle20 at a 1
+// ms budget went from 10 to 32 products, overruns of 5-25 %.)
+template <class TimePoint>
+class RolloutBudget {
+ public:
+  RolloutBudget(TimePoint start, double budget_us, double rollout_us)
+      : start_(start), budget_us_(budget_us), rollout_us_(rollout_us) {}
+  // Whether n roll-outs and the closing one fit at `now`; grants a quarter of what does.
+  bool fits(TimePoint now, int n) {
+    const double left =
+        budget_us_ - std::chrono::duration<double, std::micro>(now - start_).count();
+    // No estimate yet (the solver's first iterating update): n whenever time is left.
+    const double can = rollout_us_ > 0.0 ? left / rollout_us_ - 1.0 : (left > 0.0 ? n : -1.0);
+    granted_ = can >= n ? std::max<double>(n, std::floor(0.25 * can)) : 0;
+    return can >= n;
+  }
+  bool fits(int n) { return fits(std::chrono::steady_clock::now(), n); }
+  bool take(int reserve = 0) {
+    if (granted_ <= reserve && !fits(1 + reserve)) return false;
+    --granted_;
+    return true;
+  }
+  void consume(int n) { granted_ -= n; }
+  // After an iteration (its clock reading): its time per roll-out becomes the estimate.
+  void observe(TimePoint now, double rollout_us) {
+    rollout_us_ = rollout_us;
+    fits(now, 0);
+  }
+
+ private:
+  TimePoint start_;
+  double budget_us_, rollout_us_;
+  double granted_ = 0;
+};
+
+}  // namespace
 
 template <class TimePoint>
 void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoint start,
                                            SolveInfo* info) {
   using Clock = std::chrono::steady_clock;
-  const double budget_us = 1e6 * s_.timeBudget();
   const double t1 = t + s_.sampling_period;
   const auto us_since = [](TimePoint from, TimePoint to) {
     return std::chrono::duration<double, std::micro>(to - from).count();
   };
   TimePoint now = Clock::now();
-  // The estimate of one iteration: the most roll-outs an iteration of the last iterating update
-  // took (a count: a preempted iteration does not inflate it) times the least time a roll-out
-  // took there (the single-drone roll-out is about 0.4 us, a 50-drone one 100 us).
-  if (us_since(start, now) + iteration_rollouts_ * rollout_us_ > budget_us) {
-    iteration_rollouts_ *= 0.9;  // skipped: retried after a few updates (the cost may have fallen)
-    return;
-  }
+  // Started where the prediction's roll-out, a GMRES product and a trial fit (the last update's
+  // least time per roll-out: a single drone's is about 0.4 us, fifty drones' 100 us).
+  RolloutBudget<TimePoint> budget(start, 1e6 * s_.timeBudget(), rollout_us_);
+  if (!budget.fits(now, 3)) return;
+  budget.consume(1);
   const TimePoint begin = now;
   // The continuation's (multiple-shooting) point is kept if Newton ends worse than it started
   // and that point is inside the box.
@@ -728,6 +772,7 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
   // is left downhill along its direction and V minimised from there (Levenberg-Marquardt, which
   // only descends), once per update, only where the test, the line search and four iterations fit
   // the budget.
+  // out_of_time: the budget cut an iteration (or Levenberg-Marquardt gave up); no saddle test.
   bool out_of_time = false, have_saddle = false;
   double saddle_norm = 0.0;
   for (int escapes = 0;; ++escapes) {
@@ -742,13 +787,20 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
         b_[i] = held ? 0.0 : -fu_[i];
       }
       const double eps = 1e-7 * (1.0 + u_.norm());
+      bool cut = false;  // the budget stopped this iteration's GMRES or line search
       // (P A P + mu P + (I - P)) v, P the free inputs' mask: the held ones decouple (identity).
-      auto jac = [&](ConstVecRef v, VecRef out) {
+      // Only where a trial of the step still fits after it.
+      auto jac = [&](ConstVecRef v, VecRef out) -> bool {
+        if (!budget.take(1)) {
+          cut = true;
+          return false;
+        }
         masked_ = free_.cwiseProduct(v);
         u_trial_ = u_ + eps * masked_;
         rollout(t1, x_predicted_, u_trial_, 0.0, x2_, l2_, fu2_);
         ++rollouts;
         out = free_.cwiseProduct((fu2_ - fu_) / eps + mu * masked_) + (v - masked_);
+        return true;
       };
       w_corr_.setZero();
       int iters = 0;
@@ -761,10 +813,18 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
       const SolveStatus st =
           gmres(jac, b_, w_corr_, s_.init_kmax, forcing, init_ws_, &iters, &gres);
       info->gmres_iterations += iters;
+      if (cut && iters == 0) {  // not one product fitted: no step
+        out_of_time = true;
+        break;
+      }
       bool stop = false, accepted = false;
       double alpha = 1.0, trial_cost = 0.0, trial_norm = 0.0;
       if (!on_cost && st == SolveStatus::kOk) {
         for (int ls = 0; ls < 12; ++ls, alpha *= 0.5) {
+          if (!budget.take()) {
+            cut = true;
+            break;
+          }
           u_trial_ = (u_ + alpha * w_corr_).cwiseMax(box_lo_).cwiseMin(box_hi_);
           rollout(t1, x_predicted_, u_trial_, 0.0, x2_, l2_, fu2_);
           ++rollouts;
@@ -774,7 +834,7 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
             break;
           }
         }
-        if (!accepted || alpha < 1.0 / 32.0) {
+        if (!cut && (!accepted || alpha < 1.0 / 32.0)) {
           // No decrease of ||F|| along Newton's step, or only a crawl: minimise V instead.
           accepted = false;
           on_cost = true;
@@ -789,6 +849,10 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
         }
         if (st == SolveStatus::kOk && w_corr_.allFinite() && fu_.dot(w_corr_) < 0.0) {
           for (int ls = 0; ls < 12; ++ls, alpha *= 0.5) {
+            if (!budget.take()) {
+              cut = true;
+              break;
+            }
             u_trial_ = (u_ + alpha * w_corr_).cwiseMax(box_lo_).cwiseMin(box_hi_);
             rollout(t1, x_predicted_, u_trial_, 0.0, x2_, l2_, fu2_);
             ++rollouts;
@@ -803,7 +867,7 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
           if (alpha == 1.0) mu = mu < 1e-8 ? 0.0 : 0.25 * mu;
           cost = trial_cost;
           trial_norm = boxResidual(u_trial_, fu2_);
-        } else {
+        } else if (!cut) {
           mu *= 4.0;
           stop = mu > 1e12;
         }
@@ -819,8 +883,10 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
       now = Clock::now();
       rollouts = std::max(rollouts, 1);
       most_rollouts = std::max<double>(most_rollouts, rollouts);
-      least_rollout_us = std::min(least_rollout_us, us_since(it_start, now) / rollouts);
-      if (stop || us_since(start, now) + most_rollouts * least_rollout_us > budget_us) {
+      const double per_rollout = us_since(it_start, now) / rollouts;
+      least_rollout_us = std::min(least_rollout_us, per_rollout);
+      budget.observe(now, per_rollout);
+      if (stop || cut) {
         out_of_time = true;
         break;
       }
@@ -835,17 +901,22 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
     }
     updates_since_test_ = 0;
     const int k = std::min<int>(static_cast<int>(init_ws_.hessenberg.cols()), kLanczosSteps);
-    const double per_rollout = std::isfinite(least_rollout_us) ? least_rollout_us : rollout_us_;
-    now = Clock::now();
-    if (us_since(start, now) + (k + 20 + 4 * most_rollouts) * per_rollout > budget_us) break;
+    // Started where it, the escape's 20 trials and four iterations are predicted to fit (the
+    // products are not checked one by one: at most 12 of the 32 + 4 iterations predicted).
+    if (!budget.fits(k + 20 + 4 * static_cast<int>(most_rollouts))) break;
     int lanczos_rollouts = 0;
     const double theta = leastFreeCurvature(t1, k, curvature_dir_, &lanczos_rollouts);
+    budget.consume(lanczos_rollouts);
     last_curvature_ = theta;
     if (!(theta < -1e-5)) break;
     const double v0 = singleShootingCost(t1, x_, u_);
     double best_v = v0, best_step = 0.0;
     for (double side : {1.0, -1.0}) {  // the first halving that lowers V, the lower side kept
-      for (double alpha = 1.0; alpha > 1e-3; alpha *= 0.5) {
+      for (double alpha = 1.0; alpha > 1e-3 && !out_of_time; alpha *= 0.5) {
+        if (!budget.take(1)) {  // the escape's roll-out after it
+          out_of_time = true;
+          break;
+        }
         u_trial_ = (u_ + side * alpha * curvature_dir_).cwiseMax(box_lo_).cwiseMin(box_hi_);
         rollout(t1, x_predicted_, u_trial_, 0.0, x2_, l2_, fu2_);
         const double v = singleShootingCost(t1, x2_, u_trial_);
@@ -858,7 +929,8 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
         }
       }
     }
-    if (best_step == 0.0) break;
+    if (best_step == 0.0 || out_of_time) break;
+    budget.consume(1);
     if (!have_saddle) {
       u_saddle_ = u_;
       x_saddle_ = x_;
@@ -883,7 +955,6 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
     fu_ = fu_saddle_;
     norm = saddle_norm;
   }
-  iteration_rollouts_ = most_rollouts;
   rollout_us_ = std::isfinite(least_rollout_us) ? least_rollout_us : rollout_us_;
   x_.head(nx_) = x_measured_;  // X's head is the measurement, as after every update
   if (!std::isfinite(norm) || (continuation_in_box && !(norm < continuation_residual))) {

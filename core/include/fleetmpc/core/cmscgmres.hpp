@@ -236,15 +236,15 @@ class CmscgmresSolver {
   void hamiltonianGradientAt(int i, double t, const double* x, const double* u, const double* l,
                              double* hx, double* hu, const double* gb);
   GmresWorkspace gmres_ws_, init_ws_;
-  /// Converged mode: the measured and the predicted first state; the budget check's estimate of
-  /// an iteration, roll-outs (the most of one iteration) times the time of one [us].
+  /// Converged mode: the measured and the predicted first state.
   Vec x_measured_, x_predicted_;
   /// The hard input box per stage (OptimalControlProblem::inputBox, stacked like U), the mask of
   /// the inputs not held at a bound and its product with a GMRES vector.
   Vec box_lo_, box_hi_, free_, masked_;
   bool inBox(const Vec& u) const;
   double boxResidual(const Vec& u, const Vec& fu) const;
-  double iteration_rollouts_ = 0.0, rollout_us_ = 0.0;
+  /// The budget's first estimate of a roll-out's time [us]: the last iterating update's least.
+  double rollout_us_ = 0.0;
   /// Converged mode's saddle test: the least eigenvalue of dFu/dU on the free inputs at (u_, fu_)
   /// by at most k Lanczos steps (init_ws_ as the basis), its Ritz vector (unit, free inputs only)
   /// in d; counts the roll-outs. +inf when no input is free.

@@ -164,7 +164,7 @@ CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
   u_backup_ = Vec::Zero(nus);
   x_backup_ = Vec::Zero(nxs);
   l_backup_ = Vec::Zero(nxs);
-  for (Vec* v : {&u_saddle_, &fu_saddle_, &curvature_dir_}) *v = Vec::Zero(nus);
+  for (Vec* v : {&u_saddle_, &fu_saddle_, &curvature_dir_, &last_correction_}) *v = Vec::Zero(nus);
   for (Vec* v : {&x_saddle_, &l_saddle_}) *v = Vec::Zero(nxs);
   for (const auto& b : problem_->blocks()) {
     if (b.model->yawIndex() >= 0) angle_indices_.push_back(b.x_offset + b.model->yawIndex());
@@ -683,7 +683,8 @@ SolveInfo CmscgmresSolver::update(double t, ConstVecRef x0, ConstVecRef x0dot) {
 // quadratically. The budget bounds every roll-out (RolloutBudget): a GMRES solve is cut where
 // its next product would not fit (the products so far give the step), a line search where its
 // next trial would not.
-constexpr int kLanczosSteps = 12;  // the saddle test's products
+constexpr int kLanczosSteps = 12;     // the saddle test's products
+constexpr int kWarmLanczosSteps = 4;  // from the last test's Ritz vector (leastFreeCurvature)
 
 namespace {
 
@@ -758,6 +759,21 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
   u_ = u_.cwiseMax(box_lo_).cwiseMin(box_hi_);
   rollout(t1, x_predicted_, u_, 0.0, x_, lambda_, fu_);
   double norm = boxResidual(u_, fu_);
+  // The continuation's error repeats from update to update (the same GMRES truncation of the same
+  // slowly changing system): the last update's Newton correction added to the continuation's
+  // point is tried as the start, kept if its residual is lower.
+  if (have_correction_ && budget.take(1)) {
+    u_trial_ = (u_ + last_correction_).cwiseMax(box_lo_).cwiseMin(box_hi_);
+    rollout(t1, x_predicted_, u_trial_, 0.0, x2_, l2_, fu2_);
+    const double trial = boxResidual(u_trial_, fu2_);
+    if (trial < norm) {
+      u_.swap(u_trial_);
+      x_.swap(x2_);
+      lambda_.swap(l2_);
+      fu_.swap(fu2_);
+      norm = trial;
+    }
+  }
   bool on_cost = false;
   double mu = 0.0, cost = 0.0;
   double most_rollouts = 0.0, least_rollout_us = std::numeric_limits<double>::infinity();
@@ -896,18 +912,35 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
     // within the last 10 updates: the warm start then continues that minimum (a saddle is reached
     // where the minimum it followed vanishes or after a jump: more iterations, or flat curvature).
     ++updates_since_test_;
+    ++updates_since_full_test_;
     if (iterations <= 1 && escapes == 0 && last_curvature_ > 0.5 && updates_since_test_ <= 10) {
       break;
     }
     updates_since_test_ = 0;
-    const int k = std::min<int>(static_cast<int>(init_ws_.hessenberg.cols()), kLanczosSteps);
+    // Within 10 updates of a full test that found a minimum (curvature above 0.5, and every test
+    // since) and where this update's iterations moved U by at most 10 % from the continuation's
+    // point, 4 products from the last Ritz vector instead of 12 from the fixed start. The least
+    // eigenvalue of the symmetric dFu/dU moves by at most ||dA|| (Weyl), which is small where U
+    // moved little, and its vector with it: where a minimum the continuation follows turns into
+    // a saddle (twenty drones' symmetric pass: 2.0, 1.96, 1.39, 0.38, -0.91 on consecutive
+    // updates) it is along the mode that was the least, which the Krylov space of its last vector
+    // holds; a Ritz value bounds the least eigenvalue from above, so only a new direction, after
+    // a jump, can be missed: paper_avoidance's 4 m target steps move U by 62 % onto a saddle of
+    // curvature -0.71 that the warm test misses. Any curvature at or below 0.5, an escape, a
+    // larger move: full again.
+    const double moved = (u_ - u_backup_).norm();
+    const bool warm =
+        last_curvature_ > 0.5 && updates_since_full_test_ <= 10 && moved <= 0.1 * u_.norm();
+    if (!warm) updates_since_full_test_ = 0;
+    const int k = std::min<int>(static_cast<int>(init_ws_.hessenberg.cols()),
+                                warm ? kWarmLanczosSteps : kLanczosSteps);
     // Started where it, the escape's 20 trials and four iterations are predicted to fit (the
     // products are not checked one by one: at most 12 of the 32 + 4 iterations predicted).
     if (!budget.fits(k + 20 + 4 * static_cast<int>(most_rollouts))) break;
     int lanczos_rollouts = 0;
-    const double theta = leastFreeCurvature(t1, k, curvature_dir_, &lanczos_rollouts);
+    const double theta = leastFreeCurvature(t1, k, warm, curvature_dir_, &lanczos_rollouts);
     budget.consume(lanczos_rollouts);
-    last_curvature_ = theta;
+    last_curvature_ = std::isfinite(theta) ? theta : -1.0;
     if (!(theta < -1e-5)) break;
     const double v0 = singleShootingCost(t1, x_, u_);
     double best_v = v0, best_step = 0.0;
@@ -967,15 +1000,19 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
     fl_.setZero();
     info->residual = norm;
   }
+  have_correction_ = norm <= s_.tolerance && !have_saddle;
+  if (have_correction_) last_correction_ = u_ - u_backup_;
   info->iterations = iterations;
   info->iteration_time_us = us_since(begin, Clock::now());
 }
 
 // Lanczos on P A P (A = dFu/dU by forward differences of Fu at u_, P the free inputs' mask) from
 // a fixed quasi-random start (a gradient start would stay in the symmetric subspace that misses
-// a symmetric saddle's descent direction), fully reorthogonalised; the least eigenvalue of the
-// tridiagonal matrix by bisection on its Sturm sequence, its eigenvector by inverse iteration.
-double CmscgmresSolver::leastFreeCurvature(double t1, int k, VecRef d, int* rollouts) {
+// a symmetric saddle's descent direction), or warm from d (the last Ritz vector) with a tenth of
+// that start added (d alone may be an eigenvector: a one-dimensional space), fully
+// reorthogonalised; the least eigenvalue of the tridiagonal matrix by bisection on its Sturm
+// sequence, its eigenvector by inverse iteration.
+double CmscgmresSolver::leastFreeCurvature(double t1, int k, bool warm, VecRef d, int* rollouts) {
   for (Eigen::Index i = 0; i < u_.size(); ++i) {
     const bool held =
         (u_[i] <= box_lo_[i] && fu_[i] > 0.0) || (u_[i] >= box_hi_[i] && fu_[i] < 0.0);
@@ -991,6 +1028,12 @@ double CmscgmresSolver::leastFreeCurvature(double t1, int k, VecRef d, int* roll
     V(i, 0) = free_[i] * (phi - std::floor(phi) - 0.5);
   }
   V.col(0).normalize();
+  if (warm) {
+    V.col(0) = free_.cwiseProduct(d + 0.1 * V.col(0));
+    const double norm = V.col(0).norm();
+    if (!(norm > 0.0) || !std::isfinite(norm)) return std::numeric_limits<double>::infinity();
+    V.col(0) /= norm;
+  }
   const double eps = 1e-7 * (1.0 + u_.norm());
   int m = 0;
   for (int j = 0; j < k; ++j) {

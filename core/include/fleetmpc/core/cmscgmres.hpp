@@ -246,15 +246,19 @@ class CmscgmresSolver {
   /// The budget's first estimate of a roll-out's time [us]: the last iterating update's least.
   double rollout_us_ = 0.0;
   /// Converged mode's saddle test: the least eigenvalue of dFu/dU on the free inputs at (u_, fu_)
-  /// by at most k Lanczos steps (init_ws_ as the basis), its Ritz vector (unit, free inputs only)
-  /// in d; counts the roll-outs. +inf when no input is free.
-  double leastFreeCurvature(double t1, int k, VecRef d, int* rollouts);
+  /// by at most k Lanczos steps (init_ws_ as the basis; warm: started from d), its Ritz vector
+  /// (unit, free inputs only) in d; counts the roll-outs. +inf when no input is free.
+  double leastFreeCurvature(double t1, int k, bool warm, VecRef d, int* rollouts);
   /// The stationary point left along negative curvature, kept if no minimum was reached.
   Vec u_saddle_, x_saddle_, l_saddle_, fu_saddle_, curvature_dir_;
-  /// The last saddle test's least curvature and the updates since (it is skipped while the point
-  /// continues a tested minimum).
+  /// The last saddle test's least curvature and the updates since it and since the last full
+  /// one (it is skipped or started warm while the point continues a tested minimum).
   double last_curvature_ = -std::numeric_limits<double>::infinity();
-  int updates_since_test_ = 0;
+  int updates_since_test_ = 0, updates_since_full_test_ = 0;
+  /// The last converged update's Newton correction of the continuation's U (the next start's
+  /// candidate), if it converged without leaving a saddle.
+  Vec last_correction_;
+  bool have_correction_ = false;
   SolveInfo last_info_;  ///< what the last initialize() or update() returned
 };
 

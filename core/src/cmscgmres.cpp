@@ -164,7 +164,7 @@ CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
   u_backup_ = Vec::Zero(nus);
   x_backup_ = Vec::Zero(nxs);
   l_backup_ = Vec::Zero(nxs);
-  for (Vec* v : {&u_saddle_, &fu_saddle_, &curvature_dir_, &last_correction_}) *v = Vec::Zero(nus);
+  for (Vec* v : {&u_saddle_, &fu_saddle_, &curvature_dir_}) *v = Vec::Zero(nus);
   for (Vec* v : {&x_saddle_, &l_saddle_}) *v = Vec::Zero(nxs);
   for (const auto& b : problem_->blocks()) {
     if (b.model->yawIndex() >= 0) angle_indices_.push_back(b.x_offset + b.model->yawIndex());
@@ -759,21 +759,6 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
   u_ = u_.cwiseMax(box_lo_).cwiseMin(box_hi_);
   rollout(t1, x_predicted_, u_, 0.0, x_, lambda_, fu_);
   double norm = boxResidual(u_, fu_);
-  // The continuation's error repeats from update to update (the same GMRES truncation of the same
-  // slowly changing system): the last update's Newton correction added to the continuation's
-  // point is tried as the start, kept if its residual is lower.
-  if (have_correction_ && budget.take(1)) {
-    u_trial_ = (u_ + last_correction_).cwiseMax(box_lo_).cwiseMin(box_hi_);
-    rollout(t1, x_predicted_, u_trial_, 0.0, x2_, l2_, fu2_);
-    const double trial = boxResidual(u_trial_, fu2_);
-    if (trial < norm) {
-      u_.swap(u_trial_);
-      x_.swap(x2_);
-      lambda_.swap(l2_);
-      fu_.swap(fu2_);
-      norm = trial;
-    }
-  }
   bool on_cost = false;
   double mu = 0.0, cost = 0.0;
   double most_rollouts = 0.0, least_rollout_us = std::numeric_limits<double>::infinity();
@@ -1000,8 +985,6 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
     fl_.setZero();
     info->residual = norm;
   }
-  have_correction_ = norm <= s_.tolerance && !have_saddle;
-  if (have_correction_) last_correction_ = u_ - u_backup_;
   info->iterations = iterations;
   info->iteration_time_us = us_since(begin, Clock::now());
 }

@@ -255,10 +255,6 @@ class CmscgmresSolver {
   /// one (it is skipped or started warm while the point continues a tested minimum).
   double last_curvature_ = -std::numeric_limits<double>::infinity();
   int updates_since_test_ = 0, updates_since_full_test_ = 0;
-  /// The last converged update's Newton correction of the continuation's U (the next start's
-  /// candidate), if it converged without leaving a saddle.
-  Vec last_correction_;
-  bool have_correction_ = false;
   SolveInfo last_info_;  ///< what the last initialize() or update() returned
 };
 

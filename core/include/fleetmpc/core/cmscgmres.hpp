@@ -10,7 +10,7 @@ namespace fleetmpc {
 enum class SolverMode {
   kContinuation,  ///< one linearised step per update, as in the paper (and the correctors)
   /// Then Newton iterations on the OCP at the predicted point until ||F|| <= tolerance or the
-  /// time budget would be exceeded by one more iteration (then SolveStatus::kInaccurate).
+  /// time budget would be exceeded by one more roll-out (then SolveStatus::kInaccurate).
   kConverged,
 };
 const char* toString(SolverMode m);

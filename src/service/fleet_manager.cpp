@@ -27,7 +27,8 @@ constexpr int kMaxPlanPoints = 201;                // PredictedPlan.points bound
 constexpr int kMaxAcks = 64;                       // FleetStatus.target_acks bound
 constexpr uint64_t kAckAwaitsSubmit = UINT64_MAX;  // accepted, its journal write not yet submitted
 constexpr int kTakeBatch = 64;
-constexpr int64_t kTargetStartSlackNs = 1000;  // start times equal to an update time count as due
+constexpr int64_t kTargetStartSlackNs = 1000;
+constexpr double kArenaEventToleranceM = 0.05;  // start times equal to an update time count as due
 
 struct PendingTarget {
   int64_t start_ns = 0;
@@ -81,8 +82,8 @@ struct DroneSlot {
   Entity pose_reader, cmd_vel_writer;
   // Secured: the states of this drone's partition only (README "Security"), and whether a sample
   // there that named another drone was reported.
-  Entity state_reader;
-  bool reported_foreign_state = false;
+  Entity state_reader, health_reader;
+  bool reported_foreign_state = false, reported_foreign_health = false;
   // Its bridge's DroneHealth (source bridge): on the floor (landed, emergency) the drone is out
   // of the plan and no obstacle; taking off or landing it is under the drone's own control:
   // silent (hover, an obstacle). A bridge that stops reporting for state_timeout makes it silent
@@ -95,6 +96,10 @@ struct DroneSlot {
   double health_telemetry_age_s = -1.0;
   int64_t health_ns = 0;  // monotonic receipt
   bool grounded = false, transit = false, bridge_silent = false, link_down = false;
+  // service.bridged_drones lists it and its bridge was never heard: its commands may have no one
+  // to fly them, so it is planned silent until the first health sample.
+  bool bridge_waiting = false;
+  bool reported_unlisted = false;  // has a bridge, not in service.bridged_drones (said once)
   // Map (issue 18): the global path to `target`, planned on the worker thread; until it exists
   // the drone holds where it was when the target came.
   bool has_planned_goal = false, path_wanted = false, path_failed = false;
@@ -195,6 +200,8 @@ class FleetManager {
   void takeTargets();
   void takeOperatorCommands();
   void takeHealth(int64_t now_ns);
+  /// own: the slot whose partition `reader` reads (secured), null: any drone's health.
+  void takeHealth(dds_entity_t reader, DroneSlot* own, int64_t now_ns);
   /// Age of a drone's state: since it was taken, and since its source timestamp where the clocks
   /// are shared (a sample that waited in a reader while the manager was stopped is old).
   int64_t stateAgeNs(const DroneSlot& s, int64_t now_ns, int64_t wall_ns) const {
@@ -206,7 +213,8 @@ class FleetManager {
   int64_t staleAfterNs() const { return static_cast<int64_t>(cfg_.service.stale_after * 1e9); }
   /// Not commanded by the plan: no fresh state, no state at all, or two writers claim it.
   static bool silent(const DroneSlot& s) {
-    return s.stale || s.lost || s.duplicate || s.transit || s.bridge_silent || s.link_down;
+    return s.stale || s.lost || s.duplicate || s.transit || s.bridge_silent || s.link_down ||
+           s.bridge_waiting;
   }
   void beginSilence(DroneSlot& s);
   void ack(uint32_t drone, uint64_t seq, bool accepted, const char* code, const char* text);
@@ -280,8 +288,10 @@ void FleetManager::createEndpoints() {
   if (!dds_.secured) state_reader_ = makeStateEndpoint(p, dds_.state, Role::kReader);
   target_reader_ = makeTargetEndpoint(p, dds_.target, Role::kReader);
   operator_reader_ = makeOperatorEndpoint(p, dds_.operator_command, Role::kReader);
-  // Secured participants have no grant for the health topic unless the permissions give one.
-  if (dds_.health.get() > 0) health_reader_ = makeHealthEndpoint(p, dds_.health, Role::kReader);
+  // Secured: the bridges' health comes in each drone's partition, as its states (below); a
+  // grant without the health topic leaves no topic (a fleet without bridges).
+  if (!dds_.secured && dds_.health.get() > 0)
+    health_reader_ = makeHealthEndpoint(p, dds_.health, Role::kReader);
   QosOptions cmd_qos;
   cmd_qos.deadline_s = 2.0 * cfg_.controlPeriod();
   // The commands of one update go out together (dds_write_flush after the last; the first one
@@ -309,6 +319,10 @@ void FleetManager::createEndpoints() {
       own.partition = droneStatePartition(s.id);
       s.state_reader = makeStateEndpoint(p, dds_.state, Role::kReader, own);
       attach(s.state_reader);
+      if (dds_.health.get() > 0) {
+        s.health_reader = makeHealthEndpoint(p, dds_.health, Role::kReader, own);
+        attach(s.health_reader);
+      }
     }
     if (ros.pose_input) {
       const std::string name = ros2PoseTopic(ros.prefix, s.id);
@@ -416,11 +430,18 @@ void FleetManager::acceptState(DroneSlot& slot, const fleetmpc_msg_DroneState& s
   }
   // Outside the walls (not shrunk by the margin) the drone stays controlled (its wall term pulls
   // it back); one event when it leaves the box and one when it is back, not one per sample.
-  const bool inside = insideArena(cfg_.scenario.arena, slot.state.head<3>(), 0.0, why, sizeof why);
-  if (inside == slot.outside_arena) {
-    slot.outside_arena = !inside;
-    event(slot.id, inside ? "inside_arena" : "outside_arena",
-          inside ? "back inside the arena" : why);
+  // Leaving counts from kArenaEventToleranceM beyond the walls: a drone on the floor sits at
+  // z ~ -1 mm under mocap noise and would otherwise flap between the two events.
+  const Vec3 p = slot.state.head<3>();
+  const bool inside = insideArena(cfg_.scenario.arena, p, 0.0, why, sizeof why);
+  char unused[8];
+  if (!slot.outside_arena &&
+      !insideArena(cfg_.scenario.arena, p, -kArenaEventToleranceM, unused, sizeof unused)) {
+    slot.outside_arena = true;
+    event(slot.id, "outside_arena", why);
+  } else if (slot.outside_arena && inside) {
+    slot.outside_arena = false;
+    event(slot.id, "inside_arena", "back inside the arena");
   }
 }
 
@@ -724,6 +745,20 @@ void FleetManager::checkHealth(int64_t now_ns, int64_t wall_ns) {
       s.owner_heard_ns = s.intruder_heard_ns;
       event(s.id, "writer_changed", "the first writer is silent: the second one speaks for it");
     }
+    const bool waiting = !s.has_health && cfg_.service.bridged(s.id);
+    if (waiting != s.bridge_waiting) {
+      event(s.id, waiting ? "bridge_waiting" : "bridge_heard",
+            waiting ? "no health from its bridge yet (service.bridged_drones): hover, an obstacle"
+                    : "its bridge reports for the first time");
+      s.bridge_waiting = waiting;
+    }
+    // A bridge the configuration does not list: after a manager restart its drone would be
+    // planned from its states alone until the bridge is heard again.
+    if (s.has_health && !cfg_.service.bridged(s.id) && !s.reported_unlisted) {
+      event(s.id, "bridge_unlisted",
+            "its bridge reports but service.bridged_drones does not list it (driver guide)");
+      s.reported_unlisted = true;
+    }
     if (s.has_health) {
       const uint8_t f = s.health_flying;
       const bool grounded = f == fleetmpc_msg_FLYING_LANDED || f == fleetmpc_msg_FLYING_EMERGENCY;
@@ -781,17 +816,34 @@ void FleetManager::checkHealth(int64_t now_ns, int64_t wall_ns) {
 }
 
 void FleetManager::takeHealth(int64_t now_ns) {
-  if (health_reader_.get() <= 0) return;
+  if (!dds_.secured) return takeHealth(health_reader_, nullptr, now_ns);
+  for (DroneSlot& s : slots_) takeHealth(s.health_reader, &s, now_ns);
+}
+
+void FleetManager::takeHealth(dds_entity_t reader, DroneSlot* own, int64_t now_ns) {
+  if (reader <= 0) return;
   void* samples[kTakeBatch] = {nullptr};
   dds_sample_info_t infos[kTakeBatch];
   for (;;) {
-    const int n = dds_take(health_reader_, samples, infos, kTakeBatch, kTakeBatch);
+    const int n = dds_take(reader, samples, infos, kTakeBatch, kTakeBatch);
     if (n <= 0) break;
     for (int i = 0; i < n; ++i) {
       if (!infos[i].valid_data) continue;
       const auto& h = *static_cast<const fleetmpc_msg_DroneHealth*>(samples[i]);
       if (h.source != fleetmpc_msg_HEALTH_SOURCE_BRIDGE) continue;  // mocap: events only
       DroneSlot* slot = slotById(h.drone_id);
+      // Secured: only the health of the partition's own drone (a drone's identity may write in
+      // its partition only, so another drone's bridge cannot ground this one).
+      if (own && slot != own) {
+        if (!own->reported_foreign_health) {
+          char text[96];
+          std::snprintf(text, sizeof text, "a health sample in its partition names drone %u",
+                        h.drone_id);
+          event(own->id, "health_rejected", text);
+          own->reported_foreign_health = true;
+        }
+        continue;
+      }
       if (!slot) continue;
       slot->has_health = true;
       slot->health_flying = h.flying;
@@ -799,7 +851,7 @@ void FleetManager::takeHealth(int64_t now_ns) {
       slot->health_telemetry_age_s = h.telemetry_age_s;
       slot->health_ns = now_ns;
     }
-    dds_return_loan(health_reader_, samples, n);
+    dds_return_loan(reader, samples, n);
     if (n < kTakeBatch) break;
   }
 }
@@ -826,6 +878,10 @@ void FleetManager::takeOperatorCommands() {
     } else {
       slot->joined = false;
       slot->stale = slot->lost = slot->has_envelope = slot->duplicate = false;
+      // What its bridge said is kept (a rejoining drone whose bridge died is silent again), but
+      // the flags derived from it are cleared so that a rejoin reports them again.
+      slot->grounded = slot->transit = slot->bridge_silent = slot->link_down = false;
+      slot->bridge_waiting = false;
       slot->has_owner = false;
       slot->fresh = false;
       event(c.drone_id, "removed", "removed by the operator: no longer an obstacle");

@@ -417,21 +417,26 @@ TEST(ConvergedMode, TheBudgetBoundsEveryUpdateNotJustTheIterationsItPredicts) {
   // that may straddle the end: tens of microseconds) are at most 1 %. Measured: 8-12 over 1.1 ms
   // (max 1.30 ms) with the estimate of a whole iteration from the last update's, none after (max
   // 1.01 ms).
-  int inaccurate = 0, over = 0;
+  int inaccurate = 0, over = 0, not_iterated = 0;
   cpu_us.erase(cpu_us.begin());  // the first update's is the initial solve's (no budget)
   for (int k = 1; k < updates; ++k) {
     inaccurate += loop.status[k] == SolveStatus::kInaccurate;
+    not_iterated += loop.status[k] == SolveStatus::kInaccurate && loop.iterations[k] == 0;
     over += cpu_us[k - 1] > 1.1e6 * s.time_budget;
   }
   std::vector<double> sorted = cpu_us;
   std::sort(sorted.begin(), sorted.end());
   std::printf(
       "budget 1 ms: CPU median %.0f us, p99 %.0f us, max %.0f us; %d over 1.1 ms, %d "
-      "inaccurate of %d\n",
+      "inaccurate of %d (%d without an iteration)\n",
       sorted[sorted.size() / 2], sorted[sorted.size() * 99 / 100], sorted.back(), over, inaccurate,
-      updates);
+      updates, not_iterated);
   EXPECT_GE(inaccurate, 5);
   EXPECT_LE(over, updates / 100);
+  // Nor does it stop updates it could have iterated in: an estimate of a roll-out's time inflated
+  // by a preemption once stopped every update after it (measured: 227-243 inaccurate, CPU p99
+  // 0.37-0.49 ms; after the fix 20-117 with p99 1.0 ms).
+  EXPECT_LE(not_iterated, inaccurate / 10 + 2);
 }
 
 TEST(ConvergedMode, RunReportsTheModeIterationsAndStatus) {

@@ -744,7 +744,12 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
   // Started where the prediction's roll-out, a GMRES product and a trial fit (the last update's
   // least time per roll-out: a single drone's is about 0.4 us, fifty drones' 100 us).
   RolloutBudget<TimePoint> budget(start, 1e6 * s_.timeBudget(), rollout_us_);
-  if (!budget.fits(now, 3)) return;
+  if (!budget.fits(now, 3)) {
+    // Skipped: the estimate halves so that one inflated by a preemption (a single iteration's
+    // roll-out of 4 ms, more than a 1 ms budget) does not stop every update after it.
+    rollout_us_ *= 0.5;
+    return;
+  }
   budget.consume(1);
   const TimePoint begin = now;
   // The continuation's (multiple-shooting) point is kept if Newton ends worse than it started

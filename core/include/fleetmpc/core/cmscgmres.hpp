@@ -10,7 +10,7 @@ namespace fleetmpc {
 enum class SolverMode {
   kContinuation,  ///< one linearised step per update, as in the paper (and the correctors)
   /// Then Newton iterations on the OCP at the predicted point until ||F|| <= tolerance or the
-  /// time budget would be exceeded by one more iteration (then SolveStatus::kInaccurate).
+  /// time budget would be exceeded by one more roll-out (then SolveStatus::kInaccurate).
   kConverged,
 };
 const char* toString(SolverMode m);
@@ -236,25 +236,25 @@ class CmscgmresSolver {
   void hamiltonianGradientAt(int i, double t, const double* x, const double* u, const double* l,
                              double* hx, double* hu, const double* gb);
   GmresWorkspace gmres_ws_, init_ws_;
-  /// Converged mode: the measured and the predicted first state; the budget check's estimate of
-  /// an iteration, roll-outs (the most of one iteration) times the time of one [us].
+  /// Converged mode: the measured and the predicted first state.
   Vec x_measured_, x_predicted_;
   /// The hard input box per stage (OptimalControlProblem::inputBox, stacked like U), the mask of
   /// the inputs not held at a bound and its product with a GMRES vector.
   Vec box_lo_, box_hi_, free_, masked_;
   bool inBox(const Vec& u) const;
   double boxResidual(const Vec& u, const Vec& fu) const;
-  double iteration_rollouts_ = 0.0, rollout_us_ = 0.0;
+  /// The budget's first estimate of a roll-out's time [us]: the last iterating update's least.
+  double rollout_us_ = 0.0;
   /// Converged mode's saddle test: the least eigenvalue of dFu/dU on the free inputs at (u_, fu_)
-  /// by at most k Lanczos steps (init_ws_ as the basis), its Ritz vector (unit, free inputs only)
-  /// in d; counts the roll-outs. +inf when no input is free.
-  double leastFreeCurvature(double t1, int k, VecRef d, int* rollouts);
+  /// by at most k Lanczos steps (init_ws_ as the basis; warm: started from d), its Ritz vector
+  /// (unit, free inputs only) in d; counts the roll-outs. +inf when no input is free.
+  double leastFreeCurvature(double t1, int k, bool warm, VecRef d, int* rollouts);
   /// The stationary point left along negative curvature, kept if no minimum was reached.
   Vec u_saddle_, x_saddle_, l_saddle_, fu_saddle_, curvature_dir_;
-  /// The last saddle test's least curvature and the updates since (it is skipped while the point
-  /// continues a tested minimum).
+  /// The last saddle test's least curvature and the updates since it and since the last full
+  /// one (it is skipped or started warm while the point continues a tested minimum).
   double last_curvature_ = -std::numeric_limits<double>::infinity();
-  int updates_since_test_ = 0;
+  int updates_since_test_ = 0, updates_since_full_test_ = 0;
   SolveInfo last_info_;  ///< what the last initialize() or update() returned
 };
 

@@ -207,6 +207,9 @@ void CmscgmresSolver::reset() {
   x_.setZero();
   lambda_.setZero();
   initialized_ = false;
+  // The saddle test's memory belongs to the solution reset here: the next update tests in full.
+  last_curvature_ = -std::numeric_limits<double>::infinity();
+  updates_since_test_ = updates_since_full_test_ = 0;
 }
 
 void CmscgmresSolver::setInitialState(ConstVecRef x0) {

@@ -5,6 +5,7 @@ add_library(fleetmpc_fleet
   src/pair_costs.cpp
   src/arena.cpp
   src/braking.cpp
+  src/plan_check.cpp
   src/controller.cpp
   src/runner.cpp)
 target_include_directories(fleetmpc_fleet PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

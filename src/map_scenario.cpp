@@ -13,6 +13,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "fleetmpc/fleet/plan_check.hpp"
 #include "fleetmpc/mapping/map_avoidance_cost.hpp"
 #include "fleetmpc/mapping/map_spec.hpp"
 
@@ -294,8 +295,7 @@ struct DronePath {
   PathTracker tracker;
   int blocked_updates = 0;
   double last_plan_t = -1e9;
-  int stalled_updates = 0;       ///< in a row: slow, short of the goal, another drone ahead
-  int drone_replans = 0;         ///< around other drones, for the current target
+  StallReplan stall;             ///< round parked drones
   Vec3 position = Vec3::Zero();  ///< last measured (the other drones' blockers)
   double speed = 0.0;
   Vec3 carrot = Vec3::Zero();  ///< the last one given (the way ahead)
@@ -319,7 +319,8 @@ std::shared_ptr<PlanningLog> addPlanningToRun(const ScenarioMap& m, const Scenar
   // keep-out minus the tolerance both brake (the plan that would take them there is not flown).
   const double pair_unsafe_below =
       sc.drones.size() > 1 ? sc.pair_avoidance.sigmoid.d - m.plan_check_tolerance : 0.0;
-  options->plan_check = [field, unsafe_below, pair_unsafe_below, stages](
+  auto conflicts = std::make_shared<std::vector<PairPlanConflict>>(sc.drones.size());
+  options->plan_check = [field, unsafe_below, pair_unsafe_below, stages, conflicts](
                             double, const FleetController& c, const ControlOutput& out,
                             std::vector<char>* unsafe) {
     const bool failed = out.info.status != SolveStatus::kOk;
@@ -330,18 +331,8 @@ std::shared_ptr<PlanningLog> addPlanningToRun(const ScenarioMap& m, const Scenar
         bad = field->distance(c.predictedPosition(i, k)) < unsafe_below;
       (*unsafe)[i] = bad;
     }
-    if (pair_unsafe_below <= 0.0) return;
-    const double below2 = pair_unsafe_below * pair_unsafe_below;
-    for (int i = 0; i < n; ++i) {
-      for (int j = i + 1; j < n; ++j) {
-        for (int k = 1; k <= stages; ++k) {
-          if ((c.predictedPosition(i, k) - c.predictedPosition(j, k)).squaredNorm() < below2) {
-            (*unsafe)[i] = (*unsafe)[j] = 1;
-            break;
-          }
-        }
-      }
-    }
+    conflicts->assign(static_cast<std::size_t>(n), PairPlanConflict{});
+    checkPairPlans(c, stages, pair_unsafe_below, conflicts.get(), unsafe);
   };
   if (!m.plan_paths) return log;
   auto paths = std::make_shared<std::vector<DronePath>>(sc.drones.size());
@@ -354,70 +345,53 @@ std::shared_ptr<PlanningLog> addPlanningToRun(const ScenarioMap& m, const Scenar
   // a drone brushed aside for an update does not throw its path away).
   constexpr int kBlockedUpdates = 3;
   constexpr double kReplanEvery = 1.0;
-  // Round parked drones (issue 18, item 3): after kStalledUpdates in a row slower than
-  // kStalledSpeed, short of the goal, with another drone within kAheadSpacings pair keep-outs on
-  // the way to the carrot, the path is planned again keeping the parked drones near it out by
-  // the pair keep-out plus the planner's margin. At most kMaxDroneReplans tries per target and
-  // one every kDroneReplanEvery (hysteresis: no flapping between ways).
-  constexpr int kStalledUpdates = 10;
-  constexpr double kStalledSpeed = 0.1;
-  constexpr double kAheadSpacings = 2.5;
-  constexpr int kMaxDroneReplans = 4;
-  constexpr double kDroneReplanEvery = 3.0;
-  const double pair_d = sc.drones.size() > 1 ? sc.pair_avoidance.sigmoid.d : 0.0;
-  const double blocker_radius = pair_d + m.planner_settings.margin;
-  std::vector<int> ids;
-  for (const DroneSpec& d : sc.drones) ids.push_back(d.id);
+  // Round parked drones (issue 18, item 3): StallReplan (mapping/), as `serve` does.
+  StallReplanSettings stall;
+  stall.pair_keep_out = sc.drones.size() > 1 ? sc.pair_avoidance.sigmoid.d : 0.0;
+  stall.margin = m.planner_settings.margin;
+  stall.arrival_radius = kArrivalRadius;
+  for (DronePath& d : *paths) d.stall = StallReplan(stall);
+  auto others = std::make_shared<std::vector<NearbyDrone>>();
+  others->reserve(sc.drones.size());
   options->track = [=](int i, double t, const Vec6& x, const Vec6& target) -> Vec6 {
     std::vector<DronePath>& all = *paths;
     DronePath& d = all[i];
     const Vec3 goal = target.head<3>();
     const Vec3 p = x.head<3>();
     d.position = p;
-    d.speed = x.segment<2>(3).norm();
+    d.speed = x.segment<2>(4).norm();  // [vx, vy] (x = [x, y, z, psi, vx, vy])
     d.seen = true;
     const bool new_goal = !d.has_goal || (goal - d.goal).norm() > 1e-9;
-    // Another drone ahead of a stalled one (others' positions: this update's for the drones
-    // before i, the previous update's after it).
-    bool other_ahead = false;
-    if (pair_d > 0.0 && d.tracker.active() && !new_goal) {
-      const bool short_of_goal = (goal - p).norm() > 2.0 * kArrivalRadius;
-      if (short_of_goal && d.speed < kStalledSpeed) {
-        const Vec3 heading = (d.carrot - p).norm() > 1e-6 ? Vec3(d.carrot - p) : Vec3(goal - p);
-        for (std::size_t j = 0; j < all.size() && !other_ahead; ++j) {
-          if (static_cast<int>(j) == i || !all[j].seen) continue;
-          const Vec3 r = all[j].position - p;
-          other_ahead = r.norm() < kAheadSpacings * pair_d && r.dot(heading) > 0.0;
-        }
-      }
-    }
-    d.stalled_updates = other_ahead ? d.stalled_updates + 1 : 0;
     const bool replan = !new_goal && d.tracker.active() && d.blocked_updates >= kBlockedUpdates &&
                         t - d.last_plan_t >= kReplanEvery;
-    // A parked drone (at its goal, or without a path) on the way is planned round. Two drones
-    // en route that stall on each other are left to the MPC and the pair plan check: planning
-    // each round the other only sent them to meet again, and backing one off (tried: the drone
-    // with the larger id retreating along its path) cut the pair spacing to 0.41 of 0.5 m on the
-    // factory's random rounds.
+    // The others' positions: this update's for the drones before i, the previous update's after
+    // it. A parked drone (at its goal, or without a path) on the way is planned round.
     std::vector<PathBlocker> blockers;
-    if (!new_goal && !replan && d.stalled_updates >= kStalledUpdates &&
-        d.drone_replans < kMaxDroneReplans && t - d.last_plan_t >= kDroneReplanEvery) {
+    if (!new_goal) {
+      others->clear();
       for (std::size_t j = 0; j < all.size(); ++j) {
         const DronePath& o = all[j];
-        if (static_cast<int>(j) == i || !o.seen || o.speed >= kStalledSpeed) continue;
-        if ((o.position - p).norm() > 2.0 * kAheadSpacings * pair_d) continue;
+        if (static_cast<int>(j) == i || !o.seen) continue;
         const bool parked =
             !o.tracker.active() || (o.goal - o.position).norm() <= 2.0 * kArrivalRadius;
-        if (parked) blockers.push_back({o.position, blocker_radius});
+        others->push_back({o.position, o.speed, parked});
       }
+      const bool round =
+          d.stall.update(t, d.last_plan_t, p, d.speed, goal, d.carrot, d.tracker.active(),
+                         others->data(), static_cast<int>(others->size()), &blockers);
+      if (!round || replan) blockers.clear();
     }
     if (new_goal || replan || !blockers.empty()) {
       const bool around_drones = !blockers.empty();
-      if (new_goal) d.drone_replans = 0;
+      if (new_goal) d.stall.newTarget();
+      if (around_drones) {
+        d.stall.tried();
+      } else {
+        d.stall.planned();
+      }
       d.has_goal = true;
       d.goal = goal;
       d.blocked_updates = 0;
-      d.stalled_updates = 0;
       d.last_plan_t = t;
       std::vector<Vec3> path;
       PlanStats st;
@@ -425,16 +399,12 @@ std::shared_ptr<PlanningLog> addPlanningToRun(const ScenarioMap& m, const Scenar
       if (!ok && around_drones) {
         // The parked drones close every way for now: keep the path and wait (counted as a try, so
         // that a closed way is not searched on every update).
-        ++d.drone_replans;
         ++log->drone_replans;
         log->plan_seconds.push_back(st.seconds);
       } else if (ok) {
         log->plan_seconds.push_back(st.seconds);
         log->replans += replan || around_drones;
-        if (around_drones) {
-          ++d.drone_replans;
-          ++log->drone_replans;
-        }
+        log->drone_replans += around_drones;
         log->path_length[i] = st.length;
         d.tracker.setPath(std::move(path));
       } else {

@@ -204,3 +204,173 @@ TEST_F(MapService, PoisonedWarmStartBrakesOverDds) {
   EXPECT_GE(min_dist, 0.5 - 0.02);
   EXPECT_EQ(sim.wait(0.1), -1) << "sim died";
 }
+
+namespace {
+
+/// The window hall of MapFleet.ParkedDroneOnThePathIsPlannedRound as a fleet configuration: a
+/// cross wall at x = 5 m with a 2 m square window (y 1.5 .. 3.5, z 0.5 .. 2.5) on the straight
+/// line and a full-height gap at its end (y 4.2 .. 6); pair keep-out 1 m, map keep-out 0.5 m.
+/// Drone 1 starts at (2, 2.5, 1.5), drone 2 in the middle of the window.
+std::string windowFleet(const fs::path& dir) {
+  std::ofstream(dir / "window_spec.yaml")
+      << "resolution: 0.1\nbounds: {min: [0, 0, 0], max: [10, 6, 3]}\nshapes:\n"
+         "  - {type: wall, from: [5, 0], to: [5, 1.5], thickness: 0.2}\n"
+         "  - {type: box, min: [4.9, 1.5, 0], max: [5.1, 3.5, 0.5]}\n"
+         "  - {type: box, min: [4.9, 1.5, 2.5], max: [5.1, 3.5, 3]}\n"
+         "  - {type: wall, from: [5, 3.5], to: [5, 4.2], thickness: 0.2}\n";
+  const fs::path p = dir / "window_fleet.yaml";
+  std::ofstream(p) << "name: window_fleet\nduration: 60\n"
+                      "solver: {horizon: 1.0, stages: 10, fd_step: 0.001, kmax: 10, zeta: 10.0, "
+                      "sampling_period: 0.1}\n"
+                      "pair_avoidance: {a: 3, b: 30, d: 1, lateral_bias: 2, approach_distance: "
+                      "1.5}\n"
+                      "map: {spec: window_spec.yaml, unknown: occupied, max_distance: 3.0, "
+                      "sigmoid: {a: 20, b: 30, d: 0.5}}\n"
+                      "drones:\n"
+                      "  - {id: 1, initial_state: [2, 2.5, 1.5, 0, 0, 0], targets: [{t: 0, state: "
+                      "[2, 2.5, 1.5, 0, 0, 0]}]}\n"
+                      "  - {id: 2, initial_state: [5, 2.5, 1.5, 0, 0, 0], targets: [{t: 0, state: "
+                      "[5, 2.5, 1.5, 0, 0, 0]}]}\n"
+                      "service: {state_rate: 100.0, stale_after: 0.3, state_timeout: 1.0, "
+                      "watchdog: 0.25}\n";
+  return p.string();
+}
+
+/// Publishes drone `id`'s state at `p` (at rest) at 100 Hz until stopped or `for_s` has passed:
+/// a drone that flies none of its commands (it hovers where it is), or, cut short, one that
+/// falls silent there.
+class FixedStatePublisher {
+ public:
+  FixedStatePublisher(Peer& peer, uint32_t id, const Vec3& p, double for_s)
+      : writer_(makeStateEndpoint(peer.topics.participant, peer.topics.state, Role::kWriter)),
+        thread_([this, id, p, for_s] {
+          const int64_t end = monotonicNs() + static_cast<int64_t>(for_s * 1e9);
+          uint64_t seq = 0;
+          while (!stop_ && monotonicNs() < end) {
+            fleetmpc_msg_DroneState s{};
+            s.drone_id = id;
+            s.seq = ++seq;
+            s.stamp_ns = wallNs();
+            s.x = p.x();
+            s.y = p.y();
+            s.z = p.z();
+            dds_write(writer_, &s);
+            dds_sleepfor(DDS_MSECS(10));
+          }
+        }) {}
+  ~FixedStatePublisher() {
+    stop_ = true;
+    thread_.join();
+  }
+
+ private:
+  Entity writer_;
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+struct WindowFlight {
+  ManagerReport report;
+  bool arrived = false;
+  double min_map = std::numeric_limits<double>::infinity();
+  double min_pair = std::numeric_limits<double>::infinity();
+  double max_y = 0.0;
+  int replanned_events = 0;
+  int target_code = -1;
+  std::string target_log;
+};
+
+/// Drone 1 (flown by `fleetmpc sim`) is sent through the window while drone 2 holds in it (its
+/// states from this process, live for `drone2_live_s`, then silent); the manager runs in this
+/// process in real time (deadline misses counted as `serve` counts them).
+WindowFlight flyThroughTheWindow(const fs::path& dir, int domain, double drone2_live_s,
+                                 std::vector<std::unique_ptr<Process>>* procs) {
+  const std::string fleet = windowFleet(dir);
+  FleetConfig c = loadFleetConfig(fleet);
+  c.service.domain_id = domain;
+  const std::string dom = std::to_string(domain);
+  procs->push_back(
+      std::make_unique<Process>(std::vector<std::string>{kCli, "sim", "--config", fleet, "--domain",
+                                                         dom, "--duration", "60", "--drones", "1"},
+                                (dir / "sim.log").string()));
+  Peer peer(domain);
+  FixedStatePublisher drone2(peer, 2, Vec3(5, 2.5, 1.5), drone2_live_s);
+  WindowFlight f;
+  std::atomic<bool> done{false};
+  std::thread watch([&] {
+    // Both drones joined: drone 1 is sent beyond the window.
+    peer.waitForStatus(
+        [&](const auto& st) { return entryFor(st, 1) != nullptr && entryFor(st, 2) != nullptr; },
+        15);
+    if (drone2_live_s < 5.0) dds_sleepfor(DDS_SECS(3));  // drone 2 silent (lost) by now
+    Process target({kCli, "target", "--drone", "1", "--pos", "8,2.5,1.5,0", "--domain", dom},
+                   (dir / "target.log").string());
+    f.target_code = target.wait(20);
+    f.target_log = target.log();
+    while (!done) {
+      peer.waitForStatus(
+          [&](const auto& st) {
+            for (uint32_t i = 0; i < st.events._length; ++i) {
+              const auto& ev = st.events._buffer[i];
+              if (std::string(ev.code) == "path_replanned" && ev.drone_id == 1)
+                ++f.replanned_events;
+            }
+            const auto* e = entryFor(st, 1);
+            if (!e) return false;
+            const Vec3 p(e->state[0], e->state[1], e->state[2]);
+            f.min_map = std::min(f.min_map, c.map->field->distance(p));
+            f.min_pair = std::min(f.min_pair, (p - Vec3(5, 2.5, 1.5)).norm());
+            f.max_y = std::max(f.max_y, p.y());
+            f.arrived = f.arrived || (p - Vec3(8, 2.5, 1.5)).norm() < 0.1;
+            return true;
+          },
+          0.2);
+    }
+  });
+  ManagerOptions o;
+  o.duration_s = 45.0;
+  o.quiet = true;
+  f.report = runFleetManager(c, o);
+  done = true;
+  watch.join();
+  return f;
+}
+
+void expectPlannedRoundTheWindow(const WindowFlight& f) {
+  EXPECT_EQ(f.target_code, 0) << f.target_log;
+  EXPECT_TRUE(f.arrived);
+  EXPECT_GT(f.max_y, 4.0);  // through the gap at the wall's end, not the window
+  EXPECT_GE(f.min_map, 0.5 - 0.02);
+  EXPECT_GE(f.min_pair, 1.0 - 0.02);
+  // Counted and bounded: at most 4 tries per target, one every 3 s.
+  EXPECT_GE(f.report.drone_replans, 1u);
+  EXPECT_LE(f.report.drone_replans, 4u);
+  EXPECT_GE(f.replanned_events, 1);
+  // The re-plans run on the worker: no control update missed its deadline meanwhile.
+  EXPECT_EQ(f.report.deadline_misses, 0u);
+  std::printf(
+      "updates %llu, deadline misses %llu, longest update %.1f ms, latest start %.1f ms, "
+      "tries round parked drones %llu, longest planning %.1f ms, min map %.3f m, min pair "
+      "%.3f m\n",
+      static_cast<unsigned long long>(f.report.updates),
+      static_cast<unsigned long long>(f.report.deadline_misses), f.report.max_update_ms,
+      f.report.max_start_late_ms, static_cast<unsigned long long>(f.report.drone_replans),
+      f.report.max_plan_s * 1e3, f.min_map, f.min_pair);
+}
+
+}  // namespace
+
+// Re-planning round a parked drone in `serve` (issue 18, item 3): drone 2 holds in the window and
+// flies none of its commands (its states stay where it is); drone 1, sent through the window,
+// stalls in front of it, is planned again round it on the path worker (StallReplan, as `run`),
+// through the gap at the wall's end, and arrives; pair and map keep-outs held (2 cm), the
+// re-plans counted and bounded, and no control update misses its deadline.
+TEST_F(MapService, ParkedDroneOnThePathIsPlannedRoundOverDds) {
+  expectPlannedRoundTheWindow(flyThroughTheWindow(dir_, 192, 1e9, &procs_));
+}
+
+// The same with drone 2 silent (its states stop after 3 s: stale, then lost): an obstacle at its
+// braking envelope, planned round as a parked drone.
+TEST_F(MapService, SilentDroneOnThePathIsPlannedRoundOverDds) {
+  expectPlannedRoundTheWindow(flyThroughTheWindow(dir_, 193, 3.0, &procs_));
+}

@@ -481,4 +481,37 @@ Vec3 PathTracker::carrot(const Vec3& p, double lookahead, const PathPlanner& pla
   return at(s_);
 }
 
+bool StallReplan::update(double t, double last_plan_t, const Vec3& p, double speed,
+                         const Vec3& goal, const Vec3& carrot, bool tracking,
+                         const NearbyDrone* others, int n_others,
+                         std::vector<PathBlocker>* blockers) {
+  blockers->clear();
+  const double d = s_.pair_keep_out;
+  bool other_ahead = false;
+  if (d > 0.0 && tracking && (goal - p).norm() > 2.0 * s_.arrival_radius &&
+      speed < s_.stalled_speed) {
+    const Vec3 heading = (carrot - p).norm() > 1e-6 ? Vec3(carrot - p) : Vec3(goal - p);
+    for (int j = 0; j < n_others && !other_ahead; ++j) {
+      const Vec3 r = others[j].position - p;
+      other_ahead = r.norm() < s_.ahead_spacings * d && r.dot(heading) > 0.0;
+    }
+  }
+  stalled_ = other_ahead ? stalled_ + 1 : 0;
+  if (stalled_ < s_.stalled_updates || replans_ >= s_.max_replans ||
+      t - last_plan_t < s_.replan_every)
+    return false;
+  const double radius = d + s_.margin;
+  for (int j = 0; j < n_others; ++j) {
+    const NearbyDrone& o = others[j];
+    if (!o.parked || o.speed >= s_.stalled_speed) continue;
+    if ((o.position - p).norm() > 2.0 * s_.ahead_spacings * d) continue;
+    if (o.envelope == nullptr || o.envelope_points <= 0) {
+      blockers->push_back({o.position, radius});
+    } else {
+      for (int k = 0; k < o.envelope_points; ++k) blockers->push_back({o.envelope[k], radius});
+    }
+  }
+  return !blockers->empty();
+}
+
 }  // namespace fleetmpc

@@ -12,6 +12,7 @@
 #include "dds_support.hpp"
 #include "dynamic_fleet.hpp"
 #include "fleetmpc/fleet/braking.hpp"
+#include "fleetmpc/fleet/plan_check.hpp"
 #include "fleetmpc/fleet/runner.hpp"
 #include "journal.hpp"
 #include "log_limiter.hpp"
@@ -104,6 +105,11 @@ struct DroneSlot {
   std::vector<Vec3> path_buf;
   int blocked_updates = 0;
   double last_plan_t = -1e9;
+  // Round parked and silent drones (as `run`, mapping's StallReplan): the pending request is such
+  // a try, and the last carrot (the way ahead).
+  StallReplan stall;
+  bool path_around = false;
+  Vec3 carrot = Vec3::Zero();
   bool plan_unsafe = false;  // its last plan entered the keep-out (events on the changes)
 };
 
@@ -161,8 +167,20 @@ class FleetManager {
     solve_us_.reserve(1 << 16);
     if (cfg_.map) {
       map_ = cfg_.map.get();
-      if (map_->plan_paths)
-        paths_ = std::make_unique<PathWorker>(map_->planner, static_cast<int>(slots_.size()));
+      constexpr int kMaxBlockers = kMaxDrones * SilentDroneEnvelope::kChainPoints;
+      if (map_->plan_paths) {
+        paths_ = std::make_unique<PathWorker>(map_->planner, static_cast<int>(slots_.size()),
+                                              kMaxBlockers);
+      }
+      StallReplanSettings stall;
+      stall.pair_keep_out = slots_.size() > 1 ? cfg_.scenario.pair_avoidance.sigmoid.d : 0.0;
+      stall.margin = map_->planner_settings.margin;
+      stall.arrival_radius = kArrivalRadius;
+      for (DroneSlot& s : slots_) s.stall = StallReplan(stall);
+      nearby_.reserve(kMaxDrones);
+      blockers_.reserve(kMaxBlockers);
+      conflicts_.reserve(kMaxDrones);
+      unsafe_.reserve(kMaxDrones);
       lookahead_ = map_->lookahead > 0.0 ? map_->lookahead
                    : cfg_.scenario.pair_avoidance.approach_distance > 0.0
                        ? cfg_.scenario.pair_avoidance.approach_distance
@@ -271,6 +289,12 @@ class FleetManager {
   uint64_t plan_unsafe_commands_ = 0, paths_planned_ = 0;
   int unsafe_run_ = 0;  ///< updates in a row with an unsafe plan
   double max_plan_s_ = 0.0;
+  uint64_t drone_replans_ = 0;  ///< tries round parked or silent drones
+  // Reused by trackedTarget and checkPlans (reserved: no allocation in the loop).
+  std::vector<NearbyDrone> nearby_;
+  std::vector<PathBlocker> blockers_;
+  std::vector<PairPlanConflict> conflicts_;
+  std::vector<char> unsafe_;
 };
 
 void FleetManager::createEndpoints() {
@@ -1069,18 +1093,57 @@ Vec6 FleetManager::trackedTarget(DroneSlot& s, int i, double t) {
   const bool again =
       !new_goal && !s.path_wanted && t - s.last_plan_t >= kReplanEvery &&
       (s.path_failed || (s.tracker.active() && s.blocked_updates >= kBlockedUpdates));
-  if (new_goal || again) {
+  // Stalled behind a parked drone, or a silent one (an obstacle at its braking envelope): planned
+  // round it, as `run` does (StallReplan's hysteresis).
+  bool around = false;
+  if (!new_goal && !s.path_wanted) {
+    nearby_.clear();
+    for (std::size_t j = 0; j < slots_.size(); ++j) {
+      const DroneSlot& o = slots_[j];
+      if (static_cast<int>(j) == i || !o.joined || o.grounded) continue;
+      NearbyDrone n;
+      n.position = o.state.head<3>();
+      n.speed = o.state.segment<2>(4).norm();
+      if (silent(o)) {
+        n.parked = true;
+        n.speed = 0.0;  // it hovers within its envelope: parked wherever it is
+        if (o.has_envelope) {
+          n.envelope = o.envelope.chain.data();
+          n.envelope_points = SilentDroneEnvelope::kChainPoints;
+        }
+      } else {
+        n.parked = (!o.tracker.active() && !o.path_wanted) ||
+                   (o.target.head<3>() - n.position).norm() <= 2.0 * kArrivalRadius;
+      }
+      nearby_.push_back(n);
+    }
+    around = s.stall.update(t, s.last_plan_t, p, s.state.segment<2>(4).norm(), goal, s.carrot,
+                            s.tracker.active(), nearby_.data(), static_cast<int>(nearby_.size()),
+                            &blockers_) &&
+             !again;
+  }
+  if (new_goal || again || around) {
     if (new_goal) {
       s.tracker.clear();
       s.hold = p;
+      s.stall.newTarget();
+    }
+    if (around) {
+      s.stall.tried();
+    } else {
+      s.stall.planned();
     }
     s.has_planned_goal = true;
     s.planned_goal = goal;
-    s.path_gen = paths_->request(i, p, goal);
+    s.path_gen =
+        around ? paths_->request(i, p, goal, blockers_.data(), static_cast<int>(blockers_.size()))
+               : paths_->request(i, p, goal);
     s.path_wanted = true;
+    s.path_around = around;
     s.path_failed = false;
     s.blocked_updates = 0;
     s.last_plan_t = t;
+    if (around) ++drone_replans_;
   }
   if (s.path_wanted) {
     bool ok = false;
@@ -1089,13 +1152,25 @@ Vec6 FleetManager::trackedTarget(DroneSlot& s, int i, double t) {
       s.path_wanted = false;
       ++paths_planned_;
       max_plan_s_ = std::max(max_plan_s_, seconds);
+      char text[112];
       if (ok) {
         s.tracker.setPath(std::move(s.path_buf));
         s.path_buf.clear();
+        if (s.path_around) {
+          std::snprintf(text, sizeof text, "planned round the drones parked ahead (try %d of %d)",
+                        s.stall.replans(), s.stall.settings().max_replans);
+          event(s.id, "path_replanned", text);
+        }
+      } else if (s.path_around && s.tracker.active()) {
+        // The parked drones close every way for now: it keeps its path and waits (the try
+        // counts, so that a closed way is not searched on every update).
+        std::snprintf(text, sizeof text,
+                      "no way round the drones parked ahead (try %d of %d): keeps its path",
+                      s.stall.replans(), s.stall.settings().max_replans);
+        event(s.id, "path_replanned", text);
       } else {
         s.tracker.clear();
         s.path_failed = true;
-        char text[96];
         std::snprintf(text, sizeof text, "no path from (%.2f, %.2f, %.2f): tracks its target",
                       p.x(), p.y(), p.z());
         event(s.id, "path_refused", text);
@@ -1111,6 +1186,7 @@ Vec6 FleetManager::trackedTarget(DroneSlot& s, int i, double t) {
   }
   Vec6 tracked = s.target;
   tracked.head<3>() = s.tracker.carrot(p, lookahead_, *map_->planner, map_->sigmoid.d);
+  s.carrot = tracked.head<3>();
   s.blocked_updates = s.tracker.blocked() ? s.blocked_updates + 1 : 0;
   if ((tracked.head<3>() - goal).norm() > 1e-9) tracked.tail<2>().setZero();  // en route
   return tracked;
@@ -1121,8 +1197,16 @@ void FleetManager::checkPlans() {
   const DistanceField& field = *map_->field;
   const double below = map_->sigmoid.d - map_->plan_check_tolerance;
   const int stages = cfg_.scenario.solver.stages;
+  // The pair part, as `run` (fleet's checkPairPlans): two members whose predictions at a stage
+  // come nearer than the pair keep-out minus the tolerance both brake.
+  const std::size_t n = member_slots_.size();
+  conflicts_.assign(n, PairPlanConflict{});
+  unsafe_.assign(n, 0);
+  const double pair_below =
+      n > 1 ? cfg_.scenario.pair_avoidance.sigmoid.d - map_->plan_check_tolerance : 0.0;
+  checkPairPlans(c, stages, pair_below, &conflicts_, &unsafe_);
   bool any = false;
-  for (std::size_t m = 0; m < member_slots_.size(); ++m) {
+  for (std::size_t m = 0; m < n; ++m) {
     DroneSlot& s = slots_[member_slots_[m]];
     int bad_stage = 0;
     double bad_dist = 0.0;
@@ -1136,7 +1220,7 @@ void FleetManager::checkPlans() {
         bad_at = q;
       }
     }
-    const bool bad = bad_stage > 0;
+    const bool bad = bad_stage > 0 || unsafe_[m];
     any = any || bad;
     if (bad) {
       commands_[m].setZero();  // the drone's own hover
@@ -1145,13 +1229,19 @@ void FleetManager::checkPlans() {
     }
     if (bad != s.plan_unsafe) {
       s.plan_unsafe = bad;
-      char text[96];
-      if (bad) {
+      char text[128];
+      if (bad_stage > 0) {
         std::snprintf(text, sizeof text,
                       "stage %d at (%.2f, %.2f, %.2f) %.2f m from the map: brake", bad_stage,
                       bad_at.x(), bad_at.y(), bad_at.z(), bad_dist);
+      } else if (bad) {
+        const PairPlanConflict& k = conflicts_[m];
+        std::snprintf(text, sizeof text,
+                      "stage %d %.2f m from drone %d's plan (pair keep-out %.2f m): brake", k.stage,
+                      k.distance, slots_[member_slots_[k.other]].id,
+                      cfg_.scenario.pair_avoidance.sigmoid.d);
       } else {
-        std::snprintf(text, sizeof text, "plan clear of the keep-out again");
+        std::snprintf(text, sizeof text, "plan clear of the keep-outs again");
       }
       event(s.id, bad ? "plan_unsafe" : "plan_safe", text);
     }
@@ -1266,6 +1356,7 @@ ManagerReport FleetManager::run() {
   r.plan_unsafe_commands = plan_unsafe_commands_;
   r.paths_planned = paths_planned_;
   r.max_plan_s = max_plan_s_;
+  r.drone_replans = drone_replans_;
   return r;
 }
 

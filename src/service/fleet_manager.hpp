@@ -39,6 +39,8 @@ struct ManagerReport {
   /// Paths planned (map), and the longest planning time [s] (on the worker thread).
   uint64_t paths_planned = 0;
   double max_plan_s = 0.0;
+  /// Tries to plan round parked or silent drones a drone stalled behind (map, issue 18).
+  uint64_t drone_replans = 0;
 };
 
 /// Runs the manager until the duration ends or a stop is requested.

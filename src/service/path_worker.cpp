@@ -1,12 +1,18 @@
 #include "path_worker.hpp"
 
+#include <algorithm>
 #include <utility>
 
 namespace fleetmpc::service {
 
-PathWorker::PathWorker(std::shared_ptr<const PathPlanner> planner, int slots)
-    : planner_(std::move(planner)), slots_(static_cast<std::size_t>(slots)) {
-  for (Slot& s : slots_) s.path.reserve(256);
+PathWorker::PathWorker(std::shared_ptr<const PathPlanner> planner, int slots, int max_blockers)
+    : planner_(std::move(planner)),
+      slots_(static_cast<std::size_t>(slots)),
+      max_blockers_(static_cast<std::size_t>(std::max(0, max_blockers))) {
+  for (Slot& s : slots_) {
+    s.path.reserve(256);
+    s.blockers.reserve(max_blockers_);
+  }
   thread_ = std::thread([this] { loop(); });
 }
 
@@ -19,7 +25,8 @@ PathWorker::~PathWorker() {
   thread_.join();
 }
 
-uint64_t PathWorker::request(int slot, const Vec3& from, const Vec3& to) {
+uint64_t PathWorker::request(int slot, const Vec3& from, const Vec3& to,
+                             const PathBlocker* blockers, int n) {
   uint64_t gen;
   {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -29,6 +36,9 @@ uint64_t PathWorker::request(int slot, const Vec3& from, const Vec3& to) {
     s.ready = false;
     s.from = from;
     s.to = to;
+    s.blockers.clear();
+    for (int k = 0; k < n && s.blockers.size() < max_blockers_; ++k)
+      s.blockers.push_back(blockers[k]);
   }
   wake_.notify_one();
   return gen;
@@ -48,6 +58,8 @@ bool PathWorker::take(int slot, uint64_t gen, std::vector<Vec3>* path, bool* ok,
 void PathWorker::loop() {
   PathSearchScratch scratch;
   std::vector<Vec3> path;
+  std::vector<PathBlocker> blockers;
+  blockers.reserve(max_blockers_);
   std::unique_lock<std::mutex> lock(mutex_);
   for (;;) {
     int next = -1;
@@ -63,9 +75,10 @@ void PathWorker::loop() {
     s.pending = false;
     const uint64_t gen = s.gen;
     const Vec3 from = s.from, to = s.to;
+    blockers.assign(s.blockers.begin(), s.blockers.end());
     lock.unlock();
     PlanStats stats;
-    const bool ok = planner_->plan(from, to, &scratch, &path, &stats);
+    const bool ok = planner_->plan(from, to, blockers, &scratch, &path, &stats);
     lock.lock();
     if (s.gen != gen) continue;  // a newer request replaced it while it was planned
     std::swap(s.path, path);

@@ -16,14 +16,17 @@ namespace fleetmpc::service {
 class PathWorker {
  public:
   /// One request and one result per slot; the thread starts here and stops in the destructor.
-  PathWorker(std::shared_ptr<const PathPlanner> planner, int slots);
+  /// max_blockers: the most blockers one request may carry (reserved here).
+  PathWorker(std::shared_ptr<const PathPlanner> planner, int slots, int max_blockers = 0);
   ~PathWorker();
   PathWorker(const PathWorker&) = delete;
   PathWorker& operator=(const PathWorker&) = delete;
 
   /// Asks for a path of slot from `from` to `to`, replacing a request of that slot not yet
-  /// started; returns its generation. No allocation.
-  uint64_t request(int slot, const Vec3& from, const Vec3& to);
+  /// started; returns its generation. The path keeps out of the n blockers too (other drones
+  /// parked on the way; at most max_blockers are taken). No allocation.
+  uint64_t request(int slot, const Vec3& from, const Vec3& to,
+                   const PathBlocker* blockers = nullptr, int n = 0);
   /// The path of slot's latest request when it is ready: swaps it into *path (no allocation on
   /// this side when *path has the capacity), sets *ok (false: refused mid-flight) and *seconds.
   bool take(int slot, uint64_t gen, std::vector<Vec3>* path, bool* ok, double* seconds);
@@ -34,6 +37,7 @@ class PathWorker {
     bool pending = false, ready = false, ok = false;
     uint64_t gen = 0, done_gen = 0;
     Vec3 from = Vec3::Zero(), to = Vec3::Zero();
+    std::vector<PathBlocker> blockers;
     std::vector<Vec3> path;
     double seconds = 0.0;
   };
@@ -41,6 +45,7 @@ class PathWorker {
   std::mutex mutex_;
   std::condition_variable wake_;
   std::vector<Slot> slots_;
+  std::size_t max_blockers_ = 0;
   bool stop_ = false;
   std::thread thread_;  // last: starts after everything it uses
 };

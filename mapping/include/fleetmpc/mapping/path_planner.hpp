@@ -181,4 +181,70 @@ class PathTracker {
   bool blocked_ = false;
 };
 
+/// Another drone as the re-planning round parked drones sees it.
+struct NearbyDrone {
+  Vec3 position = Vec3::Zero();
+  double speed = 0.0;  ///< horizontal [m/s]
+  /// Not on a way of its own: at its goal, without a path, or silent (stale, lost: it hovers
+  /// wherever its last command took it). Only parked drones are planned round.
+  bool parked = false;
+  /// A silent drone's braking envelope (the points the MPC keeps out of, as obstacles): each one a
+  /// blocker instead of the position alone. Null: the position.
+  const Vec3* envelope = nullptr;
+  int envelope_points = 0;
+};
+
+struct StallReplanSettings {
+  /// [m] The pair keep-out; 0: no re-planning round drones (a single drone).
+  double pair_keep_out = 0.0;
+  /// [m] Added to the pair keep-out for the blockers' radius (the planner's margin).
+  double margin = 0.1;
+  int stalled_updates = 10;     ///< in a row, before the path is planned round the parked drones
+  double stalled_speed = 0.1;   ///< [m/s] slower than this is stalled (and another drone parked)
+  double ahead_spacings = 2.5;  ///< another drone within this many pair keep-outs ahead
+  int max_replans = 4;          ///< tries per target
+  double replan_every = 3.0;    ///< [s] at most one try this often
+  double arrival_radius = 0.1;  ///< [m] within twice this of its goal a drone is at its goal
+};
+
+/// Re-planning round parked drones (issue 18, item 3), one per drone, the same in `run` and
+/// `serve`: after stalled_updates updates in a row slower than stalled_speed, short of the goal,
+/// with another drone within ahead_spacings pair keep-outs on the way to the carrot, the path
+/// is planned again keeping the parked drones near it out by the pair keep-out plus the margin.
+/// At most max_replans tries per target and one every replan_every (hysteresis: a drone brushed
+/// aside for a moment keeps its path, and two ways are not flapped between). Two drones en route
+/// that stall on each other are left to the MPC and the pair plan check: planning each round the
+/// other only sends them to meet again.
+class StallReplan {
+ public:
+  explicit StallReplan(const StallReplanSettings& s = {}) : s_(s) {}
+  /// A new target: the tries start again.
+  void newTarget() {
+    replans_ = 0;
+    stalled_ = 0;
+  }
+  /// Once per update of a drone at p that follows a path (tracking: it has one) towards goal,
+  /// its last carrot `carrot`; last_plan_t: when its path was last planned (for any reason).
+  /// Returns true, *blockers filled, when it is time to plan round the parked drones among
+  /// `others`. No allocation when *blockers has the capacity.
+  bool update(double t, double last_plan_t, const Vec3& p, double speed, const Vec3& goal,
+              const Vec3& carrot, bool tracking, const NearbyDrone* others, int n_others,
+              std::vector<PathBlocker>* blockers);
+  /// The try that update() asked for was made (found a way or not): counted.
+  void tried() {
+    ++replans_;
+    stalled_ = 0;
+  }
+  /// Any plan (a new target, a blocked carrot) restarts the stall count.
+  void planned() { stalled_ = 0; }
+  int replans() const { return replans_; }
+  int stalledUpdates() const { return stalled_; }
+  const StallReplanSettings& settings() const { return s_; }
+
+ private:
+  StallReplanSettings s_;
+  int stalled_ = 0;
+  int replans_ = 0;
+};
+
 }  // namespace fleetmpc

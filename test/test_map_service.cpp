@@ -8,6 +8,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <limits>
 #include <string>
 #include <thread>
@@ -373,4 +374,87 @@ TEST_F(MapService, ParkedDroneOnThePathIsPlannedRoundOverDds) {
 // braking envelope, planned round as a parked drone.
 TEST_F(MapService, SilentDroneOnThePathIsPlannedRoundOverDds) {
   expectPlannedRoundTheWindow(flyThroughTheWindow(dir_, 193, 3.0, &procs_));
+}
+
+// The pair part of serve's plan check (issue 18, item 4, as MapChecks does in `run`): in the
+// hall, drone 1 holds 1.6 m ahead (+x) of drone 7, both flown by `fleetmpc sim`; from update 30
+// every solve starts from a warm start poisoned to fly drone 7 forward at twice the bound, into
+// drone 1. Both brake (mode brake, a plan_unsafe event naming the other drone) and the pair keeps
+// its keep-out minus 2 cm.
+TEST_F(MapService, PoisonedPlanIntoAnotherDroneBrakesBothOverDds) {
+  const fs::path p = dir_ / "pair_fleet.yaml";
+  {
+    std::string text;
+    std::ifstream in(hallFleet("2, 4.5, 1.5"));
+    text.assign(std::istreambuf_iterator<char>(in), {});
+    const std::string one = "drones:\n  - {id: 1,";
+    const auto at = text.find(one);
+    ASSERT_NE(at, std::string::npos);
+    text.replace(at, one.size(),
+                 "drones:\n  - {id: 1, initial_state: [3.6, 4.5, 1.5, 0, 0, 0], targets: [{t: 0, "
+                 "state: [3.6, 4.5, 1.5, 0, 0, 0]}]}\n  - {id: 7,");
+    std::ofstream(p) << text;
+  }
+  Process& sim =
+      start("sim", {"sim", "--config", p.string(), "--domain", "194", "--duration", "30"});
+  FleetConfig c = loadFleetConfig(p.string());
+  ASSERT_EQ(c.scenario.drones.size(), 2u);
+  c.service.domain_id = 194;
+  const double keep_out = c.scenario.pair_avoidance.sigmoid.d;
+  Peer peer(194);
+  std::atomic<bool> done{false};
+  bool event_1 = false, event_7 = false, brake_1 = false, brake_7 = false;
+  double min_pair = std::numeric_limits<double>::infinity();
+  std::string texts;
+  std::thread watch([&] {
+    while (!done) {
+      peer.waitForStatus(
+          [&](const auto& st) {
+            for (uint32_t i = 0; i < st.events._length; ++i) {
+              const auto& ev = st.events._buffer[i];
+              const std::string text = ev.text;
+              if (std::string(ev.code) != "plan_unsafe") continue;
+              texts += text + "\n";
+              if (ev.drone_id == 1 && text.find("from drone 7's plan") != std::string::npos)
+                event_1 = true;
+              if (ev.drone_id == 7 && text.find("from drone 1's plan") != std::string::npos)
+                event_7 = true;
+            }
+            const auto* a = entryFor(st, 1);
+            const auto* b = entryFor(st, 7);
+            if (a && a->mode == fleetmpc_msg_MODE_BRAKE) brake_1 = true;
+            if (b && b->mode == fleetmpc_msg_MODE_BRAKE) brake_7 = true;
+            if (a && b) {
+              min_pair = std::min(min_pair, (Vec3(a->state[0], a->state[1], a->state[2]) -
+                                             Vec3(b->state[0], b->state[1], b->state[2]))
+                                                .norm());
+            }
+            return true;
+          },
+          0.2);
+    }
+  });
+  ManagerOptions o;
+  o.duration_s = 12.0;
+  o.quiet = true;
+  o.before_update = [](uint64_t n, FleetController& fc) {
+    const int i7 = fc.indexOf(7);
+    if (n < 30 || i7 < 0 || fc.droneCount() < 2) return;
+    Vec& u = FleetControllerTestAccess::plannedInputs(fc);
+    const int nu = fc.problem().nu();  // all drones' inputs per stage, 4 each, in index order
+    for (int k = 0; k < fc.solver().stages(); ++k) u[k * nu + 4 * i7] = 2.0;
+  };
+  const ManagerReport r = runFleetManager(c, o);
+  done = true;
+  watch.join();
+  EXPECT_GE(r.plan_unsafe_commands, 2u);
+  EXPECT_TRUE(event_1) << texts;
+  EXPECT_TRUE(event_7) << texts;
+  EXPECT_TRUE(brake_1);
+  EXPECT_TRUE(brake_7);
+  EXPECT_GE(min_pair, keep_out - 0.02);
+  EXPECT_EQ(sim.wait(0.1), -1) << "sim died";
+  std::printf("plan-unsafe commands %llu, braking commands %llu, min pair %.3f m (keep-out %.2f)\n",
+              static_cast<unsigned long long>(r.plan_unsafe_commands),
+              static_cast<unsigned long long>(r.brake_commands), min_pair, keep_out);
 }

@@ -353,6 +353,8 @@ std::shared_ptr<PlanningLog> addPlanningToRun(const ScenarioMap& m, const Scenar
   for (DronePath& d : *paths) d.stall = StallReplan(stall);
   auto others = std::make_shared<std::vector<NearbyDrone>>();
   others->reserve(sc.drones.size());
+  std::vector<int> ids;
+  for (const DroneSpec& d : sc.drones) ids.push_back(d.id);
   options->track = [=](int i, double t, const Vec6& x, const Vec6& target) -> Vec6 {
     std::vector<DronePath>& all = *paths;
     DronePath& d = all[i];
@@ -362,27 +364,56 @@ std::shared_ptr<PlanningLog> addPlanningToRun(const ScenarioMap& m, const Scenar
     d.speed = x.segment<2>(4).norm();  // [vx, vy] (x = [x, y, z, psi, vx, vy])
     d.seen = true;
     const bool new_goal = !d.has_goal || (goal - d.goal).norm() > 1e-9;
-    const bool replan = !new_goal && d.tracker.active() && d.blocked_updates >= kBlockedUpdates &&
-                        t - d.last_plan_t >= kReplanEvery;
+    const bool replan = !new_goal && d.tracker.active() && !d.stall.yielding() &&
+                        d.blocked_updates >= kBlockedUpdates && t - d.last_plan_t >= kReplanEvery;
     // The others' positions: this update's for the drones before i, the previous update's after
-    // it. A parked drone (at its goal, or without a path) on the way is planned round.
+    // it. A parked drone (at its goal, waiting off another's way, or without a path) on the way
+    // is planned round; in a mutual stall the larger id waits off the other's path.
     std::vector<PathBlocker> blockers;
+    StallAction action = StallAction::kNone;
+    Vec3 wait = Vec3::Zero();
     if (!new_goal) {
       others->clear();
       for (std::size_t j = 0; j < all.size(); ++j) {
         const DronePath& o = all[j];
         if (static_cast<int>(j) == i || !o.seen) continue;
-        const bool parked =
-            !o.tracker.active() || (o.goal - o.position).norm() <= 2.0 * kArrivalRadius;
-        others->push_back({o.position, o.speed, parked});
+        const bool waiting = o.stall.yielding() && o.tracker.active() &&
+                             (o.tracker.path().back() - o.position).norm() <= 2.0 * kArrivalRadius;
+        NearbyDrone n;
+        n.id = ids[j];
+        n.position = o.position;
+        n.speed = o.speed;
+        n.parked =
+            !o.tracker.active() || waiting || (o.goal - o.position).norm() <= 2.0 * kArrivalRadius;
+        if (o.tracker.active()) {
+          n.path = o.tracker.path().data();
+          n.path_points = static_cast<int>(o.tracker.path().size());
+        }
+        others->push_back(n);
       }
-      const bool round =
-          d.stall.update(t, d.last_plan_t, p, d.speed, goal, d.carrot, d.tracker.active(),
-                         others->data(), static_cast<int>(others->size()), &blockers);
-      if (!round || replan) blockers.clear();
+      action = d.stall.update(t, d.last_plan_t, ids[i], p, d.speed, goal, d.carrot,
+                              d.tracker.active(), others->data(), static_cast<int>(others->size()),
+                              &blockers, planner.get(), &wait);
+      if (replan && action == StallAction::kRound) action = StallAction::kNone;
+      if (action == StallAction::kNone) blockers.clear();
     }
-    if (new_goal || replan || !blockers.empty()) {
-      const bool around_drones = !blockers.empty();
+    if (action == StallAction::kYield) {
+      // Waits off the other's way: a path to the wait point, round the other drone.
+      std::vector<Vec3> path;
+      PlanStats st;
+      const bool ok = planner->plan(p, wait, blockers, scratch.get(), &path, &st);
+      log->plan_seconds.push_back(st.seconds);
+      ++log->yields;
+      d.last_plan_t = t;
+      if (ok) {
+        d.tracker.setPath(std::move(path));
+      } else {
+        d.stall.endYield();  // no way there: it keeps its path (the try counted)
+      }
+      blockers.clear();
+    }
+    if (new_goal || replan || action == StallAction::kRound || action == StallAction::kResume) {
+      const bool around_drones = action == StallAction::kRound;
       if (new_goal) d.stall.newTarget();
       if (around_drones) {
         d.stall.tried();
@@ -452,10 +483,10 @@ int reportMapRun(const ScenarioMap& m, const Scenario& sc, const RunResult& r,
   if (log && !log->plan_seconds.empty()) {
     const Percentiles p = percentiles(log->plan_seconds);
     std::printf(
-        "  paths: %zu planned (%d re-planned; %d tries round parked drones; %d refused "
-        "mid-flight), planning median %.1f ms, max %.1f ms\n",
-        log->plan_seconds.size(), log->replans, log->drone_replans, log->failures, p.median * 1e3,
-        p.max * 1e3);
+        "  paths: %zu planned (%d re-planned; %d tries round parked drones; %d waits off "
+        "another's way; %d refused mid-flight), planning median %.1f ms, max %.1f ms\n",
+        log->plan_seconds.size(), log->replans, log->drone_replans, log->yields, log->failures,
+        p.median * 1e3, p.max * 1e3);
   }
   if (log && log->track_calls > 0) {
     std::printf("  carrot: %.2f us per drone and update (mean of %ld)\n",

@@ -40,6 +40,8 @@ struct PlanningLog {
   /// Re-plans round parked drones (stalled behind one), tries that found the way closed
   /// included.
   int drone_replans = 0;
+  /// Mutual stalls where a drone gave way (the larger id waited off the other's path).
+  int yields = 0;
   int failures = 0;                 ///< planning refused mid-flight (the drone tracked its target)
   std::vector<double> path_length;  ///< per drone, of its last path [m]
   double track_seconds = 0.0;  ///< spent choosing carrots (planning excluded), over all updates

@@ -406,6 +406,15 @@ TEST(MapFleet, Geb079EightDronesSwapEndsInTheRealCorridor) {
   expectFleetInMapHolds(r, 30.0);
 }
 
+// Through geb079's door (x = 2 m) and past its clutter (x = 6 m), four drones from each end
+// (issue 18, item 5; the swap that stalled in the door before the pair plan check and the
+// re-planning): no deadlock, every drone arrives, pair and map keep-outs held.
+TEST(MapFleet, Geb079EightDronesSwapThroughTheDoor) {
+  const PlannedRun r = runPlanned(kConfig + "/map_geb079_door8.yaml");
+  ASSERT_EQ(r.run.result.drones.size(), 8u);
+  expectFleetInMapHolds(r, 30.0);
+}
+
 // Re-planning round a parked drone (issue 18, item 3): a hall whose cross wall at x = 5 m has a
 // window (2 m square, y 1.5 .. 3.5, z 0.5 .. 2.5) on the straight line and a full-height gap at
 // its end (y 4.2 .. 6). Drone 2 holds in the middle of the window and flies none of its commands
@@ -450,6 +459,44 @@ TEST(MapFleet, ParkedDroneOnThePathIsPlannedRound) {
   expectFleetInMapHolds(r, 40.0);
   EXPECT_GE(r.log->drone_replans, 1);
   EXPECT_LE(r.log->drone_replans, 4);
+}
+
+// The right of way through a passage that fits one drone at a time (issue 18): a wall across the
+// hall at x = 5 m whose only opening is a 1.4 m square window (y 2.3 .. 3.7, z 0.8 .. 2.2);
+// with the map keep-out 0.5 m and the pair keep-out 1 m two drones cannot pass in it. Drone 1 and
+// drone 2 are sent through it from either side. They stall head-on in front of it (on this
+// build without the rule: neither arrived in 40 s, 3.5 and 3.9 m short); drone 2, the larger id,
+// waits off drone 1's path until drone 1 is by, then follows. Both arrive, keep-outs held.
+TEST(MapFleet, SingleFileDoorTheLargerIdGivesWay) {
+  const std::string spec =
+      writeTemp("door_spec.yaml",
+                "resolution: 0.1\nbounds: {min: [0, 0, 0], max: [10, 6, 3]}\nshapes:\n"
+                "  - {type: wall, from: [5, 0], to: [5, 2.3], thickness: 0.2}\n"
+                "  - {type: wall, from: [5, 3.7], to: [5, 6], thickness: 0.2}\n"
+                "  - {type: box, min: [4.9, 2.3, 0], max: [5.1, 3.7, 0.8]}\n"
+                "  - {type: box, min: [4.9, 2.3, 2.2], max: [5.1, 3.7, 3]}\n");
+  const std::string path = writeTemp(
+      "door.yaml",
+      "name: door\nduration: 40\n"
+      "solver: {horizon: 1.0, stages: 10, fd_step: 0.001, kmax: 10, zeta: 10.0, "
+      "sampling_period: 0.1}\n"
+      "pair_avoidance: {a: 3, b: 30, d: 1, lateral_bias: 2, approach_distance: 1.5}\n"
+      "map: {spec: " +
+          spec +
+          ", unknown: occupied, max_distance: 3.0, sigmoid: {a: 20, b: 30, d: 0.5}, planner: "
+          "{margin: 0.05}}\n"
+          "drones:\n"
+          "  - {id: 1, initial_state: [2, 3, 1.5, 0, 0, 0], targets: [{t: 0, state: [8, 3, 1.5, 0, "
+          "0, 0]}]}\n"
+          "  - {id: 2, initial_state: [8, 3.2, 1.5, 0, 0, 0], targets: [{t: 0, state: [2, 3.2, "
+          "1.5, "
+          "0, 0, 0]}]}\n");
+  const PlannedRun r = runPlanned(path);
+  expectFleetInMapHolds(r, 40.0);
+  EXPECT_GE(r.log->yields, 1);
+  EXPECT_LE(r.log->yields, 4);
+  // Drone 1 (the right of way) is through first.
+  EXPECT_LT(*r.run.result.drones[0].arrival_s, *r.run.result.drones[1].arrival_s);
 }
 
 // The plan check covers the pairs: in the hall, drone 1 holds 1.6 m ahead (+x) of drone 7; from

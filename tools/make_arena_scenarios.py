@@ -203,8 +203,7 @@ def main():
     # on its clear stretch x = -5 .. 1 m: four at each end, two by two above each other (z 0.75
     # and 1.5 m, the height the map term lets a drone hold there) and 1 or 2.5 m apart along it,
     # each to the same place at the other end; the pair keep-out 0.3 m (2.5 d = 0.75 m, the
-    # vertical spacing), a = 33 (a d^2 = 3). The door at x = 2 m and the clutter at x = 6 m pass
-    # one drone at a time: a swap through them deadlocks (known-gaps.md).
+    # vertical spacing), a = 33 (a d^2 = 3).
     west = [(x, z) for x in (-4.5, -2.0) for z in (0.75, 1.5)]
     east = [(x, z) for x in (0.5, -0.5) for z in (0.75, 1.5)]
     drones = ([((x, 0.0, z), [(0.0, (east[k][0], 0.0, east[k][1]))]) for k, (x, z) in enumerate(west)] +
@@ -220,6 +219,19 @@ def main():
           "four from each end, each on its own global path (issue 18: fleets in maps). The pair\n"
           "keep-out of 0.3 m (between centres) is below an AR.Drone 2.0's span of about 0.52 m:\n"
           "for drones of a Tello's size, not AR.Drones (docs/safety.md).",
+          GEB_SWAP_DURATION, drones, kmax=10, extra=geb_map, pair=(FLEET_MAP_A_GEB, SIGMOID_B, 0.3))
+
+    # C: the same 8 drones swap ends through the corridor's door (x = 2 m) and past its clutter
+    # (x = 6 m): the west four start at x = -4.5 / -2 m, the east four at 7.5 / 9 m.
+    far_east = [(x, z) for x in (7.5, 9.0) for z in (0.75, 1.5)]
+    drones = ([((x, 0.0, z), [(0.0, (far_east[k][0], 0.0, far_east[k][1]))])
+               for k, (x, z) in enumerate(west)] +
+              [((x, 0.0, z), [(0.0, (west[k][0], 0.0, west[k][1]))])
+               for k, (x, z) in enumerate(far_east)])
+    write("map_geb079_door8", "8 drones swap ends through the door (x = 2 m) and past the clutter (x = 6 m) of\n"
+          "building 079's corridor (geb079.bt, a real map), four from each end, each on its own\n"
+          "global path (issue 18). Pair keep-out 0.3 m, as map_geb079_swap8: for drones of a\n"
+          "Tello's size, not AR.Drones (docs/safety.md).",
           GEB_SWAP_DURATION, drones, kmax=10, extra=geb_map, pair=(FLEET_MAP_A_GEB, SIGMOID_B, 0.3))
 
 

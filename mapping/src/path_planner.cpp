@@ -271,6 +271,23 @@ bool PathPlanner::plan(const Vec3& from, const Vec3& to, PathSearchScratch* scra
 
 namespace {
 
+/// Arc length along the polyline line[0..n) (n >= 2) of its point nearest to q.
+double arcOnPolyline(const Vec3* line, int n, const Vec3& q) {
+  double best = std::numeric_limits<double>::infinity(), arc = 0.0, at = 0.0;
+  for (int s = 0; s + 1 < n; ++s) {
+    const Vec3 ab = line[s + 1] - line[s];
+    const double len2 = ab.squaredNorm();
+    const double u = len2 > 0.0 ? std::clamp((q - line[s]).dot(ab) / len2, 0.0, 1.0) : 0.0;
+    const double d2 = (line[s] + u * ab - q).squaredNorm();
+    if (d2 < best) {
+      best = d2;
+      at = arc + u * std::sqrt(len2);
+    }
+    arc += std::sqrt(len2);
+  }
+  return at;
+}
+
 double segmentPointDistance(const Vec3& a, const Vec3& b, const Vec3& p) {
   const Vec3 ab = b - a;
   const double l2 = ab.squaredNorm();
@@ -481,25 +498,83 @@ Vec3 PathTracker::carrot(const Vec3& p, double lookahead, const PathPlanner& pla
   return at(s_);
 }
 
-bool StallReplan::update(double t, double last_plan_t, const Vec3& p, double speed,
-                         const Vec3& goal, const Vec3& carrot, bool tracking,
-                         const NearbyDrone* others, int n_others,
-                         std::vector<PathBlocker>* blockers) {
+bool PathPlanner::waitPoint(const Vec3& p, const Vec3* line, int n, const Vec3& avoid, double away,
+                            double radius, Vec3* out) const {
+  const int from = attach(p);
+  if (from < 0) return false;
+  const int comp = label_[from];
+  const double hold = std::max(s_.hold_clearance, s_.keep_out + s_.margin);
+  int lo[3], hi[3];
+  for (int a = 0; a < 3; ++a) {
+    lo[a] = std::max(0, static_cast<int>(std::floor((p[a] - radius - box_.min[a]) / cell_)));
+    hi[a] =
+        std::min(n_[a] - 1, static_cast<int>(std::floor((p[a] + radius - box_.min[a]) / cell_)));
+  }
+  double best_d2 = radius * radius;
+  int best = -1;
+  for (int k = lo[2]; k <= hi[2]; ++k) {
+    for (int j = lo[1]; j <= hi[1]; ++j) {
+      for (int i = lo[0]; i <= hi[0]; ++i) {
+        const int idx = index(i, j, k);
+        if (!free_[idx] || label_[idx] != comp) continue;
+        const Vec3 c = centre(idx);
+        const double d2 = (c - p).squaredNorm();
+        if (d2 >= best_d2 || (c - avoid).norm() < away) continue;
+        bool clear = true;
+        for (int s = 0; s + 1 < n && clear; ++s)
+          clear = segmentPointDistance(line[s], line[s + 1], c) >= away;
+        if (n == 1) clear = (c - line[0]).norm() >= away;
+        if (!clear || field_->distance(c) < hold) continue;
+        best = idx;
+        best_d2 = d2;
+      }
+    }
+  }
+  if (best < 0) return false;
+  *out = centre(best);
+  return true;
+}
+
+StallAction StallReplan::update(double t, double last_plan_t, int id, const Vec3& p, double speed,
+                                const Vec3& goal, const Vec3& carrot, bool tracking,
+                                const NearbyDrone* others, int n_others,
+                                std::vector<PathBlocker>* blockers, const PathPlanner* planner,
+                                Vec3* wait) {
   blockers->clear();
   const double d = s_.pair_keep_out;
+  if (yielding_) {
+    // Waiting off the other's way: resume once the other's progress along its path is
+    // ahead_spacings pair keep-outs beyond the point of its path nearest to the wait point (it is
+    // by), when it parks or is gone, or after yield_timeout.
+    const NearbyDrone* o = nullptr;
+    for (int j = 0; j < n_others && !o; ++j) {
+      if (others[j].id == yield_to_) o = &others[j];
+    }
+    bool resume = o == nullptr || o->parked || t - yield_t_ >= s_.yield_timeout;
+    if (!resume && wait_known_ && o->path_points > 1) {
+      resume = arcOnPolyline(o->path, o->path_points, o->position) >
+               arcOnPolyline(o->path, o->path_points, wait_) + s_.ahead_spacings * d;
+    }
+    if (!resume) return StallAction::kNone;
+    yielding_ = false;
+    stalled_ = 0;
+    return StallAction::kResume;
+  }
   bool other_ahead = false;
+  const NearbyDrone* ahead = nullptr;
   if (d > 0.0 && tracking && (goal - p).norm() > 2.0 * s_.arrival_radius &&
       speed < s_.stalled_speed) {
     const Vec3 heading = (carrot - p).norm() > 1e-6 ? Vec3(carrot - p) : Vec3(goal - p);
     for (int j = 0; j < n_others && !other_ahead; ++j) {
       const Vec3 r = others[j].position - p;
       other_ahead = r.norm() < s_.ahead_spacings * d && r.dot(heading) > 0.0;
+      if (other_ahead) ahead = &others[j];
     }
   }
   stalled_ = other_ahead ? stalled_ + 1 : 0;
   if (stalled_ < s_.stalled_updates || replans_ >= s_.max_replans ||
       t - last_plan_t < s_.replan_every)
-    return false;
+    return StallAction::kNone;
   const double radius = d + s_.margin;
   for (int j = 0; j < n_others; ++j) {
     const NearbyDrone& o = others[j];
@@ -511,7 +586,33 @@ bool StallReplan::update(double t, double last_plan_t, const Vec3& p, double spe
       for (int k = 0; k < o.envelope_points; ++k) blockers->push_back({o.envelope[k], radius});
     }
   }
-  return !blockers->empty();
+  if (!blockers->empty()) return StallAction::kRound;
+  // A mutual stall with a drone en route (it is stalled on this one too): the larger id gives
+  // way, waiting off the other's path; planning each round the other would send them to meet
+  // again.
+  if (!s_.right_of_way || ahead == nullptr || ahead->parked || ahead->id > id ||
+      ahead->speed >= s_.stalled_speed)
+    return StallAction::kNone;
+  wait_known_ = planner != nullptr;
+  if (planner) {
+    const Vec3* line = ahead->path_points > 0 ? ahead->path : &ahead->position;
+    const int n = ahead->path_points > 0 ? ahead->path_points : 1;
+    if (!planner->waitPoint(p, line, n, ahead->position, radius, s_.wait_radius, &wait_)) {
+      ++replans_;  // no place to wait here: counted, so that it is not searched every update
+      stalled_ = 0;
+      return StallAction::kNone;
+    }
+    if (wait) *wait = wait_;
+  }
+  yield_other_ = ahead - others;
+  blockers->push_back({ahead->position, radius});
+  yielding_ = true;
+  ++yields_;
+  ++replans_;
+  stalled_ = 0;
+  yield_to_ = ahead->id;
+  yield_t_ = t;
+  return StallAction::kYield;
 }
 
 }  // namespace fleetmpc

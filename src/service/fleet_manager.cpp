@@ -108,7 +108,7 @@ struct DroneSlot {
   // Round parked and silent drones (as `run`, mapping's StallReplan): the pending request is such
   // a try, and the last carrot (the way ahead).
   StallReplan stall;
-  bool path_around = false;
+  bool path_around = false, path_wait = false;
   Vec3 carrot = Vec3::Zero();
   bool plan_unsafe = false;  // its last plan entered the keep-out (events on the changes)
 };
@@ -290,6 +290,7 @@ class FleetManager {
   int unsafe_run_ = 0;  ///< updates in a row with an unsafe plan
   double max_plan_s_ = 0.0;
   uint64_t drone_replans_ = 0;  ///< tries round parked or silent drones
+  uint64_t yields_ = 0;         ///< waits off another drone's way (right of way)
   // Reused by trackedTarget and checkPlans (reserved: no allocation in the loop).
   std::vector<NearbyDrone> nearby_;
   std::vector<PathBlocker> blockers_;
@@ -1091,17 +1092,19 @@ Vec6 FleetManager::trackedTarget(DroneSlot& s, int i, double t) {
   const Vec3 goal = s.target.head<3>(), p = s.state.head<3>();
   const bool new_goal = !s.has_planned_goal || (goal - s.planned_goal).norm() > 1e-9;
   const bool again =
-      !new_goal && !s.path_wanted && t - s.last_plan_t >= kReplanEvery &&
+      !new_goal && !s.path_wanted && !s.stall.yielding() && t - s.last_plan_t >= kReplanEvery &&
       (s.path_failed || (s.tracker.active() && s.blocked_updates >= kBlockedUpdates));
   // Stalled behind a parked drone, or a silent one (an obstacle at its braking envelope): planned
-  // round it, as `run` does (StallReplan's hysteresis).
-  bool around = false;
+  // round it, as `run` does (StallReplan's hysteresis); in a mutual stall with a drone en route
+  // the larger id waits off the other's path (the wait point is searched on the worker).
+  StallAction action = StallAction::kNone;
   if (!new_goal && !s.path_wanted) {
     nearby_.clear();
     for (std::size_t j = 0; j < slots_.size(); ++j) {
       const DroneSlot& o = slots_[j];
       if (static_cast<int>(j) == i || !o.joined || o.grounded) continue;
       NearbyDrone n;
+      n.id = o.id;
       n.position = o.state.head<3>();
       n.speed = o.state.segment<2>(4).norm();
       if (silent(o)) {
@@ -1112,17 +1115,39 @@ Vec6 FleetManager::trackedTarget(DroneSlot& s, int i, double t) {
           n.envelope_points = SilentDroneEnvelope::kChainPoints;
         }
       } else {
-        n.parked = (!o.tracker.active() && !o.path_wanted) ||
+        const bool waiting = o.stall.yielding() && o.tracker.active() &&
+                             (o.tracker.path().back() - n.position).norm() <= 2.0 * kArrivalRadius;
+        n.parked = (!o.tracker.active() && !o.path_wanted) || waiting ||
                    (o.target.head<3>() - n.position).norm() <= 2.0 * kArrivalRadius;
+        if (o.tracker.active()) {
+          n.path = o.tracker.path().data();
+          n.path_points = static_cast<int>(o.tracker.path().size());
+        }
       }
       nearby_.push_back(n);
     }
-    around = s.stall.update(t, s.last_plan_t, p, s.state.segment<2>(4).norm(), goal, s.carrot,
+    action = s.stall.update(t, s.last_plan_t, s.id, p, s.state.segment<2>(4).norm(), goal, s.carrot,
                             s.tracker.active(), nearby_.data(), static_cast<int>(nearby_.size()),
-                            &blockers_) &&
-             !again;
+                            &blockers_);
+    if (again && action == StallAction::kRound) action = StallAction::kNone;
   }
-  if (new_goal || again || around) {
+  const bool around = action == StallAction::kRound;
+  if (action == StallAction::kYield) {
+    const NearbyDrone& o = nearby_[s.stall.yieldOther()];
+    const double away = s.stall.settings().pair_keep_out + s.stall.settings().margin;
+    s.path_gen = o.path_points > 0
+                     ? paths_->requestWait(i, p, o.path, o.path_points, o.position, away,
+                                           s.stall.settings().wait_radius, blockers_.data(),
+                                           static_cast<int>(blockers_.size()))
+                     : paths_->requestWait(i, p, &o.position, 1, o.position, away,
+                                           s.stall.settings().wait_radius, blockers_.data(),
+                                           static_cast<int>(blockers_.size()));
+    s.path_wanted = true;
+    s.path_around = false;
+    s.path_wait = true;
+    s.last_plan_t = t;
+    ++yields_;
+  } else if (new_goal || again || around || action == StallAction::kResume) {
     if (new_goal) {
       s.tracker.clear();
       s.hold = p;
@@ -1140,6 +1165,7 @@ Vec6 FleetManager::trackedTarget(DroneSlot& s, int i, double t) {
                : paths_->request(i, p, goal);
     s.path_wanted = true;
     s.path_around = around;
+    s.path_wait = false;
     s.path_failed = false;
     s.blocked_updates = 0;
     s.last_plan_t = t;
@@ -1153,7 +1179,20 @@ Vec6 FleetManager::trackedTarget(DroneSlot& s, int i, double t) {
       ++paths_planned_;
       max_plan_s_ = std::max(max_plan_s_, seconds);
       char text[112];
-      if (ok) {
+      if (ok && s.path_wait) {
+        const Vec3 w = s.path_buf.back();
+        s.stall.setWait(w);
+        s.tracker.setPath(std::move(s.path_buf));
+        s.path_buf.clear();
+        std::snprintf(text, sizeof text,
+                      "gives way: waits at (%.2f, %.2f, %.2f) off the way of "
+                      "the drone it stalled on",
+                      w.x(), w.y(), w.z());
+        event(s.id, "path_yield", text);
+      } else if (s.path_wait) {
+        s.stall.endYield();  // no place to wait: it keeps its path (the try counted)
+        event(s.id, "path_yield", "no place to wait off the other's way: keeps its path");
+      } else if (ok) {
         s.tracker.setPath(std::move(s.path_buf));
         s.path_buf.clear();
         if (s.path_around) {
@@ -1357,6 +1396,7 @@ ManagerReport FleetManager::run() {
   r.paths_planned = paths_planned_;
   r.max_plan_s = max_plan_s_;
   r.drone_replans = drone_replans_;
+  r.yields = yields_;
   return r;
 }
 

@@ -41,6 +41,8 @@ struct ManagerReport {
   double max_plan_s = 0.0;
   /// Tries to plan round parked or silent drones a drone stalled behind (map, issue 18).
   uint64_t drone_replans = 0;
+  /// Mutual stalls where a drone gave way (waited off the other's path: the larger id).
+  uint64_t yields = 0;
 };
 
 /// Runs the manager until the duration ends or a stop is requested.

@@ -1,6 +1,7 @@
 #include "path_worker.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <utility>
 
 namespace fleetmpc::service {
@@ -11,6 +12,7 @@ PathWorker::PathWorker(std::shared_ptr<const PathPlanner> planner, int slots, in
       max_blockers_(static_cast<std::size_t>(std::max(0, max_blockers))) {
   for (Slot& s : slots_) {
     s.path.reserve(256);
+    s.line.reserve(kMaxLine);
     s.blockers.reserve(max_blockers_);
   }
   thread_ = std::thread([this] { loop(); });
@@ -39,6 +41,33 @@ uint64_t PathWorker::request(int slot, const Vec3& from, const Vec3& to,
     s.blockers.clear();
     for (int k = 0; k < n && s.blockers.size() < max_blockers_; ++k)
       s.blockers.push_back(blockers[k]);
+    s.wait = false;
+  }
+  wake_.notify_one();
+  return gen;
+}
+
+uint64_t PathWorker::requestWait(int slot, const Vec3& from, const Vec3* line, int n_line,
+                                 const Vec3& avoid, double away, double radius,
+                                 const PathBlocker* blockers, int n) {
+  uint64_t gen;
+  {
+    // One lock for the whole request: the worker never sees it half written.
+    std::lock_guard<std::mutex> lock(mutex_);
+    Slot& s = slots_[slot];
+    gen = ++s.gen;
+    s.pending = true;
+    s.ready = false;
+    s.from = s.to = from;
+    s.blockers.clear();
+    for (int k = 0; k < n && s.blockers.size() < max_blockers_; ++k)
+      s.blockers.push_back(blockers[k]);
+    s.wait = true;
+    s.line.clear();
+    for (int k = 0; k < n_line && k < kMaxLine; ++k) s.line.push_back(line[k]);
+    s.avoid = avoid;
+    s.away = away;
+    s.radius = radius;
   }
   wake_.notify_one();
   return gen;
@@ -60,6 +89,8 @@ void PathWorker::loop() {
   std::vector<Vec3> path;
   std::vector<PathBlocker> blockers;
   blockers.reserve(max_blockers_);
+  std::vector<Vec3> line;
+  line.reserve(kMaxLine);
   std::unique_lock<std::mutex> lock(mutex_);
   for (;;) {
     int next = -1;
@@ -74,11 +105,28 @@ void PathWorker::loop() {
     Slot& s = slots_[next];
     s.pending = false;
     const uint64_t gen = s.gen;
-    const Vec3 from = s.from, to = s.to;
+    const Vec3 from = s.from;
+    Vec3 to = s.to;
     blockers.assign(s.blockers.begin(), s.blockers.end());
+    const bool wait = s.wait;
+    line.assign(s.line.begin(), s.line.end());
+    const Vec3 avoid = s.avoid;
+    const double away = s.away, radius = s.radius;
     lock.unlock();
     PlanStats stats;
-    const bool ok = planner_->plan(from, to, blockers, &scratch, &path, &stats);
+    bool ok = true;
+    if (wait) {
+      const auto t0 = std::chrono::steady_clock::now();
+      ok = planner_->waitPoint(from, line.data(), static_cast<int>(line.size()), avoid, away,
+                               radius, &to);
+      stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      path.clear();
+    }
+    if (ok) {
+      const double search = stats.seconds;
+      ok = planner_->plan(from, to, blockers, &scratch, &path, &stats);
+      stats.seconds += search;
+    }
     lock.lock();
     if (s.gen != gen) continue;  // a newer request replaced it while it was planned
     std::swap(s.path, path);

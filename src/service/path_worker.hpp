@@ -27,6 +27,14 @@ class PathWorker {
   /// parked on the way; at most max_blockers are taken). No allocation.
   uint64_t request(int slot, const Vec3& from, const Vec3& to,
                    const PathBlocker* blockers = nullptr, int n = 0);
+  /// Asks for a place to wait off another drone's way and a path there (the right of way in a
+  /// mutual stall, StallReplan): PathPlanner::waitPoint(from, line, avoid, away, radius), then
+  /// the path from `from` to it round the blockers; its last point is the wait point. Refused
+  /// (ok false) when there is no such point or no path. The line is cut to kMaxLine points.
+  /// No allocation.
+  uint64_t requestWait(int slot, const Vec3& from, const Vec3* line, int n_line, const Vec3& avoid,
+                       double away, double radius, const PathBlocker* blockers, int n);
+  static constexpr int kMaxLine = 512;
   /// The path of slot's latest request when it is ready: swaps it into *path (no allocation on
   /// this side when *path has the capacity), sets *ok (false: refused mid-flight) and *seconds.
   bool take(int slot, uint64_t gen, std::vector<Vec3>* path, bool* ok, double* seconds);
@@ -38,6 +46,10 @@ class PathWorker {
     uint64_t gen = 0, done_gen = 0;
     Vec3 from = Vec3::Zero(), to = Vec3::Zero();
     std::vector<PathBlocker> blockers;
+    bool wait = false;  ///< a requestWait
+    std::vector<Vec3> line;
+    Vec3 avoid = Vec3::Zero();
+    double away = 0.0, radius = 0.0;
     std::vector<Vec3> path;
     double seconds = 0.0;
   };

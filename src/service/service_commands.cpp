@@ -192,7 +192,7 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
         "serve: %llu updates, %llu deadline misses, %llu controller rebuilds, %llu in-place "
         "resizes, solve us p50 %.0f p99 %.0f max %.0f, latest start %.1f ms, longest update "
         "%.1f ms, %llu braking commands, %llu plan-unsafe commands, %llu paths planned (longest "
-        "%.1f ms), %llu tries round parked drones\n",
+        "%.1f ms), %llu tries round parked drones, %llu waits off another's way\n",
         static_cast<unsigned long long>(r.updates),
         static_cast<unsigned long long>(r.deadline_misses),
         static_cast<unsigned long long>(r.rebuilds),
@@ -201,7 +201,8 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
         static_cast<unsigned long long>(r.brake_commands),
         static_cast<unsigned long long>(r.plan_unsafe_commands),
         static_cast<unsigned long long>(r.paths_planned), r.max_plan_s * 1e3,
-        static_cast<unsigned long long>(r.drone_replans));
+        static_cast<unsigned long long>(r.drone_replans),
+        static_cast<unsigned long long>(r.yields));
     exit_code = 0;
   });
 

@@ -118,6 +118,13 @@ class PathPlanner {
             PathSearchScratch* scratch, std::vector<Vec3>* path, PlanStats* stats = nullptr,
             PointCheck* why = nullptr) const;
 
+  /// Where a drone at p can wait off another drone's way (the right of way through a passage
+  /// that fits one drone at a time): the usable grid cell centre nearest to p, in p's component,
+  /// within `radius` of it, that a drone can hold at (hold_clearance), at least `away` from every
+  /// segment of the polyline line[0..n) and from `avoid` (the other drone). False: none.
+  bool waitPoint(const Vec3& p, const Vec3* line, int n, const Vec3& avoid, double away,
+                 double radius, Vec3* out) const;
+
   /// Smallest field distance along the segment, sampled every half field resolution.
   double segmentClearance(const Vec3& a, const Vec3& b) const;
 
@@ -183,6 +190,7 @@ class PathTracker {
 
 /// Another drone as the re-planning round parked drones sees it.
 struct NearbyDrone {
+  int id = 0;  ///< the right of way in a mutual stall goes to the smaller id
   Vec3 position = Vec3::Zero();
   double speed = 0.0;  ///< horizontal [m/s]
   /// Not on a way of its own: at its goal, without a path, or silent (stale, lost: it hovers
@@ -192,6 +200,9 @@ struct NearbyDrone {
   /// blocker instead of the position alone. Null: the position.
   const Vec3* envelope = nullptr;
   int envelope_points = 0;
+  /// Its path (en route; null: none), which a drone that yields to it waits off.
+  const Vec3* path = nullptr;
+  int path_points = 0;
 };
 
 struct StallReplanSettings {
@@ -205,6 +216,19 @@ struct StallReplanSettings {
   int max_replans = 4;          ///< tries per target
   double replan_every = 3.0;    ///< [s] at most one try this often
   double arrival_radius = 0.1;  ///< [m] within twice this of its goal a drone is at its goal
+  /// Right of way: in a mutual stall the drone with the larger id waits off the other's path
+  /// (PathPlanner::waitPoint, at most this far) until the other is by; false: left to the MPC.
+  bool right_of_way = true;
+  double wait_radius = 4.0;     ///< [m]
+  double yield_timeout = 30.0;  ///< [s] a wait ends after this at the latest
+};
+
+/// What StallReplan::update asks of the caller.
+enum class StallAction {
+  kNone,
+  kRound,   ///< plan to the goal again round the blockers (parked drones)
+  kYield,   ///< plan to the wait point (blockers: the drone it yields to)
+  kResume,  ///< the other is by: plan to the goal again
 };
 
 /// Re-planning round parked drones (issue 18, item 3), one per drone, the same in `run` and
@@ -222,14 +246,33 @@ class StallReplan {
   void newTarget() {
     replans_ = 0;
     stalled_ = 0;
+    yielding_ = false;
   }
-  /// Once per update of a drone at p that follows a path (tracking: it has one) towards goal,
-  /// its last carrot `carrot`; last_plan_t: when its path was last planned (for any reason).
-  /// Returns true, *blockers filled, when it is time to plan round the parked drones among
-  /// `others`. No allocation when *blockers has the capacity.
-  bool update(double t, double last_plan_t, const Vec3& p, double speed, const Vec3& goal,
-              const Vec3& carrot, bool tracking, const NearbyDrone* others, int n_others,
-              std::vector<PathBlocker>* blockers);
+  /// Once per update of drone `id` at p that follows a path (tracking: it has one) towards
+  /// goal, its last carrot `carrot`; last_plan_t: when its path was last planned (for any
+  /// reason). kRound: *blockers filled with the parked drones among `others` to plan round.
+  /// kYield (right_of_way): a mutual stall with a drone of smaller id en route (others[
+  /// yieldOther()]); *blockers holds it, and with a planner *wait is where to wait off its path
+  /// (PathPlanner::waitPoint). Without one (`serve`: the search runs on its path worker) the
+  /// caller finds the wait point and tells it by setWait, or endYield when there is none.
+  /// kResume: after a yield, the other is by (or parked, or gone, or the wait timed out). No
+  /// allocation when *blockers has the capacity.
+  StallAction update(double t, double last_plan_t, int id, const Vec3& p, double speed,
+                     const Vec3& goal, const Vec3& carrot, bool tracking, const NearbyDrone* others,
+                     int n_others, std::vector<PathBlocker>* blockers,
+                     const PathPlanner* planner = nullptr, Vec3* wait = nullptr);
+  /// The wait kYield asked for cannot be planned: the drone keeps its path.
+  void endYield() { yielding_ = false; }
+  /// The wait point found for the last kYield (when update had no planner).
+  void setWait(const Vec3& w) {
+    wait_ = w;
+    wait_known_ = true;
+  }
+  /// Index into update's `others` of the drone the last kYield gives way to.
+  int yieldOther() const { return static_cast<int>(yield_other_); }
+  /// Waiting off another drone's way (after kYield, until kResume).
+  bool yielding() const { return yielding_; }
+  int yields() const { return yields_; }
   /// The try that update() asked for was made (found a way or not): counted.
   void tried() {
     ++replans_;
@@ -245,6 +288,13 @@ class StallReplan {
   StallReplanSettings s_;
   int stalled_ = 0;
   int replans_ = 0;
+  int yields_ = 0;
+  bool yielding_ = false;
+  int yield_to_ = 0;  ///< the other's id
+  double yield_t_ = 0.0;
+  Vec3 wait_ = Vec3::Zero();
+  bool wait_known_ = false;
+  long yield_other_ = -1;
 };
 
 }  // namespace fleetmpc

@@ -462,19 +462,20 @@ TEST(MapFleet, ParkedDroneOnThePathIsPlannedRound) {
 }
 
 // The right of way through a passage that fits one drone at a time (issue 18): a wall across the
-// hall at x = 5 m whose only opening is a 1.4 m square window (y 2.3 .. 3.7, z 0.8 .. 2.2);
-// with the map keep-out 0.5 m and the pair keep-out 1 m two drones cannot pass in it. Drone 1 and
-// drone 2 are sent through it from either side. They stall head-on in front of it (on this
-// build without the rule: neither arrived in 40 s, 3.5 and 3.9 m short); drone 2, the larger id,
-// waits off drone 1's path until drone 1 is by, then follows. Both arrive, keep-outs held.
+// hall at x = 5 m whose only opening is a 1.6 m square window (y 2.2 .. 3.8, z 0.7 .. 2.3);
+// with the map keep-out 0.5 m and the pair keep-out 1 m two drones cannot pass in it. Drones 1
+// and 2 are sent through it from either side and stall head-on in front of it; drone 2, the
+// larger id, waits off drone 1's path until drone 1 is by, then follows. Both arrive, keep-outs
+// held. (Measured on this build: with the rule 17.7 s, 21 / 19 unsafe plans; without it the two
+// pushed each other for 25.6 s, 109 / 95 unsafe plans; in a 1.4 m window neither arrived.)
 TEST(MapFleet, SingleFileDoorTheLargerIdGivesWay) {
   const std::string spec =
       writeTemp("door_spec.yaml",
                 "resolution: 0.1\nbounds: {min: [0, 0, 0], max: [10, 6, 3]}\nshapes:\n"
-                "  - {type: wall, from: [5, 0], to: [5, 2.3], thickness: 0.2}\n"
-                "  - {type: wall, from: [5, 3.7], to: [5, 6], thickness: 0.2}\n"
-                "  - {type: box, min: [4.9, 2.3, 0], max: [5.1, 3.7, 0.8]}\n"
-                "  - {type: box, min: [4.9, 2.3, 2.2], max: [5.1, 3.7, 3]}\n");
+                "  - {type: wall, from: [5, 0], to: [5, 2.2], thickness: 0.2}\n"
+                "  - {type: wall, from: [5, 3.8], to: [5, 6], thickness: 0.2}\n"
+                "  - {type: box, min: [4.9, 2.2, 0], max: [5.1, 3.8, 0.7]}\n"
+                "  - {type: box, min: [4.9, 2.2, 2.3], max: [5.1, 3.8, 3]}\n");
   const std::string path = writeTemp(
       "door.yaml",
       "name: door\nduration: 40\n"

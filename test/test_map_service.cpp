@@ -458,3 +458,99 @@ TEST_F(MapService, PoisonedPlanIntoAnotherDroneBrakesBothOverDds) {
               static_cast<unsigned long long>(r.plan_unsafe_commands),
               static_cast<unsigned long long>(r.brake_commands), min_pair, keep_out);
 }
+
+// The right of way in `serve` (as MapFleet.SingleFileDoorTheLargerIdGivesWay in `run`): a wall
+// whose only opening is a 1.6 m square window, map keep-out 0.5 m, pair keep-out 1 m: one drone
+// at a time. Drones 1 and 2 (`fleetmpc sim`) are sent through it from either side; they stall
+// head-on, drone 2 waits off drone 1's path (the wait point searched on the path worker) and
+// follows once drone 1 is by. Both arrive, keep-outs held (2 cm), no deadline miss.
+TEST_F(MapService, SingleFileDoorTheLargerIdGivesWayOverDds) {
+  std::ofstream(dir_ / "door_spec.yaml")
+      << "resolution: 0.1\nbounds: {min: [0, 0, 0], max: [10, 6, 3]}\nshapes:\n"
+         "  - {type: wall, from: [5, 0], to: [5, 2.2], thickness: 0.2}\n"
+         "  - {type: wall, from: [5, 3.8], to: [5, 6], thickness: 0.2}\n"
+         "  - {type: box, min: [4.9, 2.2, 0], max: [5.1, 3.8, 0.7]}\n"
+         "  - {type: box, min: [4.9, 2.2, 2.3], max: [5.1, 3.8, 3]}\n";
+  const fs::path fleet = dir_ / "door_fleet.yaml";
+  std::ofstream(fleet) << "name: door_fleet\nduration: 60\n"
+                          "solver: {horizon: 1.0, stages: 10, fd_step: 0.001, kmax: 10, zeta: "
+                          "10.0, sampling_period: 0.1}\n"
+                          "pair_avoidance: {a: 3, b: 30, d: 1, lateral_bias: 2, "
+                          "approach_distance: 1.5}\n"
+                          "map: {spec: door_spec.yaml, unknown: occupied, max_distance: 3.0, "
+                          "sigmoid: {a: 20, b: 30, d: 0.5}, planner: {margin: 0.05}}\n"
+                          "drones:\n"
+                          "  - {id: 1, initial_state: [2, 3, 1.5, 0, 0, 0], targets: [{t: 0, "
+                          "state: [2, 3, 1.5, 0, 0, 0]}]}\n"
+                          "  - {id: 2, initial_state: [8, 3.2, 1.5, 0, 0, 0], targets: [{t: 0, "
+                          "state: [8, 3.2, 1.5, 0, 0, 0]}]}\n"
+                          "service: {state_rate: 100.0, stale_after: 0.3, state_timeout: 1.0, "
+                          "watchdog: 0.25}\n";
+  Process& sim =
+      start("sim", {"sim", "--config", fleet.string(), "--domain", "195", "--duration", "60"});
+  FleetConfig c = loadFleetConfig(fleet.string());
+  c.service.domain_id = 195;
+  Peer peer(195);
+  std::atomic<bool> done{false};
+  bool arrived_1 = false, arrived_2 = false, yield_event = false;
+  double min_pair = std::numeric_limits<double>::infinity();
+  double min_map = std::numeric_limits<double>::infinity();
+  int codes[2] = {-1, -1};
+  std::thread watch([&] {
+    peer.waitForStatus(
+        [&](const auto& st) { return entryFor(st, 1) != nullptr && entryFor(st, 2) != nullptr; },
+        15);
+    Process t1({kCli, "target", "--drone", "1", "--pos", "8,3,1.5,0", "--domain", "195"},
+               (dir_ / "target1.log").string());
+    Process t2({kCli, "target", "--drone", "2", "--pos", "2,3.2,1.5,0", "--domain", "195"},
+               (dir_ / "target2.log").string());
+    codes[0] = t1.wait(20);
+    codes[1] = t2.wait(20);
+    while (!done) {
+      peer.waitForStatus(
+          [&](const auto& st) {
+            for (uint32_t i = 0; i < st.events._length; ++i) {
+              const auto& ev = st.events._buffer[i];
+              if (std::string(ev.code) == "path_yield" && ev.drone_id == 2 &&
+                  std::string(ev.text).find("gives way: waits at") != std::string::npos)
+                yield_event = true;
+            }
+            const auto* a = entryFor(st, 1);
+            const auto* b = entryFor(st, 2);
+            if (!a || !b) return false;
+            const Vec3 pa(a->state[0], a->state[1], a->state[2]);
+            const Vec3 pb(b->state[0], b->state[1], b->state[2]);
+            min_pair = std::min(min_pair, (pa - pb).norm());
+            min_map = std::min({min_map, c.map->field->distance(pa), c.map->field->distance(pb)});
+            arrived_1 = arrived_1 || (pa - Vec3(8, 3, 1.5)).norm() < 0.1;
+            arrived_2 = arrived_2 || (pb - Vec3(2, 3.2, 1.5)).norm() < 0.1;
+            return true;
+          },
+          0.2);
+    }
+  });
+  ManagerOptions o;
+  o.duration_s = 50.0;
+  o.quiet = true;
+  const ManagerReport r = runFleetManager(c, o);
+  done = true;
+  watch.join();
+  EXPECT_EQ(codes[0], 0);
+  EXPECT_EQ(codes[1], 0);
+  EXPECT_TRUE(arrived_1);
+  EXPECT_TRUE(arrived_2);
+  EXPECT_TRUE(yield_event);
+  EXPECT_GE(r.yields, 1u);
+  EXPECT_LE(r.yields, 4u);
+  EXPECT_GE(min_pair, 1.0 - 0.02);
+  EXPECT_GE(min_map, 0.5 - 0.02);
+  EXPECT_EQ(r.deadline_misses, 0u);
+  EXPECT_EQ(sim.wait(0.1), -1) << "sim died";
+  std::printf(
+      "yields %llu, tries round parked drones %llu, updates %llu, deadline misses %llu, "
+      "longest update %.1f ms, longest planning %.1f ms, min pair %.3f m, min map %.3f m\n",
+      static_cast<unsigned long long>(r.yields), static_cast<unsigned long long>(r.drone_replans),
+      static_cast<unsigned long long>(r.updates),
+      static_cast<unsigned long long>(r.deadline_misses), r.max_update_ms, r.max_plan_s * 1e3,
+      min_pair, min_map);
+}

@@ -597,7 +597,7 @@ StallAction StallReplan::update(double t, double last_plan_t, int id, const Vec3
   if (planner) {
     const Vec3* line = ahead->path_points > 0 ? ahead->path : &ahead->position;
     const int n = ahead->path_points > 0 ? ahead->path_points : 1;
-    if (!planner->waitPoint(p, line, n, ahead->position, radius, s_.wait_radius, &wait_)) {
+    if (!planner->waitPoint(p, line, n, ahead->position, waitAway(), s_.wait_radius, &wait_)) {
       ++replans_;  // no place to wait here: counted, so that it is not searched every update
       stalled_ = 0;
       return StallAction::kNone;

@@ -1134,7 +1134,7 @@ Vec6 FleetManager::trackedTarget(DroneSlot& s, int i, double t) {
   const bool around = action == StallAction::kRound;
   if (action == StallAction::kYield) {
     const NearbyDrone& o = nearby_[s.stall.yieldOther()];
-    const double away = s.stall.settings().pair_keep_out + s.stall.settings().margin;
+    const double away = s.stall.waitAway();
     s.path_gen = o.path_points > 0
                      ? paths_->requestWait(i, p, o.path, o.path_points, o.position, away,
                                            s.stall.settings().wait_radius, blockers_.data(),

@@ -219,7 +219,10 @@ struct StallReplanSettings {
   /// Right of way: in a mutual stall the drone with the larger id waits off the other's path
   /// (PathPlanner::waitPoint, at most this far) until the other is by; false: left to the MPC.
   bool right_of_way = true;
-  double wait_radius = 4.0;     ///< [m]
+  double wait_radius = 4.0;  ///< [m]
+  /// The wait point keeps this many pair keep-outs (plus the margin) off the other's path: at
+  /// one the pair term's barrier there (b / 2 at d) still stops the other in passing.
+  double wait_spacings = 1.5;
   double yield_timeout = 30.0;  ///< [s] a wait ends after this at the latest
 };
 
@@ -270,6 +273,8 @@ class StallReplan {
   }
   /// Index into update's `others` of the drone the last kYield gives way to.
   int yieldOther() const { return static_cast<int>(yield_other_); }
+  /// [m] How far a wait point keeps off the other's path.
+  double waitAway() const { return s_.wait_spacings * s_.pair_keep_out + s_.margin; }
   /// Waiting off another drone's way (after kYield, until kResume).
   bool yielding() const { return yielding_; }
   int yields() const { return yields_; }

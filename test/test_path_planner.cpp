@@ -248,5 +248,79 @@ TEST(PathTracker, CarrotMovesAlongThePathToTheGoal) {
   EXPECT_LT((p - b).norm(), 1e-6);
 }
 
+// The right of way's wait point (StallReplan): in the factory's aisle, a drone at (8, 3.5, 1.5)
+// meets one coming the other way along y = 3.5. The wait point is in the drone's free space, at
+// the hold clearance, at least `away` off the other's path and the other drone, the nearest such
+// point (no nearer cell of the grid qualifies), within the radius; with the radius too small for
+// any, none.
+TEST(PathPlanner, WaitPointIsOffTheOthersPathAndNearest) {
+  const World w = factory();
+  const Vec3 p(8.0, 3.5, 1.5), other(9.2, 3.5, 1.5);
+  const std::vector<Vec3> line{Vec3(14.0, 3.5, 1.5), Vec3(4.0, 3.5, 1.5)};
+  const double away = 0.8;
+  Vec3 wait;
+  ASSERT_TRUE(w.planner->waitPoint(p, line.data(), 2, other, away, 4.0, &wait));
+  EXPECT_GE(segmentPointDistance(line[0], line[1], wait), away);
+  EXPECT_GE((wait - other).norm(), away);
+  EXPECT_GE(w.field->distance(wait), 0.5 + 0.1);  // keep_out + margin
+  EXPECT_TRUE(w.planner->checkPoint(wait, &p).ok());
+  // The nearest: 0.8 m off the line needs |dy| or |dz| of 0.8 m; nothing nearer than that.
+  EXPECT_LT((wait - p).norm(), away + w.planner->cell() * 1.8);
+  EXPECT_FALSE(w.planner->waitPoint(p, line.data(), 2, other, away, 0.5, &wait));
+}
+
+// StallReplan's right of way: two drones en route stalled on each other. The larger id yields
+// after stalled_updates updates (kYield, the wait point off the other's path, the other as the
+// blocker), the smaller never does; the yielder resumes (kResume) once the other's progress
+// along its path is ahead_spacings pair keep-outs past the wait point, not before.
+TEST(StallReplan, TheLargerIdWaitsOffTheOthersPathAndResumesWhenItIsBy) {
+  const World w = factory();
+  StallReplanSettings s;
+  s.pair_keep_out = 0.5;
+  StallReplan a(s), b(s);  // drone 1 at pa heading +x, drone 2 at pb heading -x
+  const Vec3 pa(8.0, 3.5, 1.5), pb(8.9, 3.5, 1.5);
+  const std::vector<Vec3> path_a{Vec3(4, 3.5, 1.5), Vec3(14, 3.5, 1.5)};
+  const std::vector<Vec3> path_b{Vec3(14, 3.5, 1.5), Vec3(4, 3.5, 1.5)};
+  std::vector<PathBlocker> blockers;
+  Vec3 wait = Vec3::Zero();
+  StallAction got_a = StallAction::kNone, got_b = StallAction::kNone;
+  int yield_update = -1;
+  for (int k = 0; k < s.stalled_updates + 2; ++k) {
+    const double t = 10.0 + 0.1 * k;
+    NearbyDrone to_a{2, pb, 0.0, false, nullptr, 0, path_b.data(), 2};
+    NearbyDrone to_b{1, pa, 0.0, false, nullptr, 0, path_a.data(), 2};
+    got_a = a.update(t, 0.0, 1, pa, 0.0, Vec3(14, 3.5, 1.5), Vec3(9.5, 3.5, 1.5), true, &to_a, 1,
+                     &blockers, w.planner.get(), &wait);
+    EXPECT_EQ(got_a, StallAction::kNone) << "the smaller id has the way";
+    got_b = b.update(t, 0.0, 2, pb, 0.0, Vec3(4, 3.5, 1.5), Vec3(7.5, 3.5, 1.5), true, &to_b, 1,
+                     &blockers, w.planner.get(), &wait);
+    if (got_b == StallAction::kYield) {
+      yield_update = k;
+      break;
+    }
+  }
+  ASSERT_EQ(yield_update, s.stalled_updates - 1);
+  EXPECT_TRUE(b.yielding());
+  ASSERT_EQ(blockers.size(), 1u);
+  EXPECT_EQ(blockers[0].centre, pa);
+  EXPECT_GE(segmentPointDistance(path_a[0], path_a[1], wait), b.waitAway());
+  EXPECT_EQ(b.replans(), 1);
+  // Drone 1 moves along its path; drone 2 waits until it is 2.5 keep-outs past the wait point.
+  const double resume_x = wait.x() + s.ahead_spacings * s.pair_keep_out;
+  for (double x = 8.0; x < 13.0; x += 0.1) {
+    NearbyDrone to_b{1, Vec3(x, 3.5, 1.5), 1.0, false, nullptr, 0, path_a.data(), 2};
+    const StallAction act = b.update(12.0 + x, 11.0, 2, wait, 0.0, Vec3(4, 3.5, 1.5), wait, true,
+                                     &to_b, 1, &blockers, w.planner.get(), nullptr);
+    if (x <= resume_x - 0.05) {
+      ASSERT_EQ(act, StallAction::kNone) << "x " << x;
+    } else if (act == StallAction::kResume) {
+      EXPECT_LT(x, resume_x + 0.15);
+      EXPECT_FALSE(b.yielding());
+      return;
+    }
+  }
+  FAIL() << "never resumed";
+}
+
 }  // namespace
 }  // namespace fleetmpc

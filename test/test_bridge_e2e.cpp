@@ -5,8 +5,10 @@
 
 #include <atomic>
 #include <filesystem>
+#include <fstream>
 #include <functional>
 #include <limits>
+#include <sstream>
 
 #include "e2e_support.hpp"
 #include "fake_ardrone.hpp"
@@ -85,6 +87,20 @@ class BridgeE2E : public ::testing::Test {
     return *fleets_.back();
   }
   const std::string kFleet = kConfig + "/fleet_paper_square.yaml";
+  /// kFleet with `service_keys` (indented lines) added to its service section, in the test's
+  /// folder.
+  std::string fleetWith(const std::string& service_keys) {
+    std::ifstream in(kFleet);
+    std::ostringstream text;
+    text << in.rdbuf();
+    std::string yaml = text.str();
+    const auto at = yaml.find("\nservice:\n");
+    EXPECT_NE(at, std::string::npos) << kFleet << " has no service section";
+    if (at != std::string::npos) yaml.insert(at + 10, service_keys);
+    const std::string path = (dir_ / "fleet.yaml").string();
+    std::ofstream(path) << yaml;
+    return path;
+  }
   fs::path dir_;
   std::vector<std::unique_ptr<BridgedFleet>> fleets_;
   std::vector<std::unique_ptr<Process>> procs_;
@@ -704,6 +720,165 @@ TEST_F(BridgeE2E, DeadBridgeMakesTheDroneSilent) {
       5))
       << serve.log();
   EXPECT_LT((monotonicNs() - killed) * 1e-9, 1.0 + 0.1 + 0.3) << serve.log();
+  // Removed by the operator while the mocap still sees it, it rejoins at once from the mocap's
+  // states: its bridge is still dead, so it is silent again (the event said again), never
+  // tracking.
+  Process& rm = start("remove", {"remove", "--drone", "0", "--domain", domain});
+  EXPECT_EQ(rm.wait(10), 0) << rm.log();
+  const auto count = [&](const char* line) {
+    const std::string log = serve.log();
+    int n = 0;
+    for (auto p = log.find(line); p != std::string::npos; p = log.find(line, p + 1)) ++n;
+    return n;
+  };
+  EXPECT_TRUE(waitUntil([&] { return count("drone 0: bridge_silent:") >= 2; }, 5)) << serve.log();
+  int rejoined = 0, tracking = 0;
+  const int64_t watch_end = monotonicNs() + 2'000'000'000LL;
+  peer.waitForStatus(
+      [&](const fleetmpc_msg_FleetStatus& st) {
+        if (const auto* e = entryFor(st, 0)) {
+          ++rejoined;
+          tracking += e->mode == fleetmpc_msg_MODE_TRACKING;
+        }
+        return monotonicNs() > watch_end;
+      },
+      10);
+  EXPECT_GT(rejoined, 5) << serve.log();
+  EXPECT_EQ(tracking, 0) << "a rejoined drone with a dead bridge was planned as tracking\n"
+                         << serve.log();
+}
+
+// Given a FLEET.yaml listing the drone in service.bridged_drones, serve + mocap + a fake AR.Drone
+// on the floor whose poses the mocap publishes, when no bridge runs yet, then the manager never
+// plans the drone as tracking (nobody would fly its commands): it is silent from its first state
+// (event bridge_waiting, hover commands, an obstacle); once the bridge reports and has taken it
+// off (--takeoff), it is in the plan (bridge_heard, then tracking). Without the key the same states
+// are planned as tracking (DeadBridgeMakesTheDroneSilent's start).
+TEST_F(BridgeE2E, ListedDroneWaitsForItsBridge) {
+  const std::string domain = "198";
+  // On the floor, as a real drone before its bridge starts (airborne, the fake would land after
+  // 2 s without a PCMD, as an AR.Drone does).
+  FakeArdrone::Options o = fakeOptions(198);
+  o.flying = false;
+  o.initial[2] = 0.0;
+  FakeArdrone fake(o);
+  fake.start();
+  Peer peer(198);
+  HealthReader health(peer.topics);
+  const std::string fleet = fleetWith("  bridged_drones: all\n");
+  Process& serve = start("serve", {"serve", "--config", fleet, "--domain", domain, "--duration",
+                                   "40", "--no-journal"});
+  start("mocap", {"mocap", "--config", fleet, "--domain", domain, "--duration", "40"});
+  const auto logged = [&](const char* code) {
+    return serve.log().find(std::string("drone 0: ") + code + ":") != std::string::npos;
+  };
+  // Joined (the mocap's states arrive) and silent, for 3 s of statuses: never tracking.
+  int entries = 0, tracking = 0;
+  const int64_t watch_end = monotonicNs() + 3'000'000'000LL;
+  bool waiting_event = false;
+  peer.waitForStatus(
+      [&](const fleetmpc_msg_FleetStatus& st) {
+        waiting_event = waiting_event || hasEvent(st, "bridge_waiting", 0);
+        if (const auto* e = entryFor(st, 0)) {
+          ++entries;
+          tracking += e->mode == fleetmpc_msg_MODE_TRACKING;
+        }
+        return entries > 0 && monotonicNs() > watch_end;
+      },
+      20);
+  ASSERT_GT(entries, 10) << "the drone joined from the mocap's states\n" << serve.log();
+  EXPECT_EQ(tracking, 0) << "planned as tracking before its bridge was heard\n" << serve.log();
+  EXPECT_TRUE(waiting_event || logged("bridge_waiting")) << serve.log();
+  EXPECT_NE(serve.log().find("no health from its bridge yet (service.bridged_drones)"),
+            std::string::npos)
+      << serve.log();
+  std::vector<std::string> args = bridgeArgs(fake, domain);
+  args.push_back("--takeoff");
+  Process& bridge = start("bridge", args);
+  ASSERT_TRUE(health.waitFor(
+      [](const HealthReader& h) { return h.any && h.last.link == fleetmpc_msg_LINK_OK; }, 20))
+      << bridge.log();
+  EXPECT_TRUE(peer.waitForStatus(
+      [&](const fleetmpc_msg_FleetStatus& st) {
+        const auto* e = entryFor(st, 0);
+        return e && e->mode == fleetmpc_msg_MODE_TRACKING;
+      },
+      15))
+      << serve.log() << bridge.log();
+  EXPECT_TRUE(logged("bridge_heard")) << serve.log();
+}
+
+// Given a secured fleet (tools/make-certs.sh --drones 0,1: the manager, mocap, drone-0 and
+// client identities) and a fake AR.Drone whose poses come from the pose-source identity, when
+// serve, mocap and the bridge run with their default identities, then the bridge's health
+// reaches the manager in drone 0's partition (its take-off: transit, transit_done), the drone is
+// tracked and flies a target sent by `fleetmpc target` (client-operator) to within 10 cm. A
+// bridge for drone 0 started with drone-1's identity cannot publish drone 0's health: it exits 1
+// naming the refusal.
+TEST_F(BridgeE2E, SecuredBridgeAndMocapFly) {
+  const std::string domain = "199";
+  const fs::path certs = dir_ / "certs";
+  const std::string make = kConfig + "/../tools/make-certs.sh " + certs.string() +
+                           " --drones 0,1 --clients operator > " + (dir_ / "certs.log").string() +
+                           " 2>&1";
+  ASSERT_EQ(std::system(make.c_str()), 0);
+  const std::string fleet =
+      fleetWith("  bridged_drones: all\n  security: {folder: " + certs.string() + "}\n");
+  service::ServiceSettings s;
+  s.security.folder = certs.string();
+  s.identity = "pose-source";
+  FakeArdrone::Options o = fakeOptions(199);
+  o.security = service::resolveSecurity(s, "");
+  o.flying = false;  // on the floor until the bridge takes it off (--takeoff)
+  o.initial[2] = 0.0;
+  FakeArdrone fake(o);
+  fake.start();
+  Process& serve = start("serve", {"serve", "--config", fleet, "--domain", domain, "--duration",
+                                   "60", "--no-journal"});
+  Process& mocap =
+      start("mocap", {"mocap", "--config", fleet, "--domain", domain, "--duration", "60"});
+  Process& status =
+      start("status", {"status", "--config", fleet, "--domain", domain, "--refresh", "0.2"});
+  std::vector<std::string> args = bridgeArgs(fake, domain);
+  args[args.size() - 3] = fleet;  // --config: the secured file
+  std::vector<std::string> takeoff = args;
+  takeoff.push_back("--takeoff");
+  Process& bridge = start("bridge", takeoff);
+  const auto logged = [&](const std::string& line) {
+    return serve.log().find(line) != std::string::npos;
+  };
+  // Heard: its take-off reported (transit, then transit_done), whether before its first state
+  // (no bridge_waiting then) or after it (bridge_waiting, bridge_heard).
+  EXPECT_TRUE(waitUntil([&] { return logged("drone 0: transit_done:"); }, 30))
+      << serve.log() << mocap.log() << bridge.log();
+  EXPECT_TRUE(logged("drone 0: join:")) << serve.log();
+  // `fleetmpc status` (client-operator) reads the bridge's own events in drone 0's partition.
+  EXPECT_TRUE(waitUntil(
+      [&] { return status.log().find("event bridge/flying_state (drone 0)") != std::string::npos; },
+      10))
+      << status.log();
+  const int64_t heard = monotonicNs();
+  EXPECT_TRUE(waitUntil([&] { return firstPcmdAfter(fake, heard, true) > 0; }, 10))
+      << "the bridge never flew a tracking command\n"
+      << serve.log() << bridge.log();
+  Process& target = start("target", {"target", "--config", fleet, "--domain", domain, "--drone",
+                                     "0", "--pos", "0.5,1.0,1.2"});
+  EXPECT_EQ(target.wait(20), 0) << target.log() << serve.log();
+  const auto near = [&] {
+    const auto t = fake.truth();
+    if (t.empty()) return false;
+    const Vec6& x = t.back().x;
+    return std::hypot(x[0] - 0.5, x[1] - 1.0, x[2] - 1.2) < 0.10;
+  };
+  EXPECT_TRUE(waitUntil(near, 20)) << serve.log() << bridge.log();
+  std::vector<std::string> rogue = args;
+  rogue.push_back("--identity");
+  rogue.push_back("drone-1");
+  rogue.push_back("--duration");
+  rogue.push_back("5");
+  Process& wrong = start("rogue_bridge", rogue);
+  EXPECT_EQ(wrong.wait(20), 1) << wrong.log();
+  EXPECT_NE(wrong.log().find("Not Allowed By Security"), std::string::npos) << wrong.log();
 }
 
 // Given serve + mocap + bridge + fake tracking, when the navdata stops (the drone's Wi-Fi link

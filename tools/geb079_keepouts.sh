@@ -2,7 +2,8 @@
 # Which keep-outs an AR.Drone-size fleet can use in geb079's corridor (issue 18, item 3): swaps of
 # 2 and 4 drones on the corridor's clear stretch and 2 drones through its door (x = 2 m), at one
 # height (1.2 m), for pair keep-outs (pair_avoidance.d, a = 3 / d^2 as the shipped fleets) and map
-# keep-outs (map.sigmoid.d) around an AR.Drone 2.0's span (about 0.52 m across: docs/safety.md).
+# keep-outs (map.sigmoid.d) around an AR.Drone 2.0's span (radius 0.26 m: docs/safety.md; the
+# loader refuses a map keep-out below 0.26 + map.plan_check_tolerance 0.05 = 0.31 m).
 # Prints one line per run: arrivals, closest pair, smallest map distance. Usage:
 #   tools/geb079_keepouts.sh [BUILD_DIR]     (default build)
 set -euo pipefail
@@ -13,7 +14,7 @@ trap 'rm -rf "$tmp"' EXIT
 map="$PWD/test/data/maps/geb079.bt"
 for layout in swap2 swap4 door2; do
   for pd in 0.55 0.6 0.7 0.8; do
-    for md in 0.3 0.35 0.4; do
+    for md in 0.35 0.4; do
       f="$tmp/$layout-$pd-$md.yaml"
       python3 - "$layout" "$pd" "$md" "$map" >"$f" <<'PY'
 import sys
@@ -30,7 +31,7 @@ drones:""")
 i = 0
 for a, b in pairs[layout]:
     for s, g in ((a, b), (b, a)):
-        print(f"  - {{id: {i}, initial_state: [{s}, 0, 1.2, 0, 0, 0], "
+        print(f"  - {{id: {i}, radius: 0.26, initial_state: [{s}, 0, 1.2, 0, 0, 0], "
               f"targets: [{{t: 0, state: [{g}, 0, 1.2, 0, 0, 0]}}]}}")
         i += 1
 PY

@@ -39,6 +39,10 @@ struct ManagerReport {
   /// Paths planned (map), and the longest planning time [s] (on the worker thread).
   uint64_t paths_planned = 0;
   double max_plan_s = 0.0;
+  /// Tries to plan round parked or silent drones a drone stalled behind (map, issue 18).
+  uint64_t drone_replans = 0;
+  /// Mutual stalls where a drone gave way (waited off the other's path: the larger id).
+  uint64_t yields = 0;
 };
 
 /// Runs the manager until the duration ends or a stop is requested.

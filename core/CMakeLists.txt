@@ -8,12 +8,15 @@ add_library(fleetmpc_core
   src/ocp.cpp
   src/cmscgmres.cpp
   src/saturated_input_model.cpp
-  src/batch_math.cpp)
+  src/batch_math.cpp
+  src/thread_pool.cpp)
 target_include_directories(fleetmpc_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(fleetmpc_core PUBLIC Eigen3::Eigen)
+# The solver's thread pool (SolverSettings::threads).
+find_package(Threads REQUIRED)
+target_link_libraries(fleetmpc_core PUBLIC Eigen3::Eigen Threads::Threads)
 # One layout of the public types whatever -march the library and an application use: with AVX,
 # Eigen would align fixed-size vectorizable members (Vec4, Vec6, 6x6 matrices) to 32 bytes instead
 # of SSE2's 16 and pick its handmade aligned malloc instead of glibc's, so a DroneSpec built by the

@@ -360,6 +360,7 @@ void addRunCommands(CLI::App& app, int& exit_code) {
     bool json = false, no_map = false, no_bias = false;
     double gmres_tolerance = -1.0;  ///< < 0: the scenario's
     std::vector<int> kmax;          ///< empty: the scenario's; several: one run each
+    std::vector<int> threads;       ///< empty: the scenario's solver.threads; several: one run each
     std::string mode;               ///< empty: the scenario's solver.mode
   };
   auto bench_args = std::make_shared<BenchArgs>();
@@ -396,6 +397,12 @@ void addRunCommands(CLI::App& app, int& exit_code) {
                    "override solver.mode: continuation (the paper's) or converged (Newton within "
                    "solver.time_budget)")
       ->check(CLI::IsMember({"continuation", "converged"}));
+  bench
+      ->add_option("--threads", bench_args->threads,
+                   "override solver.threads; comma-separated: one run per value, each timed "
+                   "against the first (speed-up = its median / the first's)")
+      ->delimiter(',')
+      ->check(CLI::Range(1, 64));
   bench->add_flag("--no-map", bench_args->no_map,
                   "leave out the scenario's map term (to measure what the map costs)");
   bench->add_flag("--no-bias", bench_args->no_bias,
@@ -405,46 +412,60 @@ void addRunCommands(CLI::App& app, int& exit_code) {
     const BenchArgs& a = *bench_args;
     // The kmax values to run: the scenario's (0) when none is given.
     const std::vector<int> kmaxes = a.kmax.empty() ? std::vector<int>{0} : a.kmax;
+    // The thread counts (the scenario's, 0, when none is given).
+    const std::vector<int> threads = a.threads.empty() ? std::vector<int>{0} : a.threads;
     if (a.drones.empty()) {
       if (a.scenario.empty()) throw InputError("bench: give a SCENARIO or --drones");
       const Scenario loaded = loadScenario(a.scenario);
       for (const int kmax : kmaxes) {
-        Scenario sc = loaded;
-        if (a.no_bias) sc.pair_avoidance.lateral_bias = 0.0;
-        RunOptions opt;
-        opt.updates = a.updates;
-        if (!a.no_map) {
-          if (const auto map = loadScenarioMap(a.scenario)) {
-            restrictArenaToMap(*map, &sc);
-            addMapToRun(*map, &opt);
+        double first_median = 0.0;
+        for (std::size_t ti = 0; ti < threads.size(); ++ti) {
+          Scenario sc = loaded;
+          if (threads[ti] > 0) sc.solver.threads = threads[ti];
+          if (a.no_bias) sc.pair_avoidance.lateral_bias = 0.0;
+          RunOptions opt;
+          opt.updates = a.updates;
+          if (!a.no_map) {
+            if (const auto map = loadScenarioMap(a.scenario)) {
+              restrictArenaToMap(*map, &sc);
+              addMapToRun(*map, &opt);
+            }
           }
-        }
-        if (a.gmres_tolerance >= 0.0) sc.solver.gmres_tolerance = a.gmres_tolerance;
-        if (kmax > 0) sc.solver.kmax = kmax;
-        if (!a.mode.empty()) {
-          sc.solver.mode =
-              a.mode == "converged" ? SolverMode::kConverged : SolverMode::kContinuation;
-        }
-        const RunResult r = runScenario(sc, opt);
-        const Percentiles t = percentiles(r.solve_us);
-        const Percentiles it =
-            percentiles(std::vector<double>(r.gmres_iterations.begin(), r.gmres_iterations.end()));
-        if (a.json) {
-          nlohmann::ordered_json j;
-          j["scenario"] = sc.name;
-          j["map"] = !opt.drone_costs.empty();
-          j["gmres_tolerance"] = sc.solver.gmres_tolerance;
-          j["kmax"] = sc.solver.kmax;
-          j["mode"] = toString(sc.solver.mode);
-          j["updates"] = r.updates;
-          j["solve_us"] = {{"median", t.median}, {"p99", t.p99}, {"max", t.max}};
-          j["gmres_iterations"] = {{"median", it.median}, {"max", it.max}};
-          std::cout << j.dump() << std::endl;
-        } else {
-          std::printf(
-              "%s: %d updates, solve_us median %.2f p99 %.2f max %.2f, GMRES iterations median "
-              "%.0f max %.0f\n",
-              sc.name.c_str(), r.updates, t.median, t.p99, t.max, it.median, it.max);
+          if (a.gmres_tolerance >= 0.0) sc.solver.gmres_tolerance = a.gmres_tolerance;
+          if (kmax > 0) sc.solver.kmax = kmax;
+          if (!a.mode.empty()) {
+            sc.solver.mode =
+                a.mode == "converged" ? SolverMode::kConverged : SolverMode::kContinuation;
+          }
+          const RunResult r = runScenario(sc, opt);
+          const Percentiles t = percentiles(r.solve_us);
+          const Percentiles it = percentiles(
+              std::vector<double>(r.gmres_iterations.begin(), r.gmres_iterations.end()));
+          if (a.json) {
+            nlohmann::ordered_json j;
+            j["scenario"] = sc.name;
+            j["map"] = !opt.drone_costs.empty();
+            j["gmres_tolerance"] = sc.solver.gmres_tolerance;
+            j["kmax"] = sc.solver.kmax;
+            j["mode"] = toString(sc.solver.mode);
+            j["updates"] = r.updates;
+            j["solve_us"] = {{"median", t.median}, {"p99", t.p99}, {"max", t.max}};
+            j["gmres_iterations"] = {{"median", it.median}, {"max", it.max}};
+            j["threads"] = sc.solver.threads;
+            if (ti > 0) j["speedup"] = first_median / t.median;
+            std::cout << j.dump() << std::endl;
+          } else {
+            std::printf(
+                "%s: %d updates, threads %d, solve_us median %.2f p99 %.2f max %.2f, GMRES "
+                "iterations median %.0f max %.0f",
+                sc.name.c_str(), r.updates, sc.solver.threads, t.median, t.p99, t.max, it.median,
+                it.max);
+            if (ti > 0)
+              std::printf(", median %.3fx of threads %d", t.median / first_median,
+                          threads[0] > 0 ? threads[0] : loaded.solver.threads);
+            std::printf("\n");
+          }
+          if (ti == 0) first_median = t.median;
         }
       }
       exit_code = 0;
@@ -457,47 +478,59 @@ void addRunCommands(CLI::App& app, int& exit_code) {
     opt.updates = a.updates > 0 ? a.updates : 100;
     nlohmann::ordered_json runs = nlohmann::ordered_json::array();
     if (!a.json) {
-      std::printf("circles from %s, %d updates each\n%6s %8s %5s %12s %12s %12s %12s %10s\n",
-                  base_path.c_str(), opt.updates, "drones", "pruning", "kmax", "median [us]",
-                  "p99 [us]", "max [us]", "residual", "pairs");
+      std::printf(
+          "circles from %s, %d updates each\n%6s %8s %5s %7s %12s %12s %12s %12s %10s %9s\n",
+          base_path.c_str(), opt.updates, "drones", "pruning", "kmax", "threads", "median [us]",
+          "p99 [us]", "max [us]", "residual", "pairs", "x first");
     }
     for (int m : a.drones) {
       for (bool pruning : {true, false}) {
         for (const int kmax : kmaxes) {
-          if (m == 1 && !pruning) continue;  // no pairs to prune
-          Scenario sc = circleScenario(m, base);
-          sc.pair_avoidance.pruning = pruning;
-          if (a.gmres_tolerance >= 0.0) sc.solver.gmres_tolerance = a.gmres_tolerance;
-          if (kmax > 0) sc.solver.kmax = kmax;
-          if (!a.mode.empty()) {
-            sc.solver.mode =
-                a.mode == "converged" ? SolverMode::kConverged : SolverMode::kContinuation;
-          }
-          if (a.no_bias) sc.pair_avoidance.lateral_bias = 0.0;
-          std::fprintf(stderr, "[fleetmpc] bench: %d drones, pruning %s, kmax %d ...\n", m,
-                       pruning ? "on" : "off", sc.solver.kmax);
-          const RunResult r = runScenario(sc, opt);
-          const Percentiles t = percentiles(r.solve_us), res = percentiles(r.residual);
-          const Percentiles pairs =
-              percentiles(std::vector<double>(r.active_pairs.begin(), r.active_pairs.end()));
-          nlohmann::ordered_json run;
-          run["drones"] = m;
-          run["pruning"] = pruning;
-          run["lateral_bias"] = sc.pair_avoidance.lateral_bias;
-          run["updates"] = r.updates;
-          run["solve_us"] = {{"median", t.median}, {"p99", t.p99}, {"max", t.max}};
-          run["residual_median"] = res.median;
-          run["gmres_tolerance"] = sc.solver.gmres_tolerance;
-          run["kmax"] = sc.solver.kmax;
-          run["gmres_iterations_median"] =
-              percentiles(std::vector<double>(r.gmres_iterations.begin(), r.gmres_iterations.end()))
-                  .median;
-          run["active_pairs_median"] = pairs.median;
-          runs.push_back(run);
-          if (!a.json) {
-            std::printf("%6d %8s %5d %12.1f %12.1f %12.1f %12.2e %10.0f\n", m,
-                        pruning ? "on" : "off", sc.solver.kmax, t.median, t.p99, t.max, res.median,
-                        pairs.median);
+          double first_median = 0.0;
+          for (std::size_t ti = 0; ti < threads.size(); ++ti) {
+            if (m == 1 && !pruning) continue;  // no pairs to prune
+            Scenario sc = circleScenario(m, base);
+            if (threads[ti] > 0) sc.solver.threads = threads[ti];
+            sc.pair_avoidance.pruning = pruning;
+            if (a.gmres_tolerance >= 0.0) sc.solver.gmres_tolerance = a.gmres_tolerance;
+            if (kmax > 0) sc.solver.kmax = kmax;
+            if (!a.mode.empty()) {
+              sc.solver.mode =
+                  a.mode == "converged" ? SolverMode::kConverged : SolverMode::kContinuation;
+            }
+            if (a.no_bias) sc.pair_avoidance.lateral_bias = 0.0;
+            std::fprintf(stderr,
+                         "[fleetmpc] bench: %d drones, pruning %s, kmax %d, threads %d ...\n", m,
+                         pruning ? "on" : "off", sc.solver.kmax, sc.solver.threads);
+            const RunResult r = runScenario(sc, opt);
+            const Percentiles t = percentiles(r.solve_us), res = percentiles(r.residual);
+            const Percentiles pairs =
+                percentiles(std::vector<double>(r.active_pairs.begin(), r.active_pairs.end()));
+            nlohmann::ordered_json run;
+            run["drones"] = m;
+            run["pruning"] = pruning;
+            run["lateral_bias"] = sc.pair_avoidance.lateral_bias;
+            run["updates"] = r.updates;
+            run["solve_us"] = {{"median", t.median}, {"p99", t.p99}, {"max", t.max}};
+            run["residual_median"] = res.median;
+            run["gmres_tolerance"] = sc.solver.gmres_tolerance;
+            run["kmax"] = sc.solver.kmax;
+            run["gmres_iterations_median"] =
+                percentiles(
+                    std::vector<double>(r.gmres_iterations.begin(), r.gmres_iterations.end()))
+                    .median;
+            run["active_pairs_median"] = pairs.median;
+            run["threads"] = sc.solver.threads;
+            if (ti > 0) run["speedup"] = first_median / t.median;
+            runs.push_back(run);
+            if (!a.json) {
+              std::printf("%6d %8s %5d %7d %12.1f %12.1f %12.1f %12.2e %10.0f", m,
+                          pruning ? "on" : "off", sc.solver.kmax, sc.solver.threads, t.median,
+                          t.p99, t.max, res.median, pairs.median);
+              if (ti > 0) std::printf(" %9.3f", t.median / first_median);
+              std::printf("\n");
+            }
+            if (ti == 0) first_median = t.median;
           }
         }
       }

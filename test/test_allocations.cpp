@@ -2,6 +2,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
+#include <string>
 
 #include "fleetmpc/core/cmscgmres.hpp"
 #include "fleetmpc/fleet/controller.hpp"
@@ -32,32 +34,39 @@ TEST_P(SolverUpdateAllocations, AllocatesNothing) {
   ObstacleSpec obstacle;
   obstacle.position = Vec3(0, 0, 1);
   obstacle.velocity = Vec3(0.1, 0, 0);
-  SolverSettings settings;
-  settings.mode = GetParam();
-  settings.time_budget = 1.0;  // never the limit: the iterations run to the tolerance
-  FleetController controller({drone(start, target)}, {obstacle}, PairAvoidanceSettings{}, settings);
-  Vec6 obs;
-  obs << obstacle.position, obstacle.velocity;
-  std::vector<Vec6> states{start}, obstacles{obs};
-  controller.update(0.0, states, obstacles);  // first call initialises (allowed to allocate)
-  Vec x0(12);
-  x0 << start, obs;
-  auto& solver = const_cast<CmscgmresSolver&>(controller.solver());
-  // When 200 updates run, including a saturating target step
-  const long before = g_allocations.load();
-  SolveInfo info;
-  int iterations = 0;
-  for (int k = 1; k <= 200; ++k) {
-    x0[0] += 0.001;
-    info = solver.update(0.1 * k, x0);
-    iterations += info.iterations;
-  }
-  const long during = g_allocations.load() - before;
-  // Then none of them allocated
-  EXPECT_EQ(during, 0);
-  EXPECT_EQ(info.status, SolveStatus::kOk);
-  if (GetParam() == SolverMode::kConverged) {
-    EXPECT_GT(iterations, 0);
+  // (one thread and two: the drone and the obstacle are the two threads' blocks, the avoidance
+  // term between them is evaluated between the passes)
+  for (const int threads : {1, 2}) {
+    SCOPED_TRACE("threads " + std::to_string(threads));
+    SolverSettings settings;
+    settings.mode = GetParam();
+    settings.time_budget = 1.0;  // never the limit: the iterations run to the tolerance
+    settings.threads = threads;
+    FleetController controller({drone(start, target)}, {obstacle}, PairAvoidanceSettings{},
+                               settings);
+    Vec6 obs;
+    obs << obstacle.position, obstacle.velocity;
+    std::vector<Vec6> states{start}, obstacles{obs};
+    controller.update(0.0, states, obstacles);  // first call initialises (allowed to allocate)
+    Vec x0(12);
+    x0 << start, obs;
+    auto& solver = const_cast<CmscgmresSolver&>(controller.solver());
+    // When 200 updates run, including a saturating target step
+    const long before = g_allocations.load();
+    SolveInfo info;
+    int iterations = 0;
+    for (int k = 1; k <= 200; ++k) {
+      x0[0] += 0.001;
+      info = solver.update(0.1 * k, x0);
+      iterations += info.iterations;
+    }
+    const long during = g_allocations.load() - before;
+    // Then none of them allocated
+    EXPECT_EQ(during, 0);
+    EXPECT_EQ(info.status, SolveStatus::kOk);
+    if (GetParam() == SolverMode::kConverged) {
+      EXPECT_GT(iterations, 0);
+    }
   }
 }
 
@@ -114,48 +123,54 @@ TEST(Allocations, ControllerUpdateAllocatesNothing) {
 }
 
 TEST(Allocations, FleetUpdateAllocatesNothingAtFixedSizeAndOnlyWhenTheSizeChanges) {
-  // Given five drones converging (pair terms, right-hand rule, pruning, a corrector)
-  PairAvoidanceSettings pairs;
-  pairs.sigmoid = {8.0, 30.0, 1.0};
-  pairs.lateral_bias = 2.0;
-  pairs.approach_distance = 1.5;
-  SolverSettings settings;
-  settings.max_correctors = 1;
-  std::vector<DroneSpec> fleet;
-  std::vector<Vec6> states;
-  for (int i = 0; i < 5; ++i) {
-    const double a = 2.0 * M_PI * i / 5;
-    Vec6 start, goal;
-    start << 3 * std::cos(a), 3 * std::sin(a), 1.5, 0, 0, 0;
-    goal << -start.head<3>(), 0, 0, 0;
-    fleet.push_back(drone(start, goal));
-    fleet.back().id = i;
-    states.push_back(start);
-  }
-  std::vector<DroneSpec> four(fleet.begin(), fleet.begin() + 4);
-  std::vector<Vec6> four_states(states.begin(), states.begin() + 4);
-  FleetController controller(four, {}, pairs, settings);
-  auto fly = [&](std::vector<Vec6>& xs, int from, int to) {
-    for (int k = from; k < to; ++k) {
-      const ControlOutput& out = controller.update(0.1 * k, xs, {});
-      for (std::size_t i = 0; i < xs.size(); ++i)
-        xs[i].segment<2>(0) += 0.1 * out.commands[i].head<2>();
+  // Given five drones converging (pair terms, right-hand rule, pruning, a corrector), with one
+  // thread, two (the pool's threads are started with the solver, not in an update) and two
+  // without the right-hand rule (the pair sigmoid linearised over stages on both threads)
+  for (const int threads : {1, 2, -2}) {
+    SCOPED_TRACE("threads " + std::to_string(threads));
+    PairAvoidanceSettings pairs;
+    pairs.sigmoid = {8.0, 30.0, 1.0};
+    pairs.lateral_bias = threads > 0 ? 2.0 : 0.0;
+    pairs.approach_distance = 1.5;
+    SolverSettings settings;
+    settings.max_correctors = 1;
+    settings.threads = std::abs(threads);
+    std::vector<DroneSpec> fleet;
+    std::vector<Vec6> states;
+    for (int i = 0; i < 5; ++i) {
+      const double a = 2.0 * M_PI * i / 5;
+      Vec6 start, goal;
+      start << 3 * std::cos(a), 3 * std::sin(a), 1.5, 0, 0, 0;
+      goal << -start.head<3>(), 0, 0, 0;
+      fleet.push_back(drone(start, goal));
+      fleet.back().id = i;
+      states.push_back(start);
     }
-  };
-  fly(four_states, 0, 1);  // initialises
-  long before = g_allocations.load();
-  fly(four_states, 1, 40);
-  EXPECT_EQ(g_allocations.load() - before, 0) << "at M = 4";
-  // When a fifth drone joins, resizing allocates; the following updates do not.
-  before = g_allocations.load();
-  controller.addDrone(fleet[4]);
-  four_states.push_back(states[4]);
-  fly(four_states, 40, 41);
-  EXPECT_GT(g_allocations.load() - before, 0);
-  before = g_allocations.load();
-  fly(four_states, 41, 80);
-  EXPECT_EQ(g_allocations.load() - before, 0) << "at M = 5";
-  EXPECT_EQ(controller.output().info.status, SolveStatus::kOk);
+    std::vector<DroneSpec> four(fleet.begin(), fleet.begin() + 4);
+    std::vector<Vec6> four_states(states.begin(), states.begin() + 4);
+    FleetController controller(four, {}, pairs, settings);
+    auto fly = [&](std::vector<Vec6>& xs, int from, int to) {
+      for (int k = from; k < to; ++k) {
+        const ControlOutput& out = controller.update(0.1 * k, xs, {});
+        for (std::size_t i = 0; i < xs.size(); ++i)
+          xs[i].segment<2>(0) += 0.1 * out.commands[i].head<2>();
+      }
+    };
+    fly(four_states, 0, 1);  // initialises
+    long before = g_allocations.load();
+    fly(four_states, 1, 40);
+    EXPECT_EQ(g_allocations.load() - before, 0) << "at M = 4";
+    // When a fifth drone joins, resizing allocates; the following updates do not.
+    before = g_allocations.load();
+    controller.addDrone(fleet[4]);
+    four_states.push_back(states[4]);
+    fly(four_states, 40, 41);
+    EXPECT_GT(g_allocations.load() - before, 0);
+    before = g_allocations.load();
+    fly(four_states, 41, 80);
+    EXPECT_EQ(g_allocations.load() - before, 0) << "at M = 5";
+    EXPECT_EQ(controller.output().info.status, SolveStatus::kOk);
+  }
 }
 
 TEST(Allocations, CounterSeesAllocations) {  // the counter itself works

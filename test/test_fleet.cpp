@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <functional>
 #include <random>
+#include <thread>
 
 #include "fleetmpc/core/cmscgmres.hpp"
 #include "fleetmpc/fleet/arena.hpp"
@@ -351,6 +352,65 @@ TEST(Arena, Factory16EveryDroneArrivesAndKeepsDdes) {
 }
 TEST(Arena, Circle50EveryDroneArrivesAndKeepsDdes) {
   expectArenaHolds("arena_circle50");
+}
+
+// solver.threads: the closed loop of `sc` with `threads` against one thread, the largest
+// difference of any input, state and residual over the run.
+double threadsDifference(Scenario sc, int threads, int updates) {
+  RunOptions opt;
+  opt.updates = updates;
+  sc.solver.threads = 1;
+  const RunResult one = runScenario(sc, opt);
+  sc.solver.threads = threads;
+  const RunResult many = runScenario(sc, opt);
+  EXPECT_EQ(one.rows.size(), many.rows.size());
+  EXPECT_EQ(one.updates, updates);
+  double worst = 0.0;
+  for (std::size_t k = 0; k < std::min(one.rows.size(), many.rows.size()); ++k) {
+    worst = std::max(worst, (one.rows[k].u - many.rows[k].u).cwiseAbs().maxCoeff());
+    worst = std::max(worst, (one.rows[k].state - many.rows[k].state).cwiseAbs().maxCoeff());
+  }
+  for (std::size_t k = 0; k < std::min(one.residual.size(), many.residual.size()); ++k) {
+    worst = std::max(worst, std::abs(one.residual[k] - many.residual[k]));
+  }
+  return worst;
+}
+
+TEST(Threads, ArenaClosedLoopWithTwoAndThreeThreadsEqualsOneThread) {
+  // Given circle20 without the lateral bias (the pair sigmoid batched over stages and linearised
+  // in the products; every other term inside one drone), 300 updates through the crowded centre
+  Scenario sc = loadScenario(kConfig + "/arena_circle20.yaml");
+  sc.pair_avoidance.lateral_bias = 0.0;
+  // then two and three threads give one thread's run (the same arithmetic per drone)
+  EXPECT_LE(threadsDifference(sc, 2, 300), 1e-12);
+  EXPECT_LE(threadsDifference(sc, 3, 300), 1e-12);
+}
+
+TEST(Threads, BiasedArenaWallsMovingObstacleAndOneDroneEqualOneThread) {
+  // Given circle20 with the right-hand rule (a per-stage term over all drones that keeps scratch:
+  // evaluated on one thread between the passes) and factory16 (walls, four drones per thread)
+  Scenario circle = loadScenario(kConfig + "/arena_circle20.yaml");
+  ASSERT_GT(circle.pair_avoidance.lateral_bias, 0.0);
+  EXPECT_LE(threadsDifference(circle, 2, 200), 1e-12);
+  EXPECT_LE(threadsDifference(loadScenario(kConfig + "/arena_factory16.yaml"), 2, 200), 1e-12);
+  // and a drone avoiding a moving obstacle carried as states (a term spanning two blocks)
+  EXPECT_LE(threadsDifference(loadScenario(kConfig + "/paper_avoidance_moving.yaml"), 2, 200),
+            1e-12);
+  // and one drone: the second thread has no block
+  EXPECT_LE(threadsDifference(loadScenario(kConfig + "/paper_square.yaml"), 2, 200), 1e-12);
+}
+
+TEST(Threads, MoreThreadsThanCoresIsAWarning) {
+  Scenario sc = loadScenario(kConfig + "/arena_swap4.yaml");
+  sc.solver.threads = 64;
+  sc.validate();
+  const unsigned cores = std::thread::hardware_concurrency();
+  if (cores == 0 || cores >= 64) GTEST_SKIP() << "cores unknown or >= 64";
+  const std::string want =
+      "solver.threads = 64 is more than this machine's " + std::to_string(cores) + " cores";
+  EXPECT_TRUE(std::any_of(sc.warnings.begin(), sc.warnings.end(),
+                          [&](const std::string& w) { return w.find(want) != std::string::npos; }))
+      << "no warning '" << want << "'";
 }
 
 TEST(Fleet, ResizingKeepsTheOtherDronesWarmStart) {

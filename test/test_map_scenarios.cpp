@@ -63,6 +63,32 @@ void expectMapScenarioHolds(const MapRun& r) {
   }
 }
 
+TEST(MapScenario, TwoThreadsEqualOneThreadWithTheMapTerm) {
+  // Given factory_map (sixteen drones among shelves: the map term and the pair sigmoid batched
+  // over stages, both linearised in the GMRES products), 200 updates with one and two threads
+  const std::string path = kConfig + "/factory_map.yaml";
+  const ScenarioMap map = *loadScenarioMap(path);
+  RunResult runs[2];
+  for (int threads : {1, 2}) {
+    Scenario sc = loadScenario(path);
+    sc.solver.threads = threads;
+    RunOptions opt;
+    opt.updates = 200;
+    restrictArenaToMap(map, &sc);
+    addMapToRun(map, &opt);
+    runs[threads - 1] = runScenario(sc, opt);
+  }
+  // then the runs are the same to 1e-12 (the threads' stages of the map term are its stages)
+  ASSERT_EQ(runs[0].rows.size(), runs[1].rows.size());
+  ASSERT_GT(runs[0].rows.size(), 0u);
+  double worst = 0.0;
+  for (std::size_t k = 0; k < runs[0].rows.size(); ++k) {
+    worst = std::max(worst, (runs[0].rows[k].u - runs[1].rows[k].u).cwiseAbs().maxCoeff());
+    worst = std::max(worst, (runs[0].rows[k].state - runs[1].rows[k].state).cwiseAbs().maxCoeff());
+  }
+  EXPECT_LE(worst, 1e-12);
+}
+
 TEST(MapScenario, PaperPillarBehavesLikeThePointObstacle) {
   const MapRun r = runWithMap("paper_avoidance_map");
   expectMapScenarioHolds(r);

@@ -1,5 +1,7 @@
 #include "fleetmpc/core/cmscgmres.hpp"
 
+#include "fleetmpc/core/thread_pool.hpp"
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -59,6 +61,10 @@ void SolverSettings::validate() const {
                                 num(time_budget));
   }
   requirePositive("tolerance", tolerance);
+  if (threads < 1 || threads > 64) {
+    throw std::invalid_argument("SolverSettings.threads must be in [1, 64], got " +
+                                std::to_string(threads));
+  }
   if (mode != SolverMode::kContinuation && mode != SolverMode::kConverged) {
     throw std::invalid_argument("SolverSettings.mode is not a SolverMode, got " +
                                 std::to_string(static_cast<int>(mode)));
@@ -103,8 +109,10 @@ double estimatedSolverBytes(int nx, int nu, int data_size, const SolverSettings&
     const double k = std::min<double>(kmax, nus);
     return nus * (k + 1) + (k + 1) * k + 2 * nus + 4 * k;  // basis, Hessenberg, r, w, Givens
   };
-  const double doubles =
-      12 * nxs + 12 * nus + (n + 2) * nx + n * data_size + gmres(s.kmax) + gmres(s.init_kmax);
+  // With threads: the coupled terms' gradients per stage and a terminal gradient per thread.
+  const double threads = s.threads > 1 ? n * (nx + nu) + s.threads * nx : 0.0;
+  const double doubles = 12 * nxs + 12 * nus + (n + 2) * nx + n * data_size + gmres(s.kmax) +
+                         gmres(s.init_kmax) + threads;
   return doubles * sizeof(double);
 }
 
@@ -145,7 +153,11 @@ CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
   if (problem_->hasStageBatchedTerms()) {
     batched_gx_ = Vec::Zero(std::max(n_ - 1, 1) * nx_);
     if (s_.linearized_products && n_ >= 2) {
-      batched_linearization_ = Vec::Zero(problem_->stageBatchedLinearizationSize(n_ - 1));
+      linearizes_ = problem_->stageBatchedLinearizationSize(n_ - 1) > 0;
+      // With threads each part keeps its own (setUpThreads).
+      if (s_.threads == 1) {
+        batched_linearization_ = Vec::Zero(problem_->stageBatchedLinearizationSize(n_ - 1));
+      }
     }
   }
   w_corr_ = Vec::Zero(nus);
@@ -172,6 +184,112 @@ CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
   data_ = problem_->createData(n_);
   gmres_ws_.resize(nus, std::min(s_.kmax, nus));
   init_ws_.resize(nus, std::min(s_.init_kmax, nus));
+  if (s_.threads > 1) setUpThreads();
+}
+
+CmscgmresSolver::~CmscgmresSolver() = default;
+
+// The threads' shares (docs/design.md, "Threads"): contiguous ranges of blocks of about equal
+// size (nx + nu) for the two passes; the stages evenly for the terms between them.
+void CmscgmresSolver::setUpThreads() {
+  const int threads = s_.threads;
+  const auto& blocks = problem_->blocks();
+  const int nb = static_cast<int>(blocks.size());
+  parts_.assign(threads, ThreadPart{});
+  long long total = 0;
+  for (const auto& b : blocks) total += b.model->nx() + b.model->nu();
+  long long sum = 0;
+  int b = 0;
+  for (int t = 0; t < threads; ++t) {
+    ThreadPart& p = parts_[t];
+    p.b0 = b;
+    const long long until = total * (t + 1) / threads;
+    // A block goes to the thread its middle falls in.
+    while (b < nb) {
+      const int w = blocks[b].model->nx() + blocks[b].model->nu();
+      if (t < threads - 1 && 2 * sum + w > 2 * until) break;
+      sum += w;
+      ++b;
+    }
+    p.b1 = b;
+    p.x0 = p.b0 < nb ? blocks[p.b0].x_offset : nx_;
+    p.u0 = p.b0 < nb ? blocks[p.b0].u_offset : nu_;
+    p.x1 = p.b1 < nb ? blocks[p.b1].x_offset : nx_;
+    p.u1 = p.b1 < nb ? blocks[p.b1].u_offset : nu_;
+    const int batched = std::max(n_ - 1, 0);
+    p.k0 = batched * t / threads;
+    p.k1 = batched * (t + 1) / threads;
+    p.c0 = n_ * t / threads;
+    p.c1 = n_ * (t + 1) / threads;
+    p.phix = Vec::Zero(nx_);
+  }
+  // A per-stage term inside one block goes to that block's thread, the others between the passes.
+  const auto owner_of = [&](const CostTerm& c) {
+    int xb = 0, xe = 0, ub = 0, ue = 0;
+    if (!c.footprint(&xb, &xe, &ub, &ue)) return -1;
+    for (int i = 0; i < nb; ++i) {
+      const auto& bl = blocks[i];
+      const bool x_in = xe <= xb || (xb >= bl.x_offset && xe <= bl.x_offset + bl.model->nx());
+      const bool u_in = ue <= ub || (ub >= bl.u_offset && ue <= bl.u_offset + bl.model->nu());
+      if (x_in && u_in) return i;
+    }
+    return -1;
+  };
+  const auto part_of = [&](int block) -> ThreadPart& {
+    for (ThreadPart& p : parts_) {
+      if (block >= p.b0 && block < p.b1) return p;
+    }
+    return parts_.back();  // not reached: the parts tile the blocks
+  };
+  for (const CostTermPtr& c : problem_->costs()) {
+    if (!c->hasTerminal()) continue;
+    const int owner = owner_of(*c);
+    if (owner < 0) {
+      terminal_coupled_ = true;
+    } else {
+      part_of(owner).terminal.push_back(c.get());
+    }
+  }
+  // The per-stage terms inside one block go to its thread (in the problem's order), the others
+  // between the passes.
+  const auto& local = problem_->localCosts();
+  for (std::size_t i = 0; i < local.size(); ++i) {
+    part_of(problem_->localCostBlocks()[i]).local.push_back(local[i].get());
+  }
+  for (const CostTermPtr& c : problem_->coupledCosts()) {
+    coupled_.push_back(c.get());
+    if (!c->reentrant()) between_on_one_thread_ = true;
+  }
+  if (!coupled_.empty()) {
+    coupled_gx_ = Vec::Zero(n_ * nx_);
+    coupled_gu_ = Vec::Zero(n_ * nu_);
+  }
+  for (const CostTermPtr& c : problem_->stageBatchedCosts()) {
+    if (!c->reentrant()) between_on_one_thread_ = true;
+  }
+  if (between_on_one_thread_) {
+    for (ThreadPart& p : parts_) p.k0 = p.k1 = p.c0 = p.c1 = 0;
+    parts_[0].k1 = std::max(n_ - 1, 0);
+    parts_[0].c1 = n_;
+  }
+  if (linearizes_) {
+    int size = 0;
+    for (ThreadPart& p : parts_) {
+      p.linearization_offset = size;
+      size += problem_->stageBatchedLinearizationSizePart(p.k1 - p.k0, n_ - 1);
+    }
+    part_linearization_ = Vec::Zero(size);
+  }
+  pool_ = std::make_unique<ThreadPool>(threads);
+}
+
+void CmscgmresSolver::passJob(void* pass, int thread) {
+  const Pass& p = *static_cast<const Pass*>(pass);
+  p.solver->passPart(p, thread);
+}
+
+void CmscgmresSolver::runPass(const Pass& pass) {
+  pool_->run(&CmscgmresSolver::passJob, const_cast<Pass*>(&pass));
 }
 
 void CmscgmresSolver::checkProblemSizes(const char* where) const {
@@ -220,15 +338,26 @@ namespace {
 // out = a + alpha b - s c over one stage (n doubles); with s = 0, c is not read (a single-shooting
 // roll-out must not pick up NaN from stale defects). The ranges never overlap (restrict: no
 // run-time alias checks). N > 0: compile-time size.
+// a b + c, as an FMA where the target has one. Spelled out because the compiler contracts a
+// written a + alpha b - s c to FMAs one way or another depending on the code it is inlined into:
+// the threads' passes (solver.threads) then differed from the serial ones in the last bit.
+inline double mulAdd(double a, double b, double c) {
+#ifdef __FMA__
+  return std::fma(a, b, c);
+#else
+  return a * b + c;
+#endif
+}
+
 template <int N>
 inline void stageCombineN(double* __restrict out, const double* __restrict a, double alpha,
                           const double* __restrict b, double s, const double* __restrict c, int n) {
   const int m = N > 0 ? N : n;
   if (s == 0.0) {
-    for (int k = 0; k < m; ++k) out[k] = a[k] + alpha * b[k];
+    for (int k = 0; k < m; ++k) out[k] = mulAdd(alpha, b[k], a[k]);
     return;
   }
-  for (int k = 0; k < m; ++k) out[k] = a[k] + alpha * b[k] - s * c[k];
+  for (int k = 0; k < m; ++k) out[k] = mulAdd(-s, c[k], mulAdd(alpha, b[k], a[k]));
 }
 
 // A drone's stage (n = 6) at a compile-time size: the generic vector loop's peeling and remainder
@@ -266,6 +395,10 @@ __attribute__((always_inline)) inline void CmscgmresSolver::hamiltonianGradientA
 // Raw loops over the stage vectors: at nx = 6 an Eigen segment expression costs more in set-up than
 // its arithmetic.
 void CmscgmresSolver::computeResiduals(double t) {
+  if (pool_) {
+    runPass({this, t, 1.0, nullptr, u_.data(), x_.data(), lambda_.data(), fu_.data(), true});
+    return;
+  }
   const int nx = nx_, nu = nu_;
   const double* x = x_.data();
   const double* u = u_.data();
@@ -319,6 +452,11 @@ const double* CmscgmresSolver::batchedGradients(double t, const double* x) {
 // the continuation rate (condensing); with s = 0 it is a single-shooting roll-out.
 void CmscgmresSolver::rollout(double t, ConstVecRef x_start, ConstVecRef uin, double defect_scale,
                               VecRef xo, VecRef lo, VecRef fuo) {
+  if (pool_) {
+    runPass({this, t, defect_scale, x_start.data(), uin.data(), xo.data(), lo.data(), fuo.data(),
+             false});
+    return;
+  }
   const int nx = nx_, nu = nu_;
   const double s = defect_scale;
   const double* u = uin.data();
@@ -338,7 +476,8 @@ void CmscgmresSolver::rollout(double t, ConstVecRef x_start, ConstVecRef uin, do
     stageCombine(xn, xi, dtau_, dx, s, d, nx);
   }
   problem_->terminalGradient(t + s_.horizon, xo.segment(n_ * nx, nx), hx_);
-  for (int k = 0; k < nx; ++k) l[n_ * nx + k] = s == 0.0 ? hx[k] : hx[k] - s * fl[n_ * nx + k];
+  for (int k = 0; k < nx; ++k)
+    l[n_ * nx + k] = s == 0.0 ? hx[k] : mulAdd(-s, fl[n_ * nx + k], hx[k]);
   const double* gb = batchedGradients(t, x);
   const auto backward = [&](auto batched) {  // as in computeResiduals
     for (int i = n_ - 1; i >= 0; --i) {
@@ -349,6 +488,109 @@ void CmscgmresSolver::rollout(double t, ConstVecRef x_start, ConstVecRef uin, do
     }
   };
   gb ? backward(std::true_type{}) : backward(std::false_type{});
+}
+
+// One thread's share of a pass (runPass): the forward recursion of its blocks, then (after a
+// barrier: they need every block's states) the stage-batched and coupled terms on its stages,
+// then (another barrier) the costate recursion of its blocks. Per block the same arithmetic in
+// the same order as rollout() and computeResiduals(): the per-stage terms inside a block after
+// its models' products, the batched terms' gradient last.
+void CmscgmresSolver::passPart(const Pass& p, int thread) {
+  ThreadPart& part = parts_[thread];
+  const int nx = nx_, nu = nu_, x0 = part.x0, len = part.x1 - part.x0;
+  const int u0 = part.u0, ulen = part.u1 - part.u0;
+  const double s = p.residual ? 1.0 : p.s;
+  const double* u = p.u;
+  double* x = p.x;
+  double* l = p.l;
+  double* fx = fx_.data();
+  double* fl = fl_.data();
+  double* dx = dx_.data();
+  double* hx = hx_.data();
+  if (!p.residual) std::copy(p.x_start + x0, p.x_start + x0 + len, x + x0);
+  for (int i = 0; i < n_; ++i) {
+    const double* xi = x + i * nx;
+    problem_->dynamicsKernelBlocks(xi, u + i * nu, dx, stageCache(i), part.b0, part.b1);
+    const int o = (i + 1) * nx + x0;
+    if (p.residual) {
+      stageCombine(fx + o, xi + x0, dtau_, dx + x0, 1.0, x + o, len);
+    } else {
+      stageCombine(x + o, xi + x0, dtau_, dx + x0, s, fx + o, len);
+    }
+  }
+  const bool batched = batched_gx_.size() > 0 && n_ >= 2;
+  const bool between = batched || !coupled_.empty() || terminal_coupled_;
+  if (between) {
+    pool_->barrier();
+    if (batched && part.k1 > part.k0) {
+      const BatchedMode mode = linearizes_ ? batched_mode_ : BatchedMode::kExact;
+      double* data = linearizes_ ? part_linearization_.data() + part.linearization_offset : nullptr;
+      const int k0 = part.k0;
+      problem_->stageBatchedGradientsPart(p.t + dtau_ * (k0 + 1), dtau_, x + (k0 + 1) * nx,
+                                          part.k1 - k0, n_ - 1, batched_gx_.data() + k0 * nx,
+                                          mode == BatchedMode::kLinearize ? data : nullptr,
+                                          mode == BatchedMode::kLinearized ? data : nullptr);
+    }
+    for (int i = coupled_.empty() ? part.c1 : part.c0; i < part.c1; ++i) {
+      double* gx = coupled_gx_.data() + i * nx;
+      double* gu = coupled_gu_.data() + i * nu;
+      std::fill(gx, gx + nx, 0.0);
+      std::fill(gu, gu + nu, 0.0);
+      for (const CostTerm* c : coupled_) {
+        if (i == 0 && c->stateOnly()) continue;  // stage 0's H_x is not used
+        c->addGradientKernel(p.t + i * dtau_, x + i * nx, u + i * nu, gx, gu);
+      }
+    }
+    pool_->barrier();
+  }
+  const Eigen::Map<const Vec> x_end(x + n_ * nx, nx);
+  if (terminal_coupled_) {
+    problem_->terminalGradient(p.t + s_.horizon, x_end, part.phix);
+  } else {  // its blocks' terminal terms (they read and write only those blocks)
+    part.phix.segment(x0, len).setZero();
+    for (const CostTerm* c : part.terminal)
+      c->addTerminalGradient(p.t + s_.horizon, x_end, part.phix);
+  }
+  const double* phix = part.phix.data();
+  for (int k = x0; k < part.x1; ++k) {
+    const int o = n_ * nx + k;
+    if (p.residual) {
+      fl[o] = phix[k] - l[o];
+    } else {
+      l[o] = s == 0.0 ? phix[k] : mulAdd(-s, fl[o], phix[k]);
+    }
+  }
+  for (int i = n_ - 1; i >= 0; --i) {
+    const double* xi = x + i * nx;
+    const double* ui = u + i * nu;
+    const double* ln = l + (i + 1) * nx;
+    double* hu = p.fu + i * nu;
+    problem_->modelVjpKernelBlocks(xi, ui, ln, hx, hu, stageCache(i), part.b0, part.b1);
+    const double ti = p.t + i * dtau_;
+    for (const CostTerm* c : part.local) {
+      if (i == 0 && c->stateOnly()) continue;
+      c->addGradientKernel(ti, xi, ui, hx, hu);
+    }
+    if (!coupled_.empty()) {
+      const double* gu = coupled_gu_.data() + i * nu;
+      for (int k = u0; k < u0 + ulen; ++k) hu[k] += gu[k];
+      if (i >= 1) {
+        const double* gx = coupled_gx_.data() + i * nx;
+        for (int k = x0; k < part.x1; ++k) hx[k] += gx[k];
+      }
+    }
+    if (i == 0) break;
+    if (batched) {
+      const double* g = batched_gx_.data() + (i - 1) * nx;
+      for (int k = x0; k < part.x1; ++k) hx[k] += g[k];
+    }
+    const int o = i * nx + x0;
+    if (p.residual) {
+      stageCombine(fl + o, ln + x0, dtau_, hx + x0, 1.0, l + o, len);
+    } else {
+      stageCombine(l + o, ln + x0, dtau_, hx + x0, s, fl + o, len);
+    }
+  }
 }
 
 template <class Op>

@@ -88,6 +88,14 @@ void QuadraticTrackingCost::checkSizes(int nx, int nu) const {
   requireWithinStage(*this, "u", u_offset_, static_cast<int>(r_.size()), nu);
 }
 
+bool QuadraticTrackingCost::footprint(int* x_begin, int* x_end, int* u_begin, int* u_end) const {
+  *x_begin = x_offset_;
+  *x_end = x_offset_ + static_cast<int>(q_.size());
+  *u_begin = u_offset_;
+  *u_end = u_offset_ + static_cast<int>(r_.size());
+  return true;
+}
+
 void QuadraticTrackingCost::setTarget(ConstVecRef x_ref) {
   requireSize("QuadraticTrackingCost", "target", x_ref, q_.size());
   if (!x_ref.allFinite())
@@ -320,6 +328,13 @@ void InputBoundCost::checkSizes(int, int nu) const {
   requireWithinStage(*this, "u", u_offset_, static_cast<int>(bounds_.size()), nu);
 }
 
+bool InputBoundCost::footprint(int* x_begin, int* x_end, int* u_begin, int* u_end) const {
+  *x_begin = *x_end = 0;
+  *u_begin = u_offset_;
+  *u_end = u_offset_ + static_cast<int>(bounds_.size());
+  return true;
+}
+
 void InputBoundCost::projectInputs(VecRef u) const {
   for (int i = 0; i < static_cast<int>(bounds_.size()); ++i) {
     const double limit = bounds_[i].rho * (1.0 + s_.update_margin);
@@ -408,6 +423,13 @@ void SigmoidAvoidanceCost::checkSizes(int nx, int) const {
   if (o_offset_ >= 0) requireWithinStage(*this, "x", o_offset_, 3, nx);
 }
 
+bool SigmoidAvoidanceCost::footprint(int* x_begin, int* x_end, int* u_begin, int* u_end) const {
+  *x_begin = o_offset_ >= 0 ? std::min(p_offset_, o_offset_) : p_offset_;
+  *x_end = (o_offset_ >= 0 ? std::max(p_offset_, o_offset_) : p_offset_) + 3;
+  *u_begin = *u_end = 0;
+  return true;
+}
+
 Vec3 SigmoidAvoidanceCost::difference(const double* x) const {
   const Eigen::Map<const Vec3> p(x + p_offset_);
   return o_offset_ >= 0 ? Vec3(p - Eigen::Map<const Vec3>(x + o_offset_)) : Vec3(p - o_fixed_);
@@ -452,6 +474,13 @@ BoxWallCost::BoxWallCost(int p_offset, const Vec3& lo, const Vec3& hi, double we
 
 void BoxWallCost::checkSizes(int nx, int) const {
   requireWithinStage(*this, "x", p_offset_, 3, nx);
+}
+
+bool BoxWallCost::footprint(int* x_begin, int* x_end, int* u_begin, int* u_end) const {
+  *x_begin = p_offset_;
+  *x_end = p_offset_ + 3;
+  *u_begin = *u_end = 0;
+  return true;
 }
 
 double BoxWallCost::value(double, ConstVecRef x, ConstVecRef) const {

@@ -12,6 +12,7 @@ namespace fleetmpc {
 int OptimalControlProblem::addBlock(DynamicsModelPtr model) {
   if (!model) throw std::invalid_argument("OptimalControlProblem::addBlock: null model");
   const bool yaw_trig = model->yawTrigInCache() && model->yawIndex() >= 0 && model->dataSize() >= 2;
+  trig_before_.push_back(static_cast<int>(trig_x_.size()));
   if (yaw_trig) {
     trig_x_.push_back(nx_ + model->yawIndex());
     trig_cache_.push_back(data_size_);
@@ -20,6 +21,7 @@ int OptimalControlProblem::addBlock(DynamicsModelPtr model) {
   nx_ += model->nx();
   nu_ += model->nu();
   data_size_ += model->dataSize();
+  if (!coupled_.empty()) coupled_scratch_.assign(nx_ + nu_, 0.0);
   return static_cast<int>(blocks_.size()) - 1;
 }
 
@@ -34,7 +36,25 @@ void OptimalControlProblem::addCost(CostTermPtr cost) {
                                 " batches stages but is not state-only");
   }
   (cost->batchesStages() ? stage_batched_ : per_stage_).push_back(cost);
+  if (!cost->batchesStages()) {
+    int xb = 0, xe = 0, ub = 0, ue = 0, owner = -1;
+    if (cost->footprint(&xb, &xe, &ub, &ue)) {
+      for (int i = 0; i < static_cast<int>(blocks_.size()) && owner < 0; ++i) {
+        const Block& b = blocks_[i];
+        const bool x_in = xe <= xb || (xb >= b.x_offset && xe <= b.x_offset + b.model->nx());
+        const bool u_in = ue <= ub || (ub >= b.u_offset && ue <= b.u_offset + b.model->nu());
+        if (x_in && u_in) owner = i;
+      }
+    }
+    if (owner >= 0) {
+      local_.push_back(cost);
+      local_block_.push_back(owner);
+    } else {
+      coupled_.push_back(cost);
+    }
+  }
   costs_.push_back(std::move(cost));
+  coupled_scratch_.assign(coupled_.empty() ? 0 : nx_ + nu_, 0.0);
 }
 
 void OptimalControlProblem::dynamicsKernel(const double* x, const double* u, double* dx,
@@ -77,6 +97,80 @@ __attribute__((noinline)) void OptimalControlProblem::dynamicsWithBatchedYawTrig
   }
 }
 
+void OptimalControlProblem::dynamicsKernelBlocks(const double* x, const double* u, double* dx,
+                                                 double* cache, int b0, int b1) const {
+  if (b0 >= b1) return;
+  if (cache && trig_x_.size() >= 2) {
+    constexpr int kChunk = 64;
+    double angle[kChunk], s[kChunk], c[kChunk];
+    const int k_end =
+        b1 < static_cast<int>(blocks_.size()) ? trig_before_[b1] : static_cast<int>(trig_x_.size());
+    for (int k0 = trig_before_[b0]; k0 < k_end; k0 += kChunk) {
+      const int n = std::min(kChunk, k_end - k0);
+      for (int k = 0; k < n; ++k) angle[k] = x[trig_x_[k0 + k]];
+      sinCosBatch(angle, s, c, n);
+      for (int k = 0; k < n; ++k) {
+        double* t = cache + trig_cache_[k0 + k];
+        t[0] = c[k];
+        t[1] = s[k];
+      }
+    }
+    for (int i = b0; i < b1; ++i) {
+      const Block& b = blocks_[i];
+      double* bc = cache + b.data_offset;
+      if (b.yaw_trig) {
+        b.model->fKernelWithYawTrig(x + b.x_offset, u + b.u_offset, dx + b.x_offset, bc);
+      } else {
+        b.model->fKernel(x + b.x_offset, u + b.u_offset, dx + b.x_offset, bc);
+      }
+    }
+    return;
+  }
+  for (int i = b0; i < b1; ++i) {
+    const Block& b = blocks_[i];
+    b.model->fKernel(x + b.x_offset, u + b.u_offset, dx + b.x_offset,
+                     cache ? cache + b.data_offset : nullptr);
+  }
+}
+
+void OptimalControlProblem::modelVjpKernelBlocks(const double* x, const double* u,
+                                                 const double* lambda, double* hx, double* hu,
+                                                 const double* cache, int b0, int b1) const {
+  for (int i = b0; i < b1; ++i) {
+    const Block& b = blocks_[i];
+    b.model->vjpKernel(x + b.x_offset, u + b.u_offset, lambda + b.x_offset, hx + b.x_offset,
+                       hu + b.u_offset, cache ? cache + b.data_offset : nullptr);
+  }
+}
+
+int OptimalControlProblem::stageBatchedLinearizationSizePart(int count, int full_count) const {
+  int size = 0;
+  for (const CostTermPtr& c : stage_batched_) {
+    if (c->linearizationSize(full_count) > 0) size += c->linearizationSize(count);
+  }
+  return size;
+}
+
+void OptimalControlProblem::stageBatchedGradientsPart(double t0, double dtau, const double* xs,
+                                                      int count, int full_count, double* gxs,
+                                                      double* store,
+                                                      const double* expansion) const {
+  for (int k = 0; k < count; ++k) std::fill(gxs + k * nx_, gxs + (k + 1) * nx_, 0.0);
+  for (const CostTermPtr& c : stage_batched_) {
+    const bool linearizes = (store || expansion) && c->linearizationSize(full_count) > 0;
+    const int size = linearizes ? c->linearizationSize(count) : 0;
+    if (size > 0 && store) {
+      c->linearizeOverStages(t0, dtau, xs, nx_, count, gxs, store);
+      store += size;
+    } else if (size > 0) {
+      c->addLinearizedGradientOverStages(xs, nx_, count, expansion, gxs);
+      expansion += size;
+    } else {
+      c->addStateGradientOverStages(t0, dtau, xs, nx_, count, gxs);
+    }
+  }
+}
+
 void OptimalControlProblem::hamiltonianGradientKernel(double t, const double* x, const double* u,
                                                       const double* lambda, double* hx, double* hu,
                                                       const double* cache,
@@ -87,9 +181,24 @@ void OptimalControlProblem::hamiltonianGradientKernel(double t, const double* x,
                        hu + b.u_offset, cache ? cache + b.data_offset : nullptr);
   }
   const bool skip_state_only = state_gradient == StateGradient::kNone;
-  for (const CostTermPtr& c : per_stage_) {
+  for (const CostTermPtr& c : local_) {
     if (skip_state_only && c->stateOnly()) continue;
     c->addGradientKernel(t, x, u, hx, hu);
+  }
+  if (!coupled_.empty()) {
+    // Summed apart and then added: the order of a solver's threads (solver.threads), which
+    // evaluate these terms over stages between the passes.
+    double* gx = coupled_scratch_.data();
+    double* gu = gx + nx_;
+    std::fill(gx, gx + nx_ + nu_, 0.0);
+    for (const CostTermPtr& c : coupled_) {
+      if (skip_state_only && c->stateOnly()) continue;
+      c->addGradientKernel(t, x, u, gx, gu);
+    }
+    for (int k = 0; k < nu_; ++k) hu[k] += gu[k];
+    if (!skip_state_only) {
+      for (int k = 0; k < nx_; ++k) hx[k] += gx[k];
+    }
   }
   if (state_gradient != StateGradient::kFull) return;  // the stage-batched terms are state-only
   for (const CostTermPtr& c : stage_batched_) c->addGradientKernel(t, x, u, hx, hu);

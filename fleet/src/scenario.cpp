@@ -12,6 +12,7 @@
 #include <limits>
 #include <set>
 #include <sstream>
+#include <thread>
 
 namespace fleetmpc {
 namespace {
@@ -249,7 +250,7 @@ SolverSettings readSolver(const Reader& rd, const YAML::Node& n) {
           {"horizon", "stages", "fd_step", "kmax", "gmres_tolerance", "zeta", "sampling_period",
            "init_max_iterations", "init_tolerance", "init_kmax", "divergence_residual",
            "max_correctors", "corrector_threshold", "corrector_kmax", "linearized_products", "mode",
-           "time_budget", "tolerance"},
+           "time_budget", "tolerance", "threads"},
           {});
   SolverSettings s;
   if (n["horizon"]) s.horizon = rd.range(n["horizon"], p + ".horizon", 0.0, 10.0, "s", true);
@@ -289,6 +290,7 @@ SolverSettings readSolver(const Reader& rd, const YAML::Node& n) {
                                          "), got " + std::to_string(s.corrector_kmax));
     }
   }
+  if (n["threads"]) s.threads = rd.integerIn(n["threads"], p + ".threads", 1, 64);
   if (n["linearized_products"]) {
     s.linearized_products = rd.boolean(n["linearized_products"], p + ".linearized_products");
   }
@@ -554,6 +556,13 @@ void Scenario::validate() {
   // Drones starting inside each other's keep-out distance are pushed apart by the first updates:
   // allowed (drones parked close on the ground), but rarely meant.
   warnings.clear();
+  // More threads than cores: they take turns at every barrier of a roll-out, slower than fewer.
+  const unsigned cores = std::thread::hardware_concurrency();
+  if (cores > 0 && static_cast<unsigned>(solver.threads) > cores) {
+    warnings.push_back(src + ": solver.threads = " + std::to_string(solver.threads) +
+                       " is more than this machine's " + std::to_string(cores) +
+                       " cores: an update is slower than with " + std::to_string(cores));
+  }
   const double keep_out = pair_avoidance.sigmoid.d;
   for (std::size_t i = 0; i < drones.size(); ++i) {
     for (std::size_t j = i + 1; j < drones.size(); ++j) {

@@ -1,4 +1,5 @@
 #pragma once
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -52,6 +53,12 @@ struct SolverSettings {
   /// difference is O(h). Such a term is then evaluated in full 3 times per update instead of
   /// kmax + 5.
   bool linearized_products = true;
+  /// Threads of an update, [1, 64]: with more than one, a pool created with the solver splits
+  /// each roll-out's forward and costate passes over the dynamics blocks (drones) and the terms
+  /// that couple blocks (the pair sigmoid, the map term) over stages between them, two barriers
+  /// per pass; GMRES itself stays on the calling thread. The results equal one thread's to
+  /// rounding, exactly where no per-stage term couples blocks (docs/design.md, "Threads").
+  int threads = 1;
   SolverMode mode = SolverMode::kContinuation;
   /// Converged mode: wall time an update may take, continuation step included [s]; 0 means
   /// 20 % of sampling_period (timeBudget()). [0, 10].
@@ -126,9 +133,14 @@ struct GmresWorkspace {
 ///   result     status(), info(), firstInput(), inputs(), states(), costates().
 /// Every vector argument's size is checked: a wrong one throws std::invalid_argument naming the
 /// argument, the expected and the given size (never a read or write past a buffer).
+class ThreadPool;
+
 class CmscgmresSolver {
  public:
   CmscgmresSolver(const OptimalControlProblem* problem, const SolverSettings& settings);
+  ~CmscgmresSolver();
+  CmscgmresSolver(const CmscgmresSolver&) = delete;
+  CmscgmresSolver& operator=(const CmscgmresSolver&) = delete;
 
   /// The initial guess of the inputs U (N nu entries, stage i at i nu) that the next
   /// initialize() starts its Newton iterations from (zeros after construction and reset()).
@@ -256,6 +268,47 @@ class CmscgmresSolver {
   double last_curvature_ = -std::numeric_limits<double>::infinity();
   int updates_since_test_ = 0;
   SolveInfo last_info_;  ///< what the last initialize() or update() returned
+
+  // solver.threads > 1 (docs/design.md, "Threads").
+  /// One thread's share: blocks [b0, b1) (states [x0, x1), inputs [u0, u1)) in the passes, the
+  /// stage-batched terms' stages 1 + [k0, k1) and the coupled terms' stages [c0, c1) between
+  /// them; the per-stage terms inside its blocks, in the problem's order; its terminal gradient
+  /// (a whole state's, its segment used) and where its part of the batched terms' expansion
+  /// starts.
+  struct ThreadPart {
+    int b0 = 0, b1 = 0, x0 = 0, x1 = 0, u0 = 0, u1 = 0, k0 = 0, k1 = 0, c0 = 0, c1 = 0;
+    std::vector<const CostTerm*> local, terminal;  ///< terminal: its blocks' terminal terms
+    Vec phix;
+    int linearization_offset = 0;
+  };
+  /// One roll-out (residual false: X, Lambda, Fu from x_start and U with defect_scale) or the
+  /// residuals of the stored point (residual true: Fx, Flambda, Fu), as a job of the pool.
+  struct Pass {
+    CmscgmresSolver* solver;
+    double t, s;
+    const double* x_start;
+    const double* u;
+    double* x;
+    double* l;
+    double* fu;
+    bool residual;
+  };
+  void setUpThreads();
+  void runPass(const Pass& pass);
+  void passPart(const Pass& pass, int thread);
+  static void passJob(void* pass, int thread);
+  std::unique_ptr<ThreadPool> pool_;
+  std::vector<ThreadPart> parts_;
+  /// The per-stage terms that span blocks (evaluated between the passes into coupled_gx_,
+  /// coupled_gu_, stage i at i nx and i nu).
+  std::vector<const CostTerm*> coupled_;
+  Vec coupled_gx_, coupled_gu_;
+  /// A coupled term is not reentrant: the work between the passes runs on one thread.
+  bool between_on_one_thread_ = false;
+  /// A terminal term spans blocks: every thread evaluates the whole terminal gradient.
+  bool terminal_coupled_ = false;
+  bool linearizes_ = false;  ///< some stage-batched term linearises (batched_linearization_)
+  Vec part_linearization_;   ///< the parts' expansions, ThreadPart::linearization_offset each
 };
 
 }  // namespace fleetmpc

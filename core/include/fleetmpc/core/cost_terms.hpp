@@ -63,6 +63,17 @@ class CostTerm {
   /// Narrows one stage's input box [lo, hi] (stacked, nu entries each) to the hard bounds the term
   /// stands for (the converged mode keeps its plans inside them). Default: none.
   virtual void narrowInputBox(VecRef /*lo*/, VecRef /*hi*/) const {}
+  /// The parts of a stage's stacked x and u the gradient kernel reads and writes, [x_begin,
+  /// x_end) and [u_begin, u_end) (an empty range where it touches none), or false where unknown
+  /// or scattered (default). With solver.threads > 1 a term inside one dynamics block is
+  /// evaluated by the thread owning that block in the costate pass, in the serial pass's order;
+  /// the others are evaluated over stages between the passes.
+  virtual bool footprint(int* /*x_begin*/, int* /*x_end*/, int* /*u_begin*/, int* /*u_end*/) const {
+    return false;
+  }
+  /// False for a term whose kernels keep scratch between calls (PairRotationBiasCost): the
+  /// solver's threads then never evaluate it concurrently.
+  virtual bool reentrant() const { return true; }
 };
 
 using CostTermPtr = std::shared_ptr<CostTerm>;
@@ -90,6 +101,7 @@ class QuadraticTrackingCost final : public CostTerm {
   bool hasTerminal() const override { return true; }
   double terminalValue(double t, ConstVecRef x) const override;
   void addTerminalGradient(double t, ConstVecRef x, VecRef gx) const override;
+  bool footprint(int* x_begin, int* x_end, int* u_begin, int* u_end) const override;
 
  private:
   int x_offset_, u_offset_, yaw_index_;
@@ -126,6 +138,7 @@ class InputBoundCost final : public CostTerm {
                          double* gu) const override;
   void projectInputs(VecRef u) const override;
   void narrowInputBox(VecRef lo, VecRef hi) const override;
+  bool footprint(int* x_begin, int* x_end, int* u_begin, int* u_end) const override;
   /// The eliminated dummy input v(u_i) and multiplier mu(u_i) for input i (for reports and tests).
   double dummy(int i, double u) const;
   double multiplier(int i, double u) const;
@@ -202,6 +215,9 @@ class SigmoidAvoidanceCost final : public CostTerm {
   void addGradientKernel(double t, const double* x, const double* u, double* gx,
                          double* gu) const override;
   const SigmoidParams& params() const { return params_; }
+  /// Its point (and the obstacle's state, when it is one): a drone and a moving obstacle are two
+  /// blocks, and the term is then none's alone.
+  bool footprint(int* x_begin, int* x_end, int* u_begin, int* u_end) const override;
 
   SigmoidAvoidanceCost(int p_offset, int o_offset, const Vec3& o, const SigmoidParams& params);
 
@@ -234,6 +250,7 @@ class BoxWallCost final : public CostTerm {
   void addTerminalGradient(double t, ConstVecRef x, VecRef gx) const override {
     addGradientKernel(t, x.data(), nullptr, gx.data(), nullptr);
   }
+  bool footprint(int* x_begin, int* x_end, int* u_begin, int* u_end) const override;
   const Vec3& lower() const { return lo_; }
   const Vec3& upper() const { return hi_; }
   double weight() const { return w_; }

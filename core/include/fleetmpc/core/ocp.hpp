@@ -71,6 +71,30 @@ class OptimalControlProblem {
   void hamiltonianGradientKernel(double t, const double* x, const double* u, const double* lambda,
                                  double* hx, double* hu, const double* cache,
                                  StateGradient state_gradient) const;
+  /// dynamicsKernel() and the models' part of hamiltonianGradientKernel() (hx = f_x' lambda,
+  /// hu = f_u' lambda) for blocks [b0, b1) only: the solver's threads each take a range of
+  /// blocks. The same arithmetic per block as the whole-stage kernels (the yaws' trigonometry
+  /// batched over the range where the whole stage batches it: sinCosBatch's value does not depend
+  /// on its lane).
+  void dynamicsKernelBlocks(const double* x, const double* u, double* dx, double* cache, int b0,
+                            int b1) const;
+  void modelVjpKernelBlocks(const double* x, const double* u, const double* lambda, double* hx,
+                            double* hu, const double* cache, int b0, int b1) const;
+  /// The terms evaluated per stage, split as hamiltonianGradientKernel() adds them: first those
+  /// inside one block (CostTerm::footprint; localCostBlocks() the block of each), then the
+  /// others, summed apart (coupled); and the terms that batch stages.
+  const std::vector<CostTermPtr>& localCosts() const { return local_; }
+  const std::vector<int>& localCostBlocks() const { return local_block_; }
+  const std::vector<CostTermPtr>& coupledCosts() const { return coupled_; }
+  const std::vector<CostTermPtr>& stageBatchedCosts() const { return stage_batched_; }
+  /// stageBatchedGradients (mode: store null, expansion null), linearizeStageBatched (store) or
+  /// linearizedStageBatchedGradients (expansion) on `count` of the horizon's `full_count` stages:
+  /// a term linearises where it does over the full count, its data for these stages taking
+  /// stageBatchedLinearizationSizePart(count, full_count) doubles.
+  void stageBatchedGradientsPart(double t0, double dtau, const double* xs, int count,
+                                 int full_count, double* gxs, double* store,
+                                 const double* expansion) const;
+  int stageBatchedLinearizationSizePart(int count, int full_count) const;
   /// Whether some term evaluates the horizon's stages at once (CostTerm::batchesStages).
   bool hasStageBatchedTerms() const { return !stage_batched_.empty(); }
   /// gxs[k * nx() ..] = the state gradients of the stage-batched terms at the stages
@@ -109,12 +133,19 @@ class OptimalControlProblem {
   std::vector<CostTermPtr> costs_;
   /// costs_ split: evaluated per stage / over the stages at once (batchesStages()).
   std::vector<CostTermPtr> per_stage_, stage_batched_;
+  /// per_stage_ split by CostTerm::footprint: inside one block (local_, that block in
+  /// local_block_) or not (coupled_). H's gradient adds the local terms one by one and the
+  /// coupled ones' sum (coupled_scratch_, nx + nu), the order a solver's threads keep.
+  std::vector<CostTermPtr> local_, coupled_;
+  std::vector<int> local_block_;
+  mutable std::vector<double> coupled_scratch_;  ///< the serial kernel's: one solve at a time
   int nx_ = 0;
   int nu_ = 0;
   int data_size_ = 0;
   /// Blocks whose yaw trigonometry the problem computes for them when a stage has several:
   /// the yaw's index in the stacked x and where its (cos, sin) go in a stage's cache.
   std::vector<int> trig_x_, trig_cache_;
+  std::vector<int> trig_before_;  ///< per block: the trig blocks before it (into trig_x_)
 };
 
 }  // namespace fleetmpc

@@ -75,6 +75,7 @@ class PairRotationBiasCost final : public CostTerm {
   PairRotationBiasCost(std::shared_ptr<const PairSet> pairs, const SigmoidParams& shape,
                        double beta);
   std::string name() const override { return "PairRotationBiasCost"; }
+  bool reentrant() const override { return false; }  // frames_: scratch of a call
   void checkSizes(int nx, int nu) const override;
   bool stateOnly() const override { return true; }
   double value(double t, ConstVecRef x, ConstVecRef u) const override;
@@ -116,6 +117,7 @@ class PairAvoidanceCost final : public CostTerm {
   /// beta > 0: the right-hand rule's weight (with beta = 0 use PairwiseSigmoidCost alone).
   PairAvoidanceCost(std::shared_ptr<const PairSet> pairs, const SigmoidParams& params, double beta);
   std::string name() const override { return "PairAvoidanceCost"; }
+  bool reentrant() const override { return false; }  // PairRotationBiasCost's scratch
   void checkSizes(int nx, int nu) const override;
   bool stateOnly() const override { return true; }
   double value(double t, ConstVecRef x, ConstVecRef u) const override;

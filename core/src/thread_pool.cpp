@@ -1,0 +1,93 @@
+#include "fleetmpc/core/thread_pool.hpp"
+
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#endif
+
+namespace fleetmpc {
+namespace {
+
+inline void cpuRelax() {
+#if defined(__x86_64__) || defined(__i386__)
+  _mm_pause();
+#endif
+}
+
+// About 20-40 us of pause instructions before a wait blocks: longer than a phase of a large
+// fleet's roll-out, far shorter than the sampling period between updates.
+constexpr int kSpins = 4000;
+
+}  // namespace
+
+ThreadPool::ThreadPool(int threads) : threads_(threads < 1 ? 1 : threads) {
+  workers_.reserve(threads_ - 1);
+  for (int t = 1; t < threads_; ++t) workers_.emplace_back([this, t] { worker(t); });
+}
+
+ThreadPool::~ThreadPool() {
+  stop_.store(true, std::memory_order_release);
+  job_generation_.fetch_add(1, std::memory_order_acq_rel);
+  wakeAll();
+  for (std::thread& w : workers_) w.join();
+}
+
+void ThreadPool::wakeAll() {
+  // The lock orders this notify after a sleeper's check of the word it waits on.
+  if (sleepers_.load(std::memory_order_seq_cst) == 0) return;
+  std::lock_guard<std::mutex> lock(mutex_);
+  wake_.notify_all();
+}
+
+void ThreadPool::waitChange(const std::atomic<std::uint64_t>& word, std::uint64_t seen) {
+  for (int i = 0; i < kSpins; ++i) {
+    if (word.load(std::memory_order_acquire) != seen) return;
+    cpuRelax();
+  }
+  std::unique_lock<std::mutex> lock(mutex_);
+  sleepers_.fetch_add(1, std::memory_order_seq_cst);
+  while (word.load(std::memory_order_seq_cst) == seen) wake_.wait(lock);
+  sleepers_.fetch_sub(1, std::memory_order_seq_cst);
+}
+
+void ThreadPool::run(Job job, void* context) {
+  if (threads_ == 1) {
+    job(context, 0);
+    return;
+  }
+  job_ = job;
+  context_ = context;
+  const std::uint64_t done = done_generation_.load(std::memory_order_acquire);
+  done_count_.store(0, std::memory_order_relaxed);
+  job_generation_.fetch_add(1, std::memory_order_seq_cst);
+  wakeAll();
+  job(context, 0);
+  waitChange(done_generation_, done);
+}
+
+void ThreadPool::barrier() {
+  if (threads_ == 1) return;
+  const std::uint64_t gen = barrier_generation_.load(std::memory_order_acquire);
+  if (barrier_count_.fetch_add(1, std::memory_order_acq_rel) == threads_ - 1) {
+    barrier_count_.store(0, std::memory_order_relaxed);
+    barrier_generation_.fetch_add(1, std::memory_order_seq_cst);
+    wakeAll();
+    return;
+  }
+  waitChange(barrier_generation_, gen);
+}
+
+void ThreadPool::worker(int thread) {
+  std::uint64_t seen = 0;
+  for (;;) {
+    waitChange(job_generation_, seen);
+    seen = job_generation_.load(std::memory_order_acquire);
+    if (stop_.load(std::memory_order_acquire)) return;
+    job_(context_, thread);
+    if (done_count_.fetch_add(1, std::memory_order_acq_rel) == threads_ - 2) {
+      done_generation_.fetch_add(1, std::memory_order_seq_cst);
+      wakeAll();
+    }
+  }
+}
+
+}  // namespace fleetmpc

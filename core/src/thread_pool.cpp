@@ -1,5 +1,7 @@
 #include "fleetmpc/core/thread_pool.hpp"
 
+#include <chrono>
+
 #if defined(__x86_64__) || defined(__i386__)
 #include <immintrin.h>
 #endif
@@ -13,9 +15,11 @@ inline void cpuRelax() {
 #endif
 }
 
-// About 20-40 us of pause instructions before a wait blocks: longer than a phase of a large
-// fleet's roll-out, far shorter than the sampling period between updates.
-constexpr int kSpins = 4000;
+// A wait spins this long before it blocks: longer than the serial GMRES work between two
+// roll-outs of a large fleet and than a roll-out's phase (a blocked thread's wake-up costs tens of
+// microseconds idle, milliseconds on a loaded machine), far shorter than the sampling period
+// between updates, after which the threads are parked.
+constexpr auto kSpinTime = std::chrono::microseconds(500);
 
 }  // namespace
 
@@ -39,9 +43,11 @@ void ThreadPool::wakeAll() {
 }
 
 void ThreadPool::waitChange(const std::atomic<std::uint64_t>& word, std::uint64_t seen) {
-  for (int i = 0; i < kSpins; ++i) {
+  const auto until = std::chrono::steady_clock::now() + kSpinTime;
+  for (int i = 1;; ++i) {
     if (word.load(std::memory_order_acquire) != seen) return;
     cpuRelax();
+    if ((i & 255) == 0 && std::chrono::steady_clock::now() > until) break;
   }
   std::unique_lock<std::mutex> lock(mutex_);
   sleepers_.fetch_add(1, std::memory_order_seq_cst);

@@ -2,6 +2,11 @@
 
 #include "fleetmpc/core/thread_pool.hpp"
 
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#endif
+#include <thread>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -12,6 +17,12 @@
 
 namespace fleetmpc {
 namespace {
+
+inline void spinPause() {
+#if defined(__x86_64__) || defined(__i386__)
+  _mm_pause();
+#endif
+}
 
 std::string num(double v) {
   char buf[64];
@@ -187,7 +198,10 @@ CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
   if (s_.threads > 1) setUpThreads();
 }
 
-CmscgmresSolver::~CmscgmresSolver() = default;
+// The workers first: they may still be reading the pass's counters.
+CmscgmresSolver::~CmscgmresSolver() {
+  pool_.reset();
+}
 
 // The threads' shares (docs/design.md, "Threads"): contiguous ranges of blocks of about equal
 // size (nx + nu) for the two passes; the stages evenly for the terms between them.
@@ -280,16 +294,59 @@ void CmscgmresSolver::setUpThreads() {
     }
     part_linearization_ = Vec::Zero(size);
   }
+  between_phase_ = (batched_gx_.size() > 0 && n_ >= 2) || !coupled_.empty() || terminal_coupled_;
   pool_ = std::make_unique<ThreadPool>(threads);
 }
 
-void CmscgmresSolver::passJob(void* pass, int thread) {
-  const Pass& p = *static_cast<const Pass*>(pass);
-  p.solver->passPart(p, thread);
+void CmscgmresSolver::passJob(void* solver, int) {
+  auto* self = static_cast<CmscgmresSolver*>(solver);
+  self->workOnPass(self->pass_generation_.load(std::memory_order_acquire));
+}
+
+// A pass's parts are claimed, phase by phase, by whichever thread comes first: the caller does
+// those no worker has taken, so that a worker the scheduler has not run yet (a loaded machine)
+// delays nothing, and which thread ran a part does not change its arithmetic. A thread that
+// finds the pass's generation changed is late and leaves it.
+void CmscgmresSolver::workOnPass(std::uint32_t generation) {
+  const std::uint64_t tag = static_cast<std::uint64_t>(generation) << 32;
+  const std::uint64_t parts = parts_.size();
+  for (int phase = 0; phase < 3; ++phase) {
+    if (phase == 1 && !between_phase_) continue;
+    std::atomic<std::uint64_t>& next = phase_next_[phase];
+    std::atomic<std::uint64_t>& done = phase_done_[phase];
+    for (;;) {
+      std::uint64_t v = next.load(std::memory_order_acquire);
+      if ((v & ~0xffffffffULL) != tag) return;
+      if ((v & 0xffffffffULL) >= parts) break;
+      if (!next.compare_exchange_weak(v, v + 1, std::memory_order_acq_rel)) continue;
+      passPhase(pass_, static_cast<int>(v & 0xffffffffULL), phase);
+      done.fetch_add(1, std::memory_order_acq_rel);
+    }
+    // The parts others claimed: running now (a claim is made by a running thread).
+    for (int spin = 0;; ++spin) {
+      const std::uint64_t d = done.load(std::memory_order_acquire);
+      if ((d & ~0xffffffffULL) != tag) return;
+      if ((d & 0xffffffffULL) == parts) break;
+      if (spin < 4096) {
+        spinPause();
+      } else {
+        std::this_thread::yield();
+      }
+    }
+  }
 }
 
 void CmscgmresSolver::runPass(const Pass& pass) {
-  pool_->run(&CmscgmresSolver::passJob, const_cast<Pass*>(&pass));
+  const std::uint32_t generation = ++pass_count_;
+  pass_ = pass;
+  const std::uint64_t tag = static_cast<std::uint64_t>(generation) << 32;
+  for (int phase = 0; phase < 3; ++phase) {
+    phase_next_[phase].store(tag, std::memory_order_relaxed);
+    phase_done_[phase].store(tag, std::memory_order_relaxed);
+  }
+  pass_generation_.store(generation, std::memory_order_release);
+  pool_->post(&CmscgmresSolver::passJob, this);
+  workOnPass(generation);
 }
 
 void CmscgmresSolver::checkProblemSizes(const char* where) const {
@@ -495,19 +552,27 @@ void CmscgmresSolver::rollout(double t, ConstVecRef x_start, ConstVecRef uin, do
 // then (another barrier) the costate recursion of its blocks. Per block the same arithmetic in
 // the same order as rollout() and computeResiduals(): the per-stage terms inside a block after
 // its models' products, the batched terms' gradient last.
-void CmscgmresSolver::passPart(const Pass& p, int thread) {
-  ThreadPart& part = parts_[thread];
+void CmscgmresSolver::passPhase(const Pass& p, int index, int phase) {
+  ThreadPart& part = parts_[index];
+  const bool batched = batched_gx_.size() > 0 && n_ >= 2;
+  if (phase == 0) {
+    if (!p.residual) std::copy(p.x_start + part.x0, p.x_start + part.x1, p.x + part.x0);
+    forwardOfPart(p, part);
+  } else if (phase == 1) {
+    betweenOfPart(p, part, batched);
+  } else {
+    backwardOfPart(p, part, batched, part.x0, part.x1 - part.x0, part.u0, part.u1 - part.u0,
+                   p.residual ? 1.0 : p.s, p.u, p.x, p.l, fl_.data(), hx_.data());
+  }
+}
+
+void CmscgmresSolver::forwardOfPart(const Pass& p, const ThreadPart& part) {
   const int nx = nx_, nu = nu_, x0 = part.x0, len = part.x1 - part.x0;
-  const int u0 = part.u0, ulen = part.u1 - part.u0;
   const double s = p.residual ? 1.0 : p.s;
   const double* u = p.u;
   double* x = p.x;
-  double* l = p.l;
   double* fx = fx_.data();
-  double* fl = fl_.data();
   double* dx = dx_.data();
-  double* hx = hx_.data();
-  if (!p.residual) std::copy(p.x_start + x0, p.x_start + x0 + len, x + x0);
   for (int i = 0; i < n_; ++i) {
     const double* xi = x + i * nx;
     problem_->dynamicsKernelBlocks(xi, u + i * nu, dx, stageCache(i), part.b0, part.b1);
@@ -518,10 +583,13 @@ void CmscgmresSolver::passPart(const Pass& p, int thread) {
       stageCombine(x + o, xi + x0, dtau_, dx + x0, s, fx + o, len);
     }
   }
-  const bool batched = batched_gx_.size() > 0 && n_ >= 2;
-  const bool between = batched || !coupled_.empty() || terminal_coupled_;
-  if (between) {
-    pool_->barrier();
+}
+
+void CmscgmresSolver::betweenOfPart(const Pass& p, const ThreadPart& part, bool batched) {
+  const int nx = nx_, nu = nu_;
+  const double* u = p.u;
+  const double* x = p.x;
+  {
     if (batched && part.k1 > part.k0) {
       const BatchedMode mode = linearizes_ ? batched_mode_ : BatchedMode::kExact;
       double* data = linearizes_ ? part_linearization_.data() + part.linearization_offset : nullptr;
@@ -541,8 +609,13 @@ void CmscgmresSolver::passPart(const Pass& p, int thread) {
         c->addGradientKernel(p.t + i * dtau_, x + i * nx, u + i * nu, gx, gu);
       }
     }
-    pool_->barrier();
   }
+}
+
+void CmscgmresSolver::backwardOfPart(const Pass& p, ThreadPart& part, bool batched, int x0, int len,
+                                     int u0, int ulen, double s, const double* u, const double* x,
+                                     double* l, double* fl, double* hx) {
+  const int nx = nx_, nu = nu_;
   const Eigen::Map<const Vec> x_end(x + n_ * nx, nx);
   if (terminal_coupled_) {
     problem_->terminalGradient(p.t + s_.horizon, x_end, part.phix);

@@ -55,31 +55,14 @@ void ThreadPool::waitChange(const std::atomic<std::uint64_t>& word, std::uint64_
   sleepers_.fetch_sub(1, std::memory_order_seq_cst);
 }
 
-void ThreadPool::run(Job job, void* context) {
-  if (threads_ == 1) {
-    job(context, 0);
-    return;
+void ThreadPool::post(Job job, void* context) {
+  if (threads_ == 1) return;
+  if (!job_) {  // the first post; the workers read them only after the generation's change
+    job_ = job;
+    context_ = context;
   }
-  job_ = job;
-  context_ = context;
-  const std::uint64_t done = done_generation_.load(std::memory_order_acquire);
-  done_count_.store(0, std::memory_order_relaxed);
   job_generation_.fetch_add(1, std::memory_order_seq_cst);
   wakeAll();
-  job(context, 0);
-  waitChange(done_generation_, done);
-}
-
-void ThreadPool::barrier() {
-  if (threads_ == 1) return;
-  const std::uint64_t gen = barrier_generation_.load(std::memory_order_acquire);
-  if (barrier_count_.fetch_add(1, std::memory_order_acq_rel) == threads_ - 1) {
-    barrier_count_.store(0, std::memory_order_relaxed);
-    barrier_generation_.fetch_add(1, std::memory_order_seq_cst);
-    wakeAll();
-    return;
-  }
-  waitChange(barrier_generation_, gen);
 }
 
 void ThreadPool::worker(int thread) {
@@ -89,10 +72,6 @@ void ThreadPool::worker(int thread) {
     seen = job_generation_.load(std::memory_order_acquire);
     if (stop_.load(std::memory_order_acquire)) return;
     job_(context_, thread);
-    if (done_count_.fetch_add(1, std::memory_order_acq_rel) == threads_ - 2) {
-      done_generation_.fetch_add(1, std::memory_order_seq_cst);
-      wakeAll();
-    }
   }
 }
 

@@ -1,4 +1,6 @@
 #pragma once
+#include <atomic>
+#include <cstdint>
 #include <memory>
 #include <string>
 #include <vector>
@@ -295,8 +297,22 @@ class CmscgmresSolver {
   };
   void setUpThreads();
   void runPass(const Pass& pass);
-  void passPart(const Pass& pass, int thread);
-  static void passJob(void* pass, int thread);
+  void workOnPass(std::uint32_t generation);
+  /// Phase 0 (forward), 1 (between) or 2 (terminal and costates) of part `index`.
+  void passPhase(const Pass& pass, int index, int phase);
+  void forwardOfPart(const Pass& p, const ThreadPart& part);
+  void betweenOfPart(const Pass& p, const ThreadPart& part, bool batched);
+  void backwardOfPart(const Pass& p, ThreadPart& part, bool batched, int x0, int len, int u0,
+                      int ulen, double s, const double* u, const double* x, double* l, double* fl,
+                      double* hx);
+  static void passJob(void* solver, int thread);
+  /// The pass being run, its number, and per phase the next part to claim and the parts done,
+  /// both tagged with the pass's number in the high 32 bits.
+  Pass pass_{};
+  std::uint32_t pass_count_ = 0;
+  std::atomic<std::uint32_t> pass_generation_{0};
+  std::atomic<std::uint64_t> phase_next_[3] = {}, phase_done_[3] = {};
+  bool between_phase_ = false;  ///< phase 1 has work (stage-batched or coupled terms)
   std::unique_ptr<ThreadPool> pool_;
   std::vector<ThreadPart> parts_;
   /// The per-stage terms that span blocks (evaluated between the passes into coupled_gx_,

@@ -9,10 +9,9 @@
 namespace fleetmpc {
 
 /// The solver's workers (SolverSettings::threads): created once with the solver, parked between
-/// updates. run() hands one job to every thread (the caller is thread 0) and returns when all have
-/// finished; barrier() separates a job's phases. Waits spin briefly (a roll-out's phase of a large
-/// fleet takes microseconds) and then block on a condition variable, so that an idle solver keeps
-/// no core busy. Neither run() nor barrier() allocates.
+/// updates. post() wakes them for a job. Their wait spins briefly (the serial work between two
+/// roll-outs takes microseconds) and then blocks on a condition variable, so that an idle solver
+/// keeps no core busy. post() does not allocate.
 class ThreadPool {
  public:
   using Job = void (*)(void* context, int thread);
@@ -22,10 +21,10 @@ class ThreadPool {
   ThreadPool(const ThreadPool&) = delete;
   ThreadPool& operator=(const ThreadPool&) = delete;
   int threads() const { return threads_; }
-  /// job(context, t) on every thread t in [0, threads), the caller as thread 0.
-  void run(Job job, void* context);
-  /// All threads of the running job wait here for each other.
-  void barrier();
+  /// Wakes the workers to run job(context, t), t in [1, threads), and returns at once: the job
+  /// itself must make late workers harmless (CmscgmresSolver::workOnPass). job and context must
+  /// stay the same for the pool's life.
+  void post(Job job, void* context);
 
  private:
   void worker(int thread);
@@ -37,10 +36,6 @@ class ThreadPool {
   Job job_ = nullptr;
   void* context_ = nullptr;
   std::atomic<std::uint64_t> job_generation_{0};
-  std::atomic<int> barrier_count_{0};
-  std::atomic<std::uint64_t> barrier_generation_{0};
-  std::atomic<int> done_count_{0};
-  std::atomic<std::uint64_t> done_generation_{0};
   std::atomic<bool> stop_{false};
   std::atomic<int> sleepers_{0};
   std::mutex mutex_;

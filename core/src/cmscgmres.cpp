@@ -233,11 +233,8 @@ void CmscgmresSolver::setUpThreads() {
     const int batched = std::max(n_ - 1, 0);
     p.k0 = batched * t / threads;
     p.k1 = batched * (t + 1) / threads;
-    p.c0 = n_ * t / threads;
-    p.c1 = n_ * (t + 1) / threads;
     p.phix = Vec::Zero(nx_);
   }
-  // A per-stage term inside one block goes to that block's thread, the others between the passes.
   const auto owner_of = [&](const CostTerm& c) {
     int xb = 0, xe = 0, ub = 0, ue = 0;
     if (!c.footprint(&xb, &xe, &ub, &ue)) return -1;
@@ -264,27 +261,19 @@ void CmscgmresSolver::setUpThreads() {
       part_of(owner).terminal.push_back(c.get());
     }
   }
-  // The per-stage terms inside one block go to its thread (in the problem's order), the others
-  // between the passes.
+  // The per-stage terms inside one block go to its thread (in the problem's order); with others
+  // the costate pass is serial (serialBackward).
   const auto& local = problem_->localCosts();
   for (std::size_t i = 0; i < local.size(); ++i) {
     part_of(problem_->localCostBlocks()[i]).local.push_back(local[i].get());
   }
-  for (const CostTermPtr& c : problem_->coupledCosts()) {
-    coupled_.push_back(c.get());
-    if (!c->reentrant()) between_on_one_thread_ = true;
-  }
-  if (!coupled_.empty()) {
-    coupled_gx_ = Vec::Zero(n_ * nx_);
-    coupled_gu_ = Vec::Zero(n_ * nu_);
-  }
+  for (const CostTermPtr& c : problem_->coupledCosts()) coupled_.push_back(c.get());
   for (const CostTermPtr& c : problem_->stageBatchedCosts()) {
     if (!c->reentrant()) between_on_one_thread_ = true;
   }
   if (between_on_one_thread_) {
-    for (ThreadPart& p : parts_) p.k0 = p.k1 = p.c0 = p.c1 = 0;
+    for (ThreadPart& p : parts_) p.k0 = p.k1 = 0;
     parts_[0].k1 = std::max(n_ - 1, 0);
-    parts_[0].c1 = n_;
   }
   if (linearizes_) {
     int size = 0;
@@ -294,7 +283,7 @@ void CmscgmresSolver::setUpThreads() {
     }
     part_linearization_ = Vec::Zero(size);
   }
-  between_phase_ = (batched_gx_.size() > 0 && n_ >= 2) || !coupled_.empty() || terminal_coupled_;
+  between_phase_ = batched_gx_.size() > 0 && n_ >= 2;
   pool_ = std::make_unique<ThreadPool>(threads);
 }
 
@@ -309,9 +298,10 @@ void CmscgmresSolver::passJob(void* solver, int) {
 // finds the pass's generation changed is late and leaves it.
 void CmscgmresSolver::workOnPass(std::uint32_t generation) {
   const std::uint64_t tag = static_cast<std::uint64_t>(generation) << 32;
-  const std::uint64_t parts = parts_.size();
   for (int phase = 0; phase < 3; ++phase) {
     if (phase == 1 && !between_phase_) continue;
+    // With per-stage terms spanning blocks the costate pass is one part (serialBackward).
+    const std::uint64_t parts = phase == 2 && !coupled_.empty() ? 1 : parts_.size();
     std::atomic<std::uint64_t>& next = phase_next_[phase];
     std::atomic<std::uint64_t>& done = phase_done_[phase];
     for (;;) {
@@ -560,9 +550,11 @@ void CmscgmresSolver::passPhase(const Pass& p, int index, int phase) {
     forwardOfPart(p, part);
   } else if (phase == 1) {
     betweenOfPart(p, part, batched);
+  } else if (!coupled_.empty()) {
+    serialBackward(p, batched);
   } else {
-    backwardOfPart(p, part, batched, part.x0, part.x1 - part.x0, part.u0, part.u1 - part.u0,
-                   p.residual ? 1.0 : p.s, p.u, p.x, p.l, fl_.data(), hx_.data());
+    backwardOfPart(p, part, batched, part.x0, part.x1 - part.x0, p.residual ? 1.0 : p.s, p.u, p.x,
+                   p.l, fl_.data(), hx_.data());
   }
 }
 
@@ -586,35 +578,55 @@ void CmscgmresSolver::forwardOfPart(const Pass& p, const ThreadPart& part) {
 }
 
 void CmscgmresSolver::betweenOfPart(const Pass& p, const ThreadPart& part, bool batched) {
+  if (!batched || part.k1 <= part.k0) return;
+  const int nx = nx_, k0 = part.k0;
+  const BatchedMode mode = linearizes_ ? batched_mode_ : BatchedMode::kExact;
+  double* data = linearizes_ ? part_linearization_.data() + part.linearization_offset : nullptr;
+  problem_->stageBatchedGradientsPart(p.t + dtau_ * (k0 + 1), dtau_, p.x + (k0 + 1) * nx,
+                                      part.k1 - k0, n_ - 1, batched_gx_.data() + k0 * nx,
+                                      mode == BatchedMode::kLinearize ? data : nullptr,
+                                      mode == BatchedMode::kLinearized ? data : nullptr);
+}
+
+// The costate pass of rollout() and computeResiduals() on one thread, the stage-batched terms'
+// gradients from phase 1: a per-stage term spanning blocks (the right-hand rule, a moving
+// obstacle) adds to several blocks' H_x in the serial order, which no split over blocks keeps
+// (summed apart its rounding differed, and a swap's closed loop amplified that to metres).
+void CmscgmresSolver::serialBackward(const Pass& p, bool batched) {
   const int nx = nx_, nu = nu_;
-  const double* u = p.u;
+  const double s = p.residual ? 1.0 : p.s;
   const double* x = p.x;
-  {
-    if (batched && part.k1 > part.k0) {
-      const BatchedMode mode = linearizes_ ? batched_mode_ : BatchedMode::kExact;
-      double* data = linearizes_ ? part_linearization_.data() + part.linearization_offset : nullptr;
-      const int k0 = part.k0;
-      problem_->stageBatchedGradientsPart(p.t + dtau_ * (k0 + 1), dtau_, x + (k0 + 1) * nx,
-                                          part.k1 - k0, n_ - 1, batched_gx_.data() + k0 * nx,
-                                          mode == BatchedMode::kLinearize ? data : nullptr,
-                                          mode == BatchedMode::kLinearized ? data : nullptr);
-    }
-    for (int i = coupled_.empty() ? part.c1 : part.c0; i < part.c1; ++i) {
-      double* gx = coupled_gx_.data() + i * nx;
-      double* gu = coupled_gu_.data() + i * nu;
-      std::fill(gx, gx + nx, 0.0);
-      std::fill(gu, gu + nu, 0.0);
-      for (const CostTerm* c : coupled_) {
-        if (i == 0 && c->stateOnly()) continue;  // stage 0's H_x is not used
-        c->addGradientKernel(p.t + i * dtau_, x + i * nx, u + i * nu, gx, gu);
-      }
+  double* l = p.l;
+  double* fl = fl_.data();
+  double* hx = hx_.data();
+  problem_->terminalGradient(p.t + s_.horizon, Eigen::Map<const Vec>(x + n_ * nx, nx), hx_);
+  for (int k = 0; k < nx; ++k) {
+    const int o = n_ * nx + k;
+    if (p.residual) {
+      fl[o] = hx[k] - l[o];
+    } else {
+      l[o] = s == 0.0 ? hx[k] : mulAdd(-s, fl[o], hx[k]);
     }
   }
+  const double* gb = batched ? batched_gx_.data() : nullptr;
+  const auto backward = [&](auto with_batched) {
+    for (int i = n_ - 1; i >= 0; --i) {
+      hamiltonianGradientAt<decltype(with_batched)::value>(i, p.t, x, p.u, l, hx, p.fu + i * nu,
+                                                           gb);
+      if (i == 0) break;
+      if (p.residual) {
+        stageCombine(fl + i * nx, l + (i + 1) * nx, dtau_, hx, 1.0, l + i * nx, nx);
+      } else {
+        stageCombine(l + i * nx, l + (i + 1) * nx, dtau_, hx, s, fl + i * nx, nx);
+      }
+    }
+  };
+  gb ? backward(std::true_type{}) : backward(std::false_type{});
 }
 
 void CmscgmresSolver::backwardOfPart(const Pass& p, ThreadPart& part, bool batched, int x0, int len,
-                                     int u0, int ulen, double s, const double* u, const double* x,
-                                     double* l, double* fl, double* hx) {
+                                     double s, const double* u, const double* x, double* l,
+                                     double* fl, double* hx) {
   const int nx = nx_, nu = nu_;
   const Eigen::Map<const Vec> x_end(x + n_ * nx, nx);
   if (terminal_coupled_) {
@@ -643,14 +655,6 @@ void CmscgmresSolver::backwardOfPart(const Pass& p, ThreadPart& part, bool batch
     for (const CostTerm* c : part.local) {
       if (i == 0 && c->stateOnly()) continue;
       c->addGradientKernel(ti, xi, ui, hx, hu);
-    }
-    if (!coupled_.empty()) {
-      const double* gu = coupled_gu_.data() + i * nu;
-      for (int k = u0; k < u0 + ulen; ++k) hu[k] += gu[k];
-      if (i >= 1) {
-        const double* gx = coupled_gx_.data() + i * nx;
-        for (int k = x0; k < part.x1; ++k) hx[k] += gx[k];
-      }
     }
     if (i == 0) break;
     if (batched) {

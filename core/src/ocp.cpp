@@ -21,7 +21,6 @@ int OptimalControlProblem::addBlock(DynamicsModelPtr model) {
   nx_ += model->nx();
   nu_ += model->nu();
   data_size_ += model->dataSize();
-  if (!coupled_.empty()) coupled_scratch_.assign(nx_ + nu_, 0.0);
   return static_cast<int>(blocks_.size()) - 1;
 }
 
@@ -54,7 +53,6 @@ void OptimalControlProblem::addCost(CostTermPtr cost) {
     }
   }
   costs_.push_back(std::move(cost));
-  coupled_scratch_.assign(coupled_.empty() ? 0 : nx_ + nu_, 0.0);
 }
 
 void OptimalControlProblem::dynamicsKernel(const double* x, const double* u, double* dx,
@@ -181,24 +179,9 @@ void OptimalControlProblem::hamiltonianGradientKernel(double t, const double* x,
                        hu + b.u_offset, cache ? cache + b.data_offset : nullptr);
   }
   const bool skip_state_only = state_gradient == StateGradient::kNone;
-  for (const CostTermPtr& c : local_) {
+  for (const CostTermPtr& c : per_stage_) {
     if (skip_state_only && c->stateOnly()) continue;
     c->addGradientKernel(t, x, u, hx, hu);
-  }
-  if (!coupled_.empty()) {
-    // Summed apart and then added: the order of a solver's threads (solver.threads), which
-    // evaluate these terms over stages between the passes.
-    double* gx = coupled_scratch_.data();
-    double* gu = gx + nx_;
-    std::fill(gx, gx + nx_ + nu_, 0.0);
-    for (const CostTermPtr& c : coupled_) {
-      if (skip_state_only && c->stateOnly()) continue;
-      c->addGradientKernel(t, x, u, gx, gu);
-    }
-    for (int k = 0; k < nu_; ++k) hu[k] += gu[k];
-    if (!skip_state_only) {
-      for (int k = 0; k < nx_; ++k) hx[k] += gx[k];
-    }
   }
   if (state_gradient != StateGradient::kFull) return;  // the stage-batched terms are state-only
   for (const CostTermPtr& c : stage_batched_) c->addGradientKernel(t, x, u, hx, hu);

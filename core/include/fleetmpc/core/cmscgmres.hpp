@@ -273,12 +273,11 @@ class CmscgmresSolver {
 
   // solver.threads > 1 (docs/design.md, "Threads").
   /// One thread's share: blocks [b0, b1) (states [x0, x1), inputs [u0, u1)) in the passes, the
-  /// stage-batched terms' stages 1 + [k0, k1) and the coupled terms' stages [c0, c1) between
-  /// them; the per-stage terms inside its blocks, in the problem's order; its terminal gradient
-  /// (a whole state's, its segment used) and where its part of the batched terms' expansion
-  /// starts.
+  /// stage-batched terms' stages 1 + [k0, k1) between them; the per-stage terms inside its
+  /// blocks, in the problem's order; its terminal gradient (a whole state's, its segment used)
+  /// and where its part of the batched terms' expansion starts.
   struct ThreadPart {
-    int b0 = 0, b1 = 0, x0 = 0, x1 = 0, u0 = 0, u1 = 0, k0 = 0, k1 = 0, c0 = 0, c1 = 0;
+    int b0 = 0, b1 = 0, x0 = 0, x1 = 0, u0 = 0, u1 = 0, k0 = 0, k1 = 0;
     std::vector<const CostTerm*> local, terminal;  ///< terminal: its blocks' terminal terms
     Vec phix;
     int linearization_offset = 0;
@@ -302,9 +301,9 @@ class CmscgmresSolver {
   void passPhase(const Pass& pass, int index, int phase);
   void forwardOfPart(const Pass& p, const ThreadPart& part);
   void betweenOfPart(const Pass& p, const ThreadPart& part, bool batched);
-  void backwardOfPart(const Pass& p, ThreadPart& part, bool batched, int x0, int len, int u0,
-                      int ulen, double s, const double* u, const double* x, double* l, double* fl,
-                      double* hx);
+  void backwardOfPart(const Pass& p, ThreadPart& part, bool batched, int x0, int len, double s,
+                      const double* u, const double* x, double* l, double* fl, double* hx);
+  void serialBackward(const Pass& p, bool batched);
   static void passJob(void* solver, int thread);
   /// The pass being run, its number, and per phase the next part to claim and the parts done,
   /// both tagged with the pass's number in the high 32 bits.
@@ -315,11 +314,9 @@ class CmscgmresSolver {
   bool between_phase_ = false;  ///< phase 1 has work (stage-batched or coupled terms)
   std::unique_ptr<ThreadPool> pool_;
   std::vector<ThreadPart> parts_;
-  /// The per-stage terms that span blocks (evaluated between the passes into coupled_gx_,
-  /// coupled_gu_, stage i at i nx and i nu).
+  /// The per-stage terms that span blocks: with any, the costate pass runs on one thread.
   std::vector<const CostTerm*> coupled_;
-  Vec coupled_gx_, coupled_gu_;
-  /// A coupled term is not reentrant: the work between the passes runs on one thread.
+  /// A stage-batched term is not reentrant: the work between the passes runs on one thread.
   bool between_on_one_thread_ = false;
   /// A terminal term spans blocks: every thread evaluates the whole terminal gradient.
   bool terminal_coupled_ = false;

@@ -80,9 +80,8 @@ class OptimalControlProblem {
                             int b1) const;
   void modelVjpKernelBlocks(const double* x, const double* u, const double* lambda, double* hx,
                             double* hu, const double* cache, int b0, int b1) const;
-  /// The terms evaluated per stage, split as hamiltonianGradientKernel() adds them: first those
-  /// inside one block (CostTerm::footprint; localCostBlocks() the block of each), then the
-  /// others, summed apart (coupled); and the terms that batch stages.
+  /// The terms evaluated per stage, split into those inside one block (CostTerm::footprint;
+  /// localCostBlocks() the block of each) and the others (coupled); the terms that batch stages.
   const std::vector<CostTermPtr>& localCosts() const { return local_; }
   const std::vector<int>& localCostBlocks() const { return local_block_; }
   const std::vector<CostTermPtr>& coupledCosts() const { return coupled_; }
@@ -134,11 +133,9 @@ class OptimalControlProblem {
   /// costs_ split: evaluated per stage / over the stages at once (batchesStages()).
   std::vector<CostTermPtr> per_stage_, stage_batched_;
   /// per_stage_ split by CostTerm::footprint: inside one block (local_, that block in
-  /// local_block_) or not (coupled_). H's gradient adds the local terms one by one and the
-  /// coupled ones' sum (coupled_scratch_, nx + nu), the order a solver's threads keep.
+  /// local_block_) or not (coupled_), for a solver's threads.
   std::vector<CostTermPtr> local_, coupled_;
   std::vector<int> local_block_;
-  mutable std::vector<double> coupled_scratch_;  ///< the serial kernel's: one solve at a time
   int nx_ = 0;
   int nu_ = 0;
   int data_size_ = 0;

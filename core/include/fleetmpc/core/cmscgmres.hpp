@@ -56,10 +56,9 @@ struct SolverSettings {
   /// kmax + 5.
   bool linearized_products = true;
   /// Threads of an update, [1, 64]: with more than one, a pool created with the solver splits
-  /// each roll-out's forward and costate passes over the dynamics blocks (drones) and the terms
-  /// that couple blocks (the pair sigmoid, the map term) over stages between them, two barriers
-  /// per pass; GMRES itself stays on the calling thread. The results equal one thread's to
-  /// rounding, exactly where no per-stage term couples blocks (docs/design.md, "Threads").
+  /// each roll-out's forward and costate passes over the dynamics blocks (drones) and the
+  /// stage-batched terms (the pair sigmoid, the map term) over stages between them; GMRES stays on
+  /// the calling thread. The results equal one thread's bit for bit (docs/design.md, "Threads").
   int threads = 1;
   SolverMode mode = SolverMode::kContinuation;
   /// Converged mode: wall time an update may take, continuation step included [s]; 0 means

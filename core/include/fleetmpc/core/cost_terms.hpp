@@ -67,7 +67,7 @@ class CostTerm {
   /// x_end) and [u_begin, u_end) (an empty range where it touches none), or false where unknown
   /// or scattered (default). With solver.threads > 1 a term inside one dynamics block is
   /// evaluated by the thread owning that block in the costate pass, in the serial pass's order;
-  /// the others are evaluated over stages between the passes.
+  /// with any other per-stage term the costate pass runs on one thread.
   virtual bool footprint(int* /*x_begin*/, int* /*x_end*/, int* /*u_begin*/, int* /*u_end*/) const {
     return false;
   }

@@ -384,6 +384,8 @@ TEST(Threads, ArenaClosedLoopWithTwoAndThreeThreadsEqualsOneThread) {
   // then two and three threads give one thread's run (the same arithmetic per drone)
   EXPECT_LE(threadsDifference(sc, 2, 300), 1e-12);
   EXPECT_LE(threadsDifference(sc, 3, 300), 1e-12);
+  // and arena_swap4 with four threads: one drone per thread
+  EXPECT_LE(threadsDifference(loadScenario(kConfig + "/arena_swap4.yaml"), 4, 200), 1e-12);
 }
 
 TEST(Threads, BiasedArenaWallsMovingObstacleAndOneDroneEqualOneThread) {
@@ -396,7 +398,7 @@ TEST(Threads, BiasedArenaWallsMovingObstacleAndOneDroneEqualOneThread) {
   // and a drone avoiding a moving obstacle carried as states (a term spanning two blocks)
   EXPECT_LE(threadsDifference(loadScenario(kConfig + "/paper_avoidance_moving.yaml"), 2, 200),
             1e-12);
-  // and one drone: the second thread has no block
+  // and one drone (one block: the solver makes no pool)
   EXPECT_LE(threadsDifference(loadScenario(kConfig + "/paper_square.yaml"), 2, 200), 1e-12);
 }
 

@@ -195,7 +195,8 @@ CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
   data_ = problem_->createData(n_);
   gmres_ws_.resize(nus, std::min(s_.kmax, nus));
   init_ws_.resize(nus, std::min(s_.init_kmax, nus));
-  if (s_.threads > 1) setUpThreads();
+  // One block (a single drone) has nothing to split: no pool.
+  if (s_.threads > 1 && problem_->blocks().size() >= 2) setUpThreads();
 }
 
 // The workers first: they may still be reading the pass's counters.
@@ -400,6 +401,14 @@ template <int N>
 inline void stageCombineN(double* __restrict out, const double* __restrict a, double alpha,
                           const double* __restrict b, double s, const double* __restrict c, int n) {
   const int m = N > 0 ? N : n;
+  if constexpr (N == 6) {  // one drone: only the serial path runs it (no pool for one block)
+    if (s == 0.0) {
+      for (int k = 0; k < m; ++k) out[k] = a[k] + alpha * b[k];
+      return;
+    }
+    for (int k = 0; k < m; ++k) out[k] = a[k] + alpha * b[k] - s * c[k];
+    return;
+  }
   if (s == 0.0) {
     for (int k = 0; k < m; ++k) out[k] = mulAdd(alpha, b[k], a[k]);
     return;
@@ -558,6 +567,8 @@ void CmscgmresSolver::passPhase(const Pass& p, int index, int phase) {
   }
 }
 
+// The parts use the loop (stageCombineN<0>) whatever their size: the serial passes do for every
+// problem with more than one block, the only ones with a pool.
 void CmscgmresSolver::forwardOfPart(const Pass& p, const ThreadPart& part) {
   const int nx = nx_, nu = nu_, x0 = part.x0, len = part.x1 - part.x0;
   const double s = p.residual ? 1.0 : p.s;
@@ -570,9 +581,9 @@ void CmscgmresSolver::forwardOfPart(const Pass& p, const ThreadPart& part) {
     problem_->dynamicsKernelBlocks(xi, u + i * nu, dx, stageCache(i), part.b0, part.b1);
     const int o = (i + 1) * nx + x0;
     if (p.residual) {
-      stageCombine(fx + o, xi + x0, dtau_, dx + x0, 1.0, x + o, len);
+      stageCombineN<0>(fx + o, xi + x0, dtau_, dx + x0, 1.0, x + o, len);
     } else {
-      stageCombine(x + o, xi + x0, dtau_, dx + x0, s, fx + o, len);
+      stageCombineN<0>(x + o, xi + x0, dtau_, dx + x0, s, fx + o, len);
     }
   }
 }
@@ -663,9 +674,9 @@ void CmscgmresSolver::backwardOfPart(const Pass& p, ThreadPart& part, bool batch
     }
     const int o = i * nx + x0;
     if (p.residual) {
-      stageCombine(fl + o, ln + x0, dtau_, hx + x0, 1.0, l + o, len);
+      stageCombineN<0>(fl + o, ln + x0, dtau_, hx + x0, 1.0, l + o, len);
     } else {
-      stageCombine(l + o, ln + x0, dtau_, hx + x0, s, fl + o, len);
+      stageCombineN<0>(l + o, ln + x0, dtau_, hx + x0, s, fl + o, len);
     }
   }
 }

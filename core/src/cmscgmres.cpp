@@ -1,5 +1,12 @@
 #include "fleetmpc/core/cmscgmres.hpp"
 
+#include "fleetmpc/core/thread_pool.hpp"
+
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#endif
+#include <thread>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -10,6 +17,12 @@
 
 namespace fleetmpc {
 namespace {
+
+inline void spinPause() {
+#if defined(__x86_64__) || defined(__i386__)
+  _mm_pause();
+#endif
+}
 
 std::string num(double v) {
   char buf[64];
@@ -59,6 +72,10 @@ void SolverSettings::validate() const {
                                 num(time_budget));
   }
   requirePositive("tolerance", tolerance);
+  if (threads < 1 || threads > 64) {
+    throw std::invalid_argument("SolverSettings.threads must be in [1, 64], got " +
+                                std::to_string(threads));
+  }
   if (mode != SolverMode::kContinuation && mode != SolverMode::kConverged) {
     throw std::invalid_argument("SolverSettings.mode is not a SolverMode, got " +
                                 std::to_string(static_cast<int>(mode)));
@@ -103,8 +120,10 @@ double estimatedSolverBytes(int nx, int nu, int data_size, const SolverSettings&
     const double k = std::min<double>(kmax, nus);
     return nus * (k + 1) + (k + 1) * k + 2 * nus + 4 * k;  // basis, Hessenberg, r, w, Givens
   };
-  const double doubles =
-      12 * nxs + 12 * nus + (n + 2) * nx + n * data_size + gmres(s.kmax) + gmres(s.init_kmax);
+  // With threads: the coupled terms' gradients per stage and a terminal gradient per thread.
+  const double threads = s.threads > 1 ? n * (nx + nu) + s.threads * nx : 0.0;
+  const double doubles = 12 * nxs + 12 * nus + (n + 2) * nx + n * data_size + gmres(s.kmax) +
+                         gmres(s.init_kmax) + threads;
   return doubles * sizeof(double);
 }
 
@@ -145,7 +164,11 @@ CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
   if (problem_->hasStageBatchedTerms()) {
     batched_gx_ = Vec::Zero(std::max(n_ - 1, 1) * nx_);
     if (s_.linearized_products && n_ >= 2) {
-      batched_linearization_ = Vec::Zero(problem_->stageBatchedLinearizationSize(n_ - 1));
+      linearizes_ = problem_->stageBatchedLinearizationSize(n_ - 1) > 0;
+      // With threads each part keeps its own (setUpThreads).
+      if (s_.threads == 1) {
+        batched_linearization_ = Vec::Zero(problem_->stageBatchedLinearizationSize(n_ - 1));
+      }
     }
   }
   w_corr_ = Vec::Zero(nus);
@@ -172,6 +195,149 @@ CmscgmresSolver::CmscgmresSolver(const OptimalControlProblem* problem,
   data_ = problem_->createData(n_);
   gmres_ws_.resize(nus, std::min(s_.kmax, nus));
   init_ws_.resize(nus, std::min(s_.init_kmax, nus));
+  // One block (a single drone) has nothing to split: no pool.
+  if (s_.threads > 1 && problem_->blocks().size() >= 2) setUpThreads();
+}
+
+// The workers first: they may still be reading the pass's counters.
+CmscgmresSolver::~CmscgmresSolver() {
+  pool_.reset();
+}
+
+// The threads' shares (docs/design.md, "Threads"): contiguous ranges of blocks of about equal
+// size (nx + nu) for the two passes; the stages evenly for the terms between them.
+void CmscgmresSolver::setUpThreads() {
+  const int threads = s_.threads;
+  const auto& blocks = problem_->blocks();
+  const int nb = static_cast<int>(blocks.size());
+  parts_.assign(threads, ThreadPart{});
+  long long total = 0;
+  for (const auto& b : blocks) total += b.model->nx() + b.model->nu();
+  long long sum = 0;
+  int b = 0;
+  for (int t = 0; t < threads; ++t) {
+    ThreadPart& p = parts_[t];
+    p.b0 = b;
+    const long long until = total * (t + 1) / threads;
+    // A block goes to the thread its middle falls in.
+    while (b < nb) {
+      const int w = blocks[b].model->nx() + blocks[b].model->nu();
+      if (t < threads - 1 && 2 * sum + w > 2 * until) break;
+      sum += w;
+      ++b;
+    }
+    p.b1 = b;
+    p.x0 = p.b0 < nb ? blocks[p.b0].x_offset : nx_;
+    p.u0 = p.b0 < nb ? blocks[p.b0].u_offset : nu_;
+    p.x1 = p.b1 < nb ? blocks[p.b1].x_offset : nx_;
+    p.u1 = p.b1 < nb ? blocks[p.b1].u_offset : nu_;
+    const int batched = std::max(n_ - 1, 0);
+    p.k0 = batched * t / threads;
+    p.k1 = batched * (t + 1) / threads;
+    p.phix = Vec::Zero(nx_);
+  }
+  const auto owner_of = [&](const CostTerm& c) {
+    int xb = 0, xe = 0, ub = 0, ue = 0;
+    if (!c.footprint(&xb, &xe, &ub, &ue)) return -1;
+    for (int i = 0; i < nb; ++i) {
+      const auto& bl = blocks[i];
+      const bool x_in = xe <= xb || (xb >= bl.x_offset && xe <= bl.x_offset + bl.model->nx());
+      const bool u_in = ue <= ub || (ub >= bl.u_offset && ue <= bl.u_offset + bl.model->nu());
+      if (x_in && u_in) return i;
+    }
+    return -1;
+  };
+  const auto part_of = [&](int block) -> ThreadPart& {
+    for (ThreadPart& p : parts_) {
+      if (block >= p.b0 && block < p.b1) return p;
+    }
+    return parts_.back();  // not reached: the parts tile the blocks
+  };
+  for (const CostTermPtr& c : problem_->costs()) {
+    if (!c->hasTerminal()) continue;
+    const int owner = owner_of(*c);
+    if (owner < 0) {
+      terminal_coupled_ = true;
+    } else {
+      part_of(owner).terminal.push_back(c.get());
+    }
+  }
+  // The per-stage terms inside one block go to its thread (in the problem's order); with others
+  // the costate pass is serial (serialBackward).
+  const auto& local = problem_->localCosts();
+  for (std::size_t i = 0; i < local.size(); ++i) {
+    part_of(problem_->localCostBlocks()[i]).local.push_back(local[i].get());
+  }
+  for (const CostTermPtr& c : problem_->coupledCosts()) coupled_.push_back(c.get());
+  for (const CostTermPtr& c : problem_->stageBatchedCosts()) {
+    if (!c->reentrant()) between_on_one_thread_ = true;
+  }
+  if (between_on_one_thread_) {
+    for (ThreadPart& p : parts_) p.k0 = p.k1 = 0;
+    parts_[0].k1 = std::max(n_ - 1, 0);
+  }
+  if (linearizes_) {
+    int size = 0;
+    for (ThreadPart& p : parts_) {
+      p.linearization_offset = size;
+      size += problem_->stageBatchedLinearizationSizePart(p.k1 - p.k0, n_ - 1);
+    }
+    part_linearization_ = Vec::Zero(size);
+  }
+  between_phase_ = batched_gx_.size() > 0 && n_ >= 2;
+  pool_ = std::make_unique<ThreadPool>(threads);
+}
+
+void CmscgmresSolver::passJob(void* solver, int) {
+  auto* self = static_cast<CmscgmresSolver*>(solver);
+  self->workOnPass(self->pass_generation_.load(std::memory_order_acquire));
+}
+
+// A pass's parts are claimed, phase by phase, by whichever thread comes first: the caller does
+// those no worker has taken, so that a worker the scheduler has not run yet (a loaded machine)
+// delays nothing, and which thread ran a part does not change its arithmetic. A thread that
+// finds the pass's generation changed is late and leaves it.
+void CmscgmresSolver::workOnPass(std::uint32_t generation) {
+  const std::uint64_t tag = static_cast<std::uint64_t>(generation) << 32;
+  for (int phase = 0; phase < 3; ++phase) {
+    if (phase == 1 && !between_phase_) continue;
+    // With per-stage terms spanning blocks the costate pass is one part (serialBackward).
+    const std::uint64_t parts = phase == 2 && !coupled_.empty() ? 1 : parts_.size();
+    std::atomic<std::uint64_t>& next = phase_next_[phase];
+    std::atomic<std::uint64_t>& done = phase_done_[phase];
+    for (;;) {
+      std::uint64_t v = next.load(std::memory_order_acquire);
+      if ((v & ~0xffffffffULL) != tag) return;
+      if ((v & 0xffffffffULL) >= parts) break;
+      if (!next.compare_exchange_weak(v, v + 1, std::memory_order_acq_rel)) continue;
+      passPhase(pass_, static_cast<int>(v & 0xffffffffULL), phase);
+      done.fetch_add(1, std::memory_order_acq_rel);
+    }
+    // The parts others claimed: running now (a claim is made by a running thread).
+    for (int spin = 0;; ++spin) {
+      const std::uint64_t d = done.load(std::memory_order_acquire);
+      if ((d & ~0xffffffffULL) != tag) return;
+      if ((d & 0xffffffffULL) == parts) break;
+      if (spin < 4096) {
+        spinPause();
+      } else {
+        std::this_thread::yield();
+      }
+    }
+  }
+}
+
+void CmscgmresSolver::runPass(const Pass& pass) {
+  const std::uint32_t generation = ++pass_count_;
+  pass_ = pass;
+  const std::uint64_t tag = static_cast<std::uint64_t>(generation) << 32;
+  for (int phase = 0; phase < 3; ++phase) {
+    phase_next_[phase].store(tag, std::memory_order_relaxed);
+    phase_done_[phase].store(tag, std::memory_order_relaxed);
+  }
+  pass_generation_.store(generation, std::memory_order_release);
+  pool_->post(&CmscgmresSolver::passJob, this);
+  workOnPass(generation);
 }
 
 void CmscgmresSolver::checkProblemSizes(const char* where) const {
@@ -223,15 +389,34 @@ namespace {
 // out = a + alpha b - s c over one stage (n doubles); with s = 0, c is not read (a single-shooting
 // roll-out must not pick up NaN from stale defects). The ranges never overlap (restrict: no
 // run-time alias checks). N > 0: compile-time size.
+// a b + c, as an FMA where the target has one. Spelled out because the compiler contracts a
+// written a + alpha b - s c to FMAs one way or another depending on the code it is inlined into:
+// the threads' passes (solver.threads) then differed from the serial ones in the last bit.
+inline double mulAdd(double a, double b, double c) {
+#ifdef __FMA__
+  return std::fma(a, b, c);
+#else
+  return a * b + c;
+#endif
+}
+
 template <int N>
 inline void stageCombineN(double* __restrict out, const double* __restrict a, double alpha,
                           const double* __restrict b, double s, const double* __restrict c, int n) {
   const int m = N > 0 ? N : n;
-  if (s == 0.0) {
-    for (int k = 0; k < m; ++k) out[k] = a[k] + alpha * b[k];
+  if constexpr (N == 6) {  // one drone: only the serial path runs it (no pool for one block)
+    if (s == 0.0) {
+      for (int k = 0; k < m; ++k) out[k] = a[k] + alpha * b[k];
+      return;
+    }
+    for (int k = 0; k < m; ++k) out[k] = a[k] + alpha * b[k] - s * c[k];
     return;
   }
-  for (int k = 0; k < m; ++k) out[k] = a[k] + alpha * b[k] - s * c[k];
+  if (s == 0.0) {
+    for (int k = 0; k < m; ++k) out[k] = mulAdd(alpha, b[k], a[k]);
+    return;
+  }
+  for (int k = 0; k < m; ++k) out[k] = mulAdd(-s, c[k], mulAdd(alpha, b[k], a[k]));
 }
 
 // A drone's stage (n = 6) at a compile-time size: the generic vector loop's peeling and remainder
@@ -269,6 +454,10 @@ __attribute__((always_inline)) inline void CmscgmresSolver::hamiltonianGradientA
 // Raw loops over the stage vectors: at nx = 6 an Eigen segment expression costs more in set-up than
 // its arithmetic.
 void CmscgmresSolver::computeResiduals(double t) {
+  if (pool_) {
+    runPass({this, t, 1.0, nullptr, u_.data(), x_.data(), lambda_.data(), fu_.data(), true});
+    return;
+  }
   const int nx = nx_, nu = nu_;
   const double* x = x_.data();
   const double* u = u_.data();
@@ -322,6 +511,11 @@ const double* CmscgmresSolver::batchedGradients(double t, const double* x) {
 // the continuation rate (condensing); with s = 0 it is a single-shooting roll-out.
 void CmscgmresSolver::rollout(double t, ConstVecRef x_start, ConstVecRef uin, double defect_scale,
                               VecRef xo, VecRef lo, VecRef fuo) {
+  if (pool_) {
+    runPass({this, t, defect_scale, x_start.data(), uin.data(), xo.data(), lo.data(), fuo.data(),
+             false});
+    return;
+  }
   const int nx = nx_, nu = nu_;
   const double s = defect_scale;
   const double* u = uin.data();
@@ -341,7 +535,8 @@ void CmscgmresSolver::rollout(double t, ConstVecRef x_start, ConstVecRef uin, do
     stageCombine(xn, xi, dtau_, dx, s, d, nx);
   }
   problem_->terminalGradient(t + s_.horizon, xo.segment(n_ * nx, nx), hx_);
-  for (int k = 0; k < nx; ++k) l[n_ * nx + k] = s == 0.0 ? hx[k] : hx[k] - s * fl[n_ * nx + k];
+  for (int k = 0; k < nx; ++k)
+    l[n_ * nx + k] = s == 0.0 ? hx[k] : mulAdd(-s, fl[n_ * nx + k], hx[k]);
   const double* gb = batchedGradients(t, x);
   const auto backward = [&](auto batched) {  // as in computeResiduals
     for (int i = n_ - 1; i >= 0; --i) {
@@ -352,6 +547,141 @@ void CmscgmresSolver::rollout(double t, ConstVecRef x_start, ConstVecRef uin, do
     }
   };
   gb ? backward(std::true_type{}) : backward(std::false_type{});
+}
+
+// One thread's share of a pass (runPass): the forward recursion of its blocks, then (after a
+// barrier: they need every block's states) the stage-batched and coupled terms on its stages,
+// then (another barrier) the costate recursion of its blocks. Per block the same arithmetic in
+// the same order as rollout() and computeResiduals(): the per-stage terms inside a block after
+// its models' products, the batched terms' gradient last.
+void CmscgmresSolver::passPhase(const Pass& p, int index, int phase) {
+  ThreadPart& part = parts_[index];
+  const bool batched = batched_gx_.size() > 0 && n_ >= 2;
+  if (phase == 0) {
+    if (!p.residual) std::copy(p.x_start + part.x0, p.x_start + part.x1, p.x + part.x0);
+    forwardOfPart(p, part);
+  } else if (phase == 1) {
+    betweenOfPart(p, part, batched);
+  } else if (!coupled_.empty()) {
+    serialBackward(p, batched);
+  } else {
+    backwardOfPart(p, part, batched, part.x0, part.x1 - part.x0, p.residual ? 1.0 : p.s, p.u, p.x,
+                   p.l, fl_.data(), hx_.data());
+  }
+}
+
+// The parts use the loop (stageCombineN<0>) whatever their size: the serial passes do for every
+// problem with more than one block, the only ones with a pool.
+void CmscgmresSolver::forwardOfPart(const Pass& p, const ThreadPart& part) {
+  const int nx = nx_, nu = nu_, x0 = part.x0, len = part.x1 - part.x0;
+  const double s = p.residual ? 1.0 : p.s;
+  const double* u = p.u;
+  double* x = p.x;
+  double* fx = fx_.data();
+  double* dx = dx_.data();
+  for (int i = 0; i < n_; ++i) {
+    const double* xi = x + i * nx;
+    problem_->dynamicsKernelBlocks(xi, u + i * nu, dx, stageCache(i), part.b0, part.b1);
+    const int o = (i + 1) * nx + x0;
+    if (p.residual) {
+      stageCombineN<0>(fx + o, xi + x0, dtau_, dx + x0, 1.0, x + o, len);
+    } else {
+      stageCombineN<0>(x + o, xi + x0, dtau_, dx + x0, s, fx + o, len);
+    }
+  }
+}
+
+void CmscgmresSolver::betweenOfPart(const Pass& p, const ThreadPart& part, bool batched) {
+  if (!batched || part.k1 <= part.k0) return;
+  const int nx = nx_, k0 = part.k0;
+  const BatchedMode mode = linearizes_ ? batched_mode_ : BatchedMode::kExact;
+  double* data = linearizes_ ? part_linearization_.data() + part.linearization_offset : nullptr;
+  problem_->stageBatchedGradientsPart(p.t + dtau_ * (k0 + 1), dtau_, p.x + (k0 + 1) * nx,
+                                      part.k1 - k0, n_ - 1, batched_gx_.data() + k0 * nx,
+                                      mode == BatchedMode::kLinearize ? data : nullptr,
+                                      mode == BatchedMode::kLinearized ? data : nullptr);
+}
+
+// The costate pass of rollout() and computeResiduals() on one thread, the stage-batched terms'
+// gradients from phase 1: a per-stage term spanning blocks (the right-hand rule, a moving
+// obstacle) adds to several blocks' H_x in the serial order, which no split over blocks keeps
+// (summed apart its rounding differed, and a swap's closed loop amplified that to metres).
+void CmscgmresSolver::serialBackward(const Pass& p, bool batched) {
+  const int nx = nx_, nu = nu_;
+  const double s = p.residual ? 1.0 : p.s;
+  const double* x = p.x;
+  double* l = p.l;
+  double* fl = fl_.data();
+  double* hx = hx_.data();
+  problem_->terminalGradient(p.t + s_.horizon, Eigen::Map<const Vec>(x + n_ * nx, nx), hx_);
+  for (int k = 0; k < nx; ++k) {
+    const int o = n_ * nx + k;
+    if (p.residual) {
+      fl[o] = hx[k] - l[o];
+    } else {
+      l[o] = s == 0.0 ? hx[k] : mulAdd(-s, fl[o], hx[k]);
+    }
+  }
+  const double* gb = batched ? batched_gx_.data() : nullptr;
+  const auto backward = [&](auto with_batched) {
+    for (int i = n_ - 1; i >= 0; --i) {
+      hamiltonianGradientAt<decltype(with_batched)::value>(i, p.t, x, p.u, l, hx, p.fu + i * nu,
+                                                           gb);
+      if (i == 0) break;
+      if (p.residual) {
+        stageCombine(fl + i * nx, l + (i + 1) * nx, dtau_, hx, 1.0, l + i * nx, nx);
+      } else {
+        stageCombine(l + i * nx, l + (i + 1) * nx, dtau_, hx, s, fl + i * nx, nx);
+      }
+    }
+  };
+  gb ? backward(std::true_type{}) : backward(std::false_type{});
+}
+
+void CmscgmresSolver::backwardOfPart(const Pass& p, ThreadPart& part, bool batched, int x0, int len,
+                                     double s, const double* u, const double* x, double* l,
+                                     double* fl, double* hx) {
+  const int nx = nx_, nu = nu_;
+  const Eigen::Map<const Vec> x_end(x + n_ * nx, nx);
+  if (terminal_coupled_) {
+    problem_->terminalGradient(p.t + s_.horizon, x_end, part.phix);
+  } else {  // its blocks' terminal terms (they read and write only those blocks)
+    part.phix.segment(x0, len).setZero();
+    for (const CostTerm* c : part.terminal)
+      c->addTerminalGradient(p.t + s_.horizon, x_end, part.phix);
+  }
+  const double* phix = part.phix.data();
+  for (int k = x0; k < part.x1; ++k) {
+    const int o = n_ * nx + k;
+    if (p.residual) {
+      fl[o] = phix[k] - l[o];
+    } else {
+      l[o] = s == 0.0 ? phix[k] : mulAdd(-s, fl[o], phix[k]);
+    }
+  }
+  for (int i = n_ - 1; i >= 0; --i) {
+    const double* xi = x + i * nx;
+    const double* ui = u + i * nu;
+    const double* ln = l + (i + 1) * nx;
+    double* hu = p.fu + i * nu;
+    problem_->modelVjpKernelBlocks(xi, ui, ln, hx, hu, stageCache(i), part.b0, part.b1);
+    const double ti = p.t + i * dtau_;
+    for (const CostTerm* c : part.local) {
+      if (i == 0 && c->stateOnly()) continue;
+      c->addGradientKernel(ti, xi, ui, hx, hu);
+    }
+    if (i == 0) break;
+    if (batched) {
+      const double* g = batched_gx_.data() + (i - 1) * nx;
+      for (int k = x0; k < part.x1; ++k) hx[k] += g[k];
+    }
+    const int o = i * nx + x0;
+    if (p.residual) {
+      stageCombineN<0>(fl + o, ln + x0, dtau_, hx + x0, 1.0, l + o, len);
+    } else {
+      stageCombineN<0>(l + o, ln + x0, dtau_, hx + x0, s, fl + o, len);
+    }
+  }
 }
 
 template <class Op>

@@ -1,4 +1,7 @@
 #pragma once
+#include <atomic>
+#include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -52,6 +55,11 @@ struct SolverSettings {
   /// difference is O(h). Such a term is then evaluated in full 3 times per update instead of
   /// kmax + 5.
   bool linearized_products = true;
+  /// Threads of an update, [1, 64]: with more than one, a pool created with the solver splits
+  /// each roll-out's forward and costate passes over the dynamics blocks (drones) and the
+  /// stage-batched terms (the pair sigmoid, the map term) over stages between them; GMRES stays on
+  /// the calling thread. The results equal one thread's bit for bit (docs/design.md, "Threads").
+  int threads = 1;
   SolverMode mode = SolverMode::kContinuation;
   /// Converged mode: wall time an update may take, continuation step included [s]; 0 means
   /// 20 % of sampling_period (timeBudget()). [0, 10].
@@ -126,9 +134,14 @@ struct GmresWorkspace {
 ///   result     status(), info(), firstInput(), inputs(), states(), costates().
 /// Every vector argument's size is checked: a wrong one throws std::invalid_argument naming the
 /// argument, the expected and the given size (never a read or write past a buffer).
+class ThreadPool;
+
 class CmscgmresSolver {
  public:
   CmscgmresSolver(const OptimalControlProblem* problem, const SolverSettings& settings);
+  ~CmscgmresSolver();
+  CmscgmresSolver(const CmscgmresSolver&) = delete;
+  CmscgmresSolver& operator=(const CmscgmresSolver&) = delete;
 
   /// The initial guess of the inputs U (N nu entries, stage i at i nu) that the next
   /// initialize() starts its Newton iterations from (zeros after construction and reset()).
@@ -256,6 +269,58 @@ class CmscgmresSolver {
   double last_curvature_ = -std::numeric_limits<double>::infinity();
   int updates_since_test_ = 0, updates_since_full_test_ = 0;
   SolveInfo last_info_;  ///< what the last initialize() or update() returned
+
+  // solver.threads > 1 (docs/design.md, "Threads").
+  /// One thread's share: blocks [b0, b1) (states [x0, x1), inputs [u0, u1)) in the passes, the
+  /// stage-batched terms' stages 1 + [k0, k1) between them; the per-stage terms inside its
+  /// blocks, in the problem's order; its terminal gradient (a whole state's, its segment used)
+  /// and where its part of the batched terms' expansion starts.
+  struct ThreadPart {
+    int b0 = 0, b1 = 0, x0 = 0, x1 = 0, u0 = 0, u1 = 0, k0 = 0, k1 = 0;
+    std::vector<const CostTerm*> local, terminal;  ///< terminal: its blocks' terminal terms
+    Vec phix;
+    int linearization_offset = 0;
+  };
+  /// One roll-out (residual false: X, Lambda, Fu from x_start and U with defect_scale) or the
+  /// residuals of the stored point (residual true: Fx, Flambda, Fu), as a job of the pool.
+  struct Pass {
+    CmscgmresSolver* solver;
+    double t, s;
+    const double* x_start;
+    const double* u;
+    double* x;
+    double* l;
+    double* fu;
+    bool residual;
+  };
+  void setUpThreads();
+  void runPass(const Pass& pass);
+  void workOnPass(std::uint32_t generation);
+  /// Phase 0 (forward), 1 (between) or 2 (terminal and costates) of part `index`.
+  void passPhase(const Pass& pass, int index, int phase);
+  void forwardOfPart(const Pass& p, const ThreadPart& part);
+  void betweenOfPart(const Pass& p, const ThreadPart& part, bool batched);
+  void backwardOfPart(const Pass& p, ThreadPart& part, bool batched, int x0, int len, double s,
+                      const double* u, const double* x, double* l, double* fl, double* hx);
+  void serialBackward(const Pass& p, bool batched);
+  static void passJob(void* solver, int thread);
+  /// The pass being run, its number, and per phase the next part to claim and the parts done,
+  /// both tagged with the pass's number in the high 32 bits.
+  Pass pass_{};
+  std::uint32_t pass_count_ = 0;
+  std::atomic<std::uint32_t> pass_generation_{0};
+  std::atomic<std::uint64_t> phase_next_[3] = {}, phase_done_[3] = {};
+  bool between_phase_ = false;  ///< phase 1 has work (stage-batched or coupled terms)
+  std::unique_ptr<ThreadPool> pool_;
+  std::vector<ThreadPart> parts_;
+  /// The per-stage terms that span blocks: with any, the costate pass runs on one thread.
+  std::vector<const CostTerm*> coupled_;
+  /// A stage-batched term is not reentrant: the work between the passes runs on one thread.
+  bool between_on_one_thread_ = false;
+  /// A terminal term spans blocks: every thread evaluates the whole terminal gradient.
+  bool terminal_coupled_ = false;
+  bool linearizes_ = false;  ///< some stage-batched term linearises (batched_linearization_)
+  Vec part_linearization_;   ///< the parts' expansions, ThreadPart::linearization_offset each
 };
 
 }  // namespace fleetmpc

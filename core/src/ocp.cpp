@@ -153,6 +153,8 @@ void OptimalControlProblem::stageBatchedGradientsPart(double t0, double dtau, co
                                                       int count, int full_count, double* gxs,
                                                       double* store,
                                                       const double* expansion) const {
+  // Stage by stage: glibc's memset turns a fill of several kB into rep stosb, which callgrind
+  // (whose counts the README quotes) counts byte by byte.
   for (int k = 0; k < count; ++k) std::fill(gxs + k * nx_, gxs + (k + 1) * nx_, 0.0);
   for (const CostTermPtr& c : stage_batched_) {
     const bool linearizes = (store || expansion) && c->linearizationSize(full_count) > 0;
@@ -212,21 +214,7 @@ void OptimalControlProblem::linearizedStageBatchedGradients(double t0, double dt
 void OptimalControlProblem::batchedGradients(double t0, double dtau, const double* xs, int count,
                                              double* gxs, double* store,
                                              const double* expansion) const {
-  // Stage by stage: glibc's memset turns a fill of several kB into rep stosb, which callgrind
-  // (whose counts the README quotes) counts byte by byte.
-  for (int k = 0; k < count; ++k) std::fill(gxs + k * nx_, gxs + (k + 1) * nx_, 0.0);
-  for (const CostTermPtr& c : stage_batched_) {
-    const int size = (store || expansion) ? c->linearizationSize(count) : 0;
-    if (size > 0 && store) {
-      c->linearizeOverStages(t0, dtau, xs, nx_, count, gxs, store);
-      store += size;
-    } else if (size > 0) {
-      c->addLinearizedGradientOverStages(xs, nx_, count, expansion, gxs);
-      expansion += size;
-    } else {
-      c->addStateGradientOverStages(t0, dtau, xs, nx_, count, gxs);
-    }
-  }
+  stageBatchedGradientsPart(t0, dtau, xs, count, count, gxs, store, expansion);
 }
 
 namespace {

@@ -27,20 +27,28 @@ PathWorker::~PathWorker() {
   thread_.join();
 }
 
+// Under the lock: a new generation of slot's request from `from` with these blockers (the
+// worker never sees a request half written).
+PathWorker::Slot& PathWorker::beginRequest(int slot, const Vec3& from, const PathBlocker* blockers,
+                                           int n, uint64_t* gen) {
+  Slot& s = slots_[slot];
+  *gen = ++s.gen;
+  s.pending = true;
+  s.ready = false;
+  s.from = s.to = from;
+  s.blockers.clear();
+  for (int k = 0; k < n && s.blockers.size() < max_blockers_; ++k)
+    s.blockers.push_back(blockers[k]);
+  return s;
+}
+
 uint64_t PathWorker::request(int slot, const Vec3& from, const Vec3& to,
                              const PathBlocker* blockers, int n) {
   uint64_t gen;
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    Slot& s = slots_[slot];
-    gen = ++s.gen;
-    s.pending = true;
-    s.ready = false;
-    s.from = from;
+    Slot& s = beginRequest(slot, from, blockers, n, &gen);
     s.to = to;
-    s.blockers.clear();
-    for (int k = 0; k < n && s.blockers.size() < max_blockers_; ++k)
-      s.blockers.push_back(blockers[k]);
     s.wait = false;
   }
   wake_.notify_one();
@@ -52,16 +60,8 @@ uint64_t PathWorker::requestWait(int slot, const Vec3& from, const Vec3* line, i
                                  const PathBlocker* blockers, int n) {
   uint64_t gen;
   {
-    // One lock for the whole request: the worker never sees it half written.
     std::lock_guard<std::mutex> lock(mutex_);
-    Slot& s = slots_[slot];
-    gen = ++s.gen;
-    s.pending = true;
-    s.ready = false;
-    s.from = s.to = from;
-    s.blockers.clear();
-    for (int k = 0; k < n && s.blockers.size() < max_blockers_; ++k)
-      s.blockers.push_back(blockers[k]);
+    Slot& s = beginRequest(slot, from, blockers, n, &gen);
     s.wait = true;
     s.line.clear();
     for (int k = 0; k < n_line && k < kMaxLine; ++k) s.line.push_back(line[k]);

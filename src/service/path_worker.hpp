@@ -53,6 +53,7 @@ class PathWorker {
     std::vector<Vec3> path;
     double seconds = 0.0;
   };
+  Slot& beginRequest(int slot, const Vec3& from, const PathBlocker* blockers, int n, uint64_t* gen);
   std::shared_ptr<const PathPlanner> planner_;
   std::mutex mutex_;
   std::condition_variable wake_;

@@ -67,16 +67,13 @@ void OptimalControlProblem::dynamicsKernel(const double* x, const double* u, dou
   }
 }
 
-// Several drones: their yaws' cos and sin for the whole stage in vector calls (four per call
-// with libmvec), into each block's cache, where each model reads them. Not inlined: its stack
-// arrays would make the single-drone path above pay for an aligned frame.
-__attribute__((noinline)) void OptimalControlProblem::dynamicsWithBatchedYawTrig(
-    const double* x, const double* u, double* dx, double* cache) const {
-  const int n_trig = static_cast<int>(trig_x_.size());
+// The yaws trig_x_[k_begin, k_end): their cos and sin in vector calls into the blocks' caches.
+void OptimalControlProblem::batchYawTrig(const double* x, double* cache, int k_begin,
+                                         int k_end) const {
   constexpr int kChunk = 64;
   double angle[kChunk], s[kChunk], c[kChunk];
-  for (int k0 = 0; k0 < n_trig; k0 += kChunk) {
-    const int n = std::min(kChunk, n_trig - k0);
+  for (int k0 = k_begin; k0 < k_end; k0 += kChunk) {
+    const int n = std::min(kChunk, k_end - k0);
     for (int k = 0; k < n; ++k) angle[k] = x[trig_x_[k0 + k]];
     sinCosBatch(angle, s, c, n);
     for (int k = 0; k < n; ++k) {
@@ -85,6 +82,14 @@ __attribute__((noinline)) void OptimalControlProblem::dynamicsWithBatchedYawTrig
       t[1] = s[k];
     }
   }
+}
+
+// Several drones: their yaws' cos and sin for the whole stage in vector calls (four per call
+// with libmvec), into each block's cache, where each model reads them. Not inlined: its stack
+// arrays would make the single-drone path above pay for an aligned frame.
+__attribute__((noinline)) void OptimalControlProblem::dynamicsWithBatchedYawTrig(
+    const double* x, const double* u, double* dx, double* cache) const {
+  batchYawTrig(x, cache, 0, static_cast<int>(trig_x_.size()));
   for (const Block& b : blocks_) {
     double* bc = cache + b.data_offset;
     if (b.yaw_trig) {
@@ -99,20 +104,9 @@ void OptimalControlProblem::dynamicsKernelBlocks(const double* x, const double* 
                                                  double* cache, int b0, int b1) const {
   if (b0 >= b1) return;
   if (cache && trig_x_.size() >= 2) {
-    constexpr int kChunk = 64;
-    double angle[kChunk], s[kChunk], c[kChunk];
     const int k_end =
         b1 < static_cast<int>(blocks_.size()) ? trig_before_[b1] : static_cast<int>(trig_x_.size());
-    for (int k0 = trig_before_[b0]; k0 < k_end; k0 += kChunk) {
-      const int n = std::min(kChunk, k_end - k0);
-      for (int k = 0; k < n; ++k) angle[k] = x[trig_x_[k0 + k]];
-      sinCosBatch(angle, s, c, n);
-      for (int k = 0; k < n; ++k) {
-        double* t = cache + trig_cache_[k0 + k];
-        t[0] = c[k];
-        t[1] = s[k];
-      }
-    }
+    batchYawTrig(x, cache, trig_before_[b0], k_end);
     for (int i = b0; i < b1; ++i) {
       const Block& b = blocks_[i];
       double* bc = cache + b.data_offset;

@@ -124,6 +124,7 @@ class OptimalControlProblem {
  private:
   void dynamicsWithBatchedYawTrig(const double* x, const double* u, double* dx,
                                   double* cache) const;
+  void batchYawTrig(const double* x, double* cache, int k_begin, int k_end) const;
   /// The stage-batched gradients, zeroed first: the linearising terms store their expansion
   /// into `store`, or take the one in `expansion`, or (both null) are evaluated as the rest.
   void batchedGradients(double t0, double dtau, const double* xs, int count, double* gxs,

@@ -87,6 +87,13 @@ class BridgeE2E : public ::testing::Test {
     return *fleets_.back();
   }
   const std::string kFleet = kConfig + "/fleet_paper_square.yaml";
+  /// The log of a process start() started (its stdout and stderr), for failure messages.
+  std::string logOf(const std::string& name) const {
+    std::ifstream in(dir_ / (name + ".log"));
+    std::ostringstream text;
+    text << in.rdbuf();
+    return name + ":\n" + text.str();
+  }
   /// kFleet with `service_keys` (indented lines) added to its service section, in the test's
   /// folder.
   std::string fleetWith(const std::string& service_keys) {
@@ -322,7 +329,7 @@ TEST_F(BridgeE2E, ArdronePaperSquareMatchesRun) {
   const std::string why = loopDiagnostics(serve.log(), fake.truth(), t0, &pcmds);
   EXPECT_LT(worstAgainstRun(dir_ / "run" / "trajectory.csv", fake.truth(), t0, "AR.Drone"), 0.10)
       << why << "\n"
-      << bridge.log();
+      << bridge.log() << serve.log() << logOf("mission");
   EXPECT_EQ(fake.ignored_seq, 0) << "every AT command had a new sequence number";
 }
 
@@ -348,7 +355,7 @@ TEST_F(BridgeE2E, TelloPaperSquareMatchesRun) {
   const std::string why = loopDiagnostics(serve.log(), fake.truth(), t0, nullptr);
   EXPECT_LT(worstAgainstRun(dir_ / "run" / "trajectory.csv", fake.truth(), t0, "Tello"), 0.10)
       << why << "\n"
-      << bridge.log();
+      << bridge.log() << serve.log() << logOf("mission");
   EXPECT_TRUE(fake.sdk) << "the bridge entered SDK mode (command)";
   EXPECT_EQ(fake.bad_rc, 0) << "every rc datagram parsed";
   bridge.signal(SIGINT);

@@ -426,6 +426,30 @@ bool waitUntil(const std::function<bool()>& pred, double timeout_s) {
   return false;
 }
 
+// Drone 0's statuses over the next `seconds` (those stamped from `from_stamp_ns` on: earlier ones
+// may still wait in the reader): how many name it, and how many of those say tracking. `seen`
+// is called with every status, for a test's own checks (an event).
+struct ModeCount {
+  int entries = 0, tracking = 0;
+};
+ModeCount countModes(Peer& peer, double seconds, int64_t from_stamp_ns = 0,
+                     const std::function<void(const fleetmpc_msg_FleetStatus&)>& seen = {}) {
+  ModeCount c;
+  const int64_t end = monotonicNs() + static_cast<int64_t>(seconds * 1e9);
+  peer.waitForStatus(
+      [&](const fleetmpc_msg_FleetStatus& st) {
+        if (st.stamp_ns < from_stamp_ns) return false;
+        if (seen) seen(st);
+        if (const auto* e = entryFor(st, 0)) {
+          ++c.entries;
+          c.tracking += e->mode == fleetmpc_msg_MODE_TRACKING;
+        }
+        return c.entries > 0 && monotonicNs() > end;
+      },
+      seconds + 10);
+  return c;
+}
+
 int trials(int ci) {
   const char* t = std::getenv("FLEETMPC_BRIDGE_TRIALS");
   return t ? std::max(1, std::atoi(t)) : ci;
@@ -739,20 +763,10 @@ TEST_F(BridgeE2E, DeadBridgeMakesTheDroneSilent) {
     return n;
   };
   EXPECT_TRUE(waitUntil([&] { return count("drone 0: bridge_silent:") >= 2; }, 5)) << serve.log();
-  int rejoined = 0, tracking = 0;
-  const int64_t watch_end = monotonicNs() + 2'000'000'000LL;
-  peer.waitForStatus(
-      [&](const fleetmpc_msg_FleetStatus& st) {
-        if (const auto* e = entryFor(st, 0)) {
-          ++rejoined;
-          tracking += e->mode == fleetmpc_msg_MODE_TRACKING;
-        }
-        return monotonicNs() > watch_end;
-      },
-      10);
-  EXPECT_GT(rejoined, 5) << serve.log();
-  EXPECT_EQ(tracking, 0) << "a rejoined drone with a dead bridge was planned as tracking\n"
-                         << serve.log();
+  const ModeCount rejoined = countModes(peer, 2.0);
+  EXPECT_GT(rejoined.entries, 5) << serve.log();
+  EXPECT_EQ(rejoined.tracking, 0) << "a rejoined drone with a dead bridge was planned as tracking\n"
+                                  << serve.log();
 }
 
 // Given a FLEET.yaml listing the drone in service.bridged_drones, serve + mocap + a fake AR.Drone
@@ -780,21 +794,13 @@ TEST_F(BridgeE2E, ListedDroneWaitsForItsBridge) {
     return serve.log().find(std::string("drone 0: ") + code + ":") != std::string::npos;
   };
   // Joined (the mocap's states arrive) and silent, for 3 s of statuses: never tracking.
-  int entries = 0, tracking = 0;
-  const int64_t watch_end = monotonicNs() + 3'000'000'000LL;
   bool waiting_event = false;
-  peer.waitForStatus(
-      [&](const fleetmpc_msg_FleetStatus& st) {
-        waiting_event = waiting_event || hasEvent(st, "bridge_waiting", 0);
-        if (const auto* e = entryFor(st, 0)) {
-          ++entries;
-          tracking += e->mode == fleetmpc_msg_MODE_TRACKING;
-        }
-        return entries > 0 && monotonicNs() > watch_end;
-      },
-      20);
-  ASSERT_GT(entries, 10) << "the drone joined from the mocap's states\n" << serve.log();
-  EXPECT_EQ(tracking, 0) << "planned as tracking before its bridge was heard\n" << serve.log();
+  const ModeCount before = countModes(peer, 3.0, 0, [&](const fleetmpc_msg_FleetStatus& st) {
+    waiting_event = waiting_event || hasEvent(st, "bridge_waiting", 0);
+  });
+  ASSERT_GT(before.entries, 10) << "the drone joined from the mocap's states\n" << serve.log();
+  EXPECT_EQ(before.tracking, 0) << "planned as tracking before its bridge was heard\n"
+                                << serve.log();
   EXPECT_TRUE(waiting_event || logged("bridge_waiting")) << serve.log();
   EXPECT_NE(serve.log().find("no health from its bridge yet (service.bridged_drones)"),
             std::string::npos)
@@ -915,22 +921,10 @@ TEST_F(BridgeE2E, SecondBridgeForOneDroneHoldsIt) {
   Process& second = start("bridge_b", bridgeArgs(fake, domain));
   ASSERT_TRUE(waitUntil([&] { return logged("drone 0: bridge_duplicate:"); }, 10))
       << serve.log() << second.log();
-  int entries = 0, tracked = 0;
   // The statuses of the updates after the event (those before it may still wait in the reader).
-  const int64_t seen = service::wallNs();
-  const int64_t watch_end = monotonicNs() + 2'000'000'000LL;
-  peer.waitForStatus(
-      [&](const fleetmpc_msg_FleetStatus& st) {
-        if (st.stamp_ns < seen) return false;
-        if (const auto* e = entryFor(st, 0)) {
-          ++entries;
-          tracked += e->mode == fleetmpc_msg_MODE_TRACKING;
-        }
-        return monotonicNs() > watch_end;
-      },
-      10);
-  EXPECT_GT(entries, 5) << serve.log();
-  EXPECT_EQ(tracked, 0) << "tracked while two bridges reported\n" << serve.log();
+  const ModeCount both = countModes(peer, 2.0, service::wallNs());
+  EXPECT_GT(both.entries, 5) << serve.log();
+  EXPECT_EQ(both.tracking, 0) << "tracked while two bridges reported\n" << serve.log();
   fleet.bridge.signal(SIGKILL);
   const int64_t killed = monotonicNs();
   EXPECT_TRUE(waitUntil([&] { return logged("drone 0: bridge_unique:"); }, 5)) << serve.log();

@@ -28,8 +28,8 @@ constexpr int kMaxPlanPoints = 201;                // PredictedPlan.points bound
 constexpr int kMaxAcks = 64;                       // FleetStatus.target_acks bound
 constexpr uint64_t kAckAwaitsSubmit = UINT64_MAX;  // accepted, its journal write not yet submitted
 constexpr int kTakeBatch = 64;
-constexpr int64_t kTargetStartSlackNs = 1000;
-constexpr double kArenaEventToleranceM = 0.05;  // start times equal to an update time count as due
+constexpr int64_t kTargetStartSlackNs = 1000;   // start times equal to an update time count as due
+constexpr double kArenaEventToleranceM = 0.05;  // [m] beyond the walls before outside_arena
 
 struct PendingTarget {
   int64_t start_ns = 0;

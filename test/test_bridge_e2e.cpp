@@ -269,6 +269,22 @@ double worstAgainstRun(const fs::path& run_csv, const std::vector<Row>& truth, i
   return best;
 }
 
+// The flight against `run` once a second (t, run's position, the true one), for a failure
+// message: a landing, a hover or a leg not flown shows at a glance.
+template <class Row>
+std::string flightTrace(const fs::path& run_csv, const std::vector<Row>& truth, int64_t t0) {
+  std::string text = "t [s]   run (x, y, z)            true (x, y, z)\n";
+  for (const auto& [key, e] : readTrajectory(run_csv)) {
+    if (key.first % 1000 != 0) continue;
+    const Vec6 x = truthAt(truth, t0 + kLeadNs + key.first * 1'000'000LL);
+    char line[120];
+    std::snprintf(line, sizeof line, "%5.1f  %6.3f %6.3f %6.3f   %6.3f %6.3f %6.3f\n",
+                  key.first * 1e-3, e.x, e.y, e.z, x[0], x[1], x[2]);
+    text += line;
+  }
+  return text;
+}
+
 // What may explain a closed loop's miss (known-gaps: a 0.138 m miss once, not reproduced): the
 // manager's deadline misses and latest start, the fake's stalls (its 5 ms steps run late, the
 // truth rows 10 ms apart), and (AR.Drone) the longest gap between PCMDs in the flight (dropped
@@ -329,7 +345,8 @@ TEST_F(BridgeE2E, ArdronePaperSquareMatchesRun) {
   const std::string why = loopDiagnostics(serve.log(), fake.truth(), t0, &pcmds);
   EXPECT_LT(worstAgainstRun(dir_ / "run" / "trajectory.csv", fake.truth(), t0, "AR.Drone"), 0.10)
       << why << "\n"
-      << bridge.log() << serve.log() << logOf("mission");
+      << flightTrace(dir_ / "run" / "trajectory.csv", fake.truth(), t0) << bridge.log()
+      << serve.log() << logOf("mission");
   EXPECT_EQ(fake.ignored_seq, 0) << "every AT command had a new sequence number";
 }
 
@@ -354,8 +371,11 @@ TEST_F(BridgeE2E, TelloPaperSquareMatchesRun) {
   ASSERT_NE(t0, 0) << serve.log() << bridge.log();
   const std::string why = loopDiagnostics(serve.log(), fake.truth(), t0, nullptr);
   EXPECT_LT(worstAgainstRun(dir_ / "run" / "trajectory.csv", fake.truth(), t0, "Tello"), 0.10)
-      << why << "\n"
-      << bridge.log() << serve.log() << logOf("mission");
+      << why << "\nfake Tello: " << fake.rc_count << " rc (" << fake.zero_rc << " zero), "
+      << fake.lands << " land commands, " << fake.self_landings << " landings by itself, "
+      << (fake.airborne ? "airborne" : "on the floor") << "\n"
+      << flightTrace(dir_ / "run" / "trajectory.csv", fake.truth(), t0) << bridge.log()
+      << serve.log() << logOf("mission");
   EXPECT_TRUE(fake.sdk) << "the bridge entered SDK mode (command)";
   EXPECT_EQ(fake.bad_rc, 0) << "every rc datagram parsed";
   bridge.signal(SIGINT);

@@ -546,6 +546,89 @@ TEST_F(ServiceE2E, Ros2PoseInAndTwistOut) {
   EXPECT_EQ(serve.stop(), 0) << serve.log();
 }
 
+// Given the ROS 2 pose input and a drone tracking on one pose writer, when a second writer
+// publishes poses for the same drone (two motion-capture bodies mapped to one id), then the
+// manager raises duplicate_writer, holds the drone (HOLD_DUPLICATE), never takes the second
+// source's position as the drone's, and tracks again once the second writer is silent for
+// state_timeout (1 s).
+TEST_F(ServiceE2E, Ros2SecondPoseWriterIsAlarmedAndNeverFlownOn) {
+  const std::string domain = "75";
+  std::ifstream in(kConfig + "/fleet_paper_square.yaml");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  std::string text = ss.str();
+  const std::size_t ros = text.find("  ros2:");
+  ASSERT_NE(ros, std::string::npos);
+  text = text.substr(0, ros) + "  ros2: {cmd_vel: true, pose_input: true, prefix: drone}\n";
+  const std::string fleet = writeFile("ros.yaml", text);
+  Process& serve =
+      start("serve", {"serve", "--config", fleet, "--domain", domain, "--duration", "40"});
+  Peer peer(75);
+  const dds_entity_t p = peer.topics.participant;
+  Entity pose_topic(dds_create_topic(p, &geometry_msgs_msg_dds__PoseStamped__desc, "rt/drone0/pose",
+                                     nullptr, nullptr));
+  Entity first(dds_create_writer(p, pose_topic, nullptr, nullptr));
+  Entity second(dds_create_writer(p, pose_topic, nullptr, nullptr));
+  ASSERT_TRUE(waitForMatch(first, 1, 15));
+  ASSERT_TRUE(waitForMatch(second, 1, 15));
+  std::atomic<bool> running{true}, intruding{false};
+  std::thread poses([&] {
+    char frame[] = "world";
+    while (running) {
+      for (const bool from_second : {false, true}) {
+        if (from_second && !intruding) continue;
+        geometry_msgs_msg_dds__PoseStamped_ ps{};
+        const int64_t now = wallNs();
+        ps.header.stamp.sec = static_cast<int32_t>(now / 1000000000);
+        ps.header.stamp.nanosec = static_cast<uint32_t>(now % 1000000000);
+        ps.header.frame_id = frame;
+        ps.pose.position.x = from_second ? 2.0 : -1.0;  // the second body is 3 m away
+        ps.pose.position.y = 1.0;
+        ps.pose.position.z = 1.0;
+        ps.pose.orientation.w = 1.0;
+        dds_write(from_second ? second : first, &ps);
+      }
+      dds_sleepfor(DDS_MSECS(20));
+    }
+  });
+  const bool tracking = peer.waitForStatus(
+      [](const auto& st) {
+        const auto* e = entryFor(st, 0);
+        return e && e->mode == fleetmpc_msg_MODE_TRACKING && st.updates >= 10;
+      },
+      15);
+  EXPECT_TRUE(tracking) << serve.log();
+  intruding = true;
+  bool alarm = false, held = false;
+  double farthest = -1.0;
+  peer.waitForStatus(
+      [&](const auto& st) {
+        alarm = alarm || hasEvent(st, "duplicate_writer", 0);
+        if (const auto* e = entryFor(st, 0)) {
+          held = held || e->mode == fleetmpc_msg_MODE_HOLD_DUPLICATE;
+          farthest = std::max(farthest, e->state[0]);
+        }
+        return false;  // two seconds of both writers
+      },
+      2);
+  intruding = false;
+  EXPECT_TRUE(alarm) << serve.log();
+  EXPECT_TRUE(held);
+  EXPECT_LT(farthest, -0.9) << "the second source's position (x = 2) was taken as the drone's";
+  bool resolved = false;
+  EXPECT_TRUE(peer.waitForStatus(
+      [&](const auto& st) {
+        resolved = resolved || hasEvent(st, "duplicate_resolved", 0);
+        const auto* e = entryFor(st, 0);
+        return resolved && e && e->mode == fleetmpc_msg_MODE_TRACKING;
+      },
+      5))
+      << serve.log();
+  running = false;
+  poses.join();
+  EXPECT_EQ(serve.stop(), 0) << serve.log();
+}
+
 // Given a flying drone, when its simulator freezes (SIGSTOP), then the drone is first commanded
 // to hover (stale state), then is lost (liveliness lost / timeout) but stays in the status (an
 // obstacle for the others, commanded to hover); when it resumes, it is found and tracks again.

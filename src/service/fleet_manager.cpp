@@ -77,6 +77,7 @@ struct DroneSlot {
   uint64_t cmd_seq = 0;
   // ROS 2 pose input: the previous pose, for the velocity estimate.
   bool has_pose = false;
+  uint64_t pose_writer = 0;  // whose pose the last one was: velocities never mix two sources
   int64_t pose_stamp_ns = 0;
   Vec3 pose_pos = Vec3::Zero();
   uint64_t pose_seq = 0;
@@ -553,19 +554,24 @@ void FleetManager::takePoses(DroneSlot& slot) {
                 ? std::atan2(2.0 * (q.w * q.z + q.x * q.y),
                              q.w * q.w + q.x * q.x - q.y * q.y - q.z * q.z)
                 : std::numeric_limits<double>::quiet_NaN();
-    // A pose has no velocity: difference successive poses, rotate into the vehicle frame.
+    // A pose has no velocity: difference successive poses of one writer, rotate into the
+    // vehicle frame.
+    const uint64_t writer = infos[i].publication_handle;
     const Vec3 pos(s.x, s.y, s.z);
     const double dt = (s.stamp_ns - slot.pose_stamp_ns) * 1e-9;
-    if (slot.has_pose && dt > 1e-4 && dt < 0.5) {
+    if (slot.has_pose && writer == slot.pose_writer && dt > 1e-4 && dt < 0.5) {
       const Vec3 vw = (pos - slot.pose_pos) / dt;
       const double c = std::cos(s.psi), sn = std::sin(s.psi);
       s.vx = c * vw[0] + sn * vw[1];
       s.vy = -sn * vw[0] + c * vw[1];
     }
     slot.has_pose = true;
+    slot.pose_writer = writer;
     slot.pose_stamp_ns = s.stamp_ns;
     slot.pose_pos = pos;
-    acceptState(slot, s, 0);
+    // The writer tells two pose sources for one drone apart (two mocap bodies mapped to one id,
+    // a second driver): duplicate_writer and hover, as for DroneState writers.
+    acceptState(slot, s, writer);
   }
   if (n > 0) dds_return_loan(slot.pose_reader, samples, n);
 }

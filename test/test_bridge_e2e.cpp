@@ -731,7 +731,9 @@ TEST_F(BridgeE2E, MocapLossHovers) {
 // Given serve + mocap + bridge + fake tracking, when the bridge dies (SIGKILL) while the mocap
 // still publishes the drone's state, then the manager stops flying it: within state_timeout
 // (1 s) of the last health sample it is silent (event bridge_silent, hover commands, an
-// obstacle), since nobody flies its commands.
+// obstacle), since nobody flies its commands. The operator's remove is refused while the mocap
+// still sees it; once the mocap lost it too, remove is taken, and when the mocap sees it again it
+// rejoins silent (bridge_silent said again: its bridge is still dead), never tracking.
 TEST_F(BridgeE2E, DeadBridgeMakesTheDroneSilent) {
   const std::string domain = "188";
   FakeArdrone fake(fakeOptions(188));
@@ -771,11 +773,31 @@ TEST_F(BridgeE2E, DeadBridgeMakesTheDroneSilent) {
       5))
       << serve.log();
   EXPECT_LT((monotonicNs() - killed) * 1e-9, 1.0 + 0.1 + 0.3) << serve.log();
-  // Removed by the operator while the mocap still sees it, it rejoins at once from the mocap's
-  // states: its bridge is still dead, so it is silent again (the event said again), never
-  // tracking.
+  // The operator's remove is refused while the mocap still sees it (it is there: removed, it
+  // would leave the plan until its next state), and it stays silent, never tracking.
   Process& rm = start("remove", {"remove", "--drone", "0", "--domain", domain});
-  EXPECT_EQ(rm.wait(10), 0) << rm.log();
+  rm.wait(10);
+  EXPECT_TRUE(waitUntil(
+      [&] {
+        return serve.log().find("drone 0: remove_refused: its states arrive") != std::string::npos;
+      },
+      5))
+      << serve.log();
+  EXPECT_EQ(serve.log().find("drone 0: removed:"), std::string::npos) << serve.log();
+  const ModeCount after = countModes(peer, 2.0);
+  EXPECT_GT(after.entries, 5) << serve.log();
+  EXPECT_EQ(after.tracking, 0) << "a drone with a dead bridge was planned as tracking\n"
+                               << serve.log();
+  // Nobody hears it (the mocap stopped): lost, and then the remove is taken.
+  fleet.mocap.signal(SIGSTOP);
+  EXPECT_TRUE(waitUntil([&] { return serve.log().find("drone 0: lost:") != std::string::npos; }, 5))
+      << serve.log();
+  Process& rm2 = start("remove2", {"remove", "--drone", "0", "--domain", domain});
+  EXPECT_EQ(rm2.wait(10), 0) << rm2.log();
+  EXPECT_TRUE(
+      waitUntil([&] { return serve.log().find("drone 0: removed:") != std::string::npos; }, 5))
+      << serve.log();
+  fleet.mocap.signal(SIGCONT);
   const auto count = [&](const char* line) {
     const std::string log = serve.log();
     int n = 0;

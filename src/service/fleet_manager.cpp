@@ -926,9 +926,11 @@ void FleetManager::takeOperatorCommands() {
       event(c.drone_id, "remove_refused", text);
     } else if (!slot || !slot->joined) {
       event(c.drone_id, "remove_refused", "not in the fleet now");
-    } else if (!silent(*slot)) {
-      // A drone whose states arrive is flying under control: removing it would make it invisible.
-      std::snprintf(text, sizeof text, "it is live (state age %.3f s): not removed",
+    } else if (!slot->stale && !slot->lost) {
+      // A drone whose states arrive is there, whatever its bridge says (dead, two of them, link
+      // down): removed, it would leave the plan until its next state, an update without it as
+      // an obstacle. Only a drone nobody hears can be down or gone.
+      std::snprintf(text, sizeof text, "its states arrive (age %.3f s): not removed",
                     stateAgeNs(*slot, monotonicNs(), wallNs()) * 1e-9);
       event(c.drone_id, "remove_refused", text);
     } else {
@@ -940,6 +942,10 @@ void FleetManager::takeOperatorCommands() {
       slot->bridge_waiting = slot->bridge_duplicate = false;
       slot->has_owner = false;
       slot->fresh = false;
+      // Back somewhere else, it starts its path anew (not from the old progress or a wait).
+      slot->has_planned_goal = false;
+      slot->tracker.clear();
+      slot->stall.newTarget();
       event(c.drone_id, "removed", "removed by the operator: no longer an obstacle");
     }
   }

@@ -306,7 +306,9 @@ void addServiceCommands(CLI::App& app, int& exit_code) {
   };
   auto rm = std::make_shared<RemoveArgs>();
   CLI::App* remove = app.add_subcommand(
-      "remove", "tell the manager a silent drone is down or gone: no longer an obstacle (DDS)");
+      "remove",
+      "tell the manager a drone nobody hears (stale or lost) is down or gone: no longer an "
+      "obstacle (DDS); refused while its states arrive");
   addWhere(remove, rm->where, false);
   remove->add_option("--drone", rm->drone, "drone id")->required()->check(CLI::NonNegativeNumber);
   remove->add_option("--wait", rm->wait, "seconds to wait for the manager's answer")

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <utility>
 
 namespace fleetmpc::service {
@@ -115,17 +116,26 @@ void PathWorker::loop() {
     lock.unlock();
     PlanStats stats;
     bool ok = true;
-    if (wait) {
-      const auto t0 = std::chrono::steady_clock::now();
-      ok = planner_->waitPoint(from, line.data(), static_cast<int>(line.size()), avoid, away,
-                               radius, &to);
-      stats.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    // Nothing thrown here may end the thread (and serve with it, mid-flight): a search that
+    // fails (out of memory) is a refusal, the drone holds.
+    try {
+      if (wait) {
+        const auto t0 = std::chrono::steady_clock::now();
+        ok = planner_->waitPoint(from, line.data(), static_cast<int>(line.size()), avoid, away,
+                                 radius, &to);
+        stats.seconds =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        path.clear();
+      }
+      if (ok) {
+        const double search = stats.seconds;
+        ok = planner_->plan(from, to, blockers, &scratch, &path, &stats);
+        stats.seconds += search;
+      }
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "[serve] path worker: the search failed (%s): no path\n", e.what());
       path.clear();
-    }
-    if (ok) {
-      const double search = stats.seconds;
-      ok = planner_->plan(from, to, blockers, &scratch, &path, &stats);
-      stats.seconds += search;
+      ok = false;
     }
     lock.lock();
     if (s.gen != gen) continue;  // a newer request replaced it while it was planned

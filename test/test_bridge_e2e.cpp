@@ -728,6 +728,67 @@ TEST_F(BridgeE2E, MocapLossHovers) {
       << status.log();
 }
 
+// Given serve + mocap + bridge + fake AR.Drone tracking, when a second node publishes poses for
+// the same body (10 cm from the true one, inside the filter's jump gate, at 100 Hz for 2 s),
+// then the mocap publishes no state from either (pose_duplicate): the drone is stale for the
+// manager and hovers within stale_after + two periods, and tracks again once the second writer
+// has been silent for state_timeout (pose_unique).
+TEST_F(BridgeE2E, SecondPoseWriterForOneBodyHovers) {
+  const std::string domain = "202";
+  FakeArdrone fake(fakeOptions(202));
+  fake.start();
+  Peer peer(202);
+  HealthReader health(peer.topics);
+  BridgedFleet& fleet = startFleet(domain, bridgeArgs(fake, domain), 60);
+  auto tracking = [&] { return firstPcmdAfter(fake, monotonicNs() - 50'000'000, true) > 0; };
+  ASSERT_TRUE(waitUntil(tracking, 20)) << fleet.serve.log() << fleet.bridge.log();
+  const service::FleetConfig c = service::loadFleetConfig(kFleet);
+  const std::string name = service::ros2PoseTopic(c.service.ros2.prefix, 0);
+  Entity topic(dds_create_topic(peer.topics.participant, &geometry_msgs_msg_dds__PoseStamped__desc,
+                                name.c_str(), nullptr, nullptr));
+  Entity second =
+      service::makeRosPoseEndpoint(peer.topics.participant, topic, service::Role::kWriter);
+  ASSERT_TRUE(waitForMatch(second, 1, 10));
+  const int64_t t = monotonicNs();
+  std::thread intruder([&] {
+    char frame[] = "world";
+    const Vec6 x0 = c.scenario.drones.front().initial_state;
+    while (monotonicNs() < t + 2'000'000'000LL) {
+      geometry_msgs_msg_dds__PoseStamped_ ps{};
+      const int64_t now = service::wallNs();
+      ps.header.stamp.sec = static_cast<int32_t>(now / 1000000000);
+      ps.header.stamp.nanosec = static_cast<uint32_t>(now % 1000000000);
+      ps.header.frame_id = frame;
+      ps.pose.position.x = x0[0] + 0.1;
+      ps.pose.position.y = x0[1];
+      ps.pose.position.z = x0[2];
+      ps.pose.orientation.w = 1.0;
+      dds_write(second, &ps);
+      dds_sleepfor(DDS_MSECS(10));
+    }
+  });
+  const bool hovered = waitUntil([&] { return firstPcmdAfter(fake, t, false) > 0; }, 2);
+  intruder.join();
+  ASSERT_TRUE(hovered) << fleet.mocap.log() << fleet.serve.log();
+  const double d = (firstPcmdAfter(fake, t, false) - t) * 1e-9;
+  std::printf("second pose writer -> hover: %.3f s\n", d);
+  EXPECT_LT(d, 0.3 + 2 * 0.1 + 0.03 + 0.03) << fleet.serve.log();
+  EXPECT_TRUE(health.waitFor(
+      [](const HealthReader& h) {
+        return h.has(fleetmpc_msg_HEALTH_SOURCE_MOCAP, "pose_duplicate");
+      },
+      3))
+      << fleet.mocap.log();
+  const int64_t quiet = monotonicNs();
+  EXPECT_TRUE(waitUntil([&] { return firstPcmdAfter(fake, quiet + 1'000'000'000LL, true) > 0; }, 6))
+      << "tracking again once the second writer is silent\n"
+      << fleet.mocap.log() << fleet.serve.log();
+  EXPECT_TRUE(health.waitFor(
+      [](const HealthReader& h) { return h.has(fleetmpc_msg_HEALTH_SOURCE_MOCAP, "pose_unique"); },
+      3))
+      << fleet.mocap.log();
+}
+
 // Given serve + mocap + bridge + fake tracking, when the bridge dies (SIGKILL) while the mocap
 // still publishes the drone's state, then the manager stops flying it: within state_timeout
 // (1 s) of the last health sample it is silent (event bridge_silent, hover commands, an

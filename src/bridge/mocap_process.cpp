@@ -17,6 +17,7 @@ using service::wallNs;
 constexpr int64_t kHealthPeriodNs = 100'000'000;
 
 struct Body {
+  Body(int body_id, const MocapSettings& s) : id(body_id), filter(s) {}
   int id = 0;
   MocapFilter filter;
   Entity topic, reader;
@@ -30,6 +31,12 @@ struct Body {
   int64_t reported_ns = INT64_MIN / 2;
   // Its writers: the shared ones, or (secured) its own in its drone's partition.
   dds_entity_t state_writer = 0, health_writer = 0;
+  // The pose writer that speaks for the body (the first heard), and a second one while both
+  // publish: then no states at all until one of them is silent (which one is right is unknown).
+  uint64_t owner = 0, intruder = 0;
+  int64_t owner_ns = 0, intruder_ns = 0;
+  bool duplicate = false;
+  long intruder_samples = 0;
 };
 
 class Mocap {
@@ -58,7 +65,7 @@ class Mocap {
       MocapSettings s = o.filter;
       const auto it = o.bodies.find(id);
       if (it != o.bodies.end()) s.body = it->second;
-      bodies_.push_back(Body{id, MocapFilter(s), {}, {}, 0, 0, 0, {}, {}, 0, INT64_MIN / 2, 0, 0});
+      bodies_.emplace_back(id, s);
       Body& b = bodies_.back();
       if (dds_.secured) {
         service::QosOptions own = q;
@@ -100,6 +107,7 @@ class Mocap {
       dds_waitset_wait(waitset_, triggered.data(), triggered.size(), DDS_MSECS(10));
       for (Body& b : bodies_) take(b);
       for (const Body& b : bodies_) dds_write_flush(b.state_writer);
+      for (Body& b : bodies_) resolveDuplicate(b, monotonicNs());
       const int64_t wall = wallNs();
       for (Body& b : bodies_) {
         std::string text;
@@ -130,6 +138,7 @@ class Mocap {
     const int n = dds_take(b.reader, samples, infos, 8, 8);
     for (int i = 0; i < n; ++i) {
       if (!infos[i].valid_data) continue;
+      if (!fromOwner(b, infos[i].publication_handle, monotonicNs())) continue;
       const auto& ps = *static_cast<const geometry_msgs_msg_dds__PoseStamped_*>(samples[i]);
       MocapPose p;
       p.stamp_ns =
@@ -162,6 +171,53 @@ class Mocap {
       ++report_.states;
     }
     if (n > 0) dds_return_loan(b.reader, samples, n);
+  }
+
+  // Two pose writers for one body (two mocap nodes, two bodies mapped to one id): as the
+  // manager does for two state writers, nothing from either is flown on. A writer that was
+  // silent for state_timeout is gone (a restarted mocap node): the new one speaks for the body.
+  bool fromOwner(Body& b, uint64_t writer, int64_t now) {
+    const auto timeout = static_cast<int64_t>(cfg_.service.state_timeout * 1e9);
+    if (b.owner == 0 || writer == b.owner) {
+      b.owner = writer;
+      b.owner_ns = now;
+      return !b.duplicate;
+    }
+    if (!b.duplicate && now - b.owner_ns > timeout) {
+      b.owner = writer;
+      b.owner_ns = now;
+      b.events.push_back({"pose_writer_changed", "a new pose writer took over from a silent one"});
+      return true;
+    }
+    b.intruder = writer;
+    b.intruder_ns = now;
+    ++b.intruder_samples;
+    if (!b.duplicate) {
+      b.duplicate = true;
+      b.events.push_back({"pose_duplicate",
+                          "a second writer publishes this body's pose: no states until one of "
+                          "them is silent for state_timeout"});
+    }
+    return false;
+  }
+
+  void resolveDuplicate(Body& b, int64_t now) {
+    if (!b.duplicate) return;
+    const auto timeout = static_cast<int64_t>(cfg_.service.state_timeout * 1e9);
+    if (now - b.intruder_ns > timeout) {
+      b.duplicate = false;
+      b.events.push_back({"pose_unique", "the second pose writer is silent (" +
+                                             std::to_string(b.intruder_samples) +
+                                             " poses ignored)"});
+      b.intruder_samples = 0;
+    } else if (now - b.owner_ns > timeout) {
+      b.duplicate = false;
+      b.owner = b.intruder;
+      b.owner_ns = b.intruder_ns;
+      b.intruder_samples = 0;
+      b.events.push_back(
+          {"pose_unique", "the first pose writer is silent: the second one speaks for the body"});
+    }
   }
 
   void report(Body& b, const std::string& code, const std::string& text) {

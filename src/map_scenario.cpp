@@ -316,6 +316,15 @@ struct DronePath {
 
 }  // namespace
 
+StaticClearance mapClearance(const DistanceField& field) {
+  StaticClearance c;
+  c.field = &field;
+  c.distance = [](const void* f, const Vec3& p) {
+    return static_cast<const DistanceField*>(f)->distance(p);
+  };
+  return c;
+}
+
 std::shared_ptr<PlanningLog> addPlanningToRun(const ScenarioMap& m, const Scenario& sc,
                                               RunOptions* options) {
   auto log = std::make_shared<PlanningLog>();
@@ -323,30 +332,32 @@ std::shared_ptr<PlanningLog> addPlanningToRun(const ScenarioMap& m, const Scenar
   const auto planner = m.planner;
   const auto field = m.field;
   const double keep_out = m.sigmoid.d;
-  const double unsafe_below = keep_out - m.plan_check_tolerance;
-  const int stages = sc.solver.stages;
-  // The plan check (issue 18): every predicted point of every drone outside the keep-out minus
-  // the tolerance, and an update that converged; else that drone brakes to hover. With a fleet
-  // the pairs too: two drones whose predictions at the same stage come nearer than the pair
-  // keep-out minus the tolerance both brake (the plan that would take them there is not flown).
-  const double pair_unsafe_below =
-      sc.drones.size() > 1 ? sc.pair_avoidance.sigmoid.d - m.plan_check_tolerance : 0.0;
-  auto conflicts = std::make_shared<std::vector<PairPlanConflict>>(sc.drones.size());
-  options->plan_check = [field, unsafe_below, pair_unsafe_below, stages, conflicts](
-                            double, const FleetController& c, const ControlOutput& out,
-                            std::vector<char>* unsafe) {
-    const bool failed = out.info.status != SolveStatus::kOk;
-    const int n = c.droneCount();
-    for (int i = 0; i < n; ++i) {
-      bool bad = failed;
-      for (int k = 1; k <= stages && !bad; ++k)
-        bad = field->distance(c.predictedPosition(i, k)) < unsafe_below;
-      (*unsafe)[i] = bad;
-    }
-    conflicts->assign(static_cast<std::size_t>(n), PairPlanConflict{});
-    checkPairPlans(c, stages, pair_unsafe_below, conflicts.get(), unsafe);
+  // The plan check (issue 18; PlanChecker, docs/safety.md): the predicted points, the segments
+  // between them and the braking path of the command about to be flown outside the keep-out minus
+  // the tolerance, and an update that converged; with a fleet the pairs too. A drone refused
+  // brakes to hover.
+  PlanCheckSettings pc;
+  pc.stages = sc.solver.stages;
+  pc.period = sc.solver.sampling_period;
+  pc.map_below = keep_out - m.plan_check_tolerance;
+  pc.pair_below = sc.drones.size() > 1 ? sc.pair_avoidance.sigmoid.d - m.plan_check_tolerance : 0.0;
+  pc.failsafe = sc.failsafe;
+  auto checker = std::make_shared<PlanChecker>(pc, mapClearance(*field));
+  checker->reserve(static_cast<int>(sc.drones.size()));
+  // The measured states of the update (the run hands them to track, not to plan_check).
+  auto measured = std::make_shared<std::vector<Vec6>>(sc.drones.size(), Vec6::Zero());
+  options->plan_check = [field, checker, measured](double, const FleetController& c,
+                                                   const ControlOutput& out,
+                                                   std::vector<char>* unsafe) {
+    checker->check(c, *measured, out.commands, out.info.status == SolveStatus::kOk, unsafe);
   };
-  if (!m.plan_paths) return log;
+  if (!m.plan_paths) {
+    options->track = [measured](int i, double, const Vec6& x, const Vec6& target) {
+      (*measured)[i] = x;
+      return target;
+    };
+    return log;
+  }
   auto paths = std::make_shared<std::vector<DronePath>>(sc.drones.size());
   auto scratch = std::make_shared<PathSearchScratch>();
   const double lookahead = m.lookahead > 0.0 ? m.lookahead
@@ -370,6 +381,7 @@ std::shared_ptr<PlanningLog> addPlanningToRun(const ScenarioMap& m, const Scenar
   options->track = [=](int i, double t, const Vec6& x, const Vec6& target) -> Vec6 {
     std::vector<DronePath>& all = *paths;
     DronePath& d = all[i];
+    (*measured)[i] = x;
     const Vec3 goal = target.head<3>();
     const Vec3 p = x.head<3>();
     d.position = p;

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "fleetmpc/fleet/plan_check.hpp"
 #include "fleetmpc/fleet/runner.hpp"
 #include "fleetmpc/mapping/distance_field.hpp"
 #include "fleetmpc/mapping/occupancy_map.hpp"
@@ -28,7 +29,7 @@ struct ScenarioMap {
   double lookahead = 0.0;
   /// [m] map.plan_check_tolerance: a predicted point nearer than sigmoid.d minus this to an
   /// occupied voxel makes the plan unsafe (the drone brakes to hover).
-  double plan_check_tolerance = 0.05;
+  double plan_check_tolerance = 0.02;
   /// Built by buildPlanner over the run's arena (shrunk by its margin); null before.
   std::shared_ptr<const PathPlanner> planner;
 };
@@ -79,6 +80,10 @@ void buildPlanner(ScenarioMap* map, const Scenario& scenario);
 /// the start through free space. Throws ConfigError "FILE: drone ID: target K (t = T s): (x, y, z)
 /// is ...; nearest free point (x, y, z), D m away" for the first that is not.
 void checkScenarioPoints(const ScenarioMap& map, const Scenario& scenario);
+
+/// The distance field as the plan check's static clearance (PlanChecker, fleet/): the field must
+/// outlive the checker.
+StaticClearance mapClearance(const DistanceField& field);
 
 /// With map.planner.enabled: each drone tracks a carrot along a global path to its target (planned
 /// when the target changes, again when the carrot stays blocked), and every plan is checked before

@@ -3,6 +3,8 @@
 
 #include <sys/wait.h>
 #include <unistd.h>
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -14,6 +16,9 @@
 #include <vector>
 
 #include "fleet_test_access.hpp"
+#include "fleetmpc/core/velocity_drone_model.hpp"
+#include "fleetmpc/fleet/plan_check.hpp"
+#include "fleetmpc/fleet/plant.hpp"
 #include "fleetmpc/fleet/runner.hpp"
 #include "fleetmpc/fleet/scenario.hpp"
 #include "map_scenario.hpp"
@@ -616,6 +621,107 @@ TEST(MapRandomGoals, ShortVersionEveryConnectedPairArrivesClear) {
       EXPECT_GE(g.min_map_distance_m, r.keep_out - 0.02) << name;
     }
     EXPECT_GE(flown, 4) << name;
+  }
+}
+
+// The plan check's braking path (PlanChecker::walkBraking) against a wall x = wall: the command
+// held for one period, then the hover, walked with the slope bound. It refuses exactly when the
+// braking predictor's full path (BrakingPredictor, the failsafe's) comes within `below`, and the
+// simulated plant braking the same way (command for 0.1 s, then its own hover) stays where the
+// walk said.
+TEST(PlanCheck, BrakingPathAgreesWithThePredictorAndThePlant) {
+  FailsafeSettings fs;
+  const VelocityDroneModel model;
+  PlanCheckSettings pc;
+  pc.period = 0.1;
+  pc.map_below = 0.28;
+  pc.failsafe = fs;
+  struct Wall {
+    double x;
+  } wall{0.0};
+  StaticClearance clear;
+  clear.field = &wall;
+  clear.distance = [](const void* w, const Vec3& p) {
+    return static_cast<const Wall*>(w)->x - p.x();
+  };
+  const PlanChecker check(pc, clear);
+  Vec6 x0;
+  x0 << 0, 0, 1, 0, 1.0, 0.2;  // 1 m/s forward, 0.2 m/s sideways
+  const Vec4 u(1.0, 0.3, 0.0, 0.0);
+  const BrakingPredictor predictor(fs);
+  std::array<Vec3, BrakingPredictor::kMaxSamples> path;
+  const int n = predictor.path(model, x0, u, 0.1, predictor.sampleStep(0.1), path.data());
+  double farthest = 0.0;
+  for (int k = 0; k < n; ++k) farthest = std::max(farthest, path[k].x());
+  // The plant: RK4 at 1 ms, the command for 0.1 s, then stepHover.
+  SimulatedDrone plant(VelocityDroneParams{}, 0.0, 0.0, x0);
+  double plant_farthest = 0.0;
+  for (int k = 0; k < 3000; ++k) {
+    if (k < 100) {
+      plant.step(u, 0.001);
+    } else {
+      plant.stepHover(fs.hover_time_constant, 0.001);
+    }
+    plant_farthest = std::max(plant_farthest, plant.position().x());
+  }
+  EXPECT_GT(farthest, 0.5);  // the stopping distance that the predicted points alone miss
+  EXPECT_NEAR(plant_farthest, farthest, 0.01);
+  for (double margin : {-0.01, 0.01}) {
+    wall.x = farthest + pc.map_below + margin;
+    double t = 0.0;
+    Vec3 at = Vec3::Zero();
+    const double d = check.walkBraking(model, x0, u, 0.1, pc.map_below, &t, &at);
+    if (margin < 0.0) {
+      EXPECT_LT(d, pc.map_below);  // refused, at the point it names
+      EXPECT_NEAR(wall.x - at.x(), d, 1e-12);
+      EXPECT_GT(t, 0.1);  // in the hover, after the held period
+    } else {
+      EXPECT_GE(d, pc.map_below);
+      EXPECT_GE(wall.x - plant_farthest, pc.map_below - 0.01);
+    }
+  }
+  // Far from the wall the walk stops at once: the slope bound clears the whole path.
+  wall.x = 5.0;
+  double t = 0.0;
+  Vec3 at = Vec3::Zero();
+  EXPECT_GE(check.walkBraking(model, x0, u, 0.1, pc.map_below, &t, &at), pc.map_below);
+}
+
+// A straight segment between two predicted points that both clear a corner (a point obstacle)
+// but passes it nearer than `below`: refused; a segment that clears it: accepted.
+TEST(PlanCheck, SegmentBetweenClearPredictionsPastACornerIsRefused) {
+  PlanCheckSettings pc;
+  pc.map_below = 0.4;
+  StaticClearance clear;
+  clear.distance = [](const void*, const Vec3& p) { return p.norm(); };
+  const PlanChecker check(pc, clear);
+  const Vec3 a(-1.0, 0.3, 0.0), b(1.0, 0.3, 0.0);
+  double worst = 0.0;
+  Vec3 at = Vec3::Zero();
+  ASSERT_GT(a.norm(), 1.0);
+  EXPECT_FALSE(check.segmentClear(a, a.norm(), b, b.norm(), 0.4, &worst, &at));
+  EXPECT_LT(worst, 0.4);
+  EXPECT_NEAR(at.norm(), worst, 1e-12);
+  EXPECT_TRUE(check.segmentClear(a, a.norm(), b, b.norm(), 0.28, &worst, &at));
+}
+
+// Issue 18's factory fleet, round 2 of `fleetmpc map goals --fleet --seed 1`: drones 5 and 14
+// left a mutual stall flying at each other and swapping altitudes (clamped commands the stage
+// predictions did not show), 0.410 m apart at t = 6.26 s against the pair keep-out of 0.5 m. The
+// braking paths of the commands flown are now checked pairwise: every round holds the keep-out
+// minus 2 cm, to the map and between drones, and every drone arrives.
+TEST(MapFleet, RandomFleetRoundsHoldThePairKeepOut) {
+  RandomGoalSettings s;
+  s.pairs = 3;
+  s.seed = 1;
+  const RandomFleetReport r = runRandomFleet(kConfig + "/map_factory16.yaml", s);
+  ASSERT_EQ(r.rounds.size(), 3u);
+  for (std::size_t k = 0; k < r.rounds.size(); ++k) {
+    const RandomFleetRound& g = r.rounds[k];
+    EXPECT_EQ(g.arrived, g.drones) << "round " << k;
+    EXPECT_EQ(g.inside_occupied, 0) << "round " << k;
+    EXPECT_GE(g.min_map_distance_m, r.keep_out - 0.02) << "round " << k;
+    EXPECT_GE(g.min_separation_m, r.pair_keep_out - 0.02) << "round " << k;
   }
 }
 

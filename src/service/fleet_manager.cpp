@@ -190,8 +190,17 @@ class FleetManager {
       for (DroneSlot& s : slots_) s.stall = StallReplan(stall);
       nearby_.reserve(kMaxDrones);
       blockers_.reserve(kMaxBlockers);
-      conflicts_.reserve(kMaxDrones);
       unsafe_.reserve(kMaxDrones);
+      PlanCheckSettings pc;
+      pc.stages = cfg_.scenario.solver.stages;
+      pc.period = cfg_.controlPeriod();
+      pc.map_below = map_->sigmoid.d - map_->plan_check_tolerance;
+      pc.pair_below = slots_.size() > 1
+                          ? cfg_.scenario.pair_avoidance.sigmoid.d - map_->plan_check_tolerance
+                          : 0.0;
+      pc.failsafe = cfg_.scenario.failsafe;
+      plan_checker_ = std::make_unique<PlanChecker>(pc, mapClearance(*map_->field));
+      plan_checker_->reserve(kMaxDrones);
       lookahead_ = map_->lookahead > 0.0 ? map_->lookahead
                    : cfg_.scenario.pair_avoidance.approach_distance > 0.0
                        ? cfg_.scenario.pair_avoidance.approach_distance
@@ -308,7 +317,7 @@ class FleetManager {
   // Reused by trackedTarget and checkPlans (reserved: no allocation in the loop).
   std::vector<NearbyDrone> nearby_;
   std::vector<PathBlocker> blockers_;
-  std::vector<PairPlanConflict> conflicts_;
+  std::unique_ptr<PlanChecker> plan_checker_;  ///< with a map: the plan check (fleet/plan_check)
   std::vector<char> unsafe_;
 };
 
@@ -1313,34 +1322,18 @@ Vec6 FleetManager::trackedTarget(DroneSlot& s, int i, double t) {
 }
 
 void FleetManager::checkPlans() {
+  // As `run` (PlanChecker): predictions, the segments between them and the braking path of the
+  // command about to be sent, against the map and between the members. A failed update is the
+  // hover failsafe already (the caller skips the check then).
   const FleetController& c = fleet_.controller();
-  const DistanceField& field = *map_->field;
-  const double below = map_->sigmoid.d - map_->plan_check_tolerance;
-  const int stages = cfg_.scenario.solver.stages;
-  // The pair part, as `run` (fleet's checkPairPlans): two members whose predictions at a stage
-  // come nearer than the pair keep-out minus the tolerance both brake.
   const std::size_t n = member_slots_.size();
-  conflicts_.assign(n, PairPlanConflict{});
-  unsafe_.assign(n, 0);
-  const double pair_below =
-      n > 1 ? cfg_.scenario.pair_avoidance.sigmoid.d - map_->plan_check_tolerance : 0.0;
-  checkPairPlans(c, stages, pair_below, &conflicts_, &unsafe_);
+  plan_checker_->check(c, states_, commands_, true, &unsafe_);
+  const std::vector<PlanVerdict>& why = plan_checker_->verdicts();
+  const double pair_d = cfg_.scenario.pair_avoidance.sigmoid.d;
   bool any = false;
   for (std::size_t m = 0; m < n; ++m) {
     DroneSlot& s = slots_[member_slots_[m]];
-    int bad_stage = 0;
-    double bad_dist = 0.0;
-    Vec3 bad_at = Vec3::Zero();
-    for (int k = 1; k <= stages && bad_stage == 0; ++k) {
-      const Vec3 q = c.predictedPosition(static_cast<int>(m), k);
-      const double d = field.distance(q);
-      if (d < below) {
-        bad_stage = k;
-        bad_dist = d;
-        bad_at = q;
-      }
-    }
-    const bool bad = bad_stage > 0 || unsafe_[m];
+    const bool bad = unsafe_[m] != 0;
     any = any || bad;
     if (bad) {
       commands_[m].setZero();  // the drone's own hover
@@ -1349,19 +1342,42 @@ void FleetManager::checkPlans() {
     }
     if (bad != s.plan_unsafe) {
       s.plan_unsafe = bad;
-      char text[128];
-      if (bad_stage > 0) {
-        std::snprintf(text, sizeof text,
-                      "stage %d at (%.2f, %.2f, %.2f) %.2f m from the map: brake", bad_stage,
-                      bad_at.x(), bad_at.y(), bad_at.z(), bad_dist);
-      } else if (bad) {
-        const PairPlanConflict& k = conflicts_[m];
-        std::snprintf(text, sizeof text,
-                      "stage %d %.2f m from drone %d's plan (pair keep-out %.2f m): brake", k.stage,
-                      k.distance, slots_[member_slots_[k.other]].id,
-                      cfg_.scenario.pair_avoidance.sigmoid.d);
-      } else {
-        std::snprintf(text, sizeof text, "plan clear of the keep-outs again");
+      char text[160];
+      const PlanVerdict& v = why[m];
+      const int other = v.other >= 0 ? slots_[member_slots_[v.other]].id : -1;
+      switch (bad ? v.fault : PlanFault::kNone) {
+        case PlanFault::kMapStage:
+          std::snprintf(text, sizeof text,
+                        "stage %d at (%.2f, %.2f, %.2f) %.2f m from the map: brake", v.stage,
+                        v.at.x(), v.at.y(), v.at.z(), v.distance);
+          break;
+        case PlanFault::kMapSegment:
+          std::snprintf(text, sizeof text,
+                        "between stages %d and %d at (%.2f, %.2f, %.2f) %.2f m from the map: brake",
+                        v.stage, v.stage + 1, v.at.x(), v.at.y(), v.at.z(), v.distance);
+          break;
+        case PlanFault::kMapBraking:
+          std::snprintf(text, sizeof text,
+                        "braking path at t = %.2f s at (%.2f, %.2f, %.2f) %.2f m from the map: "
+                        "brake",
+                        v.t, v.at.x(), v.at.y(), v.at.z(), v.distance);
+          break;
+        case PlanFault::kPairStage:
+          std::snprintf(text, sizeof text,
+                        "stage %d %.2f m from drone %d's plan (pair keep-out %.2f m): brake",
+                        v.stage, v.distance, other, pair_d);
+          break;
+        case PlanFault::kPairBraking:
+          std::snprintf(text, sizeof text,
+                        "braking path %.2f m from drone %d's plan (pair keep-out %.2f m): brake",
+                        v.distance, other, pair_d);
+          break;
+        case PlanFault::kNotOk:
+          std::snprintf(text, sizeof text, "update not ok: brake");
+          break;
+        case PlanFault::kNone:
+          std::snprintf(text, sizeof text, "plan clear of the keep-outs again");
+          break;
       }
       event(s.id, bad ? "plan_unsafe" : "plan_safe", text);
     }

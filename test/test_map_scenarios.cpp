@@ -645,46 +645,51 @@ TEST(PlanCheck, BrakingPathAgreesWithThePredictorAndThePlant) {
     return static_cast<const Wall*>(w)->x - p.x();
   };
   const PlanChecker check(pc, clear);
-  Vec6 x0;
-  x0 << 0, 0, 1, 0, 1.0, 0.2;  // 1 m/s forward, 0.2 m/s sideways
-  const Vec4 u(1.0, 0.3, 0.0, 0.0);
-  const BrakingPredictor predictor(fs);
-  std::array<Vec3, BrakingPredictor::kMaxSamples> path;
-  const int n = predictor.path(model, x0, u, 0.1, predictor.sampleStep(0.1), path.data());
-  double farthest = 0.0;
-  for (int k = 0; k < n; ++k) farthest = std::max(farthest, path[k].x());
-  // The plant: RK4 at 1 ms, the command for 0.1 s, then stepHover.
-  SimulatedDrone plant(VelocityDroneParams{}, 0.0, 0.0, x0);
-  double plant_farthest = 0.0;
-  for (int k = 0; k < 3000; ++k) {
-    if (k < 100) {
-      plant.step(u, 0.001);
-    } else {
-      plant.stepHover(fs.hover_time_constant, 0.001);
+  // 1 m/s: the hover saturates at first (the step-by-step walk); 0.5 m/s: it decays freely (one
+  // straight segment).
+  for (double speed : {1.0, 0.5}) {
+    SCOPED_TRACE(speed);
+    Vec6 x0;
+    x0 << 0, 0, 1, 0, speed, 0.2 * speed;
+    const Vec4 u(speed, 0.3 * speed, 0.0, 0.0);
+    const BrakingPredictor predictor(fs);
+    std::array<Vec3, BrakingPredictor::kMaxSamples> path;
+    const int n = predictor.path(model, x0, u, 0.1, predictor.sampleStep(0.1), path.data());
+    double farthest = 0.0;
+    for (int k = 0; k < n; ++k) farthest = std::max(farthest, path[k].x());
+    // The plant: RK4 at 1 ms, the command for 0.1 s, then stepHover.
+    SimulatedDrone plant(VelocityDroneParams{}, 0.0, 0.0, x0);
+    double plant_farthest = 0.0;
+    for (int k = 0; k < 3000; ++k) {
+      if (k < 100) {
+        plant.step(u, 0.001);
+      } else {
+        plant.stepHover(fs.hover_time_constant, 0.001);
+      }
+      plant_farthest = std::max(plant_farthest, plant.position().x());
     }
-    plant_farthest = std::max(plant_farthest, plant.position().x());
-  }
-  EXPECT_GT(farthest, 0.5);  // the stopping distance that the predicted points alone miss
-  EXPECT_NEAR(plant_farthest, farthest, 0.01);
-  for (double margin : {-0.01, 0.01}) {
-    wall.x = farthest + pc.map_below + margin;
+    EXPECT_GT(farthest, 0.4 * speed + 0.1);  // the stopping distance the predictions miss
+    EXPECT_NEAR(plant_farthest, farthest, 0.01);
+    for (double margin : {-0.01, 0.01}) {
+      wall.x = farthest + pc.map_below + margin;
+      double t = 0.0;
+      Vec3 at = Vec3::Zero();
+      const double d = check.walkBraking(model, x0, u, 0.1, pc.map_below, &t, &at);
+      if (margin < 0.0) {
+        EXPECT_LT(d, pc.map_below);  // refused, at the point it names
+        EXPECT_NEAR(wall.x - at.x(), d, 1e-12);
+        EXPECT_GT(t, 0.1);  // in the hover, after the held period
+      } else {
+        EXPECT_GE(d, pc.map_below);
+        EXPECT_GE(wall.x - plant_farthest, pc.map_below - 0.01);
+      }
+    }
+    // Far from the wall the slope bound clears the whole path.
+    wall.x = 5.0;
     double t = 0.0;
     Vec3 at = Vec3::Zero();
-    const double d = check.walkBraking(model, x0, u, 0.1, pc.map_below, &t, &at);
-    if (margin < 0.0) {
-      EXPECT_LT(d, pc.map_below);  // refused, at the point it names
-      EXPECT_NEAR(wall.x - at.x(), d, 1e-12);
-      EXPECT_GT(t, 0.1);  // in the hover, after the held period
-    } else {
-      EXPECT_GE(d, pc.map_below);
-      EXPECT_GE(wall.x - plant_farthest, pc.map_below - 0.01);
-    }
+    EXPECT_GE(check.walkBraking(model, x0, u, 0.1, pc.map_below, &t, &at), pc.map_below);
   }
-  // Far from the wall the walk stops at once: the slope bound clears the whole path.
-  wall.x = 5.0;
-  double t = 0.0;
-  Vec3 at = Vec3::Zero();
-  EXPECT_GE(check.walkBraking(model, x0, u, 0.1, pc.map_below, &t, &at), pc.map_below);
 }
 
 // A straight segment between two predicted points that both clear a corner (a point obstacle)

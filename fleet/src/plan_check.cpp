@@ -10,12 +10,16 @@ namespace fleetmpc {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-constexpr double kEulerStep = 0.005;  // [s] as BrakingPredictor's integration
+constexpr double kEulerStep = 0.005;  // [s] as BrakingPredictor's integration (the pairs' reach)
+// [s] the braking walk's Euler steps: over one held period (0.1 s) a 25 ms step is within a
+// millimetre of the 5 ms one; the hover's free decay sums to v tau at any step.
+constexpr double kHeldStep = 0.025;
+constexpr double kHoverStep = 0.02;
 // The hover's remaining travel from speed v is v tau while it does not saturate (v' = -v / tau);
 // a saturated hover decelerates less at first: the bound allows half as much again.
 constexpr double kTailFactor = 1.5;
 // Over one period (0.1 s) the held command's path is nearly straight: its farthest point from the
-// start is bounded by the chord with this allowance.
+// start is bounded by the chord with this allowance (the pairs' reach, a filter only).
 constexpr double kChordFactor = 1.25;
 
 // The model's state from the measurement and its data (the yaw's trig), as BrakingPredictor.
@@ -114,51 +118,75 @@ bool PlanChecker::segmentClear(const Vec3& a, double da, const Vec3& b, double d
 double PlanChecker::walkBraking(const DroneModel& m, const Vec6& x0, const Vec4& u, double hold,
                                 double below, double* t_at, Vec3* at) const {
   const double tau = s_.failsafe.hover_time_constant;
-  const double L = map_.lipschitz;
   ModelState st(m, x0, u);
   const Vec3 p0 = st.position();
   const double d0 = field(p0);
-  double best = d0;
   *t_at = 0.0;
   *at = p0;
   if (d0 < below) return d0;
-  // Fast way (open space): the held period in one call, one hover step for the speed, and the
-  // slope bound from the start over the farthest the path can go.
-  const int held = heldSteps(hold);
-  {
-    ModelState fast = st;
-    m.eulerSteps(fast.x.data(), fast.d, u, held, tau, 0, kEulerStep);
-    const Vec3 p1 = fast.position();
-    m.eulerSteps(fast.x.data(), fast.d, u, 0, tau, 1, kEulerStep);
-    const double v1 = (fast.position() - p1).norm() / kEulerStep;
-    const double reach = kChordFactor * (p1 - p0).norm() + kTailFactor * v1 * tau;
-    if (L * reach <= d0 - below) return d0 - L * reach;
+  // The held period in steps of at most kHeldStep: the first alone for the speed at the start.
+  // Under a constant command the path bends from its chord by at most |dv| T / 8 (the sagitta of
+  // a constant acceleration); the chord is checked that much further out.
+  const int held = std::max(1, static_cast<int>(std::ceil(hold / kHeldStep - 1e-9)));
+  const double hh = hold / held;
+  ModelState run = st;
+  m.eulerSteps(run.x.data(), run.d, u, 1, tau, 0, hh);
+  const Vec3 v0 = (run.position() - p0) / hh;
+  if (held > 1) m.eulerSteps(run.x.data(), run.d, u, held - 1, tau, 0, hh);
+  const Vec3 p1 = run.position();
+  const double sag = 0.125 * ((p1 - p0) / hold - v0).norm() * 2.0 * hold;
+  const double d1 = field(p1);
+  double worst = 0.0;
+  Vec3 w = Vec3::Zero();
+  if (d1 < below || !segmentClear(p0, d0, p1, d1, below + sag, &worst, &w)) {
+    *t_at = d1 < below ? hold : 0.5 * hold;
+    *at = d1 < below ? p1 : w;
+    return d1 < below ? d1 : worst - sag;
   }
-  // Step by step: evaluate where the bound from the last evaluated point no longer clears.
+  double best = std::min(d0, d1);
+  // The hover in steps of h, the field where the slope bound from the last evaluated point no
+  // longer clears the path (a step's points lie within its chord of its end). Once it decays
+  // freely (each step the velocity times r = 1 - h / tau, the direction kept: the velocity model
+  // with its inputs inside the box), the rest is a straight line, the geometric sum of the steps
+  // to come, v tau long whatever h: one segment. Else done when the rest of the hover (at most
+  // kTailFactor v tau) cannot reach `below`.
+  const double h = std::min(kHoverStep, 0.2 * tau);
+  const double L = map_.lipschitz;
   const double end = predictor_.horizon(hold);
-  Vec3 pe = p0, prev = p0;
-  double de = d0;
-  int k = 0;
-  for (double t = 0.0; t < end - 1e-12; t += kEulerStep, ++k) {
-    const bool holding = k < held;
-    m.eulerSteps(st.x.data(), st.d, u, holding ? 1 : 0, tau, holding ? 0 : 1, kEulerStep);
-    const Vec3 p = st.position();
-    const double r = (p - pe).norm();
-    if (L * r > de - below) {
+  const double r = 1.0 - h / tau;
+  Vec3 pe = p1, prev = p1, step_prev = Vec3::Zero();
+  double de = d1;
+  bool first = true;
+  for (double t = hold; t < end - 1e-12; t += h) {
+    m.eulerSteps(run.x.data(), run.d, u, 0, tau, 1, h);
+    const Vec3 p = run.position();
+    const Vec3 step = p - prev;
+    if (L * ((p - pe).norm() + step.norm()) > de - below) {
       pe = p;
       de = field(p);
       if (de < best) {
         best = de;
-        *t_at = t + kEulerStep;
+        *t_at = t + h;
         *at = p;
       }
       if (de < below) return de;
     }
-    if (!holding) {
-      const double v = (p - prev).norm() / kEulerStep;
-      if (L * ((p - pe).norm() + kTailFactor * v * tau) <= de - below) break;
+    if (!first && (step - r * step_prev).norm() <= 1e-3 * step_prev.norm() + 1e-12) {
+      const Vec3 stop = p + step * (r / (1.0 - r));
+      const double dp = (p - pe).squaredNorm() == 0.0 ? de : field(p);
+      const double ds = field(stop);
+      if (ds < below || !segmentClear(p, dp, stop, ds, below, &worst, &w)) {
+        *t_at = t + h + (ds < below ? 4.0 * tau : tau);
+        *at = ds < below ? stop : w;
+        return ds < below ? ds : worst;
+      }
+      return std::min(best, std::min(dp, ds));
     }
+    const double v = step.norm() / (h);
+    if (L * ((p - pe).norm() + kTailFactor * v * tau) <= de - below) break;
     prev = p;
+    step_prev = step;
+    first = false;
   }
   return best;
 }

@@ -81,16 +81,17 @@ class PlanChecker {
   double pairBrakingClearance() const { return pair_clearance_; }
   const PlanCheckSettings& settings() const { return s_; }
 
-  /// Walks the braking path (u for `hold` seconds, then the hover, 5 ms Euler steps until the
-  /// speed has decayed) against the map: the smallest clearance met, or the first below
-  /// `below` (with its time and point). The field is evaluated only where the slope bound from
-  /// the last evaluation no longer clears the path, and the walk stops once the rest of the hover
-  /// (at most 1.5 times speed times tau) cannot reach `below`.
+  /// Walks the braking path (u for `hold` seconds, then the hover until the speed has decayed)
+  /// against the map: the smallest clearance met, or the first below `below` (with its time and
+  /// point). The held period is its chord (pushed out by the sagitta), the free hover's rest one
+  /// segment; a saturated hover is walked, the field evaluated only where the slope bound from
+  /// the last evaluation no longer clears the path (docs/safety.md, "The plan check").
   double walkBraking(const DroneModel& m, const Vec6& x, const Vec4& u, double hold, double below,
                      double* t_at, Vec3* at) const;
   /// Clearance of the straight segment a-b (distances da, db at its ends) from below: true when
-  /// every point of it is at least `below` from the map (the slope bound, then samples at a fifth
-  /// of the segment's share where it does not clear).
+  /// every point of it is at least `below` from the map: the slope bound from both ends, else
+  /// samples, each step as far as the bound clears from the last one but at least 1/64 of the
+  /// segment (there only the samples are checked).
   bool segmentClear(const Vec3& a, double da, const Vec3& b, double db, double below, double* worst,
                     Vec3* at) const;
 

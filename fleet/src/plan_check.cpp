@@ -236,18 +236,24 @@ int PlanChecker::check(const FleetController& c, const std::vector<Vec6>& states
     Vec3 prev = c.predictedPosition(i, 1);
     double d_prev = field(prev);
     if (d_prev < below) v = {PlanFault::kMapStage, 1, 0.0, d_prev, prev, -1};
+    // The slope bound from the last point clears the next one and the segment to it without a
+    // query while it can (d_prev is then a lower bound, which segmentClear accepts).
+    const double L = map_.lipschitz;
     for (int k = 2; k <= s_.stages && v.fault == PlanFault::kNone; ++k) {
       const Vec3 q = c.predictedPosition(i, k);
-      const double d = field(q);
+      double d = d_prev - L * (q - prev).norm();
       if (d < below) {
-        v = {PlanFault::kMapStage, k, 0.0, d, q, -1};
-        break;
-      }
-      double worst = 0.0;
-      Vec3 at = Vec3::Zero();
-      if (!segmentClear(prev, d_prev, q, d, below, &worst, &at)) {
-        v = {PlanFault::kMapSegment, k - 1, 0.0, worst, at, -1};
-        break;
+        d = field(q);
+        if (d < below) {
+          v = {PlanFault::kMapStage, k, 0.0, d, q, -1};
+          break;
+        }
+        double worst = 0.0;
+        Vec3 at = Vec3::Zero();
+        if (!segmentClear(prev, d_prev, q, d, below, &worst, &at)) {
+          v = {PlanFault::kMapSegment, k - 1, 0.0, worst, at, -1};
+          break;
+        }
       }
       prev = q;
       d_prev = d;

@@ -12,6 +12,7 @@
 #include <fstream>
 #include <functional>
 #include <memory>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -328,6 +329,35 @@ TEST(MapChecks, MapKeepOutTheFrameTouchesWithinIsRefused) {
   const CliResult r =
       runCli("run " + small + " --out /tmp/fleetmpc_map_frame_small --no-plots --force");
   EXPECT_EQ(r.err.find("radius"), std::string::npos) << r.err;
+  EXPECT_NE(r.code, 2) << r.err;
+}
+
+// The pair part of the plan check brakes below pair_avoidance.d less the tolerance: two
+// AR.Drone frames (0.26 m each) must not touch there either.
+TEST(MapChecks, PairKeepOutTheFramesTouchWithinIsRefused) {
+  const std::string two =
+      "  - {id: 7, initial_state: [2, 4.5, 1.5, 0, 0, 0], targets: [{t: 0, state: [3.5, 4.5, "
+      "1.5, 0, 0, 0]}]}\n"
+      "  - {id: 8, initial_state: [3.5, 3.4, 1.5, 0, 0, 0], targets: [{t: 0, state: [2, 3.4, "
+      "1.5, 0, 0, 0]}]}\n";
+  const auto withPairD = [](const std::string& path, const std::string& d) {
+    std::ifstream in(path);
+    std::stringstream text;
+    text << in.rdbuf();
+    std::string yaml = text.str();
+    const std::string key = "pair_avoidance: {approach_distance: 1.5}";
+    yaml.replace(yaml.find(key), key.size(),
+                 "pair_avoidance: {approach_distance: 1.5, d: " + d + "}");
+    std::ofstream(path) << yaml;
+    return path;
+  };
+  expectRefused(withPairD(hallScenario("pair_frames_tight", two), "0.53"),
+                {"pair_avoidance.d: 0.53 m less map.plan_check_tolerance 0.02 m is less than "
+                 "drones 7 and 8 (radius 0.26 + 0.26 = 0.52 m)"});
+  const CliResult r =
+      runCli("run " + withPairD(hallScenario("pair_frames_ok", two, "", 1.0), "0.54") +
+             " --out /tmp/fleetmpc_map_pair_frames_ok --no-plots --force");
+  EXPECT_EQ(r.err.find("pair_avoidance.d"), std::string::npos) << r.err;
   EXPECT_NE(r.code, 2) << r.err;
 }
 

@@ -102,6 +102,37 @@ TEST(Allocations, ConvergedSaddleEscapeAllocatesNothing) {
   EXPECT_GT(iterations, 0);
 }
 
+TEST(Allocations, ConvergedFleetAllocatesNothing) {
+  // Given arena_swap4 in converged mode: four drones and their pair terms, the Newton iterations
+  // and the saddle test on the stacked problem
+  Scenario sc = loadScenario(std::string(FLEETMPC_CONFIG_DIR) + "/arena_swap4.yaml");
+  sc.solver.mode = SolverMode::kConverged;
+  sc.solver.time_budget = 1.0;
+  FleetController controller(sc.drones, sc.obstacles, sc.pair_avoidance, sc.solver, {}, sc.arena);
+  std::vector<Vec6> states, obstacles;
+  for (std::size_t i = 0; i < sc.drones.size(); ++i) {
+    states.push_back(sc.drones[i].initial_state);
+    controller.setTarget(static_cast<int>(i), sc.drones[i].targetAt(0.0));
+  }
+  controller.update(0.0, states, obstacles);  // first call initialises (allowed to allocate)
+  // When 40 updates run, the drones moving along their plans' first inputs into the crossing
+  const long before = g_allocations.load();
+  int iterations = 0, gmres = 0;
+  for (int k = 1; k <= 40; ++k) {
+    for (std::size_t i = 0; i < states.size(); ++i) {
+      states[i].head<3>() += 0.1 * states[i].segment<3>(3);
+      states[i].segment<2>(3) += 0.1 * controller.output().commands[i].head<2>();
+    }
+    const auto info = controller.update(0.1 * k, states, obstacles).info;
+    iterations += info.iterations;
+    gmres += info.gmres_iterations;
+  }
+  // Then none of them allocated, and they iterated
+  EXPECT_EQ(g_allocations.load() - before, 0);
+  EXPECT_GT(iterations, 40);
+  EXPECT_GT(gmres, 0);
+}
+
 TEST(Allocations, ControllerUpdateAllocatesNothing) {
   Vec6 start, target;
   start << -1, 1, 1, 0, 0, 0;

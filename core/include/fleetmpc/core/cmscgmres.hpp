@@ -268,6 +268,10 @@ class CmscgmresSolver {
   /// one (it is skipped or started warm while the point continues a tested minimum).
   double last_curvature_ = -std::numeric_limits<double>::infinity();
   int updates_since_test_ = 0, updates_since_full_test_ = 0;
+  // The converged mode's Newton GMRES: stops where op returns false (the budget).
+  template <class Op>
+  SolveStatus newtonGmres(Op&& op, ConstVecRef b, VecRef x, int kmax, double tolerance,
+                          GmresWorkspace& ws, int* iters, bool* cut);
   SolveInfo last_info_;  ///< what the last initialize() or update() returned
 
   // solver.threads > 1 (docs/design.md, "Threads").

@@ -285,59 +285,64 @@ void CmscgmresSolver::setUpThreads() {
     part_linearization_ = Vec::Zero(size);
   }
   between_phase_ = batched_gx_.size() > 0 && n_ >= 2;
+  part_sync_ = std::make_unique<PartSync[]>(threads);
   pool_ = std::make_unique<ThreadPool>(threads);
 }
 
-void CmscgmresSolver::passJob(void* solver, int) {
+void CmscgmresSolver::passJob(void* solver, int thread) {
   auto* self = static_cast<CmscgmresSolver*>(solver);
-  self->workOnPass(self->pass_generation_.load(std::memory_order_acquire));
+  self->workOnPass(self->pass_generation_.load(std::memory_order_acquire), thread);
 }
 
-// A pass's parts are claimed, phase by phase, by whichever thread comes first: the caller does
-// those no worker has taken, so that a worker the scheduler has not run yet (a loaded machine)
-// delays nothing, and which thread ran a part does not change its arithmetic. A thread that
-// finds the pass's generation changed is late and leaves it.
-void CmscgmresSolver::workOnPass(std::uint32_t generation) {
-  const std::uint64_t tag = static_cast<std::uint64_t>(generation) << 32;
+// A pass's parts are claimed, phase by phase, by whichever thread comes first, each thread trying
+// its own part before the others': the caller does those no worker has taken, so that a worker the
+// scheduler has not run yet (a loaded machine) delays nothing, and which thread ran a part does
+// not change its arithmetic. On time, thread t runs part t of every phase, so a block's states,
+// stage caches and costates stay in one core's cache. A phase's number (pass * 4 + phase + 1)
+// only grows, so a late thread finds every part of an old pass claimed and done, and falls
+// through. Each part's claim and done words have a cache line of their own: a barrier costs a
+// line transfer per part, and no thread's claim invalidates a line another spins on.
+void CmscgmresSolver::workOnPass(std::uint64_t generation, int thread) {
+  if (generation == 0) return;  // woken before the first pass (wakeThreads)
+  const std::uint64_t base = generation * 4 + 1;
+  const int threads = static_cast<int>(parts_.size());
   for (int phase = 0; phase < 3; ++phase) {
     if (phase == 1 && !between_phase_) continue;
+    const std::uint64_t seq = base + phase;
     // With per-stage terms spanning blocks the costate pass is one part (serialBackward).
-    const std::uint64_t parts = phase == 2 && !coupled_.empty() ? 1 : parts_.size();
-    std::atomic<std::uint64_t>& next = phase_next_[phase];
-    std::atomic<std::uint64_t>& done = phase_done_[phase];
-    for (;;) {
-      std::uint64_t v = next.load(std::memory_order_acquire);
-      if ((v & ~0xffffffffULL) != tag) return;
-      if ((v & 0xffffffffULL) >= parts) break;
-      if (!next.compare_exchange_weak(v, v + 1, std::memory_order_acq_rel)) continue;
-      passPhase(pass_, static_cast<int>(v & 0xffffffffULL), phase);
-      done.fetch_add(1, std::memory_order_acq_rel);
+    const int parts = phase == 2 && !coupled_.empty() ? 1 : threads;
+    for (int k = 0; k < parts; ++k) {
+      const int j = (thread + k) % parts;
+      std::atomic<std::uint64_t>& claimed = part_sync_[j].claimed;
+      std::uint64_t v = claimed.load(std::memory_order_acquire);
+      if (v >= seq || !claimed.compare_exchange_strong(v, seq, std::memory_order_acq_rel)) continue;
+      passPhase(pass_, j, phase);
+      part_sync_[j].done.store(seq, std::memory_order_release);
     }
     // The parts others claimed: running now (a claim is made by a running thread).
-    for (int spin = 0;; ++spin) {
-      const std::uint64_t d = done.load(std::memory_order_acquire);
-      if ((d & ~0xffffffffULL) != tag) return;
-      if ((d & 0xffffffffULL) == parts) break;
-      if (spin < 4096) {
-        spinPause();
-      } else {
-        std::this_thread::yield();
+    for (int j = 0; j < parts; ++j) {
+      const std::atomic<std::uint64_t>& done = part_sync_[j].done;
+      for (int spin = 0; done.load(std::memory_order_acquire) < seq; ++spin) {
+        if (spin < 4096) {
+          spinPause();
+        } else {
+          std::this_thread::yield();
+        }
       }
     }
   }
 }
 
 void CmscgmresSolver::runPass(const Pass& pass) {
-  const std::uint32_t generation = ++pass_count_;
+  const std::uint64_t generation = ++pass_count_;
   pass_ = pass;
-  const std::uint64_t tag = static_cast<std::uint64_t>(generation) << 32;
-  for (int phase = 0; phase < 3; ++phase) {
-    phase_next_[phase].store(tag, std::memory_order_relaxed);
-    phase_done_[phase].store(tag, std::memory_order_relaxed);
-  }
   pass_generation_.store(generation, std::memory_order_release);
   pool_->post(&CmscgmresSolver::passJob, this);
-  workOnPass(generation);
+  workOnPass(generation, 0);
+}
+
+void CmscgmresSolver::wakeThreads() {
+  if (pool_) pool_->post(&CmscgmresSolver::passJob, this);
 }
 
 void CmscgmresSolver::checkProblemSizes(const char* where) const {
@@ -932,6 +937,7 @@ SolveInfo CmscgmresSolver::update(double t, ConstVecRef x0, ConstVecRef x0dot) {
   checkSize("update", "x0", x0.size(), nx_, "the problem's nx");
   checkSize("update", "x0dot", x0dot.size(), nx_, "the problem's nx");
   const auto start = std::chrono::steady_clock::now();
+  wakeThreads();
   SolveInfo info;
   auto finish = [&](SolveStatus st) {
     info.status = st;

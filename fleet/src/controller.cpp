@@ -250,6 +250,8 @@ const ControlOutput& FleetController::update(double t, const std::vector<Vec6>& 
     out_ = ControlOutput{};
     return out_;
   }
+  // The solver's workers wake while the estimates and the pair search run (no-op on one thread).
+  solver_->wakeThreads();
   // Each model's state from the measurement: the measured six, and the internal states
   // estimated by the model's observer from its previous estimate and the command applied since.
   const double dt_meas = t - last_t_;

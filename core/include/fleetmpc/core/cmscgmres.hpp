@@ -155,6 +155,12 @@ class CmscgmresSolver {
   SolveInfo update(double t, ConstVecRef x0);
   /// As update(), with the measured state's rate given (nx entries; zero for a state held fixed).
   SolveInfo update(double t, ConstVecRef x0, ConstVecRef x0dot);
+  /// With solver.threads > 1: wakes the workers, parked between updates, so that they are spinning
+  /// when the next update starts (a parked worker takes tens of microseconds to wake, and the
+  /// update's first pass would run on the caller alone). For a caller with work of its own before
+  /// update(), e.g. the fleet controller's estimates and pair search; update() wakes them too.
+  /// Does not allocate; a no-op without workers.
+  void wakeThreads();
 
   /// What the last initialize() or update() reported (kNotInitialized before any).
   const SolveInfo& info() const { return last_info_; }
@@ -299,7 +305,8 @@ class CmscgmresSolver {
   };
   void setUpThreads();
   void runPass(const Pass& pass);
-  void workOnPass(std::uint32_t generation);
+  /// `thread`: the caller 0, the workers 1.. (the part it tries first).
+  void workOnPass(std::uint64_t generation, int thread);
   /// Phase 0 (forward), 1 (between) or 2 (terminal and costates) of part `index`.
   void passPhase(const Pass& pass, int index, int phase);
   void forwardOfPart(const Pass& p, const ThreadPart& part);
@@ -308,12 +315,15 @@ class CmscgmresSolver {
                       const double* u, const double* x, double* l, double* fl, double* hx);
   void serialBackward(const Pass& p, bool batched);
   static void passJob(void* solver, int thread);
-  /// The pass being run, its number, and per phase the next part to claim and the parts done,
-  /// both tagged with the pass's number in the high 32 bits.
+  /// The pass being run and its number; per part the last phase claimed and the last one done
+  /// (pass * 4 + phase + 1, workOnPass), each part's pair on a cache line of its own.
   Pass pass_{};
-  std::uint32_t pass_count_ = 0;
-  std::atomic<std::uint32_t> pass_generation_{0};
-  std::atomic<std::uint64_t> phase_next_[3] = {}, phase_done_[3] = {};
+  std::uint64_t pass_count_ = 0;
+  alignas(64) std::atomic<std::uint64_t> pass_generation_{0};
+  struct alignas(64) PartSync {
+    std::atomic<std::uint64_t> claimed{0}, done{0};
+  };
+  std::unique_ptr<PartSync[]> part_sync_;
   bool between_phase_ = false;  ///< phase 1 has work (stage-batched or coupled terms)
   std::unique_ptr<ThreadPool> pool_;
   std::vector<ThreadPart> parts_;

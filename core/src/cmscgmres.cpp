@@ -235,6 +235,8 @@ void CmscgmresSolver::setUpThreads() {
     p.k0 = batched * t / threads;
     p.k1 = batched * (t + 1) / threads;
     p.phix = Vec::Zero(nx_);
+    p.dx = Vec::Zero(nx_);
+    p.hx = Vec::Zero(nx_);
   }
   const auto owner_of = [&](const CostTerm& c) {
     int xb = 0, xe = 0, ub = 0, ue = 0;
@@ -571,19 +573,19 @@ void CmscgmresSolver::passPhase(const Pass& p, int index, int phase) {
     serialBackward(p, batched);
   } else {
     backwardOfPart(p, part, batched, part.x0, part.x1 - part.x0, p.residual ? 1.0 : p.s, p.u, p.x,
-                   p.l, fl_.data(), hx_.data());
+                   p.l, fl_.data(), part.hx.data());
   }
 }
 
 // The parts use the loop (stageCombineN<0>) whatever their size: the serial passes do for every
 // problem with more than one block, the only ones with a pool.
-void CmscgmresSolver::forwardOfPart(const Pass& p, const ThreadPart& part) {
+void CmscgmresSolver::forwardOfPart(const Pass& p, ThreadPart& part) {
   const int nx = nx_, nu = nu_, x0 = part.x0, len = part.x1 - part.x0;
   const double s = p.residual ? 1.0 : p.s;
   const double* u = p.u;
   double* x = p.x;
   double* fx = fx_.data();
-  double* dx = dx_.data();
+  double* dx = part.dx.data();
   for (int i = 0; i < n_; ++i) {
     const double* xi = x + i * nx;
     problem_->dynamicsKernelBlocks(xi, u + i * nu, dx, stageCache(i), part.b0, part.b1);

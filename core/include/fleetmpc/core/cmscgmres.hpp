@@ -284,11 +284,13 @@ class CmscgmresSolver {
   /// One thread's share: blocks [b0, b1) (states [x0, x1), inputs [u0, u1)) in the passes, the
   /// stage-batched terms' stages 1 + [k0, k1) between them; the per-stage terms inside its
   /// blocks, in the problem's order; its terminal gradient (a whole state's, its segment used)
-  /// and where its part of the batched terms' expansion starts.
+  /// and where its part of the batched terms' expansion starts; its own f and H_x scratch (nx
+  /// each, its blocks' entries used): in one shared vector the cache line at the parts' border
+  /// moved between the cores at every stage, which costs the other core's access time.
   struct ThreadPart {
     int b0 = 0, b1 = 0, x0 = 0, x1 = 0, u0 = 0, u1 = 0, k0 = 0, k1 = 0;
     std::vector<const CostTerm*> local, terminal;  ///< terminal: its blocks' terminal terms
-    Vec phix;
+    Vec phix, dx, hx;
     int linearization_offset = 0;
   };
   /// One roll-out (residual false: X, Lambda, Fu from x_start and U with defect_scale) or the
@@ -309,7 +311,7 @@ class CmscgmresSolver {
   void workOnPass(std::uint64_t generation, int thread);
   /// Phase 0 (forward), 1 (between) or 2 (terminal and costates) of part `index`.
   void passPhase(const Pass& pass, int index, int phase);
-  void forwardOfPart(const Pass& p, const ThreadPart& part);
+  void forwardOfPart(const Pass& p, ThreadPart& part);
   void betweenOfPart(const Pass& p, const ThreadPart& part, bool batched);
   void backwardOfPart(const Pass& p, ThreadPart& part, bool batched, int x0, int len, double s,
                       const double* u, const double* x, double* l, double* fl, double* hx);

@@ -2,8 +2,10 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <functional>
 #include <random>
 #include <thread>
@@ -400,6 +402,40 @@ TEST(Threads, BiasedArenaWallsMovingObstacleAndOneDroneEqualOneThread) {
             1e-12);
   // and one drone (one block: the solver makes no pool)
   EXPECT_LE(threadsDifference(loadScenario(kConfig + "/paper_square.yaml"), 2, 200), 1e-12);
+}
+
+// The process's CPU time (all threads) over `wall` of the calling thread's sleep.
+double cpuSecondsWhileSleeping(std::chrono::milliseconds wall) {
+  const auto cpu = [] {
+    timespec ts{};
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return ts.tv_sec + 1e-9 * ts.tv_nsec;
+  };
+  const double before = cpu();
+  std::this_thread::sleep_for(wall);
+  return cpu() - before;
+}
+
+TEST(Threads, WorkersParkWhenPeriodicUpdatesStop) {
+  // Given circle20 on two threads updated every 5 ms (the workers learn the period and wake
+  // themselves before each update)
+  Scenario sc = loadScenario(kConfig + "/arena_circle20.yaml");
+  sc.solver.threads = 2;
+  FleetController c(sc.drones, {}, sc.pair_avoidance, sc.solver, {}, sc.arena);
+  std::vector<Vec6> x;
+  for (const DroneSpec& d : sc.drones) x.push_back(d.initial_state);
+  auto next = std::chrono::steady_clock::now();
+  for (int k = 0; k < 40; ++k) {
+    std::this_thread::sleep_until(next += std::chrono::milliseconds(5));
+    ASSERT_EQ(c.update(0.1 * k, x, {}).info.status, SolveStatus::kOk);
+  }
+  // then once the updates stop the worker is parked: past the expected next update and its spin
+  // (5 ms + 0.5 ms), 200 ms cost the process almost no CPU time (a spinning worker: 200 ms)
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  const double idle = cpuSecondsWhileSleeping(std::chrono::milliseconds(200));
+  EXPECT_LT(idle, 0.01) << "CPU seconds while no update came";
+  // and an update after the pause still works (the parked worker is woken)
+  EXPECT_EQ(c.update(5.0, x, {}).info.status, SolveStatus::kOk);
 }
 
 TEST(Threads, MoreThreadsThanCoresIsAWarning) {

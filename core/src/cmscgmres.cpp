@@ -231,9 +231,11 @@ void CmscgmresSolver::setUpThreads() {
     p.u0 = p.b0 < nb ? blocks[p.b0].u_offset : nu_;
     p.x1 = p.b1 < nb ? blocks[p.b1].x_offset : nx_;
     p.u1 = p.b1 < nb ? blocks[p.b1].u_offset : nu_;
-    const int batched = std::max(n_ - 1, 0);
-    p.k0 = batched * t / threads;
-    p.k1 = batched * (t + 1) / threads;
+    // The stages' remainder goes to the first threads: the caller's part is the faster one (its
+    // core wrote the inputs the passes read and reads the part's Fu after them).
+    const int batched = std::max(n_ - 1, 0), q = batched / threads, r = batched % threads;
+    p.k0 = t * q + std::min(t, r);
+    p.k1 = p.k0 + q + (t < r ? 1 : 0);
     p.phix = Vec::Zero(nx_);
     p.dx = Vec::Zero(nx_);
     p.hx = Vec::Zero(nx_);
@@ -939,6 +941,7 @@ SolveInfo CmscgmresSolver::update(double t, ConstVecRef x0, ConstVecRef x0dot) {
   checkSize("update", "x0", x0.size(), nx_, "the problem's nx");
   checkSize("update", "x0dot", x0dot.size(), nx_, "the problem's nx");
   const auto start = std::chrono::steady_clock::now();
+  if (pool_) pool_->markBurst();
   wakeThreads();
   SolveInfo info;
   auto finish = [&](SolveStatus st) {

@@ -20,6 +20,11 @@ inline void cpuRelax() {
 // microseconds idle, milliseconds on a loaded machine), far shorter than the sampling period
 // between updates, after which the threads are parked.
 constexpr auto kSpinTime = std::chrono::microseconds(500);
+// A parked worker wakes itself this long before the next expected burst (markBurst): longer than
+// a wake-up's latency here (tens of microseconds idle, more on a loaded machine).
+constexpr auto kWakeLead = std::chrono::microseconds(300);
+// Longer intervals predict nothing (the caller is not periodic).
+constexpr auto kMaxPredicted = std::chrono::seconds(2);
 
 }  // namespace
 
@@ -42,17 +47,54 @@ void ThreadPool::wakeAll() {
   wake_.notify_all();
 }
 
-void ThreadPool::waitChange(const std::atomic<std::uint64_t>& word, std::uint64_t seen) {
-  const auto until = std::chrono::steady_clock::now() + kSpinTime;
+bool ThreadPool::spinUntil(const std::atomic<std::uint64_t>& word, std::uint64_t seen,
+                           Clock::time_point until) {
   for (int i = 1;; ++i) {
-    if (word.load(std::memory_order_acquire) != seen) return;
+    if (word.load(std::memory_order_acquire) != seen) return true;
     cpuRelax();
-    if ((i & 255) == 0 && std::chrono::steady_clock::now() > until) break;
+    if ((i & 255) == 0 && Clock::now() > until) return false;
   }
+}
+
+bool ThreadPool::sleepUntil(const std::atomic<std::uint64_t>& word, std::uint64_t seen,
+                            const Clock::time_point* until) {
   std::unique_lock<std::mutex> lock(mutex_);
   sleepers_.fetch_add(1, std::memory_order_seq_cst);
-  while (word.load(std::memory_order_seq_cst) == seen) wake_.wait(lock);
+  bool changed = true;
+  while (word.load(std::memory_order_seq_cst) == seen) {
+    if (!until) {
+      wake_.wait(lock);
+    } else if (wake_.wait_until(lock, *until) == std::cv_status::timeout) {
+      changed = word.load(std::memory_order_seq_cst) != seen;
+      break;
+    }
+  }
   sleepers_.fetch_sub(1, std::memory_order_seq_cst);
+  return changed;
+}
+
+void ThreadPool::waitChange(const std::atomic<std::uint64_t>& word, std::uint64_t seen) {
+  if (spinUntil(word, seen, Clock::now() + kSpinTime)) return;
+  // Parked until shortly before the next burst expected from the last interval (markBurst), then
+  // spinning through it: the wake-up's latency falls before the burst instead of into its first
+  // passes. A burst that does not come in time leaves the worker parked until the next post.
+  const std::int64_t last = last_burst_.load(std::memory_order_relaxed);
+  const std::int64_t interval = burst_interval_.load(std::memory_order_relaxed);
+  if (last > 0 && interval > 0 && Clock::duration(interval) <= kMaxPredicted) {
+    const Clock::time_point expected{Clock::duration(last + interval)};
+    const Clock::time_point wake = expected - kWakeLead;
+    if (Clock::now() < wake && sleepUntil(word, seen, &wake)) return;
+    if (Clock::now() < expected + kSpinTime && spinUntil(word, seen, expected + kSpinTime)) return;
+  }
+  sleepUntil(word, seen, nullptr);
+}
+
+void ThreadPool::markBurst() {
+  if (threads_ == 1) return;
+  const std::int64_t now = Clock::now().time_since_epoch().count();
+  const std::int64_t last = last_burst_.load(std::memory_order_relaxed);
+  if (last > 0) burst_interval_.store(now - last, std::memory_order_relaxed);
+  last_burst_.store(now, std::memory_order_relaxed);
 }
 
 void ThreadPool::post(Job job, void* context) {

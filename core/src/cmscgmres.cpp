@@ -293,9 +293,17 @@ void CmscgmresSolver::setUpThreads() {
   pool_ = std::make_unique<ThreadPool>(threads);
 }
 
+// Several posts may wake a worker once (wakeThreads, then the first pass): it joins every pass
+// started meanwhile, since the post it saw may have been an earlier one's.
 void CmscgmresSolver::passJob(void* solver, int thread) {
   auto* self = static_cast<CmscgmresSolver*>(solver);
-  self->workOnPass(self->pass_generation_.load(std::memory_order_acquire), thread);
+  std::uint64_t generation = self->pass_generation_.load(std::memory_order_acquire);
+  for (;;) {
+    self->workOnPass(generation, thread);
+    const std::uint64_t now = self->pass_generation_.load(std::memory_order_acquire);
+    if (now == generation) return;
+    generation = now;
+  }
 }
 
 // A pass's parts are claimed, phase by phase, by whichever thread comes first, each thread trying

@@ -9,8 +9,10 @@
 #include <valgrind/callgrind.h>
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <string>
 #include <vector>
 
 #include "cgmres/multiple_shooting_cgmres_solver.hpp"
@@ -100,12 +102,19 @@ int run(int updates) {
     for (int j = i + 1; j < M; ++j)
       worst_pair = std::min(worst_pair,
                             (x.template segment<3>(6 * i) - x.template segment<3>(6 * j)).norm());
+  // A diverged run's NaN is not JSON: null.
+  const auto num = [](double v) {
+    char text[32];
+    if (!std::isfinite(v)) return std::string("null");
+    std::snprintf(text, sizeof text, "%.6g", v);
+    return std::string(text);
+  };
   std::printf(
       "{\"library\": true, \"drones\": %d, \"kmax\": %d, \"updates\": %d, \"solve_us\": "
-      "{\"median\": %.3f, \"p99\": %.3f, \"max\": %.3f}, \"opt_error\": %.3e, "
-      "\"x0\": [%.4f, %.4f, %.4f], \"final_min_pair\": %.3f}\n",
-      M, KMAX, updates, q(0.5), q(0.99), sorted.back(), last_err, x[0], x[1], x[2],
-      M > 1 ? worst_pair : 0.0);
+      "{\"median\": %.3f, \"p99\": %.3f, \"max\": %.3f}, \"opt_error\": %s, "
+      "\"x0\": [%s, %s, %s], \"final_min_pair\": %s}\n",
+      M, KMAX, updates, q(0.5), q(0.99), sorted.back(), num(last_err).c_str(), num(x[0]).c_str(),
+      num(x[1]).c_str(), num(x[2]).c_str(), num(M > 1 ? worst_pair : 0.0).c_str());
   return 0;
 }
 

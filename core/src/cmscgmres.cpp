@@ -701,16 +701,32 @@ void CmscgmresSolver::backwardOfPart(const Pass& p, ThreadPart& part, bool batch
   }
 }
 
+// A product that returns false (the converged mode's budget: it would not fit) is not made: the
+// solve stops there (*cut) and the products done give the step, never a column left over from
+// the last product.
 template <class Op>
 SolveStatus CmscgmresSolver::gmres(Op&& op, ConstVecRef b, VecRef x, int kmax, double tolerance,
-                                   GmresWorkspace& ws, int* iters, double* final_residual) {
+                                   GmresWorkspace& ws, int* iters, double* final_residual,
+                                   bool* cut) {
+  const auto product = [&](auto&& v) {
+    if constexpr (std::is_same_v<decltype(op(v, ws.w)), bool>) {
+      return op(v, ws.w);
+    } else {
+      op(v, ws.w);
+      return true;
+    }
+  };
   kmax = std::min<int>(kmax, static_cast<int>(ws.hessenberg.cols()));
   *iters = 0;
+  if (cut) *cut = false;
   const double stop = tolerance > 0.0 ? tolerance * b.norm() : 0.0;
   if (x.isZero(0.0)) {
     ws.r = b;
   } else {
-    op(x, ws.w);
+    if (!product(x)) {
+      if (cut) *cut = true;
+      return SolveStatus::kOk;  // the warm start unchanged
+    }
     ws.r = b - ws.w;
   }
   const double beta = ws.r.norm();
@@ -725,7 +741,10 @@ SolveStatus CmscgmresSolver::gmres(Op&& op, ConstVecRef b, VecRef x, int kmax, d
   ws.g[0] = beta;
   int k = 0;
   while (k < kmax) {
-    op(V.col(k), ws.w);
+    if (!product(V.col(k))) {
+      if (cut) *cut = true;
+      break;
+    }
     for (int j = 0; j <= k; ++j) {  // modified Gram-Schmidt
       H(j, k) = ws.w.dot(V.col(j));
       ws.w -= H(j, k) * V.col(j);
@@ -1167,8 +1186,10 @@ void CmscgmresSolver::convergeWithinBudget(double t, ConstVecRef x0dot, TimePoin
       const double forcing =
           norm < 1e-2 ? std::max(0.1 * s_.tolerance / norm, 1e-12) : std::min(0.1, norm);
       bool gmres_cut = false;
-      const SolveStatus st =
-          newtonGmres(jac, b_, w_corr_, s_.init_kmax, forcing, init_ws_, &iters, &gmres_cut);
+      double gmres_residual = 0.0;
+      w_corr_.setZero();
+      const SolveStatus st = gmres(jac, b_, w_corr_, s_.init_kmax, forcing, init_ws_, &iters,
+                                   &gmres_residual, &gmres_cut);
       info->gmres_iterations += iters;
       if (cut && iters == 0) {  // not one product fitted: no step
         out_of_time = true;
@@ -1430,71 +1451,6 @@ double CmscgmresSolver::leastFreeCurvature(double t1, int k, bool warm, VecRef d
   d = free_.cwiseProduct(d);
   d.normalize();
   return d.allFinite() ? theta : std::numeric_limits<double>::infinity();
-}
-
-// The converged mode's GMRES on A x = b from x = 0, the arithmetic of gmres() where op returns
-// true; where it returns false (the budget: its product would not fit) the solve stops and the
-// products done give the step. gmres() ignores op's result: a cut product left ws.w as the last
-// column's remainder and Arnoldi went on with it to kmax, a step from products never made.
-template <class Op>
-SolveStatus CmscgmresSolver::newtonGmres(Op&& op, ConstVecRef b, VecRef x, int kmax,
-                                         double tolerance, GmresWorkspace& ws, int* iters,
-                                         bool* cut) {
-  kmax = std::min<int>(kmax, static_cast<int>(ws.hessenberg.cols()));
-  *iters = 0;
-  *cut = false;
-  x.setZero();
-  const double stop = tolerance > 0.0 ? tolerance * b.norm() : 0.0;
-  const double beta = b.norm();
-  if (!std::isfinite(beta)) return SolveStatus::kNonFinite;
-  if (beta <= 1e-300 || beta <= stop) return SolveStatus::kOk;
-  auto& V = ws.basis;
-  auto& H = ws.hessenberg;
-  V.col(0) = b / beta;
-  ws.g.setZero();
-  ws.g[0] = beta;
-  int k = 0;
-  while (k < kmax) {
-    if (!op(V.col(k), ws.w)) {
-      *cut = true;
-      break;
-    }
-    for (int j = 0; j <= k; ++j) {  // modified Gram-Schmidt
-      H(j, k) = ws.w.dot(V.col(j));
-      ws.w -= H(j, k) * V.col(j);
-    }
-    const double hnext = ws.w.norm();
-    H(k + 1, k) = hnext;
-    for (int j = 0; j < k; ++j) {  // previous Givens rotations
-      const double a = H(j, k), c = H(j + 1, k);
-      H(j, k) = ws.givens_c[j] * a + ws.givens_s[j] * c;
-      H(j + 1, k) = -ws.givens_s[j] * a + ws.givens_c[j] * c;
-    }
-    const double denom = std::hypot(H(k, k), H(k + 1, k));
-    if (!std::isfinite(denom)) return SolveStatus::kNonFinite;
-    if (denom == 0.0) {  // singular (see gmres())
-      if (k == 0) return SolveStatus::kGmresBreakdown;
-      break;
-    }
-    ws.givens_c[k] = H(k, k) / denom;
-    ws.givens_s[k] = H(k + 1, k) / denom;
-    H(k, k) = denom;
-    H(k + 1, k) = 0.0;
-    ws.g[k + 1] = -ws.givens_s[k] * ws.g[k];
-    ws.g[k] = ws.givens_c[k] * ws.g[k];
-    ++k;
-    if (hnext <= 1e-14 * beta) break;
-    if (std::abs(ws.g[k]) <= stop) break;
-    if (k < kmax) V.col(k) = ws.w / hnext;
-  }
-  for (int i = k - 1; i >= 0; --i) {
-    double sum = ws.g[i];
-    for (int j = i + 1; j < k; ++j) sum -= H(i, j) * ws.y[j];
-    ws.y[i] = sum / H(i, i);
-  }
-  for (int j = 0; j < k; ++j) x += ws.y[j] * V.col(j);
-  *iters = k;
-  return std::isfinite(ws.g[k]) ? SolveStatus::kOk : SolveStatus::kNonFinite;
 }
 
 bool CmscgmresSolver::inBox(const Vec& u) const {

@@ -216,10 +216,11 @@ class CmscgmresSolver {
   void rollout(double t, ConstVecRef x_start, ConstVecRef uin, double defect_scale, VecRef xo,
                VecRef lo, VecRef fuo);
   /// Matrix-free GMRES from the initial guess x (warm start), at most kmax iterations, fewer once
-  /// ||b - A x|| <= tolerance ||b||.
+  /// ||b - A x|| <= tolerance ||b||. An op returning bool may refuse a product (false): the
+  /// solve stops there and sets *cut (when given).
   template <class Op>
   SolveStatus gmres(Op&& op, ConstVecRef b, VecRef x, int kmax, double tolerance,
-                    GmresWorkspace& ws, int* iters, double* final_residual);
+                    GmresWorkspace& ws, int* iters, double* final_residual, bool* cut = nullptr);
 
   const OptimalControlProblem* problem_;
   SolverSettings s_;
@@ -274,10 +275,6 @@ class CmscgmresSolver {
   /// one (it is skipped or started warm while the point continues a tested minimum).
   double last_curvature_ = -std::numeric_limits<double>::infinity();
   int updates_since_test_ = 0, updates_since_full_test_ = 0;
-  // The converged mode's Newton GMRES: stops where op returns false (the budget).
-  template <class Op>
-  SolveStatus newtonGmres(Op&& op, ConstVecRef b, VecRef x, int kmax, double tolerance,
-                          GmresWorkspace& ws, int* iters, bool* cut);
   SolveInfo last_info_;  ///< what the last initialize() or update() returned
 
   // solver.threads > 1 (docs/design.md, "Threads").

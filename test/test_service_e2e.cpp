@@ -33,6 +33,21 @@ namespace {
 
 using namespace fleetmpc::e2e;
 
+// One geometry_msgs PoseStamped at (x, y, z), yaw 0, stamped now; dds_write's result.
+int writePose(dds_entity_t writer, double x, double y, double z) {
+  char frame[] = "world";
+  geometry_msgs_msg_dds__PoseStamped_ ps{};
+  const int64_t now = wallNs();
+  ps.header.stamp.sec = static_cast<int32_t>(now / 1000000000);
+  ps.header.stamp.nanosec = static_cast<uint32_t>(now % 1000000000);
+  ps.header.frame_id = frame;
+  ps.pose.position.x = x;
+  ps.pose.position.y = y;
+  ps.pose.position.z = z;
+  ps.pose.orientation.w = 1.0;
+  return dds_write(writer, &ps);
+}
+
 class ServiceE2E : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -57,6 +72,18 @@ class ServiceE2E : public ::testing::Test {
     const fs::path p = dir_ / name;
     std::ofstream(p) << text;
     return p.string();
+  }
+  /// fleet_paper_square.yaml with the ROS 2 pose input and cmd_vel (prefix drone), in the test's
+  /// folder; empty when the file has no ros2 key to replace.
+  std::string rosFleet() {
+    std::ifstream in(kConfig + "/fleet_paper_square.yaml");
+    std::stringstream ss;
+    ss << in.rdbuf();
+    const std::string text = ss.str();
+    const std::size_t ros = text.find("  ros2:");
+    if (ros == std::string::npos) return "";
+    return writeFile("ros.yaml", text.substr(0, ros) +
+                                     "  ros2: {cmd_vel: true, pose_input: true, prefix: drone}\n");
   }
   /// The restart of the safety issue, once (tools/restart_loss.sh repeats it): a target confirmed
   /// by `fleetmpc target`, the manager killed (SIGKILL) right after, a new manager on the same
@@ -484,14 +511,8 @@ TEST_F(ServiceE2E, GarbageDatagramsKeepTheLogSmall) {
 // geometry_msgs Twist on rt/drone0/cmd_vel pointing towards the target.
 TEST_F(ServiceE2E, Ros2PoseInAndTwistOut) {
   const std::string domain = "65";
-  std::ifstream in(kConfig + "/fleet_paper_square.yaml");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  std::string text = ss.str();
-  const std::size_t ros = text.find("  ros2:");
-  ASSERT_NE(ros, std::string::npos);
-  text = text.substr(0, ros) + "  ros2: {cmd_vel: true, pose_input: true, prefix: drone}\n";
-  const std::string fleet = writeFile("ros.yaml", text);
+  const std::string fleet = rosFleet();
+  ASSERT_FALSE(fleet.empty());
   Process& serve =
       start("serve", {"serve", "--config", fleet, "--domain", domain, "--duration", "40"});
   Peer peer(65);
@@ -510,20 +531,10 @@ TEST_F(ServiceE2E, Ros2PoseInAndTwistOut) {
   Process& target =
       start("target", {"target", "--drone", "0", "--pos", "1,1,1,0", "--domain", domain});
   ASSERT_EQ(target.wait(20), 0) << target.log();
-  char frame[] = "world";
   double got_u_f = 0.0;
   int twists = 0;
   for (int k = 0; k < 100 && twists < 5; ++k) {
-    geometry_msgs_msg_dds__PoseStamped_ ps{};
-    const int64_t now = wallNs();
-    ps.header.stamp.sec = static_cast<int32_t>(now / 1000000000);
-    ps.header.stamp.nanosec = static_cast<uint32_t>(now % 1000000000);
-    ps.header.frame_id = frame;
-    ps.pose.position.x = -1.0;
-    ps.pose.position.y = 1.0;
-    ps.pose.position.z = 1.0;
-    ps.pose.orientation.w = 1.0;
-    ASSERT_GE(dds_write(pose_writer, &ps), 0);
+    ASSERT_GE(writePose(pose_writer, -1.0, 1.0, 1.0), 0);
     dds_sleepfor(DDS_MSECS(20));
     void* samples[4] = {nullptr};
     dds_sample_info_t infos[4];
@@ -553,14 +564,8 @@ TEST_F(ServiceE2E, Ros2PoseInAndTwistOut) {
 // state_timeout (1 s).
 TEST_F(ServiceE2E, Ros2SecondPoseWriterIsAlarmedAndNeverFlownOn) {
   const std::string domain = "75";
-  std::ifstream in(kConfig + "/fleet_paper_square.yaml");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  std::string text = ss.str();
-  const std::size_t ros = text.find("  ros2:");
-  ASSERT_NE(ros, std::string::npos);
-  text = text.substr(0, ros) + "  ros2: {cmd_vel: true, pose_input: true, prefix: drone}\n";
-  const std::string fleet = writeFile("ros.yaml", text);
+  const std::string fleet = rosFleet();
+  ASSERT_FALSE(fleet.empty());
   Process& serve =
       start("serve", {"serve", "--config", fleet, "--domain", domain, "--duration", "40"});
   Peer peer(75);
@@ -573,20 +578,11 @@ TEST_F(ServiceE2E, Ros2SecondPoseWriterIsAlarmedAndNeverFlownOn) {
   ASSERT_TRUE(waitForMatch(second, 1, 15));
   std::atomic<bool> running{true}, intruding{false};
   std::thread poses([&] {
-    char frame[] = "world";
     while (running) {
       for (const bool from_second : {false, true}) {
         if (from_second && !intruding) continue;
-        geometry_msgs_msg_dds__PoseStamped_ ps{};
-        const int64_t now = wallNs();
-        ps.header.stamp.sec = static_cast<int32_t>(now / 1000000000);
-        ps.header.stamp.nanosec = static_cast<uint32_t>(now % 1000000000);
-        ps.header.frame_id = frame;
-        ps.pose.position.x = from_second ? 2.0 : -1.0;  // the second body is 3 m away
-        ps.pose.position.y = 1.0;
-        ps.pose.position.z = 1.0;
-        ps.pose.orientation.w = 1.0;
-        dds_write(from_second ? second : first, &ps);
+        // The second body is 3 m away.
+        writePose(from_second ? second : first, from_second ? 2.0 : -1.0, 1.0, 1.0);
       }
       dds_sleepfor(DDS_MSECS(20));
     }

@@ -154,16 +154,22 @@ void BrakingSafetyCheck::predict(int i, const DroneModel& p, const Vec6& x, cons
   bounds(paths_[i].data(), counts_[i], &lo_[i], &hi_[i]);
 }
 
-double BrakingSafetyCheck::pathClearance(int i, int j) const {
-  // Same time base (both drones lose the manager at once): after its end a path stays at its
-  // stop point.
-  const int n = std::max(counts_[i], counts_[j]);
-  auto at = [&](int d, int k) -> const Vec3& { return paths_[d][std::min(k, counts_[d] - 1)]; };
-  double best = (at(i, 0) - at(j, 0)).norm();
+double pathsClearance(const Vec3* a, int na, const Vec3* b, int nb) {
+  const int n = std::max(na, nb);
+  auto at = [](const Vec3* p, int count, int k) -> const Vec3& {
+    return p[std::min(k, count - 1)];
+  };
+  double best = (at(a, na, 0) - at(b, nb, 0)).norm();
   for (int k = 1; k < n; ++k) {
-    best = std::min(best, segmentMin(at(i, k - 1) - at(j, k - 1), at(i, k) - at(j, k)));
+    best = std::min(best,
+                    segmentMin(at(a, na, k - 1) - at(b, nb, k - 1), at(a, na, k) - at(b, nb, k)));
   }
   return best;
+}
+
+// Same time base: both drones lose the manager at once.
+double BrakingSafetyCheck::pathClearance(int i, int j) const {
+  return pathsClearance(paths_[i].data(), counts_[i], paths_[j].data(), counts_[j]);
 }
 
 double BrakingSafetyCheck::silentClearance(int i, const SilentDroneEnvelope& e) const {

@@ -39,14 +39,6 @@ int heldSteps(double hold) {
   return static_cast<int>(std::lround(hold / kEulerStep));
 }
 
-// Closest approach of two points moving linearly over one sample step.
-double segmentMin(const Vec3& d0, const Vec3& d1) {
-  const Vec3 e = d1 - d0;
-  const double ee = e.squaredNorm();
-  const double s = ee > 0.0 ? std::min(1.0, std::max(0.0, -d0.dot(e) / ee)) : 0.0;
-  return (d0 + s * e).norm();
-}
-
 }  // namespace
 
 const char* toString(PlanFault f) {
@@ -202,14 +194,7 @@ void PlanChecker::predictPair(int i, const DroneModel& m, const Vec6& x, const V
 }
 
 double PlanChecker::pathClearance(int i, int j) const {
-  // Same time base; after its end a path stays at its stop point.
-  const int n = std::max(counts_[i], counts_[j]);
-  auto at = [&](int d, int k) -> const Vec3& { return paths_[d][std::min(k, counts_[d] - 1)]; };
-  double best = (at(i, 0) - at(j, 0)).norm();
-  for (int k = 1; k < n; ++k) {
-    best = std::min(best, segmentMin(at(i, k - 1) - at(j, k - 1), at(i, k) - at(j, k)));
-  }
-  return best;
+  return pathsClearance(paths_[i].data(), counts_[i], paths_[j].data(), counts_[j]);
 }
 
 int PlanChecker::check(const FleetController& c, const std::vector<Vec6>& states,

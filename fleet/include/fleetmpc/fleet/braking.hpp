@@ -38,6 +38,10 @@ Vec4 hoverInput(const VelocityDroneParams& p, const Vec6& x, double time_constan
 /// The same for any drone model (DroneModel::hoverInput at its estimate of a first measurement).
 Vec4 hoverInput(const DroneModel& m, const Vec6& measured, double time_constant);
 
+/// Closest approach of two paths sampled on the same time base (a[k], b[k] at t = k * step; a
+/// path stays at its last point after its end), each moving linearly between samples.
+double pathsClearance(const Vec3* a, int na, const Vec3* b, int nb);
+
 /// Where a drone goes when commands stop: its command u held for `hold` seconds, then its own
 /// hover, until it has (nearly) stopped.
 class BrakingPredictor {

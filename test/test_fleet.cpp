@@ -383,6 +383,13 @@ TEST(Threads, ArenaClosedLoopWithTwoAndThreeThreadsEqualsOneThread) {
   // in the products; every other term inside one drone), 300 updates through the crowded centre
   Scenario sc = loadScenario(kConfig + "/arena_circle20.yaml");
   sc.pair_avoidance.lateral_bias = 0.0;
+  // (a fleet gets its pool, one drone none: the comparisons below compare threads with one)
+  for (const int n : {2, 3}) {
+    SolverSettings s = sc.solver;
+    s.threads = n;
+    EXPECT_EQ(FleetController(sc.drones, {}, sc.pair_avoidance, s).solver().threads(), n);
+    EXPECT_EQ(FleetController({sc.drones[0]}, {}, sc.pair_avoidance, s).solver().threads(), 1);
+  }
   // then two and three threads give one thread's run (the same arithmetic per drone)
   EXPECT_LE(threadsDifference(sc, 2, 300), 1e-12);
   EXPECT_LE(threadsDifference(sc, 3, 300), 1e-12);
@@ -422,6 +429,7 @@ TEST(Threads, WorkersParkWhenPeriodicUpdatesStop) {
   Scenario sc = loadScenario(kConfig + "/arena_circle20.yaml");
   sc.solver.threads = 2;
   FleetController c(sc.drones, {}, sc.pair_avoidance, sc.solver, {}, sc.arena);
+  ASSERT_EQ(c.solver().threads(), 2) << "no pool: nothing here would be tested";
   std::vector<Vec6> x;
   for (const DroneSpec& d : sc.drones) x.push_back(d.initial_state);
   auto next = std::chrono::steady_clock::now();

@@ -161,6 +161,9 @@ class CmscgmresSolver {
   /// update(), e.g. the fleet controller's estimates and pair search; update() wakes them too.
   /// Does not allocate; a no-op without workers.
   void wakeThreads();
+  /// The threads an update runs on: solver.threads with a pool, 1 without one (one block, or
+  /// solver.threads 1).
+  int threads() const { return pool_ ? s_.threads : 1; }
 
   /// What the last initialize() or update() reported (kNotInitialized before any).
   const SolveInfo& info() const { return last_info_; }

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -320,6 +321,38 @@ TEST(StallReplan, TheLargerIdWaitsOffTheOthersPathAndResumesWhenItIsBy) {
     }
   }
   FAIL() << "never resumed";
+}
+
+// A parked drone nearer than the pair keep-out and the margin (0.58 m ahead; 0.5 + 0.1) is
+// still planned round: its blocker is cut to just short of the stalled drone, which the planner
+// would otherwise drop as holding the path's start.
+TEST(StallReplan, AParkedDroneNearerThanTheKeepOutIsStillABlocker) {
+  const World w = factory();
+  StallReplanSettings s;
+  s.pair_keep_out = 0.5;
+  ASSERT_GT(s.pair_keep_out + s.margin, 0.58);
+  StallReplan r(s);
+  const Vec3 p(8.0, 3.5, 1.5), parked(8.58, 3.5, 1.5), goal(14.0, 3.5, 1.5);
+  std::vector<PathBlocker> blockers;
+  StallAction got = StallAction::kNone;
+  for (int k = 0; k < s.stalled_updates + 1 && got != StallAction::kRound; ++k) {
+    NearbyDrone other{2, parked, 0.0, true, nullptr, 0, nullptr, 0};
+    blockers.clear();
+    got = r.update(10.0 + 0.1 * k, 0.0, 1, p, 0.0, goal, Vec3(9.0, 3.5, 1.5), true, &other, 1,
+                   &blockers);
+  }
+  ASSERT_EQ(got, StallAction::kRound);
+  ASSERT_EQ(blockers.size(), 1u);
+  EXPECT_LT(blockers[0].radius, (parked - p).norm());
+  EXPECT_GT(blockers[0].radius, s.pair_keep_out);
+  // and the planned path keeps the blocker's radius from the parked drone
+  PathSearchScratch scratch;
+  std::vector<Vec3> path;
+  ASSERT_TRUE(w.planner->plan(p, goal, blockers, &scratch, &path));
+  double nearest = std::numeric_limits<double>::infinity();
+  for (std::size_t i = 1; i < path.size(); ++i)
+    nearest = std::min(nearest, segmentPointDistance(path[i - 1], path[i], parked));
+  EXPECT_GE(nearest, blockers[0].radius - 1e-9);
 }
 
 }  // namespace

@@ -13,6 +13,8 @@ namespace fleetmpc {
 namespace {
 
 constexpr double kSqrt3 = 1.7320508075688772;
+// [m] how far short of the drone a blocker nearer than its radius is cut (StallReplan).
+constexpr double kBlockerGap = 0.05;
 
 // The 26 neighbours of a cell and their step lengths in cells.
 struct Neighbours {
@@ -575,15 +577,22 @@ StallAction StallReplan::update(double t, double last_plan_t, int id, const Vec3
   if (stalled_ < s_.stalled_updates || replans_ >= s_.max_replans ||
       t - last_plan_t < s_.replan_every)
     return StallAction::kNone;
+  // A blocker holding the drone itself is dropped by the planner (it cannot be avoided): one
+  // nearer than the keep-out and the margin is shrunk to just short of the drone, so that the
+  // path still goes round it.
   const double radius = d + s_.margin;
+  const auto push = [&](const Vec3& centre) {
+    const double r = std::min(radius, (centre - p).norm() - kBlockerGap);
+    if (r > 0.0) blockers->push_back({centre, r});
+  };
   for (int j = 0; j < n_others; ++j) {
     const NearbyDrone& o = others[j];
     if (!o.parked || o.speed >= s_.stalled_speed) continue;
     if ((o.position - p).norm() > 2.0 * s_.ahead_spacings * d) continue;
     if (o.envelope == nullptr || o.envelope_points <= 0) {
-      blockers->push_back({o.position, radius});
+      push(o.position);
     } else {
-      for (int k = 0; k < o.envelope_points; ++k) blockers->push_back({o.envelope[k], radius});
+      for (int k = 0; k < o.envelope_points; ++k) push(o.envelope[k]);
     }
   }
   if (!blockers->empty()) return StallAction::kRound;
@@ -605,7 +614,7 @@ StallAction StallReplan::update(double t, double last_plan_t, int id, const Vec3
     if (wait) *wait = wait_;
   }
   yield_other_ = ahead - others;
-  blockers->push_back({ahead->position, radius});
+  push(ahead->position);
   yielding_ = true;
   ++yields_;
   ++replans_;

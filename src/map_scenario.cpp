@@ -267,27 +267,15 @@ void buildPlanner(ScenarioMap* map, const Scenario& scenario) {
   }
   // The same for two drones: the pair part brakes only below the pair keep-out less the
   // tolerance, where the two largest frames must not touch yet.
-  if (scenario.drones.size() > 1) {
-    const DroneSpec *big = nullptr, *second = nullptr;
-    for (const DroneSpec& d : scenario.drones) {
-      if (!big || d.radius > big->radius) {
-        second = big;
-        big = &d;
-      } else if (!second || d.radius > second->radius) {
-        second = &d;
-      }
-    }
-    const double d = scenario.pair_avoidance.sigmoid.d, reach = big->radius + second->radius;
-    if (d - map->plan_check_tolerance < reach) {
-      char why[320];
-      std::snprintf(why, sizeof why,
-                    "%g m less map.plan_check_tolerance %g m is less than drones %d and %d "
-                    "(radius %g + %g = %g m): the plan check would let their frames touch "
-                    "(smaller frames: drones[].radius)",
-                    d, map->plan_check_tolerance, big->id, second->id, big->radius, second->radius,
-                    reach);
-      throw ConfigError(scenario.source + ": pair_avoidance.d: " + why);
-    }
+  const LargestFrames frames = largestFrames(scenario.drones);
+  const double pair_d = scenario.pair_avoidance.sigmoid.d;
+  if (frames.second >= 0 && pair_d - map->plan_check_tolerance < frames.reach) {
+    char why[320];
+    std::snprintf(why, sizeof why,
+                  "%g m less map.plan_check_tolerance %g m is less than %s: the plan check "
+                  "would let their frames touch (smaller frames: drones[].radius)",
+                  pair_d, map->plan_check_tolerance, frames.describe(scenario.drones).c_str());
+    throw ConfigError(scenario.source + ": pair_avoidance.d: " + why);
   }
   map->planner_settings.hold_clearance = holdClearance(map->sigmoid, scenario);
   Box3 box;

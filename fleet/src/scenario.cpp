@@ -422,6 +422,27 @@ std::string shortNumber(double v) {
 void readScenario(const Reader& rd, const YAML::Node& root, Scenario& sc);
 }  // namespace
 
+LargestFrames largestFrames(const std::vector<DroneSpec>& drones) {
+  LargestFrames f;
+  const int n = static_cast<int>(drones.size());
+  for (int i = 0; i < n; ++i) {
+    if (f.big < 0 || drones[i].radius > drones[f.big].radius) f.big = i;
+  }
+  for (int i = 0; i < n; ++i) {
+    if (i != f.big && (f.second < 0 || drones[i].radius > drones[f.second].radius)) f.second = i;
+  }
+  if (f.second >= 0) f.reach = drones[f.big].radius + drones[f.second].radius;
+  return f;
+}
+
+std::string LargestFrames::describe(const std::vector<DroneSpec>& drones) const {
+  if (second < 0) return "one drone";
+  char f[160];
+  std::snprintf(f, sizeof f, "drones %d and %d (radius %g + %g = %g m)", drones[big].id,
+                drones[second].id, drones[big].radius, drones[second].radius, reach);
+  return f;
+}
+
 double holdingSpacing(const SigmoidParams& pair, double q) {
   if (!(q > 0.0)) return std::numeric_limits<double>::infinity();
   const double pull = 2.0 * q * 0.05;  // half of kArrivalRadius (runner.hpp)
@@ -550,33 +571,20 @@ void Scenario::validate() {
   }
   // Keep-outs against the frames (DroneSpec::radius): a keep-out the frames would touch within
   // is a collision the controller was told is fine.
-  std::size_t big = 0, second = drones.size();
-  for (std::size_t i = 1; i < drones.size(); ++i) {
-    if (drones[i].radius > drones[big].radius) big = i;
-  }
-  for (std::size_t i = 0; i < drones.size(); ++i) {
-    if (i != big && (second == drones.size() || drones[i].radius > drones[second].radius))
-      second = i;
-  }
+  const LargestFrames frames = largestFrames(drones);
   char msg[320];
-  if (second < drones.size()) {
-    const double reach = drones[big].radius + drones[second].radius;
-    const auto frames = [&] {
-      char f[160];
-      std::snprintf(f, sizeof f, "drones %d and %d (radius %g + %g = %g m)", drones[big].id,
-                    drones[second].id, drones[big].radius, drones[second].radius, reach);
-      return std::string(f);
-    };
+  if (frames.second >= 0) {
+    const double reach = frames.reach;
     if (pair_avoidance.sigmoid.d < reach) {
       std::snprintf(msg, sizeof msg,
                     "%g m is less than %s: their frames touch before the "
                     "keep-out (smaller frames: drones[].radius)",
-                    pair_avoidance.sigmoid.d, frames().c_str());
+                    pair_avoidance.sigmoid.d, frames.describe(drones).c_str());
       throw ConfigError(src + ": pair_avoidance.d: " + msg);
     }
     if (failsafe.min_separation >= 0.0 && failsafe.min_separation < reach) {
       std::snprintf(msg, sizeof msg, "%g m is less than %s: braking paths that far apart touch",
-                    failsafe.min_separation, frames().c_str());
+                    failsafe.min_separation, frames.describe(drones).c_str());
       throw ConfigError(src + ": failsafe.min_separation: " + msg);
     }
     // Half the pair keep-out, but never closer than two frames.
@@ -584,11 +592,12 @@ void Scenario::validate() {
       failsafe.min_separation = std::max(0.5 * pair_avoidance.sigmoid.d, reach);
   }
   for (std::size_t k = 0; k < obstacles.size(); ++k) {
-    if (obstacles[k].sigmoid.d < drones[big].radius) {
+    const DroneSpec& big = drones[frames.big];
+    if (obstacles[k].sigmoid.d < big.radius) {
       std::snprintf(msg, sizeof msg,
                     "%g m is less than drone %d's radius %g m: its frame reaches the obstacle "
                     "before the keep-out",
-                    obstacles[k].sigmoid.d, drones[big].id, drones[big].radius);
+                    obstacles[k].sigmoid.d, big.id, big.radius);
       throw ConfigError(src + ": obstacles[" + std::to_string(k) + "].sigmoid.d: " + msg);
     }
   }

@@ -161,6 +161,17 @@ constexpr std::size_t kMaxSpacingWarnings = 5;
 /// when q <= 0 (nothing pulls the drone to its target).
 double holdingSpacing(const SigmoidParams& pair, double q);
 
+/// The two largest frames (DroneSpec::radius) of a fleet: no pair keep-out or braking separation
+/// may be below their sum. big: the drone with the largest radius (-1 without drones); second:
+/// the largest of the others (-1 with one drone).
+struct LargestFrames {
+  int big = -1, second = -1;
+  double reach = 0.0;  ///< their radii's sum (0 with fewer than two drones)
+  /// "drones A and B (radius ra + rb = reach m)", for a load error.
+  std::string describe(const std::vector<DroneSpec>& drones) const;
+};
+LargestFrames largestFrames(const std::vector<DroneSpec>& drones);
+
 /// Bad configuration: the message names the file, the key and the fault.
 class ConfigError : public std::runtime_error {
  public:

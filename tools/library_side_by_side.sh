@@ -74,5 +74,6 @@ for c in $cases; do
   own_ir=${own_ir%% per update}
   /usr/bin/python3 -c "
 lib, own = $lib_ir / $n, $own_ir
-print('M=%s kmax %s: library %.1f k, fleetmpc %.1f k, ratio %.2f' % ('$m', '$k', lib / 1e3, own / 1e3, own / lib))"
+note = '' if '$m' == '1' else ' (its runs with pruning on and off together)'
+print('M=%s kmax %s: library %.1f k, fleetmpc %.1f k%s, ratio %.2f' % ('$m', '$k', lib / 1e3, own / 1e3, note, own / lib))"
 done
